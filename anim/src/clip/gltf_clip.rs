@@ -1,0 +1,64 @@
+//! glTF animations bound to a rig's skeleton (glTF nodes are joints one to one).
+
+use glam::{DQuat, DVec3};
+
+use super::Pose;
+use super::track::Track;
+
+/// Morph-weight tracks of one node: one scalar track per target, and the rig meshes
+/// (primitives of that node's mesh) they drive.
+#[derive(Debug, Clone)]
+pub struct WeightsChannel {
+    pub meshes: Vec<usize>,
+    pub targets: Vec<Track<f64>>,
+}
+
+/// A glTF animation: translation, rotation and scale tracks by joint, and morph weights.
+#[derive(Debug, Clone, Default)]
+pub struct GltfClip {
+    pub translations: Vec<(usize, Track<DVec3>)>,
+    pub rotations: Vec<(usize, Track<DQuat>)>,
+    pub scales: Vec<(usize, Track<DVec3>)>,
+    pub weights: Vec<WeightsChannel>,
+    /// Number of rig meshes (so sampled morph weights can be indexed by mesh).
+    pub mesh_count: usize,
+}
+
+impl GltfClip {
+    /// From the earliest first key to the latest last key over all channels.
+    pub fn time_range(&self) -> (f64, f64) {
+        let mut range = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut widen = |s: f64, e: f64| {
+            range.0 = range.0.min(s);
+            range.1 = range.1.max(e);
+        };
+        self.translations.iter().for_each(|(_, t)| widen(t.start(), t.end()));
+        self.rotations.iter().for_each(|(_, t)| widen(t.start(), t.end()));
+        self.scales.iter().for_each(|(_, t)| widen(t.start(), t.end()));
+        self.weights.iter().flat_map(|w| &w.targets).for_each(|t| widen(t.start(), t.end()));
+        if range.0 > range.1 { (0.0, 0.0) } else { range }
+    }
+
+    /// Overrides the animated properties of each targeted node; the rest keep their rest
+    /// values (glTF: an animation channel replaces the node's property).
+    pub fn sample(&self, time: f64, pose: &mut Pose) {
+        for (j, t) in &self.translations {
+            pose.local[*j].translation = t.sample(time);
+        }
+        for (j, t) in &self.rotations {
+            pose.local[*j].rotation = t.sample(time).normalize();
+        }
+        for (j, t) in &self.scales {
+            pose.local[*j].scale = t.sample(time);
+        }
+        if !self.weights.is_empty() {
+            pose.morph_weights.resize(self.mesh_count, Vec::new());
+            for w in &self.weights {
+                let values: Vec<f32> = w.targets.iter().map(|t| t.sample(time) as f32).collect();
+                for &m in &w.meshes {
+                    pose.morph_weights[m] = values.clone();
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,35 @@
+//! Errors of the jobs layer. Each variant maps to one process exit code at the edge
+//! (see `server`): bad input is 2, everything else that stops a run is 1. A run that
+//! finishes with failed checks is not an error: its report says so (exit code 3).
+
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum JobError {
+    /// The job, a file it names, or a command-line argument is wrong.
+    #[error("{0}")]
+    Input(String),
+    /// Writing output failed (disk full, no permission, ...).
+    #[error("cannot write {}: {message}", path.display())]
+    Output { path: PathBuf, message: String },
+    /// The renderer refused the scene or failed.
+    #[error("rendering frame {frame} failed: {message}")]
+    Render { frame: i64, message: String },
+}
+
+impl JobError {
+    pub fn input(message: impl std::fmt::Display) -> Self {
+        JobError::Input(message.to_string())
+    }
+
+    /// Whether this is the user's input (exit code 2) rather than a failure (1).
+    pub fn is_input(&self) -> bool {
+        matches!(self, JobError::Input(_))
+    }
+}
+
+impl From<anim::Error> for JobError {
+    fn from(e: anim::Error) -> Self {
+        JobError::Input(e.to_string())
+    }
+}

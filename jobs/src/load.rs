@@ -1,0 +1,117 @@
+//! Loading a job: read and validate the spec, resolve its paths, load the rig and bind the
+//! clip. Everything that can be wrong with the input is found here, before any frame runs.
+
+use std::path::{Path, PathBuf};
+
+use anim::clip::keyframes::{KeyframeClip, KeyframeClipDesc};
+use anim::{Clip, Rig};
+
+use crate::error::JobError;
+use crate::frames::FrameSet;
+use crate::spec::{ClipSpec, JobSpec};
+
+/// A job ready to run: its spec, the rig, the bound clip, and where things are.
+#[derive(Debug, Clone)]
+pub struct LoadedJob {
+    pub spec: JobSpec,
+    /// The job file, when it came from one.
+    pub spec_path: Option<PathBuf>,
+    /// Folder that relative paths resolve against.
+    pub base_dir: PathBuf,
+    pub rig_path: PathBuf,
+    pub rig: Rig,
+    pub clip: Clip,
+    /// The frames the spec names (the framing of the camera uses these, whatever subset runs).
+    pub frames: FrameSet,
+}
+
+/// Parses a job document; errors name the field (`render.spp: ...`).
+pub fn parse_spec(text: &str, origin: &str) -> Result<(JobSpec, FrameSet), JobError> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    let spec: JobSpec = serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        let msg = inner.to_string();
+        let msg = msg.rfind(" at line ").map_or(msg.clone(), |i| msg[..i].to_string());
+        if inner.is_syntax() || inner.is_eof() {
+            JobError::input(format!("{origin}:{}: not valid JSON: {msg}", inner.line()))
+        } else if path == "." || path.is_empty() {
+            JobError::input(format!("{origin}: {msg}"))
+        } else {
+            JobError::input(format!("{origin}: {path}: {msg}"))
+        }
+    })?;
+    let frames = spec.validate().map_err(|e| JobError::input(format!("{origin}: {e}")))?;
+    Ok((spec, frames))
+}
+
+/// Resolves `p` against `base` unless it is absolute.
+pub fn resolve(base: &Path, p: &str) -> PathBuf {
+    let p = Path::new(p);
+    if p.is_absolute() { p.to_path_buf() } else { base.join(p) }
+}
+
+/// Reads, validates and loads a job file.
+pub fn load_job(path: &Path) -> Result<LoadedJob, JobError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| JobError::input(format!("{}: cannot read the job file: {e}", path.display())))?;
+    let base = path.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+    let base = if base.as_os_str().is_empty() { PathBuf::from(".") } else { base };
+    let (spec, frames) = parse_spec(&text, &path.display().to_string())?;
+    load_spec(spec, frames, Some(path.to_path_buf()), base)
+}
+
+/// Loads the rig and the clip of an already validated spec.
+pub fn load_spec(
+    spec: JobSpec,
+    frames: FrameSet,
+    spec_path: Option<PathBuf>,
+    base_dir: PathBuf,
+) -> Result<LoadedJob, JobError> {
+    let origin = spec_path.as_ref().map_or("job".to_string(), |p| p.display().to_string());
+    let rig_path = resolve(&base_dir, &spec.rig.path);
+    if !rig_path.is_file() {
+        return Err(JobError::input(format!("{origin}: rig.path: no such file: {}", rig_path.display())));
+    }
+    let rig = Rig::load(&rig_path)?;
+    let clip = bind_clip(&spec.clip, &rig, &base_dir).map_err(|e| JobError::input(format!("{origin}: {e}")))?;
+    Ok(LoadedJob { spec, spec_path, base_dir, rig_path, rig, clip, frames })
+}
+
+/// Turns the spec's clip into a clip bound to the rig.
+pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, String> {
+    match spec {
+        ClipSpec::Rest => Ok(Clip::Rest),
+        ClipSpec::Embedded { animation } => match animation {
+            Some(a) => rig
+                .animation(&a.selector())
+                .map(|c| c.clip.clone())
+                .map_err(|e| format!("clip.animation: {}", e.message)),
+            None if rig.animations.is_empty() => Err(format!(
+                "clip: rig '{}' has no animation of its own; name a clip (kind \"keyframes\") or use kind \"rest\"",
+                rig.name
+            )),
+            None => Ok(rig.default_clip()),
+        },
+        ClipSpec::Keyframes { path: Some(p), looped, .. } => {
+            let file = resolve(base, p);
+            let mut desc = read_keyframe_file(&file).map_err(|e| e.to_string())?;
+            if let Some(l) = looped {
+                desc.looped = *l;
+            }
+            KeyframeClip::bind(&desc, &rig.skeleton).map(Clip::Keyframes).map_err(|e| e.in_file(&file).to_string())
+        }
+        ClipSpec::Keyframes { channels: Some(channels), looped, .. } => {
+            let desc = KeyframeClipDesc { looped: looped.unwrap_or(false), channels: channels.clone() };
+            KeyframeClip::bind(&desc, &rig.skeleton).map(Clip::Keyframes).map_err(|e| e.under("clip").to_string())
+        }
+        ClipSpec::Keyframes { .. } => Err("clip: a keyframes clip needs a `path` or inline `channels`".into()),
+    }
+}
+
+/// Reads a keyframe clip file (`*.clip.json`).
+pub fn read_keyframe_file(file: &Path) -> Result<KeyframeClipDesc, anim::Error> {
+    let text = std::fs::read_to_string(file).map_err(|e| anim::Error::io(file, &e))?;
+    let de = &mut serde_json::Deserializer::from_str(&text);
+    serde_path_to_error::deserialize(de).map_err(|e| anim::Error::json(Some(file), e))
+}

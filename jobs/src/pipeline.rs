@@ -1,0 +1,268 @@
+//! The render pipeline: for every frame, sample -> FK -> skin -> BVH -> path trace ->
+//! checks -> EXR + PNG, with a report written after every frame so that a run that stops
+//! keeps what it finished. The CLI and (later) the REST server both call [`run_job`].
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anim::skinning::Skinning;
+use raytracer::{Compression, ExrOptions, PixelType, RenderSettings, SceneAccel};
+
+use crate::checks::{CheckBaseline, run_checks};
+use crate::error::JobError;
+use crate::evaluate::Evaluator;
+use crate::frames::FrameSet;
+use crate::load::{LoadedJob, resolve};
+use crate::report::{CameraReport, FrameReport, Report, Settings, StageTimings, Summary};
+use crate::scene::{ClipBounds, build_scene, plan_camera, plan_lights};
+use crate::spec::{ClipSpec, CompressionSpec, PixelSpec, SkinningSpec};
+
+/// What the caller may override at run time.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Frames to render instead of the spec's (camera framing still uses the spec's).
+    pub frames: Option<FrameSet>,
+    /// Output folder instead of the spec's `output.dir`.
+    pub out_dir: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    pub threads: Option<usize>,
+}
+
+/// Told about progress; the CLI draws a bar or logs lines, a server updates a job row.
+pub trait Progress: Sync {
+    fn start(&self, _total_frames: usize) {}
+    fn frame_done(&self, _frame: &FrameReport) {}
+}
+
+/// A progress sink that ignores everything.
+pub struct NoProgress;
+impl Progress for NoProgress {}
+
+pub fn skinning_of(spec: SkinningSpec) -> Skinning {
+    match spec {
+        SkinningSpec::Rigid => Skinning::Rigid,
+        SkinningSpec::Lbs => Skinning::Lbs,
+    }
+}
+
+/// The output folder a run will write to.
+pub fn output_dir(job: &LoadedJob, opts: &RunOptions) -> PathBuf {
+    opts.out_dir.clone().unwrap_or_else(|| resolve(&job.base_dir, &job.spec.output.dir))
+}
+
+/// Runs the job on a pool of `opts.threads` threads and returns the report (also written to
+/// `<out>/report.json`). Failed checks are in the report, not an error.
+pub fn run_job(job: &LoadedJob, opts: &RunOptions, progress: &dyn Progress) -> Result<Report, JobError> {
+    let threads = opts.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if threads == 0 || threads > 1024 {
+        return Err(JobError::input(format!("--threads must be between 1 and 1024, got {threads}")));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| JobError::Render { frame: 0, message: format!("cannot start {threads} worker threads: {e}") })?;
+    pool.install(|| run_in_pool(job, opts, threads, progress))
+}
+
+fn ms(d: std::time::Duration) -> f64 {
+    d.as_secs_f64() * 1000.0
+}
+
+fn run_in_pool(
+    job: &LoadedJob,
+    opts: &RunOptions,
+    threads: usize,
+    progress: &dyn Progress,
+) -> Result<Report, JobError> {
+    let started = Instant::now();
+    let spec = &job.spec;
+    let out_dir = output_dir(job, opts);
+    std::fs::create_dir_all(&out_dir)
+        .map_err(|e| JobError::Output { path: out_dir.clone(), message: e.to_string() })?;
+    let frames = opts.frames.clone().unwrap_or_else(|| job.frames.clone());
+    let skinning = skinning_of(spec.skinning);
+    let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
+
+    // Framing and ground over all of the spec's frames, so any subset renders identically.
+    let mut bounds: Option<ClipBounds> = None;
+    for &f in job.frames.frames() {
+        eval.evaluate(f as f64 / spec.fps, true);
+        if let Some((lo, hi)) = eval.bounds() {
+            bounds = Some(match bounds {
+                None => ClipBounds { min: lo, max: hi },
+                Some(b) => ClipBounds { min: b.min.min(lo), max: b.max.max(hi) },
+            });
+        }
+    }
+    let bounds = bounds.unwrap_or(ClipBounds { min: glam::Vec3::splat(-1.0), max: glam::Vec3::splat(1.0) });
+    let r = &spec.render;
+    let camera = plan_camera(&r.camera, &bounds, r.width as f32 / r.height as f32);
+    let lights = plan_lights(r);
+    let ground_height = Some(bounds.min.y);
+    let baseline = CheckBaseline::new(&job.rig);
+    let mut warnings = job.rig.warnings.clone();
+    warnings.extend(baseline.notes(&job.rig));
+
+    let mut report = Report {
+        kinetrace_version: env!("CARGO_PKG_VERSION").to_string(),
+        job: spec.name.clone(),
+        spec: job.spec_path.as_ref().map(|p| p.display().to_string()),
+        rig: job.rig_path.display().to_string(),
+        clip: describe_clip(&spec.clip),
+        frames_requested: frames.spec().to_string(),
+        settings: Settings {
+            width: r.width,
+            height: r.height,
+            spp: r.spp,
+            max_depth: r.max_depth,
+            seed: r.seed,
+            fps: spec.fps,
+            skinning: skinning.name().into(),
+            threads,
+        },
+        camera: CameraReport {
+            from: camera.from.into(),
+            to: camera.to.into(),
+            up: camera.up.into(),
+            fov_y_deg: camera.fov_y_deg,
+        },
+        warnings,
+        frames: Vec::new(),
+        summary: Summary { passed: true, ..Default::default() },
+    };
+    let report_path = out_dir.join("report.json");
+    let exr_options = ExrOptions {
+        pixel_type: match spec.output.pixel {
+            PixelSpec::Half => PixelType::Half,
+            PixelSpec::Float => PixelType::Float,
+        },
+        compression: match spec.output.compression {
+            CompressionSpec::None => Compression::None,
+            CompressionSpec::Rle => Compression::Rle,
+            CompressionSpec::Zip => Compression::Zip,
+            CompressionSpec::Piz => Compression::Piz,
+            CompressionSpec::Pxr24 => Compression::Pxr24,
+        },
+        attributes: Vec::new(),
+    };
+
+    progress.start(frames.len());
+    for &frame in frames.frames() {
+        match render_frame(job, &mut eval, frame, &camera, &lights, ground_height, &baseline, &out_dir, &exr_options) {
+            Ok(fr) => {
+                if !fr.passed {
+                    report.summary.passed = false;
+                    report.summary.frames_failed.push(frame);
+                }
+                progress.frame_done(&fr);
+                report.frames.push(fr);
+                report.summary.frames_rendered = report.frames.len();
+                report.summary.total_seconds = started.elapsed().as_secs_f64();
+                report.write(&report_path)?;
+            }
+            Err(e) => {
+                report.summary.error = Some(e.to_string());
+                report.summary.passed = false;
+                report.summary.total_seconds = started.elapsed().as_secs_f64();
+                report.write(&report_path)?;
+                return Err(e);
+            }
+        }
+    }
+    report.summary.total_seconds = started.elapsed().as_secs_f64();
+    report.write(&report_path)?;
+    Ok(report)
+}
+
+fn describe_clip(c: &ClipSpec) -> String {
+    match c {
+        ClipSpec::Embedded { animation: None } => "embedded (first animation)".into(),
+        ClipSpec::Embedded { animation: Some(a) } => format!("embedded '{}'", a.selector()),
+        ClipSpec::Keyframes { path: Some(p), .. } => format!("keyframes {p}"),
+        ClipSpec::Keyframes { .. } => "keyframes (inline)".into(),
+        ClipSpec::Rest => "rest pose".into(),
+    }
+}
+
+/// `<name>.<frame:04>`
+pub fn frame_stem(name: &str, frame: i64) -> String {
+    format!("{name}.{frame:04}")
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_frame(
+    job: &LoadedJob,
+    eval: &mut Evaluator,
+    frame: i64,
+    camera: &raytracer::Camera,
+    lights: &[raytracer::Light],
+    ground_height: Option<f32>,
+    baseline: &CheckBaseline,
+    out_dir: &Path,
+    exr_options: &ExrOptions,
+) -> Result<FrameReport, JobError> {
+    let spec = &job.spec;
+    let r = &spec.render;
+    let t_start = Instant::now();
+    let time = frame as f64 / spec.fps;
+    let et = eval.evaluate(time, true);
+
+    let t0 = Instant::now();
+    let scene = build_scene(&job.rig, eval, r, ground_height, lights);
+    let accel = SceneAccel::build(&scene).map_err(|e| JobError::Render { frame, message: e.to_string() })?;
+    let t1 = Instant::now();
+    let settings =
+        RenderSettings { width: r.width, height: r.height, spp: r.spp, max_depth: r.max_depth, seed: r.seed, frame };
+    let film = raytracer::render(&scene, &accel, camera, &settings)
+        .map_err(|e| JobError::Render { frame, message: e.to_string() })?;
+    let t2 = Instant::now();
+    let checks = run_checks(&spec.checks, baseline, eval);
+    let t3 = Instant::now();
+
+    let stem = frame_stem(&spec.name, frame);
+    let exr_name = format!("{stem}.exr");
+    let mut opts = exr_options.clone();
+    opts.attributes = vec![
+        ("kinetrace/job".into(), spec.name.clone()),
+        ("kinetrace/frame".into(), frame.to_string()),
+        ("kinetrace/time".into(), format!("{time}")),
+        ("kinetrace/spp".into(), r.spp.to_string()),
+        ("kinetrace/seed".into(), r.seed.to_string()),
+        ("kinetrace/version".into(), env!("CARGO_PKG_VERSION").to_string()),
+    ];
+    let exr_path = out_dir.join(&exr_name);
+    raytracer::write_exr(&exr_path, &film, &opts)
+        .map_err(|e| JobError::Output { path: exr_path.clone(), message: e.to_string() })?;
+    let png = if spec.output.png {
+        let name = format!("{stem}.png");
+        let p = out_dir.join(&name);
+        raytracer::write_png_preview(&p, &film, spec.output.exposure)
+            .map_err(|e| JobError::Output { path: p.clone(), message: e.to_string() })?;
+        Some(name)
+    } else {
+        None
+    };
+    let t4 = Instant::now();
+    let passed = checks.iter().all(|c| c.passed);
+    Ok(FrameReport {
+        frame,
+        time,
+        exr: exr_name,
+        png,
+        timings_ms: StageTimings {
+            sample: ms(et.sample),
+            fk: ms(et.fk),
+            skin: ms(et.skin),
+            bvh: ms(t1 - t0),
+            render: ms(t2 - t1),
+            checks: ms(t3 - t2),
+            write: ms(t4 - t3),
+            total: ms(t4 - t_start),
+        },
+        triangles: accel.triangle_count(),
+        rays: film.stats.total_rays,
+        nonfinite_samples: film.stats.nonfinite_samples,
+        checks,
+        passed,
+    })
+}

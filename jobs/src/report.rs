@@ -1,0 +1,103 @@
+//! The run report (`report.json`): what was rendered, how long each stage took, and what
+//! every check found. CI reads it; people read its messages.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::checks::CheckResult;
+use crate::error::JobError;
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Report {
+    pub kinetrace_version: String,
+    pub job: String,
+    /// The job file, when there was one.
+    pub spec: Option<String>,
+    pub rig: String,
+    pub clip: String,
+    /// The frame range that ran.
+    pub frames_requested: String,
+    pub settings: Settings,
+    pub camera: CameraReport,
+    pub warnings: Vec<String>,
+    pub frames: Vec<FrameReport>,
+    pub summary: Summary,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Settings {
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    pub max_depth: u32,
+    pub seed: u64,
+    pub fps: f64,
+    pub skinning: String,
+    pub threads: usize,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct CameraReport {
+    pub from: [f32; 3],
+    pub to: [f32; 3],
+    pub up: [f32; 3],
+    pub fov_y_deg: f32,
+}
+
+/// Milliseconds spent in each stage of a frame.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq)]
+pub struct StageTimings {
+    pub sample: f64,
+    pub fk: f64,
+    pub skin: f64,
+    pub bvh: f64,
+    pub render: f64,
+    pub checks: f64,
+    pub write: f64,
+    pub total: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct FrameReport {
+    pub frame: i64,
+    /// Clip time in seconds.
+    pub time: f64,
+    /// File names, relative to the output folder.
+    pub exr: String,
+    pub png: Option<String>,
+    pub timings_ms: StageTimings,
+    pub triangles: usize,
+    pub rays: u64,
+    /// Samples that came out NaN or infinite and were dropped.
+    pub nonfinite_samples: u64,
+    pub checks: Vec<CheckResult>,
+    pub passed: bool,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct Summary {
+    pub frames_rendered: usize,
+    pub frames_failed: Vec<i64>,
+    pub passed: bool,
+    /// Set when the run stopped early; the frames above are the ones that finished.
+    pub error: Option<String>,
+    pub total_seconds: f64,
+}
+
+impl Report {
+    /// Writes the report as pretty JSON, atomically (temporary file, then rename), so a
+    /// reader never sees half a report.
+    pub fn write(&self, path: &Path) -> Result<(), JobError> {
+        let text = serde_json::to_string_pretty(self).expect("reports always serialise");
+        write_atomic(path, text.as_bytes())
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), JobError> {
+    let tmp = path.with_extension("tmp");
+    let err = |e: std::io::Error| JobError::Output { path: path.to_path_buf(), message: e.to_string() };
+    std::fs::write(&tmp, bytes).map_err(err)?;
+    std::fs::rename(&tmp, path).map_err(err)
+}

@@ -1,0 +1,130 @@
+//! From an evaluated rig to the renderer's scene: meshes, materials, camera, lights, ground.
+
+use anim::Rig;
+use glam::Vec3;
+use raytracer::{Camera, Environment, GroundPlane, Light, Material, Scene, TriangleMesh};
+
+use crate::evaluate::Evaluator;
+use crate::spec::{CameraSpec, LightSpec, RenderSpec};
+
+/// Bounds of the rig over a set of frames, for camera framing and the ground height.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClipBounds {
+    pub min: Vec3,
+    pub max: Vec3,
+}
+
+impl ClipBounds {
+    pub fn center(&self) -> Vec3 {
+        (self.min + self.max) * 0.5
+    }
+
+    /// Radius of the bounding sphere of the box (never zero).
+    pub fn radius(&self) -> f32 {
+        ((self.max - self.min).length() * 0.5).max(1e-3)
+    }
+}
+
+/// The camera for a frame. Automatic framing puts the bounding sphere of the clip's box
+/// inside the narrower of the two fields of view: distance `r / sin(half angle)`.
+pub fn plan_camera(spec: &CameraSpec, bounds: &ClipBounds, aspect: f32) -> Camera {
+    match spec {
+        CameraSpec::LookAt { from, to, up, fov_y_deg } => {
+            Camera { from: Vec3::from(*from), to: Vec3::from(*to), up: Vec3::from(*up), fov_y_deg: *fov_y_deg }
+        }
+        CameraSpec::Auto { direction, fov_y_deg, margin } => {
+            let d = Vec3::from(*direction).normalize();
+            let half_y = (fov_y_deg.to_radians() * 0.5).min(1.5);
+            let half_x = (half_y.tan() * aspect).atan();
+            let half = half_y.min(half_x);
+            let r = bounds.radius() * margin;
+            let c = bounds.center();
+            let up = if d.cross(Vec3::Y).length() < 1e-4 { Vec3::Z } else { Vec3::Y };
+            Camera { from: c + d * (r / half.sin()), to: c, up, fov_y_deg: *fov_y_deg }
+        }
+    }
+}
+
+/// The job's lights; a default sun from the upper front left when none are given.
+pub fn plan_lights(spec: &RenderSpec) -> Vec<Light> {
+    if spec.lights.is_empty() {
+        return vec![Light::Sun {
+            direction: Vec3::new(0.45, -1.0, -0.55).normalize(),
+            irradiance: Vec3::splat(2.6),
+            angular_diameter_deg: 2.0,
+        }];
+    }
+    spec.lights
+        .iter()
+        .map(|l| match l {
+            LightSpec::Rect { center, u, v, radiance } => Light::Rect {
+                center: Vec3::from(*center),
+                u: Vec3::from(*u),
+                v: Vec3::from(*v),
+                radiance: Vec3::from(*radiance),
+            },
+            LightSpec::Point { position, intensity } => {
+                Light::Point { position: Vec3::from(*position), intensity: Vec3::from(*intensity) }
+            }
+            LightSpec::Sun { direction, irradiance, angular_diameter_deg } => Light::Sun {
+                direction: Vec3::from(*direction).normalize(),
+                irradiance: Vec3::from(*irradiance),
+                angular_diameter_deg: *angular_diameter_deg,
+            },
+        })
+        .collect()
+}
+
+/// The scene of the evaluator's current frame. Each rig mesh is one scene mesh with its own
+/// diffuse material, so mesh ids in the AOVs match the rig's mesh order.
+pub fn build_scene(
+    rig: &Rig,
+    eval: &Evaluator,
+    spec: &RenderSpec,
+    ground_height: Option<f32>,
+    lights: &[Light],
+) -> Scene {
+    let mut meshes = Vec::with_capacity(rig.meshes.len());
+    let mut materials = Vec::with_capacity(rig.meshes.len());
+    for (i, m) in rig.meshes.iter().enumerate() {
+        let sk = &eval.skinned[i];
+        materials.push(Material::Diffuse { albedo: Vec3::from(m.base_color).clamp(Vec3::ZERO, Vec3::ONE) });
+        meshes.push(TriangleMesh {
+            name: format!("{}#{}", m.name, m.primitive),
+            positions: sk.positions.clone(),
+            normals: (!sk.normals.is_empty()).then(|| sk.normals.clone()),
+            indices: m.indices.clone(),
+            material: i as u32,
+        });
+    }
+    let ground = match (&spec.ground, ground_height) {
+        (Some(g), Some(h)) => Some(GroundPlane { height: g.height.unwrap_or(h), albedo: Vec3::from(g.albedo) }),
+        (Some(g), None) => g.height.map(|h| GroundPlane { height: h, albedo: Vec3::from(g.albedo) }),
+        (None, _) => None,
+    };
+    Scene {
+        meshes,
+        materials,
+        lights: lights.to_vec(),
+        ground,
+        environment: Environment::Constant(Vec3::from(spec.environment)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_camera_frames_the_bounding_sphere() {
+        let b = ClipBounds { min: Vec3::new(-1.0, 0.0, -1.0), max: Vec3::new(1.0, 2.0, 1.0) };
+        let spec = CameraSpec::Auto { direction: [0.0, 0.0, 1.0], fov_y_deg: 60.0, margin: 1.0 };
+        let cam = plan_camera(&spec, &b, 2.0);
+        assert_eq!(cam.to, Vec3::new(0.0, 1.0, 0.0));
+        // Vertical half-angle 30 degrees is the narrower one: distance r / sin(30) = 2r.
+        assert!((cam.from.z - 2.0 * b.radius()).abs() < 1e-5);
+        // Straight down: up falls back to +Z.
+        let cam = plan_camera(&CameraSpec::Auto { direction: [0.0, 1.0, 0.0], fov_y_deg: 40.0, margin: 1.0 }, &b, 1.0);
+        assert_eq!(cam.up, Vec3::Z);
+    }
+}

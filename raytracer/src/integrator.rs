@@ -1,0 +1,200 @@
+//! Unidirectional path tracing with next-event estimation and multiple importance sampling.
+//!
+//! The estimator is pbrt-v4's `PathIntegrator` (§13.4) reduced to Lambertian surfaces:
+//!
+//! * At every surface vertex each light gets one next-event-estimation (NEE) sample with a
+//!   shadow ray: rect lights by uniform area sampling converted to solid angle, point lights
+//!   and a zero-diameter sun along their single direction, a finite sun uniformly over its
+//!   cone.
+//! * The path continues along a cosine-weighted BSDF sample. If that ray reaches the front of
+//!   a rect light, its emission is added too, so each rect light is estimated by two
+//!   strategies, combined with Veach's power heuristic (Veach 1997, §9.2; one sample per
+//!   strategy per light: `w_nee = p_l^2 / (p_l^2 + p_b^2)` and `w_bsdf = p_b^2 / (p_b^2 +
+//!   p_l^2)`, where `p_l` is that light's own solid-angle density — no light-selection
+//!   probability enters because every light is sampled). Delta lights and the sun are NEE
+//!   only; the constant environment is BSDF only (weight one).
+//! * Camera rays see rect lights (front side: radiance; back side: black) and the
+//!   environment with weight one.
+//! * `max_depth` counts path segments (Mitsuba semantics, see
+//!   [`RenderSettings::max_depth`](crate::RenderSettings::max_depth)): emission reached by
+//!   segment `k` (camera ray = segment 1, NEE shadow rays included) is added only when
+//!   `k <= max_depth`.
+//! * Russian roulette from the fourth segment on: continue with probability
+//!   `q = min(1, max_channel(beta))` and divide `beta` by `q` (pbrt-v4 §14.5.4 uses
+//!   `1 - q` as termination probability). While `beta >= 1` in some channel nothing is
+//!   terminated, so the white furnace (albedo 1, `beta` exactly 1) has zero variance.
+
+use glam::Vec3;
+
+use crate::{
+    camera::CameraRays,
+    geometry::make_ray,
+    material::{DiffuseBsdf, albedo},
+    sampler::PixelSampler,
+    tracer::{Hit, SceneTracer, spawn_origin},
+    warp::power_heuristic,
+};
+
+/// Which strategies estimate rect-light emission. `Mis` is what renders use; the others
+/// exist so tests can check that both strategies agree with MIS.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum RectStrategy {
+    /// NEE and BSDF sampling, power-heuristic weights.
+    Mis,
+    /// NEE only (BSDF rays that hit a rect light add nothing, except camera rays).
+    #[cfg_attr(not(test), allow(dead_code))]
+    NeeOnly,
+    /// BSDF sampling only (no shadow rays toward rect lights).
+    BsdfOnly,
+}
+
+/// Segment depth from which Russian roulette may end paths.
+const RR_START_DEPTH: u32 = 3;
+
+/// The result of one camera sample.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PathSample {
+    pub(crate) radiance: Vec3,
+    /// The camera ray hit geometry (a mesh, the ground or a rect light).
+    pub(crate) hit: bool,
+    /// Rays traced (camera, continuation and shadow rays).
+    pub(crate) rays: u64,
+}
+
+/// Traces one path starting with the camera ray through `raster` origin/direction.
+pub(crate) fn trace_path(
+    tracer: &SceneTracer<'_>,
+    origin: Vec3,
+    dir: Vec3,
+    max_depth: u32,
+    strategy: RectStrategy,
+    sampler: &mut PixelSampler,
+) -> PathSample {
+    let mut l = Vec3::ZERO;
+    let mut beta = Vec3::ONE;
+    let mut rays = 0u64;
+    let mut camera_hit = false;
+    let mut ray = make_ray(origin, dir, f32::INFINITY);
+    // Solid-angle density of the BSDF sample that produced `ray`; `None` for the camera ray.
+    let mut prev_bsdf_pdf: Option<f32> = None;
+    let mut depth = 0u32; // Segments traced so far.
+
+    loop {
+        let hit = tracer.closest(ray);
+        rays += 1;
+        depth += 1;
+        if depth == 1 {
+            camera_hit = hit.is_some();
+        }
+        let emission_counts = depth <= max_depth;
+        let wo_dir = Vec3::from(ray.direction);
+
+        let surface = match hit {
+            None => {
+                // Escaped: constant environment, reachable only by BSDF sampling (weight 1).
+                if emission_counts {
+                    l += beta * tracer.environment;
+                }
+                break;
+            }
+            Some(Hit::Light { t, index, front }) => {
+                if front && emission_counts {
+                    let light = &tracer.lights[index];
+                    let w = match (prev_bsdf_pdf, strategy) {
+                        (None, _) => 1.0,
+                        (Some(_), RectStrategy::BsdfOnly) => 1.0,
+                        (Some(_), RectStrategy::NeeOnly) => 0.0,
+                        (Some(pb), RectStrategy::Mis) => power_heuristic(pb, light.pdf(wo_dir, t)),
+                    };
+                    l += beta * w * light.radiance();
+                }
+                break; // Lights do not reflect.
+            }
+            Some(Hit::Surface(s)) => s,
+        };
+        if depth >= max_depth {
+            break; // Any further segment would exceed max_depth.
+        }
+
+        let bsdf = DiffuseBsdf::new(albedo(&surface.material), surface.ns, surface.ng);
+
+        // Next-event estimation: one sample per light, dimensions consumed unconditionally
+        // so the sample layout does not depend on what was hit.
+        for (index, light) in tracer.lights.iter().enumerate() {
+            let u = sampler.next_2d();
+            let is_rect = light.is_rect();
+            if is_rect && strategy == RectStrategy::BsdfOnly {
+                continue;
+            }
+            let Some(ls) = light.sample(surface.p, u) else {
+                continue;
+            };
+            let Some((f_cos, pb)) = bsdf.eval(ls.wi) else {
+                continue;
+            };
+            let contrib = beta * f_cos * ls.li_over_pdf;
+            if contrib == Vec3::ZERO {
+                continue;
+            }
+            let w = match (ls.mis_pdf, strategy) {
+                (Some(pl), RectStrategy::Mis) => power_heuristic(pl, pb),
+                _ => 1.0,
+            };
+            let origin = spawn_origin(&surface, ls.wi);
+            let skip = is_rect.then_some(index);
+            rays += 1;
+            if tracer.unoccluded(origin, ls.wi, ls.dist, skip) {
+                l += w * contrib;
+            }
+        }
+
+        // Continue the path along a BSDF sample.
+        let u_bsdf = sampler.next_2d();
+        let u_rr = sampler.next_1d();
+        let Some(bs) = bsdf.sample(u_bsdf) else { break };
+        beta *= bs.weight;
+        if depth >= RR_START_DEPTH {
+            let q = beta.max_element().min(1.0);
+            if u_rr >= q || q.is_nan() {
+                break;
+            }
+            beta /= q;
+        }
+        if beta == Vec3::ZERO {
+            break;
+        }
+        prev_bsdf_pdf = Some(bs.pdf);
+        ray = make_ray(spawn_origin(&surface, bs.wi), bs.wi, f32::INFINITY);
+    }
+    PathSample { radiance: l, hit: camera_hit, rays }
+}
+
+/// Surface information at the first hit of a camera ray (the AOVs).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PrimaryHit {
+    pub(crate) depth: f32,
+    pub(crate) normal: Vec3,
+    pub(crate) albedo: Vec3,
+    pub(crate) mesh_id: u32,
+}
+
+impl PrimaryHit {
+    /// What a pixel whose centre ray escapes stores.
+    pub(crate) const MISS: Self =
+        Self { depth: f32::INFINITY, normal: Vec3::ZERO, albedo: Vec3::ZERO, mesh_id: u32::MAX };
+}
+
+/// Traces the ray through the centre of `(x, y)` and reports the first hit.
+pub(crate) fn primary_hit(tracer: &SceneTracer<'_>, camera: &CameraRays, x: u32, y: u32) -> PrimaryHit {
+    let dir = camera.direction(glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
+    match tracer.closest(make_ray(camera.origin(), dir, f32::INFINITY)) {
+        None => PrimaryHit::MISS,
+        Some(Hit::Surface(s)) => {
+            PrimaryHit { depth: s.t, normal: s.ns, albedo: albedo(&s.material), mesh_id: s.mesh.unwrap_or(u32::MAX) }
+        }
+        Some(Hit::Light { t, index, front }) => {
+            let n = tracer.lights[index].normal();
+            PrimaryHit { depth: t, normal: if front { n } else { -n }, albedo: Vec3::ZERO, mesh_id: u32::MAX }
+        }
+    }
+}

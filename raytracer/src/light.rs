@@ -1,0 +1,294 @@
+//! Light sources prepared for sampling: next-event estimation and, for rect lights, ray
+//! intersection and the density needed for multiple importance sampling.
+//!
+//! Densities are per unit solid angle at the receiving point (pbrt-v4 §12.2). Point and
+//! (zero-diameter) sun lights are delta lights: they can only be reached by next-event
+//! estimation and need no MIS. A sun with a finite disk is sampled uniformly over its cone;
+//! BSDF-sampled rays never "see" the sun (escaped rays only pick up the environment), so the
+//! sun's contribution comes entirely from next-event estimation, which is unbiased on its own.
+
+use std::f32::consts::PI;
+
+use glam::{Vec2, Vec3};
+use obvhs::ray::Ray;
+
+use crate::{Light, RenderError, geometry::Frame, warp::uniform_cone};
+
+/// A [`Light`] with the quantities sampling needs precomputed.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum PreparedLight {
+    /// Parallelogram `corner + s u + t v`, s, t in [0, 1].
+    Rect {
+        corner: Vec3,
+        u: Vec3,
+        v: Vec3,
+        /// `u x v` (length = area) and `1 / |u x v|^2`.
+        uxv: Vec3,
+        inv_uxv2: f32,
+        /// Unit emitting normal.
+        n: Vec3,
+        area: f32,
+        radiance: Vec3,
+    },
+    Point {
+        position: Vec3,
+        intensity: Vec3,
+    },
+    Sun {
+        /// Unit direction *toward* the sun, and a frame around it.
+        frame: Frame,
+        /// `1 - cos(theta_max)` of the half-angle of the disk; 0 for a delta sun.
+        one_minus_cos_max: f32,
+        /// Radiance of the disk, or irradiance for a delta sun.
+        emission: Vec3,
+    },
+}
+
+/// A light sample seen from a receiving point.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LightSample {
+    /// Unit direction from the receiver toward the light.
+    pub(crate) wi: Vec3,
+    /// Distance to the sampled point (infinite for the sun): the shadow ray's extent.
+    pub(crate) dist: f32,
+    /// Incident radiance divided by the density: `L_i / pdf` (for delta lights, the
+    /// irradiance-like term that multiplies `f cos` directly).
+    pub(crate) li_over_pdf: Vec3,
+    /// Solid-angle density, for MIS; `None` for lights no BSDF ray can hit.
+    pub(crate) mis_pdf: Option<f32>,
+}
+
+/// Validates and prepares every light.
+pub(crate) fn prepare_lights(lights: &[Light]) -> Result<Vec<PreparedLight>, RenderError> {
+    lights.iter().enumerate().map(|(index, l)| prepare(l, index)).collect()
+}
+
+fn prepare(light: &Light, index: usize) -> Result<PreparedLight, RenderError> {
+    let bad = |reason: String| RenderError::InvalidLight { index, reason };
+    let check_emission = |name: &str, e: Vec3| {
+        if !e.is_finite() || e.min_element() < 0.0 {
+            Err(bad(format!("{name} must be finite and non-negative, got {e}")))
+        } else {
+            Ok(())
+        }
+    };
+    match *light {
+        Light::Rect { center, u, v, radiance } => {
+            check_emission("radiance", radiance)?;
+            if !(center.is_finite() && u.is_finite() && v.is_finite()) {
+                return Err(bad("rect light geometry is not finite".into()));
+            }
+            let uxv = u.cross(v);
+            let area = uxv.length();
+            if !(area > 0.0 && area.is_finite()) {
+                return Err(bad(format!("rect light is degenerate (u = {u}, v = {v})")));
+            }
+            Ok(PreparedLight::Rect {
+                corner: center - 0.5 * (u + v),
+                u,
+                v,
+                uxv,
+                inv_uxv2: 1.0 / (area * area),
+                n: uxv / area,
+                area,
+                radiance,
+            })
+        }
+        Light::Point { position, intensity } => {
+            check_emission("intensity", intensity)?;
+            if !position.is_finite() {
+                return Err(bad("point light position is not finite".into()));
+            }
+            Ok(PreparedLight::Point { position, intensity })
+        }
+        Light::Sun { direction, irradiance, angular_diameter_deg } => {
+            check_emission("irradiance", irradiance)?;
+            let to_sun = (-direction).try_normalize().filter(|d| d.is_finite());
+            let to_sun = to_sun.ok_or_else(|| bad(format!("sun direction is degenerate: {direction}")))?;
+            if !(angular_diameter_deg.is_finite() && (0.0..180.0).contains(&angular_diameter_deg)) {
+                return Err(bad(format!("sun angular_diameter_deg must be in [0, 180), got {angular_diameter_deg}")));
+            }
+            let theta_max = 0.5 * angular_diameter_deg.to_radians();
+            // 1 - cos(theta) = 2 sin^2(theta / 2), without cancellation for tiny disks.
+            let one_minus_cos_max = 2.0 * (0.5 * theta_max).sin().powi(2);
+            // A uniform disk of radiance L subtending half-angle theta_max gives, on a surface
+            // facing it, E = integral of L cos(theta) over the cone = L pi sin^2(theta_max),
+            // so L = E / (pi sin^2(theta_max)).
+            let sin2 = theta_max.sin().powi(2);
+            let emission = if one_minus_cos_max > 0.0 && sin2 > 0.0 { irradiance / (PI * sin2) } else { irradiance };
+            let one_minus_cos_max = if sin2 > 0.0 { one_minus_cos_max } else { 0.0 };
+            Ok(PreparedLight::Sun { frame: Frame::from_normal(to_sun), one_minus_cos_max, emission })
+        }
+    }
+}
+
+impl PreparedLight {
+    /// Samples the light as seen from `p`. `None` when it contributes nothing there (behind a
+    /// one-sided rect, zero distance).
+    pub(crate) fn sample(&self, p: Vec3, u: Vec2) -> Option<LightSample> {
+        match *self {
+            PreparedLight::Rect { corner, u: eu, v: ev, n, area, radiance, .. } => {
+                // Uniform area sampling, density 1 / A per unit area, converted to solid angle
+                // with dA = r^2 / |cos theta_l| dw (pbrt-v4 §4.2.3, §12.2.1):
+                // pdf_w = r^2 / (|cos theta_l| A).
+                let y = corner + u.x * eu + u.y * ev;
+                let d = y - p;
+                let dist2 = d.length_squared();
+                if dist2 == 0.0 || !dist2.is_finite() {
+                    return None;
+                }
+                let dist = dist2.sqrt();
+                let wi = d / dist;
+                let cos_l = -wi.dot(n);
+                if cos_l <= 0.0 {
+                    return None; // Receiver behind the emitting side.
+                }
+                let pdf = dist2 / (cos_l * area);
+                Some(LightSample { wi, dist, li_over_pdf: radiance / pdf, mis_pdf: Some(pdf) })
+            }
+            PreparedLight::Point { position, intensity } => {
+                // Delta light: L_i integrates to I / r^2 along the one direction.
+                let d = position - p;
+                let dist2 = d.length_squared();
+                if dist2 == 0.0 || !dist2.is_finite() {
+                    return None;
+                }
+                let dist = dist2.sqrt();
+                Some(LightSample { wi: d / dist, dist, li_over_pdf: intensity / dist2, mis_pdf: None })
+            }
+            PreparedLight::Sun { frame, one_minus_cos_max, emission } => {
+                if one_minus_cos_max == 0.0 {
+                    let wi = frame.n;
+                    return Some(LightSample { wi, dist: f32::INFINITY, li_over_pdf: emission, mis_pdf: None });
+                }
+                // Uniform over the cone: pdf = 1 / (2 pi (1 - cos theta_max)).
+                let wi = frame.to_world(uniform_cone(u, one_minus_cos_max)).normalize();
+                let inv_pdf = 2.0 * PI * one_minus_cos_max;
+                Some(LightSample { wi, dist: f32::INFINITY, li_over_pdf: emission * inv_pdf, mis_pdf: None })
+            }
+        }
+    }
+
+    /// Intersection of `ray` with a rect light: `(t, hit the emitting side)`. Other lights
+    /// have no surface and never intersect.
+    pub(crate) fn intersect(&self, ray: &Ray) -> Option<(f32, bool)> {
+        let PreparedLight::Rect { corner, u, v, uxv, inv_uxv2, n, .. } = *self else {
+            return None;
+        };
+        let o = Vec3::from(ray.origin);
+        let d = Vec3::from(ray.direction);
+        let denom = d.dot(n);
+        if denom == 0.0 {
+            return None;
+        }
+        let t = (corner - o).dot(n) / denom;
+        if !(t > ray.tmin && t < ray.tmax) {
+            return None;
+        }
+        // Parallelogram coordinates of q = p - corner = s u + t v, by Cramer's rule in the
+        // plane: s = ((q x v) . N) / |N|^2, t = ((u x q) . N) / |N|^2 with N = u x v.
+        let q = o + t * d - corner;
+        let s = q.cross(v).dot(uxv) * inv_uxv2;
+        let r = u.cross(q).dot(uxv) * inv_uxv2;
+        if (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&r) { Some((t, denom < 0.0)) } else { None }
+    }
+
+    /// Solid-angle density with which [`PreparedLight::sample`] would pick the point at
+    /// distance `t` along unit `wi` on this rect (see the conversion in `sample`).
+    pub(crate) fn pdf(&self, wi: Vec3, t: f32) -> f32 {
+        match *self {
+            PreparedLight::Rect { n, area, .. } => {
+                let cos_l = (-wi.dot(n)).abs();
+                if cos_l == 0.0 { 0.0 } else { t * t / (cos_l * area) }
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// True for rect lights, the only lights with a surface (and MIS).
+    pub(crate) fn is_rect(&self) -> bool {
+        matches!(self, PreparedLight::Rect { .. })
+    }
+
+    /// Emitted radiance of a rect's emitting side.
+    pub(crate) fn radiance(&self) -> Vec3 {
+        match *self {
+            PreparedLight::Rect { radiance, .. } => radiance,
+            _ => Vec3::ZERO,
+        }
+    }
+
+    /// Unit emitting normal of a rect (zero for other lights).
+    pub(crate) fn normal(&self) -> Vec3 {
+        match *self {
+            PreparedLight::Rect { n, .. } => n,
+            _ => Vec3::ZERO,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::make_ray;
+
+    fn rect() -> PreparedLight {
+        // 2 x 1 rect at y = 1 facing down (u x v = x x z... = -y).
+        let l = Light::Rect {
+            center: Vec3::Y,
+            u: Vec3::new(2.0, 0.0, 0.0),
+            v: Vec3::new(0.0, 0.0, 1.0),
+            radiance: Vec3::splat(3.0),
+        };
+        prepare(&l, 0).unwrap()
+    }
+
+    #[test]
+    fn rect_sample_density_matches_pdf_and_intersection() {
+        let light = rect();
+        assert!((light.normal() - Vec3::NEG_Y).length() < 1e-6);
+        let p = Vec3::new(0.3, 0.0, 0.2);
+        let s = light.sample(p, Vec2::new(0.25, 0.75)).unwrap();
+        let (t, front) = light.intersect(&make_ray(p, s.wi, f32::INFINITY)).unwrap();
+        assert!(front);
+        assert!((t - s.dist).abs() < 1e-5);
+        let pdf = light.pdf(s.wi, t);
+        assert!((pdf - s.mis_pdf.unwrap()).abs() < 1e-4 * pdf);
+        // From above, the back side is hit and nothing is sampled.
+        let above = Vec3::new(0.0, 2.0, 0.0);
+        assert!(light.sample(above, Vec2::splat(0.5)).is_none());
+        assert_eq!(light.intersect(&make_ray(above, Vec3::NEG_Y, f32::INFINITY)).map(|h| h.1), Some(false));
+        // Outside the parallelogram.
+        assert!(light.intersect(&make_ray(Vec3::new(1.1, 0.0, 0.0), Vec3::Y, f32::INFINITY)).is_none());
+    }
+
+    #[test]
+    fn sun_cone_radiance_integrates_to_irradiance() {
+        let l = Light::Sun { direction: Vec3::NEG_Y, irradiance: Vec3::splat(2.0), angular_diameter_deg: 10.0 };
+        let sun = prepare(&l, 0).unwrap();
+        // E = mean over samples of L cos / pdf on a surface facing the sun.
+        let mut e = 0.0;
+        let n = 32;
+        for i in 0..n * n {
+            let u = Vec2::new(((i % n) as f32 + 0.5) / n as f32, ((i / n) as f32 + 0.5) / n as f32);
+            let s = sun.sample(Vec3::ZERO, u).unwrap();
+            e += s.li_over_pdf.x * s.wi.y;
+        }
+        e /= (n * n) as f32;
+        assert!((e - 2.0).abs() < 2e-3, "{e}");
+    }
+
+    #[test]
+    fn bad_lights_are_rejected() {
+        let bad = [
+            Light::Rect { center: Vec3::ZERO, u: Vec3::X, v: Vec3::X, radiance: Vec3::ONE },
+            Light::Point { position: Vec3::ZERO, intensity: Vec3::new(-1.0, 0.0, 0.0) },
+            Light::Sun { direction: Vec3::ZERO, irradiance: Vec3::ONE, angular_diameter_deg: 0.5 },
+            Light::Sun { direction: Vec3::Y, irradiance: Vec3::ONE, angular_diameter_deg: f32::NAN },
+        ];
+        for (i, l) in bad.iter().enumerate() {
+            let err = prepare_lights(&[Light::Point { position: Vec3::Y, intensity: Vec3::ONE }, *l]).unwrap_err();
+            assert!(err.to_string().contains("light #1"), "{i}: {err}");
+        }
+    }
+}

@@ -1,0 +1,74 @@
+//! Crash-safe file replacement: write a temporary file in the destination folder, flush it
+//! to disk, then rename it over the destination. Renames within one file system are atomic
+//! on POSIX (`rename(2)`) and replace the target on Windows (`MoveFileExW` with
+//! `MOVEFILE_REPLACE_EXISTING`, what `std::fs::rename` uses), so readers see either the old
+//! frame or the complete new one, never a half-written file.
+
+use std::{
+    fs::{self, OpenOptions},
+    io::Write,
+    path::{Path, PathBuf},
+    sync::atomic::{AtomicU64, Ordering},
+};
+
+use crate::RenderError;
+
+/// Distinguishes temporary files of concurrent writes within one process.
+static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// Writes `bytes` to `path` atomically (see the module docs).
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), RenderError> {
+    let tmp = temp_path(path)?;
+    let result = (|| {
+        let mut file = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()
+    })();
+    if let Err(e) = result {
+        let _ = fs::remove_file(&tmp);
+        return Err(RenderError::io(&tmp, e));
+    }
+    if let Err(e) = fs::rename(&tmp, path) {
+        let _ = fs::remove_file(&tmp);
+        return Err(RenderError::io(path, e));
+    }
+    Ok(())
+}
+
+/// `<dir>/.<name>.<pid>.<n>.tmp` next to `path`.
+fn temp_path(path: &Path) -> Result<PathBuf, RenderError> {
+    let Some(name) = path.file_name() else {
+        return Err(RenderError::io(
+            path,
+            std::io::Error::new(std::io::ErrorKind::InvalidInput, "path has no file name"),
+        ));
+    };
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(".{}.{n}.tmp", std::process::id()));
+    Ok(path.with_file_name(tmp_name))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn replaces_and_leaves_no_temp_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("frame.bin");
+        write_atomically(&path, b"old").unwrap();
+        write_atomically(&path, b"new").unwrap();
+        assert_eq!(fs::read(&path).unwrap(), b"new");
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn missing_folder_names_the_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("no/such/dir/frame.bin");
+        let err = write_atomically(&path, b"x").unwrap_err();
+        assert!(err.to_string().contains("frame.bin"), "{err}");
+    }
+}

@@ -1,0 +1,339 @@
+//! OpenEXR output: one part holding the beauty and every AOV as channels.
+//!
+//! Channels (names as Nuke/Houdini/Blender read them, dot-separated "layer.channel"):
+//!
+//! | channel | type | content |
+//! |---|---|---|
+//! | `R`, `G`, `B`, `A` | f16 or f32 ([`PixelType`]) | linear beauty radiance, alpha |
+//! | `Z` | f32 | distance along the centre camera ray; `+inf` on a miss |
+//! | `N.X`, `N.Y`, `N.Z` | f16 | world-space shading normal |
+//! | `albedo.R`, `albedo.G`, `albedo.B` | f16 | material albedo |
+//! | `id.mesh` | u32 | mesh index, `u32::MAX` (0xffffffff) on a miss/ground/light |
+//!
+//! `id.mesh` is stored as OpenEXR `UINT` rather than float so indices stay exact at any scene
+//! size (f32 is exact only up to 2^24) and nobody filters them.
+//!
+//! Reproducibility: the file is encoded single-threaded (`non_parallel`, which also avoids
+//! the per-write thread pool of the `exr` crate), carries no timestamp, and its header
+//! attributes are put in name order afterwards (see `canonicalise_header`), so identical
+//! films and options give identical bytes.
+
+use std::{io::Cursor, path::Path};
+
+use ::exr::{
+    meta::header::standard_names,
+    prelude::{
+        AnyChannel, AnyChannels, AttributeValue, Compression as ExrCompression, Encoding, FlatSamples, Image, Layer,
+        LayerAttributes, LineOrder, SmallVec, Text, WritableImage, f16,
+    },
+};
+
+use crate::{Film, RenderError, output::atomic::write_atomically};
+
+/// Storage type of the beauty channels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PixelType {
+    /// 16-bit half float (the usual choice for beauty).
+    #[default]
+    Half,
+    /// 32-bit float.
+    Float,
+}
+
+/// Pixel data compression.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Compression {
+    /// Uncompressed.
+    None,
+    /// Run-length encoding (lossless, fast, weak).
+    Rle,
+    /// zlib over blocks of 16 scanlines, `ZIP_COMPRESSION` (lossless; the default).
+    #[default]
+    Zip,
+    /// Wavelet (lossless, good on noisy images).
+    Piz,
+    /// f32 rounded to 24 bits then zlib (lossy for f32 channels, lossless for f16/u32).
+    Pxr24,
+}
+
+/// How [`write_exr`] encodes a film.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct ExrOptions {
+    /// Storage of `R`, `G`, `B`, `A` (the AOV channels have fixed types, see the module docs).
+    pub pixel_type: PixelType,
+    /// Compression of every channel.
+    pub compression: Compression,
+    /// Extra header attributes, each stored as an OpenEXR `string` attribute (job name,
+    /// frame, spp, seed, kinetrace version...). Names and values must be Latin-1; names must
+    /// be non-empty, at most 255 bytes and not a standard attribute name.
+    pub attributes: Vec<(String, String)>,
+}
+
+/// Writes `film` to `path` as a single-part scanline OpenEXR file, atomically (temporary
+/// sibling file + rename).
+pub fn write_exr(path: &Path, film: &Film, options: &ExrOptions) -> Result<(), RenderError> {
+    let bytes = encode_exr(film, options).map_err(|e| match e {
+        EncodeError::Exr(source) => RenderError::Exr { path: path.to_path_buf(), source },
+        EncodeError::Render(e) => e,
+    })?;
+    write_atomically(path, &bytes)
+}
+
+enum EncodeError {
+    Exr(::exr::error::Error),
+    Render(RenderError),
+}
+
+impl From<RenderError> for EncodeError {
+    fn from(e: RenderError) -> Self {
+        Self::Render(e)
+    }
+}
+
+/// Encodes `film` into the bytes of an EXR file.
+fn encode_exr(film: &Film, options: &ExrOptions) -> Result<Vec<u8>, EncodeError> {
+    film.validate()?;
+    let size = (film.width as usize, film.height as usize);
+
+    // f16 saturates at 65504; clamp so very bright pixels stay finite instead of +inf.
+    let half = |v: f32| f16::from_f32(v.clamp(-65504.0, 65504.0));
+    let beauty = |c: usize| match options.pixel_type {
+        PixelType::Half => FlatSamples::F16(film.beauty.iter().map(|p| half(p[c])).collect()),
+        PixelType::Float => FlatSamples::F32(film.beauty.iter().map(|p| p[c]).collect()),
+    };
+    let half3 = |v: &[[f32; 3]], c: usize| FlatSamples::F16(v.iter().map(|p| half(p[c])).collect());
+
+    let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::from_vec(vec![
+        AnyChannel::new("R", beauty(0)),
+        AnyChannel::new("G", beauty(1)),
+        AnyChannel::new("B", beauty(2)),
+        AnyChannel::new("A", beauty(3)),
+        AnyChannel::new("Z", FlatSamples::F32(film.depth.clone())),
+        AnyChannel::new("N.X", half3(&film.normal, 0)),
+        AnyChannel::new("N.Y", half3(&film.normal, 1)),
+        AnyChannel::new("N.Z", half3(&film.normal, 2)),
+        AnyChannel::new("albedo.R", half3(&film.albedo, 0)),
+        AnyChannel::new("albedo.G", half3(&film.albedo, 1)),
+        AnyChannel::new("albedo.B", half3(&film.albedo, 2)),
+        AnyChannel::new("id.mesh", FlatSamples::U32(film.mesh_id.clone())),
+    ]);
+
+    let mut attributes = LayerAttributes { software_name: Some(Text::from("kinetrace")), ..LayerAttributes::default() };
+    for (key, value) in &options.attributes {
+        let (k, v) = text_attribute(key, value)?;
+        if attributes.other.insert(k, AttributeValue::Text(v)).is_some() {
+            return Err(
+                RenderError::InvalidAttribute { key: key.clone(), reason: "given more than once".into() }.into()
+            );
+        }
+    }
+
+    let compression = match options.compression {
+        Compression::None => ExrCompression::Uncompressed,
+        Compression::Rle => ExrCompression::RLE,
+        Compression::Zip => ExrCompression::ZIP16,
+        Compression::Piz => ExrCompression::PIZ,
+        Compression::Pxr24 => ExrCompression::PXR24,
+    };
+    let encoding = Encoding { compression, blocks: ::exr::image::Blocks::ScanLines, line_order: LineOrder::Increasing };
+    let layer = Layer::new(size, attributes, encoding, AnyChannels::sort(channels));
+    let image = Image::from_layer(layer);
+
+    let mut cursor = Cursor::new(Vec::new());
+    image.write().non_parallel().to_buffered(&mut cursor).map_err(EncodeError::Exr)?;
+    let mut bytes = cursor.into_inner();
+    canonicalise_header(&mut bytes)
+        .map_err(|reason| EncodeError::Render(RenderError::InvalidFilm { reason: format!("internal: {reason}") }))?;
+    Ok(bytes)
+}
+
+/// Converts one user attribute, rejecting what OpenEXR cannot store.
+fn text_attribute(key: &str, value: &str) -> Result<(Text, Text), RenderError> {
+    let bad = |reason: &str| RenderError::InvalidAttribute { key: key.into(), reason: reason.into() };
+    if key.is_empty() || key.len() > 255 {
+        return Err(bad("name must be 1 to 255 bytes long"));
+    }
+    if key.contains('\0') || value.contains('\0') {
+        return Err(bad("name and value must not contain NUL"));
+    }
+    if standard_names::ALL.contains(&key.as_bytes()) {
+        return Err(bad("is a standard OpenEXR attribute name"));
+    }
+    let k = Text::new_or_none(key).ok_or_else(|| bad("name is not Latin-1 text"))?;
+    let v = Text::new_or_none(value).ok_or_else(|| bad("value is not Latin-1 text"))?;
+    Ok((k, v))
+}
+
+/// Sorts the header attributes of a single-part EXR file by name, in place.
+///
+/// The `exr` crate keeps custom attributes in a `std::collections::HashMap` whose iteration
+/// order is randomised per map, so without this two writes of the same film could differ in
+/// attribute order. The header is `magic (4) | version+flags (4) | attributes | 0`, each
+/// attribute `name\0 type\0 size:i32le value[size]` (OpenEXR file layout, "Header"). Sorting
+/// permutes attributes without changing the header's length, so the offset table and chunk
+/// offsets that follow stay valid. (OpenEXR's own library also writes attributes in name
+/// order, from a `std::map`.)
+fn canonicalise_header(bytes: &mut [u8]) -> Result<(), String> {
+    if bytes.len() < 8 || bytes[..4] != [0x76, 0x2f, 0x31, 0x01] {
+        return Err("not an exr file".into());
+    }
+    let flags = u32::from_le_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]);
+    if flags & (1 << 12) != 0 || flags & (1 << 11) != 0 {
+        return Err("multi-part or deep file".into());
+    }
+    let start = 8;
+    let mut pos = start;
+    let mut attrs: Vec<(usize, usize)> = Vec::new(); // (start, end) of each attribute
+    let cstr_end = |from: usize| -> Result<usize, String> {
+        bytes[from..].iter().position(|&b| b == 0).map(|i| from + i).ok_or("unterminated string".into())
+    };
+    loop {
+        if pos >= bytes.len() {
+            return Err("truncated header".into());
+        }
+        if bytes[pos] == 0 {
+            break; // End of header.
+        }
+        let name_end = cstr_end(pos)?;
+        let type_end = cstr_end(name_end + 1)?;
+        let size_at = type_end + 1;
+        let size_bytes = bytes.get(size_at..size_at + 4).ok_or("truncated attribute size")?;
+        let size = i32::from_le_bytes([size_bytes[0], size_bytes[1], size_bytes[2], size_bytes[3]]);
+        let size = usize::try_from(size).map_err(|_| "negative attribute size")?;
+        let end = size_at + 4 + size;
+        if end > bytes.len() {
+            return Err("truncated attribute value".into());
+        }
+        attrs.push((pos, end));
+        pos = end;
+    }
+    let header_end = pos;
+    let mut sorted: Vec<&[u8]> = attrs.iter().map(|&(s, e)| &bytes[s..e]).collect();
+    // Names are unique, so comparing whole attributes orders them by name (the name is
+    // followed by its terminating NUL, which sorts before any character).
+    sorted.sort_unstable();
+    let rebuilt: Vec<u8> = sorted.concat();
+    debug_assert_eq!(rebuilt.len(), header_end - start);
+    bytes[start..header_end].copy_from_slice(&rebuilt);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ::exr::prelude::{ReadChannels, ReadLayers, read};
+
+    fn film() -> Film {
+        let mut f = Film::new(5, 3);
+        for i in 0..f.pixel_count() {
+            let x = i as f32;
+            f.beauty[i] = [0.1 * x, 0.5 + x, 1000.0 * x, 0.25];
+            f.depth[i] = if i == 2 { f32::INFINITY } else { 1.5 + x };
+            f.normal[i] = [0.0, 1.0, -0.5];
+            f.albedo[i] = [0.2, 0.4, 0.8];
+            f.mesh_id[i] = if i % 2 == 0 { u32::MAX } else { i as u32 };
+        }
+        f
+    }
+
+    fn options(pixel_type: PixelType, compression: Compression) -> ExrOptions {
+        ExrOptions {
+            pixel_type,
+            compression,
+            attributes: (0..6).map(|i| (format!("kinetrace.key{i}"), format!("value {i}"))).collect(),
+        }
+    }
+
+    fn read_back(path: &Path) -> ::exr::image::FlatImage {
+        read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .all_layers()
+            .all_attributes()
+            .from_file(path)
+            .unwrap()
+    }
+
+    #[test]
+    fn round_trip_every_compression() {
+        let dir = tempfile::tempdir().unwrap();
+        let film = film();
+        for pixel_type in [PixelType::Half, PixelType::Float] {
+            for compression in
+                [Compression::None, Compression::Rle, Compression::Zip, Compression::Piz, Compression::Pxr24]
+            {
+                let path = dir.path().join(format!("f_{pixel_type:?}_{compression:?}.exr"));
+                write_exr(&path, &film, &options(pixel_type, compression)).unwrap();
+                let img = read_back(&path);
+                let layer = &img.layer_data[0];
+                assert_eq!(layer.size.0, 5);
+                assert_eq!(layer.size.1, 3);
+                let names: Vec<String> = layer.channel_data.list.iter().map(|c| c.name.to_string()).collect();
+                for want in
+                    ["R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "albedo.R", "albedo.G", "albedo.B", "id.mesh"]
+                {
+                    assert!(names.iter().any(|n| n == want), "{want} missing from {names:?}");
+                }
+                let chan = |name: &str| {
+                    &layer.channel_data.list.iter().find(|c| c.name.to_string() == name).unwrap().sample_data
+                };
+                let r: Vec<f32> = chan("B").values_as_f32().collect();
+                for (i, v) in r.iter().enumerate() {
+                    let want = film.beauty[i][2];
+                    match pixel_type {
+                        PixelType::Float => assert_eq!(*v, want),
+                        // f16 has an 11-bit significand: relative error <= 2^-11.
+                        PixelType::Half => {
+                            assert!((v - want).abs() <= want.abs() * 1e-3 + 1e-6, "{v} {want}")
+                        }
+                    }
+                }
+                let z: Vec<f32> = chan("Z").values_as_f32().collect();
+                if compression != Compression::Pxr24 {
+                    assert_eq!(z, film.depth);
+                } else {
+                    assert!(z[2].is_infinite() && (z[1] - film.depth[1]).abs() < 1e-3);
+                }
+                let FlatSamples::U32(ids) = chan("id.mesh") else { panic!("id.mesh is not u32") };
+                assert_eq!(ids, &film.mesh_id);
+                let ny: Vec<f32> = chan("N.Y").values_as_f32().collect();
+                assert!(ny.iter().all(|&v| v == 1.0));
+                let attrs = &layer.attributes;
+                assert_eq!(attrs.software_name.as_ref().map(|t| t.to_string()).as_deref(), Some("kinetrace"));
+                for i in 0..6 {
+                    let v = attrs.other.get(&Text::from(format!("kinetrace.key{i}").as_str()));
+                    assert!(
+                        matches!(v, Some(AttributeValue::Text(t)) if t.to_string() == format!("value {i}")),
+                        "{v:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn identical_input_gives_identical_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a.exr"), dir.path().join("b.exr"));
+        let opts = options(PixelType::Half, Compression::Zip);
+        write_exr(&a, &film(), &opts).unwrap();
+        write_exr(&b, &film(), &opts).unwrap();
+        assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+    }
+
+    #[test]
+    fn bad_attributes_and_paths_are_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.exr");
+        for key in ["", "compression", "software", "snow\u{2603}"] {
+            let opts = ExrOptions { attributes: vec![(key.into(), "v".into())], ..ExrOptions::default() };
+            let err = write_exr(&path, &film(), &opts).unwrap_err();
+            assert!(matches!(err, RenderError::InvalidAttribute { .. }), "{key}: {err}");
+        }
+        let missing = dir.path().join("missing/x.exr");
+        let err = write_exr(&missing, &film(), &ExrOptions::default()).unwrap_err();
+        assert!(err.to_string().contains("x.exr"), "{err}");
+        assert!(!path.exists());
+    }
+}

@@ -1,0 +1,165 @@
+//! Frame rendering: tiles in parallel, pixels and samples in a fixed order.
+//!
+//! The image is cut into 16x16 tiles rendered with rayon on whatever pool is current (the
+//! caller picks the thread count with `ThreadPool::install`). Each pixel's samples are
+//! drawn, traced and summed inside one task in sample-index order, and tiles are collected in
+//! tile order and then scattered into the film, so no floating-point sum ever depends on
+//! scheduling: the film is bit-identical for any thread count.
+
+use glam::{DVec3, Vec2};
+use rayon::prelude::*;
+
+use crate::{
+    Camera, Film, RenderError, RenderSettings, RenderStats, Scene, SceneAccel,
+    camera::CameraRays,
+    integrator::{PrimaryHit, RectStrategy, primary_hit, trace_path},
+    sampler::PixelSampler,
+    tracer::SceneTracer,
+};
+
+/// Tile edge length in pixels.
+const TILE: u32 = 16;
+
+/// Renders `scene` (whose triangles `accel` was built from) through `camera`.
+///
+/// Validates the settings, camera, materials, lights, ground and environment first and
+/// returns an error naming what is wrong instead of rendering garbage.
+pub fn render(
+    scene: &Scene,
+    accel: &SceneAccel,
+    camera: &Camera,
+    settings: &RenderSettings,
+) -> Result<Film, RenderError> {
+    render_with_strategy(scene, accel, camera, settings, RectStrategy::Mis)
+}
+
+/// One pixel's results.
+#[derive(Debug, Clone, Copy)]
+struct PixelOut {
+    beauty: [f32; 4],
+    primary: PrimaryHit,
+}
+
+/// One tile's results, pixels row-major within the tile.
+struct TileOut {
+    x0: u32,
+    y0: u32,
+    w: u32,
+    pixels: Vec<PixelOut>,
+    stats: RenderStats,
+}
+
+/// [`render`] with a choice of rect-light strategy (tests compare them).
+pub(crate) fn render_with_strategy(
+    scene: &Scene,
+    accel: &SceneAccel,
+    camera: &Camera,
+    settings: &RenderSettings,
+    strategy: RectStrategy,
+) -> Result<Film, RenderError> {
+    settings.validate()?;
+    let cam = CameraRays::new(camera, settings.width, settings.height)?;
+    let tracer = SceneTracer::new(scene, accel)?;
+
+    let tiles_x = settings.width.div_ceil(TILE);
+    let tiles_y = settings.height.div_ceil(TILE);
+    let tiles: Vec<(u32, u32)> =
+        (0..tiles_y).flat_map(|ty| (0..tiles_x).map(move |tx| (tx * TILE, ty * TILE))).collect();
+
+    let start = std::time::Instant::now();
+    let outs: Vec<TileOut> =
+        tiles.par_iter().map(|&(x0, y0)| render_tile(&tracer, &cam, settings, strategy, x0, y0)).collect();
+
+    let mut film = Film::new(settings.width, settings.height);
+    for tile in outs {
+        for (i, px) in tile.pixels.iter().enumerate() {
+            let x = tile.x0 + i as u32 % tile.w;
+            let y = tile.y0 + i as u32 / tile.w;
+            let idx = film.index(x, y);
+            film.beauty[idx] = px.beauty;
+            film.depth[idx] = px.primary.depth;
+            film.normal[idx] = px.primary.normal.to_array();
+            film.albedo[idx] = px.primary.albedo.to_array();
+            film.mesh_id[idx] = px.primary.mesh_id;
+        }
+        film.stats.camera_rays += tile.stats.camera_rays;
+        film.stats.total_rays += tile.stats.total_rays;
+        film.stats.nonfinite_samples += tile.stats.nonfinite_samples;
+    }
+    tracing::debug!(
+        width = settings.width,
+        height = settings.height,
+        spp = settings.spp,
+        rays = film.stats.total_rays,
+        nonfinite = film.stats.nonfinite_samples,
+        ms = start.elapsed().as_secs_f64() * 1e3,
+        "rendered frame"
+    );
+    if film.stats.nonfinite_samples > 0 {
+        tracing::warn!(count = film.stats.nonfinite_samples, "dropped non-finite samples");
+    }
+    Ok(film)
+}
+
+fn render_tile(
+    tracer: &SceneTracer<'_>,
+    cam: &CameraRays,
+    settings: &RenderSettings,
+    strategy: RectStrategy,
+    x0: u32,
+    y0: u32,
+) -> TileOut {
+    let x1 = (x0 + TILE).min(settings.width);
+    let y1 = (y0 + TILE).min(settings.height);
+    let mut stats = RenderStats::default();
+    let mut pixels = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            pixels.push(render_pixel(tracer, cam, settings, strategy, x, y, &mut stats));
+        }
+    }
+    TileOut { x0, y0, w: x1 - x0, pixels, stats }
+}
+
+fn render_pixel(
+    tracer: &SceneTracer<'_>,
+    cam: &CameraRays,
+    settings: &RenderSettings,
+    strategy: RectStrategy,
+    x: u32,
+    y: u32,
+    stats: &mut RenderStats,
+) -> PixelOut {
+    let mut sampler = PixelSampler::new(settings.seed, settings.frame, x, y);
+    // f64 accumulation in sample order: deterministic and free of f32 round-off build-up at
+    // high sample counts.
+    let mut sum = DVec3::ZERO;
+    let mut finite = 0u32;
+    let mut hits = 0u32;
+    for i in 0..settings.spp {
+        sampler.start_sample(i);
+        // Box filter: a uniform position inside the pixel.
+        let jitter = sampler.next_2d();
+        let raster = Vec2::new(x as f32 + jitter.x, y as f32 + jitter.y);
+        let dir = cam.direction(raster);
+        let s = trace_path(tracer, cam.origin(), dir, settings.max_depth, strategy, &mut sampler);
+        stats.total_rays += s.rays;
+        hits += u32::from(s.hit);
+        if s.radiance.is_finite() {
+            sum += s.radiance.as_dvec3();
+            finite += 1;
+        } else {
+            stats.nonfinite_samples += 1;
+        }
+    }
+    let mean = if finite > 0 { sum / f64::from(finite) } else { DVec3::ZERO };
+    let alpha = f64::from(hits) / f64::from(settings.spp);
+    let primary = primary_hit(tracer, cam, x, y);
+    stats.camera_rays += u64::from(settings.spp) + 1;
+    stats.total_rays += 1;
+    PixelOut { beauty: [mean.x as f32, mean.y as f32, mean.z as f32, alpha as f32], primary }
+}
+
+#[cfg(test)]
+#[path = "render_tests.rs"]
+mod tests;

@@ -1,0 +1,151 @@
+//! Ray queries against the whole scene: the triangle BVH, the analytic ground plane and the
+//! rect lights (which are opaque, one-sided emitters: black from behind, and they block
+//! shadow rays toward other lights).
+
+use glam::Vec3;
+use obvhs::ray::Ray;
+
+use crate::{
+    GroundPlane, Material, RenderError, Scene, SceneAccel,
+    geometry::{make_ray, offset_ray_origin},
+    light::PreparedLight,
+    material::validate_materials,
+};
+
+/// A validated scene ready for ray queries.
+pub(crate) struct SceneTracer<'a> {
+    accel: &'a SceneAccel,
+    materials: &'a [Material],
+    ground: Option<GroundPlane>,
+    pub(crate) lights: Vec<PreparedLight>,
+    pub(crate) environment: Vec3,
+}
+
+/// What a ray hit first.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Hit {
+    /// A reflecting surface (mesh triangle or ground).
+    Surface(Surface),
+    /// Rect light `index`; `front` when the emitting side was hit.
+    Light { t: f32, index: usize, front: bool },
+}
+
+/// A reflecting surface point, normals already turned toward the incoming ray.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Surface {
+    pub(crate) t: f32,
+    pub(crate) p: Vec3,
+    /// Unit geometric normal on the incoming side.
+    pub(crate) ng: Vec3,
+    /// Unit shading normal on the incoming side (equal to `ng` without vertex normals).
+    pub(crate) ns: Vec3,
+    pub(crate) material: Material,
+    /// Mesh index; `None` for the ground.
+    pub(crate) mesh: Option<u32>,
+}
+
+impl<'a> SceneTracer<'a> {
+    /// Validates everything of `scene` that [`SceneAccel::build`] did not (materials, lights,
+    /// ground, environment) and checks that `accel` fits it.
+    pub(crate) fn new(scene: &'a Scene, accel: &'a SceneAccel) -> Result<Self, RenderError> {
+        validate_materials(&scene.materials)?;
+        if let Some(m) = accel.max_material()
+            && m as usize >= scene.materials.len()
+        {
+            return Err(RenderError::AccelMismatch {
+                reason: format!("triangles use material {m} but the scene has {} materials", scene.materials.len()),
+            });
+        }
+        let lights = crate::light::prepare_lights(&scene.lights)?;
+        if let Some(g) = scene.ground {
+            let ok = g.height.is_finite()
+                && g.albedo.is_finite()
+                && g.albedo.min_element() >= 0.0
+                && g.albedo.max_element() <= 1.0;
+            if !ok {
+                return Err(RenderError::scene(format!(
+                    "ground plane needs a finite height and an albedo in [0, 1], got {g:?}"
+                )));
+            }
+        }
+        let crate::Environment::Constant(environment) = scene.environment;
+        if !environment.is_finite() || environment.min_element() < 0.0 {
+            return Err(RenderError::scene(format!(
+                "environment radiance must be finite and non-negative, got {environment}"
+            )));
+        }
+        Ok(Self { accel, materials: &scene.materials, ground: scene.ground, lights, environment })
+    }
+
+    /// The first thing `ray` hits, if any.
+    pub(crate) fn closest(&self, ray: Ray) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        let mut tmax = ray.tmax;
+        // The analytic primitives go first so the BVH traversal starts with a short ray.
+        if let Some(t) = self.ground.and_then(|g| ground_t(g.height, &ray, tmax)) {
+            tmax = t;
+            best = Some(self.ground_surface(&ray, t));
+        }
+        for (index, light) in self.lights.iter().enumerate() {
+            let r = Ray { tmax, ..ray };
+            if let Some((t, front)) = light.intersect(&r) {
+                tmax = t;
+                best = Some(Hit::Light { t, index, front });
+            }
+        }
+        if let Some(h) = self.accel.intersect(Ray { tmax, ..ray }) {
+            let s = self.accel.surface(&ray, h);
+            let d = Vec3::from(ray.direction);
+            // Two-sided: face the geometric normal toward the ray, then put the shading
+            // normal on the same side (pbrt-v4 §3.9.4 `FaceForward`).
+            let ng = if s.ng.dot(d) > 0.0 { -s.ng } else { s.ng };
+            let ns = s.ns.map_or(ng, |n| if n.dot(ng) < 0.0 { -n } else { n });
+            // Slots always carry a material checked against `materials` in `new`.
+            let material = self.materials[s.material as usize];
+            best = Some(Hit::Surface(Surface { t: h.t, p: s.p, ng, ns, material, mesh: Some(s.mesh) }));
+        }
+        best
+    }
+
+    /// True when nothing blocks the segment from `origin` along unit `dir` up to `dist`,
+    /// ignoring rect light `skip` (the light being sampled).
+    pub(crate) fn unoccluded(&self, origin: Vec3, dir: Vec3, dist: f32, skip: Option<usize>) -> bool {
+        // Stop just short of the sampled point so the light's own surface does not count.
+        let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
+        let ray = make_ray(origin, dir, tmax);
+        if self.ground.is_some_and(|g| ground_t(g.height, &ray, tmax).is_some()) {
+            return false;
+        }
+        for (i, light) in self.lights.iter().enumerate() {
+            if Some(i) != skip && light.intersect(&ray).is_some() {
+                return false;
+            }
+        }
+        !self.accel.occluded(ray)
+    }
+
+    fn ground_surface(&self, ray: &Ray, t: f32) -> Hit {
+        let g = self.ground.unwrap_or(GroundPlane { height: 0.0, albedo: Vec3::ZERO });
+        let o = Vec3::from(ray.origin);
+        let d = Vec3::from(ray.direction);
+        let mut p = o + t * d;
+        p.y = g.height; // Exactly on the plane; the offset below then clears it.
+        let n = if d.y > 0.0 { Vec3::NEG_Y } else { Vec3::Y };
+        Hit::Surface(Surface { t, p, ng: n, ns: n, material: Material::Diffuse { albedo: g.albedo }, mesh: None })
+    }
+}
+
+/// Ray parameter of the plane `y = height` in `(tmin, tmax)`.
+fn ground_t(height: f32, ray: &Ray, tmax: f32) -> Option<f32> {
+    if ray.direction.y == 0.0 {
+        return None;
+    }
+    let t = (height - ray.origin.y) / ray.direction.y;
+    (t > ray.tmin && t < tmax).then_some(t)
+}
+
+/// Origin for a ray leaving `s` along `dir` (on the side of `s.ng` or below it).
+pub(crate) fn spawn_origin(s: &Surface, dir: Vec3) -> Vec3 {
+    let n = if dir.dot(s.ng) >= 0.0 { s.ng } else { -s.ng };
+    offset_ray_origin(s.p, n)
+}

@@ -1,0 +1,107 @@
+//! Warps from uniform `[0, 1)^2` samples to directions and points, with their densities.
+//!
+//! Each warp maps stratified Sobol points to stratified points of the target domain; see
+//! pbrt-v4 §A.5 ("Sampling Multidimensional Functions").
+
+use std::f32::consts::{FRAC_1_PI, FRAC_PI_2, FRAC_PI_4, PI};
+
+use glam::{Vec2, Vec3};
+
+/// Shirley & Chiu 1997, "A Low Distortion Map Between Disk and Square": maps the square to
+/// the unit disk with low area distortion, preserving stratification (pbrt-v4 §A.5.1,
+/// `SampleUniformDiskConcentric`).
+pub(crate) fn concentric_disk(u: Vec2) -> Vec2 {
+    let o = 2.0 * u - Vec2::ONE;
+    if o.x == 0.0 && o.y == 0.0 {
+        return Vec2::ZERO;
+    }
+    let (r, theta) =
+        if o.x.abs() > o.y.abs() { (o.x, FRAC_PI_4 * (o.y / o.x)) } else { (o.y, FRAC_PI_2 - FRAC_PI_4 * (o.x / o.y)) };
+    r * Vec2::new(theta.cos(), theta.sin())
+}
+
+/// Cosine-weighted direction on the hemisphere around +z, by Malley's method: project a
+/// uniform disk point up onto the hemisphere (pbrt-v4 §A.5.3). Density `cos(theta) / pi` per
+/// unit solid angle.
+pub(crate) fn cosine_hemisphere(u: Vec2) -> Vec3 {
+    let d = concentric_disk(u);
+    let z = (1.0 - d.length_squared()).max(0.0).sqrt();
+    Vec3::new(d.x, d.y, z)
+}
+
+/// Density of [`cosine_hemisphere`] for a direction with `cos_theta` to the axis.
+pub(crate) fn cosine_hemisphere_pdf(cos_theta: f32) -> f32 {
+    cos_theta.max(0.0) * FRAC_1_PI
+}
+
+/// Uniform direction in the cone of half-angle `theta_max` around +z (pbrt-v4 §A.5.4,
+/// `SampleUniformCone`), given `one_minus_cos_max = 1 - cos(theta_max)`.
+///
+/// `cos(theta)` is uniform in `[cos(theta_max), 1]`. For the tiny cones of a sun disk
+/// (~0.27 degrees) `1 - cos` is computed by the caller as `2 sin^2(theta_max / 2)` and
+/// `sin^2(theta) = (1 - cos)(1 + cos)` is formed from the small quantity `1 - cos`, so no
+/// precision is lost to cancellation near 1. Density: `1 / (2 pi (1 - cos(theta_max)))`.
+pub(crate) fn uniform_cone(u: Vec2, one_minus_cos_max: f32) -> Vec3 {
+    let one_minus_cos = u.x * one_minus_cos_max;
+    let cos_theta = 1.0 - one_minus_cos;
+    let sin_theta = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0).sqrt();
+    let phi = 2.0 * PI * u.y;
+    Vec3::new(sin_theta * phi.cos(), sin_theta * phi.sin(), cos_theta)
+}
+
+/// Veach's power heuristic with exponent 2 for one sample from each of two strategies
+/// (Veach 1997, "Robust Monte Carlo Methods for Light Transport Simulation", §9.2.4;
+/// pbrt-v4 §2.2.3): `w_f = f^2 / (f^2 + g^2)`.
+pub(crate) fn power_heuristic(pdf_f: f32, pdf_g: f32) -> f32 {
+    let f2 = pdf_f * pdf_f;
+    let g2 = pdf_g * pdf_g;
+    if f2.is_infinite() {
+        return 1.0;
+    }
+    if f2 + g2 == 0.0 {
+        return 0.0;
+    }
+    f2 / (f2 + g2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(n: u32) -> impl Iterator<Item = Vec2> {
+        (0..n * n).map(move |i| Vec2::new(((i % n) as f32 + 0.5) / n as f32, ((i / n) as f32 + 0.5) / n as f32))
+    }
+
+    #[test]
+    fn cosine_hemisphere_integrates_cosine() {
+        // E[cos / pdf] = pi (the integral of cos over the hemisphere).
+        let n = 128;
+        let mut sum = 0.0f64;
+        for u in grid(n) {
+            let w = cosine_hemisphere(u);
+            assert!((w.length() - 1.0).abs() < 1e-4 && w.z >= 0.0);
+            sum += f64::from(w.z / cosine_hemisphere_pdf(w.z).max(1e-12));
+        }
+        let mean = sum / f64::from(n * n);
+        assert!((mean - std::f64::consts::PI).abs() < 1e-2, "{mean}");
+    }
+
+    #[test]
+    fn cone_stays_in_the_cone() {
+        let theta_max = 0.3f32;
+        let omc = 2.0 * (theta_max * 0.5).sin().powi(2);
+        for u in grid(32) {
+            let w = uniform_cone(u, omc);
+            assert!((w.length() - 1.0).abs() < 1e-5);
+            assert!(w.z >= theta_max.cos() - 1e-5);
+        }
+    }
+
+    #[test]
+    fn power_heuristic_sums_to_one() {
+        let (a, b) = (0.3, 1.7);
+        assert!((power_heuristic(a, b) + power_heuristic(b, a) - 1.0).abs() < 1e-6);
+        assert_eq!(power_heuristic(f32::INFINITY, 1.0), 1.0);
+        assert_eq!(power_heuristic(0.0, 0.0), 0.0);
+    }
+}

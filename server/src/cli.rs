@@ -1,0 +1,153 @@
+//! Command-line arguments and what each command does.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand, ValueEnum};
+use jobs::pose::{PoseRequest, PoseTimes, pose};
+use jobs::{FrameSet, JobError, RunOptions, load_job, run_job};
+
+use crate::progress::CliProgress;
+
+#[derive(Debug, Parser)]
+#[command(name = "kinetrace", version, about = "Render and validate skeletal animation clips")]
+pub struct Cli {
+    /// More log output (repeat for more).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    pub verbose: u8,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum SkinningArg {
+    Rigid,
+    Lbs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Render a job: an EXR and a PNG preview per frame, and report.json.
+    Render {
+        /// The job file (JSON; see `kinetrace schema`).
+        job: PathBuf,
+        /// Frames to render instead of the job's (e.g. 1-48:2).
+        #[arg(long)]
+        frames: Option<String>,
+        /// Output folder instead of the job's output.dir.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Print world-space joint transforms (and skinned vertices) of a rig as JSON.
+    Pose {
+        /// A .gltf/.glb, a JSON rig, or a .bvh file.
+        #[arg(long)]
+        rig: PathBuf,
+        /// A keyframe clip (.json) to drive the rig.
+        #[arg(long, conflicts_with = "animation")]
+        clip: Option<PathBuf>,
+        /// The rig file's own animation, by name or index.
+        #[arg(long)]
+        animation: Option<String>,
+        /// Comma-separated times in seconds.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            allow_hyphen_values = true,
+            conflicts_with = "frames",
+            required_unless_present = "frames"
+        )]
+        times: Option<Vec<f64>>,
+        /// Frames (a frame range); a BVH's frame 0 is its first motion line.
+        #[arg(long)]
+        frames: Option<String>,
+        /// Frames per second for --frames (default: the BVH's rate, else 24).
+        #[arg(long, requires = "frames")]
+        fps: Option<f64>,
+        /// Also print the skinned vertices of every primitive.
+        #[arg(long)]
+        vertices: bool,
+        #[arg(long, value_enum, default_value = "lbs")]
+        skinning: SkinningArg,
+    },
+    /// Print the JSON Schema of job files.
+    Schema,
+}
+
+/// Maps an error to the documented exit code.
+pub fn exit_code_of(e: &anyhow::Error) -> u8 {
+    match e.downcast_ref::<JobError>() {
+        Some(j) if j.is_input() => 2,
+        _ => 1,
+    }
+}
+
+pub fn run(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Command::Render { job, frames, out, threads } => {
+            let loaded = load_job(&job)?;
+            let frames = frames
+                .map(|f| FrameSet::parse(&f).map_err(|e| JobError::input(format!("--frames: {e}"))))
+                .transpose()?;
+            if threads == Some(0) {
+                return Err(JobError::input("--threads must be at least 1").into());
+            }
+            let opts = RunOptions { frames, out_dir: out, threads };
+            let out_dir = jobs::pipeline::output_dir(&loaded, &opts);
+            let progress = CliProgress::new();
+            let report = run_job(&loaded, &opts, &progress)?;
+            progress.finish();
+            let failed = &report.summary.frames_failed;
+            tracing::info!(
+                "rendered {} frame(s) to {} in {:.1} s",
+                report.summary.frames_rendered,
+                out_dir.display(),
+                report.summary.total_seconds
+            );
+            if report.summary.passed {
+                Ok(ExitCode::SUCCESS)
+            } else {
+                for f in report.frames.iter().filter(|f| !f.passed) {
+                    for c in f.checks.iter().filter(|c| !c.passed) {
+                        eprintln!("frame {}: check {} failed: {}", f.frame, c.check, c.message);
+                    }
+                }
+                eprintln!(
+                    "{} of {} frame(s) failed their checks; see {}",
+                    failed.len(),
+                    report.frames.len(),
+                    out_dir.join("report.json").display()
+                );
+                Ok(ExitCode::from(3))
+            }
+        }
+        Command::Pose { rig, clip, animation, times, frames, fps, vertices, skinning } => {
+            let times = match (times, frames) {
+                (Some(t), _) => PoseTimes::Times(t),
+                (None, Some(f)) => PoseTimes::Frames {
+                    frames: FrameSet::parse(&f).map_err(|e| JobError::input(format!("--frames: {e}")))?,
+                    fps,
+                },
+                (None, None) => return Err(JobError::input("give --times or --frames").into()),
+            };
+            let skinning = match skinning {
+                SkinningArg::Rigid => anim::Skinning::Rigid,
+                SkinningArg::Lbs => anim::Skinning::Lbs,
+            };
+            let out = pose(&PoseRequest { rig, clip, animation, times, vertices, skinning })?;
+            let mut stdout = std::io::stdout().lock();
+            serde_json::to_writer(&mut stdout, &out)?;
+            writeln!(stdout)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Schema => {
+            println!("{}", jobs::json_schema());
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}

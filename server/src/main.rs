@@ -1,0 +1,31 @@
+//! The `kinetrace` command line: a thin front over the `jobs` crate.
+//!
+//! Exit codes: 0 success; 2 bad input or usage; 3 the run finished but a check failed;
+//! 1 any other failure. Errors go to stderr as one sentence each.
+
+mod cli;
+mod progress;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+fn main() -> ExitCode {
+    let cli = match cli::Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            // Help and version are not errors.
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    progress::init_logging(cli.verbose);
+    match cli::run(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(cli::exit_code_of(&e))
+        }
+    }
+}
