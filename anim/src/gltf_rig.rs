@@ -230,7 +230,9 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
     // Animations.
     let mut animations = Vec::new();
     for anim in doc.animations() {
-        let aname = anim.name().map_or_else(|| format!("animation{}", anim.index()), str::to_string);
+        // Unnamed animations are called `animation_<index>`, the name three.js's GLTFLoader gives
+        // them, so clip names in the reference files and in jobs mean the same thing everywhere.
+        let aname = anim.name().map_or_else(|| format!("animation_{}", anim.index()), str::to_string);
         let mut clip = GltfClip { mesh_count: meshes.len(), ..Default::default() };
         for (ci, channel) in anim.channels().enumerate() {
             let at = || format!("animation {} ('{aname}') channel {ci}", anim.index());

@@ -15,6 +15,7 @@ pub mod deform;
 pub mod error;
 pub mod fk;
 pub mod gltf_rig;
+pub mod ik;
 pub mod joint;
 pub mod mesh;
 pub mod mocap;

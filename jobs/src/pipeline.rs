@@ -236,7 +236,7 @@ fn render_frame(
     let png = if spec.output.png {
         let name = format!("{stem}.png");
         let p = out_dir.join(&name);
-        raytracer::write_png_preview(&p, &film, spec.output.exposure)
+        raytracer::write_png_preview(&p, &film, &raytracer::PreviewOptions { exposure: spec.output.exposure, overlay: true })
             .map_err(|e| JobError::Output { path: p.clone(), message: e.to_string() })?;
         Some(name)
     } else {

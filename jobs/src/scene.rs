@@ -95,6 +95,7 @@ pub fn build_scene(
             normals: (!sk.normals.is_empty()).then(|| sk.normals.clone()),
             indices: m.indices.clone(),
             material: i as u32,
+            face_channels: Vec::new(),
         });
     }
     let ground = match (&spec.ground, ground_height) {

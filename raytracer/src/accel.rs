@@ -41,8 +41,7 @@ const NO_NORMALS: u32 = u32::MAX;
 struct PrimInfo {
     /// Index into [`Scene::meshes`].
     mesh: u32,
-    /// Triangle index inside that mesh (for diagnostics and tests).
-    #[cfg_attr(not(test), allow(dead_code))]
+    /// Triangle index inside that mesh.
     triangle: u32,
     /// Index into [`Scene::materials`].
     material: u32,
@@ -63,6 +62,11 @@ pub struct SceneAccel {
     normals: Vec<[Vec3; 3]>,
     /// Largest material index referenced, `None` without triangles.
     max_material: Option<u32>,
+    /// Names of the face channels of all meshes, in order of first appearance.
+    channel_names: Vec<String>,
+    /// `face_values[c][slot]`: value of channel `c` for the triangle in BVH slot `slot`
+    /// (0 when its mesh lacks the channel).
+    face_values: Vec<Vec<f32>>,
 }
 
 impl std::fmt::Debug for SceneAccel {
@@ -92,6 +96,8 @@ pub(crate) struct SurfacePoint {
     pub(crate) ns: Option<Vec3>,
     pub(crate) mesh: u32,
     pub(crate) material: u32,
+    /// BVH slot of the triangle (for [`SceneAccel::face_value`]).
+    pub(crate) slot: u32,
 }
 
 impl SceneAccel {
@@ -136,21 +142,57 @@ impl SceneAccel {
             return Err(RenderError::scene("more than 2^32 - 1 triangles"));
         }
         let max_material = infos.iter().map(|p| p.material).max();
+        let mut channel_names: Vec<String> = Vec::new();
+        for c in scene.meshes.iter().flat_map(|m| &m.face_channels) {
+            if !channel_names.contains(&c.name) {
+                channel_names.push(c.name.clone());
+            }
+        }
         if tris.is_empty() {
-            return Ok(Self { bvh: None, triangles: Vec::new(), prims: Vec::new(), normals, max_material });
+            return Ok(Self {
+                bvh: None,
+                triangles: Vec::new(),
+                prims: Vec::new(),
+                normals,
+                max_material,
+                face_values: vec![Vec::new(); channel_names.len()],
+                channel_names,
+            });
         }
 
         let bvh = build_cwbvh_from_tris(&tris, BvhBuildParams::medium_build(), &mut Duration::default());
         // Reorder triangles into BVH order so the intersection closure indexes them directly.
         let triangles = bvh.primitive_indices.iter().map(|&i| RtTriangle::from(&tris[i as usize])).collect();
-        let prims = bvh.primitive_indices.iter().map(|&i| infos[i as usize]).collect();
+        let prims: Vec<PrimInfo> = bvh.primitive_indices.iter().map(|&i| infos[i as usize]).collect();
+        let face_values = channel_names
+            .iter()
+            .map(|name| {
+                let per_mesh: Vec<Option<&[f32]>> = scene
+                    .meshes
+                    .iter()
+                    .map(|m| m.face_channels.iter().find(|c| &c.name == name).map(|c| c.values.as_slice()))
+                    .collect();
+                prims.iter().map(|p| per_mesh[p.mesh as usize].map_or(0.0, |v| v[p.triangle as usize])).collect()
+            })
+            .collect();
         tracing::debug!(
             triangles = tris.len(),
             nodes = bvh.nodes.len(),
             ms = start.elapsed().as_secs_f64() * 1e3,
             "built cwbvh"
         );
-        Ok(Self { bvh: Some(bvh), triangles, prims, normals, max_material })
+        Ok(Self { bvh: Some(bvh), triangles, prims, normals, max_material, channel_names, face_values })
+    }
+
+    /// Names of the meshes' face channels, in order of first appearance.
+    pub fn face_channel_names(&self) -> &[String] {
+        &self.channel_names
+    }
+
+    /// Value of face channel `channel` (index into [`Self::face_channel_names`]) for the
+    /// triangle in BVH slot `slot`.
+    pub(crate) fn face_value(&self, channel: usize, slot: u32) -> f32 {
+        self.face_values[channel][slot as usize]
     }
 
     /// Number of triangles in the BVH (zero-area triangles excluded).
@@ -199,7 +241,7 @@ impl SceneAccel {
             (1.0 - uv.x - uv.y) * n0 + uv.x * n1 + uv.y * n2
         });
         let ns = ns.and_then(|n| n.try_normalize()).filter(|n| n.is_finite());
-        SurfacePoint { p: Vec3::from(p), ng, ns, mesh: info.mesh, material: info.material }
+        SurfacePoint { p: Vec3::from(p), ng, ns, mesh: info.mesh, material: info.material, slot: hit.slot }
     }
 
     /// Original `(mesh, triangle)` of every BVH slot, in BVH order (for tests).
@@ -241,6 +283,25 @@ fn validate_mesh(mesh: &TriangleMesh, mesh_index: usize, material_count: usize) 
     for (t, idx) in mesh.indices.iter().enumerate() {
         if let Some(&i) = idx.iter().find(|&&i| i as usize >= count) {
             return Err(bad(format!("triangle {t} index {i} out of range ({count} vertices)")));
+        }
+    }
+    for (c, channel) in mesh.face_channels.iter().enumerate() {
+        if let Some(reason) = crate::film::channel_name_problem(&channel.name) {
+            return Err(bad(format!("face channel {c}: {reason}")));
+        }
+        if mesh.face_channels[..c].iter().any(|o| o.name == channel.name) {
+            return Err(bad(format!("face channel `{}` given twice", channel.name)));
+        }
+        if channel.values.len() != mesh.indices.len() {
+            return Err(bad(format!(
+                "face channel `{}` has {} values for {} triangles",
+                channel.name,
+                channel.values.len(),
+                mesh.indices.len()
+            )));
+        }
+        if let Some((t, v)) = channel.values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(bad(format!("face channel `{}` value of triangle {t} is not finite: {v}", channel.name)));
         }
     }
     Ok(())
@@ -288,6 +349,19 @@ mod tests {
         let mut m = base();
         m.material = 1;
         expect_mesh_error(m, "material index 1");
+        let chan = |name: &str, values: Vec<f32>| crate::FaceChannel { name: name.into(), values };
+        let mut m = base();
+        m.face_channels = vec![chan("check.volume", vec![0.0; 3])];
+        expect_mesh_error(m, "has 3 values for 2 triangles");
+        let mut m = base();
+        m.face_channels = vec![chan("check.volume", vec![0.0, f32::NAN])];
+        expect_mesh_error(m, "triangle 1 is not finite");
+        let mut m = base();
+        m.face_channels = vec![chan("a", vec![0.0; 2]), chan("a", vec![1.0; 2])];
+        expect_mesh_error(m, "given twice");
+        let mut m = base();
+        m.face_channels = vec![chan("Z", vec![0.0; 2])];
+        expect_mesh_error(m, "built-in");
     }
 
     #[test]

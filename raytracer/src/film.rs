@@ -33,8 +33,41 @@ pub struct Film {
     /// Index into `Scene::meshes` of the mesh hit by the centre ray; `u32::MAX` on a miss, the
     /// ground or a light.
     pub mesh_id: Vec<u32>,
+    /// Per-triangle channels of the meshes ([`crate::FaceChannel`]), sampled at the
+    /// pixel-centre hit: one entry per channel name found in any mesh, in order of first
+    /// appearance (mesh order, then channel order). A pixel whose centre ray misses, hits
+    /// the ground, a light, or a mesh without that channel holds 0.
+    pub face_channels: Vec<FilmChannel>,
     /// Ray and sample counters of the render.
     pub stats: RenderStats,
+}
+
+/// One named per-pixel value plane of a [`Film`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FilmChannel {
+    pub name: String,
+    /// `width * height` values, row-major.
+    pub values: Vec<f32>,
+}
+
+/// Channel names of the EXR that a face channel must not take, and prefixes it must not
+/// start with (see `output::exr`).
+const RESERVED_NAMES: [&str; 5] = ["R", "G", "B", "A", "Z"];
+const RESERVED_PREFIXES: [&str; 3] = ["N.", "albedo.", "id."];
+
+/// Checks a face/film channel name: non-empty, at most 255 bytes, printable ASCII without
+/// spaces, and not one of the built-in EXR channels. Returns the reason when it is not.
+pub(crate) fn channel_name_problem(name: &str) -> Option<String> {
+    if name.is_empty() || name.len() > 255 {
+        return Some(format!("channel name `{name}` must be 1 to 255 bytes long"));
+    }
+    if !name.bytes().all(|b| b.is_ascii_graphic()) {
+        return Some(format!("channel name `{name}` must be printable ASCII without spaces"));
+    }
+    if RESERVED_NAMES.contains(&name) || RESERVED_PREFIXES.iter().any(|p| name.starts_with(p)) {
+        return Some(format!("channel name `{name}` is taken by a built-in channel"));
+    }
+    None
 }
 
 impl Film {
@@ -49,6 +82,7 @@ impl Film {
             normal: vec![[0.0; 3]; n],
             albedo: vec![[0.0; 3]; n],
             mesh_id: vec![u32::MAX; n],
+            face_channels: Vec::new(),
             stats: RenderStats::default(),
         }
     }
@@ -76,11 +110,20 @@ impl Film {
         if n == 0 {
             return Err(crate::RenderError::InvalidFilm { reason: "film has no pixels".into() });
         }
-        for (name, len) in lens {
+        let channels = self.face_channels.iter().map(|c| (c.name.as_str(), c.values.len()));
+        for (name, len) in lens.into_iter().chain(channels) {
             if len != n {
                 return Err(crate::RenderError::InvalidFilm {
                     reason: format!("{name} has {len} entries, expected {}x{} = {n}", self.width, self.height),
                 });
+            }
+        }
+        for (i, c) in self.face_channels.iter().enumerate() {
+            if let Some(reason) = channel_name_problem(&c.name) {
+                return Err(crate::RenderError::InvalidFilm { reason });
+            }
+            if self.face_channels[..i].iter().any(|o| o.name == c.name) {
+                return Err(crate::RenderError::InvalidFilm { reason: format!("channel `{}` appears twice", c.name) });
             }
         }
         Ok(())
@@ -99,5 +142,16 @@ mod tests {
         f.depth.pop();
         assert!(f.validate().unwrap_err().to_string().contains("depth"));
         assert!(Film::new(0, 2).validate().is_err());
+        let mut f = Film::new(3, 2);
+        f.face_channels.push(FilmChannel { name: "check.volume".into(), values: vec![0.0; 6] });
+        assert!(f.validate().is_ok());
+        f.face_channels.push(FilmChannel { name: "check.volume".into(), values: vec![0.0; 6] });
+        assert!(f.validate().unwrap_err().to_string().contains("twice"));
+        f.face_channels[1] = FilmChannel { name: "N.X".into(), values: vec![0.0; 6] };
+        assert!(f.validate().unwrap_err().to_string().contains("built-in"));
+        f.face_channels[1] = FilmChannel { name: "x".into(), values: vec![0.0; 5] };
+        assert!(f.validate().unwrap_err().to_string().contains("x has 5 entries"));
+        assert!(channel_name_problem("check intersection").is_some());
+        assert!(channel_name_problem("").is_some());
     }
 }

@@ -176,12 +176,14 @@ pub(crate) struct PrimaryHit {
     pub(crate) normal: Vec3,
     pub(crate) albedo: Vec3,
     pub(crate) mesh_id: u32,
+    /// BVH slot of the triangle hit, for the face channels; `None` off the meshes.
+    pub(crate) slot: Option<u32>,
 }
 
 impl PrimaryHit {
     /// What a pixel whose centre ray escapes stores.
     pub(crate) const MISS: Self =
-        Self { depth: f32::INFINITY, normal: Vec3::ZERO, albedo: Vec3::ZERO, mesh_id: u32::MAX };
+        Self { depth: f32::INFINITY, normal: Vec3::ZERO, albedo: Vec3::ZERO, mesh_id: u32::MAX, slot: None };
 }
 
 /// Traces the ray through the centre of `(x, y)` and reports the first hit.
@@ -190,11 +192,17 @@ pub(crate) fn primary_hit(tracer: &SceneTracer<'_>, camera: &CameraRays, x: u32,
     match tracer.closest(make_ray(camera.origin(), dir, f32::INFINITY)) {
         None => PrimaryHit::MISS,
         Some(Hit::Surface(s)) => {
-            PrimaryHit { depth: s.t, normal: s.ns, albedo: albedo(&s.material), mesh_id: s.mesh.unwrap_or(u32::MAX) }
+            PrimaryHit {
+                depth: s.t,
+                normal: s.ns,
+                albedo: albedo(&s.material),
+                mesh_id: s.mesh.unwrap_or(u32::MAX),
+                slot: s.slot,
+            }
         }
         Some(Hit::Light { t, index, front }) => {
             let n = tracer.lights[index].normal();
-            PrimaryHit { depth: t, normal: if front { n } else { -n }, albedo: Vec3::ZERO, mesh_id: u32::MAX }
+            PrimaryHit { depth: t, normal: if front { n } else { -n }, albedo: Vec3::ZERO, mesh_id: u32::MAX, slot: None }
         }
     }
 }

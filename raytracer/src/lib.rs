@@ -37,11 +37,11 @@ mod test_scenes;
 
 pub use accel::SceneAccel;
 pub use error::RenderError;
-pub use film::{Film, RenderStats};
+pub use film::{Film, FilmChannel, RenderStats};
 pub use glam;
 pub use output::{
     exr::{Compression, ExrOptions, PixelType, write_exr},
-    png::write_png_preview,
+    png::{PreviewOptions, write_png_preview},
 };
 pub use render::render;
 pub use scene::*;

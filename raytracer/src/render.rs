@@ -71,6 +71,12 @@ pub(crate) fn render_with_strategy(
         tiles.par_iter().map(|&(x0, y0)| render_tile(&tracer, &cam, settings, strategy, x0, y0)).collect();
 
     let mut film = Film::new(settings.width, settings.height);
+    let n = film.pixel_count();
+    film.face_channels = accel
+        .face_channel_names()
+        .iter()
+        .map(|name| crate::film::FilmChannel { name: name.clone(), values: vec![0.0; n] })
+        .collect();
     for tile in outs {
         for (i, px) in tile.pixels.iter().enumerate() {
             let x = tile.x0 + i as u32 % tile.w;
@@ -81,6 +87,11 @@ pub(crate) fn render_with_strategy(
             film.normal[idx] = px.primary.normal.to_array();
             film.albedo[idx] = px.primary.albedo.to_array();
             film.mesh_id[idx] = px.primary.mesh_id;
+            if let Some(slot) = px.primary.slot {
+                for (c, channel) in film.face_channels.iter_mut().enumerate() {
+                    channel.values[idx] = accel.face_value(c, slot);
+                }
+            }
         }
         film.stats.camera_rays += tile.stats.camera_rays;
         film.stats.total_rays += tile.stats.total_rays;

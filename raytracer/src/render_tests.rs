@@ -295,3 +295,43 @@ fn bad_settings_and_scenes_are_errors() {
     bad.environment = Environment::Constant(Vec3::splat(f32::INFINITY));
     assert!(render(&bad, &accel, &camera, &settings(4, 4, 1, 1)).is_err());
 }
+
+#[test]
+fn face_channels_reach_the_film_from_the_centre_hit() {
+    // Two quads side by side seen from above: the left one flags its triangles, the right
+    // one has no channels; the ground under both and the sky around hold 0.
+    let mut scene = empty_scene(0.5);
+    let mut left = floor_quad("left", 0.0, 0.5);
+    left.positions.iter_mut().for_each(|p| p.x -= 0.6);
+    left.face_channels = vec![
+        crate::FaceChannel { name: "check.intersection".into(), values: vec![1.0, 1.0] },
+        crate::FaceChannel { name: "check.volume".into(), values: vec![-0.25, 0.5] },
+    ];
+    let mut right = floor_quad("right", 0.0, 0.5);
+    right.positions.iter_mut().for_each(|p| p.x += 0.6);
+    scene.meshes = vec![left, right];
+    let accel = SceneAccel::build(&scene).unwrap();
+    assert_eq!(accel.face_channel_names(), ["check.intersection", "check.volume"]);
+    let camera = Camera { from: Vec3::new(0.0, 4.0, 0.0), to: Vec3::ZERO, up: Vec3::NEG_Z, fov_y_deg: 40.0 };
+    let film = render(&scene, &accel, &camera, &settings(24, 12, 1, 1)).unwrap();
+    let names: Vec<&str> = film.face_channels.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(names, ["check.intersection", "check.volume"]);
+    let (mut left_px, mut right_px) = (0, 0);
+    for i in 0..film.pixel_count() {
+        let (flag, vol) = (film.face_channels[0].values[i], film.face_channels[1].values[i]);
+        match film.mesh_id[i] {
+            0 => {
+                left_px += 1;
+                assert_eq!(flag, 1.0);
+                assert!(vol == -0.25 || vol == 0.5, "{vol}");
+            }
+            _ => {
+                right_px += usize::from(film.mesh_id[i] == 1);
+                assert_eq!((flag, vol), (0.0, 0.0), "pixel {i}");
+            }
+        }
+    }
+    assert!(left_px > 10 && right_px > 10, "{left_px} {right_px}");
+    // Both triangles of the left quad show up.
+    assert!(film.face_channels[1].values.contains(&-0.25) && film.face_channels[1].values.contains(&0.5));
+}

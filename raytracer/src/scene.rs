@@ -17,6 +17,20 @@ pub struct TriangleMesh {
     pub indices: Vec<[u32; 3]>,
     /// Index into [`Scene::materials`].
     pub material: u32,
+    /// Named per-triangle values (deformation-check masks such as `check.intersection`);
+    /// the film gets one channel per name found in any mesh, read at the pixel-centre hit.
+    pub face_channels: Vec<FaceChannel>,
+}
+
+/// One named value per triangle of a mesh (`values[i]` belongs to `indices[i]`).
+///
+/// Channel names become EXR channel names, so they must be non-empty and differ from the
+/// built-in channels (`R`, `G`, `B`, `A`, `Z`, `N.*`, `albedo.*`, `id.*`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FaceChannel {
+    pub name: String,
+    /// One finite value per triangle of the mesh.
+    pub values: Vec<f32>,
 }
 
 /// Surface materials. Later issues add GGX and textures.

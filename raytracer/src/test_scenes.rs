@@ -73,6 +73,7 @@ pub(crate) fn icosphere(name: &str, center: Vec3, radius: f32, subdivisions: u32
         normals: normals.then(|| verts.clone()),
         indices: faces,
         material: 0,
+        face_channels: Vec::new(),
     }
 }
 
@@ -86,6 +87,7 @@ pub(crate) fn floor_quad(name: &str, height: f32, half: f32) -> TriangleMesh {
         // (v1 - v0) x (v2 - v0) = (+x) x (+x+z) ~ -y for [0,1,2]; use [0,2,1] for +y.
         indices: vec![[0, 2, 1], [0, 3, 2]],
         material: 0,
+        face_channels: Vec::new(),
     }
 }
 

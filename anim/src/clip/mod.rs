@@ -51,6 +51,8 @@ pub enum Clip {
     Keyframes(KeyframeClip),
     /// Motion capture frames (Biovision BVH) on their own skeleton.
     Mocap(MocapClip),
+    /// IK goals layered on a base clip (see [`crate::ik::clip`]).
+    Ik(Box<crate::ik::IkClip>),
 }
 
 impl Clip {
@@ -61,6 +63,7 @@ impl Clip {
             Clip::Gltf(c) => c.time_range(),
             Clip::Keyframes(c) => c.time_range(),
             Clip::Mocap(c) => (0.0, c.duration()),
+            Clip::Ik(c) => c.time_range(),
         }
     }
 
@@ -72,6 +75,9 @@ impl Clip {
             Clip::Gltf(c) => c.sample(time, pose),
             Clip::Keyframes(c) => c.sample(skeleton, time, pose),
             Clip::Mocap(c) => c.sample(time, pose),
+            Clip::Ik(c) => {
+                c.sample(skeleton, time, pose);
+            }
         }
     }
 }

@@ -9,6 +9,7 @@
 //! | `N.X`, `N.Y`, `N.Z` | f16 | world-space shading normal |
 //! | `albedo.R`, `albedo.G`, `albedo.B` | f16 | material albedo |
 //! | `id.mesh` | u32 | mesh index, `u32::MAX` (0xffffffff) on a miss/ground/light |
+//! | face channels, e.g. `check.intersection`, `check.volume` | f32 | [`Film::face_channels`] |
 //!
 //! `id.mesh` is stored as OpenEXR `UINT` rather than float so indices stay exact at any scene
 //! size (f32 is exact only up to 2^24) and nobody filters them.
@@ -103,7 +104,7 @@ fn encode_exr(film: &Film, options: &ExrOptions) -> Result<Vec<u8>, EncodeError>
     };
     let half3 = |v: &[[f32; 3]], c: usize| FlatSamples::F16(v.iter().map(|p| half(p[c])).collect());
 
-    let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::from_vec(vec![
+    let mut channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::from_vec(vec![
         AnyChannel::new("R", beauty(0)),
         AnyChannel::new("G", beauty(1)),
         AnyChannel::new("B", beauty(2)),
@@ -117,6 +118,11 @@ fn encode_exr(film: &Film, options: &ExrOptions) -> Result<Vec<u8>, EncodeError>
         AnyChannel::new("albedo.B", half3(&film.albedo, 2)),
         AnyChannel::new("id.mesh", FlatSamples::U32(film.mesh_id.clone())),
     ]);
+    // Face channels (check masks) in f32: their values are small signed fractions and flags
+    // that should read back exactly. `Film::validate` checked names and lengths.
+    for c in &film.face_channels {
+        channels.push(AnyChannel::new(c.name.as_str(), FlatSamples::F32(c.values.clone())));
+    }
 
     let mut attributes = LayerAttributes { software_name: Some(Text::from("kinetrace")), ..LayerAttributes::default() };
     for (key, value) in &options.attributes {
@@ -225,6 +231,10 @@ mod tests {
 
     fn film() -> Film {
         let mut f = Film::new(5, 3);
+        f.face_channels = vec![
+            crate::FilmChannel { name: "check.intersection".into(), values: (0..15).map(|i| (i % 3) as f32).collect() },
+            crate::FilmChannel { name: "check.volume".into(), values: (0..15).map(|i| -0.01 * i as f32).collect() },
+        ];
         for i in 0..f.pixel_count() {
             let x = i as f32;
             f.beauty[i] = [0.1 * x, 0.5 + x, 1000.0 * x, 0.25];
@@ -294,6 +304,15 @@ mod tests {
                     assert_eq!(z, film.depth);
                 } else {
                     assert!(z[2].is_infinite() && (z[1] - film.depth[1]).abs() < 1e-3);
+                }
+                for fc in &film.face_channels {
+                    let FlatSamples::F32(v) = chan(&fc.name) else { panic!("{} is not f32", fc.name) };
+                    if compression == Compression::Pxr24 {
+                        // f24 keeps 15 significand bits.
+                        assert!(v.iter().zip(&fc.values).all(|(a, b)| (a - b).abs() <= b.abs() * 1e-4));
+                    } else {
+                        assert_eq!(v, &fc.values);
+                    }
                 }
                 let FlatSamples::U32(ids) = chan("id.mesh") else { panic!("id.mesh is not u32") };
                 assert_eq!(ids, &film.mesh_id);

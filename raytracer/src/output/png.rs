@@ -15,6 +15,15 @@
 //! The preview is opaque RGB8: the beauty's RGB already contains the environment seen by
 //! escaped camera rays, and a straight-alpha PNG would hide it where alpha (coverage) is 0.
 //! Coverage is in the EXR's `A` channel.
+//!
+//! With [`PreviewOptions::overlay`] the deformation-check face channels are painted over the
+//! tone-mapped image (in display space, so the tint reads the same at any exposure):
+//!
+//! * `check.volume` (signed fraction of volume change, negative = loss): blended toward blue
+//!   for a loss and toward yellow for a gain, with weight `0.65 * min(1, |v| / 0.1)` (a 10 %
+//!   change gets the full tint);
+//! * `check.intersection` > 0 (triangle flagged as self-intersecting): blended toward red with
+//!   weight 0.65, painted last so it wins over the volume tint.
 
 use std::{io::Cursor, path::Path};
 
@@ -22,24 +31,65 @@ use ::image::{ImageFormat, RgbImage};
 
 use crate::{Film, RenderError, output::atomic::write_atomically};
 
+/// Name of the face channel flagging self-intersecting triangles.
+pub const INTERSECTION_CHANNEL: &str = "check.intersection";
+/// Name of the face channel holding the signed volume-change fraction.
+pub const VOLUME_CHANNEL: &str = "check.volume";
+
+/// Tint strength of a flagged face.
+const TINT: f32 = 0.65;
+/// Volume change at which the volume tint reaches full strength.
+const VOLUME_FULL_SCALE: f32 = 0.1;
+
+/// How [`write_png_preview`] draws a film.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PreviewOptions {
+    /// Linear multiplier applied to the radiance before tone mapping (`2^stops` for
+    /// photographic stops); finite and non-negative.
+    pub exposure: f32,
+    /// Paint the check channels over the image (see the module docs).
+    pub overlay: bool,
+}
+
+impl Default for PreviewOptions {
+    fn default() -> Self {
+        Self { exposure: 1.0, overlay: false }
+    }
+}
+
 /// Writes a tone-mapped sRGB RGB8 preview of `film.beauty` to `path` (atomically).
-///
-/// `exposure` is a linear multiplier applied to the radiance before tone mapping (use
-/// `2^stops` for photographic stops); it must be finite and non-negative.
-pub fn write_png_preview(path: &Path, film: &Film, exposure: f32) -> Result<(), RenderError> {
+pub fn write_png_preview(path: &Path, film: &Film, options: &PreviewOptions) -> Result<(), RenderError> {
     film.validate()?;
+    let exposure = options.exposure;
     if !(exposure.is_finite() && exposure >= 0.0) {
         return Err(RenderError::settings(format!("png exposure must be finite and non-negative, got {exposure}")));
     }
+    let channel = |name: &str| {
+        options.overlay.then(|| film.face_channels.iter().find(|c| c.name == name)).flatten().map(|c| &c.values)
+    };
+    let (intersection, volume) = (channel(INTERSECTION_CHANNEL), channel(VOLUME_CHANNEL));
     let mut img = RgbImage::new(film.width, film.height);
-    for (px, b) in img.pixels_mut().zip(&film.beauty) {
-        let c = |v: f32| to_u8(srgb_encode(aces_narkowicz(exposure * v)));
-        px.0 = [c(b[0]), c(b[1]), c(b[2])];
+    for (i, (px, b)) in img.pixels_mut().zip(&film.beauty).enumerate() {
+        let c = |v: f32| srgb_encode(aces_narkowicz(exposure * v));
+        let mut rgb = [c(b[0]), c(b[1]), c(b[2])];
+        if let Some(v) = volume.map(|v| v[i]).filter(|v| *v != 0.0) {
+            let tint = if v < 0.0 { [0.1, 0.3, 1.0] } else { [1.0, 0.9, 0.1] };
+            rgb = blend(rgb, tint, TINT * (v.abs() / VOLUME_FULL_SCALE).min(1.0));
+        }
+        if intersection.is_some_and(|v| v[i] > 0.0) {
+            rgb = blend(rgb, [1.0, 0.05, 0.05], TINT);
+        }
+        px.0 = rgb.map(to_u8);
     }
     let mut bytes = Cursor::new(Vec::new());
     img.write_to(&mut bytes, ImageFormat::Png)
         .map_err(|source| RenderError::Png { path: path.to_path_buf(), source })?;
     write_atomically(path, bytes.get_ref())
+}
+
+/// `(1 - w) a + w b` per channel.
+fn blend(a: [f32; 3], b: [f32; 3], w: f32) -> [f32; 3] {
+    [0, 1, 2].map(|k| (1.0 - w) * a[k] + w * b[k])
 }
 
 /// Narkowicz's fit of the ACES RRT + ODT, output in [0, 1]. NaN maps to 0.
@@ -87,7 +137,7 @@ mod tests {
         let path = dir.path().join("preview.png");
         let mut film = Film::new(7, 4);
         film.beauty[3] = [1.0, 0.5, 100.0, 1.0];
-        write_png_preview(&path, &film, 1.0).unwrap();
+        write_png_preview(&path, &film, &PreviewOptions { exposure: 1.0, overlay: true }).unwrap();
         let decoded = ::image::open(&path).unwrap();
         assert_eq!(decoded.color(), ::image::ColorType::Rgb8);
         let img = decoded.to_rgb8();
@@ -97,8 +147,33 @@ mod tests {
         // 1.0 -> ACES 0.8038 -> sRGB 0.9082 -> 232.
         assert_eq!(p[0], 232);
         assert_eq!(img.get_pixel(0, 0).0, [0, 0, 0]);
-        assert!(write_png_preview(&path, &film, f32::NAN).is_err());
-        let err = write_png_preview(&dir.path().join("nope/p.png"), &film, 1.0).unwrap_err();
+        assert!(write_png_preview(&path, &film, &PreviewOptions { exposure: f32::NAN, overlay: false }).is_err());
+        let err = write_png_preview(&dir.path().join("nope/p.png"), &film, &PreviewOptions::default()).unwrap_err();
         assert!(err.to_string().contains("p.png"), "{err}");
+    }
+
+    #[test]
+    fn overlay_tints_flagged_faces() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("overlay.png");
+        let mut film = Film::new(4, 1);
+        film.beauty = vec![[0.2, 0.2, 0.2, 1.0]; 4];
+        let chan = |name: &str, values: Vec<f32>| crate::FilmChannel { name: name.into(), values };
+        film.face_channels = vec![
+            chan(INTERSECTION_CHANNEL, vec![0.0, 1.0, 0.0, 1.0]),
+            chan(VOLUME_CHANNEL, vec![0.0, 0.0, -0.2, 0.2]),
+        ];
+        let draw = |overlay: bool| {
+            write_png_preview(&path, &film, &PreviewOptions { exposure: 1.0, overlay }).unwrap();
+            let img = ::image::open(&path).unwrap().to_rgb8();
+            (0..4).map(|x| img.get_pixel(x, 0).0).collect::<Vec<_>>()
+        };
+        let plain = draw(false);
+        assert!(plain.iter().all(|p| *p == plain[0] && p[0] == p[1] && p[1] == p[2]), "{plain:?}");
+        let tinted = draw(true);
+        assert_eq!(tinted[0], plain[0]); // unflagged
+        assert!(tinted[1][0] > 200 && tinted[1][1] < 100 && tinted[1][2] < 100, "{:?}", tinted[1]); // red
+        assert!(tinted[2][2] > 200 && tinted[2][0] < 100, "{:?}", tinted[2]); // volume loss: blue
+        assert!(tinted[3][0] > 200 && tinted[3][2] < 100, "{:?}", tinted[3]); // intersection wins
     }
 }

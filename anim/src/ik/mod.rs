@@ -1,0 +1,139 @@
+//! Inverse kinematics: joint values solved from goals for end effectors (the lecture's
+//! "computer solves for joint angles based on high-level goal").
+//!
+//! * [`chain`]: a joint chain from a root joint down to an effector, with its own FK.
+//! * [`limits`]: projecting values onto joint limits (every solver, every iteration).
+//! * Solvers: [`two_bone`] (analytic), [`ccd`], [`fabrik`], [`dls`] (damped least squares)
+//!   and [`gradient`] (plain gradient descent, the baseline); [`solve`] dispatches.
+//! * [`goal`]: goals as JSON (effector, chain root, keyed target, orientation, pole, weight,
+//!   priority) bound to a skeleton.
+//! * [`clip`]: [`IkClip`], goals layered on a base clip (rest, keyframes, mocap), with a
+//!   deterministic warm start from the previous frame.
+//!
+//! Positions are world (model-space) positions in rig units. The effector point is the
+//! origin of the effector joint; an orientation goal turns the effector joint itself after the
+//! position solve (its rotation does not move its origin), so it works the same with every
+//! solver.
+
+pub mod ccd;
+pub mod chain;
+pub mod clip;
+pub mod dls;
+pub mod fabrik;
+pub mod goal;
+pub mod gradient;
+pub mod jacobian;
+pub mod limits;
+pub mod two_bone;
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+pub use chain::{Chain, chain_path};
+pub use clip::IkClip;
+pub use goal::{GoalDesc, IkDesc};
+
+/// Which algorithm solves a goal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Solver {
+    /// Closed form for a root and a mid joint (pin or ball) above the effector; exact.
+    TwoBone,
+    /// Cyclic coordinate descent.
+    Ccd,
+    /// Forward and backward reaching (the default).
+    Fabrik,
+    /// Jacobian damped least squares.
+    Dls,
+    /// Gradient descent on the squared distance (baseline).
+    Gradient,
+}
+
+impl Solver {
+    pub const ALL: [Solver; 5] = [Solver::TwoBone, Solver::Ccd, Solver::Fabrik, Solver::Dls, Solver::Gradient];
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Solver::TwoBone => "two_bone",
+            Solver::Ccd => "ccd",
+            Solver::Fabrik => "fabrik",
+            Solver::Dls => "dls",
+            Solver::Gradient => "gradient",
+        }
+    }
+
+    /// Default iteration limit: enough for the 10-link benchmark's slow tail (notes §4.2),
+    /// small enough that an unreachable target costs well under a millisecond.
+    pub fn default_max_iterations(&self) -> u32 {
+        match self {
+            Solver::TwoBone => 4,
+            Solver::Ccd => 100,
+            Solver::Fabrik => 50,
+            Solver::Dls => 50,
+            Solver::Gradient => 500,
+        }
+    }
+}
+
+/// Default position tolerance, rig units (0.1 mm for a rig in metres).
+pub const DEFAULT_TOLERANCE: f64 = 1e-4;
+
+/// Stopping rules and hints of one solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveParams {
+    /// Stop when the effector is this close to the target (rig units).
+    pub tolerance: f64,
+    pub max_iterations: u32,
+    /// Direction (world) the mid joint should bend toward; used by `two_bone`.
+    pub pole: Option<DVec3>,
+}
+
+impl Default for SolveParams {
+    fn default() -> Self {
+        SolveParams { tolerance: DEFAULT_TOLERANCE, max_iterations: 50, pole: None }
+    }
+}
+
+/// What one solve did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveStats {
+    pub iterations: u32,
+    /// Distance from the effector to the target afterwards.
+    pub residual: f64,
+}
+
+/// Moves `chain` so its effector reaches for `target`. `observer` sees the chain after every
+/// iteration (tests use it to check that no iteration leaves the joint limits).
+pub fn solve(
+    solver: Solver,
+    chain: &mut Chain,
+    target: DVec3,
+    params: &SolveParams,
+    observer: &mut dyn FnMut(&Chain),
+) -> SolveStats {
+    match solver {
+        Solver::TwoBone => two_bone::solve(chain, target, params, observer),
+        Solver::Ccd => ccd::solve(chain, target, params, observer),
+        Solver::Fabrik => fabrik::solve(chain, target, params, observer),
+        Solver::Dls => dls::solve(chain, target, params, observer),
+        Solver::Gradient => gradient::solve(chain, target, params, observer),
+    }
+}
+
+/// Per goal, per frame: how close the effector came, for the frame's report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GoalResult {
+    /// The goal's name (default: its effector joint).
+    pub goal: String,
+    pub solver: Solver,
+    /// The target position at this time.
+    pub target: [f64; 3],
+    /// Distance from the effector to the target in the final pose (after weighting).
+    pub residual: f64,
+    /// Angle (degrees) between the effector's and the target's orientation, for goals with one.
+    pub angle_residual_deg: Option<f64>,
+    /// Iterations the solver ran (summed over passes).
+    pub iterations: u32,
+    /// Residual within the tolerance (and angle within its tolerance, if any).
+    pub reached: bool,
+}

@@ -1,0 +1,220 @@
+//! Dual quaternion skinning (DQS).
+//!
+//! Kavan, Collins, Žára & O'Sullivan, "Geometric Skinning with Approximate Dual Quaternion
+//! Blending", ACM TOG 27(4):105, 2008 (and the I3D 2007 paper "Skinning with Dual
+//! Quaternions"). A rigid transform `x -> R x + t` is the unit dual quaternion
+//! `q = q_r + eps q_d` with `q_d = 1/2 (0, t) q_r`. Dual quaternion linear blending (DLB,
+//! §3 of the 2008 paper) is `b = sum_i w_i q_i`, normalised by the norm of its real part:
+//! `c_0 = b_0 / |b_0|`, `c_e = b_e / |b_0|`. The blended transform is applied as in the
+//! paper's Algorithm 1: `x' = c_0 x c_0* + 2 (w_0 v_e - w_e v_0 + v_0 x v_e)` with
+//! `c_0 = (w_0, v_0)` and `c_e = (w_e, v_e)`; that formula also projects the
+//! not-quite-unit result back onto rigid transforms.
+//!
+//! * **Antipodality** (§3.4 of the 2008 paper): `q` and `-q` are the same rotation, but
+//!   blending them cancels. Every influence's quaternion is sign-aligned to a pivot, the
+//!   vertex's heaviest influence: `w_i` is negated when `q_i . q_pivot < 0`.
+//! * **Scale and shear** (the 2008 paper's §4, "two-phase skinning"): a dual quaternion holds
+//!   only rotation and translation. Each skinning matrix `M_j = [A_j | t_j]` is split by the
+//!   polar decomposition `A_j = Q_j P_j` (Shoemake & Duff, "Matrix Animation and Polar
+//!   Decomposition", GI 1992) into a rotation `Q_j` and a symmetric stretch `P_j` acting in
+//!   bind space first. The stretches are blended linearly, `P = sum_i w_i P_i`, applied to the
+//!   bind-space vertex, and the rigid parts `(Q_j, t_j)` are blended with DLB:
+//!   `x' = DLB(w; q)(P x)`. For one influence this reproduces `M_j` exactly.
+//! * **Normals**: `n' = c_0 (P^-1 n) c_0*` (the inverse transpose of `Q P` is `Q P^-1`, `P`
+//!   symmetric), renormalised. Without scale `P = I` and normals are just rotated.
+
+use glam::{DAffine3, DMat3, DQuat, Mat3A, Vec3A, Vec4};
+
+/// One joint's skinning transform as a dual quaternion (`x, y, z, w` order) plus the stretch
+/// applied before it (identity for rigid joints).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointDq {
+    pub real: Vec4,
+    pub dual: Vec4,
+    pub stretch: Mat3A,
+}
+
+/// Polar decomposition `A = Q P` by Higham's scaled Newton iteration
+/// `Q <- (g Q + Q^-T / g) / 2`, `g = (|Q^-1|_F / |Q|_F)^(1/2)` (Higham, "Computing the polar
+/// decomposition with applications", SIAM J. Sci. Stat. Comput. 7(4), 1986). A reflection
+/// (`det A < 0`) cannot be a quaternion: then `-Q` (a rotation) and `-P` are returned.
+/// `None` for a singular matrix.
+pub fn polar_decomposition(a: DMat3) -> Option<(DMat3, DMat3)> {
+    let det = a.determinant();
+    if !det.is_finite() || det.abs() < 1e-300 {
+        return None;
+    }
+    let mut q = a;
+    for _ in 0..32 {
+        let inv_t = q.inverse().transpose();
+        let g = (frob(&inv_t) / frob(&q)).sqrt();
+        let next = (q * g + inv_t * (1.0 / g)) * 0.5;
+        let delta = frob(&(next - q));
+        q = next;
+        if delta < 1e-14 {
+            break;
+        }
+    }
+    let mut p = q.transpose() * a;
+    // Symmetrise away rounding.
+    p = (p + p.transpose()) * 0.5;
+    if q.determinant() < 0.0 {
+        q = -q;
+        p = -p;
+    }
+    Some((q, p))
+}
+
+fn frob(m: &DMat3) -> f64 {
+    (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared()).sqrt()
+}
+
+impl JointDq {
+    /// The dual quaternion and stretch of a skinning matrix; `None` if it is singular.
+    pub fn from_affine(m: &DAffine3) -> Option<JointDq> {
+        let (q, p) = polar_decomposition(m.matrix3)?;
+        let rot = DQuat::from_mat3(&q).normalize();
+        let t = DQuat::from_xyzw(m.translation.x, m.translation.y, m.translation.z, 0.0);
+        let dual = (t * rot) * 0.5;
+        let stretch = Mat3A::from_cols_array(&p.to_cols_array().map(|x| x as f32));
+        Some(JointDq { real: Vec4::from(rot.as_quat()), dual: Vec4::from(dual.as_quat()), stretch })
+    }
+
+    /// Whether the stretch is the identity to within `tol` per entry.
+    pub fn is_rigid(&self, tol: f32) -> bool {
+        (self.stretch - Mat3A::IDENTITY).to_cols_array().iter().all(|x| x.abs() <= tol)
+    }
+}
+
+/// The DLB-blended transform of one vertex, ready to apply.
+#[derive(Debug, Clone, Copy)]
+pub struct Blended {
+    real: Vec4,
+    dual: Vec4,
+    stretch: Option<Mat3A>,
+}
+
+/// Blends the influences `(slot, weight)` of one vertex; the pivot is the heaviest one.
+/// `with_stretch` blends the stretches too (only needed when some joint is not rigid).
+#[inline]
+pub fn blend(palette: &[JointDq], slots: &[u16], weights: &[f32], with_stretch: bool) -> Blended {
+    let mut pivot = 0;
+    for i in 1..weights.len() {
+        if weights[i] > weights[pivot] {
+            pivot = i;
+        }
+    }
+    let Some(&pivot_slot) = slots.get(pivot) else {
+        return Blended { real: Vec4::new(0.0, 0.0, 0.0, 1.0), dual: Vec4::ZERO, stretch: None };
+    };
+    let q_pivot = palette[pivot_slot as usize].real;
+    let mut real = Vec4::ZERO;
+    let mut dual = Vec4::ZERO;
+    let mut stretch = Mat3A::ZERO;
+    for (&s, &w) in slots.iter().zip(weights) {
+        let j = &palette[s as usize];
+        let ws = if j.real.dot(q_pivot) < 0.0 { -w } else { w };
+        real += j.real * ws;
+        dual += j.dual * ws;
+        if with_stretch {
+            stretch += j.stretch * w;
+        }
+    }
+    // With every quaternion aligned to the pivot, real . q_pivot >= w_pivot > 0, so the norm
+    // is never zero for positive weights.
+    let norm = real.length();
+    let inv = if norm > 0.0 { 1.0 / norm } else { 0.0 };
+    Blended { real: real * inv, dual: dual * inv, stretch: with_stretch.then_some(stretch) }
+}
+
+#[inline]
+fn rotate(q: Vec4, v: Vec3A) -> Vec3A {
+    let u = Vec3A::new(q.x, q.y, q.z);
+    let t = u.cross(v) * 2.0;
+    v + t * q.w + u.cross(t)
+}
+
+impl Blended {
+    #[inline]
+    pub fn point(&self, p: Vec3A) -> Vec3A {
+        let p = match &self.stretch {
+            Some(s) => s.mul_vec3a(p),
+            None => p,
+        };
+        let v0 = Vec3A::new(self.real.x, self.real.y, self.real.z);
+        let ve = Vec3A::new(self.dual.x, self.dual.y, self.dual.z);
+        let t = (ve * self.real.w - v0 * self.dual.w + v0.cross(ve)) * 2.0;
+        rotate(self.real, p) + t
+    }
+
+    /// The transformed normal, unit length (zero if degenerate).
+    #[inline]
+    pub fn normal(&self, n: Vec3A) -> Vec3A {
+        let n = match &self.stretch {
+            Some(s) => s.inverse().mul_vec3a(n),
+            None => n,
+        };
+        rotate(self.real, n).normalize_or_zero()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{DVec3, Vec3};
+
+    fn dq(m: DAffine3) -> JointDq {
+        JointDq::from_affine(&m).unwrap()
+    }
+
+    #[test]
+    fn single_influence_reproduces_the_matrix_with_scale() {
+        let m = DAffine3::from_scale_rotation_translation(
+            DVec3::new(1.5, 0.5, 2.0),
+            DQuat::from_euler(glam::EulerRot::XYZ, 0.3, -1.1, 2.0),
+            DVec3::new(1.0, -2.0, 0.5),
+        );
+        let j = dq(m);
+        assert!(!j.is_rigid(1e-5));
+        let b = blend(&[j], &[0], &[1.0], true);
+        let p = Vec3::new(0.3, -0.7, 1.2);
+        let want = m.transform_point3(p.as_dvec3()).as_vec3();
+        assert!((Vec3::from(b.point(p.into())) - want).length() < 1e-5);
+        let n = Vec3A::new(0.0, 0.6, 0.8);
+        let want_n = (m.matrix3.inverse().transpose() * n.as_dvec3()).normalize().as_vec3();
+        assert!((Vec3::from(b.normal(n)) - want_n).length() < 1e-5);
+    }
+
+    #[test]
+    fn polar_decomposition_of_a_reflection() {
+        let a = DMat3::from_diagonal(DVec3::new(-2.0, 1.0, 1.0));
+        let (q, p) = polar_decomposition(a).unwrap();
+        assert!((q.determinant() - 1.0).abs() < 1e-12);
+        assert!((q * p - a).to_cols_array().iter().all(|x| x.abs() < 1e-12));
+        assert!(polar_decomposition(DMat3::ZERO).is_none());
+    }
+
+    #[test]
+    fn antipodal_quaternions_blend_as_the_same_rotation() {
+        let m = DAffine3::from_rotation_translation(DQuat::from_rotation_z(1.0), DVec3::new(0.0, 1.0, 0.0));
+        let a = dq(m);
+        let b = JointDq { real: -a.real, dual: -a.dual, ..a };
+        let blended = blend(&[a, b], &[0, 1], &[0.5, 0.5], false);
+        let p = Vec3A::new(1.0, 2.0, 3.0);
+        let want = m.transform_point3(DVec3::new(1.0, 2.0, 3.0)).as_vec3();
+        assert!((Vec3::from(blended.point(p)) - want).length() < 1e-5);
+        // Without the alignment the real parts would cancel to zero.
+        assert!((a.real + b.real).length() < 1e-7);
+    }
+
+    #[test]
+    fn half_blend_of_two_rotations_is_the_halfway_rotation() {
+        // Joints rotating 0 and 90 degrees about z through the origin: DLB gives 45 degrees
+        // and keeps the radius (LBS would shrink it to cos 45).
+        let a = dq(DAffine3::IDENTITY);
+        let b = dq(DAffine3::from_quat(DQuat::from_rotation_z(std::f64::consts::FRAC_PI_2)));
+        let p = blend(&[a, b], &[0, 1], &[0.5, 0.5], false).point(Vec3A::X);
+        let h = std::f32::consts::FRAC_1_SQRT_2;
+        assert!((Vec3::from(p) - Vec3::new(h, h, 0.0)).length() < 1e-6);
+    }
+}

@@ -1,0 +1,142 @@
+//! End to end: bad input exits with code 2 and one clear sentence; a failed check exits 3.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::*;
+
+/// Writes a job next to copies of the example's rig and clip, returning the job path.
+fn job_with(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) -> PathBuf {
+    let ex = repo().join("examples/leg_walk");
+    for f in ["leg.rig.json", "walk.clip.json"] {
+        std::fs::copy(ex.join(f), dir.join(f)).unwrap();
+    }
+    let mut job: serde_json::Value = serde_json::from_slice(&std::fs::read(ex.join("leg_walk.job.json")).unwrap()).unwrap();
+    job["output"]["dir"] = "out".into();
+    job["frames"] = "1-2".into();
+    job["render"]["width"] = 32.into();
+    job["render"]["height"] = 24.into();
+    job["render"]["spp"] = 1.into();
+    edit(&mut job);
+    let p = dir.join("job.json");
+    std::fs::write(&p, serde_json::to_vec_pretty(&job).unwrap()).unwrap();
+    p
+}
+
+fn render_err(job: &Path) -> (i32, String) {
+    let o = run(&["render", job.to_str().unwrap()]);
+    (o.status.code().unwrap_or(-1), stderr(&o))
+}
+
+#[test]
+fn the_small_job_itself_is_fine() {
+    let dir = tempfile::tempdir().unwrap();
+    let job = job_with(dir.path(), |_| {});
+    let (code, err) = render_err(&job);
+    assert_eq!(code, 0, "{err}");
+    assert!(dir.path().join("out/leg_walk.0002.exr").is_file());
+}
+
+#[test]
+fn malformed_json_names_the_file_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("broken.json");
+    std::fs::write(&p, "{\n  \"version\": 1,\n  \"name\": \"x\"\n  \"rig\": {}\n}").unwrap();
+    let (code, err) = render_err(&p);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("broken.json:4") && err.contains("not valid JSON"), "{err}");
+}
+
+#[test]
+fn field_errors_name_the_field_path() {
+    let cases: Vec<(Box<dyn FnOnce(&mut serde_json::Value)>, &str)> = vec![
+        (Box::new(|j| j["render"]["spp"] = 0.into()), "render.spp: must be between 1 and 65536, got 0"),
+        (Box::new(|j| j["render"]["width"] = "wide".into()), "render.width: invalid type: string \"wide\""),
+        (Box::new(|j| j["render"]["samples"] = 4.into()), "render.samples: unknown field `samples`"),
+        (Box::new(|j| j["frames"] = "10-1".into()), "frames: '10-1' is an empty range"),
+        (Box::new(|j| j["frames"] = "1-5,3".into()), "frames: '1-5' and '3' overlap at frame 3"),
+        (Box::new(|j| j["version"] = 2.into()), "version: must be 1, got 2"),
+        (Box::new(|j| j["render"]["lights"][0]["direction"] = serde_json::json!([0, 0, 0])), "render.lights[0].direction: must not be the zero vector"),
+        (
+            Box::new(|j| j["clip"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "knee", "keys": [{"time": 0, "value": 1}, {"time": -2, "value": 3}]}]})),
+            "clip.channels[0].keys[1].time: must be >= 0, got -2",
+        ),
+        (
+            Box::new(|j| j["clip"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "elbow", "keys": [{"time": 0, "value": 1}]}]})),
+            "clip.channels[0].joint: the rig has no joint named 'elbow'",
+        ),
+    ];
+    for (edit, expected) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let job = job_with(dir.path(), edit);
+        let (code, err) = render_err(&job);
+        assert_eq!(code, 2, "expected exit 2 for `{expected}`, got {code}: {err}");
+        assert!(err.contains(expected), "expected `{expected}` in: {err}");
+        assert!(err.contains("job.json"), "the message names the file: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "one sentence: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+#[test]
+fn missing_files_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, err) = render_err(&dir.path().join("nope.json"));
+    assert_eq!(code, 2);
+    assert!(err.contains("nope.json") && err.contains("cannot read the job file"), "{err}");
+
+    let job = job_with(dir.path(), |j| j["rig"]["path"] = "missing.glb".into());
+    let (code, err) = render_err(&job);
+    assert_eq!(code, 2);
+    assert!(err.contains("rig.path: no such file") && err.contains("missing.glb"), "{err}");
+
+    let job = job_with(dir.path(), |j| j["clip"]["path"] = "gone.clip.json".into());
+    let (code, err) = render_err(&job);
+    assert_eq!(code, 2);
+    assert!(err.contains("gone.clip.json") && err.contains("cannot read"), "{err}");
+}
+
+#[test]
+fn bad_command_line_arguments_exit_2() {
+    let o = run(&["render", example_job().to_str().unwrap(), "--frames", "5-x"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--frames: '5-x'"), "{}", stderr(&o));
+    let o = run(&["render", example_job().to_str().unwrap(), "--threads", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = run(&["frobnicate"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = run(&["pose", "--rig", "/nonexistent.glb", "--times", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--rig: no such file"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_failed_check_exits_3_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    // The knee bends forward, past its [-140, 0] degree range.
+    let job = job_with(dir.path(), |j| {
+        j["clip"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "knee", "keys": [{"time": 0, "value": 0}, {"time": 1, "value": 40}]}]});
+    });
+    let (code, err) = render_err(&job);
+    assert_eq!(code, 3, "{err}");
+    assert!(err.contains("joint_limits") && err.contains("knee"), "{err}");
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap()).unwrap();
+    assert_eq!(report["summary"]["passed"], false);
+    assert_eq!(report["summary"]["frames_failed"], serde_json::json!([1, 2]));
+    // The frames were still written.
+    assert!(dir.path().join("out/leg_walk.0002.exr").is_file());
+}
+
+#[test]
+fn schema_is_json_schema_of_the_job() {
+    let o = run(&["schema"]);
+    assert!(o.status.success());
+    let schema: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(schema["title"], "JobSpec");
+    for field in ["version", "name", "rig", "clip", "frames", "fps", "skinning", "render", "checks", "output"] {
+        assert!(schema["properties"][field].is_object(), "schema lacks {field}");
+    }
+    let required: Vec<&str> = schema["required"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    assert!(required.contains(&"rig") && required.contains(&"frames"));
+}

@@ -1,0 +1,89 @@
+//! Helpers shared by the end-to-end tests: run the real `kinetrace` binary, find the
+//! bundled examples and the shared test assets, read EXR files back.
+#![allow(dead_code)]
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("server/ has a parent").to_path_buf()
+}
+
+/// The bundled leg-walk example job.
+pub fn example_job() -> PathBuf {
+    repo().join("examples/leg_walk/leg_walk.job.json")
+}
+
+/// A `kinetrace` command (the binary Cargo built for these tests).
+pub fn kinetrace() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_kinetrace"));
+    c.env("KINETRACE_LOG", "warn");
+    c
+}
+
+/// Runs `kinetrace` with `args`, returning its output.
+pub fn run(args: &[&str]) -> Output {
+    kinetrace().args(args).output().expect("kinetrace runs")
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// The shared assets folder (`KINETRACE_ASSETS`, else `../shared/assets`), or `None` with
+/// a clear message when it is absent. Under CI a missing folder fails the test.
+pub fn assets() -> Option<PathBuf> {
+    let dir = std::env::var_os("KINETRACE_ASSETS").map(PathBuf::from).unwrap_or_else(|| repo().join("../shared/assets"));
+    if dir.is_dir() {
+        return Some(dir);
+    }
+    let msg = format!("test assets not found at {} (set KINETRACE_ASSETS to the shared assets folder)", dir.display());
+    if std::env::var_os("CI").is_some() {
+        panic!("{msg}");
+    }
+    eprintln!("SKIPPED: {msg}");
+    None
+}
+
+/// Every channel of an EXR's first layer as f32 samples, by name, plus its size.
+pub fn read_exr(path: &Path) -> (usize, usize, BTreeMap<String, Vec<f32>>) {
+    use exr::prelude::*;
+    let image = read_all_flat_layers_from_file(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let layer = &image.layer_data[0];
+    let size = layer.size;
+    let mut map = BTreeMap::new();
+    for ch in &layer.channel_data.list {
+        let values: Vec<f32> = ch.sample_data.values_as_f32().collect();
+        map.insert(ch.name.to_string(), values);
+    }
+    (size.0, size.1, map)
+}
+
+/// A Python interpreter that has the official OpenEXR bindings (the independent reader),
+/// from `KINETRACE_PYTHON`, `tests/peers/.venv`, or `python3`.
+pub fn python_with_openexr() -> Option<PathBuf> {
+    let mut candidates: Vec<PathBuf> = Vec::new();
+    if let Some(p) = std::env::var_os("KINETRACE_PYTHON") {
+        candidates.push(p.into());
+    }
+    candidates.push(repo().join("tests/peers/.venv/bin/python"));
+    candidates.push("python3".into());
+    for c in candidates {
+        let ok = Command::new(&c).args(["-c", "import OpenEXR, numpy"]).output().is_ok_and(|o| o.status.success());
+        if ok {
+            return Some(c);
+        }
+    }
+    let msg = "no Python with the OpenEXR and numpy packages (run `bash tests/peers/setup.sh`, which .ci/run does)";
+    if std::env::var_os("CI").is_some() {
+        panic!("{msg}");
+    }
+    eprintln!("SKIPPED: {msg}");
+    None
+}

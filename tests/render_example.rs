@@ -1,0 +1,132 @@
+//! End to end: the real `kinetrace` binary renders the bundled leg-walk example, and the
+//! EXRs it writes are read back (by the `exr` crate and by the official OpenEXR bindings).
+
+mod common;
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use common::*;
+
+/// The full example, rendered once into a temporary folder and shared by the tests.
+fn full_run() -> &'static Path {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let o = run(&["render", example_job().to_str().unwrap(), "--out", dir.path().to_str().unwrap()]);
+        assert!(o.status.success(), "render failed: {}", stderr(&o));
+        dir
+    })
+    .path()
+}
+
+fn render_subset(frames: &str, threads: &str) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(&["render", example_job().to_str().unwrap(), "--frames", frames, "--threads", threads, "--out", dir.path().to_str().unwrap()]);
+    assert!(o.status.success(), "render failed: {}", stderr(&o));
+    dir
+}
+
+#[test]
+fn every_frame_is_written_with_the_right_name_and_reported() {
+    let dir = full_run();
+    for f in 1..=24 {
+        for ext in ["exr", "png"] {
+            let p = dir.join(format!("leg_walk.{f:04}.{ext}"));
+            assert!(p.is_file(), "missing {}", p.display());
+        }
+    }
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let frames = report["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 24);
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f["frame"], i as i64 + 1);
+        assert_eq!(f["exr"], format!("leg_walk.{:04}.exr", i + 1));
+        for stage in ["sample", "fk", "skin", "bvh", "render", "checks", "write", "total"] {
+            assert!(f["timings_ms"][stage].as_f64().unwrap() >= 0.0, "stage {stage}");
+        }
+        assert!(f["triangles"].as_u64().unwrap() > 1000);
+        let checks: Vec<&str> = f["checks"].as_array().unwrap().iter().map(|c| c["check"].as_str().unwrap()).collect();
+        assert!(checks.contains(&"joint_limits") && checks.contains(&"volume"), "{checks:?}");
+    }
+    assert_eq!(report["summary"]["passed"], true);
+    assert_eq!(report["summary"]["frames_rendered"], 24);
+}
+
+#[test]
+fn images_have_content_and_the_silhouette_moves() {
+    let dir = full_run();
+    let (w, h, a) = read_exr(&dir.join("leg_walk.0001.exr"));
+    assert_eq!((w, h), (192, 144));
+    for name in ["R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "albedo.R", "id.mesh"] {
+        assert!(a.contains_key(name), "channel {name} missing; have {:?}", a.keys().collect::<Vec<_>>());
+    }
+    let r = &a["R"];
+    let mean = r.iter().sum::<f32>() / r.len() as f32;
+    let var = r.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / r.len() as f32;
+    assert!(var > 1e-3, "the image is (nearly) constant: variance {var}");
+    assert!(r.iter().all(|x| x.is_finite() && *x >= 0.0));
+
+    // The leg's pixels (mesh id 0) differ between frames of the cycle.
+    let (_, _, b) = read_exr(&dir.join("leg_walk.0013.exr"));
+    let leg = |m: &Vec<f32>| m.iter().map(|&id| id == 0.0).collect::<Vec<bool>>();
+    let (la, lb) = (leg(&a["id.mesh"]), leg(&b["id.mesh"]));
+    let on_a = la.iter().filter(|x| **x).count();
+    let changed = la.iter().zip(&lb).filter(|(x, y)| x != y).count();
+    assert!(on_a > 200, "the leg covers only {on_a} pixels");
+    assert!(changed > on_a / 10, "only {changed} silhouette pixels changed between frames 1 and 13");
+}
+
+#[test]
+fn a_second_run_is_bit_identical_and_threads_do_not_matter() {
+    let full = full_run();
+    let one = render_subset("3-5", "1");
+    let two = render_subset("3-5", "2");
+    for f in 3..=5 {
+        let name = format!("leg_walk.{f:04}.exr");
+        let a = std::fs::read(full.join(&name)).unwrap();
+        let b = std::fs::read(one.path().join(&name)).unwrap();
+        let c = std::fs::read(two.path().join(&name)).unwrap();
+        assert!(a == b, "{name}: a run of frames 3-5 on 1 thread differs from the full run");
+        assert!(b == c, "{name}: --threads 1 and --threads 2 differ");
+    }
+}
+
+#[test]
+fn an_independent_reader_agrees() {
+    let Some(python) = python_with_openexr() else { return };
+    let dir = full_run();
+    let path = dir.join("leg_walk.0007.exr");
+    let out = std::process::Command::new(python).arg(repo().join("tests/peers/exr_dump.py")).arg(&path).output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let dump: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(dump["width"], 192);
+    assert_eq!(dump["height"], 144);
+    assert_eq!(dump["attributes"]["kinetrace/job"], "leg_walk");
+    assert_eq!(dump["attributes"]["kinetrace/frame"], "7");
+    assert_eq!(dump["attributes"]["kinetrace/spp"], "8");
+    let (_, _, ours) = read_exr(&path);
+    assert_eq!(dump["channels"].as_object().unwrap().len(), ours.len());
+    for (name, values) in &ours {
+        let theirs = &dump["channels"][name.as_str()];
+        let finite: Vec<f64> = values.iter().filter(|v| v.is_finite()).map(|&v| v as f64).collect();
+        let mean = finite.iter().sum::<f64>() / finite.len().max(1) as f64;
+        let their_mean = theirs["finite_mean"].as_f64().unwrap_or(0.0);
+        assert!((mean - their_mean).abs() <= 1e-9 * mean.abs().max(1.0), "{name}: mean {mean} vs OpenEXR {their_mean}");
+        let has_inf = finite.len() < values.len();
+        assert_eq!(has_inf, theirs["mean"].is_string(), "{name}: both readers see the same non-finite values");
+    }
+    assert_eq!(dump["channels"]["R"]["dtype"], "float16");
+    assert_eq!(dump["channels"]["Z"]["dtype"], "float32");
+}
+
+#[test]
+fn a_frame_rendered_alone_matches_the_full_run() {
+    // Farm chunks render subsets: framing and ground must come from the job, not the chunk.
+    let full = full_run();
+    let alone = render_subset("17", "2");
+    let name = "leg_walk.0017.exr";
+    assert!(std::fs::read(full.join(name)).unwrap() == std::fs::read(alone.path().join(name)).unwrap());
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(alone.path().join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["frames"].as_array().unwrap().len(), 1);
+}
