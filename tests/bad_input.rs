@@ -66,6 +66,11 @@ fn field_errors_name_the_field_path() {
             Box::new(|j| j["clip"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "elbow", "keys": [{"time": 0, "value": 1}]}]})),
             "clip.channels[0].joint: the rig has no joint named 'elbow'",
         ),
+        (
+            Box::new(|j| j["clip"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "knee", "keys": [{"time": "zero", "value": 1}]}]})),
+            "clip.channels[0].keys[0].time: invalid type: string \"zero\", expected f64",
+        ),
+        (Box::new(|j| j["clip"] = serde_json::json!({"kind": "keyframez"})), "clip.kind: unknown kind `keyframez`"),
     ];
     for (edit, expected) in cases {
         let dir = tempfile::tempdir().unwrap();

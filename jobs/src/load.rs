@@ -8,7 +8,7 @@ use anim::{Clip, Rig};
 
 use crate::error::JobError;
 use crate::frames::FrameSet;
-use crate::spec::{ClipSpec, JobSpec};
+use crate::spec::{ClipSpec, JobSpec, KeyframesClipSpec, PATH_MARK};
 
 /// A job ready to run: its spec, the rig, the bound clip, and where things are.
 #[derive(Debug, Clone)]
@@ -33,6 +33,13 @@ pub fn parse_spec(text: &str, origin: &str) -> Result<(JobSpec, FrameSet), JobEr
         let inner = e.into_inner();
         let msg = inner.to_string();
         let msg = msg.rfind(" at line ").map_or(msg.clone(), |i| msg[..i].to_string());
+        // A variant deserialized by hand (see `spec::ClipSpec`) carries its inner path.
+        let (path, msg) = match msg.strip_prefix(PATH_MARK).and_then(|m| m.split_once(PATH_MARK)) {
+            Some((inner_path, m)) if path == "." || path.is_empty() => (inner_path.to_string(), m.to_string()),
+            Some((inner_path, m)) if inner_path.starts_with('[') => (format!("{path}{inner_path}"), m.to_string()),
+            Some((inner_path, m)) => (format!("{path}.{inner_path}"), m.to_string()),
+            None => (path, msg),
+        };
         if inner.is_syntax() || inner.is_eof() {
             JobError::input(format!("{origin}:{}: not valid JSON: {msg}", inner.line()))
         } else if path == "." || path.is_empty() {
@@ -81,8 +88,8 @@ pub fn load_spec(
 /// Turns the spec's clip into a clip bound to the rig.
 pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, String> {
     match spec {
-        ClipSpec::Rest => Ok(Clip::Rest),
-        ClipSpec::Embedded { animation } => match animation {
+        ClipSpec::Rest(_) => Ok(Clip::Rest),
+        ClipSpec::Embedded(e) => match &e.animation {
             Some(a) => rig
                 .animation(&a.selector())
                 .map(|c| c.clip.clone())
@@ -93,7 +100,7 @@ pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, String
             )),
             None => Ok(rig.default_clip()),
         },
-        ClipSpec::Keyframes { path: Some(p), looped, .. } => {
+        ClipSpec::Keyframes(KeyframesClipSpec { path: Some(p), looped, .. }) => {
             let file = resolve(base, p);
             let mut desc = read_keyframe_file(&file).map_err(|e| e.to_string())?;
             if let Some(l) = looped {
@@ -101,11 +108,11 @@ pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, String
             }
             KeyframeClip::bind(&desc, &rig.skeleton).map(Clip::Keyframes).map_err(|e| e.in_file(&file).to_string())
         }
-        ClipSpec::Keyframes { channels: Some(channels), looped, .. } => {
+        ClipSpec::Keyframes(KeyframesClipSpec { channels: Some(channels), looped, .. }) => {
             let desc = KeyframeClipDesc { looped: looped.unwrap_or(false), channels: channels.clone() };
             KeyframeClip::bind(&desc, &rig.skeleton).map(Clip::Keyframes).map_err(|e| e.under("clip").to_string())
         }
-        ClipSpec::Keyframes { .. } => Err("clip: a keyframes clip needs a `path` or inline `channels`".into()),
+        ClipSpec::Keyframes(_) => Err("clip: a keyframes clip needs a `path` or inline `channels`".into()),
     }
 }
 

@@ -42,6 +42,7 @@ pub fn skinning_of(spec: SkinningSpec) -> Skinning {
     match spec {
         SkinningSpec::Rigid => Skinning::Rigid,
         SkinningSpec::Lbs => Skinning::Lbs,
+        SkinningSpec::Dqs => Skinning::Dqs,
     }
 }
 
@@ -176,11 +177,15 @@ fn run_in_pool(
 
 fn describe_clip(c: &ClipSpec) -> String {
     match c {
-        ClipSpec::Embedded { animation: None } => "embedded (first animation)".into(),
-        ClipSpec::Embedded { animation: Some(a) } => format!("embedded '{}'", a.selector()),
-        ClipSpec::Keyframes { path: Some(p), .. } => format!("keyframes {p}"),
-        ClipSpec::Keyframes { .. } => "keyframes (inline)".into(),
-        ClipSpec::Rest => "rest pose".into(),
+        ClipSpec::Embedded(e) => match &e.animation {
+            None => "embedded (first animation)".into(),
+            Some(a) => format!("embedded '{}'", a.selector()),
+        },
+        ClipSpec::Keyframes(k) => match &k.path {
+            Some(p) => format!("keyframes {p}"),
+            None => "keyframes (inline)".into(),
+        },
+        ClipSpec::Rest(_) => "rest pose".into(),
     }
 }
 

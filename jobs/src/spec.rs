@@ -69,32 +69,87 @@ impl AnimationRef {
     }
 }
 
-/// What drives the rig over time.
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+// Serde's internally tagged enums buffer their content and so lose the path of a wrong
+// field inside a variant. `ClipSpec` therefore deserializes by hand: it reads `kind`, then
+// deserializes the variant's own struct with `serde_path_to_error` and hands the inner path
+// up (see `variant_from_value`), so errors read `clip.channels[0].keys[1].time: ...`.
+// To add a kind: a struct with `deny_unknown_fields`, a newtype variant, and an arm in
+// `ClipSpec::deserialize`.
+
+/// What drives the rig over time, chosen by `kind`.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+#[serde(tag = "kind", rename_all = "snake_case")]
 pub enum ClipSpec {
     /// An animation stored in the rig file (glTF animation, BVH motion); the first when not named.
-    Embedded {
-        #[serde(default)]
-        animation: Option<AnimationRef>,
-    },
+    Embedded(EmbeddedClipSpec),
     /// Joint-value curves: either a separate clip file (`path`) or the curves inline.
-    Keyframes {
-        #[serde(default)]
-        path: Option<String>,
-        /// Wrap time around the keyed span.
-        #[serde(default, rename = "loop")]
-        looped: Option<bool>,
-        #[serde(default)]
-        channels: Option<Vec<anim::clip::keyframes::ChannelDesc>>,
-    },
+    Keyframes(KeyframesClipSpec),
     /// The rest pose on every frame.
-    Rest,
+    Rest(RestClipSpec),
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct EmbeddedClipSpec {
+    #[serde(default)]
+    pub animation: Option<AnimationRef>,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct KeyframesClipSpec {
+    #[serde(default)]
+    pub path: Option<String>,
+    /// Wrap time around the keyed span.
+    #[serde(default, rename = "loop")]
+    pub looped: Option<bool>,
+    #[serde(default)]
+    pub channels: Option<Vec<anim::clip::keyframes::ChannelDesc>>,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RestClipSpec {}
+
+/// Marks the start and end of an inner field path inside a custom serde message; the job
+/// parser joins it to the outer path (`clip` + `channels[0]` = `clip.channels[0]`).
+pub const PATH_MARK: char = '\u{1f}';
+
+/// Deserializes one variant's struct from `value`, keeping the path of a wrong field.
+pub fn variant_from_value<T: serde::de::DeserializeOwned, E: serde::de::Error>(value: serde_json::Value) -> Result<T, E> {
+    serde_path_to_error::deserialize(value).map_err(|e| {
+        let path = e.path().to_string();
+        let msg = e.into_inner().to_string();
+        if path == "." || path.is_empty() { E::custom(msg) } else { E::custom(format!("{PATH_MARK}{path}{PATH_MARK}{msg}")) }
+    })
+}
+
+impl<'de> Deserialize<'de> for ClipSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let mut value = serde_json::Value::deserialize(d)?;
+        let Some(obj) = value.as_object_mut() else {
+            return Err(D::Error::custom("must be an object with a `kind`"));
+        };
+        let kind = match obj.remove("kind") {
+            Some(serde_json::Value::String(k)) => k,
+            Some(other) => return Err(D::Error::custom(format!("{PATH_MARK}kind{PATH_MARK}must be a string, got {other}"))),
+            None => return Err(D::Error::custom("missing field `kind`")),
+        };
+        match kind.as_str() {
+            "embedded" => variant_from_value(value).map(ClipSpec::Embedded),
+            "keyframes" => variant_from_value(value).map(ClipSpec::Keyframes),
+            "rest" => variant_from_value(value).map(ClipSpec::Rest),
+            other => Err(D::Error::custom(format!(
+                "{PATH_MARK}kind{PATH_MARK}unknown kind `{other}`, expected one of `embedded`, `keyframes`, `rest`"
+            ))),
+        }
+    }
 }
 
 impl Default for ClipSpec {
     fn default() -> Self {
-        ClipSpec::Embedded { animation: None }
+        ClipSpec::Embedded(EmbeddedClipSpec::default())
     }
 }
 
@@ -104,6 +159,8 @@ pub enum SkinningSpec {
     Rigid,
     #[default]
     Lbs,
+    /// Dual quaternion skinning (Kavan et al. 2008), scale and shear blended linearly.
+    Dqs,
 }
 
 /// Image size, sampling, camera, lights.
@@ -231,13 +288,32 @@ pub struct ChecksSpec {
     pub joint_limits: bool,
     pub joint_limit_tolerance_deg: f64,
     /// Fail a frame whose closed meshes' volume changes by more than this fraction of the
-    /// rest volume (`null` disables the check).
+    /// rest volume (`null` disables the check). Open meshes are measured on their closed parts.
     pub max_volume_change: Option<f64>,
+    /// Fail a frame where a joint region's volume (relative to its bone) changes by more
+    /// than this fraction of its rest volume (`null` disables the check).
+    pub max_local_volume_change: Option<f64>,
+    /// Fail a frame where a bone's smallest cross-section radius falls below this fraction
+    /// of its rest radius (`null` disables the check).
+    pub min_cross_section_ratio: Option<f64>,
+    /// Fail a frame where a mesh intersects itself or another mesh of the rig, beyond the
+    /// intersections its rest pose already has.
+    pub intersections: bool,
+    /// Also fail faces that reach below this ground height (`null`: no ground check).
+    pub ground_height: Option<f32>,
 }
 
 impl Default for ChecksSpec {
     fn default() -> Self {
-        ChecksSpec { joint_limits: true, joint_limit_tolerance_deg: 0.5, max_volume_change: Some(0.05) }
+        ChecksSpec {
+            joint_limits: true,
+            joint_limit_tolerance_deg: 0.5,
+            max_volume_change: Some(0.05),
+            max_local_volume_change: Some(0.10),
+            min_cross_section_ratio: Some(0.5),
+            intersections: true,
+            ground_height: None,
+        }
     }
 }
 
@@ -348,8 +424,8 @@ impl JobSpec {
         if !(self.fps.is_finite() && self.fps > 0.0 && self.fps <= 10_000.0) {
             return fail("fps", format!("must be > 0 and at most 10000, got {}", self.fps));
         }
-        if let ClipSpec::Keyframes { path, channels, .. } = &self.clip {
-            match (path, channels) {
+        if let ClipSpec::Keyframes(k) = &self.clip {
+            match (&k.path, &k.channels) {
                 (Some(_), Some(_)) => return fail("clip", "give either `path` or inline `channels`, not both"),
                 (None, None) => return fail("clip", "a keyframes clip needs a `path` or inline `channels`"),
                 _ => {}
@@ -427,6 +503,21 @@ impl JobSpec {
         if let Some(v) = c.max_volume_change {
             if !(v.is_finite() && v >= 0.0) {
                 return fail("checks.max_volume_change", format!("must be >= 0, got {v}"));
+            }
+        }
+        if let Some(v) = c.max_local_volume_change {
+            if !(v.is_finite() && v >= 0.0) {
+                return fail("checks.max_local_volume_change", format!("must be >= 0, got {v}"));
+            }
+        }
+        if let Some(v) = c.min_cross_section_ratio {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return fail("checks.min_cross_section_ratio", format!("must be between 0 and 1, got {v}"));
+            }
+        }
+        if let Some(h) = c.ground_height {
+            if !h.is_finite() {
+                return fail("checks.ground_height", format!("must be finite, got {h}"));
             }
         }
         let o = &self.output;
