@@ -193,11 +193,17 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
         order.iter().map(|(n, _)| n.name().map_or_else(|| format!("node{}", n.index()), str::to_string)).collect();
     uniquify_names(&mut names);
     let mut joints = Vec::with_capacity(order.len());
+    let mut warnings = Vec::new();
     for ((node, parent), name) in order.iter().zip(names) {
         let (t, r, s) = node.transform().decomposed();
+        let (rotation, off) = near_unit(DQuat::from_array(r.map(f64::from)))
+            .map_err(|m| Error::new(format!("node {} ('{name}'): rotation {m}", node.index())))?;
+        if let Some(len) = off {
+            warnings.push(format!("node {} ('{name}'): rotation has length {len}; normalised", node.index()));
+        }
         let rest = Transform {
             translation: DVec3::from(t.map(f64::from)),
-            rotation: DQuat::from_array(r.map(f64::from)).normalize(),
+            rotation,
             scale: DVec3::from(s.map(f64::from)),
         };
         if !rest.is_finite() {
@@ -209,7 +215,6 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
 
     // Meshes: every primitive of every mesh node in the scene.
     let mut meshes = Vec::new();
-    let mut warnings = Vec::new();
     let mut meshes_of_node: HashMap<usize, Vec<usize>> = HashMap::new();
     for (j, (node, _)) in order.iter().enumerate() {
         let Some(mesh) = node.mesh() else { continue };
@@ -283,7 +288,19 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
                 }
                 ReadOutputs::Rotations(r) => {
                     let raw: Vec<DQuat> = r.into_f32().map(|q| DQuat::from_array(q.map(f64::from))).collect();
-                    let track = split_keys(&times, raw, interpolation, per_key).map_err(bad)?;
+                    let mut track = split_keys(&times, raw, interpolation, per_key).map_err(bad)?;
+                    let mut renormalised = 0;
+                    for (k, q) in track.values.iter_mut().enumerate() {
+                        let (unit, off) = near_unit(*q).map_err(|m| bad(format!("rotation key {k} {m}")))?;
+                        *q = unit;
+                        renormalised += usize::from(off.is_some());
+                    }
+                    if renormalised > 0 {
+                        warnings.push(format!(
+                            "{}: {renormalised} rotation keys were not unit quaternions; normalised",
+                            at()
+                        ));
+                    }
                     clip.rotations.push((joint, track));
                 }
                 ReadOutputs::MorphTargetWeights(w) => {
@@ -316,6 +333,23 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
     }
     let rig_name = name.file_stem().map_or("gltf".into(), |s| s.to_string_lossy().into_owned());
     Ok(Rig { name: rig_name, source: RigSource::Gltf, skeleton, meshes, animations, warnings })
+}
+
+/// glTF rotations are unit quaternions (Specification §5.25, §3.11 "rotation: XYZW unit
+/// quaternion"), but exporters write rounded values (SimpleSkin has `0, 0, 0.707, 0.707`,
+/// length 0.99985, which glTF-Validator accepts). Like three.js we use a near-unit quaternion
+/// exactly as stored, so rounding in the file shows up the same way in every viewer; one whose
+/// length is off by more than 1e-3 is normalised and its length returned (the caller warns);
+/// zero or non-finite ones are refused.
+fn near_unit(q: DQuat) -> std::result::Result<(DQuat, Option<f64>), String> {
+    let len = q.length();
+    if !q.is_finite() || !len.is_finite() {
+        return Err(format!("{:?} is not finite", q.to_array()));
+    }
+    if len < 1e-6 {
+        return Err(format!("{:?} has length {len}, not a rotation", q.to_array()));
+    }
+    Ok(if (len - 1.0).abs() <= 1e-3 { (q, None) } else { (q / len, Some(len)) })
 }
 
 fn vec3_track(

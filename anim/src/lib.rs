@@ -19,6 +19,7 @@ pub mod ik;
 pub mod joint;
 pub mod mesh;
 pub mod mocap;
+pub mod retarget;
 pub mod rig;
 pub mod rig_json;
 pub mod skeleton;

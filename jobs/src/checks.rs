@@ -1,8 +1,23 @@
 //! The per-frame checks and their results, as the report shows them.
+//!
+//! * `joint_limits`: joint values against their limits.
+//! * `volume`: each mesh's enclosed volume (of its closed parts) against the bind pose.
+//! * `local_volume`, `cross_section`: per joint region, see [`anim::deform::local`].
+//! * `intersection`: self-intersections, mesh-mesh intersections and (optionally) faces
+//!   below the ground, beyond those the rest pose already has (see [`CheckBaseline`]).
+//!
+//! Besides the results, [`run_checks_with_masks`] returns per-face masks for the renderer
+//! (`check.intersection`, `check.volume`).
 
-use anim::Rig;
-use anim::deform::{boundary_edge_count, signed_volume};
+use std::collections::{BTreeSet, HashSet};
+
+use anim::deform::intersect::faces_of;
+use anim::deform::{LocalRegions, MeshBvh, Parts, Welding, below_ground};
+use anim::skinning::{SkinnedVertices, Skinning, skin, skinning_matrices_f64};
+use anim::{Pose, Rig, SkinnedMesh, forward_kinematics};
+use glam::DAffine3;
 use serde::{Deserialize, Serialize};
+use serde_json::json;
 
 use crate::evaluate::Evaluator;
 use crate::spec::ChecksSpec;
@@ -10,7 +25,7 @@ use crate::spec::ChecksSpec;
 /// One check's verdict on one frame.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct CheckResult {
-    /// `joint_limits`, `volume`, ...
+    /// `joint_limits`, `volume`, `local_volume`, `cross_section`, `intersection`.
     pub check: String,
     pub passed: bool,
     /// One sentence a person can act on.
@@ -21,50 +36,206 @@ pub struct CheckResult {
     /// The measured values (per subject, same order).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub values: Vec<f64>,
+    /// Check-specific detail (per-mesh closedness, intersecting faces, nearby joints, ...).
+    #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
+    pub details: serde_json::Value,
+}
+
+impl CheckResult {
+    fn new(check: &str, passed: bool, message: String, subjects: Vec<String>, values: Vec<f64>) -> Self {
+        CheckResult { check: check.into(), passed, message, subjects, values, details: serde_json::Value::Null }
+    }
+}
+
+/// Rest-pose facts about one mesh.
+#[derive(Debug, Clone)]
+pub struct MeshBaseline {
+    pub welded: Vec<[u32; 3]>,
+    pub parts: Parts,
+    /// Bind-pose volume of the closed parts.
+    pub rest_volume: f64,
+    pub regions: LocalRegions,
+    /// Self-intersecting pairs of the rest pose within one connected part.
+    pub rest_pairs: HashSet<(u32, u32)>,
+    /// Pairs of connected parts `(p, q)`, `p < q`, that interpenetrate in the rest pose.
+    pub rest_part_pairs: HashSet<(u32, u32)>,
+}
+
+impl MeshBaseline {
+    /// Whether the self-intersecting pair `(i, j)` is the rig's own: a pair the rest pose has
+    /// within one part, or any pair between two parts that already interpenetrate at rest
+    /// (parts built to overlap, such as the capsules of a generated skin at its joints).
+    fn own(&self, (i, j): (u32, u32)) -> bool {
+        let (p, q) = (self.parts.face_part[i as usize], self.parts.face_part[j as usize]);
+        if p == q { self.rest_pairs.contains(&(i, j)) } else { self.rest_part_pairs.contains(&(p.min(q), p.max(q))) }
+    }
 }
 
 /// Rest-pose facts the checks compare against, computed once per job.
 #[derive(Debug, Clone)]
 pub struct CheckBaseline {
-    /// Per mesh: rest volume when the mesh is closed, else the number of boundary edges.
-    pub meshes: Vec<Result<f64, usize>>,
+    pub meshes: Vec<MeshBaseline>,
+    /// Parts of different meshes that interpenetrate in the rest pose, as
+    /// `(mesh a, part of a, mesh b, part of b)`, `a < b`: any intersection between them is
+    /// the rig's own (an eye in its head, a layer of clothing).
+    pub rest_cross: HashSet<(usize, u32, usize, u32)>,
+}
+
+fn mesh_label(m: &SkinnedMesh) -> String {
+    format!("{}#{}", m.name, m.primitive)
 }
 
 impl CheckBaseline {
+    /// The baseline with the rest pose skinned by LBS.
     pub fn new(rig: &Rig) -> Self {
-        let meshes = rig
-            .meshes
-            .iter()
-            .map(|m| match boundary_edge_count(&m.indices) {
-                0 => Ok(signed_volume(&m.positions, &m.indices)),
-                open => Err(open),
-            })
-            .collect();
-        CheckBaseline { meshes }
+        Self::with_skinning(rig, &[], Skinning::Lbs)
     }
 
-    /// Warnings about meshes the volume check cannot measure.
-    pub fn notes(&self, rig: &Rig) -> Vec<String> {
-        self.meshes
+    /// The baseline: bind-pose volumes and regions, and the intersections of the rig's rest
+    /// pose skinned with `skinning` (or the mesh's entry of `per_mesh`).
+    pub fn with_skinning(rig: &Rig, per_mesh: &[Option<Skinning>], skinning: Skinning) -> Self {
+        let pose = Pose::rest(&rig.skeleton);
+        let mut world = Vec::new();
+        forward_kinematics(&rig.skeleton, &pose.local, DAffine3::IDENTITY, &mut world);
+        let skinned: Vec<SkinnedVertices> = rig
+            .meshes
             .iter()
-            .zip(&rig.meshes)
-            .filter_map(|(b, m)| match b {
-                Err(open) => Some(format!(
-                    "mesh '{}' primitive {} is open ({open} boundary edges): its volume is not checked",
-                    m.name, m.primitive
-                )),
-                Ok(v) if v.abs() < 1e-12 => Some(format!(
-                    "mesh '{}' primitive {} encloses no volume: its volume is not checked",
-                    m.name, m.primitive
-                )),
-                Ok(_) => None,
+            .enumerate()
+            .map(|(i, m)| {
+                let mut out = SkinnedVertices::default();
+                let method = per_mesh.get(i).copied().flatten().unwrap_or(skinning);
+                skin(m, &world, method, &m.default_morph_weights, &mut out);
+                out
             })
-            .collect()
+            .collect();
+        let mut meshes = Vec::with_capacity(rig.meshes.len());
+        for (m, sk) in rig.meshes.iter().zip(&skinned) {
+            let welded = Welding::new(&m.positions).triangles(&m.indices);
+            let parts = Parts::new(&welded);
+            let rest_volume = parts.closed_volume(&m.positions, &m.indices);
+            let mut rest_pairs = HashSet::new();
+            let mut rest_part_pairs = HashSet::new();
+            for (i, j) in MeshBvh::new(&sk.positions, &m.indices).self_intersections(&welded) {
+                let (p, q) = (parts.face_part[i as usize], parts.face_part[j as usize]);
+                if p == q {
+                    rest_pairs.insert((i, j));
+                } else {
+                    rest_part_pairs.insert((p.min(q), p.max(q)));
+                }
+            }
+            let regions = LocalRegions::new(m, &rig.skeleton);
+            meshes.push(MeshBaseline { welded, parts, rest_volume, regions, rest_pairs, rest_part_pairs });
+        }
+        let rest_cross = cross_pairs(rig, &skinned)
+            .into_iter()
+            .map(|(a, b, i, j)| (a, meshes[a].parts.face_part[i as usize], b, meshes[b].parts.face_part[j as usize]))
+            .collect();
+        CheckBaseline { meshes, rest_cross }
     }
+
+    /// Warnings about what the checks cannot measure and what the rest pose already has.
+    pub fn notes(&self, rig: &Rig) -> Vec<String> {
+        let mut notes = Vec::new();
+        for (b, m) in self.meshes.iter().zip(&rig.meshes) {
+            let name = mesh_label(m);
+            if b.parts.open > 0 {
+                notes.push(format!(
+                    "mesh '{name}' is open ({} boundary edges, {} open part(s)): {}",
+                    b.parts.boundary_edges,
+                    b.parts.open,
+                    if b.parts.closed.is_empty() {
+                        "its volume is not checked".to_string()
+                    } else {
+                        format!("its volume is measured on its {} closed part(s)", b.parts.closed.len())
+                    }
+                ));
+            } else if b.rest_volume.abs() < 1e-12 {
+                notes.push(format!("mesh '{name}' encloses no volume: its volume is not checked"));
+            }
+            if !b.rest_pairs.is_empty() {
+                let faces: BTreeSet<u32> = b.rest_pairs.iter().flat_map(|p| [p.0, p.1]).collect();
+                notes.push(format!(
+                    "mesh '{name}' intersects itself in the rest pose ({} triangle pairs, faces {}): the rig's own, \
+                     not counted per frame",
+                    b.rest_pairs.len(),
+                    list(faces.iter())
+                ));
+            }
+            if !b.rest_part_pairs.is_empty() {
+                let mut pp: Vec<_> = b.rest_part_pairs.iter().copied().collect();
+                pp.sort();
+                notes.push(format!(
+                    "mesh '{name}' has {} pair(s) of connected parts that interpenetrate in the rest pose ({}): \
+                     they overlap by design and their intersections are not counted",
+                    pp.len(),
+                    list(pp.iter().map(|(p, q)| format!("{p}/{q}")))
+                ));
+            }
+        }
+        let pairs: BTreeSet<(usize, usize)> = self.rest_cross.iter().map(|&(a, _, b, _)| (a, b)).collect();
+        for (a, b) in pairs {
+            notes.push(format!(
+                "meshes '{}' and '{}' interpenetrate in the rest pose: they overlap by design and their \
+                 intersections there are not counted",
+                mesh_label(&rig.meshes[a]),
+                mesh_label(&rig.meshes[b])
+            ));
+        }
+        notes
+    }
+}
+
+/// At most 20 items of a list, comma-separated.
+fn list<T: std::fmt::Display>(items: impl Iterator<Item = T>) -> String {
+    let all: Vec<String> = items.map(|x| x.to_string()).collect();
+    if all.len() > 20 { format!("{}, ... ({} in all)", all[..20].join(", "), all.len()) } else { all.join(", ") }
+}
+
+/// Intersecting triangle pairs `(a, b, i, j)` between meshes `a < b`.
+fn cross_pairs(rig: &Rig, skinned: &[SkinnedVertices]) -> Vec<(usize, usize, u32, u32)> {
+    let bvhs: Vec<MeshBvh> =
+        rig.meshes.iter().zip(skinned).map(|(m, s)| MeshBvh::new(&s.positions, &m.indices)).collect();
+    let mut out = Vec::new();
+    for a in 0..bvhs.len() {
+        for b in a + 1..bvhs.len() {
+            out.extend(bvhs[a].intersections_with(&bvhs[b]).into_iter().map(|(i, j)| (a, b, i, j)));
+        }
+    }
+    out
+}
+
+/// Per-face data for the renderer, one value per triangle of each rig mesh (empty when the
+/// check that fills it is off).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FaceMasks {
+    /// 1 for faces in an intersection that the rest pose does not have.
+    pub intersection: Vec<f32>,
+    /// Signed local volume change of the face's joint region (`ratio - 1`).
+    pub volume: Vec<f32>,
 }
 
 /// Runs the enabled checks on the evaluator's current frame.
 pub fn run_checks(spec: &ChecksSpec, baseline: &CheckBaseline, eval: &Evaluator) -> Vec<CheckResult> {
+    run_checks_with_masks(spec, baseline, eval).0
+}
+
+/// Runs the enabled checks and also returns the per-face masks, one per rig mesh.
+pub fn run_checks_with_masks(
+    spec: &ChecksSpec,
+    baseline: &CheckBaseline,
+    eval: &Evaluator,
+) -> (Vec<CheckResult>, Vec<FaceMasks>) {
+    let local_on = spec.max_local_volume_change.is_some() || spec.min_cross_section_ratio.is_some();
+    let intersect_on = spec.intersections || spec.ground_height.is_some();
+    let mut masks: Vec<FaceMasks> = eval
+        .rig
+        .meshes
+        .iter()
+        .map(|m| FaceMasks {
+            intersection: if intersect_on { vec![0.0; m.indices.len()] } else { Vec::new() },
+            volume: if local_on { vec![0.0; m.indices.len()] } else { Vec::new() },
+        })
+        .collect();
     let mut results = Vec::new();
     if spec.joint_limits {
         results.push(joint_limits(spec, eval));
@@ -74,7 +245,13 @@ pub fn run_checks(spec: &ChecksSpec, baseline: &CheckBaseline, eval: &Evaluator)
             results.push(r);
         }
     }
-    results
+    if local_on {
+        results.extend(local(spec, baseline, eval, &mut masks));
+    }
+    if intersect_on {
+        results.push(intersections(spec, baseline, eval, &mut masks));
+    }
+    (results, masks)
 }
 
 fn joint_limits(spec: &ChecksSpec, eval: &Evaluator) -> CheckResult {
@@ -98,24 +275,29 @@ fn joint_limits(spec: &ChecksSpec, eval: &Evaluator) -> CheckResult {
         let parts: Vec<String> = subjects.iter().zip(&values).map(|(s, v)| format!("{s} by {v:.2}")).collect();
         format!("joints beyond their limits (degrees, or rig units for sliders): {}", parts.join(", "))
     };
-    CheckResult { check: "joint_limits".into(), passed, message, subjects, values }
+    CheckResult::new("joint_limits", passed, message, subjects, values)
 }
 
 fn volume(max_change: f64, baseline: &CheckBaseline, eval: &Evaluator) -> Option<CheckResult> {
     let mut subjects = Vec::new();
     let mut values = Vec::new();
     let mut failed = Vec::new();
+    let mut details = Vec::new();
     for (i, (b, mesh)) in baseline.meshes.iter().zip(&eval.rig.meshes).enumerate() {
-        let Ok(rest) = b else { continue };
-        if rest.abs() < 1e-12 {
+        if b.parts.closed.is_empty() || b.rest_volume.abs() < 1e-12 {
             continue;
         }
-        let now = signed_volume(&eval.skinned[i].positions, &mesh.indices);
-        let ratio = now / rest;
-        let name = format!("{}#{}", mesh.name, mesh.primitive);
-        if (ratio - 1.0).abs() > max_change {
+        let now = b.parts.closed_volume(&eval.skinned[i].positions, &mesh.indices);
+        let ratio = now / b.rest_volume;
+        let name = mesh_label(mesh);
+        if !ratio.is_finite() || (ratio - 1.0).abs() > max_change {
             failed.push(format!("{name} at {:.1}% of its rest volume", ratio * 100.0));
         }
+        details.push(json!({
+            "mesh": name, "ratio": ratio, "volume": now, "rest_volume": b.rest_volume,
+            "closed": b.parts.open == 0, "closed_parts": b.parts.closed.len(), "open_parts": b.parts.open,
+            "boundary_edges": b.parts.boundary_edges,
+        }));
         subjects.push(name);
         values.push(ratio);
     }
@@ -128,5 +310,279 @@ fn volume(max_change: f64, baseline: &CheckBaseline, eval: &Evaluator) -> Option
     } else {
         format!("volume changed by more than {:.1}%: {}", max_change * 100.0, failed.join(", "))
     };
-    Some(CheckResult { check: "volume".into(), passed, message, subjects, values })
+    let mut r = CheckResult::new("volume", passed, message, subjects, values);
+    r.details = json!(details);
+    Some(r)
+}
+
+fn local(spec: &ChecksSpec, baseline: &CheckBaseline, eval: &Evaluator, masks: &mut [FaceMasks]) -> Vec<CheckResult> {
+    let skeleton = &eval.rig.skeleton;
+    let (mut vs, mut vv, mut vfail, mut vdet) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut cs, mut cv, mut cfail, mut cdet) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (i, (b, mesh)) in baseline.meshes.iter().zip(&eval.rig.meshes).enumerate() {
+        let palette = skinning_matrices_f64(mesh, &eval.world);
+        let measures = b.regions.measure(&eval.skinned[i].positions, &mesh.indices, &palette);
+        for (f, &r) in b.regions.face_region.iter().enumerate() {
+            if let Some(ratio) = measures.get(r as usize).and_then(|m| m.volume_ratio) {
+                masks[i].volume[f] = (ratio - 1.0) as f32;
+            }
+        }
+        let multi = eval.rig.meshes.len() > 1;
+        for (region, m) in b.regions.regions.iter().zip(&measures) {
+            let joint = &skeleton.joint(region.joint).name;
+            let subject = if multi { format!("{joint} ({})", mesh_label(mesh)) } else { joint.clone() };
+            if let (Some(max), Some(ratio)) = (spec.max_local_volume_change, m.volume_ratio) {
+                if !ratio.is_finite() || (ratio - 1.0).abs() > max {
+                    vfail.push(format!("{subject} at {:.1}%", ratio * 100.0));
+                }
+                vdet.push(
+                    json!({"joint": joint, "mesh": mesh_label(mesh), "ratio": ratio, "faces": region.faces.len()}),
+                );
+                vs.push(subject.clone());
+                vv.push(ratio);
+            }
+            if let (Some(min), Some((ratio, t))) = (spec.min_cross_section_ratio, m.min_radius) {
+                if !ratio.is_finite() || ratio < min {
+                    cfail.push(format!(
+                        "{subject} at {:.0}% of its rest radius, {:.0}% along the bone",
+                        ratio * 100.0,
+                        t * 100.0
+                    ));
+                }
+                cdet.push(json!({"joint": joint, "mesh": mesh_label(mesh), "ratio": ratio, "along_bone": t}));
+                cs.push(subject);
+                cv.push(ratio);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    if let Some(max) = spec.max_local_volume_change.filter(|_| !vs.is_empty()) {
+        let passed = vfail.is_empty();
+        let message = if passed {
+            format!("every joint region keeps its volume within {:.1}%", max * 100.0)
+        } else {
+            format!("joint regions changed volume by more than {:.1}%: {}", max * 100.0, vfail.join(", "))
+        };
+        let mut r = CheckResult::new("local_volume", passed, message, vs, vv);
+        r.details = json!(vdet);
+        out.push(r);
+    }
+    if let Some(min) = spec.min_cross_section_ratio.filter(|_| !cs.is_empty()) {
+        let passed = cfail.is_empty();
+        let message = if passed {
+            format!("every bone keeps its cross-section above {:.0}% of its rest radius", min * 100.0)
+        } else {
+            format!("bones pinched below {:.0}% of their rest radius: {}", min * 100.0, cfail.join(", "))
+        };
+        let mut r = CheckResult::new("cross_section", passed, message, cs, cv);
+        r.details = json!(cdet);
+        out.push(r);
+    }
+    out
+}
+
+/// Names of the joints that dominate the vertices of `faces`.
+fn joints_near(eval: &Evaluator, mesh: &SkinnedMesh, faces: &[u32]) -> Vec<String> {
+    let mut joints = BTreeSet::new();
+    for &f in faces {
+        for &v in &mesh.indices[f as usize] {
+            if let Some(s) = mesh.dominant_slot(v as usize) {
+                joints.insert(mesh.joints[s]);
+            }
+        }
+    }
+    joints.into_iter().map(|j| eval.rig.skeleton.joint(j).name.clone()).collect()
+}
+
+fn intersections(
+    spec: &ChecksSpec,
+    baseline: &CheckBaseline,
+    eval: &Evaluator,
+    masks: &mut [FaceMasks],
+) -> CheckResult {
+    let meshes = &eval.rig.meshes;
+    let bvhs: Vec<MeshBvh> =
+        meshes.iter().zip(&eval.skinned).map(|(m, s)| MeshBvh::new(&s.positions, &m.indices)).collect();
+    let (mut subjects, mut values, mut details, mut failed) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut rest_seen = 0usize;
+    let mut report = |subject: String, pairs: usize, faces: Vec<(usize, Vec<u32>)>, joints: Vec<String>| {
+        failed.push(format!(
+            "{subject}: {pairs} ({} near {})",
+            if pairs == 1 { "pair" } else { "pairs" },
+            joints.join(", ")
+        ));
+        let faces: Vec<serde_json::Value> =
+            faces.into_iter().map(|(m, f)| json!({"mesh": mesh_label(&meshes[m]), "faces": f})).collect();
+        details.push(json!({"subject": subject, "pairs": pairs, "faces": faces, "joints": joints}));
+        subjects.push(subject);
+        values.push(pairs as f64);
+    };
+    if spec.intersections {
+        for (i, (b, bvh)) in baseline.meshes.iter().zip(&bvhs).enumerate() {
+            let all = bvh.self_intersections(&b.welded);
+            let before = all.len();
+            let new: Vec<(u32, u32)> = all.into_iter().filter(|p| !b.own(*p)).collect();
+            rest_seen += before - new.len();
+            if new.is_empty() {
+                continue;
+            }
+            let faces = anim::deform::intersect::faces_of_self(&new);
+            for &f in &faces {
+                masks[i].intersection[f as usize] = 1.0;
+            }
+            let joints = joints_near(eval, &meshes[i], &faces);
+            report(format!("{} self", mesh_label(&meshes[i])), new.len(), vec![(i, faces)], joints);
+        }
+        for a in 0..bvhs.len() {
+            for c in a + 1..bvhs.len() {
+                let all = bvhs[a].intersections_with(&bvhs[c]);
+                let before = all.len();
+                let (pa, pc) = (&baseline.meshes[a].parts.face_part, &baseline.meshes[c].parts.face_part);
+                let new: Vec<(u32, u32)> = all
+                    .into_iter()
+                    .filter(|p| !baseline.rest_cross.contains(&(a, pa[p.0 as usize], c, pc[p.1 as usize])))
+                    .collect();
+                rest_seen += before - new.len();
+                if new.is_empty() {
+                    continue;
+                }
+                let (fa, fc) = (faces_of(&new, false), faces_of(&new, true));
+                for &f in &fa {
+                    masks[a].intersection[f as usize] = 1.0;
+                }
+                for &f in &fc {
+                    masks[c].intersection[f as usize] = 1.0;
+                }
+                let mut joints = joints_near(eval, &meshes[a], &fa);
+                joints.extend(joints_near(eval, &meshes[c], &fc));
+                joints.sort();
+                joints.dedup();
+                let subject = format!("{} x {}", mesh_label(&meshes[a]), mesh_label(&meshes[c]));
+                report(subject, new.len(), vec![(a, fa), (c, fc)], joints);
+            }
+        }
+    }
+    if let Some(h) = spec.ground_height {
+        for (i, (m, s)) in meshes.iter().zip(&eval.skinned).enumerate() {
+            let faces = below_ground(&s.positions, &m.indices, h);
+            if faces.is_empty() {
+                continue;
+            }
+            for &f in &faces {
+                masks[i].intersection[f as usize] = 1.0;
+            }
+            let joints = joints_near(eval, m, &faces);
+            report(format!("{} x ground", mesh_label(m)), faces.len(), vec![(i, faces)], joints);
+        }
+    }
+    let passed = failed.is_empty();
+    let own = if rest_seen > 0 { format!(" ({rest_seen} rest-pose pairs not counted)") } else { String::new() };
+    let message = if passed {
+        format!("no mesh passes through itself, another mesh or the ground{own}")
+    } else {
+        format!("interpenetration{own}: {}", failed.join("; "))
+    };
+    let mut r = CheckResult::new("intersection", passed, message, subjects, values);
+    r.details = json!(details);
+    r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use anim::deform::testmesh::{Tube, two_bone_pose, two_bone_tube};
+    use anim::{Clip, RigSource};
+    use glam::DQuat;
+
+    fn tube_rig() -> (Rig, Tube) {
+        let t = Tube { rings: 33, segments: 16, ..Default::default() };
+        let (skeleton, mesh) = two_bone_tube(&t, 1.0);
+        let rig = Rig {
+            name: "tube".into(),
+            source: RigSource::Json,
+            skeleton,
+            meshes: vec![mesh],
+            animations: Vec::new(),
+            warnings: Vec::new(),
+        };
+        (rig, t)
+    }
+
+    fn check<'a>(results: &'a [CheckResult], name: &str) -> &'a CheckResult {
+        results.iter().find(|r| r.check == name).unwrap_or_else(|| panic!("no {name} result in {results:?}"))
+    }
+
+    #[test]
+    fn twist_and_bend_fail_with_named_joints_and_masks() {
+        let (rig, t) = tube_rig();
+        let clip = Clip::Rest;
+        let spec = ChecksSpec { joint_limits: false, ..Default::default() };
+        for (method, rotation, fails) in [
+            (Skinning::Lbs, DQuat::from_rotation_x(std::f64::consts::PI), true),
+            (Skinning::Dqs, DQuat::from_rotation_x(std::f64::consts::PI), false),
+            (Skinning::Lbs, DQuat::from_rotation_z(150f64.to_radians()), true),
+        ] {
+            let baseline = CheckBaseline::with_skinning(&rig, &[], method);
+            assert!(baseline.notes(&rig).is_empty(), "{:?}", baseline.notes(&rig));
+            let mut eval = Evaluator::new(&rig, &clip, method);
+            eval.world = two_bone_pose(&t, rotation);
+            let mut out = SkinnedVertices::default();
+            skin(&rig.meshes[0], &eval.world, method, &[], &mut out);
+            eval.skinned = vec![out];
+            let (results, masks) = run_checks_with_masks(&spec, &baseline, &eval);
+            let failed: Vec<&CheckResult> = results.iter().filter(|r| !r.passed).collect();
+            assert_eq!(!failed.is_empty(), fails, "{method:?} {rotation:?}: {results:#?}");
+            let faces = rig.meshes[0].indices.len();
+            assert_eq!((masks[0].intersection.len(), masks[0].volume.len()), (faces, faces));
+            if method == Skinning::Lbs && rotation.x.abs() > 0.5 {
+                // The candy wrapper: local volume and cross-section name the joints.
+                let local = check(&results, "local_volume");
+                assert!(!local.passed && local.message.contains("root"), "{}", local.message);
+                assert!(!check(&results, "cross_section").passed);
+                assert!(masks[0].volume.iter().any(|v| *v < -0.1));
+            }
+            if rotation.z.abs() > 0.5 {
+                let x = check(&results, "intersection");
+                assert!(!x.passed && x.values[0] > 0.0 && x.message.contains("elbow"), "{}", x.message);
+                assert!(masks[0].intersection.contains(&1.0));
+                let again: CheckResult = serde_json::from_str(&serde_json::to_string(x).unwrap()).unwrap();
+                assert_eq!(&again, x);
+            }
+        }
+    }
+
+    #[test]
+    fn rest_pose_intersections_are_the_rigs_own() {
+        let (mut rig, t) = tube_rig();
+        // A second tube crossing the first at rest: reported once, never per frame.
+        let mut other = rig.meshes[0].clone();
+        other.name = "cross".into();
+        for p in &mut other.positions {
+            *p = glam::Vec3::new(1.0 + p.y, p.x - 1.0, p.z);
+        }
+        rig.meshes.push(other);
+        let baseline = CheckBaseline::with_skinning(&rig, &[], Skinning::Lbs);
+        let notes = baseline.notes(&rig);
+        assert!(notes.iter().any(|n| n.contains("'tube#0' and 'cross#0' interpenetrate")), "{notes:?}");
+        let clip = Clip::Rest;
+        let mut eval = Evaluator::new(&rig, &clip, Skinning::Lbs);
+        eval.world = two_bone_pose(&t, DQuat::from_rotation_x(0.3));
+        eval.skinned = rig
+            .meshes
+            .iter()
+            .map(|m| {
+                let mut out = SkinnedVertices::default();
+                skin(m, &eval.world, Skinning::Lbs, &[], &mut out);
+                out
+            })
+            .collect();
+        let spec = ChecksSpec { joint_limits: false, ..Default::default() };
+        let results = run_checks(&spec, &baseline, &eval);
+        let x = check(&results, "intersection");
+        assert!(x.passed && x.message.contains("rest-pose pairs not counted"), "{}", x.message);
+        // The ground check flags faces below the given height.
+        let spec = ChecksSpec { ground_height: Some(0.0), ..spec };
+        let x = run_checks(&spec, &baseline, &eval).into_iter().find(|r| r.check == "intersection").unwrap();
+        assert!(!x.passed && x.subjects.iter().any(|s| s.ends_with("x ground")), "{}", x.message);
+    }
 }

@@ -12,9 +12,13 @@ pub struct Evaluator<'a> {
     pub rig: &'a Rig,
     pub clip: &'a Clip,
     pub skinning: Skinning,
+    /// Per-mesh overrides of `skinning`, indexed like `rig.meshes` (empty: none).
+    pub mesh_skinning: Vec<Option<Skinning>>,
     pub pose: Pose,
     pub world: Vec<DAffine3>,
     pub skinned: Vec<SkinnedVertices>,
+    /// Per IK goal, how close the last evaluation came (empty unless the clip is an IK clip).
+    pub ik: Vec<anim::ik::GoalResult>,
 }
 
 /// Time spent in each stage of one evaluation.
@@ -31,16 +35,25 @@ impl<'a> Evaluator<'a> {
             rig,
             clip,
             skinning,
+            mesh_skinning: Vec::new(),
             pose: Pose::rest(&rig.skeleton),
             world: Vec::with_capacity(rig.skeleton.len()),
             skinned: vec![SkinnedVertices::default(); rig.meshes.len()],
+            ik: Vec::new(),
         }
     }
 
     /// Poses the rig at `time` seconds; `with_skin` also skins the meshes.
     pub fn evaluate(&mut self, time: f64, with_skin: bool) -> EvalTimings {
         let t0 = Instant::now();
-        self.clip.sample(&self.rig.skeleton, time, &mut self.pose);
+        match self.clip {
+            // IK is solved while sampling (after the base clip, before FK): keep its report.
+            Clip::Ik(ik) => {
+                self.pose.reset(&self.rig.skeleton);
+                self.ik = ik.sample(&self.rig.skeleton, time, &mut self.pose);
+            }
+            clip => clip.sample(&self.rig.skeleton, time, &mut self.pose),
+        }
         let t1 = Instant::now();
         forward_kinematics(&self.rig.skeleton, &self.pose.local, DAffine3::IDENTITY, &mut self.world);
         let t2 = Instant::now();
@@ -48,7 +61,8 @@ impl<'a> Evaluator<'a> {
             for (i, mesh) in self.rig.meshes.iter().enumerate() {
                 let weights =
                     self.pose.morph_weights.get(i).filter(|w| !w.is_empty()).unwrap_or(&mesh.default_morph_weights);
-                skin(mesh, &self.world, self.skinning, weights, &mut self.skinned[i]);
+                let method = self.mesh_skinning.get(i).copied().flatten().unwrap_or(self.skinning);
+                skin(mesh, &self.world, method, weights, &mut self.skinned[i]);
             }
         }
         let t3 = Instant::now();

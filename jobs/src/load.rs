@@ -80,8 +80,14 @@ pub fn load_spec(
     if !rig_path.is_file() {
         return Err(JobError::input(format!("{origin}: rig.path: no such file: {}", rig_path.display())));
     }
-    let rig = Rig::load(&rig_path)?;
-    let clip = bind_clip(&spec.clip, &rig, &base_dir).map_err(|e| JobError::input(format!("{origin}: {e}")))?;
+    let mut rig = Rig::load(&rig_path)?;
+    let mut clip = bind_clip(&spec.clip, &rig, &base_dir).map_err(|e| JobError::input(format!("{origin}: {e}")))?;
+    if let Clip::Retargeted(r) = &clip {
+        rig.warnings.extend(r.report().warnings()); // unmapped joints go into the report
+    }
+    if let Clip::Ik(ik) = &mut clip {
+        ik.set_rate(spec.fps); // warm starts follow the job's frame grid
+    }
     Ok(LoadedJob { spec, spec_path, base_dir, rig_path, rig, clip, frames })
 }
 
@@ -113,6 +119,28 @@ pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, String
             KeyframeClip::bind(&desc, &rig.skeleton).map(Clip::Keyframes).map_err(|e| e.under("clip").to_string())
         }
         ClipSpec::Keyframes(_) => Err("clip: a keyframes clip needs a `path` or inline `channels`".into()),
+        ClipSpec::Bvh(b) => {
+            let file = resolve(base, &b.path);
+            let bvh = anim::mocap::load_bvh(&file, &b.options()).map_err(|e| e.to_string())?;
+            let options = anim::retarget::RetargetOptions { joint_map: b.joint_map.clone() };
+            anim::retarget::RetargetedClip::new(&bvh.skeleton, &bvh.clip, &rig.skeleton, &options)
+                .map(|(c, _)| Clip::Retargeted(Box::new(c)))
+                .map_err(|e| e.under("clip").to_string())
+        }
+        ClipSpec::Ik(ik) => {
+            let base_clip = match ik.base.as_deref() {
+                None => Clip::Rest,
+                Some(ClipSpec::Ik(_)) => return Err("clip.base: an ik clip cannot be the base of another ik clip".into()),
+                // The base's errors name `clip.base...` rather than `clip...`.
+                Some(b) => bind_clip(b, rig, base).map_err(|e| match e.strip_prefix("clip") {
+                    Some(rest) => format!("clip.base{rest}"),
+                    None => e,
+                })?,
+            };
+            anim::ik::IkClip::bind(&ik.desc(), base_clip, &rig.skeleton)
+                .map(|c| Clip::Ik(Box::new(c)))
+                .map_err(|e| e.under("clip").to_string())
+        }
     }
 }
 

@@ -8,12 +8,12 @@ use std::time::Instant;
 use anim::skinning::Skinning;
 use raytracer::{Compression, ExrOptions, PixelType, RenderSettings, SceneAccel};
 
-use crate::checks::{CheckBaseline, run_checks};
+use crate::checks::{CheckBaseline, run_checks_with_masks};
 use crate::error::JobError;
 use crate::evaluate::Evaluator;
 use crate::frames::FrameSet;
 use crate::load::{LoadedJob, resolve};
-use crate::report::{CameraReport, FrameReport, Report, Settings, StageTimings, Summary};
+use crate::report::{CameraReport, FrameReport, IkGoalReport, Report, Settings, StageTimings, Summary};
 use crate::scene::{ClipBounds, build_scene, plan_camera, plan_lights};
 use crate::spec::{ClipSpec, CompressionSpec, PixelSpec, SkinningSpec};
 
@@ -83,6 +83,17 @@ fn run_in_pool(
     let frames = opts.frames.clone().unwrap_or_else(|| job.frames.clone());
     let skinning = skinning_of(spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
+    for name in spec.skinning_by_mesh.keys() {
+        if !job.rig.meshes.iter().any(|m| &m.name == name) {
+            let names: Vec<&str> = job.rig.meshes.iter().map(|m| m.name.as_str()).collect();
+            return Err(JobError::input(format!(
+                "skinning_by_mesh: the rig has no mesh named '{name}' (it has: {})",
+                names.join(", ")
+            )));
+        }
+    }
+    eval.mesh_skinning =
+        job.rig.meshes.iter().map(|m| spec.skinning_by_mesh.get(&m.name).map(|s| skinning_of(*s))).collect();
 
     // Framing and ground over all of the spec's frames, so any subset renders identically.
     let mut bounds: Option<ClipBounds> = None;
@@ -100,7 +111,7 @@ fn run_in_pool(
     let camera = plan_camera(&r.camera, &bounds, r.width as f32 / r.height as f32);
     let lights = plan_lights(r);
     let ground_height = Some(bounds.min.y);
-    let baseline = CheckBaseline::new(&job.rig);
+    let baseline = CheckBaseline::with_skinning(&job.rig, &eval.mesh_skinning, skinning);
     let mut warnings = job.rig.warnings.clone();
     warnings.extend(baseline.notes(&job.rig));
 
@@ -186,6 +197,11 @@ fn describe_clip(c: &ClipSpec) -> String {
             None => "keyframes (inline)".into(),
         },
         ClipSpec::Rest(_) => "rest pose".into(),
+        ClipSpec::Ik(ik) => format!(
+            "ik ({} goals) on {}",
+            ik.goals.len(),
+            ik.base.as_deref().map_or_else(|| "rest pose".to_string(), describe_clip)
+        ),
     }
 }
 
@@ -212,8 +228,14 @@ fn render_frame(
     let time = frame as f64 / spec.fps;
     let et = eval.evaluate(time, true);
 
+    // The checks run first: their per-face masks go into the scene as EXR channels.
+    let tc = Instant::now();
+    let (mut checks, masks) = run_checks_with_masks(&spec.checks, baseline, eval);
+    checks.extend(ik_check(&job.clip, eval));
+    let checks_time = tc.elapsed();
+
     let t0 = Instant::now();
-    let scene = build_scene(&job.rig, eval, r, ground_height, lights);
+    let scene = build_scene(&job.rig, eval, r, ground_height, lights, &masks);
     let accel = SceneAccel::build(&scene).map_err(|e| JobError::Render { frame, message: e.to_string() })?;
     let t1 = Instant::now();
     let settings =
@@ -221,8 +243,6 @@ fn render_frame(
     let film = raytracer::render(&scene, &accel, camera, &settings)
         .map_err(|e| JobError::Render { frame, message: e.to_string() })?;
     let t2 = Instant::now();
-    let checks = run_checks(&spec.checks, baseline, eval);
-    let t3 = Instant::now();
 
     let stem = frame_stem(&spec.name, frame);
     let exr_name = format!("{stem}.exr");
@@ -260,8 +280,8 @@ fn render_frame(
             skin: ms(et.skin),
             bvh: ms(t1 - t0),
             render: ms(t2 - t1),
-            checks: ms(t3 - t2),
-            write: ms(t4 - t3),
+            checks: ms(checks_time),
+            write: ms(t4 - t2),
             total: ms(t4 - t_start),
         },
         triangles: accel.triangle_count(),
@@ -269,5 +289,38 @@ fn render_frame(
         nonfinite_samples: film.stats.nonfinite_samples,
         checks,
         passed,
+        ik: eval.ik.iter().map(IkGoalReport::from).collect(),
+    })
+}
+
+/// The `ik` check, when the IK clip sets `max_residual` or `max_angle_residual_deg`: fails
+/// the frame when a goal ends farther from its target (or its orientation) than that.
+fn ik_check(clip: &anim::Clip, eval: &Evaluator) -> Option<crate::checks::CheckResult> {
+    let anim::Clip::Ik(ik) = clip else { return None };
+    let s = ik.settings();
+    if s.max_residual.is_none() && s.max_angle_residual.is_none() {
+        return None;
+    }
+    let (max_d, max_a) = (s.max_residual.unwrap_or(f64::INFINITY), s.max_angle_residual.unwrap_or(f64::INFINITY));
+    let mut failed = Vec::new();
+    for g in &eval.ik {
+        let angle = g.angle_residual_deg.unwrap_or(0.0);
+        if g.residual > max_d || angle > max_a.to_degrees() {
+            failed.push(format!("{} ({:.3e} from its target{})", g.goal, g.residual,
+                g.angle_residual_deg.map_or(String::new(), |a| format!(", {a:.2} degrees off"))));
+        }
+    }
+    let passed = failed.is_empty();
+    Some(crate::checks::CheckResult {
+        check: "ik".into(),
+        passed,
+        message: if passed {
+            "every IK goal reached its target within the allowed residual".into()
+        } else {
+            format!("IK goals beyond the allowed residual: {}", failed.join(", "))
+        },
+        subjects: eval.ik.iter().map(|g| g.goal.clone()).collect(),
+        values: eval.ik.iter().map(|g| g.residual).collect(),
+        details: serde_json::Value::Null,
     })
 }

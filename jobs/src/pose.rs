@@ -26,7 +26,8 @@ pub enum PoseTimes {
 #[derive(Debug, Clone)]
 pub struct PoseRequest {
     pub rig: PathBuf,
-    /// A keyframe clip file to drive the rig instead of its own animation.
+    /// A clip file to drive the rig instead of its own animation: a JSON keyframe clip, or a
+    /// BVH file retargeted onto the rig (joints matched by name and common aliases).
     pub clip: Option<PathBuf>,
     /// The rig file's own animation, by name or index.
     pub animation: Option<String>,
@@ -38,6 +39,9 @@ pub struct PoseRequest {
 #[derive(Debug, Serialize)]
 pub struct PoseOutput {
     pub samples: Vec<PoseSample>,
+    /// Recoverable problems: renormalised weights, rig joints a retargeted BVH does not drive.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 #[derive(Debug, Serialize)]
@@ -71,21 +75,35 @@ pub fn pose(req: &PoseRequest) -> Result<PoseOutput, JobError> {
         return Err(JobError::input(format!("--rig: no such file: {}", req.rig.display())));
     }
     let rig = Rig::load(&req.rig)?;
+    let mut warnings = rig.warnings.clone();
     let clip = match (&req.clip, &req.animation) {
         (Some(_), Some(_)) => return Err(JobError::input("give either --clip or --animation, not both")),
         (Some(path), None) => {
             if !path.is_file() {
                 return Err(JobError::input(format!("--clip: no such file: {}", path.display())));
             }
-            let is_json = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json"));
-            if !is_json {
-                return Err(JobError::input(format!(
-                    "--clip {}: clip files are JSON keyframe clips (.json)",
-                    path.display()
-                )));
+            let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+            match ext.as_deref() {
+                Some("json") => {
+                    let desc = read_keyframe_file(path)?;
+                    Clip::Keyframes(anim::clip::KeyframeClip::bind(&desc, &rig.skeleton).map_err(|e| e.in_file(path))?)
+                }
+                Some("bvh") => {
+                    let bvh = anim::mocap::load_bvh(path, &anim::mocap::BvhOptions::default())?;
+                    let options = anim::retarget::RetargetOptions::default();
+                    let (clip, report) =
+                        anim::retarget::RetargetedClip::new(&bvh.skeleton, &bvh.clip, &rig.skeleton, &options)
+                            .map_err(|e| e.in_file(path))?;
+                    warnings.extend(report.warnings());
+                    Clip::Retargeted(Box::new(clip))
+                }
+                _ => {
+                    return Err(JobError::input(format!(
+                        "--clip {}: clip files are JSON keyframe clips (.json) or BVH motion (.bvh)",
+                        path.display()
+                    )));
+                }
             }
-            let desc = read_keyframe_file(path)?;
-            Clip::Keyframes(anim::clip::KeyframeClip::bind(&desc, &rig.skeleton).map_err(|e| e.in_file(path))?)
         }
         (None, Some(a)) => {
             rig.animation(a).map_err(|e| JobError::input(format!("--animation: {}", e.message)))?.clip.clone()
@@ -103,6 +121,7 @@ pub fn pose(req: &PoseRequest) -> Result<PoseOutput, JobError> {
             let fps = match (fps, &clip) {
                 (Some(f), _) => *f,
                 (None, Clip::Mocap(m)) => 1.0 / m.frame_time(),
+                (None, Clip::Retargeted(r)) => 1.0 / r.frame_time(),
                 (None, _) => 24.0,
             };
             if !(fps.is_finite() && fps > 0.0) {
@@ -116,9 +135,20 @@ pub fn pose(req: &PoseRequest) -> Result<PoseOutput, JobError> {
     for (time, frame) in samples {
         eval.evaluate(time, req.vertices);
         // A BVH frame asked for by number is its motion line exactly, not an interpolation.
-        if let (Clip::Mocap(m), Some(f), PoseTimes::Frames { fps: None, .. }) = (&clip, frame, &req.times) {
-            if f >= 0 {
-                m.sample_frame(f as usize, &mut eval.pose);
+        if let (Some(f @ 0..), PoseTimes::Frames { fps: None, .. }) = (frame, &req.times) {
+            let exact = match &clip {
+                Clip::Mocap(m) => {
+                    m.sample_frame(f as usize, &mut eval.pose);
+                    true
+                }
+                Clip::Retargeted(r) => {
+                    eval.pose.reset(&rig.skeleton);
+                    r.sample_frame(&rig.skeleton, f as usize, &mut eval.pose);
+                    true
+                }
+                _ => false,
+            };
+            if exact {
                 anim::forward_kinematics(&rig.skeleton, &eval.pose.local, glam::DAffine3::IDENTITY, &mut eval.world);
             }
         }
@@ -147,5 +177,5 @@ pub fn pose(req: &PoseRequest) -> Result<PoseOutput, JobError> {
         });
         out.push(PoseSample { time, frame, joints, meshes });
     }
-    Ok(PoseOutput { samples: out })
+    Ok(PoseOutput { samples: out, warnings })
 }

@@ -73,6 +73,40 @@ pub struct FrameReport {
     pub nonfinite_samples: u64,
     pub checks: Vec<CheckResult>,
     pub passed: bool,
+    /// Per IK goal: how close its effector came (IK clips only).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ik: Vec<IkGoalReport>,
+}
+
+/// One IK goal on one frame.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct IkGoalReport {
+    pub goal: String,
+    pub solver: String,
+    /// Target position, rig units (world space).
+    pub target: [f64; 3],
+    /// Distance from the effector to the target, rig units.
+    pub residual: f64,
+    /// Angle from the target orientation, degrees (goals with an orientation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle_residual_deg: Option<f64>,
+    pub iterations: u32,
+    /// Within the goal's tolerance; false for a target out of reach.
+    pub reached: bool,
+}
+
+impl From<&anim::ik::GoalResult> for IkGoalReport {
+    fn from(r: &anim::ik::GoalResult) -> Self {
+        IkGoalReport {
+            goal: r.goal.clone(),
+            solver: r.solver.name().to_string(),
+            target: r.target,
+            residual: r.residual,
+            angle_residual_deg: r.angle_residual_deg,
+            iterations: r.iterations,
+            reached: r.reached,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]

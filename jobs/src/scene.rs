@@ -2,8 +2,9 @@
 
 use anim::Rig;
 use glam::Vec3;
-use raytracer::{Camera, Environment, GroundPlane, Light, Material, Scene, TriangleMesh};
+use raytracer::{Camera, Environment, FaceChannel, GroundPlane, Light, Material, Scene, TriangleMesh};
 
+use crate::checks::FaceMasks;
 use crate::evaluate::Evaluator;
 use crate::spec::{CameraSpec, LightSpec, RenderSpec};
 
@@ -90,6 +91,17 @@ pub fn plan_lights(spec: &RenderSpec) -> Vec<Light> {
         .collect()
 }
 
+/// The checks' per-face masks of one mesh as renderer channels (`check.intersection`: 1 on
+/// flagged faces; `check.volume`: the signed local volume change of the face's region).
+fn face_channels(masks: Option<&FaceMasks>, faces: usize) -> Vec<FaceChannel> {
+    let Some(m) = masks else { return Vec::new() };
+    [("check.intersection", &m.intersection), ("check.volume", &m.volume)]
+        .into_iter()
+        .filter(|(_, v)| v.len() == faces)
+        .map(|(name, v)| FaceChannel { name: name.into(), values: v.clone() })
+        .collect()
+}
+
 /// The scene of the evaluator's current frame. Each rig mesh is one scene mesh with its own
 /// diffuse material, so mesh ids in the AOVs match the rig's mesh order.
 pub fn build_scene(
@@ -98,6 +110,7 @@ pub fn build_scene(
     spec: &RenderSpec,
     ground_height: Option<f32>,
     lights: &[Light],
+    masks: &[FaceMasks],
 ) -> Scene {
     let mut meshes = Vec::with_capacity(rig.meshes.len());
     let mut materials = Vec::with_capacity(rig.meshes.len());
@@ -110,7 +123,7 @@ pub fn build_scene(
             normals: (!sk.normals.is_empty()).then(|| sk.normals.clone()),
             indices: m.indices.clone(),
             material: i as u32,
-            face_channels: Vec::new(),
+            face_channels: face_channels(masks.get(i), m.indices.len()),
         });
     }
     let ground = match (&spec.ground, ground_height) {

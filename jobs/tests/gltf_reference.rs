@@ -19,7 +19,6 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-use kinetrace_anim as anim;
 use kinetrace_jobs as jobs;
 
 use anim::skinning::Skinning;
@@ -93,12 +92,22 @@ fn mesh_is_skinned(rig: &Rig, m: usize) -> bool {
     !(mesh.joints.len() == 1 && rig.skeleton.joint(mesh.joints[0]).name == mesh.name)
 }
 
-/// The rig joint a reference joint name means: a node name, or `joint<k>`, slot k of the skin.
+/// three.js's `PropertyBinding.sanitizeNodeName`: whitespace becomes `_`, and the characters
+/// `[ ] . : /` (reserved in its property paths) are dropped, so node `Bone.001` is `Bone001`.
+fn three_js_name(name: &str) -> String {
+    name.chars().filter(|c| !"[].:/".contains(*c)).map(|c| if c.is_whitespace() { '_' } else { c }).collect()
+}
+
+/// The rig joint a reference joint name means: the skin joint whose node name is `name` (as
+/// three.js sanitises it), or `joint<k>`, slot k of the skin.
 fn resolve_joint(rig: &Rig, mesh: usize, name: &str, label: &str) -> usize {
     let slots = &rig.meshes[mesh].joints;
-    if let Some(j) = rig.skeleton.find(name) {
-        assert!(slots.contains(&j), "{label}: reference joint '{name}' is not a joint of the skin");
-        return j;
+    let named: Vec<usize> =
+        slots.iter().copied().filter(|&j| three_js_name(&rig.skeleton.joint(j).name) == name).collect();
+    match named.as_slice() {
+        [j] => return *j,
+        [] => {}
+        _ => panic!("{label}: several skin joints are called '{name}'"),
     }
     let k: usize = name
         .strip_prefix("joint")

@@ -33,7 +33,14 @@ fn uv_sphere(center: Vec3, radius: f32, rings: u32, segments: u32) -> TriangleMe
             indices.push([b, d, c]);
         }
     }
-    TriangleMesh { name: "sphere".into(), positions, normals: Some(normals), indices, material: 0 }
+    TriangleMesh {
+        name: "sphere".into(),
+        positions,
+        normals: Some(normals),
+        indices,
+        material: 0,
+        face_channels: Vec::new(),
+    }
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -82,7 +89,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let png = out.join("kinetrace_sanity.png");
     let options = ExrOptions { attributes: vec![("kinetrace.spp".into(), spp.to_string())], ..ExrOptions::default() };
     write_exr(&exr, &film, &options)?;
-    write_png_preview(&png, &film, 1.0)?;
+    write_png_preview(&png, &film, &kinetrace_raytracer::PreviewOptions { exposure: 1.0, overlay: false })?;
     println!("wrote {} and {}", exr.display(), png.display());
     Ok(())
 }

@@ -20,18 +20,12 @@
 //! parallel threshold, up to 500k) and 1/2/3/8 threads also matched bit for bit. So the build
 //! runs on the caller's pool, no dedicated single-thread pool needed.
 
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use glam::{Vec2, Vec3, Vec3A};
-use obvhs::{
-    BvhBuildParams,
-    cwbvh::{CwBvh, builder::build_cwbvh_from_tris},
-    ray::{Ray, RayHit},
-    rt_triangle::RtTriangle,
-    triangle::Triangle,
-};
+use obvhs::{ray::Ray, rt_triangle::RtTriangle, triangle::Triangle};
 
-use crate::{RenderError, Scene, TriangleMesh};
+use crate::{RenderError, Scene, TriangleMesh, wide_bvh::WideBvh};
 
 /// Marks a triangle without vertex normals in [`PrimInfo::normals`].
 const NO_NORMALS: u32 = u32::MAX;
@@ -53,10 +47,10 @@ struct PrimInfo {
 #[derive(Clone)]
 pub struct SceneAccel {
     /// `None` when the scene has no (non-degenerate) triangles.
-    bvh: Option<CwBvh>,
-    /// Triangles in BVH order.
+    bvh: Option<WideBvh>,
+    /// Triangles by slot (the order in which `build` met them, zero-area ones skipped).
     triangles: Vec<RtTriangle>,
-    /// Per-slot provenance, in BVH order.
+    /// Per-slot provenance.
     prims: Vec<PrimInfo>,
     /// Vertex normals of triangles that have them.
     normals: Vec<[Vec3; 3]>,
@@ -160,10 +154,9 @@ impl SceneAccel {
             });
         }
 
-        let bvh = build_cwbvh_from_tris(&tris, BvhBuildParams::medium_build(), &mut Duration::default());
-        // Reorder triangles into BVH order so the intersection closure indexes them directly.
-        let triangles = bvh.primitive_indices.iter().map(|&i| RtTriangle::from(&tris[i as usize])).collect();
-        let prims: Vec<PrimInfo> = bvh.primitive_indices.iter().map(|&i| infos[i as usize]).collect();
+        let bvh = WideBvh::build(&tris).map_err(RenderError::scene)?;
+        let triangles = tris.iter().map(RtTriangle::from).collect();
+        let prims: Vec<PrimInfo> = infos;
         let face_values = channel_names
             .iter()
             .map(|name| {
@@ -179,7 +172,7 @@ impl SceneAccel {
             triangles = tris.len(),
             nodes = bvh.nodes.len(),
             ms = start.elapsed().as_secs_f64() * 1e3,
-            "built cwbvh"
+            "built wide bvh"
         );
         Ok(Self { bvh: Some(bvh), triangles, prims, normals, max_material, channel_names, face_values })
     }
@@ -207,20 +200,14 @@ impl SceneAccel {
 
     /// Closest triangle hit of `ray` in `[ray.tmin, ray.tmax)`.
     pub(crate) fn intersect(&self, ray: Ray) -> Option<TriangleHit> {
-        let bvh = self.bvh.as_ref()?;
-        let mut hit = RayHit::none();
-        let tris = &self.triangles;
-        if bvh.ray_traverse(ray, &mut hit, |r, id| tris[id].intersect(r)) {
-            Some(TriangleHit { t: hit.t, slot: hit.primitive_id })
-        } else {
-            None
-        }
+        let (t, slot) = self.bvh.as_ref()?.closest(&ray)?;
+        Some(TriangleHit { t, slot })
     }
 
     /// True when some triangle blocks `ray` in `[ray.tmin, ray.tmax)`.
     pub(crate) fn occluded(&self, ray: Ray) -> bool {
         match &self.bvh {
-            Some(bvh) => !bvh.ray_traverse_miss(ray, |r, id| self.triangles[id].intersect(r)),
+            Some(bvh) => bvh.occluded(&ray),
             None => false,
         }
     }
@@ -250,10 +237,9 @@ impl SceneAccel {
         self.prims.iter().map(|p| (p.mesh, p.triangle)).collect()
     }
 
-    /// The BVH nodes, for comparisons in tests.
-    #[cfg(test)]
-    pub(crate) fn nodes(&self) -> Vec<obvhs::cwbvh::node::CwBvhNode> {
-        self.bvh.as_ref().map_or_else(Vec::new, |b| b.nodes.clone())
+    /// The BVH; `None` without triangles.
+    pub(crate) fn wide(&self) -> Option<&WideBvh> {
+        self.bvh.as_ref()
     }
 }
 

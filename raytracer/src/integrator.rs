@@ -191,18 +191,22 @@ pub(crate) fn primary_hit(tracer: &SceneTracer<'_>, camera: &CameraRays, x: u32,
     let dir = camera.direction(glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
     match tracer.closest(make_ray(camera.origin(), dir, f32::INFINITY)) {
         None => PrimaryHit::MISS,
-        Some(Hit::Surface(s)) => {
-            PrimaryHit {
-                depth: s.t,
-                normal: s.ns,
-                albedo: albedo(&s.material),
-                mesh_id: s.mesh.unwrap_or(u32::MAX),
-                slot: s.slot,
-            }
-        }
+        Some(Hit::Surface(s)) => PrimaryHit {
+            depth: s.t,
+            normal: s.ns,
+            albedo: albedo(&s.material),
+            mesh_id: s.mesh.unwrap_or(u32::MAX),
+            slot: s.slot,
+        },
         Some(Hit::Light { t, index, front }) => {
             let n = tracer.lights[index].normal();
-            PrimaryHit { depth: t, normal: if front { n } else { -n }, albedo: Vec3::ZERO, mesh_id: u32::MAX, slot: None }
+            PrimaryHit {
+                depth: t,
+                normal: if front { n } else { -n },
+                albedo: Vec3::ZERO,
+                mesh_id: u32::MAX,
+                slot: None,
+            }
         }
     }
 }

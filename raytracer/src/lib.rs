@@ -17,6 +17,7 @@
 //! `integrator` (path tracing), `render` (tiles, film assembly), `film`, `output` (EXR, PNG).
 
 pub mod accel;
+mod batch;
 mod camera;
 pub mod error;
 pub mod film;
@@ -31,6 +32,8 @@ pub mod scene;
 pub mod settings;
 mod tracer;
 mod warp;
+mod wide_bvh;
+mod wide_traverse;
 
 #[cfg(test)]
 mod test_scenes;

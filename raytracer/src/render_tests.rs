@@ -127,7 +127,7 @@ fn bvh_build_is_thread_count_independent() {
     let (a, b) = (build(1), build(2));
     assert_eq!(a.triangle_count(), 20480 + 5120);
     assert_eq!(a.slot_origins(), b.slot_origins());
-    assert!(a.nodes() == b.nodes());
+    assert!(a.wide().unwrap().to_bits() == b.wide().unwrap().to_bits());
 }
 
 /// Outgoing radiance of an albedo-`albedo` Lambertian point `p` (normal +y) lit by a point

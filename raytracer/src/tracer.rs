@@ -104,7 +104,15 @@ impl<'a> SceneTracer<'a> {
             let ns = s.ns.map_or(ng, |n| if n.dot(ng) < 0.0 { -n } else { n });
             // Slots always carry a material checked against `materials` in `new`.
             let material = self.materials[s.material as usize];
-            best = Some(Hit::Surface(Surface { t: h.t, p: s.p, ng, ns, material, mesh: Some(s.mesh), slot: Some(s.slot) }));
+            best = Some(Hit::Surface(Surface {
+                t: h.t,
+                p: s.p,
+                ng,
+                ns,
+                material,
+                mesh: Some(s.mesh),
+                slot: Some(s.slot),
+            }));
         }
         best
     }
@@ -133,7 +141,15 @@ impl<'a> SceneTracer<'a> {
         let mut p = o + t * d;
         p.y = g.height; // Exactly on the plane; the offset below then clears it.
         let n = if d.y > 0.0 { Vec3::NEG_Y } else { Vec3::Y };
-        Hit::Surface(Surface { t, p, ng: n, ns: n, material: Material::Diffuse { albedo: g.albedo }, mesh: None, slot: None })
+        Hit::Surface(Surface {
+            t,
+            p,
+            ng: n,
+            ns: n,
+            material: Material::Diffuse { albedo: g.albedo },
+            mesh: None,
+            slot: None,
+        })
     }
 }
 

@@ -25,6 +25,7 @@ pub struct Cli {
 pub enum SkinningArg {
     Rigid,
     Lbs,
+    Dqs,
 }
 
 #[derive(Debug, Subcommand)]
@@ -77,6 +78,28 @@ pub enum Command {
     },
     /// Print the JSON Schema of job files.
     Schema,
+    /// Measure the renderer's speed.
+    Bench {
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Trace a ray file against a mesh file's triangles (closest hits) and print one JSON
+    /// line with the rate.
+    Rays {
+        /// A .gltf/.glb (or any rig file): its triangles in bind pose, world space.
+        #[arg(long)]
+        mesh: PathBuf,
+        /// Raw little-endian f32, 6 per ray: origin xyz, unit direction xyz.
+        #[arg(long)]
+        rays: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
 }
 
 /// Maps an error to the documented exit code.
@@ -138,11 +161,19 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             let skinning = match skinning {
                 SkinningArg::Rigid => anim::Skinning::Rigid,
                 SkinningArg::Lbs => anim::Skinning::Lbs,
+                SkinningArg::Dqs => anim::Skinning::Dqs,
             };
             let out = pose(&PoseRequest { rig, clip, animation, times, vertices, skinning })?;
             let mut stdout = std::io::stdout().lock();
             serde_json::to_writer(&mut stdout, &out)?;
             writeln!(stdout)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench { what: BenchCommand::Rays { mesh, rays, threads } } => {
+            let threads =
+                threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let result = crate::bench::bench_rays(&mesh, &rays, threads)?;
+            println!("{}", result.json_line());
             Ok(ExitCode::SUCCESS)
         }
         Command::Schema => {

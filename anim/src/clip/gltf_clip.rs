@@ -46,7 +46,9 @@ impl GltfClip {
             pose.local[*j].translation = t.sample(time);
         }
         for (j, t) in &self.rotations {
-            pose.local[*j].rotation = t.sample(time).normalize();
+            // As stored at keys, the spec's slerp between them, normalised after CUBICSPLINE
+            // (see `Animatable for DQuat`); the loader has checked the keys are near unit.
+            pose.local[*j].rotation = t.sample(time);
         }
         for (j, t) in &self.scales {
             pose.local[*j].scale = t.sample(time);

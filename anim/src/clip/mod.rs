@@ -53,6 +53,8 @@ pub enum Clip {
     Mocap(MocapClip),
     /// IK goals layered on a base clip (see [`crate::ik::clip`]).
     Ik(Box<crate::ik::IkClip>),
+    /// Motion capture retargeted onto the rig's skeleton (see [`crate::retarget`]).
+    Retargeted(Box<crate::retarget::RetargetedClip>),
 }
 
 impl Clip {
@@ -64,6 +66,7 @@ impl Clip {
             Clip::Keyframes(c) => c.time_range(),
             Clip::Mocap(c) => (0.0, c.duration()),
             Clip::Ik(c) => c.time_range(),
+            Clip::Retargeted(c) => (0.0, c.duration()),
         }
     }
 
@@ -78,6 +81,7 @@ impl Clip {
             Clip::Ik(c) => {
                 c.sample(skeleton, time, pose);
             }
+            Clip::Retargeted(c) => c.sample(skeleton, time, pose),
         }
     }
 }

@@ -20,6 +20,8 @@ pub enum Interpolation {
 /// A value type that can be interpolated.
 pub trait Animatable: Copy {
     fn interpolate(a: Self, b: Self, t: f64) -> Self;
+    /// Whether every component is finite (no NaN or infinity).
+    fn is_finite(&self) -> bool;
     /// Hermite basis combination `h00*a + h10*m0 + h01*b + h11*m1` (tangents pre-scaled).
     fn hermite(a: Self, m0: Self, b: Self, m1: Self, h: [f64; 4]) -> Self;
 }
@@ -27,6 +29,9 @@ pub trait Animatable: Copy {
 impl Animatable for f64 {
     fn interpolate(a: f64, b: f64, t: f64) -> f64 {
         a + (b - a) * t
+    }
+    fn is_finite(&self) -> bool {
+        f64::is_finite(*self)
     }
     fn hermite(a: f64, m0: f64, b: f64, m1: f64, h: [f64; 4]) -> f64 {
         h[0] * a + h[1] * m0 + h[2] * b + h[3] * m1
@@ -37,25 +42,35 @@ impl Animatable for DVec3 {
     fn interpolate(a: DVec3, b: DVec3, t: f64) -> DVec3 {
         a + (b - a) * t
     }
+    fn is_finite(&self) -> bool {
+        DVec3::is_finite(*self)
+    }
     fn hermite(a: DVec3, m0: DVec3, b: DVec3, m1: DVec3, h: [f64; 4]) -> DVec3 {
         a * h[0] + m0 * h[1] + b * h[2] + m1 * h[3]
     }
 }
 
 impl Animatable for DQuat {
-    /// Shortest-path slerp, the glTF formula; falls back to normalised lerp when the two
-    /// rotations are nearly equal (sin(a) ~ 0).
+    /// Shortest-path slerp, exactly the glTF formula (Appendix C, "Spherical linear
+    /// interpolation"): `a = acos(|v_k . v_k+1|)`, `s = sign(v_k . v_k+1)`,
+    /// `v = sin(a (1 - t)) / sin(a) v_k + s sin(a t) / sin(a) v_k+1`; when the two rotations
+    /// are nearly equal (sin(a) ~ 0) it falls back to linear interpolation, as the spec allows.
+    /// The result is not renormalised: for unit keys it is unit already, and keys that are
+    /// only nearly unit (SimpleSkin's `0.707, 0.707`) are used as stored, as three.js does.
     fn interpolate(a: DQuat, b: DQuat, t: f64) -> DQuat {
         let d = a.dot(b);
         let (b, d) = if d < 0.0 { (-b, -d) } else { (b, d) };
         if d > 1.0 - 1e-12 {
-            return (a * (1.0 - t) + b * t).normalize();
+            return a * (1.0 - t) + b * t;
         }
         let angle = d.clamp(-1.0, 1.0).acos();
         let s = angle.sin();
         let wa = ((1.0 - t) * angle).sin() / s;
         let wb = (t * angle).sin() / s;
-        (a * wa + b * wb).normalize()
+        a * wa + b * wb
+    }
+    fn is_finite(&self) -> bool {
+        DQuat::is_finite(*self)
     }
     /// Component-wise Hermite, then normalised, as the glTF spec requires for rotations.
     fn hermite(a: DQuat, m0: DQuat, b: DQuat, m1: DQuat, h: [f64; 4]) -> DQuat {
@@ -107,6 +122,12 @@ impl<T: Animatable> Track<T> {
         }
         if let Some(t) = self.times.iter().find(|t| !t.is_finite()) {
             return Err(format!("has a non-finite key time {t}"));
+        }
+        if let Some(k) = self.values.iter().position(|v| !v.is_finite()) {
+            return Err(format!("key {k} has a non-finite value"));
+        }
+        if let Some(k) = self.tangents.iter().position(|(a, b)| !a.is_finite() || !b.is_finite()) {
+            return Err(format!("key {k} has a non-finite tangent"));
         }
         Ok(())
     }

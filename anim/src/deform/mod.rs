@@ -1,5 +1,18 @@
 //! Deformation checks: measurements of a skinned mesh that flag bad deformation.
+//!
+//! * [`volume`]: enclosed volume by the divergence theorem, and the closed parts of a mesh.
+//! * [`local`]: per-joint-region volume and bone cross-sections.
+//! * [`intersect`]: self-intersection, mesh-mesh intersection and ground penetration, with
+//!   the [`bvh`] broad phase and the exact [`tritri`] narrow phase.
+//! * [`testmesh`]: a two-bone tube, the subject of the candy-wrapper and elbow experiments.
 
+pub mod bvh;
+pub mod intersect;
+pub mod local;
+pub mod testmesh;
+pub mod tritri;
 pub mod volume;
 
-pub use volume::{boundary_edge_count, signed_volume};
+pub use intersect::{MeshBvh, Welding, below_ground, mesh_intersections, self_intersections};
+pub use local::{LocalRegions, RegionMeasure};
+pub use volume::{Parts, boundary_edge_count, signed_volume, signed_volume_of};

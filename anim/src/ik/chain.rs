@@ -280,7 +280,7 @@ mod tests {
         assert!((chain.effector() - world[3].translation).length() < 1e-12);
         assert!(matches!(chain.values()[0], Some(JointValue::Angle(a)) if (a - 0.3).abs() < 1e-12));
         chain.rotate_world(0, DQuat::from_rotation_z(0.2));
-        let (t1, t2) = (0.5, 0.8);
+        let (t1, t2): (f64, f64) = (0.5, 0.8);
         let want = DVec3::new(t1.cos() + 0.5 * (t1 + t2).cos(), 1.0 + t1.sin() + 0.5 * (t1 + t2).sin(), 0.0);
         assert!((chain.effector() - want).length() < 1e-12);
         assert!(chain.moves_effector(1) && !chain.moves_effector(2));

@@ -248,9 +248,13 @@ mod tests {
             assert!((out.positions[v] - lbs.positions[v]).length() < 1e-5, "vertex {v}");
             assert!((out.normals[v] - lbs.normals[v]).length() < 1e-5, "normal {v}");
         }
-        // The blended vertex keeps its distance to the joint under DQS.
-        let d = (out.positions[1] - Vec3::X).length();
-        assert!((d - 0.0).abs() < 1e-5 || (d - (mesh.positions[1] - Vec3::X).length()).abs() < 1e-5);
+        // Both joints fix the elbow point when only the elbow turns: so does their blend.
+        let world = vec![
+            DAffine3::IDENTITY,
+            DAffine3::from_rotation_translation(DQuat::from_rotation_z(1.2), DVec3::X),
+        ];
+        skin(&mesh, &world, Skinning::Dqs, &[], &mut out);
+        assert!((out.positions[1] - Vec3::X).length() < 1e-6);
     }
 
     #[test]

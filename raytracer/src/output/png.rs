@@ -159,10 +159,8 @@ mod tests {
         let mut film = Film::new(4, 1);
         film.beauty = vec![[0.2, 0.2, 0.2, 1.0]; 4];
         let chan = |name: &str, values: Vec<f32>| crate::FilmChannel { name: name.into(), values };
-        film.face_channels = vec![
-            chan(INTERSECTION_CHANNEL, vec![0.0, 1.0, 0.0, 1.0]),
-            chan(VOLUME_CHANNEL, vec![0.0, 0.0, -0.2, 0.2]),
-        ];
+        film.face_channels =
+            vec![chan(INTERSECTION_CHANNEL, vec![0.0, 1.0, 0.0, 1.0]), chan(VOLUME_CHANNEL, vec![0.0, 0.0, -0.2, 0.2])];
         let draw = |overlay: bool| {
             write_png_preview(&path, &film, &PreviewOptions { exposure: 1.0, overlay }).unwrap();
             let img = ::image::open(&path).unwrap().to_rgb8();

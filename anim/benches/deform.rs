@@ -1,0 +1,62 @@
+//! The per-frame deformation checks on a 100k-triangle skinned mesh on two cores: global
+//! volume, local volume and cross-sections, self-intersection. Goal (issue 5): under 20 ms.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use kinetrace_anim::Skeleton;
+use kinetrace_anim::deform::{LocalRegions, MeshBvh, Parts, Welding};
+use kinetrace_anim::joint::JointKind;
+use kinetrace_anim::skeleton::Joint;
+use kinetrace_anim::skinning::{SkinnedVertices, Skinning, skin, skinning_matrices_f64};
+use kinetrace_anim::transform::Transform;
+
+mod common;
+
+fn bench(c: &mut Criterion) {
+    let mesh = common::chain_tube(224, 224);
+    let tris = mesh.indices.len();
+    assert!(tris >= 100_000);
+    let joints: Vec<Joint> = (0..common::JOINTS)
+        .map(|j| Joint {
+            name: format!("j{j}"),
+            parent: j.checked_sub(1),
+            rest: Transform::from_translation(glam::DVec3::new(if j == 0 { 0.0 } else { 1.0 }, 0.0, 0.0)),
+            kind: JointKind::Free,
+        })
+        .collect();
+    let skeleton = Skeleton::new(joints).unwrap();
+    let pool = common::two_cores();
+    // Baseline work, once per job.
+    let welded = Welding::new(&mesh.positions).triangles(&mesh.indices);
+    let parts = Parts::new(&welded);
+    let rest = parts.closed_volume(&mesh.positions, &mesh.indices);
+    let regions = LocalRegions::new(&mesh, &skeleton);
+    // A frame: every joint bent 25 degrees and twisted 17.
+    let world = common::chain_pose(25f64.to_radians(), 17f64.to_radians());
+    let mut out = SkinnedVertices::default();
+    skin(&mesh, &world, Skinning::Lbs, &[], &mut out);
+    let palette = skinning_matrices_f64(&mesh, &world);
+    let mut group = c.benchmark_group(format!("checks_{}k_triangles_2_threads", tris / 1000));
+    group.bench_function("global_volume", |b| {
+        b.iter(|| pool.install(|| parts.closed_volume(&out.positions, &mesh.indices) / rest))
+    });
+    group.bench_function("local_volume_and_cross_sections", |b| {
+        b.iter(|| pool.install(|| regions.measure(&out.positions, &mesh.indices, &palette)))
+    });
+    group.bench_function("self_intersection", |b| {
+        b.iter(|| pool.install(|| MeshBvh::new(&out.positions, &mesh.indices).self_intersections(&welded)))
+    });
+    group.bench_function("all_checks", |b| {
+        b.iter(|| {
+            pool.install(|| {
+                let v = parts.closed_volume(&out.positions, &mesh.indices) / rest;
+                let l = regions.measure(&out.positions, &mesh.indices, &palette);
+                let x = MeshBvh::new(&out.positions, &mesh.indices).self_intersections(&welded);
+                (v, l.len(), x.len())
+            })
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

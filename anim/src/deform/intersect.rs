@@ -1,0 +1,166 @@
+//! Interpenetration: triangle pairs of a skinned mesh that cross each other, pairs across
+//! two meshes, and faces below a ground plane.
+//!
+//! Broad phase [`Bvh`], narrow phase the exact test of [`tritri`](super::tritri). Which
+//! triangles are *adjacent* is decided on welded vertices: glTF meshes split vertices along
+//! UV and normal seams, so two triangles that meet along a seam share positions but not
+//! indices. [`Welding`] merges vertices whose bind-pose positions are bit-identical; it is
+//! computed once per mesh. Adjacent pairs count only when they meet away from what they
+//! share (see [`adjacent_pair_intersects`]).
+
+use std::collections::HashMap;
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use super::bvh::{Aabb, Bvh};
+use super::tritri::{adjacent_pair_intersects, is_degenerate, triangles_intersect};
+
+/// Vertex -> welded vertex id (vertices at the same bind position share an id).
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Welding {
+    pub ids: Vec<u32>,
+    /// Number of distinct ids.
+    pub unique: usize,
+}
+
+impl Welding {
+    /// Welds exactly coincident positions (`-0.0` and `0.0` are the same).
+    pub fn new(positions: &[Vec3]) -> Welding {
+        let mut map: HashMap<[u32; 3], u32> = HashMap::with_capacity(positions.len());
+        let ids = positions
+            .iter()
+            .map(|p| {
+                let key = (*p + Vec3::ZERO).to_array().map(f32::to_bits);
+                let next = map.len() as u32;
+                *map.entry(key).or_insert(next)
+            })
+            .collect();
+        Welding { ids, unique: map.len() }
+    }
+
+    /// The triangles with welded vertex ids.
+    pub fn triangles(&self, indices: &[[u32; 3]]) -> Vec<[u32; 3]> {
+        indices.iter().map(|t| t.map(|v| self.ids[v as usize])).collect()
+    }
+}
+
+fn triangle(positions: &[Vec3], t: &[u32; 3]) -> [Vec3; 3] {
+    t.map(|v| positions[v as usize])
+}
+
+/// Boxes of the triangles; degenerate (zero-area) or non-finite triangles get an empty box,
+/// so they take part in nothing.
+fn boxes(positions: &[Vec3], indices: &[[u32; 3]]) -> Vec<Aabb> {
+    indices
+        .par_iter()
+        .map(|t| {
+            let p = triangle(positions, t);
+            if p.iter().all(|v| v.is_finite()) && !is_degenerate(&p) { Aabb::of_triangle(&p) } else { Aabb::EMPTY }
+        })
+        .collect()
+}
+
+/// A mesh's triangles with their BVH, built once per frame and used for the self test and
+/// against every other mesh.
+pub struct MeshBvh<'a> {
+    pub positions: &'a [Vec3],
+    pub indices: &'a [[u32; 3]],
+    bvh: Bvh,
+}
+
+impl<'a> MeshBvh<'a> {
+    pub fn new(positions: &'a [Vec3], indices: &'a [[u32; 3]]) -> MeshBvh<'a> {
+        MeshBvh { positions, indices, bvh: Bvh::build(boxes(positions, indices)) }
+    }
+
+    fn tri(&self, i: u32) -> [Vec3; 3] {
+        triangle(self.positions, &self.indices[i as usize])
+    }
+
+    /// Triangle pairs `(i, j)`, `i < j`, that intersect, adjacency decided on `welded`
+    /// triangles (from [`Welding::triangles`]). Sorted.
+    pub fn self_intersections(&self, welded: &[[u32; 3]]) -> Vec<(u32, u32)> {
+        self.bvh.self_pairs(&|i, j| {
+            let (wi, wj) = (&welded[i as usize], &welded[j as usize]);
+            let s1 = wi.map(|v| wj.contains(&v));
+            let s2 = wj.map(|v| wi.contains(&v));
+            adjacent_pair_intersects(&self.tri(i), s1, &self.tri(j), s2)
+        })
+    }
+
+    /// Triangle pairs `(i, j)`, `i` here and `j` in `other`, that intersect. Sorted.
+    pub fn intersections_with(&self, other: &MeshBvh) -> Vec<(u32, u32)> {
+        self.bvh.pairs_with(&other.bvh, &|i, j| triangles_intersect(&self.tri(i), &other.tri(j)))
+    }
+}
+
+/// Triangle pairs `(i, j)`, `i < j`, of one mesh that intersect (see
+/// [`MeshBvh::self_intersections`]).
+pub fn self_intersections(positions: &[Vec3], indices: &[[u32; 3]], welded: &[[u32; 3]]) -> Vec<(u32, u32)> {
+    MeshBvh::new(positions, indices).self_intersections(welded)
+}
+
+/// Triangle pairs `(i, j)`, `i` in mesh `a` and `j` in mesh `b`, that intersect. Sorted.
+pub fn mesh_intersections(a: (&[Vec3], &[[u32; 3]]), b: (&[Vec3], &[[u32; 3]])) -> Vec<(u32, u32)> {
+    MeshBvh::new(a.0, a.1).intersections_with(&MeshBvh::new(b.0, b.1))
+}
+
+/// Faces with a vertex strictly below the plane `y = height` (they pass through the ground).
+pub fn below_ground(positions: &[Vec3], indices: &[[u32; 3]], height: f32) -> Vec<u32> {
+    (0..indices.len() as u32)
+        .into_par_iter()
+        .filter(|&i| indices[i as usize].iter().any(|&v| positions[v as usize].y < height))
+        .collect()
+}
+
+/// The distinct faces of a pair list, sorted: the first members, or the second.
+pub fn faces_of(pairs: &[(u32, u32)], second: bool) -> Vec<u32> {
+    let mut f: Vec<u32> = pairs.iter().map(|p| if second { p.1 } else { p.0 }).collect();
+    f.sort_unstable();
+    f.dedup();
+    f
+}
+
+/// Both members of self-intersection pairs, distinct and sorted.
+pub fn faces_of_self(pairs: &[(u32, u32)]) -> Vec<u32> {
+    let mut f: Vec<u32> = pairs.iter().flat_map(|p| [p.0, p.1]).collect();
+    f.sort_unstable();
+    f.dedup();
+    f
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::deform::testmesh::{Tube, tube};
+
+    #[test]
+    fn a_closed_tube_does_not_intersect_itself() {
+        let (p, t) = tube(&Tube { rings: 12, segments: 16, ..Default::default() });
+        let w = Welding::new(&p);
+        assert!(self_intersections(&p, &t, &w.triangles(&t)).is_empty());
+    }
+
+    #[test]
+    fn a_plane_through_a_tube_and_seams_welded() {
+        let (p, t) = tube(&Tube { rings: 8, segments: 12, ..Default::default() });
+        // A separate square across the middle of the tube, as its own mesh.
+        let q = [[1.0, -1.0, -1.0], [1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [1.0, -1.0, 1.0]].map(Vec3::from);
+        let qi = [[0, 1, 2], [0, 2, 3]];
+        let hits = mesh_intersections((&p, &t), (&q, &qi));
+        assert!(!hits.is_empty());
+        assert_eq!(faces_of(&hits, true), vec![0, 1]);
+        // The square moved beyond the tube's end: nothing.
+        let far: Vec<Vec3> = q.iter().map(|v| *v + Vec3::new(5.0, 0.0, 0.0)).collect();
+        assert!(mesh_intersections((&p, &t), (&far, &qi)).is_empty());
+        // Splitting every vertex (a seam everywhere) changes nothing once welded.
+        let split: Vec<Vec3> = t.iter().flat_map(|f| f.map(|v| p[v as usize])).collect();
+        let si: Vec<[u32; 3]> = (0..t.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+        let w = Welding::new(&split);
+        assert_eq!(w.unique, p.len());
+        assert!(self_intersections(&split, &si, &w.triangles(&si)).is_empty());
+        assert_eq!(below_ground(&p, &t, -10.0).len(), 0);
+        assert!(!below_ground(&p, &t, 0.0).is_empty());
+    }
+}

@@ -1,0 +1,247 @@
+//! Exact triangle-triangle intersection for `f32` triangles, with the adjacency rules of a
+//! self-intersection check.
+//!
+//! Every decision is the sign of an orientation determinant, evaluated exactly with
+//! Shewchuk's adaptive predicates ("Adaptive Precision Floating-Point Arithmetic and Fast
+//! Robust Geometric Predicates", Discrete Comput. Geom. 18, 1997; the `robust` crate). An
+//! `f32` coordinate converts to `f64` exactly, so the answers are exact for the triangles as
+//! stored: no epsilon, and coplanar and touching configurations are classified correctly.
+//!
+//! The test follows the orientation-predicate formulation of Guigue & Devillers, "Fast and
+//! Robust Triangle-Triangle Overlap Test Using Orientation Predicates" (JGT 8(1), 2003):
+//!
+//! 1. If the three vertices of one triangle lie strictly on one side of the other's plane,
+//!    the triangles are disjoint (the same first step as Möller 1997).
+//! 2. If both triangles lie in one plane, the test is two-dimensional (projected on the
+//!    coordinate plane where the triangle's normal is largest; dropping a coordinate is
+//!    exact): they meet iff two edges cross or a vertex of one lies in the other.
+//! 3. Otherwise `T1 ∩ T2` is a segment (or point) on the line where the planes meet, and its
+//!    end points lie on the boundary of `T1` or of `T2`. So the triangles meet iff an edge of
+//!    one meets the other triangle. An edge `ab` meets triangle `pqr` iff `a` and `b` are not
+//!    strictly on one side of its plane and the line `ab` passes through it, which is
+//!    `orient(a,b,p,q)`, `orient(a,b,q,r)`, `orient(a,b,r,p)` not having opposite signs
+//!    (Guigue & Devillers' §3 uses the same three determinants).
+//!
+//! Triangles are closed sets: touching counts. Adjacent triangles of one mesh always touch,
+//! so [`adjacent_pair_intersects`] asks whether they meet *anywhere else*.
+
+use glam::{DVec3, Vec3};
+use robust::{Coord, Coord3D, orient2d, orient3d};
+
+type Tri = [Vec3; 3];
+
+#[inline]
+fn c3(p: Vec3) -> Coord3D<f64> {
+    Coord3D { x: p.x as f64, y: p.y as f64, z: p.z as f64 }
+}
+
+/// Sign of the orientation of `d` against the plane of `a, b, c` (-1, 0, 1).
+#[inline]
+pub fn orient(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> i8 {
+    let v = orient3d(c3(a), c3(b), c3(c), c3(d));
+    (v > 0.0) as i8 - (v < 0.0) as i8
+}
+
+/// Whether the triangle has zero area (its vertices are collinear, exactly).
+pub fn is_degenerate(t: &Tri) -> bool {
+    let a = t[0].as_dvec3();
+    // Differences of f32 values are exact in f64 (within the exponent range rigs use), and
+    // the products of two such differences are exact as well.
+    (t[1].as_dvec3() - a).cross(t[2].as_dvec3() - a) == DVec3::ZERO
+}
+
+/// Index of the coordinate to drop when projecting the plane of `t` to 2D.
+fn drop_axis(t: &Tri) -> usize {
+    let a = t[0].as_dvec3();
+    let n = (t[1].as_dvec3() - a).cross(t[2].as_dvec3() - a).abs();
+    if n.x >= n.y && n.x >= n.z {
+        0
+    } else if n.y >= n.z {
+        1
+    } else {
+        2
+    }
+}
+
+#[inline]
+fn proj(p: Vec3, axis: usize) -> Coord<f64> {
+    match axis {
+        0 => Coord { x: p.y as f64, y: p.z as f64 },
+        1 => Coord { x: p.z as f64, y: p.x as f64 },
+        _ => Coord { x: p.x as f64, y: p.y as f64 },
+    }
+}
+
+#[inline]
+fn o2(a: Coord<f64>, b: Coord<f64>, c: Coord<f64>) -> i8 {
+    let v = orient2d(a, b, c);
+    (v > 0.0) as i8 - (v < 0.0) as i8
+}
+
+/// Closed 2D segments `ab` and `cd` meet (collinear overlaps included).
+fn segments_meet_2d(a: Coord<f64>, b: Coord<f64>, c: Coord<f64>, d: Coord<f64>) -> bool {
+    let (d1, d2) = (o2(a, b, c), o2(a, b, d));
+    let (d3, d4) = (o2(c, d, a), o2(c, d, b));
+    if d1 * d2 < 0 && d3 * d4 < 0 {
+        return true;
+    }
+    let on = |p: Coord<f64>, q: Coord<f64>, r: Coord<f64>| {
+        // r on segment pq, given collinear.
+        r.x >= p.x.min(q.x) && r.x <= p.x.max(q.x) && r.y >= p.y.min(q.y) && r.y <= p.y.max(q.y)
+    };
+    (d1 == 0 && on(a, b, c)) || (d2 == 0 && on(a, b, d)) || (d3 == 0 && on(c, d, a)) || (d4 == 0 && on(c, d, b))
+}
+
+/// Point `p` in the closed 2D triangle `t` (any winding).
+fn point_in_triangle_2d(p: Coord<f64>, t: [Coord<f64>; 3]) -> bool {
+    let s = [o2(t[0], t[1], p), o2(t[1], t[2], p), o2(t[2], t[0], p)];
+    !(s.contains(&1) && s.contains(&-1))
+}
+
+/// Coplanar closed segment against closed triangle, in the triangle's plane.
+fn segment_triangle_2d(a: Vec3, b: Vec3, t: &Tri) -> bool {
+    let ax = drop_axis(t);
+    let tp = t.map(|p| proj(p, ax));
+    let (pa, pb) = (proj(a, ax), proj(b, ax));
+    point_in_triangle_2d(pa, tp) || (0..3).any(|i| segments_meet_2d(pa, pb, tp[i], tp[(i + 1) % 3]))
+}
+
+/// Closed segment `ab` meets closed triangle `t`; `sa`, `sb` are `orient(t, a)`, `orient(t, b)`.
+fn segment_triangle_with(a: Vec3, b: Vec3, sa: i8, sb: i8, t: &Tri) -> bool {
+    if sa == 0 && sb == 0 {
+        return segment_triangle_2d(a, b, t);
+    }
+    if sa * sb > 0 {
+        return false;
+    }
+    let s = [orient(a, b, t[0], t[1]), orient(a, b, t[1], t[2]), orient(a, b, t[2], t[0])];
+    !(s.contains(&1) && s.contains(&-1))
+}
+
+/// Closed segment `ab` meets closed triangle `t`.
+pub fn segment_triangle(a: Vec3, b: Vec3, t: &Tri) -> bool {
+    segment_triangle_with(a, b, orient(t[0], t[1], t[2], a), orient(t[0], t[1], t[2], b), t)
+}
+
+/// Closed triangles `t1` and `t2` meet. Both must be non-degenerate.
+pub fn triangles_intersect(t1: &Tri, t2: &Tri) -> bool {
+    let d1 = t1.map(|p| orient(t2[0], t2[1], t2[2], p));
+    if d1[0] == d1[1] && d1[1] == d1[2] && d1[0] != 0 {
+        return false;
+    }
+    let d2 = t2.map(|p| orient(t1[0], t1[1], t1[2], p));
+    if d2[0] == d2[1] && d2[1] == d2[2] && d2[0] != 0 {
+        return false;
+    }
+    if d1 == [0, 0, 0] {
+        let ax = drop_axis(t1);
+        let (p1, p2) = (t1.map(|p| proj(p, ax)), t2.map(|p| proj(p, ax)));
+        return (0..3).any(|i| (0..3).any(|j| segments_meet_2d(p1[i], p1[(i + 1) % 3], p2[j], p2[(j + 1) % 3])))
+            || point_in_triangle_2d(p1[0], p2)
+            || point_in_triangle_2d(p2[0], p1);
+    }
+    (0..3).any(|i| {
+        let k = (i + 1) % 3;
+        segment_triangle_with(t1[i], t1[k], d1[i], d1[k], t2) || segment_triangle_with(t2[i], t2[k], d2[i], d2[k], t1)
+    })
+}
+
+/// For two triangles of one mesh that share `shared` vertices (by welded index), whether
+/// they meet anywhere other than the shared vertex or edge. `s1[i]` / `s2[i]` say whether
+/// vertex `i` of each is a shared one.
+///
+/// * One shared vertex `v`, `t1 = (v, a, b)`, `t2 = (v, c, d)`: the intersection is convex
+///   and contains `v`; it has another point iff it contains a segment from `v`, whose far end
+///   lies on the edge opposite `v` of one of the triangles. So they meet elsewhere iff `ab`
+///   meets `t2` or `cd` meets `t1` (these edges do not contain `v`). This counts a pair that
+///   touches at a corner but crosses further out, which skipping all adjacent pairs would miss.
+/// * A shared edge `uw`, `t1 = (u, w, a)`, `t2 = (u, w, b)`: if the planes differ they meet in
+///   the line `uw`, and each triangle meets that line only in the edge, so nothing else. If
+///   the triangles are coplanar, they overlap beyond the edge iff `a` and `b` are on the same
+///   side of `uw`: the mesh is folded flat onto itself there.
+/// * Three shared vertices: the same triangle twice, coincident everywhere: counted.
+pub fn adjacent_pair_intersects(t1: &Tri, s1: [bool; 3], t2: &Tri, s2: [bool; 3]) -> bool {
+    let shared = s1.iter().filter(|s| **s).count();
+    match shared {
+        0 => triangles_intersect(t1, t2),
+        1 => {
+            let i = s1.iter().position(|s| *s).unwrap_or(0);
+            let j = s2.iter().position(|s| *s).unwrap_or(0);
+            let (a, b) = (t1[(i + 1) % 3], t1[(i + 2) % 3]);
+            let (c, d) = (t2[(j + 1) % 3], t2[(j + 2) % 3]);
+            segment_triangle(a, b, t2) || segment_triangle(c, d, t1)
+        }
+        2 => {
+            let i = s1.iter().position(|s| !*s).unwrap_or(0);
+            let j = s2.iter().position(|s| !*s).unwrap_or(0);
+            let (u, w, a) = (t1[(i + 1) % 3], t1[(i + 2) % 3], t1[i]);
+            let b = t2[j];
+            if orient(u, w, a, b) != 0 {
+                return false;
+            }
+            let ax = drop_axis(t1);
+            let (pu, pw) = (proj(u, ax), proj(w, ax));
+            let (sa, sb) = (o2(pu, pw, proj(a, ax)), o2(pu, pw, proj(b, ax)));
+            sa != 0 && sa == sb
+        }
+        _ => true,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn t(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> Tri {
+        [Vec3::from(a), Vec3::from(b), Vec3::from(c)]
+    }
+
+    #[test]
+    fn crossing_separate_and_touching() {
+        let a = t([0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]);
+        // Pierces a through its interior.
+        let b = t([0.5, 0.5, -1.0], [0.5, 0.5, 1.0], [3.0, 3.0, 0.0]);
+        assert!(triangles_intersect(&a, &b) && triangles_intersect(&b, &a));
+        // Above the plane: disjoint.
+        let c = t([0.5, 0.5, 0.1], [0.5, 0.6, 1.0], [0.7, 0.5, 1.0]);
+        assert!(!triangles_intersect(&a, &c));
+        // Crosses the plane outside the triangle.
+        let d = t([3.0, 3.0, -1.0], [3.0, 3.0, 1.0], [4.0, 3.0, 0.0]);
+        assert!(!triangles_intersect(&a, &d));
+        // Touches a's edge with a vertex exactly: closed sets meet.
+        let e = t([1.0, 0.0, 0.0], [1.0, -1.0, 1.0], [1.0, -1.0, -1.0]);
+        assert!(triangles_intersect(&a, &e));
+    }
+
+    #[test]
+    fn coplanar_cases() {
+        let a = t([0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]);
+        let overlapping = t([0.5, 0.5, 0.0], [3.0, 0.5, 0.0], [0.5, 3.0, 0.0]);
+        let inside = t([0.1, 0.1, 0.0], [0.3, 0.1, 0.0], [0.1, 0.3, 0.0]);
+        let apart = t([3.0, 3.0, 0.0], [4.0, 3.0, 0.0], [3.0, 4.0, 0.0]);
+        assert!(triangles_intersect(&a, &overlapping));
+        assert!(triangles_intersect(&a, &inside) && triangles_intersect(&inside, &a));
+        assert!(!triangles_intersect(&a, &apart));
+    }
+
+    #[test]
+    fn adjacency_rules() {
+        let v = [0.0, 0.0, 0.0];
+        let t1 = t(v, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+        // Shares v, bends away: only the corner touches.
+        let t2 = t(v, [0.0, 0.0, 1.0], [-1.0, 0.0, 1.0]);
+        assert!(!adjacent_pair_intersects(&t1, [true, false, false], &t2, [true, false, false]));
+        // Shares v and passes through t1 further out.
+        let t3 = t(v, [0.5, 0.5, -1.0], [0.5, 0.5, 1.0]);
+        assert!(adjacent_pair_intersects(&t1, [true, false, false], &t3, [true, false, false]));
+        // Shares an edge: a hinge is fine, a flat fold-over is not.
+        let hinge = t([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.5]);
+        let s = [false, true, true];
+        assert!(!adjacent_pair_intersects(&t1, s, &hinge, [true, true, false]));
+        let folded = t([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.2, 0.2, 0.0]);
+        assert!(adjacent_pair_intersects(&t1, s, &folded, [true, true, false]));
+        let unfolded = t([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]);
+        assert!(!adjacent_pair_intersects(&t1, s, &unfolded, [true, true, false]));
+        assert!(is_degenerate(&t([0.0; 3], [1.0, 1.0, 1.0], [2.0, 2.0, 2.0])));
+    }
+}

@@ -1,0 +1,131 @@
+//! The deformation checks on the experiments they exist for: the candy wrapper (a twisted
+//! two-bone tube), an elbow bent past its limit, and the rest poses of the shipped models.
+
+use std::path::PathBuf;
+
+use glam::{DAffine3, DQuat, Vec3};
+use kinetrace_anim::deform::intersect::faces_of_self;
+use kinetrace_anim::deform::testmesh::{Tube, two_bone_pose, two_bone_tube};
+use kinetrace_anim::deform::{LocalRegions, Parts, Welding, self_intersections};
+use kinetrace_anim::skinning::{SkinnedVertices, Skinning, skin, skinning_matrices_f64};
+use kinetrace_anim::{Pose, Rig, forward_kinematics};
+
+const LOCAL_LIMIT: f64 = 0.10;
+
+fn candy(method: Skinning) -> (Vec<Option<f64>>, Vec<Option<f64>>, f64) {
+    let t = Tube { rings: 65, segments: 32, ..Default::default() };
+    let (skeleton, mesh) = two_bone_tube(&t, 1.0);
+    let regions = LocalRegions::new(&mesh, &skeleton);
+    let world = two_bone_pose(&t, DQuat::from_rotation_x(std::f64::consts::PI));
+    let mut out = SkinnedVertices::default();
+    skin(&mesh, &world, method, &[], &mut out);
+    let m = regions.measure(&out.positions, &mesh.indices, &skinning_matrices_f64(&mesh, &world));
+    let welded = Welding::new(&mesh.positions).triangles(&mesh.indices);
+    let parts = Parts::new(&welded);
+    let global =
+        parts.closed_volume(&out.positions, &mesh.indices) / parts.closed_volume(&mesh.positions, &mesh.indices);
+    (m.iter().map(|r| r.volume_ratio).collect(), m.iter().map(|r| r.min_radius.map(|x| x.0)).collect(), global)
+}
+
+#[test]
+fn candy_wrapper_fails_lbs_and_passes_dqs() {
+    let (lbs_vol, lbs_rad, lbs_global) = candy(Skinning::Lbs);
+    let (dqs_vol, dqs_rad, dqs_global) = candy(Skinning::Dqs);
+    eprintln!("LBS local {lbs_vol:?} radius {lbs_rad:?} global {lbs_global}");
+    eprintln!("DQS local {dqs_vol:?} radius {dqs_rad:?} global {dqs_global}");
+    // LBS collapses the tube at the twist: a region loses more than the 10% limit and the
+    // ring at the joint shrinks to (almost) nothing.
+    assert!(lbs_vol.iter().flatten().any(|v| (v - 1.0).abs() > LOCAL_LIMIT));
+    assert!(lbs_rad.iter().flatten().any(|r| *r < 0.5));
+    // DQS keeps every region within 1% and every ring round.
+    assert!(dqs_vol.iter().all(|v| v.is_some_and(|v| (v - 1.0).abs() < 0.01)), "{dqs_vol:?}");
+    assert!(dqs_rad.iter().flatten().all(|r| (r - 1.0).abs() < 0.01), "{dqs_rad:?}");
+    assert!((dqs_global - 1.0).abs() < 0.01 && lbs_global < 0.95);
+}
+
+#[test]
+fn elbow_bent_past_its_limit_intersects_inside_the_bend() {
+    let t = Tube { rings: 33, segments: 24, ..Default::default() };
+    let (_, mesh) = two_bone_tube(&t, 0.5);
+    let welded = Welding::new(&mesh.positions).triangles(&mesh.indices);
+    let mut out = SkinnedVertices::default();
+    // At rest and at a moderate bend the tube is clean.
+    for angle in [0.0_f64, 60.0] {
+        let world = two_bone_pose(&t, DQuat::from_rotation_z(angle.to_radians()));
+        skin(&mesh, &world, Skinning::Lbs, &[], &mut out);
+        assert!(self_intersections(&out.positions, &mesh.indices, &welded).is_empty(), "{angle} degrees");
+    }
+    // 150 degrees about z folds the far bone toward +y: the inside of the bend is +y.
+    let world = two_bone_pose(&t, DQuat::from_rotation_z(150f64.to_radians()));
+    skin(&mesh, &world, Skinning::Lbs, &[], &mut out);
+    let pairs = self_intersections(&out.positions, &mesh.indices, &welded);
+    assert!(!pairs.is_empty(), "a 150 degree LBS bend must intersect itself");
+    let faces = faces_of_self(&pairs);
+    let centre = |f: u32| mesh.indices[f as usize].iter().map(|&v| mesh.positions[v as usize]).sum::<Vec3>() / 3.0;
+    for &f in &faces {
+        // Folded this far, the two halves press together along their inner sides.
+        assert!(centre(f).y > -0.05, "face {f} at bind {} is not on the inside of the bend", centre(f));
+    }
+    assert!(faces.iter().any(|&f| (centre(f).x - 1.0).abs() < 0.2), "nothing found at the elbow itself");
+    eprintln!("elbow 150 deg LBS: {} pairs, {} faces", pairs.len(), faces.len());
+}
+
+fn assets() -> Option<PathBuf> {
+    let dir = std::env::var_os("KINETRACE_ASSETS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets"));
+    if dir.join("gltf").is_dir() {
+        return Some(dir);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("test assets not found at {} (set KINETRACE_ASSETS)", dir.display());
+    }
+    eprintln!("test assets not found at {}: skipping", dir.display());
+    None
+}
+
+#[test]
+fn rest_poses_of_the_shipped_models_report_a_stable_set() {
+    let Some(dir) = assets() else { return };
+    let mut checked = 0;
+    for entry in std::fs::read_dir(dir.join("gltf")).unwrap() {
+        let path = entry.unwrap().path();
+        if !matches!(path.extension().and_then(|e| e.to_str()), Some("gltf" | "glb")) {
+            continue;
+        }
+        let rig = Rig::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let pose = Pose::rest(&rig.skeleton);
+        let mut world = Vec::new();
+        forward_kinematics(&rig.skeleton, &pose.local, DAffine3::IDENTITY, &mut world);
+        for mesh in &rig.meshes {
+            let welded = Welding::new(&mesh.positions).triangles(&mesh.indices);
+            let mut runs = Vec::new();
+            for method in [Skinning::Lbs, Skinning::Lbs, Skinning::Dqs] {
+                let mut out = SkinnedVertices::default();
+                skin(mesh, &world, method, &mesh.default_morph_weights, &mut out);
+                runs.push(self_intersections(&out.positions, &mesh.indices, &welded));
+            }
+            // The same pose gives the same set, every time.
+            assert_eq!(runs[0], runs[1], "{} {}", path.display(), mesh.name);
+            let regions = LocalRegions::new(mesh, &rig.skeleton);
+            let bind = regions.measure(&mesh.positions, &mesh.indices, &vec![DAffine3::IDENTITY; mesh.joints.len()]);
+            // Measured on the bind pose against the bind pose itself: every ratio is 1
+            // (with identity skinning matrices the apex and bone stay in place).
+            for m in bind {
+                assert!(m.volume_ratio.is_none_or(|v| (v - 1.0).abs() < 1e-9));
+            }
+            let bind_pairs = self_intersections(&mesh.positions, &mesh.indices, &welded);
+            eprintln!(
+                "{} '{}': {} triangles, rest pairs lbs {} dqs {}, bind pairs {}",
+                path.file_name().unwrap().to_string_lossy(),
+                mesh.name,
+                mesh.indices.len(),
+                runs[0].len(),
+                runs[2].len(),
+                bind_pairs.len()
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 0);
+}

@@ -1,0 +1,465 @@
+//! Single-ray closest-hit and occlusion traversal of a [`WideBvh`].
+//!
+//! Two node kernels share one traversal loop: AVX2+FMA (8 child boxes per instruction,
+//! chosen at run time with `is_x86_feature_detected!`, so the crate needs no `-C target-cpu`)
+//! and a portable one. Leaves use a 4-lane SSE Möller-Trumbore test (SSE2 is part of the
+//! x86_64 baseline) or its scalar twin elsewhere.
+//!
+//! Box test (Williams et al. 2005 "An Efficient and Robust Ray-Box Intersection Algorithm"):
+//! per axis the entry distance is `(near - o) / d`, computed as `near * (1/d) - o * (1/d)`
+//! with one FMA, where `near` is the lower bound for a positive direction and the upper one
+//! otherwise, picked once per ray. Direction components are clamped away from zero (|d| >=
+//! 1e-18) so `1/d` and `o/d` stay finite. The exit distance is scaled by `1 + 2 gamma(3)`
+//! (Ize 2013, "Robust BVH Ray Traversal"; pbrt-v4 §6.1.2), which covers the rounding of the
+//! slab computation, so a box is never missed by round-off and the node kernel cannot change
+//! which triangle is hit: the closest hit is decided by the triangle test alone, which is the
+//! same arithmetic in both kernels (no FMA), so renders do not depend on the CPU's features
+//! except through ties at bit-identical distances.
+//!
+//! Children are visited nearest-first: with one hit child we descend directly, with more the
+//! hit children are sorted by entry distance, the nearest is visited next and the others are
+//! pushed farthest-first with their entry distance, so a popped entry beyond the closest hit
+//! found so far is skipped (the usual ordered traversal of Embree's BVH8 kernels).
+
+use std::mem::MaybeUninit;
+
+use obvhs::ray::Ray;
+
+use crate::wide_bvh::{LEAF_BIT, Node8, PACK, TriPack, WIDTH, WideBvh, leaf_packs};
+
+/// `1 + 2 gamma(3)` with `gamma(n) = n eps / (1 - n eps)`, eps = 2^-24 (pbrt-v4 §6.8.1).
+const ROBUST_EXIT: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+
+/// A ray prepared for the box tests.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(16))]
+struct RayPre {
+    o: [f32; 3],
+    d: [f32; 3],
+    inv: [f32; 3],
+    o_inv: [f32; 3],
+    /// Row of `Node8::bounds` holding the entry plane per axis (`2 axis` or `2 axis + 1`).
+    near: [usize; 3],
+    tmin: f32,
+}
+
+impl RayPre {
+    #[inline(always)]
+    fn new(ray: &Ray) -> Self {
+        let o = ray.origin.to_array();
+        let d = ray.direction.to_array();
+        let inv = d.map(|c| {
+            let c = if c.abs() < 1e-18 { 1e-18f32.copysign(c) } else { c };
+            1.0 / c
+        });
+        let o_inv = [o[0] * inv[0], o[1] * inv[1], o[2] * inv[2]];
+        let near = [0, 1, 2].map(|a| 2 * a + usize::from(inv[a] < 0.0));
+        Self { o, d, inv, o_inv, near, tmin: ray.tmin }
+    }
+
+    #[inline(always)]
+    fn far(&self, axis: usize) -> usize {
+        self.near[axis] ^ 1
+    }
+}
+
+/// Whether the AVX2 node kernel can run here.
+#[inline(always)]
+fn have_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+impl WideBvh {
+    /// Closest hit of `ray` in `[tmin, tmax]`: `(t, triangle index in the build input)`.
+    pub(crate) fn closest(&self, ray: &Ray) -> Option<(f32, u32)> {
+        #[cfg(target_arch = "x86_64")]
+        if have_avx2() {
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+            return unsafe { closest_avx2(self, ray) };
+        }
+        self.with_stack(|stack| traverse::<false, false>(self, &RayPre::new(ray), ray.tmax, stack))
+    }
+
+    /// True when some triangle intersects `ray` in `[tmin, tmax]`.
+    pub(crate) fn occluded(&self, ray: &Ray) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if have_avx2() {
+            // SAFETY: as in `closest`.
+            return unsafe { occluded_avx2(self, ray) };
+        }
+        self.with_stack(|stack| traverse::<false, true>(self, &RayPre::new(ray), ray.tmax, stack)).is_some()
+    }
+
+    /// Runs `f` with a traversal stack of at least `max_stack` entries: on the call stack
+    /// (left uninitialised: zeroing 1.5 KB per ray measurably slowed tracing) for ordinary
+    /// trees, on the heap for pathologically deep ones.
+    #[inline(always)]
+    fn with_stack<R>(&self, f: impl FnOnce(&mut [MaybeUninit<(u32, f32)>]) -> R) -> R {
+        const INLINE: usize = 192;
+        if self.max_stack <= INLINE {
+            let mut stack = [const { MaybeUninit::<(u32, f32)>::uninit() }; INLINE];
+            f(&mut stack)
+        } else {
+            f(&mut vec![MaybeUninit::uninit(); self.max_stack])
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn closest_avx2(bvh: &WideBvh, ray: &Ray) -> Option<(f32, u32)> {
+    bvh.with_stack(|stack| traverse::<true, false>(bvh, &RayPre::new(ray), ray.tmax, stack))
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn occluded_avx2(bvh: &WideBvh, ray: &Ray) -> bool {
+    bvh.with_stack(|stack| traverse::<true, true>(bvh, &RayPre::new(ray), ray.tmax, stack)).is_some()
+}
+
+/// The traversal loop. `AVX`: use the AVX2 node kernel (only instantiated inside functions
+/// compiled with AVX2 and FMA). `ANY`: stop at the first hit (occlusion).
+#[inline(always)]
+fn traverse<const AVX: bool, const ANY: bool>(
+    bvh: &WideBvh,
+    r: &RayPre,
+    tmax: f32,
+    stack: &mut [MaybeUninit<(u32, f32)>],
+) -> Option<(f32, u32)> {
+    let mut best_t = tmax;
+    let mut best_prim = u32::MAX;
+    let mut sp = 0usize;
+    let mut cur = 0u32;
+    loop {
+        if cur & LEAF_BIT == 0 {
+            let node = &bvh.nodes[cur as usize];
+            let (mask, tn) = if AVX {
+                #[cfg(target_arch = "x86_64")]
+                {
+                    // SAFETY: `AVX` is only true in callers compiled with AVX2 and FMA, which
+                    // run only after the feature check.
+                    unsafe { node_avx2(node, r, best_t) }
+                }
+                #[cfg(not(target_arch = "x86_64"))]
+                node_portable(node, r, best_t)
+            } else {
+                node_portable(node, r, best_t)
+            };
+            if mask != 0 {
+                let first = mask.trailing_zeros() as usize;
+                let rest = mask & (mask - 1);
+                if rest == 0 {
+                    cur = node.children[first];
+                    continue;
+                }
+                if rest & (rest - 1) == 0 {
+                    // Two hits (the most common case after one): no sort needed.
+                    let second = rest.trailing_zeros() as usize;
+                    let (a, b) = ((node.children[first], tn[first]), (node.children[second], tn[second]));
+                    let (near, far) = if ANY || a.1 <= b.1 { (a, b) } else { (b, a) };
+                    stack[sp] = MaybeUninit::new(far);
+                    sp += 1;
+                    cur = near.0;
+                    continue;
+                }
+                // Several hits: sort them by entry distance (insertion sort on <= 8 items).
+                let mut refs = [0u32; WIDTH];
+                let mut dist = [0f32; WIDTH];
+                let mut n = 0;
+                let mut m = mask;
+                while m != 0 {
+                    let lane = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let (c, t) = (node.children[lane], tn[lane]);
+                    let mut j = n;
+                    if !ANY {
+                        while j > 0 && dist[j - 1] > t {
+                            refs[j] = refs[j - 1];
+                            dist[j] = dist[j - 1];
+                            j -= 1;
+                        }
+                    }
+                    refs[j] = c;
+                    dist[j] = t;
+                    n += 1;
+                }
+                for k in (1..n).rev() {
+                    stack[sp] = MaybeUninit::new((refs[k], dist[k]));
+                    sp += 1;
+                }
+                cur = refs[0];
+                continue;
+            }
+        } else {
+            let (first, count) = leaf_packs(cur);
+            for (k, pack) in bvh.packs[first..first + count].iter().enumerate() {
+                if let Some((t, lane)) = leaf_test(pack, r, best_t) {
+                    best_t = t;
+                    best_prim = bvh.pack_prims[first + k][lane];
+                    if ANY {
+                        return Some((t, best_prim));
+                    }
+                }
+            }
+        }
+        // Pop the next entry that may still hold something closer than the best hit.
+        loop {
+            if sp == 0 {
+                return (best_prim != u32::MAX).then_some((best_t, best_prim));
+            }
+            sp -= 1;
+            // SAFETY: entries below `sp` were all written by the push above.
+            let (c, t) = unsafe { stack[sp].assume_init() };
+            if t <= best_t {
+                cur = c;
+                break;
+            }
+        }
+    }
+}
+
+/// Hit mask and entry distances of the 8 children, portable version.
+#[inline(always)]
+fn node_portable(node: &Node8, r: &RayPre, tmax: f32) -> (u32, [f32; WIDTH]) {
+    let mut mask = 0u32;
+    let mut tn_out = [0f32; WIDTH];
+    for lane in 0..WIDTH {
+        let mut tn = r.tmin;
+        let mut tf = f32::INFINITY;
+        for axis in 0..3 {
+            let near = node.bounds[r.near[axis]][lane] * r.inv[axis] - r.o_inv[axis];
+            let far = node.bounds[r.far(axis)][lane] * r.inv[axis] - r.o_inv[axis];
+            tn = if near > tn { near } else { tn };
+            tf = if far < tf { far } else { tf };
+        }
+        let tf = (tf * ROBUST_EXIT).min(tmax);
+        tn_out[lane] = tn;
+        mask |= u32::from(tn <= tf) << lane;
+    }
+    (mask, tn_out)
+}
+
+/// Hit mask and entry distances of the 8 children with AVX2 + FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn node_avx2(node: &Node8, r: &RayPre, tmax: f32) -> (u32, [f32; WIDTH]) {
+    use std::arch::x86_64::*;
+    // SAFETY (whole body): `Node8` is 64-byte aligned and each bounds row is 8 contiguous
+    // f32 at a 32-byte multiple, so the aligned loads are in bounds and aligned. (No closures
+    // here: they would not inherit the function's target features.)
+    unsafe {
+        let b = &node.bounds;
+        let inv = [_mm256_set1_ps(r.inv[0]), _mm256_set1_ps(r.inv[1]), _mm256_set1_ps(r.inv[2])];
+        let oi = [_mm256_set1_ps(r.o_inv[0]), _mm256_set1_ps(r.o_inv[1]), _mm256_set1_ps(r.o_inv[2])];
+        let nx = _mm256_fmsub_ps(_mm256_load_ps(b[r.near[0]].as_ptr()), inv[0], oi[0]);
+        let ny = _mm256_fmsub_ps(_mm256_load_ps(b[r.near[1]].as_ptr()), inv[1], oi[1]);
+        let nz = _mm256_fmsub_ps(_mm256_load_ps(b[r.near[2]].as_ptr()), inv[2], oi[2]);
+        let fx = _mm256_fmsub_ps(_mm256_load_ps(b[r.far(0)].as_ptr()), inv[0], oi[0]);
+        let fy = _mm256_fmsub_ps(_mm256_load_ps(b[r.far(1)].as_ptr()), inv[1], oi[1]);
+        let fz = _mm256_fmsub_ps(_mm256_load_ps(b[r.far(2)].as_ptr()), inv[2], oi[2]);
+        let tn = _mm256_max_ps(_mm256_max_ps(nx, ny), _mm256_max_ps(nz, _mm256_set1_ps(r.tmin)));
+        let tf = _mm256_mul_ps(_mm256_min_ps(_mm256_min_ps(fx, fy), fz), _mm256_set1_ps(ROBUST_EXIT));
+        let tf = _mm256_min_ps(tf, _mm256_set1_ps(tmax));
+        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32;
+        let mut out = [0f32; WIDTH];
+        _mm256_storeu_ps(out.as_mut_ptr(), tn);
+        (mask, out)
+    }
+}
+
+/// Closest of the pack's 4 triangles hit in `[tmin, tmax]`: `(t, lane)`.
+///
+/// Möller & Trumbore 1997 in the form of obvhs' `RtTriangle::intersect`: with
+/// `c = v0 - o`, `r = d x c`, `1/det = 1 / (ng . d)`, barycentrics `u = (r . e2) / det`,
+/// `v = (r . e1) / det`, `w = 1 - u - v`, all non-negative (sign bits clear), and
+/// `t = (ng . c) / det`.
+#[inline(always)]
+fn leaf_test(p: &TriPack, r: &RayPre, tmax: f32) -> Option<(f32, usize)> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        leaf_sse(p, r, tmax)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        leaf_scalar(p, r, tmax)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn leaf_sse(p: &TriPack, r: &RayPre, tmax: f32) -> Option<(f32, usize)> {
+    use std::arch::x86_64::*;
+    // SAFETY (whole body): SSE2 is part of the x86_64 baseline; `TriPack` is 16-byte aligned
+    // and every row is 4 contiguous f32 at a 16-byte multiple.
+    unsafe {
+        let ld = |a: &[f32; PACK]| _mm_load_ps(a.as_ptr());
+        let s = _mm_set1_ps;
+        let (mul, add, sub) = (|a, b| _mm_mul_ps(a, b), |a, b| _mm_add_ps(a, b), |a, b| _mm_sub_ps(a, b));
+        let (dx, dy, dz) = (s(r.d[0]), s(r.d[1]), s(r.d[2]));
+        let cx = sub(ld(&p.v0[0]), s(r.o[0]));
+        let cy = sub(ld(&p.v0[1]), s(r.o[1]));
+        let cz = sub(ld(&p.v0[2]), s(r.o[2]));
+        let rx = sub(mul(dy, cz), mul(dz, cy));
+        let ry = sub(mul(dz, cx), mul(dx, cz));
+        let rz = sub(mul(dx, cy), mul(dy, cx));
+        let dot =
+            |ax, ay, az, b: &[[f32; PACK]; 3]| add(add(mul(ax, ld(&b[0])), mul(ay, ld(&b[1]))), mul(az, ld(&b[2])));
+        let det = dot(dx, dy, dz, &p.ng);
+        let inv_det = _mm_div_ps(s(1.0), det);
+        let u = mul(dot(rx, ry, rz, &p.e2), inv_det);
+        let v = mul(dot(rx, ry, rz, &p.e1), inv_det);
+        let w = sub(sub(s(1.0), u), v);
+        let t = mul(dot(cx, cy, cz, &p.ng), inv_det);
+        let signs = _mm_movemask_ps(_mm_or_ps(_mm_or_ps(u, v), w));
+        let ok = _mm_and_ps(
+            _mm_and_ps(_mm_cmpge_ps(t, s(r.tmin)), _mm_cmple_ps(t, s(tmax))),
+            _mm_cmpneq_ps(inv_det, _mm_setzero_ps()),
+        );
+        let valid = (_mm_movemask_ps(ok) & !signs) as u32;
+        if valid == 0 {
+            return None;
+        }
+        let mut ts = [0f32; PACK];
+        _mm_storeu_ps(ts.as_mut_ptr(), t);
+        pick_closest(&ts, valid)
+    }
+}
+
+/// Scalar twin of `leaf_sse`, same operation order.
+#[cfg(any(test, not(target_arch = "x86_64")))]
+fn leaf_scalar(p: &TriPack, r: &RayPre, tmax: f32) -> Option<(f32, usize)> {
+    let mut ts = [0f32; PACK];
+    let mut valid = 0u32;
+    for l in 0..PACK {
+        let c = [p.v0[0][l] - r.o[0], p.v0[1][l] - r.o[1], p.v0[2][l] - r.o[2]];
+        let d = r.d;
+        let rv = [d[1] * c[2] - d[2] * c[1], d[2] * c[0] - d[0] * c[2], d[0] * c[1] - d[1] * c[0]];
+        let dot = |a: [f32; 3], b: &[[f32; PACK]; 3]| a[0] * b[0][l] + a[1] * b[1][l] + a[2] * b[2][l];
+        let inv_det = 1.0 / dot(d, &p.ng);
+        let u = dot(rv, &p.e2) * inv_det;
+        let v = dot(rv, &p.e1) * inv_det;
+        let w = 1.0 - u - v;
+        let t = dot(c, &p.ng) * inv_det;
+        let signs = (u.to_bits() | v.to_bits() | w.to_bits()) >> 31;
+        if signs == 0 && t >= r.tmin && t <= tmax && inv_det != 0.0 {
+            valid |= 1 << l;
+        }
+        ts[l] = t;
+    }
+    if valid == 0 { None } else { pick_closest(&ts, valid) }
+}
+
+/// The smallest `t` among the lanes in `valid` (the first such lane on ties).
+#[inline(always)]
+fn pick_closest(ts: &[f32; PACK], valid: u32) -> Option<(f32, usize)> {
+    let mut best: Option<(f32, usize)> = None;
+    for (l, &t) in ts.iter().enumerate() {
+        if valid & (1 << l) != 0 && best.is_none_or(|(bt, _)| t < bt) {
+            best = Some((t, l));
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3A;
+    use obvhs::{rt_triangle::RtTriangle, triangle::Triangle};
+
+    use super::*;
+
+    /// A crumpled sheet of triangles plus some slivers, and pseudo-random rays through it.
+    fn scene() -> (Vec<Triangle>, Vec<Ray>) {
+        let mut tris = Vec::new();
+        let n = 24;
+        for i in 0..n {
+            for j in 0..n {
+                let (x, z) = (i as f32 / n as f32, j as f32 / n as f32);
+                let h = |x: f32, z: f32| 0.2 * (7.0 * x).sin() * (5.0 * z).cos();
+                let v = |dx: f32, dz: f32| Vec3A::new(x + dx, h(x + dx, z + dz), z + dz);
+                let s = 1.0 / n as f32;
+                tris.push(Triangle { v0: v(0.0, 0.0), v1: v(s, 0.0), v2: v(s, s) });
+                tris.push(Triangle { v0: v(0.0, 0.0), v1: v(s, s), v2: v(0.0, s) });
+            }
+        }
+        let mut state = 12345u32;
+        let mut rnd = || {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state as f32 / u32::MAX as f32
+        };
+        let mut rays = Vec::new();
+        for k in 0..3000 {
+            let o = Vec3A::new(rnd() * 1.4 - 0.2, 1.0 + rnd(), rnd() * 1.4 - 0.2);
+            let target = Vec3A::new(rnd(), rnd() * 0.4 - 0.2, rnd());
+            let mut d = (target - o).normalize();
+            if k % 10 == 0 {
+                d = Vec3A::new(0.0, -1.0, 0.0); // axis-aligned: zero direction components
+            }
+            let tmax = if k % 3 == 0 { 1.2 } else { f32::INFINITY };
+            rays.push(Ray::new(o, d, 0.0, tmax));
+        }
+        (tris, rays)
+    }
+
+    fn brute(tris: &[RtTriangle], ray: &Ray) -> Option<(f32, u32)> {
+        let mut best: Option<(f32, u32)> = None;
+        for (i, t) in tris.iter().enumerate() {
+            let d = t.intersect(ray);
+            if d.is_finite() && best.is_none_or(|(b, _)| d < b) {
+                best = Some((d, i as u32));
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn closest_and_occluded_match_brute_force() {
+        let (tris, rays) = scene();
+        let rt: Vec<RtTriangle> = tris.iter().map(RtTriangle::from).collect();
+        let bvh = WideBvh::build(&tris).unwrap();
+        let mut hits = 0;
+        for ray in &rays {
+            let want = brute(&rt, ray);
+            let got = bvh.closest(ray);
+            let portable = bvh.with_stack(|s| traverse::<false, false>(&bvh, &RayPre::new(ray), ray.tmax, s));
+            assert_eq!(got, portable, "{ray:?}");
+            match (want, got) {
+                (None, None) => {}
+                (Some((wt, wi)), Some((gt, gi))) => {
+                    hits += 1;
+                    // Same distance up to the rounding of a differently ordered dot product;
+                    // a different index only on a shared edge (same t).
+                    assert!((wt - gt).abs() <= 1e-5 * wt.max(1.0), "{wt} {gt}");
+                    if wi != gi {
+                        assert!((wt - gt).abs() < 1e-5);
+                    }
+                }
+                _ => panic!("brute {want:?} vs bvh {got:?} for {ray:?}"),
+            }
+            assert_eq!(bvh.occluded(ray), want.is_some());
+        }
+        assert!(hits > 1000, "{hits}");
+    }
+
+    #[test]
+    fn sse_and_scalar_leaf_tests_agree() {
+        let (tris, rays) = scene();
+        let bvh = WideBvh::build(&tris).unwrap();
+        for ray in rays.iter().take(300) {
+            let r = RayPre::new(ray);
+            for p in &bvh.packs {
+                assert_eq!(leaf_test(p, &r, ray.tmax), leaf_scalar(p, &r, ray.tmax));
+            }
+        }
+    }
+}
