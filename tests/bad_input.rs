@@ -48,9 +48,11 @@ fn malformed_json_names_the_file_and_line() {
     assert!(err.contains("broken.json:4") && err.contains("not valid JSON"), "{err}");
 }
 
+type JobEdit = Box<dyn FnOnce(&mut serde_json::Value)>;
+
 #[test]
 fn field_errors_name_the_field_path() {
-    let cases: Vec<(Box<dyn FnOnce(&mut serde_json::Value)>, &str)> = vec![
+    let cases: Vec<(JobEdit, &str)> = vec![
         (Box::new(|j| j["render"]["spp"] = 0.into()), "render.spp: must be between 1 and 65536, got 0"),
         (Box::new(|j| j["render"]["width"] = "wide".into()), "render.width: invalid type: string \"wide\""),
         (Box::new(|j| j["render"]["samples"] = 4.into()), "render.samples: unknown field `samples`"),

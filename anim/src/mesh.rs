@@ -81,10 +81,10 @@ impl SkinnedMesh {
     /// Checks indices and influences against the geometry; returns a reason on failure.
     pub fn validate(&self) -> Result<(), String> {
         let n = self.positions.len();
-        if let Some(normals) = &self.normals {
-            if normals.len() != n {
-                return Err(format!("has {} normals for {n} vertices", normals.len()));
-            }
+        if let Some(normals) = &self.normals
+            && normals.len() != n
+        {
+            return Err(format!("has {} normals for {n} vertices", normals.len()));
         }
         if let Some((i, t)) = self.indices.iter().enumerate().find(|(_, t)| t.iter().any(|&v| v as usize >= n)) {
             return Err(format!("triangle {i} refers to vertex {:?}, but there are only {n} vertices", t));

@@ -66,10 +66,8 @@ impl Rig {
         if let Some(c) = self.animations.iter().find(|c| c.name == selector) {
             return Ok(c);
         }
-        if let Ok(i) = selector.parse::<usize>() {
-            if let Some(c) = self.animations.get(i) {
-                return Ok(c);
-            }
+        if let Some(c) = selector.parse::<usize>().ok().and_then(|i| self.animations.get(i)) {
+            return Ok(c);
         }
         let names: Vec<String> =
             self.animations.iter().enumerate().map(|(i, c)| format!("{i}: '{}'", c.name)).collect();

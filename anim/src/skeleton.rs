@@ -31,13 +31,13 @@ impl Skeleton {
     pub fn new(joints: Vec<Joint>) -> Result<Skeleton, String> {
         let mut by_name = HashMap::with_capacity(joints.len());
         for (i, joint) in joints.iter().enumerate() {
-            if let Some(p) = joint.parent {
-                if p >= i {
-                    return Err(format!(
-                        "joint '{}' (index {i}) has parent index {p}: parents must come before their children",
-                        joint.name
-                    ));
-                }
+            if let Some(p) = joint.parent
+                && p >= i
+            {
+                return Err(format!(
+                    "joint '{}' (index {i}) has parent index {p}: parents must come before their children",
+                    joint.name
+                ));
             }
             if !joint.rest.is_finite() {
                 return Err(format!("joint '{}' has a non-finite rest transform", joint.name));

@@ -300,6 +300,44 @@ pub struct RenderSpec {
     pub ground: Option<GroundSpec>,
     /// Constant radiance of the sky (linear RGB).
     pub environment: [f32; 3],
+    /// Material overrides, applied in order (a later one wins): without `mesh` to every
+    /// mesh, with `mesh` to the meshes of that glTF/rig mesh name.
+    pub materials: Vec<MaterialSpec>,
+}
+
+/// A material that replaces the rig file's own (linear RGB, every value in [0, 1]).
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum MaterialSpec {
+    /// Lambertian.
+    Diffuse {
+        #[serde(default)]
+        mesh: Option<String>,
+        albedo: [f32; 3],
+    },
+    /// glTF metallic-roughness: Lambertian base under a GGX specular layer.
+    MetallicRoughness {
+        #[serde(default)]
+        mesh: Option<String>,
+        base_color: [f32; 3],
+        #[serde(default)]
+        metallic: f32,
+        #[serde(default = "default_roughness")]
+        roughness: f32,
+    },
+}
+
+fn default_roughness() -> f32 {
+    0.5
+}
+
+impl MaterialSpec {
+    /// The mesh name the override is limited to, if any.
+    pub fn mesh(&self) -> Option<&str> {
+        match self {
+            MaterialSpec::Diffuse { mesh, .. } | MaterialSpec::MetallicRoughness { mesh, .. } => mesh.as_deref(),
+        }
+    }
 }
 
 impl Default for RenderSpec {
@@ -314,6 +352,7 @@ impl Default for RenderSpec {
             lights: Vec::new(),
             ground: Some(GroundSpec::default()),
             environment: [0.25, 0.27, 0.3],
+            materials: Vec::new(),
         }
     }
 }
@@ -608,10 +647,10 @@ impl JobSpec {
             }
         }
         if let Some(g) = &r.ground {
-            if let Some(h) = g.height {
-                if !h.is_finite() {
-                    return fail("render.ground.height", "must be finite");
-                }
+            if let Some(h) = g.height
+                && !h.is_finite()
+            {
+                return fail("render.ground.height", "must be finite");
             }
             finite3(&g.albedo, "render.ground.albedo")?;
             if g.albedo.iter().any(|a| !(0.0..=1.0).contains(a)) {
@@ -619,6 +658,24 @@ impl JobSpec {
             }
         }
         non_negative3(&r.environment, "render.environment")?;
+        for (i, m) in r.materials.iter().enumerate() {
+            let at = |f: &str| format!("render.materials[{i}].{f}");
+            let unit3 = |v: &[f32; 3], field: &str| {
+                if v.iter().all(|c| (0.0..=1.0).contains(c)) {
+                    Ok(())
+                } else {
+                    fail(at(field), format!("must be between 0 and 1 in every channel, got {v:?}"))
+                }
+            };
+            match m {
+                MaterialSpec::Diffuse { albedo, .. } => unit3(albedo, "albedo")?,
+                MaterialSpec::MetallicRoughness { base_color, metallic, roughness, .. } => {
+                    unit3(base_color, "base_color")?;
+                    in_range(*metallic, 0.0, 1.0, &at("metallic"))?;
+                    in_range(*roughness, 0.0, 1.0, &at("roughness"))?;
+                }
+            }
+        }
         let c = &self.checks;
         if !(c.joint_limit_tolerance_deg.is_finite() && c.joint_limit_tolerance_deg >= 0.0) {
             return fail(
@@ -626,25 +683,25 @@ impl JobSpec {
                 format!("must be >= 0, got {}", c.joint_limit_tolerance_deg),
             );
         }
-        if let Some(v) = c.max_volume_change {
-            if !(v.is_finite() && v >= 0.0) {
-                return fail("checks.max_volume_change", format!("must be >= 0, got {v}"));
-            }
+        if let Some(v) = c.max_volume_change
+            && !(v.is_finite() && v >= 0.0)
+        {
+            return fail("checks.max_volume_change", format!("must be >= 0, got {v}"));
         }
-        if let Some(v) = c.max_local_volume_change {
-            if !(v.is_finite() && v >= 0.0) {
-                return fail("checks.max_local_volume_change", format!("must be >= 0, got {v}"));
-            }
+        if let Some(v) = c.max_local_volume_change
+            && !(v.is_finite() && v >= 0.0)
+        {
+            return fail("checks.max_local_volume_change", format!("must be >= 0, got {v}"));
         }
-        if let Some(v) = c.min_cross_section_ratio {
-            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                return fail("checks.min_cross_section_ratio", format!("must be between 0 and 1, got {v}"));
-            }
+        if let Some(v) = c.min_cross_section_ratio
+            && !(v.is_finite() && (0.0..=1.0).contains(&v))
+        {
+            return fail("checks.min_cross_section_ratio", format!("must be between 0 and 1, got {v}"));
         }
-        if let Some(h) = c.ground_height {
-            if !h.is_finite() {
-                return fail("checks.ground_height", format!("must be finite, got {h}"));
-            }
+        if let Some(h) = c.ground_height
+            && !h.is_finite()
+        {
+            return fail("checks.ground_height", format!("must be finite, got {h}"));
         }
         let o = &self.output;
         if o.dir.trim().is_empty() {

@@ -164,13 +164,10 @@ impl KeyframeClip {
                 if !k.time.is_finite() || k.time < 0.0 {
                     return Err(Error::field(f, format!("must be >= 0, got {}", k.time)));
                 }
-                if let Some(&prev) = times.last() {
-                    if k.time <= prev {
-                        return Err(Error::field(
-                            f,
-                            format!("must be after the previous key's time {prev}, got {}", k.time),
-                        ));
-                    }
+                if let Some(&prev) = times.last()
+                    && k.time <= prev
+                {
+                    return Err(Error::field(f, format!("must be after the previous key's time {prev}, got {}", k.time)));
                 }
                 times.push(k.time);
             }

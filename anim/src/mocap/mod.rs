@@ -26,7 +26,7 @@ impl MocapClip {
         if !(frame_time > 0.0 && frame_time.is_finite()) {
             return Err(format!("frame time must be a positive number of seconds, got {frame_time}"));
         }
-        if joint_count == 0 || frames.len() % joint_count != 0 || frames.is_empty() {
+        if joint_count == 0 || !frames.len().is_multiple_of(joint_count) || frames.is_empty() {
             return Err(format!("{} transforms do not make whole frames of {joint_count} joints", frames.len()));
         }
         Ok(MocapClip { joint_count, frame_time, frames })
