@@ -3,6 +3,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use kinetrace_anim::Skeleton;
+use kinetrace_anim::deform::bvh::{Aabb, Bvh};
 use kinetrace_anim::deform::{LocalRegions, MeshBvh, Parts, Welding};
 use kinetrace_anim::joint::JointKind;
 use kinetrace_anim::skeleton::Joint;
@@ -42,6 +43,11 @@ fn bench(c: &mut Criterion) {
     group.bench_function("local_volume_and_cross_sections", |b| {
         b.iter(|| pool.install(|| regions.measure(&out.positions, &mesh.indices, &palette)))
     });
+    let boxes: Vec<Aabb> =
+        mesh.indices.iter().map(|t| Aabb::of_triangle(&t.map(|v| out.positions[v as usize]))).collect();
+    group.bench_function("bvh_build", |b| b.iter(|| pool.install(|| Bvh::build(boxes.clone()))));
+    let bvh = Bvh::build(boxes.clone());
+    group.bench_function("broad_phase_box_pairs", |b| b.iter(|| pool.install(|| bvh.self_pairs(&|_, _| false))));
     group.bench_function("self_intersection", |b| {
         b.iter(|| pool.install(|| MeshBvh::new(&out.positions, &mesh.indices).self_intersections(&welded)))
     });

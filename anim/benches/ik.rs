@@ -40,7 +40,12 @@ fn humanoid() -> Skeleton {
     for (side, x) in [("l", 1.0), ("r", -1.0)] {
         let clav = add(&format!("{side}_clavicle"), Some(s3), DVec3::new(0.05 * x, 0.08, 0.0), JointKind::Fixed);
         let sh = add(&format!("{side}_shoulder"), Some(clav), DVec3::X * (0.15 * x), ball(DVec3::X * x, 120.0));
-        let el = add(&format!("{side}_elbow"), Some(sh), DVec3::X * (0.3 * x), pin(DVec3::Y, -150.0 * x.max(0.0), 150.0 * (-x).max(0.0)));
+        let el = add(
+            &format!("{side}_elbow"),
+            Some(sh),
+            DVec3::X * (0.3 * x),
+            pin(DVec3::Y, -150.0 * x.max(0.0), 150.0 * (-x).max(0.0)),
+        );
         let wr = add(&format!("{side}_wrist"), Some(el), DVec3::X * (0.27 * x), ball(DVec3::X * x, 70.0));
         add(&format!("{side}_hand"), Some(wr), DVec3::X * (0.08 * x), JointKind::Fixed);
         let hip = add(&format!("{side}_hip"), Some(pelvis), DVec3::new(0.1 * x, -0.05, 0.0), ball(-DVec3::Y, 110.0));
@@ -111,7 +116,12 @@ fn ten_link(c: &mut Criterion) {
     }];
     for i in 1..=10 {
         let kind = if i < 10 { joints[0].kind } else { JointKind::Fixed };
-        joints.push(Joint { name: format!("j{i}"), parent: Some(i - 1), rest: Transform::from_translation(DVec3::Y), kind });
+        joints.push(Joint {
+            name: format!("j{i}"),
+            parent: Some(i - 1),
+            rest: Transform::from_translation(DVec3::Y),
+            kind,
+        });
     }
     let s = Skeleton::new(joints).unwrap();
     let mut start = s.rest_pose();

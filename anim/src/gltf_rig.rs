@@ -47,10 +47,11 @@ fn check_accessor(acc: &gltf::Accessor, expect: &Expect, buffers: &[gltf::buffer
     if !expect.dims.contains(&acc.dimensions()) {
         return fail(format!("type {:?} is not allowed here (allowed: {:?})", acc.dimensions(), expect.dims));
     }
-    if let Some(norm) = expect.normalized_ints {
-        if acc.data_type() != DataType::F32 && acc.normalized() != norm {
-            return fail(format!("integer components must {}be normalized", if norm { "" } else { "not " }));
-        }
+    if let Some(norm) = expect.normalized_ints
+        && acc.data_type() != DataType::F32
+        && acc.normalized() != norm
+    {
+        return fail(format!("integer components must {}be normalized", if norm { "" } else { "not " }));
     }
     if acc.count() == 0 {
         return fail("has count 0".into());
@@ -158,6 +159,7 @@ pub fn load_gltf_rig(path: &Path) -> Result<Rig> {
 
 /// Loads a glTF from memory; `base` resolves external buffer URIs, `name` names the rig.
 pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result<Rig> {
+    precheck_json(bytes)?;
     let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| Error::new(format!("not a valid glTF file: {e}")))?;
     let doc = gltf.document;
     let buffers =
@@ -201,11 +203,8 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
         if let Some(len) = off {
             warnings.push(format!("node {} ('{name}'): rotation has length {len}; normalised", node.index()));
         }
-        let rest = Transform {
-            translation: DVec3::from(t.map(f64::from)),
-            rotation,
-            scale: DVec3::from(s.map(f64::from)),
-        };
+        let rest =
+            Transform { translation: DVec3::from(t.map(f64::from)), rotation, scale: DVec3::from(s.map(f64::from)) };
         if !rest.is_finite() {
             return Err(Error::new(format!("node {} ('{name}') has a non-finite transform", node.index())));
         }
@@ -335,6 +334,66 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
     Ok(Rig { name: rig_name, source: RigSource::Gltf, skeleton, meshes, animations, warnings })
 }
 
+/// Checks what the `gltf` crate would panic on, before it sees the document (both found by
+/// the `gltf` fuzz target): gltf-json 1.4.1's primitive validation indexes the accessor list
+/// with the POSITION attribute's accessor index unchecked (`mesh.rs:151`), and an unknown
+/// animation `target.path` (`"rotapion"`) passes validation, then `Target::property()`
+/// unwraps it (`animation/mod.rs:217`); the sampler's `interpolation` is read the same way.
+/// Anything this cannot read is left for the crate to report.
+fn precheck_json(bytes: &[u8]) -> Result<()> {
+    let json: &[u8] = if bytes.starts_with(b"glTF") {
+        match gltf::Glb::from_slice(bytes) {
+            Ok(glb) => return precheck_value(&glb.json),
+            Err(_) => return Ok(()),
+        }
+    } else {
+        bytes
+    };
+    precheck_value(json)
+}
+
+fn precheck_value(json: &[u8]) -> Result<()> {
+    let Ok(doc) = serde_json::from_slice::<serde_json::Value>(json) else { return Ok(()) };
+    let accessors = doc.get("accessors").and_then(|a| a.as_array()).map_or(0, Vec::len);
+    let meshes = doc.get("meshes").and_then(|m| m.as_array()).map_or(&[][..], Vec::as_slice);
+    for (m, mesh) in meshes.iter().enumerate() {
+        let prims = mesh.get("primitives").and_then(|p| p.as_array()).map_or(&[][..], Vec::as_slice);
+        for (p, prim) in prims.iter().enumerate() {
+            if let Some(i) = prim.get("attributes").and_then(|a| a.get("POSITION")).and_then(|i| i.as_u64())
+                && i as usize >= accessors
+            {
+                return Err(Error::new(format!(
+                    "mesh {m} primitive {p}: attributes.POSITION refers to accessor {i}, but the file has {accessors} accessors"
+                )));
+            }
+        }
+    }
+    let animations = doc.get("animations").and_then(|a| a.as_array()).map_or(&[][..], Vec::as_slice);
+    for (a, anim) in animations.iter().enumerate() {
+        let channels = anim.get("channels").and_then(|c| c.as_array()).map_or(&[][..], Vec::as_slice);
+        for (c, channel) in channels.iter().enumerate() {
+            if let Some(path) = channel.get("target").and_then(|t| t.get("path"))
+                && !matches!(path.as_str(), Some("translation" | "rotation" | "scale" | "weights"))
+            {
+                return Err(Error::new(format!(
+                    "animation {a} channel {c}: target.path {path} is not translation, rotation, scale or weights"
+                )));
+            }
+        }
+        let samplers = anim.get("samplers").and_then(|s| s.as_array()).map_or(&[][..], Vec::as_slice);
+        for (i, sampler) in samplers.iter().enumerate() {
+            if let Some(interp) = sampler.get("interpolation")
+                && !matches!(interp.as_str(), Some("LINEAR" | "STEP" | "CUBICSPLINE"))
+            {
+                return Err(Error::new(format!(
+                    "animation {a} sampler {i}: interpolation {interp} is not LINEAR, STEP or CUBICSPLINE"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// glTF rotations are unit quaternions (Specification §5.25, §3.11 "rotation: XYZW unit
 /// quaternion"), but exporters write rounded values (SimpleSkin has `0, 0, 0.707, 0.707`,
 /// length 0.99985, which glTF-Validator accepts). Like three.js we use a near-unit quaternion
@@ -422,13 +481,13 @@ fn read_primitive(
             check_accessor(&acc, &INDICES, buffers)?;
             let flat: Vec<u32> =
                 reader.read_indices().ok_or_else(|| Error::new("cannot read indices"))?.into_u32().collect();
-            if flat.len() % 3 != 0 {
+            if !flat.len().is_multiple_of(3) {
                 return Err(Error::new(format!("has {} indices, not a multiple of 3", flat.len())));
             }
             flat.chunks(3).map(|c| [c[0], c[1], c[2]]).collect()
         }
         None => {
-            if n % 3 != 0 {
+            if !n.is_multiple_of(3) {
                 return Err(Error::new(format!("has {n} vertices and no indices, not a multiple of 3")));
             }
             (0..n as u32 / 3).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect()

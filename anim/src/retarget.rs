@@ -276,9 +276,7 @@ fn explicit_pairs(source: &Skeleton, rig: &Skeleton, map: &BTreeMap<String, Stri
     let mut used = HashMap::new();
     for (from, to) in map {
         let field = format!("joint_map.{from}");
-        let s = source
-            .find(from)
-            .ok_or_else(|| Error::field(&field, format!("the clip has no joint '{from}'")))?;
+        let s = source.find(from).ok_or_else(|| Error::field(&field, format!("the clip has no joint '{from}'")))?;
         let r = rig.find(to).ok_or_else(|| Error::field(&field, format!("the rig has no joint '{to}'")))?;
         if let Some(other) = used.insert(r, from) {
             return Err(Error::field(field, format!("rig joint '{to}' is already driven by clip joint '{other}'")));
@@ -315,11 +313,11 @@ fn matched_pairs(source: &Skeleton, rig: &Skeleton) -> Vec<(usize, usize)> {
     }
     for s in by_part {
         let Some(key) = body_part(&source.joint(s).name) else { continue };
-        if let (Some([r]), Some(1)) = (rig_parts.get(&key).map(Vec::as_slice), src_parts.get(&key)) {
-            if !taken[*r] {
-                taken[*r] = true;
-                pairs.push((s, *r));
-            }
+        if let (Some([r]), Some(1)) = (rig_parts.get(&key).map(Vec::as_slice), src_parts.get(&key))
+            && !taken[*r]
+        {
+            taken[*r] = true;
+            pairs.push((s, *r));
         }
     }
     pairs
@@ -345,14 +343,12 @@ fn leg_ratio(source: &Skeleton, rig: &Skeleton, pairs: &[(usize, usize)], root: 
             let s = source.joints().iter().position(|j| body_part(&j.name) == Some((side, part)))?;
             Some((s, rig_of(s)?))
         };
-        if let (Some((s_top, r_top)), Some((s_foot, r_foot))) = (find("upperleg"), find("foot")) {
-            if let (Some(ls), Some(lr)) =
-                (chain(source, &ps, s_top, s_foot), chain(rig, &pr, r_top, r_foot))
-            {
-                if ls > 1e-12 && lr > 1e-12 {
-                    ratios.push(lr / ls);
-                }
-            }
+        if let (Some((s_top, r_top)), Some((s_foot, r_foot))) = (find("upperleg"), find("foot"))
+            && let (Some(ls), Some(lr)) = (chain(source, &ps, s_top, s_foot), chain(rig, &pr, r_top, r_foot))
+            && ls > 1e-12
+            && lr > 1e-12
+        {
+            ratios.push(lr / ls);
         }
     }
     if !ratios.is_empty() {
@@ -404,7 +400,10 @@ pub fn body_part(name: &str) -> Option<(Side, &'static str)> {
     for (i, &c) in chars.iter().enumerate() {
         let boundary = !c.is_alphanumeric()
             || (c.is_uppercase() && i > 0 && chars[i - 1].is_lowercase())
-            || (c.is_uppercase() && i > 0 && chars[i - 1].is_uppercase() && chars.get(i + 1).is_some_and(|n| n.is_lowercase()));
+            || (c.is_uppercase()
+                && i > 0
+                && chars[i - 1].is_uppercase()
+                && chars.get(i + 1).is_some_and(|n| n.is_lowercase()));
         if boundary && !cur.is_empty() {
             words.push(std::mem::take(&mut cur));
         }
@@ -416,7 +415,9 @@ pub fn body_part(name: &str) -> Option<(Side, &'static str)> {
         words.push(cur);
     }
     // Rig prefixes that carry no meaning.
-    while words.first().is_some_and(|w| matches!(w.as_str(), "mixamorig" | "bip01" | "bip" | "def" | "b" | "j" | "jnt" | "bn" | "bone" | "org" | "c")) {
+    while words.first().is_some_and(|w| {
+        matches!(w.as_str(), "mixamorig" | "bip01" | "bip" | "def" | "b" | "j" | "jnt" | "bn" | "bone" | "org" | "c")
+    }) {
         words.remove(0);
     }
     let mut side = Side::Centre;

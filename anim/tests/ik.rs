@@ -164,12 +164,7 @@ fn analytic_cases_boundary_root_behind_and_unreachable() {
 fn limited() -> Skeleton {
     Skeleton::new(vec![
         joint("base", None, DVec3::ZERO, JointKind::Pin { axis: DVec3::Y, limits: Some((-0.5, 0.8)) }),
-        joint(
-            "slide",
-            Some(0),
-            DVec3::Y * 0.3,
-            JointKind::Prismatic { axis: DVec3::Y, limits: Some((-0.1, 0.2)) },
-        ),
+        joint("slide", Some(0), DVec3::Y * 0.3, JointKind::Prismatic { axis: DVec3::Y, limits: Some((-0.1, 0.2)) }),
         joint(
             "ball",
             Some(1),
@@ -264,10 +259,8 @@ fn ten_link_chain_fabrik_and_dls_reach_within_20_iterations() {
             percentile(&its, 0.5),
             percentile(&its, 0.9)
         );
-        if matches!(solver, Solver::Fabrik | Solver::Dls) {
-            if within20 < 180 {
-                failures.push(format!("{}: only {within20}/200 reached 1e-4 within 20 iterations", solver.name()));
-            }
+        if matches!(solver, Solver::Fabrik | Solver::Dls) && within20 < 180 {
+            failures.push(format!("{}: only {within20}/200 reached 1e-4 within 20 iterations", solver.name()));
         }
     }
     assert!(failures.is_empty(), "{failures:?}");
@@ -283,7 +276,12 @@ fn leg() -> Skeleton {
     Skeleton::new(vec![
         joint("pelvis", None, DVec3::Y, JointKind::Fixed),
         joint("hip", Some(0), DVec3::ZERO, JointKind::Pin { axis: DVec3::Z, limits: Some((-0.8, 1.2)) }),
-        joint("knee", Some(1), DVec3::new(0.0, -0.45, 0.0), JointKind::Pin { axis: DVec3::Z, limits: Some((-2.4, 0.0)) }),
+        joint(
+            "knee",
+            Some(1),
+            DVec3::new(0.0, -0.45, 0.0),
+            JointKind::Pin { axis: DVec3::Z, limits: Some((-2.4, 0.0)) },
+        ),
         joint("ankle", Some(2), DVec3::new(0.0, -0.42, 0.0), JointKind::Fixed),
     ])
     .unwrap()
@@ -358,7 +356,10 @@ fn weight_blends_with_the_base_and_reports_say_unreachable() {
     let clip = ik_clip(json, &s, Clip::Rest).unwrap();
     let mut pose = Pose::rest(&s);
     let r = clip.sample(&s, 0.5, &mut pose);
-    assert_eq!(pose.local, s.rest_pose().iter().map(|t| Transform { rotation: t.rotation.normalize(), ..*t }).collect::<Vec<_>>());
+    assert_eq!(
+        pose.local,
+        s.rest_pose().iter().map(|t| Transform { rotation: t.rotation.normalize(), ..*t }).collect::<Vec<_>>()
+    );
     assert!(!r[0].reached && r[0].residual > 0.1);
     let far = json.replace("\"weight\": 0,", "").replace("[0.3, 0.4, 0]", "[1.43827, -1.63275, 0]");
     let r = ik_clip(&far, &s, Clip::Rest).unwrap().sample(&s, 0.0, &mut pose);
@@ -409,9 +410,12 @@ fn bad_goals_name_the_field() {
     .unwrap_err();
     assert!(e.starts_with("goals[0].solver: the two_bone solver needs exactly two rotating joints"), "{e}");
     assert_eq!(
-        ik_clip(&good.replace("\"effector\": \"ankle\", \"root\": \"hip\"", "\"effector\": \"hip\", \"root\": \"ankle\""), &s, Clip::Rest)
-            .unwrap_err(),
+        ik_clip(
+            &good.replace("\"effector\": \"ankle\", \"root\": \"hip\"", "\"effector\": \"hip\", \"root\": \"ankle\""),
+            &s,
+            Clip::Rest
+        )
+        .unwrap_err(),
         "goals[0].root: joint 'ankle' is not an ancestor of 'hip'"
     );
 }
-

@@ -143,7 +143,8 @@ fn every_channel_follows_the_spec_formulas() {
             };
             kinds.insert(format!("{:?} {:?}", raw.interpolation, property));
             let n = raw.times.len();
-            let mut probes = vec![raw.times[0] - 1.0, raw.times[0] - 1e-3, raw.times[n - 1] + 1e-3, raw.times[n - 1] + 5.0];
+            let mut probes =
+                vec![raw.times[0] - 1.0, raw.times[0] - 1e-3, raw.times[n - 1] + 1e-3, raw.times[n - 1] + 5.0];
             for k in 0..n {
                 probes.push(raw.times[k]);
                 if k + 1 < n {

@@ -83,11 +83,11 @@ impl Glb {
 
     fn to_bytes(&self) -> Vec<u8> {
         let mut json = serde_json::to_vec(&self.json).unwrap();
-        while json.len() % 4 != 0 {
+        while !json.len().is_multiple_of(4) {
             json.push(b' ');
         }
         let mut bin = self.bin.clone();
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let total = 12 + 8 + json.len() + 8 + bin.len();
@@ -258,44 +258,51 @@ fn corrupted_accessors_are_refused_naming_the_accessor() {
         ("POSITION count 0", glb.with(|g| acc(g, R_POSITION, "count", json!(0))), &["accessor"]),
         ("POSITION count huge", glb.with(|g| acc(g, R_POSITION, "count", json!(u32::MAX))), &["accessor 3"]),
         ("JOINTS_0 count too small", glb.with(|g| acc(g, R_JOINTS, "count", json!(10))), &["JOINTS_0", "10"]),
-        ("POSITION as UNSIGNED_SHORT", glb.with(|g| acc(g, R_POSITION, "componentType", json!(5123))), &[
-            "accessor 3",
-            "POSITION",
-        ]),
+        (
+            "POSITION as UNSIGNED_SHORT",
+            glb.with(|g| acc(g, R_POSITION, "componentType", json!(5123))),
+            &["accessor 3", "POSITION"],
+        ),
         ("JOINTS_0 as FLOAT", glb.with(|g| acc(g, R_JOINTS, "componentType", json!(5126))), &["accessor 1", "JOINTS"]),
-        ("JOINTS_0 as UNSIGNED_INT", glb.with(|g| acc(g, R_JOINTS, "componentType", json!(5125))), &[
-            "accessor 1",
-            "JOINTS",
-        ]),
-        ("WEIGHTS_0 as UNSIGNED_INT", glb.with(|g| acc(g, R_WEIGHTS, "componentType", json!(5125))), &[
-            "accessor 4",
-            "WEIGHTS",
-        ]),
+        (
+            "JOINTS_0 as UNSIGNED_INT",
+            glb.with(|g| acc(g, R_JOINTS, "componentType", json!(5125))),
+            &["accessor 1", "JOINTS"],
+        ),
+        (
+            "WEIGHTS_0 as UNSIGNED_INT",
+            glb.with(|g| acc(g, R_WEIGHTS, "componentType", json!(5125))),
+            &["accessor 4", "WEIGHTS"],
+        ),
         ("WEIGHTS_0 as VEC3", glb.with(|g| acc(g, R_WEIGHTS, "type", json!("VEC3"))), &["accessor 4", "WEIGHTS"]),
         ("IBM as VEC4", glb.with(|g| acc(g, R_IBM, "type", json!("VEC4"))), &["accessor 9", "inverseBindMatrices"]),
         ("IBM count below the joint count", glb.with(|g| acc(g, R_IBM, "count", json!(1))), &["inverse bind"]),
-        ("animation input as VEC3", glb.with(|g| acc(g, R_TIMES, "type", json!("VEC3"))), &[
-            "animation 0",
-            "accessor 5",
-        ]),
-        ("rotation output as VEC3", glb.with(|g| acc(g, R_ROTATIONS, "type", json!("VEC3"))), &[
-            "animation 0",
-            "accessor 7",
-            "rotation",
-        ]),
-        ("rotation output count 49", glb.with(|g| acc(g, R_ROTATIONS, "count", json!(49))), &[
-            "animation 0",
-            "49 output values",
-        ]),
+        (
+            "animation input as VEC3",
+            glb.with(|g| acc(g, R_TIMES, "type", json!("VEC3"))),
+            &["animation 0", "accessor 5"],
+        ),
+        (
+            "rotation output as VEC3",
+            glb.with(|g| acc(g, R_ROTATIONS, "type", json!("VEC3"))),
+            &["animation 0", "accessor 7", "rotation"],
+        ),
+        (
+            "rotation output count 49",
+            glb.with(|g| acc(g, R_ROTATIONS, "count", json!(49))),
+            &["animation 0", "49 output values"],
+        ),
         ("indices as FLOAT", glb.with(|g| acc(g, R_INDICES, "componentType", json!(5126))), &["indices"]),
         (
             "buffer view longer than the buffer",
             glb.with(|g| g.json["bufferViews"][2]["byteLength"] = json!(1 << 30)),
             &["buffer"],
         ),
-        ("byteStride below the element size", glb.with(|g| g.json["bufferViews"][1]["byteStride"] = json!(4)), &[
-            "stride",
-        ]),
+        (
+            "byteStride below the element size",
+            glb.with(|g| g.json["bufferViews"][1]["byteStride"] = json!(4)),
+            &["stride"],
+        ),
         (
             "JOINTS_0 without WEIGHTS_0",
             glb.with(|g| {
@@ -319,11 +326,34 @@ fn corrupted_accessors_are_refused_naming_the_accessor() {
             }),
             &["morph"],
         ),
-        ("skin joint that is no node", glb.with(|g| g.json["skins"][0]["joints"] = json!([3, 99])), &["skins[0].joints[1]"]),
+        (
+            "skin joint that is no node",
+            glb.with(|g| g.json["skins"][0]["joints"] = json!([3, 99])),
+            &["skins[0].joints[1]"],
+        ),
+        (
+            // Regression: gltf-json 1.4.1 panicked here (found by fuzz/fuzz_targets/gltf.rs).
+            "POSITION accessor index out of range",
+            glb.with(|g| g.json["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = json!(99)),
+            &["POSITION", "accessor 99"],
+        ),
+        (
+            // Regression: the gltf crate unwrapped this unknown path (found by fuzzing).
+            "unknown animation target path",
+            glb.with(|g| g.json["animations"][0]["channels"][0]["target"]["path"] = json!("rotapion")),
+            &["animation 0 channel 0", "rotapion"],
+        ),
+        (
+            "unknown interpolation",
+            glb.with(|g| g.json["animations"][0]["samplers"][0]["interpolation"] = json!("SMOOTH")),
+            &["animation 0 sampler 0", "SMOOTH"],
+        ),
         ("node cycle", glb.with(|g| g.json["nodes"][4]["children"] = json!([3])), &["node"]),
-        ("unsupported required extension", glb.with(|g| g.json["extensionsRequired"] = json!(["KHR_draco_x"])), &[
-            "KHR_draco_x",
-        ]),
+        (
+            "unsupported required extension",
+            glb.with(|g| g.json["extensionsRequired"] = json!(["KHR_draco_x"])),
+            &["KHR_draco_x"],
+        ),
     ];
     for (case, bytes, needles) in cases {
         refused(case, load_glb(case, &bytes), needles);
@@ -335,28 +365,30 @@ fn corrupted_buffer_data_is_refused() {
     let Some(assets) = assets() else { return };
     let (_, glb) = rigged_simple(&assets);
     let cases: Vec<(&str, Vec<u8>, &[&str])> = vec![
-        ("joint index 7 of a 2-joint skin", glb.with(|g| g.set_u16(R_JOINTS, 5, 0, 7)), &[
-            "vertex 5",
-            "joint 7",
-            "skin 0 has 2 joints",
-        ]),
-        ("NaN in an inverse bind matrix", glb.with(|g| g.set_f32(R_IBM, 1, 12, f32::NAN)), &[
-            "skin 0",
-            "non-finite inverse bind matrix",
-        ]),
+        (
+            "joint index 7 of a 2-joint skin",
+            glb.with(|g| g.set_u16(R_JOINTS, 5, 0, 7)),
+            &["vertex 5", "joint 7", "skin 0 has 2 joints"],
+        ),
+        (
+            "NaN in an inverse bind matrix",
+            glb.with(|g| g.set_f32(R_IBM, 1, 12, f32::NAN)),
+            &["skin 0", "non-finite inverse bind matrix"],
+        ),
         ("infinite inverse bind matrix", glb.with(|g| g.set_f32(R_IBM, 0, 0, f32::INFINITY)), &["non-finite"]),
         ("NaN in a position", glb.with(|g| g.set_f32(R_POSITION, 17, 1, f32::NAN)), &["vertex 17", "non-finite"]),
         ("negative weight", glb.with(|g| g.set_f32(R_WEIGHTS, 3, 0, -0.5)), &["vertex 3", "weight"]),
         ("NaN weight", glb.with(|g| g.set_f32(R_WEIGHTS, 3, 1, f32::NAN)), &["vertex 3", "weight"]),
-        ("NaN in a rotation key", glb.with(|g| g.set_f32(R_ROTATIONS, 12, 2, f32::NAN)), &[
-            "animation 0",
-            "key 12",
-            "non-finite",
-        ]),
-        ("zero rotation key", glb.with(|g| (0..4).for_each(|c| g.set_f32(R_ROTATIONS, 3, c, 0.0))), &[
-            "rotation key 3",
-            "length 0",
-        ]),
+        (
+            "NaN in a rotation key",
+            glb.with(|g| g.set_f32(R_ROTATIONS, 12, 2, f32::NAN)),
+            &["animation 0", "key 12", "non-finite"],
+        ),
+        (
+            "zero rotation key",
+            glb.with(|g| (0..4).for_each(|c| g.set_f32(R_ROTATIONS, 3, c, 0.0))),
+            &["rotation key 3", "length 0"],
+        ),
         ("NaN key time", glb.with(|g| g.set_f32(R_TIMES, 4, 0, f32::NAN)), &["animation 0"]),
         ("key times out of order", glb.with(|g| g.set_f32(R_TIMES, 4, 0, 100.0)), &["animation 0", "increase"]),
         (

@@ -240,10 +240,10 @@ pub fn run_checks_with_masks(
     if spec.joint_limits {
         results.push(joint_limits(spec, eval));
     }
-    if let Some(max) = spec.max_volume_change {
-        if let Some(r) = volume(max, baseline, eval) {
-            results.push(r);
-        }
+    if let Some(max) = spec.max_volume_change
+        && let Some(r) = volume(max, baseline, eval)
+    {
+        results.push(r);
     }
     if local_on {
         results.extend(local(spec, baseline, eval, &mut masks));

@@ -109,6 +109,7 @@ fn run_in_pool(
     let bounds = bounds.unwrap_or(ClipBounds { min: glam::Vec3::splat(-1.0), max: glam::Vec3::splat(1.0) });
     let r = &spec.render;
     let camera = plan_camera(&r.camera, &bounds, r.width as f32 / r.height as f32);
+    crate::scene::check_material_overrides(&job.rig, r).map_err(JobError::input)?;
     let lights = plan_lights(r);
     let ground_height = Some(bounds.min.y);
     let baseline = CheckBaseline::with_skinning(&job.rig, &eval.mesh_skinning, skinning);
@@ -202,6 +203,7 @@ fn describe_clip(c: &ClipSpec) -> String {
             ik.goals.len(),
             ik.base.as_deref().map_or_else(|| "rest pose".to_string(), describe_clip)
         ),
+        ClipSpec::Bvh(b) => format!("bvh {} (retargeted)", b.path),
     }
 }
 

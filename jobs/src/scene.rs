@@ -6,7 +6,7 @@ use raytracer::{Camera, Environment, FaceChannel, GroundPlane, Light, Material, 
 
 use crate::checks::FaceMasks;
 use crate::evaluate::Evaluator;
-use crate::spec::{CameraSpec, LightSpec, RenderSpec};
+use crate::spec::{CameraSpec, LightSpec, MaterialSpec, RenderSpec};
 
 /// Bounds of the rig over a set of frames, for camera framing and the ground height.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -102,6 +102,32 @@ fn face_channels(masks: Option<&FaceMasks>, faces: usize) -> Vec<FaceChannel> {
         .collect()
 }
 
+/// The material of mesh `name`: the last override that applies to it, else `own`.
+pub fn material_for(name: &str, own: Material, overrides: &[MaterialSpec]) -> Material {
+    let applies = |o: &&MaterialSpec| o.mesh().is_none_or(|n| n == name);
+    match overrides.iter().rev().find(applies) {
+        None => own,
+        Some(MaterialSpec::Diffuse { albedo, .. }) => Material::Diffuse { albedo: Vec3::from(*albedo) },
+        Some(MaterialSpec::MetallicRoughness { base_color, metallic, roughness, .. }) => {
+            Material::MetallicRoughness { base_color: Vec3::from(*base_color), metallic: *metallic, roughness: *roughness }
+        }
+    }
+}
+
+/// Checks that every material override naming a mesh names one of the rig's meshes.
+pub fn check_material_overrides(rig: &Rig, spec: &RenderSpec) -> Result<(), String> {
+    for (i, o) in spec.materials.iter().enumerate() {
+        if let Some(name) = o.mesh()
+            && !rig.meshes.iter().any(|m| m.name == name)
+        {
+            let mut names: Vec<&str> = rig.meshes.iter().map(|m| m.name.as_str()).collect();
+            names.dedup();
+            return Err(format!("render.materials[{i}].mesh: the rig has no mesh '{name}' (it has {names:?})"));
+        }
+    }
+    Ok(())
+}
+
 /// The scene of the evaluator's current frame. Each rig mesh is one scene mesh with its own
 /// diffuse material, so mesh ids in the AOVs match the rig's mesh order.
 pub fn build_scene(
@@ -116,7 +142,8 @@ pub fn build_scene(
     let mut materials = Vec::with_capacity(rig.meshes.len());
     for (i, m) in rig.meshes.iter().enumerate() {
         let sk = &eval.skinned[i];
-        materials.push(Material::Diffuse { albedo: Vec3::from(m.base_color).clamp(Vec3::ZERO, Vec3::ONE) });
+        let own = Material::Diffuse { albedo: Vec3::from(m.base_color).clamp(Vec3::ZERO, Vec3::ONE) };
+        materials.push(material_for(&m.name, own, &spec.materials));
         meshes.push(TriangleMesh {
             name: format!("{}#{}", m.name, m.primitive),
             positions: sk.positions.clone(),
@@ -143,6 +170,21 @@ pub fn build_scene(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn material_overrides_apply_in_order_by_name() {
+        let own = Material::Diffuse { albedo: Vec3::splat(0.3) };
+        assert_eq!(material_for("a", own, &[]), own);
+        let all = MaterialSpec::Diffuse { mesh: None, albedo: [0.9, 0.1, 0.1] };
+        let b_only =
+            MaterialSpec::MetallicRoughness { mesh: Some("b".into()), base_color: [1.0; 3], metallic: 1.0, roughness: 0.2 };
+        let list = [all, b_only];
+        assert_eq!(material_for("a", own, &list), Material::Diffuse { albedo: Vec3::new(0.9, 0.1, 0.1) });
+        assert_eq!(
+            material_for("b", own, &list),
+            Material::MetallicRoughness { base_color: Vec3::ONE, metallic: 1.0, roughness: 0.2 }
+        );
+    }
 
     #[test]
     fn auto_camera_fits_the_box_in_the_frustum() {

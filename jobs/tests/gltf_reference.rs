@@ -21,8 +21,8 @@ use std::path::{Path, PathBuf};
 
 use kinetrace_jobs as jobs;
 
-use anim::skinning::Skinning;
 use anim::Rig;
+use anim::skinning::Skinning;
 use jobs::evaluate::Evaluator;
 use jobs::pose::{PoseOutput, PoseRequest, PoseTimes, pose};
 use serde_json::Value;

@@ -91,7 +91,7 @@ fn main() {
         s ^= s << 5;
         s as f32 / u32::MAX as f32
     };
-    let mut unit = |r: &mut dyn FnMut() -> f32| loop {
+    let unit = |r: &mut dyn FnMut() -> f32| loop {
         let p = Vec3::new(r() * 2.0 - 1.0, r() * 2.0 - 1.0, r() * 2.0 - 1.0);
         if p.length_squared() <= 1.0 && p.length_squared() > 1e-6 {
             return p;
@@ -109,9 +109,17 @@ fn main() {
     let mut rays = rays;
     if let Ok(bits) = std::env::var("SORT_BITS") {
         let bits: u32 = bits.parse().unwrap();
-        let q = |v: f32, lo: f32, hi: f32| (((v - lo) / (hi - lo)).clamp(0.0, 0.999_999) * (1u32 << bits) as f32) as u64;
+        let q =
+            |v: f32, lo: f32, hi: f32| (((v - lo) / (hi - lo)).clamp(0.0, 0.999_999) * (1u32 << bits) as f32) as u64;
         let key = |r: &[f32; 6]| {
-            let c = [q(r[0], -3.0, 3.0), q(r[1], -3.0, 3.0), q(r[2], -3.0, 3.0), q(r[3], -1.0, 1.0), q(r[4], -1.0, 1.0), q(r[5], -1.0, 1.0)];
+            let c = [
+                q(r[0], -3.0, 3.0),
+                q(r[1], -3.0, 3.0),
+                q(r[2], -3.0, 3.0),
+                q(r[3], -1.0, 1.0),
+                q(r[4], -1.0, 1.0),
+                q(r[5], -1.0, 1.0),
+            ];
             let mut k = 0u64;
             for b in (0..bits).rev() {
                 for v in c {

@@ -1,13 +1,15 @@
-//! The ray-triangle acceleration structure: an obvhs CWBVH over every mesh triangle.
+//! The ray-triangle acceleration structure: an 8-wide BVH over every mesh triangle
+//! (`wide_bvh`, built from obvhs' PLOC binary BVH and traversed by our own AVX2 kernels in
+//! `wide_traverse`; see there for why obvhs' own CWBVH traversal is not used).
 //!
-//! Skinned meshes deform every frame and obvhs' compressed wide BVH (Ylitie, Karras & Laine
-//! 2017, "Efficient Incoherent Ray Traversal on GPUs Through Compressed Wide BVHs") cannot be
-//! refit, so the BVH is rebuilt per frame; a PLOC build (Meister & Bittner 2018) of ~100k
-//! triangles costs tens of milliseconds, small next to path tracing the frame.
+//! Skinned meshes deform every frame, so the BVH is rebuilt per frame. The notes measured
+//! (`shared/notes/raytracing.md` §1c, 81,920 triangles) refitting a binary BVH at 1.2-3.3 ms
+//! but tracing 39-54 % slower after large deformations, against 24 ms for a full medium
+//! build; a frame of path tracing costs seconds, so the rebuild is the choice that keeps
+//! traversal fast at a BVH cost of ~1 % of the frame.
 //!
-//! Triangles are stored in BVH leaf order as `RtTriangle` (Möller-Trumbore layout) so the
-//! traversal closure indexes them directly, together with the mesh, original triangle index,
-//! material and optional vertex normals of each slot.
+//! Triangles keep their build-input order (`slot`); the leaves store copies of them in SoA
+//! packs, and `surface` recomputes the hit point from the `RtTriangle` of the slot.
 //!
 //! Determinism (checked, obvhs 0.4.0 with `parallel`): the build is a pure function of its
 //! input whatever the rayon thread count. Its parallel passes split work into per-thread

@@ -29,7 +29,7 @@ use glam::Vec3;
 use crate::{
     camera::CameraRays,
     geometry::make_ray,
-    material::{DiffuseBsdf, albedo},
+    material::{Bsdf, albedo},
     sampler::PixelSampler,
     tracer::{Hit, SceneTracer, spawn_origin},
     warp::power_heuristic,
@@ -116,7 +116,7 @@ pub(crate) fn trace_path(
             break; // Any further segment would exceed max_depth.
         }
 
-        let bsdf = DiffuseBsdf::new(albedo(&surface.material), surface.ns, surface.ng);
+        let bsdf = Bsdf::new(&surface.material, -wo_dir, surface.ns, surface.ng);
 
         // Next-event estimation: one sample per light, dimensions consumed unconditionally
         // so the sample layout does not depend on what was hit.

@@ -22,6 +22,7 @@ mod camera;
 pub mod error;
 pub mod film;
 mod geometry;
+mod ggx;
 mod integrator;
 mod light;
 mod material;

@@ -33,11 +33,14 @@ pub struct FaceChannel {
     pub values: Vec<f32>,
 }
 
-/// Surface materials. Later issues add GGX and textures.
+/// Surface materials.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Material {
     /// Lambertian reflector with the given albedo (each channel in [0, 1]).
     Diffuse { albedo: Vec3 },
+    /// glTF 2.0 metallic-roughness: Lambertian base under a GGX specular layer (see the
+    /// `ggx` module). `base_color` (linear, in [0, 1]), `metallic` and `roughness` in [0, 1].
+    MetallicRoughness { base_color: Vec3, metallic: f32, roughness: f32 },
 }
 
 /// Light sources.

@@ -193,12 +193,8 @@ fn leaf_ref(
         return Err("too many triangles for the BVH leaf encoding".into());
     }
     for chunk in ids.chunks(PACK) {
-        let mut p = TriPack {
-            v0: [[f32::NAN; PACK]; 3],
-            e1: [[0.0; PACK]; 3],
-            e2: [[0.0; PACK]; 3],
-            ng: [[0.0; PACK]; 3],
-        };
+        let mut p =
+            TriPack { v0: [[f32::NAN; PACK]; 3], e1: [[0.0; PACK]; 3], e2: [[0.0; PACK]; 3], ng: [[0.0; PACK]; 3] };
         let mut prim = [u32::MAX; PACK];
         for (lane, &id) in chunk.iter().enumerate() {
             let t = &tris[id as usize];

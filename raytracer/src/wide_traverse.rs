@@ -230,7 +230,7 @@ fn traverse<const AVX: bool, const ANY: bool>(
 fn node_portable(node: &Node8, r: &RayPre, tmax: f32) -> (u32, [f32; WIDTH]) {
     let mut mask = 0u32;
     let mut tn_out = [0f32; WIDTH];
-    for lane in 0..WIDTH {
+    for (lane, tn_lane) in tn_out.iter_mut().enumerate() {
         let mut tn = r.tmin;
         let mut tf = f32::INFINITY;
         for axis in 0..3 {
@@ -240,7 +240,7 @@ fn node_portable(node: &Node8, r: &RayPre, tmax: f32) -> (u32, [f32; WIDTH]) {
             tf = if far < tf { far } else { tf };
         }
         let tf = (tf * ROBUST_EXIT).min(tmax);
-        tn_out[lane] = tn;
+        *tn_lane = tn;
         mask |= u32::from(tn <= tf) << lane;
     }
     (mask, tn_out)

@@ -49,7 +49,7 @@ pub enum Command {
         /// A .gltf/.glb, a JSON rig, or a .bvh file.
         #[arg(long)]
         rig: PathBuf,
-        /// A keyframe clip (.json) to drive the rig.
+        /// A clip to drive the rig: a keyframe clip (.json) or motion capture (.bvh, retargeted by joint name).
         #[arg(long, conflicts_with = "animation")]
         clip: Option<PathBuf>,
         /// The rig file's own animation, by name or index.

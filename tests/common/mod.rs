@@ -39,7 +39,8 @@ pub fn stdout(o: &Output) -> String {
 /// The shared assets folder (`KINETRACE_ASSETS`, else `../shared/assets`), or `None` with
 /// a clear message when it is absent. Under CI a missing folder fails the test.
 pub fn assets() -> Option<PathBuf> {
-    let dir = std::env::var_os("KINETRACE_ASSETS").map(PathBuf::from).unwrap_or_else(|| repo().join("../shared/assets"));
+    let dir =
+        std::env::var_os("KINETRACE_ASSETS").map(PathBuf::from).unwrap_or_else(|| repo().join("../shared/assets"));
     if dir.is_dir() {
         return Some(dir);
     }

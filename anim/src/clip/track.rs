@@ -110,7 +110,8 @@ impl<T: Animatable> Track<T> {
             ));
         }
         for (i, w) in self.times.windows(2).enumerate() {
-            if !(w[1] > w[0]) {
+            // Written so that a NaN time fails too.
+            if w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater) {
                 return Err(format!(
                     "key times must increase strictly, but key {} ({}) is not after key {} ({})",
                     i + 1,

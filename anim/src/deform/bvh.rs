@@ -6,7 +6,8 @@
 //! their centres, then split each range where the highest differing code bit changes
 //! (found by binary search, as in Karras, "Maximizing Parallelism in the Construction of
 //! BVHs, Octrees, and k-d Trees", HPG 2012); ranges of equal codes split in the middle.
-//! The sort is the only `O(n log n)` step and runs on rayon; building from scratch each
+//! The sort is the only `O(n log n)` step and runs on rayon, and large ranges build their two
+//! halves on rayon as separate node lists that are then spliced; building from scratch each
 //! frame keeps the tree tight however far the limbs move, unlike refitting a rest-pose tree.
 //! We write this instead of using obvhs because the check needs a tree-against-itself
 //! traversal (obvhs 0.4 offers box queries, which would visit every pair from both sides).
@@ -111,17 +112,18 @@ impl Bvh {
         keyed.par_sort_unstable();
         let codes: Vec<u32> = keyed.iter().map(|k| k.0).collect();
         bvh.prims = keyed.iter().map(|k| k.1).collect();
-        bvh.nodes.reserve(2 * bvh.prims.len() / LEAF + 2);
-        bvh.nodes.push(Node { aabb: Aabb::EMPTY, first: 0, count: 0, size: 0 });
-        bvh.build_node(0, 0, bvh.prims.len(), &codes);
+        bvh.nodes = Self::build_range(&bvh.prims, &bvh.boxes, 0, bvh.prims.len(), &codes);
         bvh
     }
 
-    fn build_node(&mut self, node: usize, lo: usize, hi: usize, codes: &[u32]) {
+    /// Builds the subtree over `prims[lo..hi]` as its own node list, root first and child
+    /// pointers relative to that list. Ranges of at least [`PARALLEL_CUTOFF`] primitives
+    /// build their halves on two threads and splice them: the layout
+    /// `[root, left root, right root, rest of left, rest of right]` keeps siblings adjacent.
+    fn build_range(prims: &[u32], boxes: &[Aabb], lo: usize, hi: usize, codes: &[u32]) -> Vec<Node> {
         if hi - lo <= LEAF {
-            let aabb = self.prims[lo..hi].iter().fold(Aabb::EMPTY, |a, &p| a.union(&self.boxes[p as usize]));
-            self.nodes[node] = Node { aabb, first: lo as u32, count: (hi - lo) as u32, size: (hi - lo) as u32 };
-            return;
+            let aabb = prims[lo..hi].iter().fold(Aabb::EMPTY, |a, &p| a.union(&boxes[p as usize]));
+            return vec![Node { aabb, first: lo as u32, count: (hi - lo) as u32, size: (hi - lo) as u32 }];
         }
         let (a, b) = (codes[lo], codes[hi - 1]);
         let split = if a == b {
@@ -131,13 +133,58 @@ impl Bvh {
             // First index in the range whose code has `bit` set (codes share the higher bits).
             lo + codes[lo..hi].partition_point(|c| c & (1 << bit) == 0)
         };
-        let left = self.nodes.len();
-        self.nodes.push(Node { aabb: Aabb::EMPTY, first: 0, count: 0, size: 0 });
-        self.nodes.push(Node { aabb: Aabb::EMPTY, first: 0, count: 0, size: 0 });
-        self.build_node(left, lo, split, codes);
-        self.build_node(left + 1, split, hi, codes);
-        let aabb = self.nodes[left].aabb.union(&self.nodes[left + 1].aabb);
-        self.nodes[node] = Node { aabb, first: left as u32, count: 0, size: (hi - lo) as u32 };
+        if hi - lo < PARALLEL_CUTOFF as usize {
+            let mut nodes = Vec::with_capacity(2 * (hi - lo) / LEAF + 2);
+            nodes.push(Node { aabb: Aabb::EMPTY, first: 0, count: 0, size: 0 });
+            Self::build_into(&mut nodes, 0, prims, boxes, lo, hi, codes);
+            return nodes;
+        }
+        let (l, r) = rayon::join(
+            || Self::build_range(prims, boxes, lo, split, codes),
+            || Self::build_range(prims, boxes, split, hi, codes),
+        );
+        let mut nodes = Vec::with_capacity(1 + l.len() + r.len());
+        let aabb = l[0].aabb.union(&r[0].aabb);
+        nodes.push(Node { aabb, first: 1, count: 0, size: (hi - lo) as u32 });
+        // Old index k of `l` moves to 1 (k = 0) or k + 2; of `r` to 2 or k + |l| + 1.
+        // Inner nodes' child pointers are never 0 (the root), so all of them shift.
+        let shift = |n: &Node, off: u32| -> Node { if n.count > 0 { *n } else { Node { first: n.first + off, ..*n } } };
+        let ll = l.len() as u32;
+        nodes.push(shift(&l[0], 2));
+        nodes.push(shift(&r[0], ll + 1));
+        nodes.extend(l[1..].iter().map(|n| shift(n, 2)));
+        nodes.extend(r[1..].iter().map(|n| shift(n, ll + 1)));
+        nodes
+    }
+
+    fn build_into(
+        nodes: &mut Vec<Node>,
+        node: usize,
+        prims: &[u32],
+        boxes: &[Aabb],
+        lo: usize,
+        hi: usize,
+        codes: &[u32],
+    ) {
+        if hi - lo <= LEAF {
+            let aabb = prims[lo..hi].iter().fold(Aabb::EMPTY, |a, &p| a.union(&boxes[p as usize]));
+            nodes[node] = Node { aabb, first: lo as u32, count: (hi - lo) as u32, size: (hi - lo) as u32 };
+            return;
+        }
+        let (a, b) = (codes[lo], codes[hi - 1]);
+        let split = if a == b {
+            (lo + hi) / 2
+        } else {
+            let bit = 31 - (a ^ b).leading_zeros();
+            lo + codes[lo..hi].partition_point(|c| c & (1 << bit) == 0)
+        };
+        let left = nodes.len();
+        nodes.push(Node { aabb: Aabb::EMPTY, first: 0, count: 0, size: 0 });
+        nodes.push(Node { aabb: Aabb::EMPTY, first: 0, count: 0, size: 0 });
+        Self::build_into(nodes, left, prims, boxes, lo, split, codes);
+        Self::build_into(nodes, left + 1, prims, boxes, split, hi, codes);
+        let aabb = nodes[left].aabb.union(&nodes[left + 1].aabb);
+        nodes[node] = Node { aabb, first: left as u32, count: 0, size: (hi - lo) as u32 };
     }
 
     pub fn is_empty(&self) -> bool {
@@ -153,7 +200,8 @@ impl Bvh {
         if self.nodes.is_empty() {
             return Vec::new();
         }
-        let mut out = self.self_node(0, test);
+        let mut out = Vec::new();
+        self.self_node(0, test, &mut out);
         for p in &mut out {
             if p.0 > p.1 {
                 *p = (p.1, p.0);
@@ -163,32 +211,47 @@ impl Bvh {
         out
     }
 
-    fn self_node<F: Fn(u32, u32) -> bool + Sync>(&self, n: usize, test: &F) -> Vec<(u32, u32)> {
-        let node = self.nodes[n];
+    /// Appends the pairs below node `n` to `out`. Results are collected into one vector per
+    /// sequential subtree (forks get their own and are appended), not one per node.
+    fn self_node<F: Fn(u32, u32) -> bool + Sync>(&self, n: usize, test: &F, out: &mut Vec<(u32, u32)>) {
+        let node = &self.nodes[n];
         if node.count > 0 {
-            let prims = self.leaf(&node);
-            let mut out = Vec::new();
+            let prims = self.leaf(node);
             for (k, &i) in prims.iter().enumerate() {
+                let bi = &self.boxes[i as usize];
                 for &j in &prims[k + 1..] {
-                    if self.boxes[i as usize].overlaps(&self.boxes[j as usize]) && test(i, j) {
+                    if bi.overlaps(&self.boxes[j as usize]) && test(i, j) {
                         out.push((i, j));
                     }
                 }
             }
-            return out;
+            return;
         }
         let (l, r) = (node.first as usize, node.first as usize + 1);
-        let (mut a, (b, c)) = if node.size >= PARALLEL_CUTOFF {
-            rayon::join(
-                || self.self_node(l, test),
-                || rayon::join(|| self.self_node(r, test), || self.cross(self, l, r, test)),
-            )
+        if node.size >= PARALLEL_CUTOFF {
+            let (a, (b, c)) = rayon::join(
+                || self.collect(|o| self.self_node(l, test, o)),
+                || {
+                    rayon::join(
+                        || self.collect(|o| self.self_node(r, test, o)),
+                        || self.collect(|o| self.cross(self, l, r, test, o)),
+                    )
+                },
+            );
+            out.extend(a);
+            out.extend(b);
+            out.extend(c);
         } else {
-            (self.self_node(l, test), (self.self_node(r, test), self.cross(self, l, r, test)))
-        };
-        a.extend(b);
-        a.extend(c);
-        a
+            self.self_node(l, test, out);
+            self.self_node(r, test, out);
+            self.cross(self, l, r, test, out);
+        }
+    }
+
+    fn collect(&self, f: impl FnOnce(&mut Vec<(u32, u32)>)) -> Vec<(u32, u32)> {
+        let mut v = Vec::new();
+        f(&mut v);
+        v
     }
 
     /// Every pair `(i, j)`, `i` a box of `self` and `j` of `other`, that overlaps and passes
@@ -197,51 +260,58 @@ impl Bvh {
         if self.nodes.is_empty() || other.nodes.is_empty() {
             return Vec::new();
         }
-        let mut out = self.cross(other, 0, 0, test);
+        let mut out = Vec::new();
+        self.cross(other, 0, 0, test, &mut out);
         out.sort_unstable();
         out
     }
 
-    fn cross<F: Fn(u32, u32) -> bool + Sync>(&self, other: &Bvh, a: usize, b: usize, test: &F) -> Vec<(u32, u32)> {
-        let (na, nb) = (self.nodes[a], other.nodes[b]);
+    fn cross<F: Fn(u32, u32) -> bool + Sync>(
+        &self,
+        other: &Bvh,
+        a: usize,
+        b: usize,
+        test: &F,
+        out: &mut Vec<(u32, u32)>,
+    ) {
+        let (na, nb) = (&self.nodes[a], &other.nodes[b]);
         if !na.aabb.overlaps(&nb.aabb) {
-            return Vec::new();
+            return;
         }
         if na.count > 0 && nb.count > 0 {
-            let mut out = Vec::new();
-            for &i in self.leaf(&na) {
+            let lb = other.leaf(nb);
+            for &i in self.leaf(na) {
                 let bi = &self.boxes[i as usize];
                 if !bi.overlaps(&nb.aabb) {
                     continue;
                 }
-                for &j in other.leaf(&nb) {
+                for &j in lb {
                     if bi.overlaps(&other.boxes[j as usize]) && test(i, j) {
                         out.push((i, j));
                     }
                 }
             }
-            return out;
+            return;
         }
         let descend_a = nb.count > 0 || (na.count == 0 && na.aabb.half_area() >= nb.aabb.half_area());
-        let parallel = na.size + nb.size >= PARALLEL_CUTOFF;
-        let (x, y) = if descend_a {
+        let ((a1, b1), (a2, b2)) = if descend_a {
             let l = na.first as usize;
-            if parallel {
-                rayon::join(|| self.cross(other, l, b, test), || self.cross(other, l + 1, b, test))
-            } else {
-                (self.cross(other, l, b, test), self.cross(other, l + 1, b, test))
-            }
+            ((l, b), (l + 1, b))
         } else {
             let l = nb.first as usize;
-            if parallel {
-                rayon::join(|| self.cross(other, a, l, test), || self.cross(other, a, l + 1, test))
-            } else {
-                (self.cross(other, a, l, test), self.cross(other, a, l + 1, test))
-            }
+            ((a, l), (a, l + 1))
         };
-        let mut x = x;
-        x.extend(y);
-        x
+        if na.size + nb.size >= PARALLEL_CUTOFF {
+            let (x, y) = rayon::join(
+                || self.collect(|o| self.cross(other, a1, b1, test, o)),
+                || self.collect(|o| self.cross(other, a2, b2, test, o)),
+            );
+            out.extend(x);
+            out.extend(y);
+        } else {
+            self.cross(other, a1, b1, test, out);
+            self.cross(other, a2, b2, test, out);
+        }
     }
 }
 

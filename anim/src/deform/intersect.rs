@@ -14,7 +14,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use super::bvh::{Aabb, Bvh};
-use super::tritri::{adjacent_pair_intersects, is_degenerate, triangles_intersect};
+use super::tritri::{Plane, adjacent_pair_intersects_with, is_degenerate, triangles_intersect_with};
 
 /// Vertex -> welded vertex id (vertices at the same bind position share an id).
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
@@ -49,15 +49,15 @@ fn triangle(positions: &[Vec3], t: &[u32; 3]) -> [Vec3; 3] {
     t.map(|v| positions[v as usize])
 }
 
-/// Boxes of the triangles; degenerate (zero-area) or non-finite triangles get an empty box,
-/// so they take part in nothing.
-fn boxes(positions: &[Vec3], indices: &[[u32; 3]]) -> Vec<Aabb> {
-    indices
-        .par_iter()
-        .map(|t| {
-            let p = triangle(positions, t);
-            if p.iter().all(|v| v.is_finite()) && !is_degenerate(&p) { Aabb::of_triangle(&p) } else { Aabb::EMPTY }
-        })
+/// Boxes of the triangles (corners and planes as in [`MeshBvh`]); degenerate (zero-area) or
+/// non-finite triangles get an empty box, so they take part in nothing.
+fn boxes(tris: &[([Vec3; 3], Plane)]) -> Vec<Aabb> {
+    tris.par_iter()
+        .map(
+            |(p, _)| {
+                if p.iter().all(|v| v.is_finite()) && !is_degenerate(p) { Aabb::of_triangle(p) } else { Aabb::EMPTY }
+            },
+        )
         .collect()
 }
 
@@ -67,15 +67,25 @@ pub struct MeshBvh<'a> {
     pub positions: &'a [Vec3],
     pub indices: &'a [[u32; 3]],
     bvh: Bvh,
+    /// Per triangle: its corners and its plane, contiguous for the pair tests.
+    tris: Vec<([Vec3; 3], Plane)>,
 }
 
 impl<'a> MeshBvh<'a> {
     pub fn new(positions: &'a [Vec3], indices: &'a [[u32; 3]]) -> MeshBvh<'a> {
-        MeshBvh { positions, indices, bvh: Bvh::build(boxes(positions, indices)) }
+        let tris: Vec<([Vec3; 3], Plane)> = indices
+            .par_iter()
+            .map(|t| {
+                let p = triangle(positions, t);
+                (p, Plane::new(&p))
+            })
+            .collect();
+        MeshBvh { positions, indices, bvh: Bvh::build(boxes(&tris)), tris }
     }
 
-    fn tri(&self, i: u32) -> [Vec3; 3] {
-        triangle(self.positions, &self.indices[i as usize])
+    #[inline]
+    fn tri(&self, i: u32) -> &([Vec3; 3], Plane) {
+        &self.tris[i as usize]
     }
 
     /// Triangle pairs `(i, j)`, `i < j`, that intersect, adjacency decided on `welded`
@@ -85,13 +95,17 @@ impl<'a> MeshBvh<'a> {
             let (wi, wj) = (&welded[i as usize], &welded[j as usize]);
             let s1 = wi.map(|v| wj.contains(&v));
             let s2 = wj.map(|v| wi.contains(&v));
-            adjacent_pair_intersects(&self.tri(i), s1, &self.tri(j), s2)
+            let ((ti, pi), (tj, pj)) = (self.tri(i), self.tri(j));
+            adjacent_pair_intersects_with(ti, pi, s1, tj, pj, s2)
         })
     }
 
     /// Triangle pairs `(i, j)`, `i` here and `j` in `other`, that intersect. Sorted.
     pub fn intersections_with(&self, other: &MeshBvh) -> Vec<(u32, u32)> {
-        self.bvh.pairs_with(&other.bvh, &|i, j| triangles_intersect(&self.tri(i), &other.tri(j)))
+        self.bvh.pairs_with(&other.bvh, &|i, j| {
+            let ((ti, pi), (tj, pj)) = (self.tri(i), other.tri(j));
+            triangles_intersect_with(ti, pi, tj, pj)
+        })
     }
 }
 
@@ -134,6 +148,72 @@ pub fn faces_of_self(pairs: &[(u32, u32)]) -> Vec<u32> {
 mod tests {
     use super::*;
     use crate::deform::testmesh::{Tube, tube};
+
+    /// Twists the tube about its axis (`twist` radians per unit length), then bends the part
+    /// beyond `x = pivot` about the z axis through `(pivot, 0, 0)`, by `bend` radians at the
+    /// far end, growing linearly past the pivot (a smooth elbow that folds onto itself).
+    fn deform(p: &[Vec3], twist: f32, pivot: f32, bend: f32, length: f32) -> Vec<Vec3> {
+        p.iter()
+            .map(|v| {
+                let (s, c) = (twist * v.x).sin_cos();
+                let t = Vec3::new(v.x, c * v.y - s * v.z, s * v.y + c * v.z);
+                if t.x <= pivot {
+                    return t;
+                }
+                let a = bend * ((t.x - pivot) / (length - pivot)).min(1.0);
+                let (s, c) = a.sin_cos();
+                let d = t - Vec3::new(pivot, 0.0, 0.0);
+                Vec3::new(pivot + c * d.x - s * d.y, s * d.x + c * d.y, d.z)
+            })
+            .collect()
+    }
+
+    /// The O(n^2) reference: every pair of non-degenerate triangles with overlapping boxes,
+    /// judged by the same adjacency rules.
+    fn brute_force(p: &[Vec3], t: &[[u32; 3]], welded: &[[u32; 3]]) -> Vec<(u32, u32)> {
+        let tris: Vec<([Vec3; 3], Plane)> = t.iter().map(|f| (triangle(p, f), Plane::new(&triangle(p, f)))).collect();
+        let b = boxes(&tris);
+        let mut out = Vec::new();
+        for i in 0..t.len() {
+            for j in i + 1..t.len() {
+                if !b[i].overlaps(&b[j]) {
+                    continue;
+                }
+                let (wi, wj) = (&welded[i], &welded[j]);
+                let (s1, s2) = (wi.map(|v| wj.contains(&v)), wj.map(|v| wi.contains(&v)));
+                if adjacent_pair_intersects_with(&tris[i].0, &tris[i].1, s1, &tris[j].0, &tris[j].1, s2) {
+                    out.push((i as u32, j as u32));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn accelerated_self_intersection_matches_brute_force() {
+        let tube_spec = Tube { length: 2.0, radius: 0.25, rings: 12, segments: 14 };
+        let (p, t) = tube(&tube_spec);
+        let welded = Welding::new(&p).triangles(&t);
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rand = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut hit = 0;
+        for k in 0..8 {
+            let twist = (rand() - 0.5) * 6.0;
+            let pivot = 0.6 + rand() * 0.8;
+            // Half the poses bend far enough to fold the tube back into itself.
+            let bend = if k % 2 == 0 { 2.6 + rand() * 0.5 } else { rand() * 1.5 };
+            let q = deform(&p, twist, pivot, bend, tube_spec.length);
+            let want = brute_force(&q, &t, &welded);
+            let got = self_intersections(&q, &t, &welded);
+            assert_eq!(got, want, "pose {k}: twist {twist}, pivot {pivot}, bend {bend}");
+            hit += !want.is_empty() as usize;
+        }
+        // The reference must have found intersections in some poses, or the test says little.
+        assert!(hit >= 2, "only {hit} poses intersect");
+    }
 
     #[test]
     fn a_closed_tube_does_not_intersect_itself() {

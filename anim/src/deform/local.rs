@@ -137,10 +137,10 @@ impl LocalRegions {
         }
         let mut region_vertices: Vec<Vec<u32>> = vec![Vec::new(); regions.len()];
         for (v, s) in vertex_slot.iter().enumerate() {
-            if let Some(s) = s {
-                if slot_region[*s] != u32::MAX {
-                    region_vertices[slot_region[*s] as usize].push(v as u32);
-                }
+            if let Some(s) = s
+                && slot_region[*s] != u32::MAX
+            {
+                region_vertices[slot_region[*s] as usize].push(v as u32);
             }
         }
         for (r, verts) in regions.iter_mut().zip(&region_vertices) {

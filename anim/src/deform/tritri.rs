@@ -1,11 +1,14 @@
 //! Exact triangle-triangle intersection for `f32` triangles, with the adjacency rules of a
 //! self-intersection check.
 //!
-//! Every decision is the sign of an orientation determinant, evaluated exactly with
+//! Every decision is the sign of an orientation determinant. Point-against-plane signs use a
+//! filtered `f64` evaluation with a proven error bound ([`Plane`]): outside the bound the
+//! sign is exact, inside it the point counts as on the plane. Everything else (which side of
+//! an edge a line passes, 2D orientations in the coplanar case) is evaluated exactly with
 //! Shewchuk's adaptive predicates ("Adaptive Precision Floating-Point Arithmetic and Fast
-//! Robust Geometric Predicates", Discrete Comput. Geom. 18, 1997; the `robust` crate). An
-//! `f32` coordinate converts to `f64` exactly, so the answers are exact for the triangles as
-//! stored: no epsilon, and coplanar and touching configurations are classified correctly.
+//! Robust Geometric Predicates", Discrete Comput. Geom. 18, 1997; the `robust` crate); an
+//! `f32` coordinate converts to `f64` exactly. So there is no tuned epsilon, and coplanar and
+//! touching configurations are classified consistently.
 //!
 //! The test follows the orientation-predicate formulation of Guigue & Devillers, "Fast and
 //! Robust Triangle-Triangle Overlap Test Using Orientation Predicates" (JGT 8(1), 2003):
@@ -35,11 +38,75 @@ fn c3(p: Vec3) -> Coord3D<f64> {
     Coord3D { x: p.x as f64, y: p.y as f64, z: p.z as f64 }
 }
 
-/// Sign of the orientation of `d` against the plane of `a, b, c` (-1, 0, 1).
+/// Sign of the orientation of `d` against the plane of `a, b, c` (-1, 0, 1), exactly.
+///
+/// The determinant `det[a - d; b - d; c - d]` is first evaluated inline in `f64` and its sign
+/// accepted outside Shewchuk's first error bound `(7 + 56 u) u * permanent` (his
+/// `o3derrboundA`, written with `u = 2^-53`; we use `f64::EPSILON = 2u` in its place, a
+/// bound twice as wide). Only inside the bound does the call go to `robust::orient3d`, which
+/// repeats that filter and then runs the adaptive exact stages. Same answer, without the call
+/// and conversion for the common, clearly signed case.
 #[inline]
 pub fn orient(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> i8 {
+    let dd = d.as_dvec3();
+    let (ad, bd, cd) = (a.as_dvec3() - dd, b.as_dvec3() - dd, c.as_dvec3() - dd);
+    let (m1, m2) = (bd.y * cd.z, bd.z * cd.y);
+    let (m3, m4) = (cd.y * ad.z, cd.z * ad.y);
+    let (m5, m6) = (ad.y * bd.z, ad.z * bd.y);
+    let det = ad.x * (m1 - m2) + bd.x * (m3 - m4) + cd.x * (m5 - m6);
+    let perm =
+        ad.x.abs() * (m1.abs() + m2.abs()) + bd.x.abs() * (m3.abs() + m4.abs()) + cd.x.abs() * (m5.abs() + m6.abs());
+    let bound = (7.0 + 56.0 * f64::EPSILON) * f64::EPSILON * perm;
+    if det > bound {
+        return 1;
+    }
+    if det < -bound {
+        return -1;
+    }
     let v = orient3d(c3(a), c3(b), c3(c), c3(d));
     (v > 0.0) as i8 - (v < 0.0) as i8
+}
+
+/// The plane of a triangle, for fast exact side tests of many points against it.
+///
+/// `side(x)` is the sign of `n . (x - p)`, `n = (q - p) x (r - p)`, evaluated in `f64` and
+/// accepted when it exceeds a forward error bound, `32 u * sum_i P_i |x - p|_i` with `u` the
+/// unit roundoff and `P_i` the permanent of the minor that gives `n_i` (the bound covers the
+/// rounding of the differences, of the cross product and of the dot product: about `9 u`, so
+/// it has a wide margin). The cross product is shared by every point tested against the same
+/// triangle, which is most of the work of a self-intersection test.
+///
+/// Inside the bound (a point within about `1e-15` relative of the plane) the point is taken
+/// to be *on* the plane, and the coplanar rules apply. That is the one place the test is not
+/// exact, and it is deliberate: flat regions of a mesh put thousands of neighbours exactly or
+/// almost in one plane, and Shewchuk's adaptive stages for each of them cost ~50x the filter
+/// (measured: 0.9 s against 0.15 s for a 100k-triangle tube). Treating "within rounding of
+/// coplanar" as coplanar can only report a fold-over that is flat to rounding as touching.
+/// [`orient`] stays available, exact, for callers that need the strict answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plane {
+    p: DVec3,
+    n: DVec3,
+    perm: DVec3,
+}
+
+impl Plane {
+    pub fn new(t: &Tri) -> Plane {
+        let p = t[0].as_dvec3();
+        let (e1, e2) = (t[1].as_dvec3() - p, t[2].as_dvec3() - p);
+        let (a1, a2) = (e1.abs(), e2.abs());
+        let perm = DVec3::new(a1.y * a2.z + a1.z * a2.y, a1.z * a2.x + a1.x * a2.z, a1.x * a2.y + a1.y * a2.x);
+        Plane { p, n: e1.cross(e2), perm }
+    }
+
+    /// Sign of `x` against the plane: -1, 0 (on it, to rounding) or 1.
+    #[inline]
+    pub fn side(&self, x: Vec3) -> i8 {
+        let w = x.as_dvec3() - self.p;
+        let s = self.n.dot(w);
+        let bound = 16.0 * f64::EPSILON * self.perm.dot(w.abs());
+        (s > bound) as i8 - (s < -bound) as i8
+    }
 }
 
 /// Whether the triangle has zero area (its vertices are collinear, exactly).
@@ -114,22 +181,52 @@ fn segment_triangle_with(a: Vec3, b: Vec3, sa: i8, sb: i8, t: &Tri) -> bool {
     if sa * sb > 0 {
         return false;
     }
-    let s = [orient(a, b, t[0], t[1]), orient(a, b, t[1], t[2]), orient(a, b, t[2], t[0])];
-    !(s.contains(&1) && s.contains(&-1))
+    // The line misses the triangle as soon as two of the three signs are opposite.
+    let s0 = orient(a, b, t[0], t[1]);
+    let s1 = orient(a, b, t[1], t[2]);
+    if s0 * s1 < 0 {
+        return false;
+    }
+    let s2 = orient(a, b, t[2], t[0]);
+    !(s0 * s2 < 0 || s1 * s2 < 0)
 }
 
-/// Closed segment `ab` meets closed triangle `t`.
-pub fn segment_triangle(a: Vec3, b: Vec3, t: &Tri) -> bool {
-    segment_triangle_with(a, b, orient(t[0], t[1], t[2], a), orient(t[0], t[1], t[2], b), t)
+/// Coplanar triangles `(v, a, b)` and `(w, c, d)` with `v = w` (up to the weld): whether
+/// their closed wedges at `v` share more than the apex. Two convex wedges under 180 degrees
+/// do iff a boundary ray of one lies in the other (closed). `ax` is the axis to drop.
+fn wedges_overlap(v: Vec3, a: Vec3, b: Vec3, w: Vec3, c: Vec3, d: Vec3, ax: usize) -> bool {
+    let (pv, pa, pb) = (proj(v, ax), proj(a, ax), proj(b, ax));
+    let (pw, pc, pd) = (proj(w, ax), proj(c, ax), proj(d, ax));
+    // Ray from `o` through `r` in the closed wedge (o; p, q).
+    let in_wedge = |o: Coord<f64>, p: Coord<f64>, q: Coord<f64>, r: Coord<f64>| {
+        let sigma = o2(o, p, q);
+        if sigma == 0 {
+            return false;
+        }
+        let same_dir = |u: Coord<f64>| (u.x - o.x) * (r.x - o.x) + (u.y - o.y) * (r.y - o.y) > 0.0;
+        let (s1, s2) = (sigma * o2(o, p, r), sigma * o2(o, r, q));
+        s1 >= 0 && s2 >= 0 && (s1 != 0 || same_dir(p)) && (s2 != 0 || same_dir(q))
+    };
+    in_wedge(pv, pa, pb, pc) || in_wedge(pv, pa, pb, pd) || in_wedge(pw, pc, pd, pa) || in_wedge(pw, pc, pd, pb)
+}
+
+/// Closed segment `ab` meets closed triangle `t` (with its plane `pl`).
+pub fn segment_triangle(a: Vec3, b: Vec3, t: &Tri, pl: &Plane) -> bool {
+    segment_triangle_with(a, b, pl.side(a), pl.side(b), t)
 }
 
 /// Closed triangles `t1` and `t2` meet. Both must be non-degenerate.
 pub fn triangles_intersect(t1: &Tri, t2: &Tri) -> bool {
-    let d1 = t1.map(|p| orient(t2[0], t2[1], t2[2], p));
+    triangles_intersect_with(t1, &Plane::new(t1), t2, &Plane::new(t2))
+}
+
+/// [`triangles_intersect`] with the triangles' planes given.
+pub fn triangles_intersect_with(t1: &Tri, pl1: &Plane, t2: &Tri, pl2: &Plane) -> bool {
+    let d1 = t1.map(|p| pl2.side(p));
     if d1[0] == d1[1] && d1[1] == d1[2] && d1[0] != 0 {
         return false;
     }
-    let d2 = t2.map(|p| orient(t1[0], t1[1], t1[2], p));
+    let d2 = t2.map(|p| pl1.side(p));
     if d2[0] == d2[1] && d2[1] == d2[2] && d2[0] != 0 {
         return false;
     }
@@ -161,22 +258,40 @@ pub fn triangles_intersect(t1: &Tri, t2: &Tri) -> bool {
 ///   side of `uw`: the mesh is folded flat onto itself there.
 /// * Three shared vertices: the same triangle twice, coincident everywhere: counted.
 pub fn adjacent_pair_intersects(t1: &Tri, s1: [bool; 3], t2: &Tri, s2: [bool; 3]) -> bool {
+    adjacent_pair_intersects_with(t1, &Plane::new(t1), s1, t2, &Plane::new(t2), s2)
+}
+
+/// [`adjacent_pair_intersects`] with the triangles' planes given.
+pub fn adjacent_pair_intersects_with(
+    t1: &Tri,
+    pl1: &Plane,
+    s1: [bool; 3],
+    t2: &Tri,
+    pl2: &Plane,
+    s2: [bool; 3],
+) -> bool {
     let shared = s1.iter().filter(|s| **s).count();
     match shared {
-        0 => triangles_intersect(t1, t2),
+        0 => triangles_intersect_with(t1, pl1, t2, pl2),
         1 => {
             let i = s1.iter().position(|s| *s).unwrap_or(0);
             let j = s2.iter().position(|s| *s).unwrap_or(0);
             let (a, b) = (t1[(i + 1) % 3], t1[(i + 2) % 3]);
             let (c, d) = (t2[(j + 1) % 3], t2[(j + 2) % 3]);
-            segment_triangle(a, b, t2) || segment_triangle(c, d, t1)
+            let (sa, sb) = (pl2.side(a), pl2.side(b));
+            if sa == 0 && sb == 0 {
+                // Coplanar: each triangle coincides with its wedge near `v`, so they meet
+                // beyond `v` iff the wedges do.
+                return wedges_overlap(t1[i], a, b, t2[j], c, d, drop_axis(t1));
+            }
+            segment_triangle_with(a, b, sa, sb, t2) || segment_triangle(c, d, t1, pl1)
         }
         2 => {
             let i = s1.iter().position(|s| !*s).unwrap_or(0);
             let j = s2.iter().position(|s| !*s).unwrap_or(0);
             let (u, w, a) = (t1[(i + 1) % 3], t1[(i + 2) % 3], t1[i]);
             let b = t2[j];
-            if orient(u, w, a, b) != 0 {
+            if pl1.side(b) != 0 {
                 return false;
             }
             let ax = drop_axis(t1);
@@ -214,6 +329,49 @@ mod tests {
     }
 
     #[test]
+    fn plane_filter_never_contradicts_the_exact_predicate() {
+        let tri = t([0.1, 0.2, 0.3], [1.7, -0.4, 0.9], [0.3, 1.1, -0.6]);
+        let pl = Plane::new(&tri);
+        let mut seed = 12345u64;
+        for k in 0..2000 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let u = ((seed >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 0.5;
+            let v = ((seed >> 16 & 0xffffff) as f32 / (1u64 << 24) as f32) * 2.0 - 0.5;
+            // Points on, near and off the plane.
+            let on = tri[0] + (tri[1] - tri[0]) * u + (tri[2] - tri[0]) * v;
+            let x = on + Vec3::new(0.0, 0.0, [0.0, 1e-7, -1e-7, 0.3][k % 4]);
+            // orient3d(p, q, r, x) = -n . (x - p); inside the rounding band the filter says 0.
+            let (fast, exact) = (pl.side(x), -orient(tri[0], tri[1], tri[2], x));
+            assert!(fast == exact || fast == 0, "{x}: {fast} vs {exact}");
+        }
+        for p in tri {
+            assert_eq!(pl.side(p), 0);
+        }
+    }
+
+    #[test]
+    fn inline_orient_filter_agrees_with_robust() {
+        let mut seed = 777u64;
+        let mut r = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5
+        };
+        for k in 0..3000 {
+            let (a, b, c) = (Vec3::new(r(), r(), r()), Vec3::new(r(), r(), r()), Vec3::new(r(), r(), r()));
+            // Clearly off the plane, near it, and exactly on it (a vertex or a midpoint-ish
+            // combination that f32 may or may not represent exactly).
+            let d = match k % 3 {
+                0 => Vec3::new(r(), r(), r()),
+                1 => a + (b - a) * 0.5 + (c - a) * 0.25,
+                _ => [a, b, c][k % 9 / 3],
+            };
+            let v = orient3d(c3(a), c3(b), c3(c), c3(d));
+            let exact = (v > 0.0) as i8 - (v < 0.0) as i8;
+            assert_eq!(orient(a, b, c, d), exact, "{a} {b} {c} {d}");
+        }
+    }
+
+    #[test]
     fn coplanar_cases() {
         let a = t([0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]);
         let overlapping = t([0.5, 0.5, 0.0], [3.0, 0.5, 0.0], [0.5, 3.0, 0.0]);
@@ -240,6 +398,11 @@ mod tests {
         assert!(!adjacent_pair_intersects(&t1, s, &hinge, [true, true, false]));
         let folded = t([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.2, 0.2, 0.0]);
         assert!(adjacent_pair_intersects(&t1, s, &folded, [true, true, false]));
+        // Coplanar neighbours around a shared corner: side by side, or overlapping.
+        let beside = t(v, [-1.0, 0.5, 0.0], [-1.0, -0.5, 0.0]);
+        assert!(!adjacent_pair_intersects(&t1, [true, false, false], &beside, [true, false, false]));
+        let over = t(v, [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]);
+        assert!(adjacent_pair_intersects(&t1, [true, false, false], &over, [true, false, false]));
         let unfolded = t([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]);
         assert!(!adjacent_pair_intersects(&t1, s, &unfolded, [true, true, false]));
         assert!(is_degenerate(&t([0.0; 3], [1.0, 1.0, 1.0], [2.0, 2.0, 2.0])));

@@ -70,8 +70,15 @@ impl Chain {
         let rest: Vec<Transform> = joints.iter().map(|&j| skeleton.joint(j).rest).collect();
         let sampled: Vec<Transform> = joints.iter().map(|&j| local[j]).collect();
         let values = (0..joints.len()).map(|i| read_value(&kinds[i], &rest[i], &sampled[i])).collect();
-        let mut chain =
-            Chain { joints: joints.to_vec(), kinds, rest, sampled, values, base, world: Vec::with_capacity(joints.len()) };
+        let mut chain = Chain {
+            joints: joints.to_vec(),
+            kinds,
+            rest,
+            sampled,
+            values,
+            base,
+            world: Vec::with_capacity(joints.len()),
+        };
         for i in 0..chain.len() {
             if let Some(v) = chain.values[i] {
                 chain.values[i] = Some(project(&chain.kinds[i], v));
@@ -178,9 +185,7 @@ impl Chain {
     /// World displacement of a prismatic joint's origin per unit of offset.
     pub fn slide_direction(&self, i: usize) -> Option<DVec3> {
         match &self.kinds[i] {
-            JointKind::Prismatic { axis, .. } => {
-                Some(self.parent_world(i).matrix3 * (self.rest[i].rotation * *axis))
-            }
+            JointKind::Prismatic { axis, .. } => Some(self.parent_world(i).matrix3 * (self.rest[i].rotation * *axis)),
             _ => None,
         }
     }
@@ -252,7 +257,12 @@ mod tests {
     fn arm() -> Skeleton {
         let pin = JointKind::Pin { axis: DVec3::Z, limits: None };
         Skeleton::new(vec![
-            Joint { name: "base".into(), parent: None, rest: Transform::from_translation(DVec3::Y), kind: JointKind::Fixed },
+            Joint {
+                name: "base".into(),
+                parent: None,
+                rest: Transform::from_translation(DVec3::Y),
+                kind: JointKind::Fixed,
+            },
             Joint { name: "shoulder".into(), parent: Some(0), rest: Transform::IDENTITY, kind: pin },
             Joint { name: "elbow".into(), parent: Some(1), rest: Transform::from_translation(DVec3::X), kind: pin },
             Joint {

@@ -123,7 +123,7 @@ impl IkClip {
         }
         let nearest = g.round();
         let from = if (g - nearest).abs() <= 1e-9 * g.max(1.0) {
-            if (nearest as usize) % SEGMENT == 0 {
+            if (nearest as usize).is_multiple_of(SEGMENT) {
                 return None; // a segment's first grid frame starts from the base pose
             }
             nearest as usize - 1
@@ -171,10 +171,10 @@ impl IkClip {
         for pass in 0..self.settings.passes {
             for (gi, goal) in self.goals.iter().enumerate() {
                 let mut chain = Chain::new(skeleton, &goal.chain, &pose.local, &world);
-                if pass == 0 {
-                    if let Some(init) = init.and_then(|s| s.get(gi)) {
-                        chain.set_values(init);
-                    }
+                if pass == 0
+                    && let Some(init) = init.and_then(|s| s.get(gi))
+                {
+                    chain.set_values(init);
                 }
                 let mut params = goal.params;
                 params.pole = goal.pole.as_ref().map(|p| p.sample(time).normalize_or_zero());
@@ -229,7 +229,8 @@ impl IkClip {
                 let effector = *goal.chain.last().expect("chains are never empty");
                 let target = goal.target.sample(time);
                 let residual = (world[effector].translation - target).length();
-                let angle = goal.orientation.as_ref().map(|o| rotation_of(&world[effector]).angle_between(o.sample(time)));
+                let angle =
+                    goal.orientation.as_ref().map(|o| rotation_of(&world[effector]).angle_between(o.sample(time)));
                 let reached = residual <= goal.params.tolerance && angle.is_none_or(|a| a <= goal.angle_tolerance);
                 GoalResult {
                     goal: goal.name.clone(),
@@ -251,4 +252,3 @@ fn write_chain(chain: &Chain, pose: &mut Pose) {
         pose.local[j] = chain.local(i);
     }
 }
-

@@ -27,30 +27,49 @@ pub fn solve(chain: &mut Chain, target: DVec3, params: &SolveParams, observer: &
     let mut residual = (chain.effector() - target).length();
     let mut iterations = 0;
     let mut p: Vec<DVec3> = Vec::with_capacity(n);
-    let mut q: Vec<DVec3> = vec![DVec3::ZERO; n];
+    let mut q: Vec<DVec3> = Vec::with_capacity(n);
+    let mut full: Vec<DVec3> = Vec::with_capacity(n);
     let mut d: Vec<f64> = Vec::with_capacity(n);
     let mut slow = false;
+    // The points FABRIK moves: the root, every joint that rotates, the effector. A fixed or
+    // sliding joint in between is carried rigidly by the rotating joint above it.
+    let is_point: Vec<bool> = (0..n).map(|i| i == 0 || i == n - 1 || rotates(chain, i)).collect();
+    let pts: Vec<usize> = (0..n).filter(|&i| is_point[i]).collect();
+    let m = pts.len();
+    let sliders: Vec<usize> = (0..n).filter(|&i| chain.slide_direction(i).is_some()).collect();
     while residual > params.tolerance && iterations < params.max_iterations {
         p.clear();
-        p.extend((0..n).map(|i| chain.origin(i)));
+        p.extend(pts.iter().map(|&i| chain.origin(i)));
         d.clear();
-        d.extend((1..n).map(|i| (p[i] - p[i - 1]).length()));
-        q.copy_from_slice(&p);
+        d.extend((1..m).map(|i| (p[i] - p[i - 1]).length()));
+        q.clear();
+        q.extend_from_slice(&p);
         // Backward reaching: from the target to the root.
-        q[n - 1] = if slow { aim(target, p[n - 1], p[0], d.iter().sum()) } else { target };
-        for i in (0..n - 1).rev() {
+        q[m - 1] = if slow { aim(target, p[m - 1], p[0], d.iter().sum()) } else { target };
+        for i in (0..m - 1).rev() {
             let dir = q[i] - q[i + 1];
             let dir = if dir.length_squared() > EPS * EPS { dir } else { p[i] - p[i + 1] };
             q[i] = q[i + 1] + dir.normalize_or_zero() * d[i];
         }
         // Forward reaching: from the fixed root back to the tip.
         q[0] = p[0];
-        for i in 0..n - 1 {
+        for i in 0..m - 1 {
             let dir = q[i + 1] - q[i];
             let dir = if dir.length_squared() > EPS * EPS { dir } else { p[i + 1] - p[i] };
             q[i + 1] = q[i] + dir.normalize_or_zero() * d[i];
         }
-        apply_positions(chain, &q);
+        // Goal positions per chain joint (joints that are not points keep theirs).
+        full.clear();
+        full.extend((0..n).map(|i| chain.origin(i)));
+        for (k, &i) in pts.iter().enumerate() {
+            full[i] = q[k];
+        }
+        apply_positions(chain, &full, &is_point);
+        // Sliders change segment lengths, which FABRIK keeps: they take the least-squares
+        // step along their axis toward the target instead (as in CCD).
+        for &i in &sliders {
+            super::ccd::step_joint(chain, i, target);
+        }
         iterations += 1;
         let previous = residual;
         residual = (chain.effector() - target).length();
@@ -74,13 +93,30 @@ fn aim(target: DVec3, effector: DVec3, root: DVec3, length: f64) -> DVec3 {
 const RELAX: f64 = 0.5;
 const SLOW: f64 = 0.6;
 
-/// For a pin joint `j`: how far (radians) outside its limits the turn that points its next
-/// joint at `goal` would take it (0 when inside); `None` when `j` is not a limited pin.
-fn hinge_miss(chain: &Chain, j: usize, goal: DVec3) -> Option<f64> {
+/// Turns ball (or free) joint `i` so joint `j` points at `at_j`, then about that bone so
+/// joint `k` points at `at_k` as well as it can.
+fn align(chain: &mut Chain, i: usize, j: usize, k: Option<usize>, at_j: DVec3, at_k: Option<DVec3>) {
+    let o = chain.origin(i);
+    let (u, v) = (chain.origin(j) - o, at_j - o);
+    if u.length_squared() < EPS * EPS || v.length_squared() < EPS * EPS {
+        return;
+    }
+    chain.rotate_world(i, DQuat::from_rotation_arc(u.normalize(), v.normalize()));
+    let (Some(k), Some(at_k)) = (k, at_k) else { return };
+    let axis = (chain.origin(j) - o).normalize_or_zero();
+    let (x, y) = (chain.origin(k) - o, at_k - o);
+    let (x, y) = (x - axis * x.dot(axis), y - axis * y.dot(axis));
+    if x.length_squared() > EPS * EPS && y.length_squared() > EPS * EPS {
+        chain.rotate_world(i, DQuat::from_axis_angle(axis, axis.dot(x.cross(y)).atan2(x.dot(y))));
+    }
+}
+
+/// For a pin joint `j`: how far (radians) outside its limits the turn that points the point
+/// `next` at `goal` would take it (0 when inside); `None` when `j` is not a pin.
+fn hinge_miss(chain: &Chain, j: usize, next: usize, goal: DVec3) -> Option<f64> {
     let k = chain.pin_axis(j)?;
     let JointValue::Angle(a) = chain.values()[j]? else { return None };
     let o = chain.origin(j);
-    let next = (j + 1..chain.len()).find(|&n| (chain.origin(n) - o).length_squared() > EPS * EPS)?;
     let (u, v) = (chain.origin(next) - o, goal - o);
     let (u, v) = (u - k * u.dot(k), v - k * v.dot(k));
     if u.length_squared() < EPS * EPS || v.length_squared() < EPS * EPS {
@@ -90,24 +126,26 @@ fn hinge_miss(chain: &Chain, j: usize, goal: DVec3) -> Option<f64> {
     Some(chain.kind(j).limit_excess(&want))
 }
 
+/// Whether chain joint `i` has a rotation of its own that moves the effector.
+fn rotates(chain: &Chain, i: usize) -> bool {
+    chain.moves_effector(i) && matches!(chain.values()[i], Some(JointValue::Angle(_) | JointValue::Rotation(_)))
+}
+
 /// Turns each joint, root first, so the chain follows the positions `q` as closely as the
 /// joints allow.
-fn apply_positions(chain: &mut Chain, q: &[DVec3]) {
+fn apply_positions(chain: &mut Chain, q: &[DVec3], is_point: &[bool]) {
     let n = chain.len();
     for i in 0..n {
         if !chain.moves_effector(i) {
             continue;
         }
         let o = chain.origin(i);
-        if let Some(a) = chain.slide_direction(i) {
-            // A slider moves its own origin toward where FABRIK put it.
-            let len2 = a.length_squared();
-            if let (Some(JointValue::Offset(dv)), true) = (chain.values()[i], len2 > 1e-24) {
-                chain.set(i, JointValue::Offset(dv + (q[i] - o).dot(a) / len2));
-            }
-            continue;
+        if !rotates(chain, i) {
+            continue; // sliders move after the reach, see `solve`
         }
-        let Some(j) = (i + 1..n).find(|&j| (chain.origin(j) - o).length_squared() > EPS * EPS) else { continue };
+        let Some(j) = (i + 1..n).find(|&j| is_point[j] && (chain.origin(j) - o).length_squared() > EPS * EPS) else {
+            continue;
+        };
         let (u, v) = (chain.origin(j) - o, q[j] - o);
         if v.length_squared() < EPS * EPS {
             continue;
@@ -121,32 +159,31 @@ fn apply_positions(chain: &mut Chain, q: &[DVec3]) {
                 chain.set(i, JointValue::Angle(a + k.dot(u.cross(v)).atan2(u.dot(v))));
             }
         } else {
-            chain.rotate_world(i, DQuat::from_rotation_arc(u.normalize(), v.normalize()));
-            // Then twist about the new bone direction so the point after next turns toward
-            // its place too: a ball joint is the only one that can turn a hinge below it into
-            // the right plane. For a chain of ball joints this changes no position (the next
-            // joint aligns its own bone anyway), so plain FABRIK is unchanged there.
-            let pj = chain.origin(j);
-            let axis = (pj - o).normalize_or_zero();
-            if let Some(k) = (j + 1..n).find(|&k| (chain.origin(k) - pj).length_squared() > EPS * EPS) {
-                let (x, y) = (chain.origin(k) - o, q[k] - o);
-                let (x, y) = (x - axis * x.dot(axis), y - axis * y.dot(axis));
-                if x.length_squared() > EPS * EPS && y.length_squared() > EPS * EPS {
-                    let twist = axis.dot(x.cross(y)).atan2(x.dot(y));
-                    chain.rotate_world(i, DQuat::from_axis_angle(axis, twist));
-                    // A limited hinge next may only bend one way: if it cannot reach its
-                    // bend from here, the half-turned twist mirrors the bend onto its side.
-                    if let Some(miss) = hinge_miss(chain, j, q[k]) {
-                        if miss > 0.0 {
-                            let before = chain.values()[i];
-                            chain.rotate_world(i, DQuat::from_axis_angle(axis, std::f64::consts::PI));
-                            if hinge_miss(chain, j, q[k]).is_none_or(|m| m >= miss) {
-                                if let Some(v) = before {
-                                    chain.set(i, v);
-                                }
-                            }
-                        }
-                    }
+            // Aim the bone at the next point, then twist about it so the point after next
+            // turns toward its place too: a ball joint is the only one that can turn a hinge
+            // below it into the right plane. For a chain of ball joints this changes no
+            // position (the next joint aligns its own bone anyway): plain FABRIK there.
+            let k =
+                (j + 1..n).find(|&k| is_point[k] && (chain.origin(k) - chain.origin(j)).length_squared() > EPS * EPS);
+            let saved = chain.values()[i];
+            align(chain, i, j, k, q[j], k.map(|k| q[k]));
+            // A limited hinge next may only bend one way. If it cannot bend to its place from
+            // here, mirror its position across the line from this joint to the point after
+            // next (same ends, knee on the other side) and keep whichever bends better.
+            if let Some(k) = k
+                && let Some(miss) = hinge_miss(chain, j, k, q[k]).filter(|m| *m > 0.0)
+            {
+                let line = (q[k] - o).normalize_or_zero();
+                let mirrored = o + DQuat::from_axis_angle(line, std::f64::consts::PI) * (q[j] - o);
+                let first = chain.values()[i];
+                if let Some(v) = saved {
+                    chain.set(i, v);
+                }
+                align(chain, i, j, Some(k), mirrored, Some(q[k]));
+                if hinge_miss(chain, j, k, q[k]).is_none_or(|m| m >= miss)
+                    && let Some(v) = first
+                {
+                    chain.set(i, v);
                 }
             }
         }

@@ -202,7 +202,11 @@ pub fn bind_goals(desc: &IkDesc, skeleton: &Skeleton) -> Result<(Vec<Goal>, Laye
         {
             return Err(Error::field(
                 at("orientation"),
-                format!("the effector '{}' is a {} joint and cannot turn", g.effector, skeleton.joint(effector).kind.name()),
+                format!(
+                    "the effector '{}' is a {} joint and cannot turn",
+                    g.effector,
+                    skeleton.joint(effector).kind.name()
+                ),
             ));
         }
         let weight = match g.weight {
@@ -265,13 +269,13 @@ fn keys_of(desc: &TrackDesc, field: &str) -> Result<(Vec<f64>, Vec<Vec<f64>>, In
                 if !k.time.is_finite() || k.time < 0.0 {
                     return Err(Error::field(f, format!("must be >= 0, got {}", k.time)));
                 }
-                if let Some(&prev) = times.last() {
-                    if k.time <= prev {
-                        return Err(Error::field(
-                            f,
-                            format!("must be after the previous key's time {prev}, got {}", k.time),
-                        ));
-                    }
+                if let Some(&prev) = times.last()
+                    && k.time <= prev
+                {
+                    return Err(Error::field(
+                        f,
+                        format!("must be after the previous key's time {prev}, got {}", k.time),
+                    ));
                 }
                 times.push(k.time);
                 values.push(match &k.value {
@@ -316,9 +320,7 @@ fn rotation_track(desc: &TrackDesc, field: &str) -> Result<Track<DQuat>> {
     for (i, a) in raw.iter().enumerate() {
         let finite = a.iter().all(|x| x.is_finite());
         let q = match a.len() {
-            3 if finite => {
-                DQuat::from_euler(EulerRot::XYZ, a[0].to_radians(), a[1].to_radians(), a[2].to_radians())
-            }
+            3 if finite => DQuat::from_euler(EulerRot::XYZ, a[0].to_radians(), a[1].to_radians(), a[2].to_radians()),
             4 if finite && DVec4::from_slice(a).length() > 1e-9 => DQuat::from_vec4(DVec4::from_slice(a)).normalize(),
             _ => {
                 return Err(Error::field(

@@ -137,3 +137,74 @@ pub struct GoalResult {
     /// Residual within the tolerance (and angle within its tolerance, if any).
     pub reached: bool,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fk::forward_kinematics;
+    use crate::joint::JointKind;
+    use crate::skeleton::{Joint, Skeleton};
+    use crate::transform::Transform;
+    use glam::DAffine3;
+
+    /// A planar 3-link arm of pins about z (lengths 1, 0.8, 0.5) and a prismatic variant.
+    fn arm(slider: bool) -> (Skeleton, Chain) {
+        let pin = JointKind::Pin { axis: DVec3::Z, limits: None };
+        let third = if slider { JointKind::Prismatic { axis: DVec3::X, limits: Some((0.0, 0.4)) } } else { pin };
+        let j = |name: &str, parent: Option<usize>, x: f64, kind| Joint {
+            name: name.into(),
+            parent,
+            rest: Transform::from_translation(DVec3::X * x),
+            kind,
+        };
+        let s = Skeleton::new(vec![
+            j("a", None, 0.0, pin),
+            j("b", Some(0), 1.0, pin),
+            j("c", Some(1), 0.8, third),
+            j("tip", Some(2), 0.5, JointKind::Fixed),
+        ])
+        .unwrap();
+        let mut local = s.rest_pose();
+        local[1].rotation = glam::DQuat::from_rotation_z(0.3);
+        let mut world = Vec::new();
+        forward_kinematics(&s, &local, DAffine3::IDENTITY, &mut world);
+        let chain = Chain::new(&s, &chain_path(&s, 0, 3).unwrap(), &local, &world);
+        (s, chain)
+    }
+
+    #[test]
+    fn every_iterative_solver_reaches_a_planar_target() {
+        for slider in [false, true] {
+            for solver in [Solver::Ccd, Solver::Fabrik, Solver::Dls, Solver::Gradient] {
+                let (_, mut chain) = arm(slider);
+                let target = DVec3::new(0.9, 1.2, 0.0);
+                let params = SolveParams { tolerance: 1e-6, max_iterations: 5000, pole: None };
+                let st = solve(solver, &mut chain, target, &params, &mut |_| {});
+                assert!(st.residual <= 1e-6, "{solver:?} slider={slider}: {st:?}");
+                assert!(st.iterations >= 1);
+            }
+        }
+    }
+
+    #[test]
+    fn two_bone_rejects_chains_it_cannot_solve() {
+        let (_, chain) = arm(false);
+        assert!(
+            two_bone::bones(&chain)
+                .unwrap_err()
+                .contains("exactly two rotating joints above the effector, this chain has 3")
+        );
+        let (_, chain) = arm(true);
+        assert!(two_bone::bones(&chain).unwrap_err().contains("prismatic"));
+    }
+
+    #[test]
+    fn a_reached_target_costs_no_iterations() {
+        let (_, mut chain) = arm(false);
+        let here = chain.effector();
+        for solver in [Solver::Ccd, Solver::Fabrik, Solver::Dls, Solver::Gradient] {
+            let st = solve(solver, &mut chain, here, &SolveParams::default(), &mut |_| {});
+            assert_eq!(st.iterations, 0, "{solver:?}");
+        }
+    }
+}

@@ -151,10 +151,11 @@ fn aim_root(c: &mut Chain, a: usize, b: usize, target: DVec3, pole: Option<DVec3
     }
     if let Some(k) = c.pin_axis(a) {
         let (u, v) = (u - k * u.dot(k), v - k * v.dot(k));
-        if u.length_squared() > 1e-24 && v.length_squared() > 1e-24 {
-            if let Some(JointValue::Angle(cur)) = c.values()[a] {
-                c.set(a, JointValue::Angle(cur + k.dot(u.cross(v)).atan2(u.dot(v))));
-            }
+        if u.length_squared() > 1e-24
+            && v.length_squared() > 1e-24
+            && let Some(JointValue::Angle(cur)) = c.values()[a]
+        {
+            c.set(a, JointValue::Angle(cur + k.dot(u.cross(v)).atan2(u.dot(v))));
         }
         return;
     }

@@ -74,8 +74,8 @@ def main():
         # counted as disagreement.
         pinched = pinch_faces(tm, diff)
         if pinched:
-            print(f"{'':<22} {len(pinched)} face(s) at a pinch (distinct vertices within 1e-6 of one point): "
-                  f"{'kinetrace' if pinched <= ours else 'pymeshlab'} only")
+            print(f"{'':<22} {len(pinched)} differing face(s) at a pinch (distinct vertices within 1e-6 of one "
+                  f"point): {len(pinched & ours)} kinetrace only, {len(pinched & theirs)} pymeshlab only")
         diff -= pinched
         if len(diff) > args.max_diff:
             failures.append(

@@ -7,9 +7,11 @@ kinetrace's analytic infinite plane and, for Mitsuba, a 400 x 400 square (its fa
 almost no light from a 1 m^2 lamp 4 m above, so the difference is below the noise).
 """
 import argparse
+import hashlib
 import json
 import os
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -23,7 +25,7 @@ SCENE = {
     "sphere": {"center": [0.0, 0.0, 0.0], "radius": 1.0, "subdivisions": 5, "albedo": [0.8, 0.8, 0.8]},
     "ground": {"height": -1.0, "albedo": [0.5, 0.5, 0.5], "half_size": 200.0},
     # The points center + s u + t v, s, t in [-1/2, 1/2], emitting toward u x v (= -y here).
-    "light": {"center": [0.0, 3.0, 0.0], "u": [0.0, 0.0, 1.0], "v": [1.0, 0.0, 0.0], "radiance": [20.0, 20.0, 20.0]},
+    "light": {"center": [0.0, 3.0, 0.0], "u": [1.0, 0.0, 0.0], "v": [0.0, 0.0, 1.0], "radiance": [20.0, 20.0, 20.0]},
 }
 
 
@@ -129,11 +131,13 @@ def render_mitsuba(mi, spp, seed):
     mi.render(scene, spp=1, seed=seed + 1000)  # JIT compile / warm up (untimed)
     t0 = time.perf_counter()
     img = np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float32)
-    return img[..., :3], time.perf_counter() - t0
+    return np.ascontiguousarray(img[..., :3]), time.perf_counter() - t0
 
 
 def mean_flip(ref, test):
-    return float(flip.evaluate(np.maximum(ref, 0), np.maximum(test, 0), "HDR", applyMagma=False)[1])
+    # FLIP's binding reads the buffers as dense HxWx3 float32 arrays.
+    a, b = (np.ascontiguousarray(np.maximum(x, 0), dtype=np.float32) for x in (ref, test))
+    return float(flip.evaluate(a, b, "HDR", applyMagma=False)[1])
 
 
 def main():
@@ -160,7 +164,8 @@ def main():
     print(f"mitsuba {mi.__version__} variant {mi.variant()}, {a.threads} threads; scene "
           f"{SCENE['width']}x{SCENE['height']}, max_depth {SCENE['max_depth']}")
 
-    ref_path = os.path.join(a.work, f"ref_{mi.variant()}_{a.ref_spp}.npy")
+    scene_hash = hashlib.sha1(json.dumps(SCENE, sort_keys=True).encode()).hexdigest()[:12]
+    ref_path = os.path.join(a.work, f"ref_{mi.variant()}_{a.ref_spp}_{scene_hash}.npy")
     if os.path.exists(ref_path):
         ref = np.load(ref_path)
         print(f"reference: {ref_path} (cached)")
@@ -169,6 +174,8 @@ def main():
         np.save(ref_path, ref)
         print(f"reference: mitsuba {a.ref_spp} spp in {secs:.1f} s")
 
+    if not ref.mean() > 1e-3:
+        raise SystemExit(f"reference image is black (mean {ref.mean()}): scene built wrong")
     mts, mts_secs = render_mitsuba(mi, a.spp, seed=1)
     mts_flip = mean_flip(ref, mts)
     kt, kt_secs, kt_wall = render_kinetrace(a.kinetrace, a.work, a.spp, a.threads)
@@ -195,7 +202,9 @@ def main():
     else:
         print(f"equal quality: kinetrace did not reach FLIP {mts_flip:.5f} within {a.spp} spp")
     print("cycles: not run (PyPI bpy ships only CPython 3.13 wheels; this machine has 3.11)")
-    raise SystemExit(0 if kt_flip <= mts_flip else 1)
+    sys.stdout.flush()
+    # os._exit: mitsuba 3.9.1 / drjit 1.5.0 can hang in interpreter shutdown (notes §4b).
+    os._exit(0 if kt_flip <= mts_flip else 1)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,8 @@
 #     SPP, against Mitsuba's time for it.
 #
 #   tests/peers/mitsuba/run.sh            Env: KINETRACE_BIN, SPP (64), REF_SPP (4096),
-#                                         THREADS (2), VARIANT (llvm_ad_rgb if usable, else scalar_rgb)
+#                                         THREADS (2), VARIANT (scalar_rgb; llvm_ad_rgb aborted in
+#                                         LLVM with the system libLLVM here)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../../.." && pwd)"
@@ -22,4 +23,4 @@ if [ -z "${KINETRACE_BIN:-}" ]; then
 fi
 work="${WORK_DIR:-$(mktemp -d)}"
 "$venv/bin/python" "$here/compare.py" --kinetrace "$KINETRACE_BIN" --work "$work" \
-    --spp "${SPP:-64}" --ref-spp "${REF_SPP:-4096}" --threads "${THREADS:-2}" --variant "${VARIANT:-auto}"
+    --spp "${SPP:-64}" --ref-spp "${REF_SPP:-4096}" --threads "${THREADS:-2}" --variant "${VARIANT:-scalar_rgb}"
