@@ -12,7 +12,8 @@ fn job_with(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) -> PathBuf {
     for f in ["leg.rig.json", "walk.clip.json"] {
         std::fs::copy(ex.join(f), dir.join(f)).unwrap();
     }
-    let mut job: serde_json::Value = serde_json::from_slice(&std::fs::read(ex.join("leg_walk.job.json")).unwrap()).unwrap();
+    let mut job: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(ex.join("leg_walk.job.json")).unwrap()).unwrap();
     job["output"]["dir"] = "out".into();
     job["frames"] = "1-2".into();
     job["render"]["width"] = 32.into();
@@ -59,17 +60,26 @@ fn field_errors_name_the_field_path() {
         (Box::new(|j| j["frames"] = "10-1".into()), "frames: '10-1' is an empty range"),
         (Box::new(|j| j["frames"] = "1-5,3".into()), "frames: '1-5' and '3' overlap at frame 3"),
         (Box::new(|j| j["version"] = 2.into()), "version: must be 1, got 2"),
-        (Box::new(|j| j["render"]["lights"][0]["direction"] = serde_json::json!([0, 0, 0])), "render.lights[0].direction: must not be the zero vector"),
         (
-            Box::new(|j| j["clip"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "knee", "keys": [{"time": 0, "value": 1}, {"time": -2, "value": 3}]}]})),
+            Box::new(|j| j["render"]["lights"][0]["direction"] = serde_json::json!([0, 0, 0])),
+            "render.lights[0].direction: must not be the zero vector",
+        ),
+        (
+            Box::new(
+                |j| j["clip"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "knee", "keys": [{"time": 0, "value": 1}, {"time": -2, "value": 3}]}]}),
+            ),
             "clip.channels[0].keys[1].time: must be >= 0, got -2",
         ),
         (
-            Box::new(|j| j["clip"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "elbow", "keys": [{"time": 0, "value": 1}]}]})),
+            Box::new(
+                |j| j["clip"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "elbow", "keys": [{"time": 0, "value": 1}]}]}),
+            ),
             "clip.channels[0].joint: the rig has no joint named 'elbow'",
         ),
         (
-            Box::new(|j| j["clip"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "knee", "keys": [{"time": "zero", "value": 1}]}]})),
+            Box::new(
+                |j| j["clip"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "knee", "keys": [{"time": "zero", "value": 1}]}]}),
+            ),
             "clip.channels[0].keys[0].time: invalid type: string \"zero\", expected f64",
         ),
         (Box::new(|j| j["clip"] = serde_json::json!({"kind": "keyframez"})), "clip.kind: unknown kind `keyframez`"),
@@ -128,7 +138,8 @@ fn a_failed_check_exits_3_with_the_reason() {
     let (code, err) = render_err(&job);
     assert_eq!(code, 3, "{err}");
     assert!(err.contains("joint_limits") && err.contains("knee"), "{err}");
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap()).unwrap();
     assert_eq!(report["summary"]["passed"], false);
     assert_eq!(report["summary"]["frames_failed"], serde_json::json!([1, 2]));
     // The frames were still written.

@@ -9,7 +9,7 @@
 mod common;
 
 use common::*;
-use serde_json::{json, Value};
+use serde_json::{Value, json};
 
 fn metrics(path: &std::path::Path) -> Value {
     let (w, h, ch) = read_exr(path);
@@ -31,7 +31,8 @@ fn metrics(path: &std::path::Path) -> Value {
 #[test]
 fn the_example_matches_its_golden_metrics() {
     let dir = tempfile::tempdir().unwrap();
-    let o = run(&["render", example_job().to_str().unwrap(), "--frames", "1-24:4", "--out", dir.path().to_str().unwrap()]);
+    let o =
+        run(&["render", example_job().to_str().unwrap(), "--frames", "1-24:4", "--out", dir.path().to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let frames: Vec<Value> = (1..=24)
         .step_by(4)

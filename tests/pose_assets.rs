@@ -37,13 +37,16 @@ fn json_rig_with_keyframe_clip() {
     assert_eq!(joints[2]["parent"], "hip");
     assert!(joints[0]["parent"].is_null());
     // The knee sits one thigh (0.44) below the hip: the loop makes frame 0 and 24 identical.
-    let pos = |s: usize, j: usize| -> Vec<f64> { samples[s]["joints"][j]["position"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect() };
+    let pos = |s: usize, j: usize| -> Vec<f64> {
+        samples[s]["joints"][j]["position"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    };
     let (hip, knee) = (pos(0, 1), pos(0, 2));
     let d = ((hip[0] - knee[0]).powi(2) + (hip[1] - knee[1]).powi(2) + (hip[2] - knee[2]).powi(2)).sqrt();
     assert!((d - 0.44).abs() < 1e-9, "thigh length {d}");
     assert_eq!(pos(0, 3), pos(2, 3));
     assert_ne!(pos(0, 3), pos(1, 3));
-    let q: Vec<f64> = samples[0]["joints"][1]["rotation"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let q: Vec<f64> =
+        samples[0]["joints"][1]["rotation"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
     assert!((q.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-9);
     assert!(samples[0]["meshes"][0]["vertices"].as_array().unwrap().len() > 1000);
 }
@@ -51,7 +54,15 @@ fn json_rig_with_keyframe_clip() {
 #[test]
 fn every_gltf_model_poses() {
     let Some(assets) = assets() else { return };
-    for name in ["RiggedSimple.glb", "RiggedFigure.glb", "CesiumMan-embedded-pre2020.gltf", "Fox.glb", "SimpleSkin.gltf", "RecursiveSkeletons.glb", "InterpolationTest.glb"] {
+    for name in [
+        "RiggedSimple.glb",
+        "RiggedFigure.glb",
+        "CesiumMan-embedded-pre2020.gltf",
+        "Fox.glb",
+        "SimpleSkin.gltf",
+        "RecursiveSkeletons.glb",
+        "InterpolationTest.glb",
+    ] {
         let rig = assets.join("gltf").join(name);
         let v = pose_json(&["--rig", rig.to_str().unwrap(), "--times", "0,0.5", "--vertices"]);
         let s = &v["samples"][0];
@@ -84,7 +95,10 @@ fn bvh_frames_are_motion_lines_and_end_sites_are_joints() {
     assert!(names.contains(&"Head_End"), "{names:?}");
     // pybvh: frame 0 Hips at (8.03, 35.01, 88.36): root position channels replace the OFFSET.
     let hips: Vec<f64> = s0["joints"][0]["position"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-    assert!((hips[0] - 8.03).abs() < 1e-12 && (hips[1] - 35.01).abs() < 1e-12 && (hips[2] - 88.36).abs() < 1e-12, "{hips:?}");
+    assert!(
+        (hips[0] - 8.03).abs() < 1e-12 && (hips[1] - 35.01).abs() < 1e-12 && (hips[2] - 88.36).abs() < 1e-12,
+        "{hips:?}"
+    );
     for f in ["cmu_12_01_walk.bvh", "cmu_131_03.bvh", "pybvh_bvh_example.bvh", "bvh_anim_test_simple.bvh"] {
         let p = assets.join("bvh").join(f);
         pose_json(&["--rig", p.to_str().unwrap(), "--frames", "0-2", "--vertices"]);

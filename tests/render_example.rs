@@ -22,7 +22,16 @@ fn full_run() -> &'static Path {
 
 fn render_subset(frames: &str, threads: &str) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
-    let o = run(&["render", example_job().to_str().unwrap(), "--frames", frames, "--threads", threads, "--out", dir.path().to_str().unwrap()]);
+    let o = run(&[
+        "render",
+        example_job().to_str().unwrap(),
+        "--frames",
+        frames,
+        "--threads",
+        threads,
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "render failed: {}", stderr(&o));
     dir
 }
@@ -97,7 +106,8 @@ fn an_independent_reader_agrees() {
     let Some(python) = python_with_openexr() else { return };
     let dir = full_run();
     let path = dir.join("leg_walk.0007.exr");
-    let out = std::process::Command::new(python).arg(repo().join("tests/peers/exr_dump.py")).arg(&path).output().unwrap();
+    let out =
+        std::process::Command::new(python).arg(repo().join("tests/peers/exr_dump.py")).arg(&path).output().unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
     let dump: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(dump["width"], 192);
@@ -127,6 +137,7 @@ fn a_frame_rendered_alone_matches_the_full_run() {
     let alone = render_subset("17", "2");
     let name = "leg_walk.0017.exr";
     assert!(std::fs::read(full.join(name)).unwrap() == std::fs::read(alone.path().join(name)).unwrap());
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(alone.path().join("report.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(alone.path().join("report.json")).unwrap()).unwrap();
     assert_eq!(report["frames"].as_array().unwrap().len(), 1);
 }

@@ -130,7 +130,9 @@ pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, String
         ClipSpec::Ik(ik) => {
             let base_clip = match ik.base.as_deref() {
                 None => Clip::Rest,
-                Some(ClipSpec::Ik(_)) => return Err("clip.base: an ik clip cannot be the base of another ik clip".into()),
+                Some(ClipSpec::Ik(_)) => {
+                    return Err("clip.base: an ik clip cannot be the base of another ik clip".into());
+                }
                 // The base's errors name `clip.base...` rather than `clip...`.
                 Some(b) => bind_clip(b, rig, base).map_err(|e| match e.strip_prefix("clip") {
                     Some(rest) => format!("clip.base{rest}"),

@@ -263,8 +263,12 @@ fn render_frame(
     let png = if spec.output.png {
         let name = format!("{stem}.png");
         let p = out_dir.join(&name);
-        raytracer::write_png_preview(&p, &film, &raytracer::PreviewOptions { exposure: spec.output.exposure, overlay: true })
-            .map_err(|e| JobError::Output { path: p.clone(), message: e.to_string() })?;
+        raytracer::write_png_preview(
+            &p,
+            &film,
+            &raytracer::PreviewOptions { exposure: spec.output.exposure, overlay: true },
+        )
+        .map_err(|e| JobError::Output { path: p.clone(), message: e.to_string() })?;
         Some(name)
     } else {
         None
@@ -308,8 +312,12 @@ fn ik_check(clip: &anim::Clip, eval: &Evaluator) -> Option<crate::checks::CheckR
     for g in &eval.ik {
         let angle = g.angle_residual_deg.unwrap_or(0.0);
         if g.residual > max_d || angle > max_a.to_degrees() {
-            failed.push(format!("{} ({:.3e} from its target{})", g.goal, g.residual,
-                g.angle_residual_deg.map_or(String::new(), |a| format!(", {a:.2} degrees off"))));
+            failed.push(format!(
+                "{} ({:.3e} from its target{})",
+                g.goal,
+                g.residual,
+                g.angle_residual_deg.map_or(String::new(), |a| format!(", {a:.2} degrees off"))
+            ));
         }
     }
     let passed = failed.is_empty();

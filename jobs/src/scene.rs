@@ -108,9 +108,11 @@ pub fn material_for(name: &str, own: Material, overrides: &[MaterialSpec]) -> Ma
     match overrides.iter().rev().find(applies) {
         None => own,
         Some(MaterialSpec::Diffuse { albedo, .. }) => Material::Diffuse { albedo: Vec3::from(*albedo) },
-        Some(MaterialSpec::MetallicRoughness { base_color, metallic, roughness, .. }) => {
-            Material::MetallicRoughness { base_color: Vec3::from(*base_color), metallic: *metallic, roughness: *roughness }
-        }
+        Some(MaterialSpec::MetallicRoughness { base_color, metallic, roughness, .. }) => Material::MetallicRoughness {
+            base_color: Vec3::from(*base_color),
+            metallic: *metallic,
+            roughness: *roughness,
+        },
     }
 }
 
@@ -176,8 +178,12 @@ mod tests {
         let own = Material::Diffuse { albedo: Vec3::splat(0.3) };
         assert_eq!(material_for("a", own, &[]), own);
         let all = MaterialSpec::Diffuse { mesh: None, albedo: [0.9, 0.1, 0.1] };
-        let b_only =
-            MaterialSpec::MetallicRoughness { mesh: Some("b".into()), base_color: [1.0; 3], metallic: 1.0, roughness: 0.2 };
+        let b_only = MaterialSpec::MetallicRoughness {
+            mesh: Some("b".into()),
+            base_color: [1.0; 3],
+            metallic: 1.0,
+            roughness: 0.2,
+        };
         let list = [all, b_only];
         assert_eq!(material_for("a", own, &list), Material::Diffuse { albedo: Vec3::new(0.9, 0.1, 0.1) });
         assert_eq!(
@@ -199,7 +205,11 @@ mod tests {
         // Every corner projects inside the frame.
         let view = (cam.to - cam.from).normalize();
         for i in 0..8 {
-            let p = Vec3::new(if i & 1 == 0 { -1.0 } else { 1.0 }, if i & 2 == 0 { 0.0 } else { 2.0 }, if i & 4 == 0 { -1.0 } else { 1.0 });
+            let p = Vec3::new(
+                if i & 1 == 0 { -1.0 } else { 1.0 },
+                if i & 2 == 0 { 0.0 } else { 2.0 },
+                if i & 4 == 0 { -1.0 } else { 1.0 },
+            );
             let rel = p - cam.from;
             let depth = rel.dot(view);
             assert!((rel.y / depth).abs() <= 30f32.to_radians().tan() + 1e-5);

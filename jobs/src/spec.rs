@@ -226,7 +226,9 @@ impl IkClipSpec {
 pub const PATH_MARK: char = '\u{1f}';
 
 /// Deserializes one variant's struct from `value`, keeping the path of a wrong field.
-pub fn variant_from_value<T: serde::de::DeserializeOwned, E: serde::de::Error>(value: serde_json::Value) -> Result<T, E> {
+pub fn variant_from_value<T: serde::de::DeserializeOwned, E: serde::de::Error>(
+    value: serde_json::Value,
+) -> Result<T, E> {
     serde_path_to_error::deserialize(value).map_err(|e| {
         let path = e.path().to_string();
         let msg = e.into_inner().to_string();
@@ -236,7 +238,11 @@ pub fn variant_from_value<T: serde::de::DeserializeOwned, E: serde::de::Error>(v
             Some((inner, rest)) => (inner.to_string(), rest.to_string()),
             None => (path, msg),
         };
-        if path == "." || path.is_empty() { E::custom(msg) } else { E::custom(format!("{PATH_MARK}{path}{PATH_MARK}{msg}")) }
+        if path == "." || path.is_empty() {
+            E::custom(msg)
+        } else {
+            E::custom(format!("{PATH_MARK}{path}{PATH_MARK}{msg}"))
+        }
     })
 }
 
@@ -249,7 +255,9 @@ impl<'de> Deserialize<'de> for ClipSpec {
         };
         let kind = match obj.remove("kind") {
             Some(serde_json::Value::String(k)) => k,
-            Some(other) => return Err(D::Error::custom(format!("{PATH_MARK}kind{PATH_MARK}must be a string, got {other}"))),
+            Some(other) => {
+                return Err(D::Error::custom(format!("{PATH_MARK}kind{PATH_MARK}must be a string, got {other}")));
+            }
             None => return Err(D::Error::custom("missing field `kind`")),
         };
         match kind.as_str() {

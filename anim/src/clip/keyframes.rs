@@ -167,7 +167,10 @@ impl KeyframeClip {
                 if let Some(&prev) = times.last()
                     && k.time <= prev
                 {
-                    return Err(Error::field(f, format!("must be after the previous key's time {prev}, got {}", k.time)));
+                    return Err(Error::field(
+                        f,
+                        format!("must be after the previous key's time {prev}, got {}", k.time),
+                    ));
                 }
                 times.push(k.time);
             }

@@ -249,10 +249,8 @@ mod tests {
             assert!((out.normals[v] - lbs.normals[v]).length() < 1e-5, "normal {v}");
         }
         // Both joints fix the elbow point when only the elbow turns: so does their blend.
-        let world = vec![
-            DAffine3::IDENTITY,
-            DAffine3::from_rotation_translation(DQuat::from_rotation_z(1.2), DVec3::X),
-        ];
+        let world =
+            vec![DAffine3::IDENTITY, DAffine3::from_rotation_translation(DQuat::from_rotation_z(1.2), DVec3::X)];
         skin(&mesh, &world, Skinning::Dqs, &[], &mut out);
         assert!((out.positions[1] - Vec3::X).length() < 1e-6);
     }
