@@ -300,7 +300,7 @@ mod tests {
     use glam::Vec3;
 
     use super::*;
-    use crate::test_scenes::{empty_scene, floor_quad};
+    use crate::shapes::{empty_scene, floor_quad};
 
     fn scene_with(mesh: TriangleMesh) -> Scene {
         let mut scene = empty_scene(0.5);

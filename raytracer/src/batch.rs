@@ -115,7 +115,7 @@ mod tests {
 
     use crate::{
         SceneAccel,
-        test_scenes::{empty_scene, icosphere},
+        shapes::{empty_scene, icosphere},
     };
 
     #[test]

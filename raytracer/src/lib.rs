@@ -36,8 +36,8 @@ mod warp;
 mod wide_bvh;
 mod wide_traverse;
 
-#[cfg(test)]
-mod test_scenes;
+/// Simple meshes and scenes (icosphere, floor quad) for tests, benchmarks and examples.
+pub mod shapes;
 
 pub use accel::SceneAccel;
 pub use error::RenderError;

@@ -6,7 +6,7 @@ use std::f32::consts::PI;
 use glam::Vec3;
 
 use super::*;
-use crate::{Environment, GroundPlane, Light, test_scenes::*};
+use crate::{Environment, GroundPlane, Light, shapes::*};
 
 fn settings(width: u32, height: u32, spp: u32, max_depth: u32) -> RenderSettings {
     RenderSettings { width, height, spp, max_depth, seed: 1234, frame: 7 }

@@ -1,4 +1,4 @@
-//! Scene builders shared by the tests.
+//! Simple meshes and scenes shared by the tests, the benchmarks and the examples.
 
 use std::collections::HashMap;
 
@@ -8,7 +8,7 @@ use crate::{Environment, Material, Scene, TriangleMesh};
 
 /// A subdivided icosahedron of the given radius around `center`: `20 * 4^subdivisions`
 /// triangles, outward counter-clockwise winding, optional smooth normals.
-pub(crate) fn icosphere(name: &str, center: Vec3, radius: f32, subdivisions: u32, normals: bool) -> TriangleMesh {
+pub fn icosphere(name: &str, center: Vec3, radius: f32, subdivisions: u32, normals: bool) -> TriangleMesh {
     let t = (1.0 + 5f32.sqrt()) / 2.0;
     let mut verts: Vec<Vec3> = [
         (-1.0, t, 0.0),
@@ -78,7 +78,7 @@ pub(crate) fn icosphere(name: &str, center: Vec3, radius: f32, subdivisions: u32
 }
 
 /// An axis-aligned quad in the plane `y = height`, `[-half, half]^2` in x and z, facing +y.
-pub(crate) fn floor_quad(name: &str, height: f32, half: f32) -> TriangleMesh {
+pub fn floor_quad(name: &str, height: f32, half: f32) -> TriangleMesh {
     let p = |x: f32, z: f32| Vec3::new(x, height, z);
     TriangleMesh {
         name: name.into(),
@@ -92,7 +92,7 @@ pub(crate) fn floor_quad(name: &str, height: f32, half: f32) -> TriangleMesh {
 }
 
 /// A scene with one diffuse material, nothing else.
-pub(crate) fn empty_scene(albedo: f32) -> Scene {
+pub fn empty_scene(albedo: f32) -> Scene {
     Scene {
         meshes: Vec::new(),
         materials: vec![Material::Diffuse { albedo: Vec3::splat(albedo) }],
