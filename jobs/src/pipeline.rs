@@ -266,7 +266,11 @@ fn render_frame(
         raytracer::write_png_preview(
             &p,
             &film,
-            &raytracer::PreviewOptions { exposure: spec.output.exposure, overlay: true },
+            &raytracer::PreviewOptions {
+                exposure: spec.output.exposure,
+                overlay: true,
+                volume_threshold: spec.checks.max_local_volume_change.unwrap_or(0.1) as f32,
+            },
         )
         .map_err(|e| JobError::Output { path: p.clone(), message: e.to_string() })?;
         Some(name)

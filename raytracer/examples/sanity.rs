@@ -89,7 +89,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let png = out.join("kinetrace_sanity.png");
     let options = ExrOptions { attributes: vec![("kinetrace.spp".into(), spp.to_string())], ..ExrOptions::default() };
     write_exr(&exr, &film, &options)?;
-    write_png_preview(&png, &film, &kinetrace_raytracer::PreviewOptions { exposure: 1.0, overlay: false })?;
+    write_png_preview(&png, &film, &kinetrace_raytracer::PreviewOptions::default())?;
     println!("wrote {} and {}", exr.display(), png.display());
     Ok(())
 }

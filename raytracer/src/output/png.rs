@@ -20,8 +20,9 @@
 //! tone-mapped image (in display space, so the tint reads the same at any exposure):
 //!
 //! * `check.volume` (signed fraction of volume change, negative = loss): blended toward blue
-//!   for a loss and toward yellow for a gain, with weight `0.65 * min(1, |v| / 0.1)` (a 10 %
-//!   change gets the full tint);
+//!   for a loss and toward yellow for a gain. Changes below half of
+//!   [`PreviewOptions::volume_threshold`] are not tinted (they pass the check and a tint would
+//!   only hide the material); the tint ramps up to its full weight 0.65 at the threshold;
 //! * `check.intersection` > 0 (triangle flagged as self-intersecting): blended toward red with
 //!   weight 0.65, painted last so it wins over the volume tint.
 
@@ -38,8 +39,6 @@ pub const VOLUME_CHANNEL: &str = "check.volume";
 
 /// Tint strength of a flagged face.
 const TINT: f32 = 0.65;
-/// Volume change at which the volume tint reaches full strength.
-const VOLUME_FULL_SCALE: f32 = 0.1;
 
 /// How [`write_png_preview`] draws a film.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,11 +48,14 @@ pub struct PreviewOptions {
     pub exposure: f32,
     /// Paint the check channels over the image (see the module docs).
     pub overlay: bool,
+    /// The local volume change the checks fail at (a fraction, e.g. 0.1): the volume tint
+    /// starts at half of it and is full at it.
+    pub volume_threshold: f32,
 }
 
 impl Default for PreviewOptions {
     fn default() -> Self {
-        Self { exposure: 1.0, overlay: false }
+        Self { exposure: 1.0, overlay: false, volume_threshold: 0.1 }
     }
 }
 
@@ -74,7 +76,9 @@ pub fn write_png_preview(path: &Path, film: &Film, options: &PreviewOptions) -> 
         let mut rgb = [c(b[0]), c(b[1]), c(b[2])];
         if let Some(v) = volume.map(|v| v[i]).filter(|v| *v != 0.0) {
             let tint = if v < 0.0 { [0.1, 0.3, 1.0] } else { [1.0, 0.9, 0.1] };
-            rgb = blend(rgb, tint, TINT * (v.abs() / VOLUME_FULL_SCALE).min(1.0));
+            let half = 0.5 * options.volume_threshold.max(1e-6);
+            let w = ((v.abs() - half) / half).clamp(0.0, 1.0);
+            rgb = blend(rgb, tint, TINT * w);
         }
         if intersection.is_some_and(|v| v[i] > 0.0) {
             rgb = blend(rgb, [1.0, 0.05, 0.05], TINT);
@@ -137,7 +141,8 @@ mod tests {
         let path = dir.path().join("preview.png");
         let mut film = Film::new(7, 4);
         film.beauty[3] = [1.0, 0.5, 100.0, 1.0];
-        write_png_preview(&path, &film, &PreviewOptions { exposure: 1.0, overlay: true }).unwrap();
+        write_png_preview(&path, &film, &PreviewOptions { exposure: 1.0, overlay: true, ..Default::default() })
+            .unwrap();
         let decoded = ::image::open(&path).unwrap();
         assert_eq!(decoded.color(), ::image::ColorType::Rgb8);
         let img = decoded.to_rgb8();
@@ -147,7 +152,7 @@ mod tests {
         // 1.0 -> ACES 0.8038 -> sRGB 0.9082 -> 232.
         assert_eq!(p[0], 232);
         assert_eq!(img.get_pixel(0, 0).0, [0, 0, 0]);
-        assert!(write_png_preview(&path, &film, &PreviewOptions { exposure: f32::NAN, overlay: false }).is_err());
+        assert!(write_png_preview(&path, &film, &PreviewOptions { exposure: f32::NAN, ..Default::default() }).is_err());
         let err = write_png_preview(&dir.path().join("nope/p.png"), &film, &PreviewOptions::default()).unwrap_err();
         assert!(err.to_string().contains("p.png"), "{err}");
     }
@@ -156,15 +161,17 @@ mod tests {
     fn overlay_tints_flagged_faces() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("overlay.png");
-        let mut film = Film::new(4, 1);
-        film.beauty = vec![[0.2, 0.2, 0.2, 1.0]; 4];
+        let mut film = Film::new(5, 1);
+        film.beauty = vec![[0.2, 0.2, 0.2, 1.0]; 5];
         let chan = |name: &str, values: Vec<f32>| crate::FilmChannel { name: name.into(), values };
-        film.face_channels =
-            vec![chan(INTERSECTION_CHANNEL, vec![0.0, 1.0, 0.0, 1.0]), chan(VOLUME_CHANNEL, vec![0.0, 0.0, -0.2, 0.2])];
+        film.face_channels = vec![
+            chan(INTERSECTION_CHANNEL, vec![0.0, 1.0, 0.0, 1.0, 0.0]),
+            chan(VOLUME_CHANNEL, vec![0.0, 0.0, -0.2, 0.2, -0.03]),
+        ];
         let draw = |overlay: bool| {
-            write_png_preview(&path, &film, &PreviewOptions { exposure: 1.0, overlay }).unwrap();
+            write_png_preview(&path, &film, &PreviewOptions { exposure: 1.0, overlay, ..Default::default() }).unwrap();
             let img = ::image::open(&path).unwrap().to_rgb8();
-            (0..4).map(|x| img.get_pixel(x, 0).0).collect::<Vec<_>>()
+            (0..5).map(|x| img.get_pixel(x, 0).0).collect::<Vec<_>>()
         };
         let plain = draw(false);
         assert!(plain.iter().all(|p| *p == plain[0] && p[0] == p[1] && p[1] == p[2]), "{plain:?}");
@@ -173,5 +180,6 @@ mod tests {
         assert!(tinted[1][0] > 200 && tinted[1][1] < 100 && tinted[1][2] < 100, "{:?}", tinted[1]); // red
         assert!(tinted[2][2] > 200 && tinted[2][0] < 100, "{:?}", tinted[2]); // volume loss: blue
         assert!(tinted[3][0] > 200 && tinted[3][2] < 100, "{:?}", tinted[3]); // intersection wins
+        assert_eq!(tinted[4], plain[0]); // a 3% change is well inside the 10% threshold: no tint
     }
 }
