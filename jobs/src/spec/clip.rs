@@ -1,0 +1,228 @@
+//! The `clip` of a job: what drives the rig over time.
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+/// An animation of the rig's own file, by name or by index.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(untagged)]
+pub enum AnimationRef {
+    Index(usize),
+    Name(String),
+}
+
+impl AnimationRef {
+    pub fn selector(&self) -> String {
+        match self {
+            AnimationRef::Index(i) => i.to_string(),
+            AnimationRef::Name(n) => n.clone(),
+        }
+    }
+}
+
+// Serde's internally tagged enums buffer their content and so lose the path of a wrong
+// field inside a variant. `ClipSpec` therefore deserializes by hand: it reads `kind`, then
+// deserializes the variant's own struct with `serde_path_to_error` and hands the inner path
+// up (see `variant_from_value`), so errors read `clip.channels[0].keys[1].time: ...`.
+// To add a kind: a struct with `deny_unknown_fields`, a newtype variant, and an arm in
+// `ClipSpec::deserialize`.
+
+/// What drives the rig over time, chosen by `kind`.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ClipSpec {
+    /// An animation stored in the rig file (glTF animation, BVH motion); the first when not named.
+    Embedded(EmbeddedClipSpec),
+    /// Joint-value curves: either a separate clip file (`path`) or the curves inline.
+    Keyframes(KeyframesClipSpec),
+    /// The rest pose on every frame.
+    Rest(RestClipSpec),
+    /// Inverse kinematics: goals for end effectors solved every frame, layered on a base clip.
+    Ik(IkClipSpec),
+    /// Motion capture from a BVH file, retargeted onto the rig (see `anim::retarget`).
+    Bvh(BvhClipSpec),
+}
+
+/// A BVH clip driving the rig: joints matched by `joint_map` (BVH joint -> rig joint) or, when
+/// it is absent, by name and common aliases (Hips/pelvis, LeftUpLeg/thigh_l, ...). Rig joints
+/// left unmapped keep their rest pose and are listed in the report's warnings.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct BvhClipSpec {
+    /// The .bvh file, relative to the job file.
+    pub path: String,
+    #[serde(default)]
+    pub joint_map: Option<std::collections::BTreeMap<String, String>>,
+    /// How root position channels combine with the root OFFSET (default `replace`).
+    #[serde(default)]
+    pub root_position: Option<RootPositionSpec>,
+    /// Unit scale applied to the BVH's offsets and positions (default 1).
+    #[serde(default)]
+    pub scale: Option<f64>,
+    /// The BVH's up axis; `z` files are turned Y-up (default `y`).
+    #[serde(default)]
+    pub up_axis: Option<UpAxisSpec>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RootPositionSpec {
+    /// Position channels replace the OFFSET (pybvh, bvhio).
+    Replace,
+    /// Position channels are added to the OFFSET (three.js).
+    AddToOffset,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum UpAxisSpec {
+    Y,
+    Z,
+}
+
+impl BvhClipSpec {
+    /// The parser options this clip asks for.
+    pub fn options(&self) -> anim::mocap::BvhOptions {
+        anim::mocap::BvhOptions {
+            root_position: match self.root_position {
+                Some(RootPositionSpec::AddToOffset) => anim::mocap::RootPosition::AddToOffset,
+                _ => anim::mocap::RootPosition::Replace,
+            },
+            scale: self.scale.unwrap_or(1.0),
+            up_axis: match self.up_axis {
+                Some(UpAxisSpec::Z) => anim::mocap::UpAxis::Z,
+                _ => anim::mocap::UpAxis::Y,
+            },
+        }
+    }
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct EmbeddedClipSpec {
+    #[serde(default)]
+    pub animation: Option<AnimationRef>,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct KeyframesClipSpec {
+    #[serde(default)]
+    pub path: Option<String>,
+    /// Wrap time around the keyed span.
+    #[serde(default, rename = "loop")]
+    pub looped: Option<bool>,
+    #[serde(default)]
+    pub channels: Option<Vec<anim::clip::keyframes::ChannelDesc>>,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RestClipSpec {}
+
+/// IK goals (see `anim::ik::goal` for the goal format) solved on every frame on top of
+/// `base`: the rest pose by default (a clip of IK alone, or from a start pose given as a
+/// keyframes clip), or keyframes / mocap to layer on (pin the feet of a walk).
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct IkClipSpec {
+    /// The clip IK is layered on; any kind but `ik`. Default: the rest pose.
+    #[serde(default)]
+    pub base: Option<Box<ClipSpec>>,
+    pub goals: Vec<anim::ik::GoalDesc>,
+    /// Default solver of the goals: `two_bone`, `ccd`, `fabrik` (default), `dls`, `gradient`.
+    #[serde(default)]
+    pub solver: Option<anim::ik::Solver>,
+    /// Default position tolerance, rig units (default 1e-4).
+    #[serde(default)]
+    pub tolerance: Option<f64>,
+    /// Default iteration limit (default per solver).
+    #[serde(default)]
+    pub max_iterations: Option<u32>,
+    /// Rounds over all goals, for chains that share joints (default 1).
+    #[serde(default)]
+    pub passes: Option<u32>,
+    /// Orientation goals count as reached within this angle, degrees (default 0.1).
+    #[serde(default)]
+    pub angle_tolerance_deg: Option<f64>,
+    /// Fail a frame (check `ik`) when a goal ends farther than this from its target, rig units.
+    #[serde(default)]
+    pub max_residual: Option<f64>,
+    /// Fail a frame (check `ik`) when a goal's orientation is off by more than this, degrees.
+    #[serde(default)]
+    pub max_angle_residual_deg: Option<f64>,
+}
+
+impl IkClipSpec {
+    /// The goals and settings in `anim`'s terms.
+    pub fn desc(&self) -> anim::ik::IkDesc {
+        anim::ik::IkDesc {
+            goals: self.goals.clone(),
+            solver: self.solver,
+            tolerance: self.tolerance,
+            max_iterations: self.max_iterations,
+            passes: self.passes,
+            angle_tolerance_deg: self.angle_tolerance_deg,
+            max_residual: self.max_residual,
+            max_angle_residual_deg: self.max_angle_residual_deg,
+        }
+    }
+}
+
+/// Marks the start and end of an inner field path inside a custom serde message; the job
+/// parser joins it to the outer path (`clip` + `channels[0]` = `clip.channels[0]`).
+pub const PATH_MARK: char = '\u{1f}';
+
+/// Deserializes one variant's struct from `value`, keeping the path of a wrong field.
+pub fn variant_from_value<T: serde::de::DeserializeOwned, E: serde::de::Error>(
+    value: serde_json::Value,
+) -> Result<T, E> {
+    serde_path_to_error::deserialize(value).map_err(|e| {
+        let path = e.path().to_string();
+        let msg = e.into_inner().to_string();
+        // A nested clip (an ik clip's `base`) has already marked its inner path: join them.
+        let (path, msg) = match msg.strip_prefix(PATH_MARK).and_then(|m| m.split_once(PATH_MARK)) {
+            Some((inner, rest)) if !(path == "." || path.is_empty()) => (format!("{path}.{inner}"), rest.to_string()),
+            Some((inner, rest)) => (inner.to_string(), rest.to_string()),
+            None => (path, msg),
+        };
+        if path == "." || path.is_empty() {
+            E::custom(msg)
+        } else {
+            E::custom(format!("{PATH_MARK}{path}{PATH_MARK}{msg}"))
+        }
+    })
+}
+
+impl<'de> Deserialize<'de> for ClipSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let mut value = serde_json::Value::deserialize(d)?;
+        let Some(obj) = value.as_object_mut() else {
+            return Err(D::Error::custom("must be an object with a `kind`"));
+        };
+        let kind = match obj.remove("kind") {
+            Some(serde_json::Value::String(k)) => k,
+            Some(other) => {
+                return Err(D::Error::custom(format!("{PATH_MARK}kind{PATH_MARK}must be a string, got {other}")));
+            }
+            None => return Err(D::Error::custom("missing field `kind`")),
+        };
+        match kind.as_str() {
+            "embedded" => variant_from_value(value).map(ClipSpec::Embedded),
+            "keyframes" => variant_from_value(value).map(ClipSpec::Keyframes),
+            "rest" => variant_from_value(value).map(ClipSpec::Rest),
+            "ik" => variant_from_value(value).map(ClipSpec::Ik),
+            "bvh" => variant_from_value(value).map(ClipSpec::Bvh),
+            other => Err(D::Error::custom(format!(
+                "{PATH_MARK}kind{PATH_MARK}unknown kind `{other}`, expected one of `embedded`, `keyframes`, `rest`, `ik`, `bvh`"
+            ))),
+        }
+    }
+}
+
+impl Default for ClipSpec {
+    fn default() -> Self {
+        ClipSpec::Embedded(EmbeddedClipSpec::default())
+    }
+}

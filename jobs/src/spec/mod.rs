@@ -1,0 +1,161 @@
+//! The job spec: one versioned JSON document that says what to render and check.
+//!
+//! Parsing has two steps. Serde checks the shape (unknown fields, wrong types) and
+//! `serde_path_to_error` names the field; then [`JobSpec::validate`] checks the values
+//! (ranges, finite numbers, frame ranges) and names the field the same way
+//! (`render.spp: must be between 1 and 65536, got 0`). Relative paths resolve against the
+//! folder of the job file. The JSON Schema printed by `kinetrace schema` is generated from
+//! these types, so the two cannot drift apart.
+
+mod clip;
+mod render;
+mod validate;
+
+pub use clip::*;
+pub use render::*;
+pub use validate::FieldError;
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+/// A render-and-check job: a rig, a clip, frames, settings.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct JobSpec {
+    /// Spec format version; must be 1.
+    pub version: u32,
+    /// Job name; also the prefix of every output file (`<name>.0001.exr`). Letters, digits, `_`, `-`, `.`.
+    pub name: String,
+    pub rig: RigSpec,
+    /// What drives the rig. Default: the rig file's own first animation.
+    #[serde(default)]
+    pub clip: ClipSpec,
+    /// Frames to render: `7`, `1-48`, `1-48:2`, `1-48x2`, or a comma list of those.
+    pub frames: String,
+    /// Frames per second: frame `f` samples the clip at time `f / fps` seconds.
+    #[serde(default = "default_fps")]
+    pub fps: f64,
+    /// Skinning method for every mesh.
+    #[serde(default)]
+    pub skinning: SkinningSpec,
+    /// Skinning method per mesh (glTF node or JSON body name), overriding `skinning`.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub skinning_by_mesh: std::collections::BTreeMap<String, SkinningSpec>,
+    #[serde(default)]
+    pub render: RenderSpec,
+    #[serde(default)]
+    pub checks: ChecksSpec,
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+fn default_fps() -> f64 {
+    24.0
+}
+
+/// The rig file: `.gltf`/`.glb` (skins and animations), `.bvh` (skeleton with a generated
+/// capsule skin; its motion is the embedded clip) or `.json` (kinetrace's rig description).
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RigSpec {
+    pub path: String,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum SkinningSpec {
+    Rigid,
+    #[default]
+    Lbs,
+    /// Dual quaternion skinning (Kavan et al. 2008), scale and shear blended linearly.
+    Dqs,
+}
+
+/// Checks run on every frame; a failed check makes the run exit with code 3.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChecksSpec {
+    /// Fail a frame whose joint values leave their joints' limits by more than the tolerance.
+    pub joint_limits: bool,
+    pub joint_limit_tolerance_deg: f64,
+    /// Fail a frame whose closed meshes' volume changes by more than this fraction of the
+    /// rest volume (`null` disables the check). Open meshes are measured on their closed parts.
+    pub max_volume_change: Option<f64>,
+    /// Fail a frame where a joint region's volume (relative to its bone) changes by more
+    /// than this fraction of its rest volume (`null` disables the check).
+    pub max_local_volume_change: Option<f64>,
+    /// Fail a frame where a bone's smallest cross-section radius falls below this fraction
+    /// of its rest radius (`null` disables the check).
+    pub min_cross_section_ratio: Option<f64>,
+    /// Fail a frame where a mesh intersects itself or another mesh of the rig, beyond the
+    /// intersections its rest pose already has.
+    pub intersections: bool,
+    /// Also fail faces that reach below this ground height (`null`: no ground check).
+    pub ground_height: Option<f32>,
+}
+
+impl Default for ChecksSpec {
+    fn default() -> Self {
+        ChecksSpec {
+            joint_limits: true,
+            joint_limit_tolerance_deg: 0.5,
+            max_volume_change: Some(0.05),
+            max_local_volume_change: Some(0.10),
+            min_cross_section_ratio: Some(0.5),
+            intersections: true,
+            ground_height: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum PixelSpec {
+    #[default]
+    Half,
+    Float,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum CompressionSpec {
+    None,
+    Rle,
+    #[default]
+    Zip,
+    Piz,
+    Pxr24,
+}
+
+/// Where and how frames are written.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSpec {
+    /// Output folder (relative to the job file); `kinetrace render --out` overrides it.
+    pub dir: String,
+    /// Pixel type of the beauty channels (AOVs have their own fixed types).
+    pub pixel: PixelSpec,
+    pub compression: CompressionSpec,
+    /// Write a tone-mapped PNG preview beside each EXR.
+    pub png: bool,
+    /// Exposure multiplier applied before tone mapping the preview.
+    pub exposure: f32,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec {
+            dir: "out".into(),
+            pixel: PixelSpec::Half,
+            compression: CompressionSpec::Zip,
+            png: true,
+            exposure: 1.0,
+        }
+    }
+}
+
+/// The JSON Schema of a job spec, pretty-printed.
+pub fn json_schema() -> String {
+    let schema = schemars::schema_for!(JobSpec);
+    serde_json::to_string_pretty(&schema).expect("a schema always serialises")
+}
