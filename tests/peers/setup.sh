@@ -3,9 +3,6 @@
 # independent implementations (today: the official OpenEXR bindings, to read our EXRs).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-venv="$here/.venv"
-if [ ! -x "$venv/bin/python" ]; then
-    python3 -m venv "$venv"
-fi
-"$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$here/requirements.txt"
+source "$here/lib.sh"
+peer_venv "$here/requirements.txt"
 "$venv/bin/python" -c "import OpenEXR, numpy; print('peers venv ready: OpenEXR', OpenEXR.__version__ if hasattr(OpenEXR, '__version__') else '?')"

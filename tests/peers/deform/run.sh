@@ -5,12 +5,8 @@
 #   tests/peers/deform/run.sh
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-root="$(cd "$here/../../.." && pwd)"
-venv="$root/tests/peers/.venv"
-if [ ! -x "$venv/bin/python" ]; then
-    python3 -m venv "$venv"
-fi
-"$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$here/requirements.txt"
+source "$here/../lib.sh"
+peer_venv "$here/requirements.txt"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 (cd "$root" && cargo run --quiet -p kinetrace-anim --example export_deformed -- "$work")

@@ -8,17 +8,10 @@
 # or target/), REPEATS (best of N runs, default 5).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-root="$(cd "$here/../../.." && pwd)"
-venv="$root/tests/peers/.venv"
-if [ ! -x "$venv/bin/python" ]; then
-    python3 -m venv "$venv"
-fi
-"$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$here/requirements.txt"
+source "$here/../lib.sh"
+peer_venv "$here/requirements.txt"
 
-if [ -z "${KINETRACE_BIN:-}" ]; then
-    (cd "$root" && cargo build --quiet --release -p kinetrace-server)
-    KINETRACE_BIN="${CARGO_TARGET_DIR:-$root/target}/release/kinetrace"
-fi
+peer_kinetrace
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 "$venv/bin/python" "$here/bench.py" --kinetrace "$KINETRACE_BIN" --work "$work" --rays "${1:-1048576}" \

@@ -11,16 +11,9 @@
 #                                         LLVM with the system libLLVM here)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-root="$(cd "$here/../../.." && pwd)"
-venv="$root/tests/peers/.venv"
-if [ ! -x "$venv/bin/python" ]; then
-    python3 -m venv "$venv"
-fi
-"$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$here/requirements.txt"
-if [ -z "${KINETRACE_BIN:-}" ]; then
-    (cd "$root" && cargo build --quiet --release -p kinetrace-server)
-    KINETRACE_BIN="${CARGO_TARGET_DIR:-$root/target}/release/kinetrace"
-fi
+source "$here/../lib.sh"
+peer_venv "$here/requirements.txt"
+peer_kinetrace
 work="${WORK_DIR:-$(mktemp -d)}"
 "$venv/bin/python" "$here/compare.py" --kinetrace "$KINETRACE_BIN" --work "$work" \
     --spp "${SPP:-64}" --ref-spp "${REF_SPP:-4096}" --threads "${THREADS:-2}" --variant "${VARIANT:-scalar_rgb}"
