@@ -76,6 +76,28 @@ pub enum KeyValue {
     Array(Vec<f64>),
 }
 
+/// Checks that `keys` (at field path `field`, e.g. `channels[2].keys`) is not empty and that
+/// its times are finite, >= 0 and strictly increasing; returns the times.
+pub fn key_times(keys: &[KeyDesc], field: &str) -> Result<Vec<f64>> {
+    if keys.is_empty() {
+        return Err(Error::field(field, "must have at least one key"));
+    }
+    let mut times: Vec<f64> = Vec::with_capacity(keys.len());
+    for (ki, k) in keys.iter().enumerate() {
+        let f = format!("{field}[{ki}].time");
+        if !k.time.is_finite() || k.time < 0.0 {
+            return Err(Error::field(f, format!("must be >= 0, got {}", k.time)));
+        }
+        if let Some(&prev) = times.last()
+            && k.time <= prev
+        {
+            return Err(Error::field(f, format!("must be after the previous key's time {prev}, got {}", k.time)));
+        }
+        times.push(k.time);
+    }
+    Ok(times)
+}
+
 #[derive(Debug, Clone)]
 enum Channel {
     Angle(usize, Track<f64>),
@@ -155,25 +177,7 @@ impl KeyframeClip {
                     format!("joint '{}' already has a {property:?} channel", cd.joint).to_lowercase(),
                 ));
             }
-            if cd.keys.is_empty() {
-                return Err(Error::field(at("keys"), "must have at least one key"));
-            }
-            let mut times = Vec::with_capacity(cd.keys.len());
-            for (ki, k) in cd.keys.iter().enumerate() {
-                let f = format!("channels[{ci}].keys[{ki}].time");
-                if !k.time.is_finite() || k.time < 0.0 {
-                    return Err(Error::field(f, format!("must be >= 0, got {}", k.time)));
-                }
-                if let Some(&prev) = times.last()
-                    && k.time <= prev
-                {
-                    return Err(Error::field(
-                        f,
-                        format!("must be after the previous key's time {prev}, got {}", k.time),
-                    ));
-                }
-                times.push(k.time);
-            }
+            let times = key_times(&cd.keys, &at("keys"))?;
             let value_at = |ki: usize| format!("channels[{ci}].keys[{ki}].value");
             let interpolation = match cd.interpolation {
                 KeyInterpolation::Step => Interpolation::Step,

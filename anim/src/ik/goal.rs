@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use super::chain::{Chain, chain_path};
 use super::{DEFAULT_TOLERANCE, SolveParams, Solver, two_bone};
-use crate::clip::keyframes::{KeyDesc, KeyInterpolation, KeyValue};
+use crate::clip::keyframes::{KeyDesc, KeyInterpolation, KeyValue, key_times};
 use crate::clip::track::{Interpolation, Track, catmull_rom_tangents};
 use crate::error::{Error, Result};
 use crate::joint::JointKind;
@@ -259,30 +259,14 @@ fn keys_of(desc: &TrackDesc, field: &str) -> Result<(Vec<f64>, Vec<Vec<f64>>, In
         (None, None) => Err(Error::field(field, "needs a `value` or `keys`")),
         (Some(v), None) => Ok((vec![0.0], vec![v.clone()], Interpolation::Linear)),
         (None, Some(keys)) => {
-            if keys.is_empty() {
-                return Err(Error::field(format!("{field}.keys"), "must have at least one key"));
-            }
-            let mut times: Vec<f64> = Vec::with_capacity(keys.len());
-            let mut values = Vec::with_capacity(keys.len());
-            for (ki, k) in keys.iter().enumerate() {
-                let f = format!("{field}.keys[{ki}].time");
-                if !k.time.is_finite() || k.time < 0.0 {
-                    return Err(Error::field(f, format!("must be >= 0, got {}", k.time)));
-                }
-                if let Some(&prev) = times.last()
-                    && k.time <= prev
-                {
-                    return Err(Error::field(
-                        f,
-                        format!("must be after the previous key's time {prev}, got {}", k.time),
-                    ));
-                }
-                times.push(k.time);
-                values.push(match &k.value {
+            let times = key_times(keys, &format!("{field}.keys"))?;
+            let values: Vec<Vec<f64>> = keys
+                .iter()
+                .map(|k| match &k.value {
                     KeyValue::Array(a) => a.clone(),
                     KeyValue::Number(x) => vec![*x],
-                });
-            }
+                })
+                .collect();
             Ok((times, values, interpolation))
         }
     }
