@@ -153,6 +153,7 @@ pub fn build_scene(
             indices: m.indices.clone(),
             material: i as u32,
             face_channels: face_channels(masks.get(i), m.indices.len()),
+            ..Default::default()
         });
     }
     let ground = match (&spec.ground, ground_height) {
@@ -166,6 +167,7 @@ pub fn build_scene(
         lights: lights.to_vec(),
         ground,
         environment: Environment::Constant(Vec3::from(spec.environment)),
+        ..Default::default()
     }
 }
 

@@ -41,6 +41,7 @@ fn scene_and_rays() -> (Scene, Vec<[f32; 6]>) {
         lights: Vec::new(),
         ground: None,
         environment: Environment::Constant(Vec3::ZERO),
+        ..Default::default()
     };
     (scene, rays)
 }

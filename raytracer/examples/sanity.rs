@@ -40,6 +40,7 @@ fn uv_sphere(center: Vec3, radius: f32, rings: u32, segments: u32) -> TriangleMe
         indices,
         material: 0,
         face_channels: Vec::new(),
+        ..Default::default()
     }
 }
 
@@ -66,6 +67,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ],
         ground: Some(GroundPlane { height: 0.0, albedo: Vec3::splat(0.5) }),
         environment: Environment::Constant(Vec3::new(0.2, 0.3, 0.5)),
+        ..Default::default()
     };
     let camera = Camera { from: Vec3::new(0.0, 1.5, 5.0), to: Vec3::new(0.0, 0.8, 0.0), up: Vec3::Y, fov_y_deg: 40.0 };
     let settings = RenderSettings { width: 320, height: 240, spp, max_depth: 6, seed: 1, frame: 0 };

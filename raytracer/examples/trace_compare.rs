@@ -86,11 +86,13 @@ fn main() {
             indices: idx.clone(),
             material: 0,
             face_channels: Vec::new(),
+            ..Default::default()
         }],
         materials: vec![Material::Diffuse { albedo: Vec3::ONE }],
         lights: vec![],
         ground: None,
         environment: Environment::Constant(Vec3::ZERO),
+        ..Default::default()
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     pool.install(|| {

@@ -69,6 +69,13 @@ pub enum Environment {
     Constant(Vec3),
 }
 
+impl Default for Environment {
+    /// Black: nothing arrives from outside the scene.
+    fn default() -> Self {
+        Environment::Constant(Vec3::ZERO)
+    }
+}
+
 /// A pinhole perspective camera.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
@@ -80,7 +87,7 @@ pub struct Camera {
 }
 
 /// Everything that is rendered.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Scene {
     pub meshes: Vec<TriangleMesh>,
     pub materials: Vec<Material>,

@@ -74,6 +74,7 @@ pub fn icosphere(name: &str, center: Vec3, radius: f32, subdivisions: u32, norma
         indices: faces,
         material: 0,
         face_channels: Vec::new(),
+        ..Default::default()
     }
 }
 
@@ -88,6 +89,7 @@ pub fn floor_quad(name: &str, height: f32, half: f32) -> TriangleMesh {
         indices: vec![[0, 2, 1], [0, 3, 2]],
         material: 0,
         face_channels: Vec::new(),
+        ..Default::default()
     }
 }
 
@@ -99,5 +101,6 @@ pub fn empty_scene(albedo: f32) -> Scene {
         lights: Vec::new(),
         ground: None,
         environment: Environment::Constant(Vec3::ZERO),
+        ..Default::default()
     }
 }

@@ -114,6 +114,7 @@ pub fn load_scene(path: &Path) -> Result<Scene> {
             indices: m.indices.clone(),
             material: 0,
             face_channels: Vec::new(),
+            ..Default::default()
         })
         .collect();
     Ok(Scene {
@@ -122,6 +123,7 @@ pub fn load_scene(path: &Path) -> Result<Scene> {
         lights: Vec::new(),
         ground: None,
         environment: Environment::Constant(Vec3::ZERO),
+        ..Default::default()
     })
 }
 
