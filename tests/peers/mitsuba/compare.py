@@ -1,5 +1,6 @@
 """kinetrace vs Mitsuba 3: correctness (FLIP against a high-spp reference) and equal-quality
-time, on one scene described once in SCENE and built for both renderers (driven by run.sh).
+time, on the scene described once in ../reference_scene.py and built here for both renderers
+(driven by run.sh; ../cycles builds the same scene for Blender Cycles).
 
 Conventions shared by both: y-up, radiance in linear RGB, box pixel filter, `max_depth` in
 Mitsuba's meaning (path segments; kinetrace uses the same), black environment. The ground is
@@ -19,21 +20,8 @@ import OpenEXR
 import flip_evaluator as flip
 import trimesh
 
-SCENE = {
-    "width": 256, "height": 256, "max_depth": 4,
-    "camera": {"from": [0.0, 0.5, 4.0], "to": [0.0, 0.0, 0.0], "up": [0.0, 1.0, 0.0], "fov_y_deg": 40.0},
-    "sphere": {"center": [0.0, 0.0, 0.0], "radius": 1.0, "subdivisions": 5, "albedo": [0.8, 0.8, 0.8]},
-    "ground": {"height": -1.0, "albedo": [0.5, 0.5, 0.5], "half_size": 200.0},
-    # The points center + s u + t v, s, t in [-1/2, 1/2], emitting toward u x v (= -y here).
-    "light": {"center": [0.0, 3.0, 0.0], "u": [1.0, 0.0, 0.0], "v": [0.0, 0.0, 1.0], "radiance": [20.0, 20.0, 20.0]},
-}
-
-
-def sphere_mesh():
-    s = SCENE["sphere"]
-    m = trimesh.creation.icosphere(subdivisions=s["subdivisions"], radius=s["radius"])
-    m.apply_translation(s["center"])
-    return m
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from reference_scene import SCENE, sphere_mesh  # noqa: E402
 
 
 def write_kinetrace_job(work, spp):
@@ -61,21 +49,29 @@ def write_kinetrace_job(work, spp):
     return path, job
 
 
-def render_kinetrace(bin_path, work, spp, threads):
+def render_kinetrace(bin_path, work, spp, threads, repeats=None):
+    """Renders the scene at `spp`; returns the image, the best render time of `repeats` runs
+    (env REPEATS, default 3: the machines are shared, the fastest run is the least disturbed
+    one; the image is the same every run) and the process wall time of that run."""
+    repeats = repeats or int(os.environ.get("REPEATS", "3"))
     path, job = write_kinetrace_job(work, spp)
-    t0 = time.perf_counter()
-    subprocess.run([bin_path, "render", path, "--threads", str(threads)], check=True, capture_output=True)
-    wall = time.perf_counter() - t0
     out = job["output"]["dir"]
-    with open(os.path.join(out, "report.json")) as f:
-        rep = json.load(f)
-    tm = rep["frames"][0]["timings_ms"]
+    best = None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([bin_path, "render", path, "--threads", str(threads)], check=True, capture_output=True)
+        wall = time.perf_counter() - t0
+        with open(os.path.join(out, "report.json")) as f:
+            tm = json.load(f)["frames"][0]["timings_ms"]
+        secs = (tm["bvh"] + tm["render"]) / 1e3
+        if best is None or secs < best[0]:
+            best = (secs, wall)
     with OpenEXR.File(os.path.join(out, f"{job['name']}.0000.exr"), separate_channels=True) as f:
         ch = f.channels()
         img = np.stack([np.asarray(ch[k].pixels, dtype=np.float32) for k in "RGB"], axis=-1)
     # Render time: BVH build + path tracing (the same work Mitsuba's render call does, whose
     # BVH is built when the scene loads; both exclude file loading and writing).
-    return img, (tm["bvh"] + tm["render"]) / 1e3, wall
+    return img, best[0], best[1]
 
 
 def mitsuba_scene(mi, spp):
@@ -126,18 +122,68 @@ def mitsuba_scene(mi, spp):
     })
 
 
-def render_mitsuba(mi, spp, seed):
+def render_mitsuba(mi, spp, seed, repeats=1):
+    """The image at `spp` and the best render time of `repeats` runs."""
     scene = mitsuba_scene(mi, spp)
     mi.render(scene, spp=1, seed=seed + 1000)  # JIT compile / warm up (untimed)
-    t0 = time.perf_counter()
-    img = np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float32)
-    return np.ascontiguousarray(img[..., :3]), time.perf_counter() - t0
+    best = None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        img = np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float32)
+        secs = time.perf_counter() - t0
+        best = secs if best is None else min(best, secs)
+    return np.ascontiguousarray(img[..., :3]), best
+
+
+def spp_ladder(top):
+    """1, 2, 3, 4, 5, 6, 7, 8, 10, 11, 13, 16, 19, 23, 27, 32, ... up to `top`: sample counts
+    a factor 2^(1/4) apart, so the equal-quality time is bracketed within about 19 %."""
+    out, k = [], 0
+    while True:
+        s = int(round(2 ** (k / 4)))
+        if s > top:
+            return out
+        if not out or s != out[-1]:
+            out.append(s)
+        k += 1
 
 
 def mean_flip(ref, test):
     # FLIP's binding reads the buffers as dense HxWx3 float32 arrays.
     a, b = (np.ascontiguousarray(np.maximum(x, 0), dtype=np.float32) for x in (ref, test))
     return float(flip.evaluate(a, b, "HDR", applyMagma=False)[1])
+
+
+def load_mitsuba(variant, threads):
+    """Imports Mitsuba with `variant` ("auto": the LLVM one if it loads, else scalar)."""
+    import mitsuba as mi
+    import drjit as dr
+    variants = ["llvm_ad_rgb", "scalar_rgb"] if variant == "auto" else [variant]
+    for v in variants:
+        try:
+            mi.set_variant(v)
+            break
+        except Exception as e:  # llvm variants need a system libLLVM
+            print(f"mitsuba variant {v} unavailable: {e}")
+    dr.set_thread_count(threads)
+    print(f"mitsuba {mi.__version__} variant {mi.variant()}, {threads} threads; scene "
+          f"{SCENE['width']}x{SCENE['height']}, max_depth {SCENE['max_depth']}")
+    return mi
+
+
+def reference(work, ref_spp, threads, variant, mi=None):
+    """The high-spp Mitsuba image of the scene, cached in `work` by scene hash."""
+    os.makedirs(work, exist_ok=True)
+    mi = mi or load_mitsuba(variant, threads)
+    scene_hash = hashlib.sha1(json.dumps(SCENE, sort_keys=True).encode()).hexdigest()[:12]
+    ref_path = os.path.join(work, f"ref_{mi.variant()}_{ref_spp}_{scene_hash}.npy")
+    if os.path.exists(ref_path):
+        print(f"reference: {ref_path} (cached)")
+        return np.load(ref_path)
+    ref, secs = render_mitsuba(mi, ref_spp, seed=0)
+    np.save(ref_path, ref)
+    print(f"reference: mitsuba {ref_spp} spp in {secs:.1f} s")
+    return ref
 
 
 def main():
@@ -151,32 +197,11 @@ def main():
     a = ap.parse_args()
     os.makedirs(a.work, exist_ok=True)
 
-    import mitsuba as mi
-    import drjit as dr
-    variants = ["llvm_ad_rgb", "scalar_rgb"] if a.variant == "auto" else [a.variant]
-    for v in variants:
-        try:
-            mi.set_variant(v)
-            break
-        except Exception as e:  # llvm variants need a system libLLVM
-            print(f"mitsuba variant {v} unavailable: {e}")
-    dr.set_thread_count(a.threads)
-    print(f"mitsuba {mi.__version__} variant {mi.variant()}, {a.threads} threads; scene "
-          f"{SCENE['width']}x{SCENE['height']}, max_depth {SCENE['max_depth']}")
-
-    scene_hash = hashlib.sha1(json.dumps(SCENE, sort_keys=True).encode()).hexdigest()[:12]
-    ref_path = os.path.join(a.work, f"ref_{mi.variant()}_{a.ref_spp}_{scene_hash}.npy")
-    if os.path.exists(ref_path):
-        ref = np.load(ref_path)
-        print(f"reference: {ref_path} (cached)")
-    else:
-        ref, secs = render_mitsuba(mi, a.ref_spp, seed=0)
-        np.save(ref_path, ref)
-        print(f"reference: mitsuba {a.ref_spp} spp in {secs:.1f} s")
-
+    mi = load_mitsuba(a.variant, a.threads)
+    ref = reference(a.work, a.ref_spp, a.threads, a.variant, mi)
     if not ref.mean() > 1e-3:
         raise SystemExit(f"reference image is black (mean {ref.mean()}): scene built wrong")
-    mts, mts_secs = render_mitsuba(mi, a.spp, seed=1)
+    mts, mts_secs = render_mitsuba(mi, a.spp, seed=1, repeats=int(os.environ.get("REPEATS", "3")))
     mts_flip = mean_flip(ref, mts)
     kt, kt_secs, kt_wall = render_kinetrace(a.kinetrace, a.work, a.spp, a.threads)
     kt_flip = mean_flip(ref, kt)
@@ -185,23 +210,21 @@ def main():
           f"-> {'PASS' if kt_flip <= mts_flip else 'FAIL'}")
     print(f"time at {a.spp} spp: kinetrace {kt_secs:.3f} s (process {kt_wall:.2f} s), mitsuba {mts_secs:.3f} s")
 
-    # Equal quality: the fewest spp (powers of two) at which kinetrace's FLIP is no larger.
+    # Equal quality: the fewest spp (on a ladder of ratio 2^(1/4)) at which kinetrace's FLIP is no larger.
     eq = None
-    spp = 1
-    while spp <= a.spp:
+    for spp in spp_ladder(a.spp):
         img, secs, _ = (kt, kt_secs, kt_wall) if spp == a.spp else render_kinetrace(a.kinetrace, a.work, spp, a.threads)
         f = mean_flip(ref, img)
         print(f"  kinetrace {spp:4d} spp: FLIP {f:.5f}, {secs:.3f} s")
         if f <= mts_flip:
             eq = (spp, secs, f)
             break
-        spp *= 2
     if eq:
         print(f"equal quality (mitsuba {a.spp} spp, FLIP {mts_flip:.5f}): kinetrace {eq[0]} spp in {eq[1]:.3f} s "
               f"vs mitsuba {mts_secs:.3f} s -> kinetrace/mitsuba time {eq[1] / mts_secs:.2f}")
     else:
         print(f"equal quality: kinetrace did not reach FLIP {mts_flip:.5f} within {a.spp} spp")
-    print("cycles: not run (PyPI bpy ships only CPython 3.13 wheels; this machine has 3.11)")
+    print("cycles: see ../cycles/run.sh")
     sys.stdout.flush()
     # os._exit: mitsuba 3.9.1 / drjit 1.5.0 can hang in interpreter shutdown (notes §4b).
     os._exit(0 if kt_flip <= mts_flip else 1)

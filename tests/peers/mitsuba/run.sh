@@ -6,7 +6,7 @@
 #  2. equal-quality time: the time kinetrace needs to reach the FLIP error Mitsuba reaches at
 #     SPP, against Mitsuba's time for it.
 #
-#   tests/peers/mitsuba/run.sh            Env: KINETRACE_BIN, SPP (64), REF_SPP (4096),
+#   tests/peers/mitsuba/run.sh            Env: KINETRACE_BIN, SPP (64), REF_SPP (4096), REPEATS (3),
 #                                         THREADS (2), VARIANT (scalar_rgb; llvm_ad_rgb aborted in
 #                                         LLVM with the system libLLVM here)
 set -euo pipefail
