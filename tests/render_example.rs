@@ -55,6 +55,10 @@ fn every_frame_is_written_with_the_right_name_and_reported() {
             assert!(f["timings_ms"][stage].as_f64().unwrap() >= 0.0, "stage {stage}");
         }
         assert!(f["triangles"].as_u64().unwrap() > 1000);
+        // The leg deforms: its BVH is rebuilt on the first frame, then refitted or rebuilt.
+        let update = f["bvh"]["update"].as_str().unwrap();
+        assert!(if i == 0 { update == "rebuild" } else { update == "refit" || update == "rebuild" }, "{update}");
+        assert!(f["bvh"]["ms"].as_f64().unwrap() >= 0.0);
         let checks: Vec<&str> = f["checks"].as_array().unwrap().iter().map(|c| c["check"].as_str().unwrap()).collect();
         assert!(checks.contains(&"joint_limits") && checks.contains(&"volume"), "{checks:?}");
     }
@@ -67,7 +71,7 @@ fn images_have_content_and_the_silhouette_moves() {
     let dir = full_run();
     let (w, h, a) = read_exr(&dir.join("leg_walk.0001.exr"));
     assert_eq!((w, h), (192, 144));
-    for name in ["R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "albedo.R", "id.mesh"] {
+    for name in ["R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "albedo.R", "id.mesh", "id.joint"] {
         assert!(a.contains_key(name), "channel {name} missing; have {:?}", a.keys().collect::<Vec<_>>());
     }
     let r = &a["R"];
@@ -84,6 +88,20 @@ fn images_have_content_and_the_silhouette_moves() {
     let changed = la.iter().zip(&lb).filter(|(x, y)| x != y).count();
     assert!(on_a > 200, "the leg covers only {on_a} pixels");
     assert!(changed > on_a / 10, "only {changed} silhouette pixels changed between frames 1 and 13");
+
+    // Joint ids: joints of the leg rig (pelvis, hip, knee, ankle) on the leg, none elsewhere,
+    // and the thigh, shin and foot show different joints.
+    let joints = &a["id.joint"];
+    let mut seen = std::collections::BTreeSet::new();
+    for (&m, &j) in a["id.mesh"].iter().zip(joints) {
+        if m == 0.0 {
+            assert!(j < 4.0 && j.fract() == 0.0, "joint id {j} on the leg is not one of its 4 joints");
+            seen.insert(j as u32);
+        } else {
+            assert_eq!(j, u32::MAX as f32, "a pixel off the leg has joint id {j}");
+        }
+    }
+    assert!(seen.len() >= 2, "the leg shows only joints {seen:?}");
 }
 
 #[test]
@@ -140,4 +158,37 @@ fn a_frame_rendered_alone_matches_the_full_run() {
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(alone.path().join("report.json")).unwrap()).unwrap();
     assert_eq!(report["frames"].as_array().unwrap().len(), 1);
+}
+
+#[test]
+fn a_rig_that_never_moves_renders_from_a_static_bvh_built_once() {
+    // The leg in its rest pose on every frame: every mesh is static, so the first frame
+    // builds the static BVH and the others reuse it, and the frames are the same image.
+    let dir = tempfile::tempdir().unwrap();
+    let mut job: serde_json::Value = serde_json::from_slice(&std::fs::read(example_job()).unwrap()).unwrap();
+    let examples = repo().join("examples/leg_walk");
+    job["rig"]["path"] = examples.join("leg.rig.json").to_str().unwrap().into();
+    job["clip"] = serde_json::json!({ "kind": "rest" });
+    job["frames"] = "1-3".into();
+    job["render"]["width"] = 48.into();
+    job["render"]["height"] = 36.into();
+    job["render"]["spp"] = 2.into();
+    job["output"]["png"] = false.into();
+    let path = dir.path().join("still.job.json");
+    std::fs::write(&path, serde_json::to_vec(&job).unwrap()).unwrap();
+    let out = dir.path().join("out");
+    let o = run(&["render", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.code().is_some_and(|c| c == 0 || c == 3), "render failed: {}", stderr(&o));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let frames = report["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 3);
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f["bvh"]["update"], "static", "frame {}", i + 1);
+        assert_eq!(f["bvh"]["static_layer"], if i == 0 { "built" } else { "reused" }, "frame {}", i + 1);
+        assert_eq!(f["bvh"]["dynamic_triangles"], 0);
+    }
+    let (_, _, a) = read_exr(&out.join("leg_walk.0001.exr"));
+    let (_, _, b) = read_exr(&out.join("leg_walk.0003.exr"));
+    assert_eq!(a["id.mesh"], b["id.mesh"]);
+    assert_eq!(a["Z"], b["Z"]);
 }

@@ -26,16 +26,16 @@ use crate::skeleton::{Joint, Skeleton, uniquify_names};
 use crate::transform::Transform;
 
 /// What an accessor must look like to be read as a given attribute.
-struct Expect {
-    what: &'static str,
-    types: &'static [DataType],
-    dims: &'static [Dimensions],
+pub(crate) struct Expect {
+    pub(crate) what: &'static str,
+    pub(crate) types: &'static [DataType],
+    pub(crate) dims: &'static [Dimensions],
     /// `Some(true)`: integer types must be normalized; `Some(false)`: must not be.
-    normalized_ints: Option<bool>,
+    pub(crate) normalized_ints: Option<bool>,
 }
 
 /// Checks everything the `gltf` readers assume about an accessor.
-fn check_accessor(acc: &gltf::Accessor, expect: &Expect, buffers: &[gltf::buffer::Data]) -> Result<()> {
+pub(crate) fn check_accessor(acc: &gltf::Accessor, expect: &Expect, buffers: &[gltf::buffer::Data]) -> Result<()> {
     let name = match acc.name() {
         Some(n) => format!("accessor {} ('{n}')", acc.index()),
         None => format!("accessor {}", acc.index()),
@@ -212,7 +212,9 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
     }
     let skeleton = Skeleton::new(joints).map_err(Error::new)?;
 
-    // Meshes: every primitive of every mesh node in the scene.
+    // Materials (with their decoded images), then meshes: every primitive of every mesh node
+    // in the scene.
+    let materials = crate::gltf_material::load_materials(&doc, &buffers, base)?;
     let mut meshes = Vec::new();
     let mut meshes_of_node: HashMap<usize, Vec<usize>> = HashMap::new();
     for (j, (node, _)) in order.iter().enumerate() {
@@ -225,6 +227,10 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
                 continue;
             }
             let m = read_primitive(&prim, node, j, &node_name, &joint_of_node, &buffers, &mut warnings)
+                .and_then(|mut m| {
+                    crate::gltf_material::attach_material(&mut m, &prim, &buffers, &materials)?;
+                    Ok(m)
+                })
                 .map_err(|e| Error::new(format!("{what}: {}", e.message)))?;
             meshes_of_node.entry(node.index()).or_default().push(meshes.len());
             meshes.push(m);
@@ -331,7 +337,8 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
         animations.push(NamedClip { name: aname, clip: Clip::Gltf(clip) });
     }
     let rig_name = name.file_stem().map_or("gltf".into(), |s| s.to_string_lossy().into_owned());
-    Ok(Rig { name: rig_name, source: RigSource::Gltf, skeleton, meshes, animations, warnings })
+    let cameras = crate::gltf_camera::read_cameras(&doc, &joint_of_node, &skeleton);
+    Ok(Rig { name: rig_name, source: RigSource::Gltf, skeleton, meshes, animations, cameras, materials, warnings })
 }
 
 /// Checks what the `gltf` crate would panic on, before it sees the document (both found by
@@ -666,6 +673,9 @@ fn read_primitive(
         morph_targets: targets_out,
         default_morph_weights,
         base_color,
+        // Set by `gltf_material::attach_material`.
+        material: None,
+        texcoords: [None, None],
     };
     mesh.validate().map_err(Error::new)?;
     Ok(mesh)

@@ -14,6 +14,8 @@ pub mod clip;
 pub mod deform;
 pub mod error;
 pub mod fk;
+pub mod gltf_camera;
+pub mod gltf_material;
 pub mod gltf_rig;
 pub mod ik;
 pub mod joint;

@@ -75,6 +75,14 @@ pub struct SkinnedMesh {
     pub default_morph_weights: Vec<f32>,
     /// Linear RGB base colour of the primitive's material, used for rendering.
     pub base_color: [f32; 3],
+    /// The primitive's material: an index into [`crate::Rig::materials`]'s
+    /// [`MaterialLibrary::materials`](crate::gltf_material::MaterialLibrary); `None` for
+    /// meshes without one (JSON rigs, BVH capsules, glTF primitives without `material`), which
+    /// render with `base_color` alone.
+    pub material: Option<usize>,
+    /// Texture coordinates per set (`TEXCOORD_0`, `TEXCOORD_1`), one per vertex, `(0, 0)` at
+    /// the top-left of an image. Set 1 is read only when the material uses it.
+    pub texcoords: [Option<Vec<glam::Vec2>>; 2],
 }
 
 impl SkinnedMesh {
@@ -85,6 +93,16 @@ impl SkinnedMesh {
             && normals.len() != n
         {
             return Err(format!("has {} normals for {n} vertices", normals.len()));
+        }
+        for (set, uv) in self.texcoords.iter().enumerate() {
+            if let Some(uv) = uv {
+                if uv.len() != n {
+                    return Err(format!("has {} TEXCOORD_{set} values for {n} vertices", uv.len()));
+                }
+                if let Some(i) = uv.iter().position(|t| !t.is_finite()) {
+                    return Err(format!("vertex {i} has a non-finite TEXCOORD_{set}"));
+                }
+            }
         }
         if let Some((i, t)) = self.indices.iter().enumerate().find(|(_, t)| t.iter().any(|&v| v as usize >= n)) {
             return Err(format!("triangle {i} refers to vertex {:?}, but there are only {n} vertices", t));

@@ -47,6 +47,11 @@ pub struct Rig {
     pub skeleton: Skeleton,
     pub meshes: Vec<SkinnedMesh>,
     pub animations: Vec<NamedClip>,
+    /// Cameras on nodes of the skeleton (glTF rigs; empty for the others).
+    pub cameras: Vec<crate::gltf_camera::RigCamera>,
+    /// Materials, textures and decoded images of glTF rigs (empty for the others); meshes
+    /// refer to them by [`SkinnedMesh::material`](crate::SkinnedMesh::material).
+    pub materials: crate::gltf_material::MaterialLibrary,
     /// Things that were wrong but recoverable (renormalised weights, ...), for the report.
     pub warnings: Vec<String>,
 }
@@ -97,6 +102,8 @@ pub fn load_bvh_rig(path: &Path, options: &BvhOptions) -> Result<Rig> {
         meshes: vec![mesh],
         animations: vec![NamedClip { name, clip: Clip::Mocap(bvh.clip) }],
         skeleton,
+        cameras: Vec::new(),
+        materials: Default::default(),
         warnings: Vec::new(),
     })
 }

@@ -299,6 +299,8 @@ pub fn build_rig(desc: &RigDesc) -> Result<Rig> {
         skeleton,
         meshes,
         animations: Vec::new(),
+        cameras: Vec::new(),
+        materials: Default::default(),
         warnings: Vec::new(),
     })
 }

@@ -503,6 +503,8 @@ mod tests {
             skeleton,
             meshes: vec![mesh],
             animations: Vec::new(),
+            cameras: Vec::new(),
+            materials: Default::default(),
             warnings: Vec::new(),
         };
         (rig, t)

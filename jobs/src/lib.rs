@@ -2,11 +2,13 @@
 //! reports. Every front end (the CLI today, the REST server and farm integrations later)
 //! runs jobs through [`load_job`] and [`run_job`], so they all run the very same code.
 
+pub mod camera;
 pub mod checks;
 pub mod error;
 pub mod evaluate;
 pub mod frames;
 pub mod load;
+pub mod motion;
 pub mod pipeline;
 pub mod pose;
 pub mod report;

@@ -23,6 +23,9 @@ pub struct LoadedJob {
     pub clip: Clip,
     /// The frames the spec names (the framing of the camera uses these, whatever subset runs).
     pub frames: FrameSet,
+    /// `render.environment`, an environment map already read from its file (once per job;
+    /// cloning it for a frame's scene shares the texels).
+    pub environment: raytracer::Environment,
 }
 
 /// Parses a job document; errors name the field (`render.spp: ...`).
@@ -88,7 +91,9 @@ pub fn load_spec(
     if let Clip::Ik(ik) = &mut clip {
         ik.set_rate(spec.fps); // warm starts follow the job's frame grid
     }
-    Ok(LoadedJob { spec, spec_path, base_dir, rig_path, rig, clip, frames })
+    let environment = crate::scene::load_environment(&spec.render.environment, &base_dir)
+        .map_err(|e| JobError::input(format!("{origin}: {e}")))?;
+    Ok(LoadedJob { spec, spec_path, base_dir, rig_path, rig, clip, frames, environment })
 }
 
 /// Turns the spec's clip into a clip bound to the rig.

@@ -6,15 +6,17 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anim::skinning::Skinning;
-use raytracer::{Compression, ExrOptions, PixelType, RenderSettings, SceneAccel};
+use raytracer::{Compression, ExrOptions, PixelType, RenderSettings, SceneAccel, UpdateHint};
 
+use crate::camera::CameraPlan;
 use crate::checks::{CheckBaseline, run_checks_with_masks};
 use crate::error::JobError;
 use crate::evaluate::Evaluator;
 use crate::frames::FrameSet;
 use crate::load::{LoadedJob, resolve};
-use crate::report::{CameraReport, FrameReport, IkGoalReport, Report, Settings, StageTimings, Summary};
-use crate::scene::{ClipBounds, build_scene, plan_camera, plan_lights};
+use crate::motion::MotionSlices;
+use crate::report::{BvhReport, CameraReport, FrameReport, IkGoalReport, Report, Settings, StageTimings, Summary};
+use crate::scene::{ClipBounds, build_scene, plan_lights};
 use crate::spec::{ClipSpec, CompressionSpec, PixelSpec, SkinningSpec};
 
 /// What the caller may override at run time.
@@ -96,9 +98,12 @@ fn run_in_pool(
         job.rig.meshes.iter().map(|m| spec.skinning_by_mesh.get(&m.name).map(|s| skinning_of(*s))).collect();
 
     // Framing and ground over all of the spec's frames, so any subset renders identically.
+    // The same pass finds the static meshes: skinned positions bitwise equal on every frame.
     let mut bounds: Option<ClipBounds> = None;
+    let mut statics = StaticMeshes::default();
     for &f in job.frames.frames() {
         eval.evaluate(f as f64 / spec.fps, true);
+        statics.observe(&eval);
         if let Some((lo, hi)) = eval.bounds() {
             bounds = Some(match bounds {
                 None => ClipBounds { min: lo, max: hi },
@@ -108,13 +113,19 @@ fn run_in_pool(
     }
     let bounds = bounds.unwrap_or(ClipBounds { min: glam::Vec3::splat(-1.0), max: glam::Vec3::splat(1.0) });
     let r = &spec.render;
-    let camera = plan_camera(&r.camera, &bounds, r.width as f32 / r.height as f32);
+    let (camera_plan, camera_warnings) = CameraPlan::new(&r.camera, &job.rig, &bounds, r.width, r.height)?;
+    // The report's camera: the first frame's (a glTF camera may move; frames report theirs).
+    let first = frames.frames().first().or(job.frames.frames().first()).copied().unwrap_or(0);
+    eval.evaluate(first as f64 / spec.fps, false);
+    let first_camera = camera_plan.camera(&eval.world).map_err(|message| JobError::Render { frame: first, message })?;
+    let mut motion = MotionSlices::new(r.motion_blur.as_ref(), spec.fps, &eval);
     crate::scene::check_material_overrides(&job.rig, r).map_err(JobError::input)?;
     let lights = plan_lights(r);
     let ground_height = Some(bounds.min.y);
     let baseline = CheckBaseline::with_skinning(&job.rig, &eval.mesh_skinning, skinning);
     let mut warnings = job.rig.warnings.clone();
     warnings.extend(baseline.notes(&job.rig));
+    warnings.extend(camera_warnings);
 
     let mut report = Report {
         kinetrace_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -132,13 +143,9 @@ fn run_in_pool(
             fps: spec.fps,
             skinning: skinning.name().into(),
             threads,
+            motion_blur: r.motion_blur,
         },
-        camera: CameraReport {
-            from: camera.from.into(),
-            to: camera.to.into(),
-            up: camera.up.into(),
-            fov_y_deg: camera.fov_y_deg,
-        },
+        camera: CameraReport { gltf_camera: camera_plan.gltf_name(), ..CameraReport::from(&first_camera) },
         warnings,
         frames: Vec::new(),
         summary: Summary { passed: true, ..Default::default() },
@@ -159,9 +166,22 @@ fn run_in_pool(
         attributes: Vec::new(),
     };
 
+    let mut bvh = BvhState { accel: SceneAccel::default(), static_meshes: statics.flags(), previous_trace_ms: None };
     progress.start(frames.len());
     for &frame in frames.frames() {
-        match render_frame(job, &mut eval, frame, &camera, &lights, ground_height, &baseline, &out_dir, &exr_options) {
+        match render_frame(
+            job,
+            &mut eval,
+            frame,
+            &camera_plan,
+            &mut motion,
+            &lights,
+            ground_height,
+            &baseline,
+            &out_dir,
+            &exr_options,
+            &mut bvh,
+        ) {
             Ok(fr) => {
                 if !fr.passed {
                     report.summary.passed = false;
@@ -217,12 +237,14 @@ fn render_frame(
     job: &LoadedJob,
     eval: &mut Evaluator,
     frame: i64,
-    camera: &raytracer::Camera,
+    camera_plan: &CameraPlan,
+    motion: &mut Option<MotionSlices>,
     lights: &[raytracer::Light],
     ground_height: Option<f32>,
     baseline: &CheckBaseline,
     out_dir: &Path,
     exr_options: &ExrOptions,
+    bvh: &mut BvhState,
 ) -> Result<FrameReport, JobError> {
     let spec = &job.spec;
     let r = &spec.render;
@@ -237,14 +259,36 @@ fn render_frame(
     let checks_time = tc.elapsed();
 
     let t0 = Instant::now();
-    let scene = build_scene(&job.rig, eval, r, ground_height, lights, &masks);
-    let accel = SceneAccel::build(&scene).map_err(|e| JobError::Render { frame, message: e.to_string() })?;
+    let mut scene = build_scene(&job.rig, eval, r, ground_height, lights, &job.environment, &masks);
+    for (mesh, &is_static) in scene.meshes.iter_mut().zip(&bvh.static_meshes) {
+        mesh.is_static = is_static;
+    }
+    let hint = UpdateHint { previous_trace_ms: bvh.previous_trace_ms, ..Default::default() };
+    let bvh_update = bvh.accel.update(&scene, &hint).map_err(|e| JobError::Render { frame, message: e.to_string() })?;
+    let accel = &bvh.accel;
+    let camera = camera_plan.camera(&eval.world).map_err(|message| JobError::Render { frame, message })?;
+    // Motion blur: the slices' poses, scenes and BVHs (the checks stay on the frame's pose).
+    let slice_times = match motion.as_mut() {
+        None => Default::default(),
+        Some(m) => m
+            .prepare(time, camera_plan, &hint, |slice_eval| {
+                let mut s = build_scene(&job.rig, slice_eval, r, ground_height, lights, &job.environment, &[]);
+                for (mesh, &is_static) in s.meshes.iter_mut().zip(&bvh.static_meshes) {
+                    mesh.is_static = is_static;
+                }
+                s
+            })
+            .map_err(|message| JobError::Render { frame, message })?,
+    };
     let t1 = Instant::now();
     let settings =
         RenderSettings { width: r.width, height: r.height, spp: r.spp, max_depth: r.max_depth, seed: r.seed, frame };
-    let film = raytracer::render(&scene, &accel, camera, &settings)
+    let frame_slice = raytracer::SceneSlice { scene: &scene, accel, camera: &camera };
+    let slices = motion.as_ref().map(MotionSlices::slices).unwrap_or_default();
+    let film = raytracer::render_motion(frame_slice, &slices, &settings)
         .map_err(|e| JobError::Render { frame, message: e.to_string() })?;
     let t2 = Instant::now();
+    bvh.previous_trace_ms = Some(ms(t2 - t1));
 
     let stem = frame_stem(&spec.name, frame);
     let exr_name = format!("{stem}.exr");
@@ -285,10 +329,11 @@ fn render_frame(
         exr: exr_name,
         png,
         timings_ms: StageTimings {
-            sample: ms(et.sample),
-            fk: ms(et.fk),
-            skin: ms(et.skin),
-            bvh: ms(t1 - t0),
+            sample: ms(et.sample + slice_times.eval.sample),
+            fk: ms(et.fk + slice_times.eval.fk),
+            skin: ms(et.skin + slice_times.eval.skin),
+            // With motion blur: every slice's scene and BVH (their posing counts above).
+            bvh: ms((t1 - t0).saturating_sub(slice_times.eval.sample + slice_times.eval.fk + slice_times.eval.skin)),
             render: ms(t2 - t1),
             checks: ms(checks_time),
             write: ms(t4 - t2),
@@ -300,7 +345,48 @@ fn render_frame(
         checks,
         passed,
         ik: eval.ik.iter().map(IkGoalReport::from).collect(),
+        camera: camera_plan.moves().then(|| CameraReport::from(&camera)),
+        bvh: Some(BvhReport::from(&bvh_update)),
     })
+}
+
+/// The BVH carried from frame to frame: the static meshes' layer is built once, the moving
+/// meshes' one refitted or rebuilt (see `raytracer::bvh_update`).
+struct BvhState {
+    accel: SceneAccel,
+    /// Per rig mesh: it never moves over the spec's frames.
+    static_meshes: Vec<bool>,
+    /// Render milliseconds of the previous frame, for the refit-or-rebuild choice.
+    previous_trace_ms: Option<f64>,
+}
+
+/// Finds the meshes whose skinned positions are bitwise the same on every frame observed
+/// (a glTF without skin or node animation is all static). Uses the spec's whole frame range,
+/// so every chunk of a job agrees.
+#[derive(Default)]
+struct StaticMeshes {
+    first: Vec<Vec<glam::Vec3>>,
+    moving: Vec<bool>,
+}
+
+impl StaticMeshes {
+    fn observe(&mut self, eval: &Evaluator) {
+        if self.first.is_empty() {
+            self.first = eval.skinned.iter().map(|s| s.positions.clone()).collect();
+            self.moving = vec![false; self.first.len()];
+            return;
+        }
+        let bits = |v: &glam::Vec3| v.to_array().map(f32::to_bits);
+        for ((first, now), moving) in self.first.iter().zip(&eval.skinned).zip(&mut self.moving) {
+            *moving = *moving
+                || first.len() != now.positions.len()
+                || first.iter().zip(&now.positions).any(|(a, b)| bits(a) != bits(b));
+        }
+    }
+
+    fn flags(&self) -> Vec<bool> {
+        self.moving.iter().map(|m| !m).collect()
+    }
 }
 
 /// The `ik` check, when the IK clip sets `max_residual` or `max_angle_residual_deg`: fails

@@ -35,6 +35,9 @@ pub struct Settings {
     pub fps: f64,
     pub skinning: String,
     pub threads: usize,
+    /// Motion blur, when on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion_blur: Option<crate::spec::MotionBlurSpec>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -43,6 +46,19 @@ pub struct CameraReport {
     pub to: [f32; 3],
     pub up: [f32; 3],
     pub fov_y_deg: f32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth_of_field: Option<DepthOfFieldReport>,
+    /// The glTF camera followed (then this section is the first frame's camera and each
+    /// frame reports its own).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gltf_camera: Option<String>,
+}
+
+/// The thin lens used, focus distance resolved.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct DepthOfFieldReport {
+    pub aperture_radius: f32,
+    pub focus_distance: f32,
 }
 
 /// Milliseconds spent in each stage of a frame.
@@ -76,6 +92,59 @@ pub struct FrameReport {
     /// Per IK goal: how close its effector came (IK clips only).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub ik: Vec<IkGoalReport>,
+    /// The frame's camera, when it follows an animated glTF node.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<CameraReport>,
+    /// How the BVH followed the frame (absent in reports of older versions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bvh: Option<BvhReport>,
+}
+
+/// What the BVH update of one frame did (see `raytracer::bvh_update`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct BvhReport {
+    /// The moving meshes' BVH: `"refit"`, `"rebuild"`, or `"static"` when every mesh is static.
+    pub update: String,
+    /// The static meshes' BVH: `"built"`, `"reused"` or `"none"`.
+    pub static_layer: String,
+    /// SAH cost of the moving meshes' BVH over its cost after its last rebuild, measured
+    /// before choosing (1 after a rebuild for new topology).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sah_ratio: Option<f32>,
+    /// Milliseconds of the whole update (same as `timings_ms.bvh` minus building the scene).
+    pub ms: f64,
+    pub refit_ms: f64,
+    pub rebuild_ms: f64,
+    pub static_ms: f64,
+    pub dynamic_triangles: usize,
+    pub static_triangles: usize,
+}
+
+impl From<&raytracer::BvhUpdate> for BvhReport {
+    fn from(u: &raytracer::BvhUpdate) -> Self {
+        use raytracer::{DynamicUpdate, StaticUpdate};
+        BvhReport {
+            update: match u.dynamic {
+                DynamicUpdate::Refit => "refit",
+                DynamicUpdate::Rebuild => "rebuild",
+                DynamicUpdate::None => "static",
+            }
+            .into(),
+            static_layer: match u.static_layer {
+                StaticUpdate::Built => "built",
+                StaticUpdate::Reused => "reused",
+                StaticUpdate::None => "none",
+            }
+            .into(),
+            sah_ratio: u.sah_ratio,
+            ms: u.total_ms,
+            refit_ms: u.refit_ms,
+            rebuild_ms: u.rebuild_ms,
+            static_ms: u.static_ms,
+            dynamic_triangles: u.dynamic_triangles,
+            static_triangles: u.static_triangles,
+        }
+    }
 }
 
 /// One IK goal on one frame.
@@ -134,4 +203,37 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), JobError> {
     let err = |e: std::io::Error| JobError::Output { path: path.to_path_buf(), message: e.to_string() };
     std::fs::write(&tmp, bytes).map_err(err)?;
     std::fs::rename(&tmp, path).map_err(err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bvh_report_round_trips_and_older_reports_without_it_still_read() {
+        let update = raytracer::BvhUpdate {
+            dynamic: raytracer::DynamicUpdate::Refit,
+            static_layer: raytracer::StaticUpdate::Reused,
+            sah_ratio: Some(1.05),
+            sah_cost: Some(3.0),
+            refit_ms: 0.5,
+            rebuild_ms: 0.0,
+            static_ms: 0.0,
+            total_ms: 1.0,
+            dynamic_triangles: 10,
+            static_triangles: 2,
+        };
+        let bvh = BvhReport::from(&update);
+        let json = serde_json::to_value(&bvh).unwrap();
+        assert_eq!((&json["update"], &json["static_layer"]), (&"refit".into(), &"reused".into()));
+        assert_eq!(serde_json::from_value::<BvhReport>(json.clone()).unwrap(), bvh);
+        // A frame of an older report (no `bvh`) still reads, and a new one carries it.
+        let mut frame = serde_json::json!({
+            "frame": 1, "time": 0.0, "exr": "a.exr", "png": null, "timings_ms": StageTimings::default(),
+            "triangles": 12, "rays": 0, "nonfinite_samples": 0, "checks": [], "passed": true
+        });
+        assert_eq!(serde_json::from_value::<FrameReport>(frame.clone()).unwrap().bvh, None);
+        frame["bvh"] = json;
+        assert_eq!(serde_json::from_value::<FrameReport>(frame).unwrap().bvh, Some(bvh));
+    }
 }

@@ -6,7 +6,7 @@ use raytracer::{Camera, Environment, FaceChannel, GroundPlane, Light, Material, 
 
 use crate::checks::FaceMasks;
 use crate::evaluate::Evaluator;
-use crate::spec::{CameraSpec, LightSpec, MaterialSpec, RenderSpec};
+use crate::spec::{CameraSpec, EnvironmentSpec, LightSpec, MaterialSpec, RenderSpec};
 
 /// Bounds of the rig over a set of frames, for camera framing and the ground height.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,14 +26,17 @@ impl ClipBounds {
     }
 }
 
-/// The camera for a frame. Automatic framing puts the bounding sphere of the clip's box
-/// inside the narrower of the two fields of view: distance `r / sin(half angle)`.
-pub fn plan_camera(spec: &CameraSpec, bounds: &ClipBounds, aspect: f32) -> Camera {
-    match spec {
-        CameraSpec::LookAt { from, to, up, fov_y_deg } => {
-            Camera { from: Vec3::from(*from), to: Vec3::from(*to), up: Vec3::from(*up), fov_y_deg: *fov_y_deg }
+/// The pinhole camera of a look-at or automatic camera; `None` for a glTF camera, which its
+/// node places on every frame (see [`crate::camera::CameraPlan`], which also adds the depth
+/// of field). Automatic framing puts every corner of the clip's box (scaled by `margin`)
+/// inside the frustum.
+pub fn plan_camera(spec: &CameraSpec, bounds: &ClipBounds, aspect: f32) -> Option<Camera> {
+    Some(match spec {
+        CameraSpec::Gltf { .. } => return None,
+        CameraSpec::LookAt { from, to, up, fov_y_deg, .. } => {
+            Camera::look_at(Vec3::from(*from), Vec3::from(*to), Vec3::from(*up), *fov_y_deg)
         }
-        CameraSpec::Auto { direction, fov_y_deg, margin } => {
+        CameraSpec::Auto { direction, fov_y_deg, margin, .. } => {
             // Camera basis: `d` points from the subject toward the camera.
             let d = Vec3::from(*direction).normalize();
             let up = if d.cross(Vec3::Y).length() < 1e-4 { Vec3::Z } else { Vec3::Y };
@@ -56,14 +59,15 @@ pub fn plan_camera(spec: &CameraSpec, bounds: &ClipBounds, aspect: f32) -> Camer
                 let (x, y, z) = (corner.dot(right), corner.dot(true_up), corner.dot(d));
                 dist = dist.max(z + x.abs() / tan_x).max(z + y.abs() / tan_y);
             }
-            Camera { from: c + d * dist, to: c, up, fov_y_deg: *fov_y_deg }
+            Camera::look_at(c + d * dist, c, up, *fov_y_deg)
         }
-    }
+    })
 }
 
-/// The job's lights; a default sun from the upper front left when none are given.
+/// The job's lights; a default sun from the upper front left when none are given, unless
+/// an environment map lights the scene (then the map is the only light).
 pub fn plan_lights(spec: &RenderSpec) -> Vec<Light> {
-    if spec.lights.is_empty() {
+    if spec.lights.is_empty() && matches!(spec.environment, EnvironmentSpec::Constant(_)) {
         return vec![Light::Sun {
             direction: Vec3::new(0.45, -1.0, -0.55).normalize(),
             irradiance: Vec3::splat(2.6),
@@ -87,8 +91,35 @@ pub fn plan_lights(spec: &RenderSpec) -> Vec<Light> {
                 irradiance: Vec3::from(*irradiance),
                 angular_diameter_deg: *angular_diameter_deg,
             },
+            LightSpec::Sphere { center, radius, radiance } => {
+                Light::Sphere { center: Vec3::from(*center), radius: *radius, radiance: Vec3::from(*radiance) }
+            }
         })
         .collect()
+}
+
+/// The job's environment, with a map read from its EXR file (relative paths against
+/// `base`). Called once per job at load time; each frame's scene gets a cheap clone (the
+/// texels are shared). Errors name the field and the file:
+/// `render.environment.path: cannot read 'sky.exr': ...`.
+pub fn load_environment(spec: &EnvironmentSpec, base: &std::path::Path) -> Result<Environment, String> {
+    match spec {
+        EnvironmentSpec::Constant(c) => Ok(Environment::Constant(Vec3::from(*c))),
+        EnvironmentSpec::Map(m) => {
+            let file = crate::load::resolve(base, &m.path);
+            let cannot = |why: String| format!("render.environment.path: cannot read '{}': {why}", file.display());
+            if !file.is_file() {
+                return Err(cannot("no such file".into()));
+            }
+            let mut map = raytracer::EnvironmentMap::load_exr(&file).map_err(|e| match e {
+                raytracer::RenderError::InvalidEnvironmentMap { reason, .. } => cannot(reason),
+                other => cannot(other.to_string()),
+            })?;
+            map.intensity = m.intensity;
+            map.rotation_deg = m.rotation_deg;
+            Ok(Environment::Map(map))
+        }
+    }
 }
 
 /// The checks' per-face masks of one mesh as renderer channels (`check.intersection`: 1 on
@@ -100,6 +131,74 @@ fn face_channels(masks: Option<&FaceMasks>, faces: usize) -> Vec<FaceChannel> {
         .filter(|(_, v)| v.len() == faces)
         .map(|(name, v)| FaceChannel { name: name.into(), values: v.clone() })
         .collect()
+}
+
+/// Per vertex, the skeleton joint of its heaviest skin influence (`u32::MAX` for a vertex
+/// without influences), for the film's `id.joint` AOV.
+pub fn vertex_joints(mesh: &anim::SkinnedMesh) -> Vec<u32> {
+    (0..mesh.positions.len())
+        .map(|v| mesh.dominant_slot(v).and_then(|s| mesh.joints.get(s)).map_or(u32::MAX, |&j| j as u32))
+        .collect()
+}
+
+/// The rig's glTF textures as renderer textures, indexed like
+/// [`anim::gltf_material::MaterialLibrary::textures`]. Cheap enough for every frame: the
+/// texels were decoded once when the rig was loaded and are shared (`Arc`), not copied.
+/// `None` for a texture the renderer refuses (it cannot happen for images the loader decoded).
+pub fn rig_textures(rig: &Rig) -> Vec<Option<raytracer::Texture>> {
+    use anim::gltf_material::{MagFilter, WrapMode as W};
+    use raytracer::{TextureFilter, WrapMode};
+    let wrap = |w: W| match w {
+        W::Repeat => WrapMode::Repeat,
+        W::ClampToEdge => WrapMode::ClampToEdge,
+        W::MirroredRepeat => WrapMode::MirroredRepeat,
+    };
+    let lib = &rig.materials;
+    lib.textures
+        .iter()
+        .map(|t| {
+            let img = lib.images.get(t.image)?;
+            let filter = match t.sampler.mag_filter {
+                MagFilter::Nearest => TextureFilter::Nearest,
+                MagFilter::Linear => TextureFilter::Linear,
+            };
+            let (ws, wt) = (wrap(t.sampler.wrap_s), wrap(t.sampler.wrap_t));
+            raytracer::Texture::new(img.width, img.height, img.rgba.clone(), ws, wt, filter)
+                .map_err(|e| tracing::warn!("texture of image '{}' not used: {e}", img.name))
+                .ok()
+        })
+        .collect()
+}
+
+/// A 1x1 black texture.
+fn black_texture() -> raytracer::Texture {
+    let (w, f) = (raytracer::WrapMode::Repeat, raytracer::TextureFilter::Linear);
+    raytracer::Texture::new(1, 1, std::sync::Arc::from(vec![0u8; 4]), w, w, f).expect("1x1 RGBA8 is a valid texture")
+}
+
+/// A glTF material as the renderer's [`Material::Pbr`]: factors as they are (the loader
+/// checked their ranges), emission = `emissiveFactor * emissiveStrength`, texture indices
+/// as in [`rig_textures`] (a texture the renderer refused is dropped).
+pub fn rig_material(m: &anim::gltf_material::MeshMaterial, textures: &[Option<raytracer::Texture>]) -> Material {
+    let tex = |t: Option<anim::gltf_material::TextureRef>| {
+        let t = t?;
+        textures.get(t.texture)?.as_ref()?;
+        let texture = u32::try_from(t.texture).ok()?;
+        Some(raytracer::TextureRef { texture, texcoord: u8::try_from(t.tex_coord).ok()? })
+    };
+    let [r, g, b, _alpha] = m.base_color_factor;
+    Material::Pbr(raytracer::PbrMaterial {
+        base_color: Vec3::new(r, g, b),
+        base_color_texture: tex(m.base_color_texture),
+        metallic: m.metallic_factor,
+        roughness: m.roughness_factor,
+        metallic_roughness_texture: tex(m.metallic_roughness_texture),
+        normal_texture: tex(m.normal_texture),
+        normal_scale: m.normal_scale,
+        emission: Vec3::from(m.emissive_factor) * m.emissive_strength,
+        emissive_texture: tex(m.emissive_texture),
+        double_sided: m.double_sided,
+    })
 }
 
 /// The material of mesh `name`: the last override that applies to it, else `own`.
@@ -138,13 +237,20 @@ pub fn build_scene(
     spec: &RenderSpec,
     ground_height: Option<f32>,
     lights: &[Light],
+    environment: &Environment,
     masks: &[FaceMasks],
 ) -> Scene {
     let mut meshes = Vec::with_capacity(rig.meshes.len());
     let mut materials = Vec::with_capacity(rig.meshes.len());
+    let textures = rig_textures(rig);
     for (i, m) in rig.meshes.iter().enumerate() {
         let sk = &eval.skinned[i];
-        let own = Material::Diffuse { albedo: Vec3::from(m.base_color).clamp(Vec3::ZERO, Vec3::ONE) };
+        // The glTF material with its textures; meshes without one (JSON rigs, BVH capsules)
+        // are diffuse in their base colour. An override replaces either entirely.
+        let own = match m.material.and_then(|k| rig.materials.materials.get(k)) {
+            Some(gm) => rig_material(gm, &textures),
+            None => Material::Diffuse { albedo: Vec3::from(m.base_color).clamp(Vec3::ZERO, Vec3::ONE) },
+        };
         materials.push(material_for(&m.name, own, &spec.materials));
         meshes.push(TriangleMesh {
             name: format!("{}#{}", m.name, m.primitive),
@@ -153,6 +259,10 @@ pub fn build_scene(
             indices: m.indices.clone(),
             material: i as u32,
             face_channels: face_channels(masks.get(i), m.indices.len()),
+            vertex_joints: Some(vertex_joints(m)),
+            // Texture coordinates do not change with skinning.
+            uvs: m.texcoords[0].clone(),
+            uvs1: m.texcoords[1].clone(),
             ..Default::default()
         });
     }
@@ -161,14 +271,18 @@ pub fn build_scene(
         (Some(g), None) => g.height.map(|h| GroundPlane { height: h, albedo: Vec3::from(g.albedo) }),
         (None, _) => None,
     };
-    Scene {
+    let mut scene = Scene {
         meshes,
         materials,
         lights: lights.to_vec(),
         ground,
-        environment: Environment::Constant(Vec3::from(spec.environment)),
+        environment: environment.clone(),
         ..Default::default()
-    }
+    };
+    // Unusable textures (none in practice) become 1x1 black ones so indices stay valid;
+    // `rig_material` already dropped every reference to them.
+    scene.textures = textures.into_iter().map(|t| t.unwrap_or_else(black_texture)).collect();
+    scene
 }
 
 #[cfg(test)]
@@ -195,10 +309,58 @@ mod tests {
     }
 
     #[test]
+    fn the_default_sun_is_added_only_without_lights_or_a_map() {
+        let mut spec = RenderSpec::default();
+        assert!(matches!(plan_lights(&spec)[..], [Light::Sun { .. }]));
+        spec.environment = EnvironmentSpec::Map(crate::spec::EnvironmentMapSpec {
+            kind: Default::default(),
+            path: "sky.exr".into(),
+            intensity: 1.0,
+            rotation_deg: 0.0,
+        });
+        assert!(plan_lights(&spec).is_empty());
+        spec.lights = vec![LightSpec::Sphere { center: [0.0, 2.0, 0.0], radius: 0.5, radiance: [1.0; 3] }];
+        let lights = plan_lights(&spec);
+        assert_eq!(lights, [Light::Sphere { center: Vec3::new(0.0, 2.0, 0.0), radius: 0.5, radiance: Vec3::ONE }]);
+    }
+
+    #[test]
+    fn gltf_materials_map_to_pbr_with_their_textures() {
+        use anim::gltf_material::{MeshMaterial, TextureRef};
+        let t = |texture, tex_coord| Some(TextureRef { texture, tex_coord });
+        let m = MeshMaterial {
+            base_color_factor: [0.5, 0.25, 1.0, 0.3],
+            base_color_texture: t(0, 0),
+            metallic_factor: 0.1,
+            roughness_factor: 0.7,
+            normal_texture: t(1, 1),
+            normal_scale: 0.5,
+            emissive_factor: [1.0, 0.5, 0.0],
+            emissive_strength: 4.0,
+            emissive_texture: t(2, 0),
+            double_sided: true,
+            ..Default::default()
+        };
+        // Texture 1 is usable, 0 exists only as a refused one, 2 does not exist: dropped.
+        let textures = vec![None, Some(black_texture())];
+        let Material::Pbr(p) = rig_material(&m, &textures) else { panic!("not pbr") };
+        assert_eq!(p.base_color, Vec3::new(0.5, 0.25, 1.0));
+        assert_eq!((p.metallic, p.roughness, p.normal_scale), (0.1, 0.7, 0.5));
+        assert_eq!(p.emission, Vec3::new(4.0, 2.0, 0.0));
+        assert!(p.double_sided);
+        assert_eq!(p.base_color_texture, None);
+        assert_eq!(p.normal_texture, Some(raytracer::TextureRef { texture: 1, texcoord: 1 }));
+        assert_eq!(p.emissive_texture, None);
+        // Overrides still replace the whole material.
+        let over = [MaterialSpec::Diffuse { mesh: None, albedo: [0.1, 0.2, 0.3] }];
+        assert_eq!(material_for("a", Material::Pbr(p), &over), Material::Diffuse { albedo: Vec3::new(0.1, 0.2, 0.3) });
+    }
+
+    #[test]
     fn auto_camera_fits_the_box_in_the_frustum() {
         let b = ClipBounds { min: Vec3::new(-1.0, 0.0, -1.0), max: Vec3::new(1.0, 2.0, 1.0) };
-        let spec = CameraSpec::Auto { direction: [0.0, 0.0, 1.0], fov_y_deg: 60.0, margin: 1.0 };
-        let cam = plan_camera(&spec, &b, 2.0);
+        let spec = CameraSpec::Auto { direction: [0.0, 0.0, 1.0], fov_y_deg: 60.0, margin: 1.0, depth_of_field: None };
+        let cam = plan_camera(&spec, &b, 2.0).unwrap();
         assert_eq!(cam.to, Vec3::new(0.0, 1.0, 0.0));
         // The box's front face (z = 1, half height 1) fills the 60-degree view exactly:
         // distance 1 + 1 / tan(30 degrees); the width (aspect 2) is not the limit.
@@ -218,7 +380,8 @@ mod tests {
             assert!((rel.x / depth).abs() <= 2.0 * 30f32.to_radians().tan() + 1e-5);
         }
         // Straight down: up falls back to +Z.
-        let cam = plan_camera(&CameraSpec::Auto { direction: [0.0, 1.0, 0.0], fov_y_deg: 40.0, margin: 1.0 }, &b, 1.0);
+        let spec = CameraSpec::Auto { direction: [0.0, 1.0, 0.0], fov_y_deg: 40.0, margin: 1.0, depth_of_field: None };
+        let cam = plan_camera(&spec, &b, 1.0).unwrap();
         assert_eq!(cam.up, Vec3::Z);
     }
 }

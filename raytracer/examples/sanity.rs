@@ -69,7 +69,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         environment: Environment::Constant(Vec3::new(0.2, 0.3, 0.5)),
         ..Default::default()
     };
-    let camera = Camera { from: Vec3::new(0.0, 1.5, 5.0), to: Vec3::new(0.0, 0.8, 0.0), up: Vec3::Y, fov_y_deg: 40.0 };
+    let camera = Camera::look_at(Vec3::new(0.0, 1.5, 5.0), Vec3::new(0.0, 0.8, 0.0), Vec3::Y, 40.0);
     let settings = RenderSettings { width: 320, height: 240, spp, max_depth: 6, seed: 1, frame: 0 };
 
     let t = Instant::now();

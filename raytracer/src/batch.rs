@@ -43,7 +43,9 @@ impl SceneAccel {
 
     fn closest_hits_block(&self, rays: &[[f32; 6]]) -> Vec<f32> {
         let mut out = vec![f32::INFINITY; rays.len()];
-        let Some(bvh) = self.wide() else { return out };
+        if self.triangle_count() == 0 {
+            return out;
+        }
         let order = coherent_order(rays);
         // Gather the rays in sorted order first: reading them by index inside the traversal
         // loop would add a dependent cache miss per ray (measured: it ate the whole gain).
@@ -54,7 +56,7 @@ impl SceneAccel {
                 chunk.iter().map(|r| {
                     let o = Vec3A::new(r[0], r[1], r[2]);
                     let ray = Ray::new(o, Vec3A::new(r[3], r[4], r[5]), 0.0, f32::INFINITY);
-                    bvh.closest(&ray).map_or(f32::INFINITY, |(t, _)| t)
+                    self.intersect(ray).map_or(f32::INFINITY, |h| h.t)
                 })
             })
             .collect();

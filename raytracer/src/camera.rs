@@ -1,4 +1,4 @@
-//! Pinhole camera ray generation.
+//! Camera ray generation: a pinhole, or a thin lens for depth of field.
 //!
 //! The camera frame is built from `from`, `to` and `up` like `gluLookAt` (pbrt-v4 §3.10.5
 //! `LookAt`): `forward = normalize(to - from)`, `right = normalize(forward x up)`,
@@ -15,10 +15,31 @@
 //!
 //! with `aspect = width / height`, and the ray direction is `normalize(d)`. `fov_y_deg` is
 //! therefore the full vertical field of view.
+//!
+//! # Thin lens
+//!
+//! With a [`DepthOfField`](crate::DepthOfField) the camera is pbrt-v4's thin-lens
+//! `PerspectiveCamera` (§5.2.3): the pinhole ray `from + t d` is followed to the plane of
+//! focus, `t_f = focus_distance / (d . forward)`, giving the point `p_f` that every ray of
+//! this raster position passes through; the ray then starts at a point of the lens disk,
+//! `from + r (l.x right + l.y up')` with `l` a concentric-disk sample of the unit disk
+//! (Shirley & Chiu 1997, `warp::concentric_disk`) and `r = aperture_radius`, and points at
+//! `p_f`. Points on the plane of focus are therefore sharp. A point at depth `z` (along
+//! `forward`) is seen through a disk of pinhole directions of radius
+//! `r |1/z - 1/focus_distance|` on the image plane at distance 1, so its circle of
+//! confusion has the diameter, in pixels,
+//!
+//! ```text
+//! c = 2 r |1/z - 1/z_f| * height / (2 tan(fov_y / 2))
+//! ```
+//!
+//! (the thin-lens formula `c = A |z - z_f| / z * f / (z_f - f)` in the limit of a focal
+//! length `f` small against `z_f`, with `A = 2r` and the sensor scaled to the image plane).
+//! An aperture radius of exactly 0 takes the pinhole path, bit for bit.
 
 use glam::{Vec2, Vec3};
 
-use crate::{Camera, RenderError};
+use crate::{Camera, RenderError, warp::concentric_disk};
 
 /// A camera prepared for one image size.
 #[derive(Debug, Clone, Copy)]
@@ -30,6 +51,9 @@ pub(crate) struct CameraRays {
     /// `up' * tan(fov_y / 2)`.
     up: Vec3,
     inv_size: Vec2,
+    /// `(aperture radius * unit right, aperture radius * unit up', focus distance)` when the
+    /// aperture is not zero.
+    lens: Option<(Vec3, Vec3, f32)>,
 }
 
 impl CameraRays {
@@ -52,6 +76,24 @@ impl CameraRays {
             return Err(RenderError::scene("camera `up` is zero or parallel to the view direction"));
         }
         let true_up = right.cross(forward);
+        let lens = match camera.depth_of_field {
+            None => None,
+            Some(dof) => {
+                let r = dof.aperture_radius;
+                if !(r.is_finite() && r >= 0.0) {
+                    return Err(RenderError::scene(format!(
+                        "camera depth_of_field.aperture_radius must be finite and >= 0, got {r}"
+                    )));
+                }
+                let f = dof.focus_distance;
+                if !(f.is_finite() && f > 0.0) {
+                    return Err(RenderError::scene(format!(
+                        "camera depth_of_field.focus_distance must be finite and > 0, got {f}"
+                    )));
+                }
+                (r > 0.0).then_some((right * r, true_up * r, f))
+            }
+        };
         let tan_half = (camera.fov_y_deg.to_radians() * 0.5).tan();
         let aspect = width as f32 / height as f32;
         Ok(Self {
@@ -60,20 +102,33 @@ impl CameraRays {
             right: right * (tan_half * aspect),
             up: true_up * tan_half,
             inv_size: Vec2::new(1.0 / width as f32, 1.0 / height as f32),
+            lens,
         })
     }
 
-    /// The pinhole position.
+    /// The pinhole position (the centre of the lens).
     pub(crate) fn origin(&self) -> Vec3 {
         self.origin
     }
 
-    /// Unit direction of the ray through raster position `raster` (pixel `(x, y)` covers
-    /// `[x, x + 1) x [y, y + 1)`).
+    /// Unit direction of the pinhole ray (the ray through the lens centre) through raster
+    /// position `raster` (pixel `(x, y)` covers `[x, x + 1) x [y, y + 1)`).
     pub(crate) fn direction(&self, raster: Vec2) -> Vec3 {
         let ndc_x = 2.0 * raster.x * self.inv_size.x - 1.0;
         let ndc_y = 1.0 - 2.0 * raster.y * self.inv_size.y;
         (self.forward + ndc_x * self.right + ndc_y * self.up).normalize()
+    }
+
+    /// The camera ray (origin, unit direction) through `raster` for the lens sample `u` in
+    /// `[0, 1)^2` (ignored by a pinhole).
+    pub(crate) fn ray(&self, raster: Vec2, u: Vec2) -> (Vec3, Vec3) {
+        let d = self.direction(raster);
+        let Some((lens_x, lens_y, focus)) = self.lens else { return (self.origin, d) };
+        // pbrt-v4 §5.2.3: the point on the plane of focus, then aim at it from the lens.
+        let p_focus = self.origin + d * (focus / d.dot(self.forward));
+        let l = concentric_disk(u);
+        let o = self.origin + l.x * lens_x + l.y * lens_y;
+        (o, (p_focus - o).normalize())
     }
 }
 
@@ -82,7 +137,7 @@ mod tests {
     use super::*;
 
     fn camera() -> Camera {
-        Camera { from: Vec3::new(0.0, 0.0, 5.0), to: Vec3::ZERO, up: Vec3::Y, fov_y_deg: 90.0 }
+        Camera::look_at(Vec3::new(0.0, 0.0, 5.0), Vec3::ZERO, Vec3::Y, 90.0)
     }
 
     #[test]
@@ -109,6 +164,56 @@ mod tests {
         ];
         for cam in bad {
             assert!(CameraRays::new(&cam, 4, 4).is_err(), "{cam:?}");
+        }
+    }
+
+    fn lens(aperture_radius: f32, focus_distance: f32) -> Camera {
+        Camera { depth_of_field: Some(crate::DepthOfField { aperture_radius, focus_distance }), ..camera() }
+    }
+
+    #[test]
+    fn thin_lens_rays_meet_on_the_plane_of_focus() {
+        // Camera at z = 5 looking down -z, focus 3: the plane z = 2.
+        let c = CameraRays::new(&lens(0.25, 3.0), 200, 100).unwrap();
+        let raster = Vec2::new(37.3, 80.9);
+        let pinhole_dir = c.direction(raster);
+        let target = c.origin() + pinhole_dir * (3.0 / pinhole_dir.dot(Vec3::NEG_Z));
+        let mut spread: f32 = 0.0;
+        for u in [Vec2::new(0.1, 0.2), Vec2::new(0.9, 0.5), Vec2::new(0.5, 0.5), Vec2::new(0.0, 0.99)] {
+            let (o, d) = c.ray(raster, u);
+            assert!((d.length() - 1.0).abs() < 1e-6);
+            // The origin is on the lens disk: in the plane z = 5, within the radius.
+            assert!((o.z - 5.0).abs() < 1e-6 && (o - c.origin()).length() <= 0.25 + 1e-6, "{o}");
+            spread = spread.max((o - c.origin()).length());
+            let hit = o + d * ((2.0 - o.z) / d.z);
+            assert!((hit - target).length() < 1e-5, "{hit} vs {target}");
+        }
+        assert!(spread > 0.2, "lens samples should reach the rim, got {spread}");
+        // The centre of the lens sample square is the centre of the lens: the pinhole ray.
+        let (o, d) = c.ray(raster, Vec2::splat(0.5));
+        assert_eq!(o, c.origin());
+        assert!((d - pinhole_dir).length() < 1e-6);
+    }
+
+    #[test]
+    fn zero_aperture_takes_the_pinhole_path() {
+        let pin = CameraRays::new(&camera(), 30, 20).unwrap();
+        let zero = CameraRays::new(&lens(0.0, 1.0), 30, 20).unwrap();
+        let raster = Vec2::new(3.25, 17.5);
+        assert_eq!(zero.ray(raster, Vec2::new(0.9, 0.1)), (pin.origin(), pin.direction(raster)));
+        assert_eq!(pin.ray(raster, Vec2::new(0.9, 0.1)), (pin.origin(), pin.direction(raster)));
+    }
+
+    #[test]
+    fn bad_depth_of_field_names_the_field() {
+        for (cam, field) in [
+            (lens(-0.1, 1.0), "aperture_radius"),
+            (lens(f32::NAN, 1.0), "aperture_radius"),
+            (lens(0.1, 0.0), "focus_distance"),
+            (lens(0.1, f32::INFINITY), "focus_distance"),
+        ] {
+            let err = CameraRays::new(&cam, 4, 4).unwrap_err().to_string();
+            assert!(err.contains(field), "{err}");
         }
     }
 }

@@ -56,6 +56,16 @@ pub enum RenderError {
         reason: String,
     },
 
+    /// An environment map that cannot be used: the file cannot be read or decoded, it has no
+    /// R, G, B channels, a texel is negative or not finite, or its intensity/rotation is bad.
+    #[error("invalid environment map '{file}': {reason}")]
+    InvalidEnvironmentMap {
+        /// The EXR file (or `texels` for a map built in memory).
+        file: String,
+        /// What is wrong, e.g. "pixel (3, 0) (x, y from the top left) has G = NaN; ...".
+        reason: String,
+    },
+
     /// The [`SceneAccel`](crate::SceneAccel) passed to [`render`](crate::render()) was not built
     /// from a scene compatible with the one rendered (it references a material that does not
     /// exist).

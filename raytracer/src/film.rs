@@ -33,6 +33,10 @@ pub struct Film {
     /// Index into `Scene::meshes` of the mesh hit by the centre ray; `u32::MAX` on a miss, the
     /// ground or a light.
     pub mesh_id: Vec<u32>,
+    /// Skeleton joint index at the centre hit: the joint of the hit triangle's vertex with the
+    /// largest barycentric weight ([`crate::TriangleMesh::vertex_joints`]); `u32::MAX` on a
+    /// miss, the ground, a light or a mesh without joint ids.
+    pub joint_id: Vec<u32>,
     /// Per-triangle channels of the meshes ([`crate::FaceChannel`]), sampled at the
     /// pixel-centre hit: one entry per channel name found in any mesh, in order of first
     /// appearance (mesh order, then channel order). A pixel whose centre ray misses, hits
@@ -82,6 +86,7 @@ impl Film {
             normal: vec![[0.0; 3]; n],
             albedo: vec![[0.0; 3]; n],
             mesh_id: vec![u32::MAX; n],
+            joint_id: vec![u32::MAX; n],
             face_channels: Vec::new(),
             stats: RenderStats::default(),
         }
@@ -106,6 +111,7 @@ impl Film {
             ("normal", self.normal.len()),
             ("albedo", self.albedo.len()),
             ("mesh_id", self.mesh_id.len()),
+            ("joint_id", self.joint_id.len()),
         ];
         if n == 0 {
             return Err(crate::RenderError::InvalidFilm { reason: "film has no pixels".into() });

@@ -3,18 +3,29 @@
 //! The estimator is pbrt-v4's `PathIntegrator` (§13.4) reduced to Lambertian surfaces:
 //!
 //! * At every surface vertex each light gets one next-event-estimation (NEE) sample with a
-//!   shadow ray: rect lights by uniform area sampling converted to solid angle, point lights
-//!   and a zero-diameter sun along their single direction, a finite sun uniformly over its
-//!   cone.
+//!   shadow ray: rect lights by uniform area sampling converted to solid angle, sphere lights
+//!   uniformly in the cone they subtend (`sphere`), point lights and a zero-diameter sun
+//!   along their single direction, a finite sun uniformly over its cone.
 //! * The path continues along a cosine-weighted BSDF sample. If that ray reaches the front of
-//!   a rect light, its emission is added too, so each rect light is estimated by two
+//!   a rect or sphere light, its emission is added too, so each such light is estimated by two
 //!   strategies, combined with Veach's power heuristic (Veach 1997, §9.2; one sample per
 //!   strategy per light: `w_nee = p_l^2 / (p_l^2 + p_b^2)` and `w_bsdf = p_b^2 / (p_b^2 +
 //!   p_l^2)`, where `p_l` is that light's own solid-angle density — no light-selection
 //!   probability enters because every light is sampled). Delta lights and the sun are NEE
-//!   only; the constant environment is BSDF only (weight one).
-//! * Camera rays see rect lights (front side: radiance; back side: black) and the
-//!   environment with weight one.
+//!   only; the constant environment is BSDF only (weight one), which keeps the white furnace
+//!   exact.
+//! * An environment map gets one NEE sample per vertex, importance-sampled by luminance
+//!   (`envmap`; its shadow ray must escape), and a BSDF ray that escapes adds the map's
+//!   radiance with the power heuristic against the map's density in that direction — the
+//!   very density NEE samples with (same texel lookup, same piecewise-constant table).
+//! * Emissive mesh triangles (`Material::Pbr` with emission) are lights too: one NEE sample
+//!   per vertex picks a triangle by power and a uniform point on it (`emitters`), and a BSDF
+//!   ray that hits an emissive triangle adds its emission weighted by the power heuristic
+//!   against that sample's density (light-selection probability included, since only one
+//!   triangle is sampled). Camera rays see emission with weight one. [`RectStrategy`]
+//!   switches these two strategies like the rect-light ones.
+//! * Camera rays see rect and sphere lights (front side: radiance; back side or inside:
+//!   black) and the environment with weight one.
 //! * `max_depth` counts path segments (Mitsuba semantics, see
 //!   [`RenderSettings::max_depth`](crate::RenderSettings::max_depth)): emission reached by
 //!   segment `k` (camera ray = segment 1, NEE shadow rays included) is added only when
@@ -35,8 +46,9 @@ use crate::{
     warp::power_heuristic,
 };
 
-/// Which strategies estimate rect-light emission. `Mis` is what renders use; the others
-/// exist so tests can check that both strategies agree with MIS.
+/// Which strategies estimate the emission of lights that both NEE and BSDF rays reach (rect
+/// and sphere lights, emissive triangles, an environment map). `Mis` is what renders use;
+/// the others exist so tests can check that both strategies agree with MIS.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum RectStrategy {
     /// NEE and BSDF sampling, power-heuristic weights.
@@ -91,9 +103,15 @@ pub(crate) fn trace_path(
 
         let surface = match hit {
             None => {
-                // Escaped: constant environment, reachable only by BSDF sampling (weight 1).
+                // Escaped: a constant environment is reached by BSDF sampling only (weight 1); a
+                // map is NEE-sampled too, so weigh against its density in this direction.
                 if emission_counts {
-                    l += beta * tracer.environment;
+                    let w = match (tracer.environment.sampled(), prev_bsdf_pdf, strategy) {
+                        (None, ..) | (_, None, _) | (_, Some(_), RectStrategy::BsdfOnly) => 1.0,
+                        (Some(_), Some(_), RectStrategy::NeeOnly) => 0.0,
+                        (Some(map), Some(pb), RectStrategy::Mis) => power_heuristic(pb, map.pdf(wo_dir)),
+                    };
+                    l += beta * w * tracer.environment.radiance(wo_dir);
                 }
                 break;
             }
@@ -104,7 +122,9 @@ pub(crate) fn trace_path(
                         (None, _) => 1.0,
                         (Some(_), RectStrategy::BsdfOnly) => 1.0,
                         (Some(_), RectStrategy::NeeOnly) => 0.0,
-                        (Some(pb), RectStrategy::Mis) => power_heuristic(pb, light.pdf(wo_dir, t)),
+                        (Some(pb), RectStrategy::Mis) => {
+                            power_heuristic(pb, light.pdf(Vec3::from(ray.origin), wo_dir, t))
+                        }
                     };
                     l += beta * w * light.radiance();
                 }
@@ -112,6 +132,19 @@ pub(crate) fn trace_path(
             }
             Some(Hit::Surface(s)) => s,
         };
+        // An emissive mesh triangle: NEE samples it too (see `emitters`), so a BSDF-sampled
+        // ray's emission is MIS-weighted against the exact density NEE would have used.
+        if surface.emission != Vec3::ZERO && emission_counts {
+            let w = match (prev_bsdf_pdf, strategy, surface.slot) {
+                (None, ..) | (Some(_), RectStrategy::BsdfOnly, _) => 1.0,
+                (Some(_), RectStrategy::NeeOnly, _) => 0.0,
+                (Some(pb), RectStrategy::Mis, Some(slot)) => {
+                    power_heuristic(pb, tracer.emitters.pdf(slot, wo_dir, surface.t, surface.ng))
+                }
+                (Some(_), RectStrategy::Mis, None) => 1.0,
+            };
+            l += beta * w * surface.emission;
+        }
         if depth >= max_depth {
             break; // Any further segment would exceed max_depth.
         }
@@ -122,8 +155,8 @@ pub(crate) fn trace_path(
         // so the sample layout does not depend on what was hit.
         for (index, light) in tracer.lights.iter().enumerate() {
             let u = sampler.next_2d();
-            let is_rect = light.is_rect();
-            if is_rect && strategy == RectStrategy::BsdfOnly {
+            let has_surface = light.has_surface();
+            if has_surface && strategy == RectStrategy::BsdfOnly {
                 continue;
             }
             let Some(ls) = light.sample(surface.p, u) else {
@@ -141,10 +174,51 @@ pub(crate) fn trace_path(
                 _ => 1.0,
             };
             let origin = spawn_origin(&surface, ls.wi);
-            let skip = is_rect.then_some(index);
+            let skip = has_surface.then_some(index);
             rays += 1;
             if tracer.unoccluded(origin, ls.wi, ls.dist, skip) {
                 l += w * contrib;
+            }
+        }
+
+        // One NEE sample for the emissive triangles; its two dimensions are drawn whenever the
+        // scene has any, so the layout depends on the scene only, not on the path.
+        if !tracer.emitters.is_empty() {
+            let u = sampler.next_2d();
+            if strategy != RectStrategy::BsdfOnly
+                && let Some(es) = tracer.emitters.sample(surface.p, u)
+                && let Some((f_cos, pb)) = bsdf.eval(es.wi)
+            {
+                let contrib = beta * f_cos * es.li_over_pdf;
+                if contrib != Vec3::ZERO {
+                    let w = if strategy == RectStrategy::Mis { power_heuristic(es.pdf, pb) } else { 1.0 };
+                    rays += 1;
+                    if tracer.unoccluded(spawn_origin(&surface, es.wi), es.wi, es.dist, None) {
+                        l += w * contrib;
+                    }
+                }
+            }
+        }
+
+        // One NEE sample toward an environment map; its two dimensions are drawn whenever the
+        // scene has a map, so the layout depends on the scene only.
+        if let Some(map) = tracer.environment.sampled() {
+            let u = sampler.next_2d();
+            if strategy != RectStrategy::BsdfOnly
+                && let Some(ls) = map.sample(u)
+                && let Some((f_cos, pb)) = bsdf.eval(ls.wi)
+            {
+                let contrib = beta * f_cos * ls.li_over_pdf;
+                if contrib != Vec3::ZERO {
+                    let w = match (ls.mis_pdf, strategy) {
+                        (Some(pl), RectStrategy::Mis) => power_heuristic(pl, pb),
+                        _ => 1.0,
+                    };
+                    rays += 1;
+                    if tracer.unoccluded(spawn_origin(&surface, ls.wi), ls.wi, ls.dist, None) {
+                        l += w * contrib;
+                    }
+                }
             }
         }
 
@@ -178,12 +252,20 @@ pub(crate) struct PrimaryHit {
     pub(crate) mesh_id: u32,
     /// BVH slot of the triangle hit, for the face channels; `None` off the meshes.
     pub(crate) slot: Option<u32>,
+    /// Skeleton joint at the hit (`u32::MAX` off the meshes or without joint ids).
+    pub(crate) joint_id: u32,
 }
 
 impl PrimaryHit {
     /// What a pixel whose centre ray escapes stores.
-    pub(crate) const MISS: Self =
-        Self { depth: f32::INFINITY, normal: Vec3::ZERO, albedo: Vec3::ZERO, mesh_id: u32::MAX, slot: None };
+    pub(crate) const MISS: Self = Self {
+        depth: f32::INFINITY,
+        normal: Vec3::ZERO,
+        albedo: Vec3::ZERO,
+        mesh_id: u32::MAX,
+        slot: None,
+        joint_id: u32::MAX,
+    };
 }
 
 /// Traces the ray through the centre of `(x, y)` and reports the first hit.
@@ -197,15 +279,17 @@ pub(crate) fn primary_hit(tracer: &SceneTracer<'_>, camera: &CameraRays, x: u32,
             albedo: albedo(&s.material),
             mesh_id: s.mesh.unwrap_or(u32::MAX),
             slot: s.slot,
+            joint_id: s.joint,
         },
         Some(Hit::Light { t, index, front }) => {
-            let n = tracer.lights[index].normal();
+            let n = tracer.lights[index].normal_at(camera.origin() + t * dir);
             PrimaryHit {
                 depth: t,
                 normal: if front { n } else { -n },
                 albedo: Vec3::ZERO,
                 mesh_id: u32::MAX,
                 slot: None,
+                joint_id: u32::MAX,
             }
         }
     }

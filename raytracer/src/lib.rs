@@ -12,13 +12,23 @@
 //! included), independent of the rayon thread count.
 //!
 //! Module map (one concept per file, pbrt-v4 style): `scene` (input types), `accel` (BVH),
+//! `bvh_update` (static and dynamic BVH layers, refit or rebuild per frame via
+//! [`SceneAccel::update`]),
 //! `camera`, `sampler`, `warp` (sample warping, MIS heuristic), `geometry` (frames, ray
-//! offsets), `material` (BSDF), `light` (light sampling), `tracer` (scene ray queries),
+//! offsets), `material` (BSDF, texture resolution, normal maps), `texture` (RGBA8 textures,
+//! glTF samplers, sRGB), `light` (light sampling), `sphere` (sphere lights),
+//! `envmap` (equirectangular environment maps), `distribution` (piecewise-constant sampling),
+//! `emitters` (emissive triangles as lights),
+//! `tracer` (scene ray queries),
 //! `integrator` (path tracing), `render` (tiles, film assembly), `film`, `output` (EXR, PNG).
 
 pub mod accel;
 mod batch;
+pub mod bvh_update;
 mod camera;
+mod distribution;
+mod emitters;
+pub mod envmap;
 pub mod error;
 pub mod film;
 mod geometry;
@@ -31,6 +41,8 @@ pub mod render;
 mod sampler;
 pub mod scene;
 pub mod settings;
+mod sphere;
+pub mod texture;
 mod tracer;
 mod warp;
 mod wide_bvh;
@@ -40,6 +52,8 @@ mod wide_traverse;
 pub mod shapes;
 
 pub use accel::SceneAccel;
+pub use bvh_update::{BvhUpdate, DynamicUpdate, StaticUpdate, UpdateHint, UpdateMode};
+pub use envmap::EnvironmentMap;
 pub use error::RenderError;
 pub use film::{Film, FilmChannel, RenderStats};
 pub use glam;
@@ -47,6 +61,10 @@ pub use output::{
     exr::{Compression, ExrOptions, PixelType, write_exr},
     png::{PreviewOptions, write_png_preview},
 };
-pub use render::render;
+pub use render::{SceneSlice, render, render_motion};
 pub use scene::*;
 pub use settings::RenderSettings;
+pub use texture::{ColorSpace, Texture, TextureFilter, WrapMode};
+
+#[cfg(test)]
+mod light_render_tests;

@@ -1,18 +1,20 @@
-//! Light sources prepared for sampling: next-event estimation and, for rect lights, ray
-//! intersection and the density needed for multiple importance sampling.
+//! Light sources prepared for sampling: next-event estimation and, for the lights with a
+//! surface (rect and sphere lights), ray intersection and the density needed for multiple
+//! importance sampling.
 //!
 //! Densities are per unit solid angle at the receiving point (pbrt-v4 §12.2). Point and
 //! (zero-diameter) sun lights are delta lights: they can only be reached by next-event
 //! estimation and need no MIS. A sun with a finite disk is sampled uniformly over its cone;
 //! BSDF-sampled rays never "see" the sun (escaped rays only pick up the environment), so the
 //! sun's contribution comes entirely from next-event estimation, which is unbiased on its own.
+//! Sphere lights are sampled by the cone they subtend (see `sphere`).
 
 use std::f32::consts::PI;
 
 use glam::{Vec2, Vec3};
 use obvhs::ray::Ray;
 
-use crate::{Light, RenderError, geometry::Frame, warp::uniform_cone};
+use crate::{Light, RenderError, geometry::Frame, sphere::SphereShape, warp::uniform_cone};
 
 /// A [`Light`] with the quantities sampling needs precomputed.
 #[derive(Debug, Clone, Copy)]
@@ -41,6 +43,10 @@ pub(crate) enum PreparedLight {
         one_minus_cos_max: f32,
         /// Radiance of the disk, or irradiance for a delta sun.
         emission: Vec3,
+    },
+    Sphere {
+        shape: SphereShape,
+        radiance: Vec3,
     },
 }
 
@@ -119,6 +125,17 @@ fn prepare(light: &Light, index: usize) -> Result<PreparedLight, RenderError> {
             let one_minus_cos_max = if sin2 > 0.0 { one_minus_cos_max } else { 0.0 };
             Ok(PreparedLight::Sun { frame: Frame::from_normal(to_sun), one_minus_cos_max, emission })
         }
+        Light::Sphere { center, radius, radiance } => {
+            check_emission("radiance", radiance)?;
+            if !center.is_finite() {
+                return Err(bad(format!("sphere light center is not finite: {center}")));
+            }
+            // r^2 must stay a normal float for the cone and area densities.
+            if !(radius.is_finite() && radius > 1e-18 && radius < 1e18) {
+                return Err(bad(format!("sphere light radius must be > 0 and finite, got {radius}")));
+            }
+            Ok(PreparedLight::Sphere { shape: SphereShape { center, radius }, radiance })
+        }
     }
 }
 
@@ -166,12 +183,22 @@ impl PreparedLight {
                 let inv_pdf = 2.0 * PI * one_minus_cos_max;
                 Some(LightSample { wi, dist: f32::INFINITY, li_over_pdf: emission * inv_pdf, mis_pdf: None })
             }
+            PreparedLight::Sphere { shape, radiance } => {
+                let sp = shape.sample(p, u)?;
+                if !sp.front {
+                    return None; // The inside (back) of the surface: black.
+                }
+                Some(LightSample { wi: sp.wi, dist: sp.dist, li_over_pdf: radiance / sp.pdf, mis_pdf: Some(sp.pdf) })
+            }
         }
     }
 
-    /// Intersection of `ray` with a rect light: `(t, hit the emitting side)`. Other lights
-    /// have no surface and never intersect.
+    /// Intersection of `ray` with a rect or sphere light: `(t, hit the emitting side)`.
+    /// Other lights have no surface and never intersect.
     pub(crate) fn intersect(&self, ray: &Ray) -> Option<(f32, bool)> {
+        if let PreparedLight::Sphere { shape, .. } = self {
+            return shape.intersect(ray);
+        }
         let PreparedLight::Rect { corner, u, v, uxv, inv_uxv2, n, .. } = *self else {
             return None;
         };
@@ -193,35 +220,39 @@ impl PreparedLight {
         if (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&r) { Some((t, denom < 0.0)) } else { None }
     }
 
-    /// Solid-angle density with which [`PreparedLight::sample`] would pick the point at
-    /// distance `t` along unit `wi` on this rect (see the conversion in `sample`).
-    pub(crate) fn pdf(&self, wi: Vec3, t: f32) -> f32 {
+    /// Solid-angle density with which [`PreparedLight::sample`] from `origin` would pick
+    /// the point at distance `t` along unit `wi` on this rect or sphere (see `sample`).
+    pub(crate) fn pdf(&self, origin: Vec3, wi: Vec3, t: f32) -> f32 {
         match *self {
             PreparedLight::Rect { n, area, .. } => {
                 let cos_l = (-wi.dot(n)).abs();
                 if cos_l == 0.0 { 0.0 } else { t * t / (cos_l * area) }
             }
+            PreparedLight::Sphere { shape, .. } => shape.pdf(origin, wi, t),
             _ => 0.0,
         }
     }
 
-    /// True for rect lights, the only lights with a surface (and MIS).
-    pub(crate) fn is_rect(&self) -> bool {
-        matches!(self, PreparedLight::Rect { .. })
+    /// True for rect and sphere lights, the lights with a surface: rays can hit them, so they
+    /// are estimated with MIS and block shadow rays toward other lights.
+    pub(crate) fn has_surface(&self) -> bool {
+        matches!(self, PreparedLight::Rect { .. } | PreparedLight::Sphere { .. })
     }
 
-    /// Emitted radiance of a rect's emitting side.
+    /// Emitted radiance of the emitting side of a rect or sphere.
     pub(crate) fn radiance(&self) -> Vec3 {
         match *self {
-            PreparedLight::Rect { radiance, .. } => radiance,
+            PreparedLight::Rect { radiance, .. } | PreparedLight::Sphere { radiance, .. } => radiance,
             _ => Vec3::ZERO,
         }
     }
 
-    /// Unit emitting normal of a rect (zero for other lights).
-    pub(crate) fn normal(&self) -> Vec3 {
+    /// Unit emitting normal of a rect, or the outward normal of a sphere at its surface point
+    /// `p` (zero for other lights).
+    pub(crate) fn normal_at(&self, p: Vec3) -> Vec3 {
         match *self {
             PreparedLight::Rect { n, .. } => n,
+            PreparedLight::Sphere { shape, .. } => (p - shape.center).normalize_or_zero(),
             _ => Vec3::ZERO,
         }
     }
@@ -246,13 +277,13 @@ mod tests {
     #[test]
     fn rect_sample_density_matches_pdf_and_intersection() {
         let light = rect();
-        assert!((light.normal() - Vec3::NEG_Y).length() < 1e-6);
+        assert!((light.normal_at(Vec3::ZERO) - Vec3::NEG_Y).length() < 1e-6);
         let p = Vec3::new(0.3, 0.0, 0.2);
         let s = light.sample(p, Vec2::new(0.25, 0.75)).unwrap();
         let (t, front) = light.intersect(&make_ray(p, s.wi, f32::INFINITY)).unwrap();
         assert!(front);
         assert!((t - s.dist).abs() < 1e-5);
-        let pdf = light.pdf(s.wi, t);
+        let pdf = light.pdf(p, s.wi, t);
         assert!((pdf - s.mis_pdf.unwrap()).abs() < 1e-4 * pdf);
         // From above, the back side is hit and nothing is sampled.
         let above = Vec3::new(0.0, 2.0, 0.0);
@@ -285,10 +316,54 @@ mod tests {
             Light::Point { position: Vec3::ZERO, intensity: Vec3::new(-1.0, 0.0, 0.0) },
             Light::Sun { direction: Vec3::ZERO, irradiance: Vec3::ONE, angular_diameter_deg: 0.5 },
             Light::Sun { direction: Vec3::Y, irradiance: Vec3::ONE, angular_diameter_deg: f32::NAN },
+            Light::Sphere { center: Vec3::ZERO, radius: 0.0, radiance: Vec3::ONE },
+            Light::Sphere { center: Vec3::INFINITY, radius: 1.0, radiance: Vec3::ONE },
+            Light::Sphere { center: Vec3::ZERO, radius: 1.0, radiance: Vec3::splat(f32::NAN) },
         ];
         for (i, l) in bad.iter().enumerate() {
             let err = prepare_lights(&[Light::Point { position: Vec3::Y, intensity: Vec3::ONE }, *l]).unwrap_err();
             assert!(err.to_string().contains("light #1"), "{i}: {err}");
         }
+    }
+
+    #[test]
+    fn sphere_irradiance_matches_the_analytic_value() {
+        // A sphere of radiance L seen from distance d fills a cone of sin(theta_max) = r / d;
+        // on a surface facing its centre E = L pi sin^2(theta_max) = pi L (r / d)^2.
+        for (r, d) in [(0.5f32, 2.0f32), (0.05, 3.0), (1.0, 1.001)] {
+            let l = Light::Sphere { center: Vec3::new(0.0, d, 0.0), radius: r, radiance: Vec3::splat(3.0) };
+            let light = prepare(&l, 0).unwrap();
+            assert!(light.has_surface());
+            let n = 32;
+            let mut e = 0.0f64;
+            for i in 0..n * n {
+                let u = Vec2::new(((i % n) as f32 + 0.5) / n as f32, ((i / n) as f32 + 0.5) / n as f32);
+                let s = light.sample(Vec3::ZERO, u).unwrap();
+                e += f64::from(s.li_over_pdf.x * s.wi.y);
+                // The BSDF side of MIS sees the same density at the hit.
+                let (t, front) = light.intersect(&make_ray(Vec3::ZERO, s.wi, f32::INFINITY)).unwrap();
+                assert!(front && (t - s.dist).abs() < 1e-3 * t, "{t} {}", s.dist);
+                let pdf = s.mis_pdf.unwrap();
+                assert!((light.pdf(Vec3::ZERO, s.wi, t) - pdf).abs() <= 1e-5 * pdf);
+            }
+            e /= f64::from(n * n);
+            let want = std::f64::consts::PI * 3.0 * f64::from(r / d).powi(2);
+            assert!((e - want).abs() < 2e-3 * want, "r {r} d {d}: {e} vs {want}");
+        }
+    }
+
+    #[test]
+    fn inside_a_sphere_light_nothing_is_lit() {
+        // The surface emits outward only; from inside its back is seen.
+        let l = Light::Sphere { center: Vec3::ZERO, radius: 2.0, radiance: Vec3::ONE };
+        let light = prepare(&l, 0).unwrap();
+        let p = Vec3::new(0.5, 0.2, -0.3);
+        for i in 0..16 {
+            assert!(light.sample(p, Vec2::new((i as f32 + 0.5) / 16.0, 0.3)).is_none());
+        }
+        let (_, front) = light.intersect(&make_ray(p, Vec3::X, f32::INFINITY)).unwrap();
+        assert!(!front);
+        let n = light.normal_at(Vec3::new(0.0, 2.0, 0.0));
+        assert!((n - Vec3::Y).length() < 1e-6);
     }
 }

@@ -2,7 +2,10 @@
 //!
 //! Two materials: the two-sided Lambertian reflector, `f = albedo / pi` (pbrt-v4 §9.2
 //! `DiffuseBxDF`), importance-sampled with cosine-weighted hemisphere directions, and glTF's
-//! metallic-roughness model (`ggx`).
+//! metallic-roughness model (`ggx`). [`Material::Pbr`] is the textured form of the latter:
+//! at each hit [`resolve`] reads its textures into plain `MetallicRoughness` parameters plus
+//! an emitted radiance and a tangent-space normal, which [`perturb_normal`] turns into the
+//! shading normal (normal maps, glTF 2.0 §3.9.3).
 //!
 //! Shading normals: interpolated vertex normals bend the reflection lobe away from the
 //! geometric normal. The lobe is built around the shading normal, but a direction on the far
@@ -13,19 +16,24 @@
 
 use std::f32::consts::FRAC_1_PI;
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 
 use crate::{
-    Material, RenderError,
+    Material, PbrMaterial, RenderError, TextureRef,
     geometry::Frame,
     ggx::Ggx,
+    texture::{ColorSpace, Texture},
     warp::{cosine_hemisphere, cosine_hemisphere_pdf},
 };
 
-/// Checks every material parameter: albedo finite and in [0, 1] per channel.
-pub(crate) fn validate_materials(materials: &[Material]) -> Result<(), RenderError> {
+/// Checks every material parameter: albedo finite and in [0, 1] per channel; for
+/// [`Material::Pbr`] also the emission, the normal scale and every texture reference.
+pub(crate) fn validate_materials(materials: &[Material], textures: &[Texture]) -> Result<(), RenderError> {
     for (index, m) in materials.iter().enumerate() {
         match m {
+            Material::Pbr(p) => {
+                validate_pbr(p, textures).map_err(|reason| RenderError::InvalidMaterial { index, reason })?
+            }
             Material::Diffuse { albedo } => {
                 if !albedo.is_finite() || albedo.min_element() < 0.0 || albedo.max_element() > 1.0 {
                     return Err(RenderError::InvalidMaterial {
@@ -50,12 +58,152 @@ pub(crate) fn validate_materials(materials: &[Material]) -> Result<(), RenderErr
     Ok(())
 }
 
-/// The albedo a material reports in the albedo AOV.
+/// Checks that every mesh whose material reads a texture has the texture coordinate set
+/// that texture uses.
+pub(crate) fn check_texcoords(scene: &crate::Scene) -> Result<(), RenderError> {
+    for (mesh_index, mesh) in scene.meshes.iter().enumerate() {
+        let Some(Material::Pbr(p)) = scene.materials.get(mesh.material as usize) else { continue };
+        let refs = [p.base_color_texture, p.metallic_roughness_texture, p.normal_texture, p.emissive_texture];
+        for t in refs.into_iter().flatten() {
+            let have = if t.texcoord == 0 { mesh.uvs.is_some() } else { mesh.uvs1.is_some() };
+            if !have {
+                return Err(RenderError::InvalidMesh {
+                    mesh: mesh.name.clone(),
+                    mesh_index,
+                    reason: format!(
+                        "material {} reads texture {} with texture coordinate set {}, which the mesh does not have",
+                        mesh.material, t.texture, t.texcoord
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+fn validate_pbr(p: &PbrMaterial, textures: &[Texture]) -> Result<(), String> {
+    if !p.base_color.is_finite() || p.base_color.min_element() < 0.0 || p.base_color.max_element() > 1.0 {
+        return Err(format!("base_color must be in [0, 1], got {}", p.base_color));
+    }
+    for (name, v) in [("metallic", p.metallic), ("roughness", p.roughness)] {
+        if !(0.0..=1.0).contains(&v) {
+            return Err(format!("{name} must be in [0, 1], got {v}"));
+        }
+    }
+    if !p.emission.is_finite() || p.emission.min_element() < 0.0 {
+        return Err(format!("emission must be finite and non-negative, got {}", p.emission));
+    }
+    if !p.normal_scale.is_finite() {
+        return Err(format!("normal_scale must be finite, got {}", p.normal_scale));
+    }
+    for (name, t) in [
+        ("base_color_texture", p.base_color_texture),
+        ("metallic_roughness_texture", p.metallic_roughness_texture),
+        ("normal_texture", p.normal_texture),
+        ("emissive_texture", p.emissive_texture),
+    ] {
+        let Some(t) = t else { continue };
+        if t.texture as usize >= textures.len() {
+            return Err(format!("{name} refers to texture {}, but the scene has {}", t.texture, textures.len()));
+        }
+        if t.texcoord > 1 {
+            return Err(format!("{name} uses texture coordinate set {}; only 0 and 1 exist", t.texcoord));
+        }
+    }
+    Ok(())
+}
+
+/// The albedo a material reports in the albedo AOV (for a resolved [`Material::Pbr`], the
+/// textured base colour).
 pub(crate) fn albedo(material: &Material) -> Vec3 {
     match material {
         Material::Diffuse { albedo } => *albedo,
         Material::MetallicRoughness { base_color, .. } => *base_color,
+        Material::Pbr(p) => p.base_color,
     }
+}
+
+/// A material evaluated at one surface point: the BSDF parameters with the textures read, the
+/// emitted radiance of the point (before the one-sidedness test), and the tangent-space
+/// normal of the normal map, if any.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Resolved {
+    /// `Diffuse` or `MetallicRoughness`, never `Pbr`.
+    pub(crate) material: Material,
+    pub(crate) emission: Vec3,
+    /// Unit tangent-space normal (z away from the surface), from `normal_texture`.
+    pub(crate) normal_ts: Option<Vec3>,
+    /// Texture coordinate set of the normal map (its tangent frame comes from that set).
+    pub(crate) normal_set: u8,
+}
+
+/// Reads the textures of `material` at the point whose texture coordinates `uv(set)` gives
+/// (glTF 2.0 §3.9.2-§3.9.5; see [`PbrMaterial`]). A missing coordinate set reads `(0, 0)`.
+pub(crate) fn resolve(material: &Material, textures: &[Texture], uv: impl Fn(u8) -> Option<Vec2>) -> Resolved {
+    let Material::Pbr(p) = material else {
+        return Resolved { material: *material, emission: Vec3::ZERO, normal_ts: None, normal_set: 0 };
+    };
+    let read = |t: TextureRef, space: ColorSpace| -> Vec4 {
+        // Texture indices were checked by `validate_materials`.
+        textures[t.texture as usize].sample(uv(t.texcoord).unwrap_or(Vec2::ZERO), space)
+    };
+    let mut base = p.base_color;
+    if let Some(t) = p.base_color_texture {
+        base *= read(t, ColorSpace::Srgb).truncate();
+    }
+    let (mut metallic, mut roughness) = (p.metallic, p.roughness);
+    if let Some(t) = p.metallic_roughness_texture {
+        // glTF 2.0 §3.9.2: roughness in G, metalness in B, both linear.
+        let mr = read(t, ColorSpace::Linear);
+        roughness *= mr.y;
+        metallic *= mr.z;
+    }
+    let emission = emission_at(p, textures, &uv);
+    let normal_ts = p.normal_texture.and_then(|t| {
+        // glTF 2.0 §3.9.3: n = normalize((2 rgb - 1) * (scale, scale, 1)).
+        let c = read(t, ColorSpace::Linear).truncate();
+        let n = (2.0 * c - Vec3::ONE) * Vec3::new(p.normal_scale, p.normal_scale, 1.0);
+        n.try_normalize().filter(|n| n.is_finite())
+    });
+    Resolved {
+        material: Material::MetallicRoughness {
+            base_color: base.clamp(Vec3::ZERO, Vec3::ONE),
+            metallic: metallic.clamp(0.0, 1.0),
+            roughness: roughness.clamp(0.0, 1.0),
+        },
+        emission,
+        normal_ts,
+        normal_set: p.normal_texture.map_or(0, |t| t.texcoord),
+    }
+}
+
+/// Emitted radiance of `p` at the point whose texture coordinates `uv(set)` gives: the
+/// emission factor times the sRGB-decoded emissive texture (glTF 2.0 §3.9.4).
+pub(crate) fn emission_at(p: &PbrMaterial, textures: &[Texture], uv: impl Fn(u8) -> Option<Vec2>) -> Vec3 {
+    match p.emissive_texture {
+        Some(t) if p.emission != Vec3::ZERO => {
+            p.emission
+                * textures[t.texture as usize].sample(uv(t.texcoord).unwrap_or(Vec2::ZERO), ColorSpace::Srgb).truncate()
+        }
+        _ => p.emission,
+    }
+}
+
+/// Bends the unit normal `n` by a tangent-space normal `ts` (glTF 2.0 §3.9.3).
+///
+/// The tangent frame comes from the triangle's texture-coordinate derivatives `dpdu`, `dpdv`
+/// (pbrt-v4 §6.5.3): `T` is `dpdu` made orthogonal to `n`. glTF puts texture coordinate
+/// `(0, 0)` at the top-left of the image and its normal maps have +Y "up" in the image, i.e.
+/// toward decreasing `v`, so `B` is `-dpdv` made orthogonal to `n` and `T` (the cotangent
+/// frame three.js uses, which also handles mirrored texture coordinates). glTF asks for
+/// MikkTSpace tangents when a mesh has no TANGENT attribute; this per-triangle frame is the
+/// accepted cheaper alternative (TANGENT attributes are not read): it is constant over a
+/// triangle, so normal maps baked against smooth MikkTSpace tangents show faint facets.
+/// Returns `None` when the frame is degenerate.
+pub(crate) fn perturb_normal(n: Vec3, dpdu: Vec3, dpdv: Vec3, ts: Vec3) -> Option<Vec3> {
+    let t = (dpdu - n * n.dot(dpdu)).try_normalize()?;
+    let b = (-dpdv - n * n.dot(-dpdv) - t * t.dot(-dpdv)).try_normalize().unwrap_or_else(|| n.cross(t));
+    (ts.x * t + ts.y * b + ts.z * n).try_normalize().filter(|v| v.is_finite())
 }
 
 /// A BSDF sample: direction, weight `f cos / pdf` and density.
@@ -91,6 +239,13 @@ impl Bsdf {
                 let wo = Vec3::new(wo.dot(frame.t), wo.dot(frame.b), wo.dot(frame.n));
                 Bsdf::Ggx { ggx: Ggx::new(base_color, metallic, roughness), frame, ng, wo }
             }
+            // Unresolved: the factors alone (the tracer resolves textures before this).
+            Material::Pbr(p) => Bsdf::new(
+                &Material::MetallicRoughness { base_color: p.base_color, metallic: p.metallic, roughness: p.roughness },
+                wo,
+                ns,
+                ng,
+            ),
         }
     }
 
@@ -163,6 +318,10 @@ impl DiffuseBsdf {
 }
 
 #[cfg(test)]
+#[path = "shading_tests.rs"]
+mod shading_tests;
+
+#[cfg(test)]
 mod tests {
     use super::*;
 
@@ -183,9 +342,9 @@ mod tests {
     #[test]
     fn bad_albedo_is_rejected() {
         let ok = Material::Diffuse { albedo: Vec3::splat(0.5) };
-        assert!(validate_materials(&[ok]).is_ok());
+        assert!(validate_materials(&[ok], &[]).is_ok());
         for a in [Vec3::splat(1.5), Vec3::new(0.5, -0.1, 0.5), Vec3::new(f32::NAN, 0.0, 0.0)] {
-            let err = validate_materials(&[ok, Material::Diffuse { albedo: a }]).unwrap_err();
+            let err = validate_materials(&[ok, Material::Diffuse { albedo: a }], &[]).unwrap_err();
             assert!(err.to_string().contains("material #1"), "{err}");
         }
         let mr = |base_color: Vec3, metallic: f32, roughness: f32| Material::MetallicRoughness {
@@ -193,13 +352,13 @@ mod tests {
             metallic,
             roughness,
         };
-        assert!(validate_materials(&[mr(Vec3::splat(0.5), 1.0, 0.0)]).is_ok());
+        assert!(validate_materials(&[mr(Vec3::splat(0.5), 1.0, 0.0)], &[]).is_ok());
         for (m, needle) in [
             (mr(Vec3::splat(1.5), 0.0, 0.5), "base_color"),
             (mr(Vec3::ONE, -0.1, 0.5), "metallic"),
             (mr(Vec3::ONE, 0.0, f32::NAN), "roughness"),
         ] {
-            let err = validate_materials(&[m]).unwrap_err().to_string();
+            let err = validate_materials(&[m], &[]).unwrap_err().to_string();
             assert!(err.contains(needle), "{err}");
         }
     }

@@ -5,6 +5,23 @@
 //! drawn, traced and summed inside one task in sample-index order, and tiles are collected in
 //! tile order and then scattered into the film, so no floating-point sum ever depends on
 //! scheduling: the film is bit-identical for any thread count.
+//!
+//! Every camera sample draws its first five sampler dimensions in this fixed order, whatever
+//! the camera and whether or not motion blur is on (so turning a feature off, or giving it a
+//! degenerate value, leaves every other dimension where it was): 0-1 the position inside
+//! the pixel, 2-3 the lens sample (depth of field, see `camera`), 4 the time slice (motion
+//! blur). The integrator's dimensions start at 5.
+//!
+//! # Motion blur
+//!
+//! [`render_motion`] takes the scene at several instants inside the shutter interval
+//! (`slices`, each with its own BVH and camera, so both objects and the camera may move) and
+//! gives each camera sample the slice `floor(u * n)` of its time dimension `u`. The sampler
+//! is an Owen-scrambled Sobol sequence, stratified in each dimension, so a pixel's samples
+//! cover the slices evenly (exactly `spp / n` each when `n` is a power of two dividing
+//! `spp`). This is a box shutter sampled at `n` discrete times. The AOVs (depth, normal,
+//! albedo, ids, face channels) come from the `frame` slice, the scene at the frame's own
+//! time, through the pixel centre.
 
 use glam::{DVec3, Vec2};
 use rayon::prelude::*;
@@ -33,6 +50,33 @@ pub fn render(
     render_with_strategy(scene, accel, camera, settings, RectStrategy::Mis)
 }
 
+/// One instant of a motion-blurred frame: the scene, the BVH built from it, the camera.
+#[derive(Debug, Clone, Copy)]
+pub struct SceneSlice<'a> {
+    pub scene: &'a Scene,
+    pub accel: &'a SceneAccel,
+    pub camera: &'a Camera,
+}
+
+/// Renders a motion-blurred frame: the beauty (and its alpha) averages `slices`, the scene
+/// at instants spread over the shutter interval; the AOVs come from `frame`, the scene at
+/// the frame time. With no slices this is [`render`] of `frame`; with one slice equal to
+/// `frame` it is bit-identical to it. See the module documentation for the sampling.
+pub fn render_motion(
+    frame: SceneSlice<'_>,
+    slices: &[SceneSlice<'_>],
+    settings: &RenderSettings,
+) -> Result<Film, RenderError> {
+    render_slices(frame, slices, settings, RectStrategy::Mis)
+}
+
+/// The views a pixel is rendered through: the frame's (AOVs) and the beauty slices'.
+struct Views<'a> {
+    tracer: SceneTracer<'a>,
+    cam: CameraRays,
+    beauty: Vec<(SceneTracer<'a>, CameraRays)>,
+}
+
 /// One pixel's results.
 #[derive(Debug, Clone, Copy)]
 struct PixelOut {
@@ -57,9 +101,31 @@ pub(crate) fn render_with_strategy(
     settings: &RenderSettings,
     strategy: RectStrategy,
 ) -> Result<Film, RenderError> {
+    render_slices(SceneSlice { scene, accel, camera }, &[], settings, strategy)
+}
+
+/// [`render_motion`] with a choice of rect-light strategy.
+fn render_slices(
+    frame: SceneSlice<'_>,
+    slices: &[SceneSlice<'_>],
+    settings: &RenderSettings,
+    strategy: RectStrategy,
+) -> Result<Film, RenderError> {
     settings.validate()?;
-    let cam = CameraRays::new(camera, settings.width, settings.height)?;
-    let tracer = SceneTracer::new(scene, accel)?;
+    let accel = frame.accel;
+    let cam = CameraRays::new(frame.camera, settings.width, settings.height)?;
+    let tracer = SceneTracer::new(frame.scene, accel)?;
+    let beauty = if slices.is_empty() { std::slice::from_ref(&frame) } else { slices };
+    let beauty = beauty
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let at = |e: RenderError| RenderError::scene(format!("motion slice {i}: {e}"));
+            let cam = CameraRays::new(s.camera, settings.width, settings.height).map_err(at)?;
+            Ok((SceneTracer::new(s.scene, s.accel).map_err(at)?, cam))
+        })
+        .collect::<Result<Vec<_>, RenderError>>()?;
+    let views = Views { tracer, cam, beauty };
 
     let tiles_x = settings.width.div_ceil(TILE);
     let tiles_y = settings.height.div_ceil(TILE);
@@ -68,7 +134,7 @@ pub(crate) fn render_with_strategy(
 
     let start = std::time::Instant::now();
     let outs: Vec<TileOut> =
-        tiles.par_iter().map(|&(x0, y0)| render_tile(&tracer, &cam, settings, strategy, x0, y0)).collect();
+        tiles.par_iter().map(|&(x0, y0)| render_tile(&views, settings, strategy, x0, y0)).collect();
 
     let mut film = Film::new(settings.width, settings.height);
     let n = film.pixel_count();
@@ -87,6 +153,7 @@ pub(crate) fn render_with_strategy(
             film.normal[idx] = px.primary.normal.to_array();
             film.albedo[idx] = px.primary.albedo.to_array();
             film.mesh_id[idx] = px.primary.mesh_id;
+            film.joint_id[idx] = px.primary.joint_id;
             if let Some(slot) = px.primary.slot {
                 for (c, channel) in film.face_channels.iter_mut().enumerate() {
                     channel.values[idx] = accel.face_value(c, slot);
@@ -112,29 +179,21 @@ pub(crate) fn render_with_strategy(
     Ok(film)
 }
 
-fn render_tile(
-    tracer: &SceneTracer<'_>,
-    cam: &CameraRays,
-    settings: &RenderSettings,
-    strategy: RectStrategy,
-    x0: u32,
-    y0: u32,
-) -> TileOut {
+fn render_tile(views: &Views<'_>, settings: &RenderSettings, strategy: RectStrategy, x0: u32, y0: u32) -> TileOut {
     let x1 = (x0 + TILE).min(settings.width);
     let y1 = (y0 + TILE).min(settings.height);
     let mut stats = RenderStats::default();
     let mut pixels = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
     for y in y0..y1 {
         for x in x0..x1 {
-            pixels.push(render_pixel(tracer, cam, settings, strategy, x, y, &mut stats));
+            pixels.push(render_pixel(views, settings, strategy, x, y, &mut stats));
         }
     }
     TileOut { x0, y0, w: x1 - x0, pixels, stats }
 }
 
 fn render_pixel(
-    tracer: &SceneTracer<'_>,
-    cam: &CameraRays,
+    views: &Views<'_>,
     settings: &RenderSettings,
     strategy: RectStrategy,
     x: u32,
@@ -152,8 +211,12 @@ fn render_pixel(
         // Box filter: a uniform position inside the pixel.
         let jitter = sampler.next_2d();
         let raster = Vec2::new(x as f32 + jitter.x, y as f32 + jitter.y);
-        let dir = cam.direction(raster);
-        let s = trace_path(tracer, cam.origin(), dir, settings.max_depth, strategy, &mut sampler);
+        let lens = sampler.next_2d();
+        let u_time = sampler.next_1d();
+        let n = views.beauty.len();
+        let (tracer, cam) = &views.beauty[((u_time * n as f32) as usize).min(n - 1)];
+        let (origin, dir) = cam.ray(raster, lens);
+        let s = trace_path(tracer, origin, dir, settings.max_depth, strategy, &mut sampler);
         stats.total_rays += s.rays;
         hits += u32::from(s.hit);
         if s.radiance.is_finite() {
@@ -165,7 +228,7 @@ fn render_pixel(
     }
     let mean = if finite > 0 { sum / f64::from(finite) } else { DVec3::ZERO };
     let alpha = f64::from(hits) / f64::from(settings.spp);
-    let primary = primary_hit(tracer, cam, x, y);
+    let primary = primary_hit(&views.tracer, &views.cam, x, y);
     stats.camera_rays += u64::from(settings.spp) + 1;
     stats.total_rays += 1;
     PixelOut { beauty: [mean.x as f32, mean.y as f32, mean.z as f32, alpha as f32], primary }
@@ -174,3 +237,7 @@ fn render_pixel(
 #[cfg(test)]
 #[path = "render_tests.rs"]
 mod tests;
+
+#[cfg(test)]
+#[path = "camera_render_tests.rs"]
+mod camera_tests;

@@ -13,7 +13,7 @@ fn settings(width: u32, height: u32, spp: u32, max_depth: u32) -> RenderSettings
 }
 
 fn look(from: Vec3, to: Vec3, fov_y_deg: f32) -> Camera {
-    Camera { from, to, up: Vec3::Y, fov_y_deg }
+    Camera::look_at(from, to, Vec3::Y, fov_y_deg)
 }
 
 /// World point seen by the centre ray of each pixel (from the depth AOV).
@@ -312,7 +312,7 @@ fn face_channels_reach_the_film_from_the_centre_hit() {
     scene.meshes = vec![left, right];
     let accel = SceneAccel::build(&scene).unwrap();
     assert_eq!(accel.face_channel_names(), ["check.intersection", "check.volume"]);
-    let camera = Camera { from: Vec3::new(0.0, 4.0, 0.0), to: Vec3::ZERO, up: Vec3::NEG_Z, fov_y_deg: 40.0 };
+    let camera = Camera::look_at(Vec3::new(0.0, 4.0, 0.0), Vec3::ZERO, Vec3::NEG_Z, 40.0);
     let film = render(&scene, &accel, &camera, &settings(24, 12, 1, 1)).unwrap();
     let names: Vec<&str> = film.face_channels.iter().map(|c| c.name.as_str()).collect();
     assert_eq!(names, ["check.intersection", "check.volume"]);

@@ -1,24 +1,31 @@
 //! Ray queries against the whole scene: the triangle BVH, the analytic ground plane and the
-//! rect lights (which are opaque, one-sided emitters: black from behind, and they block
-//! shadow rays toward other lights).
+//! rect and sphere lights (which are opaque, one-sided emitters: black from behind or inside,
+//! and they block shadow rays toward other lights).
 
 use glam::Vec3;
 use obvhs::ray::Ray;
 
 use crate::{
     GroundPlane, Material, RenderError, Scene, SceneAccel,
+    emitters::Emitters,
+    envmap::EnvironmentLight,
     geometry::{make_ray, offset_ray_origin},
     light::PreparedLight,
-    material::validate_materials,
+    material::{check_texcoords, perturb_normal, resolve, validate_materials},
+    texture::Texture,
 };
 
 /// A validated scene ready for ray queries.
 pub(crate) struct SceneTracer<'a> {
     accel: &'a SceneAccel,
     materials: &'a [Material],
+    textures: &'a [Texture],
     ground: Option<GroundPlane>,
     pub(crate) lights: Vec<PreparedLight>,
-    pub(crate) environment: Vec3,
+    /// Emissive mesh triangles, sampled as lights.
+    pub(crate) emitters: Emitters<'a>,
+    /// What escaped rays see; a map is also sampled by next-event estimation.
+    pub(crate) environment: EnvironmentLight<'a>,
 }
 
 /// What a ray hit first.
@@ -39,18 +46,26 @@ pub(crate) struct Surface {
     pub(crate) ng: Vec3,
     /// Unit shading normal on the incoming side (equal to `ng` without vertex normals).
     pub(crate) ns: Vec3,
+    /// The material at this point, textures read (never `Material::Pbr`).
     pub(crate) material: Material,
+    /// Radiance the point emits toward the ray's origin (zero from the back of a one-sided
+    /// emitter).
+    pub(crate) emission: Vec3,
     /// Mesh index; `None` for the ground.
     pub(crate) mesh: Option<u32>,
     /// BVH slot of the triangle; `None` for the ground.
     pub(crate) slot: Option<u32>,
+    /// Skeleton joint of the hit (dominant vertex, see `SurfacePoint::joint`); `u32::MAX` for
+    /// the ground and meshes without joint ids.
+    pub(crate) joint: u32,
 }
 
 impl<'a> SceneTracer<'a> {
     /// Validates everything of `scene` that [`SceneAccel::build`] did not (materials, lights,
     /// ground, environment) and checks that `accel` fits it.
     pub(crate) fn new(scene: &'a Scene, accel: &'a SceneAccel) -> Result<Self, RenderError> {
-        validate_materials(&scene.materials)?;
+        validate_materials(&scene.materials, &scene.textures)?;
+        check_texcoords(scene)?;
         if let Some(m) = accel.max_material()
             && m as usize >= scene.materials.len()
         {
@@ -70,13 +85,17 @@ impl<'a> SceneTracer<'a> {
                 )));
             }
         }
-        let crate::Environment::Constant(environment) = scene.environment;
-        if !environment.is_finite() || environment.min_element() < 0.0 {
-            return Err(RenderError::scene(format!(
-                "environment radiance must be finite and non-negative, got {environment}"
-            )));
-        }
-        Ok(Self { accel, materials: &scene.materials, ground: scene.ground, lights, environment })
+        let environment = EnvironmentLight::new(&scene.environment)?;
+        let emitters = Emitters::new(accel, &scene.materials, &scene.textures);
+        Ok(Self {
+            accel,
+            materials: &scene.materials,
+            textures: &scene.textures,
+            ground: scene.ground,
+            lights,
+            emitters,
+            environment,
+        })
     }
 
     /// The first thing `ray` hits, if any.
@@ -100,25 +119,44 @@ impl<'a> SceneTracer<'a> {
             let d = Vec3::from(ray.direction);
             // Two-sided: face the geometric normal toward the ray, then put the shading
             // normal on the same side (pbrt-v4 §3.9.4 `FaceForward`).
-            let ng = if s.ng.dot(d) > 0.0 { -s.ng } else { s.ng };
-            let ns = s.ns.map_or(ng, |n| if n.dot(ng) < 0.0 { -n } else { n });
+            let front = s.ng.dot(d) <= 0.0;
+            let ng = if front { s.ng } else { -s.ng };
             // Slots always carry a material checked against `materials` in `new`.
-            let material = self.materials[s.material as usize];
+            let own = &self.materials[s.material as usize];
+            let r = resolve(own, self.textures, |set| s.uv[set as usize].map(|t| t.uv));
+            // Normal map: bend the interpolated normal in its tangent frame; a normal bent past
+            // the geometric horizon is not used (the unbent one is, see `material`).
+            let mut shading = s.ns;
+            if let Some(ts) = r.normal_ts
+                && let Some(tex) = s.uv[r.normal_set as usize]
+            {
+                let base = s.ns.unwrap_or(s.ng);
+                if let Some(n) = perturb_normal(base, tex.dpdu, tex.dpdv, ts)
+                    && n.dot(s.ng) * base.dot(s.ng) > 0.0
+                {
+                    shading = Some(n);
+                }
+            }
+            let ns = shading.map_or(ng, |n| if n.dot(ng) < 0.0 { -n } else { n });
+            let two_sided = matches!(own, Material::Pbr(p) if p.double_sided);
+            let emission = if front || two_sided { r.emission } else { Vec3::ZERO };
             best = Some(Hit::Surface(Surface {
                 t: h.t,
                 p: s.p,
                 ng,
                 ns,
-                material,
+                material: r.material,
+                emission,
                 mesh: Some(s.mesh),
                 slot: Some(s.slot),
+                joint: s.joint,
             }));
         }
         best
     }
 
     /// True when nothing blocks the segment from `origin` along unit `dir` up to `dist`,
-    /// ignoring rect light `skip` (the light being sampled).
+    /// ignoring the rect or sphere light `skip` (the light being sampled).
     pub(crate) fn unoccluded(&self, origin: Vec3, dir: Vec3, dist: f32, skip: Option<usize>) -> bool {
         // Stop just short of the sampled point so the light's own surface does not count.
         let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
@@ -147,8 +185,10 @@ impl<'a> SceneTracer<'a> {
             ng: n,
             ns: n,
             material: Material::Diffuse { albedo: g.albedo },
+            emission: Vec3::ZERO,
             mesh: None,
             slot: None,
+            joint: u32::MAX,
         })
     }
 }

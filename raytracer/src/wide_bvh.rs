@@ -20,9 +20,26 @@
 //! node" collapse of Wald, Benthin & Boulos 2008 "Getting Rid of Packets"). The collapse is
 //! serial and deterministic, and the binary build is thread-count independent (see `accel`),
 //! so the wide tree is too.
+//!
+//! Refit ([`WideBvh::refit`]): for a mesh that deformed but kept its triangles, the packs are
+//! rewritten from the new vertices and every child box is recomputed bottom-up (a child node
+//! always has a larger index than its parent, so one reverse sweep over `nodes` sees every
+//! child before its parent). The tree keeps its shape, so its quality decays as the mesh moves
+//! away from the pose it was built for; [`WideBvh::sah_cost`] measures that decay with the
+//! surface area heuristic (Goldsmith & Salmon 1987; MacDonald & Booth 1990): the expected
+//! cost of a random ray that hits the root box is
+//! `sum over boxes of area(box) / area(root) * cost(box)`, with cost `C_NODE` for entering a
+//! box of an inner child (one 8-box node test) and `C_PACK` per 4-triangle pack for a leaf.
+//!
+//! Degenerate triangles: every triangle of the input gets a lane, but one whose normal
+//! `(v0 - v1) x (v2 - v0)` cannot be normalised (zero area, or so small that it underflows)
+//! gets NaN vertices like an unused lane, so it is never hit and no NaN normal reaches
+//! shading. A refit re-decides this per triangle, so a triangle that was degenerate at build
+//! time and opens up later is traced from that frame on: a refit never misses a triangle.
 
 use std::time::Duration;
 
+use glam::Vec3A;
 use obvhs::{BvhBuildParams, bvh2::builder::build_bvh2_from_tris, triangle::Triangle};
 
 /// Children per node.
@@ -40,6 +57,12 @@ pub(crate) const EMPTY_CHILD: u32 = u32::MAX;
 
 /// Largest triangle count per binary leaf asked of obvhs' leaf collapse.
 const MAX_PRIMS_PER_LEAF: u32 = PACK as u32;
+
+/// SAH cost of entering an inner child's box (one 8-box node test) ...
+const C_NODE: f32 = 1.0;
+/// ... and of testing one 4-triangle pack: both are one SIMD pass over a few cache lines,
+/// and measured traversal time per visit is of the same order, so they weigh the same.
+const C_PACK: f32 = 1.0;
 
 /// One node: the boxes of up to 8 children, SoA. `bounds[2 * axis]` holds the lower and
 /// `bounds[2 * axis + 1]` the upper bound of every child along `axis`. Empty lanes have the
@@ -87,7 +110,8 @@ pub(crate) struct WideBvh {
     /// `nodes[0]` is the root.
     pub(crate) nodes: Vec<Node8>,
     pub(crate) packs: Vec<TriPack>,
-    /// Index in the build input of each lane's triangle, per pack (`u32::MAX` in unused lanes).
+    /// Slot of each lane's triangle (the id given to [`WideBvh::build`]), per pack
+    /// (`u32::MAX` in unused lanes).
     pub(crate) pack_prims: Vec<[u32; PACK]>,
     /// Most stack entries a traversal can need: 7 per level below the root, plus one.
     pub(crate) max_stack: usize,
@@ -102,8 +126,10 @@ pub(crate) fn leaf_packs(child: u32) -> (usize, usize) {
 }
 
 impl WideBvh {
-    /// Builds the tree over `tris` (non-empty, non-degenerate). `Err` names a size limit.
-    pub(crate) fn build(tris: &[Triangle]) -> Result<WideBvh, String> {
+    /// Builds the tree over `tris` (non-empty); lanes store `slots[i]` as the id of `tris[i]`
+    /// (ids must be below `u32::MAX`). `Err` names a size limit.
+    pub(crate) fn build(tris: &[Triangle], slots: &[u32]) -> Result<WideBvh, String> {
+        assert_eq!(tris.len(), slots.len(), "one slot per triangle");
         let params = BvhBuildParams { max_prims_per_leaf: MAX_PRIMS_PER_LEAF, ..BvhBuildParams::medium_build() };
         let bvh2 = build_bvh2_from_tris(tris, params, &mut Duration::default());
         let b2 = &bvh2.nodes;
@@ -143,7 +169,7 @@ impl WideBvh {
                 }
                 node.children[lane] = if n.prim_count > 0 {
                     let ids = &bvh2.primitive_indices[n.first_index as usize..(n.first_index + n.prim_count) as usize];
-                    leaf_ref(ids, tris, &mut packs, &mut pack_prims)?
+                    leaf_ref(ids, tris, slots, &mut packs, &mut pack_prims)?
                 } else {
                     let index = nodes.len();
                     if index as u32 >= LEAF_BIT {
@@ -181,6 +207,7 @@ impl WideBvh {
 fn leaf_ref(
     ids: &[u32],
     tris: &[Triangle],
+    slots: &[u32],
     packs: &mut Vec<TriPack>,
     pack_prims: &mut Vec<[u32; PACK]>,
 ) -> Result<u32, String> {
@@ -193,25 +220,149 @@ fn leaf_ref(
         return Err("too many triangles for the BVH leaf encoding".into());
     }
     for chunk in ids.chunks(PACK) {
-        let mut p =
-            TriPack { v0: [[f32::NAN; PACK]; 3], e1: [[0.0; PACK]; 3], e2: [[0.0; PACK]; 3], ng: [[0.0; PACK]; 3] };
+        let mut p = TriPack::EMPTY;
         let mut prim = [u32::MAX; PACK];
         for (lane, &id) in chunk.iter().enumerate() {
-            let t = &tris[id as usize];
-            let (e1, e2) = (t.v0 - t.v1, t.v2 - t.v0);
-            let ng = e1.cross(e2);
-            for axis in 0..3 {
-                p.v0[axis][lane] = t.v0[axis];
-                p.e1[axis][lane] = e1[axis];
-                p.e2[axis][lane] = e2[axis];
-                p.ng[axis][lane] = ng[axis];
-            }
-            prim[lane] = id;
+            p.set_lane(lane, &tris[id as usize]);
+            prim[lane] = slots[id as usize];
         }
         packs.push(p);
         pack_prims.push(prim);
     }
     Ok(LEAF_BIT | ((count as u32 - 1) << PACK_INDEX_BITS) | first as u32)
+}
+
+/// Whether a triangle can be hit: its normal `(v1 - v0) x (v2 - v0)`, and the `e1 x e2` that
+/// the intersection test and the shading normal use, both normalise to finite unit vectors.
+pub(crate) fn is_live(t: &Triangle) -> bool {
+    let a = (t.v1 - t.v0).cross(t.v2 - t.v0);
+    let ng = (t.v0 - t.v1).cross(t.v2 - t.v0);
+    a.length_squared() != 0.0 && a.try_normalize().is_some() && ng.try_normalize().is_some()
+}
+
+impl TriPack {
+    /// All lanes unused.
+    const EMPTY: TriPack =
+        TriPack { v0: [[f32::NAN; PACK]; 3], e1: [[0.0; PACK]; 3], e2: [[0.0; PACK]; 3], ng: [[0.0; PACK]; 3] };
+
+    /// Stores `t` in `lane`; a triangle that is not [`is_live`] is stored as an unused lane.
+    #[inline]
+    fn set_lane(&mut self, lane: usize, t: &Triangle) {
+        let live = is_live(t);
+        let (e1, e2) = (t.v0 - t.v1, t.v2 - t.v0);
+        let ng = e1.cross(e2);
+        for axis in 0..3 {
+            self.v0[axis][lane] = if live { t.v0[axis] } else { f32::NAN };
+            self.e1[axis][lane] = if live { e1[axis] } else { 0.0 };
+            self.e2[axis][lane] = if live { e2[axis] } else { 0.0 };
+            self.ng[axis][lane] = if live { ng[axis] } else { 0.0 };
+        }
+    }
+}
+
+/// Half the surface area of the box `[lo, hi]`, 0 for an empty box.
+#[inline]
+fn half_area(lo: Vec3A, hi: Vec3A) -> f32 {
+    let e = (hi - lo).max(Vec3A::ZERO);
+    e.x * e.y + e.y * e.z + e.z * e.x
+}
+
+impl Node8 {
+    /// Box of `lane` as `(lo, hi)`.
+    #[inline]
+    fn lane_box(&self, lane: usize) -> (Vec3A, Vec3A) {
+        let b = &self.bounds;
+        (Vec3A::new(b[0][lane], b[2][lane], b[4][lane]), Vec3A::new(b[1][lane], b[3][lane], b[5][lane]))
+    }
+
+    /// Union of the boxes of all lanes (empty lanes are `[+inf, -inf]` and drop out).
+    #[inline]
+    fn union(&self) -> (Vec3A, Vec3A) {
+        let b = &self.bounds;
+        let lo = |r: &[f32; WIDTH]| r.iter().copied().fold(f32::INFINITY, f32::min);
+        let hi = |r: &[f32; WIDTH]| r.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        (Vec3A::new(lo(&b[0]), lo(&b[2]), lo(&b[4])), Vec3A::new(hi(&b[1]), hi(&b[3]), hi(&b[5])))
+    }
+
+    #[inline]
+    fn set_lane_box(&mut self, lane: usize, lo: Vec3A, hi: Vec3A) {
+        for axis in 0..3 {
+            self.bounds[2 * axis][lane] = lo[axis];
+            self.bounds[2 * axis + 1][lane] = hi[axis];
+        }
+    }
+}
+
+impl WideBvh {
+    /// Moves the tree onto new vertex positions of the same triangles: `tris[slot]` is the
+    /// triangle with id `slot` (the ids given to [`WideBvh::build`] index into `tris`).
+    /// Rewrites every pack and recomputes every child box bottom-up; returns
+    /// [`WideBvh::sah_cost`] of the result (computed in the same sweep).
+    pub(crate) fn refit(&mut self, tris: &[Triangle]) -> f32 {
+        let mut weighted = 0.0f64;
+        for n in (0..self.nodes.len()).rev() {
+            let mut node = self.nodes[n];
+            for lane in 0..WIDTH {
+                let c = node.children[lane];
+                if c == EMPTY_CHILD {
+                    continue;
+                }
+                let (lo, hi, cost) = if c & LEAF_BIT != 0 {
+                    let (first, count) = leaf_packs(c);
+                    let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+                    for k in first..first + count {
+                        for (l, &slot) in self.pack_prims[k].iter().enumerate() {
+                            if slot == u32::MAX {
+                                continue;
+                            }
+                            let t = &tris[slot as usize];
+                            self.packs[k].set_lane(l, t);
+                            lo = lo.min(t.v0).min(t.v1).min(t.v2);
+                            hi = hi.max(t.v0).max(t.v1).max(t.v2);
+                        }
+                    }
+                    (lo, hi, C_PACK * count as f32)
+                } else {
+                    let (lo, hi) = self.nodes[c as usize].union();
+                    (lo, hi, C_NODE)
+                };
+                node.set_lane_box(lane, lo, hi);
+                weighted += f64::from(half_area(lo, hi) * cost);
+            }
+            self.nodes[n] = node;
+        }
+        let (lo, hi) = self.nodes[0].union();
+        normalised_sah(weighted, half_area(lo, hi))
+    }
+
+    /// SAH cost of the tree (see the module docs): expected node and pack tests of a ray
+    /// that hits the root box, in units of one test.
+    pub(crate) fn sah_cost(&self) -> f32 {
+        let mut weighted = 0.0f64;
+        for node in &self.nodes {
+            for lane in 0..WIDTH {
+                let c = node.children[lane];
+                if c == EMPTY_CHILD {
+                    continue;
+                }
+                let (lo, hi) = node.lane_box(lane);
+                let cost = if c & LEAF_BIT != 0 { C_PACK * leaf_packs(c).1 as f32 } else { C_NODE };
+                weighted += f64::from(half_area(lo, hi) * cost);
+            }
+        }
+        let (lo, hi) = self.nodes[0].union();
+        normalised_sah(weighted, half_area(lo, hi))
+    }
+}
+
+/// `C_NODE` for the root plus `weighted / root_area`; a flat root box (all triangles in one
+/// axis-aligned plane or a point) has no meaningful ratio and counts only the root.
+fn normalised_sah(weighted: f64, root_area: f32) -> f32 {
+    if root_area > 0.0 && root_area.is_finite() {
+        (f64::from(C_NODE) + weighted / f64::from(root_area)) as f32
+    } else {
+        C_NODE
+    }
 }
 
 #[cfg(test)]
@@ -237,7 +388,8 @@ mod tests {
     fn every_triangle_is_in_exactly_one_lane_and_inside_its_boxes() {
         for n in [1, 3, 40] {
             let tris = grid(n);
-            let bvh = WideBvh::build(&tris).unwrap();
+            let ids: Vec<u32> = (0..tris.len() as u32).collect();
+            let bvh = WideBvh::build(&tris, &ids).unwrap();
             let mut seen = vec![0u32; tris.len()];
             // Walk the tree, checking each child box contains everything below it.
             let mut stack = vec![(0u32, [Vec3A::splat(f32::NEG_INFINITY), Vec3A::splat(f32::INFINITY)])];
@@ -275,5 +427,100 @@ mod tests {
             assert!(seen.iter().all(|&s| s == 1), "n = {n}");
             assert!(bvh.max_stack >= 8);
         }
+    }
+
+    /// Checks that every child box holds every triangle below it (`tris` by slot).
+    fn assert_boxes_contain(bvh: &WideBvh, tris: &[Triangle]) {
+        let mut stack = vec![(0u32, Vec3A::NEG_INFINITY, Vec3A::INFINITY)];
+        while let Some((node, plo, phi)) = stack.pop() {
+            let nd = &bvh.nodes[node as usize];
+            for lane in 0..WIDTH {
+                let c = nd.children[lane];
+                if c == EMPTY_CHILD {
+                    continue;
+                }
+                let (lo, hi) = nd.lane_box(lane);
+                assert!(lo.cmpge(plo).all() && hi.cmple(phi).all());
+                if c & LEAF_BIT == 0 {
+                    stack.push((c, lo, hi));
+                    continue;
+                }
+                let (first, count) = leaf_packs(c);
+                for &id in bvh.pack_prims[first..first + count].iter().flatten().filter(|&&id| id != u32::MAX) {
+                    let t = &tris[id as usize];
+                    for v in [t.v0, t.v1, t.v2] {
+                        assert!(v.cmpge(lo).all() && v.cmple(hi).all());
+                    }
+                }
+            }
+        }
+    }
+
+    fn twist(tris: &[Triangle], amount: f32) -> Vec<Triangle> {
+        let f = |v: Vec3A| {
+            let a = amount * v.x;
+            Vec3A::new(v.x * (1.0 + amount), v.y * a.cos() - v.z * a.sin(), v.y * a.sin() + v.z * a.cos())
+        };
+        tris.iter().map(|t| Triangle { v0: f(t.v0), v1: f(t.v1), v2: f(t.v2) }).collect()
+    }
+
+    #[test]
+    fn refit_onto_the_build_input_reproduces_the_build_and_its_sah() {
+        let tris = grid(30);
+        let ids: Vec<u32> = (0..tris.len() as u32).collect();
+        let built = WideBvh::build(&tris, &ids).unwrap();
+        let mut refitted = WideBvh::build(&twist(&tris, 0.3), &ids).unwrap();
+        let moved = refitted.clone();
+        let sah = refitted.refit(&tris);
+        assert_ne!(moved.to_bits(), refitted.to_bits());
+        // Same shape as the tree built on the twisted mesh, boxes exactly the build's own.
+        let again = WideBvh::build(&tris, &ids).unwrap();
+        assert!(built.to_bits() == again.to_bits());
+        assert_boxes_contain(&refitted, &tris);
+        assert_eq!(refitted.refit(&tris), sah);
+        // A tree refitted onto its own input changes nothing: same packs bit for bit, same
+        // boxes (as values: a min or max over 0.0 and -0.0 may pick either).
+        let mut same = built.clone();
+        assert_eq!(same.refit(&tris), built.sah_cost());
+        assert!(same.packs.iter().zip(&built.packs).all(|(a, b)| format!("{a:?}") == format!("{b:?}")));
+        assert!(same.nodes.iter().zip(&built.nodes).all(|(a, b)| a.children == b.children && a.bounds == b.bounds));
+    }
+
+    #[test]
+    fn sah_grows_with_deformation_after_refit() {
+        let tris = grid(30);
+        let ids: Vec<u32> = (0..tris.len() as u32).collect();
+        let base = WideBvh::build(&tris, &ids).unwrap();
+        let c0 = base.sah_cost();
+        assert!(c0 > 1.0 && c0.is_finite());
+        let mut last = c0;
+        for amount in [0.05, 0.2, 0.8] {
+            let moved = twist(&tris, amount);
+            let mut b = base.clone();
+            let c = b.refit(&moved);
+            assert_boxes_contain(&b, &moved);
+            assert!(c > last, "{amount}: {c} after {last}");
+            last = c;
+        }
+    }
+
+    #[test]
+    fn degenerate_triangles_get_dead_lanes_until_they_open_up() {
+        let mut tris = grid(2);
+        let p = tris[3].v0;
+        tris[3] = Triangle { v0: p, v1: p, v2: p + Vec3A::X }; // zero area
+        let ids: Vec<u32> = (0..tris.len() as u32).collect();
+        let mut bvh = WideBvh::build(&tris, &ids).unwrap();
+        let lane_of = |bvh: &WideBvh, id: u32| {
+            let k = bvh.pack_prims.iter().position(|p| p.contains(&id)).unwrap();
+            let l = bvh.pack_prims[k].iter().position(|&x| x == id).unwrap();
+            bvh.packs[k].v0[0][l]
+        };
+        assert!(!is_live(&tris[3]) && lane_of(&bvh, 3).is_nan());
+        assert!(lane_of(&bvh, 2).is_finite());
+        tris[3].v1 = p + Vec3A::Z;
+        bvh.refit(&tris);
+        assert!(is_live(&tris[3]) && lane_of(&bvh, 3) == p.x);
+        assert_boxes_contain(&bvh, &tris);
     }
 }

@@ -16,10 +16,17 @@
 //! same arithmetic in both kernels (no FMA), so renders do not depend on the CPU's features
 //! except through ties at bit-identical distances.
 //!
+//! Closest hit = the smallest `(t, slot)` pair, compared lexicographically: among triangles at
+//! bit-identical distances the smaller slot wins, whichever is met first. A triangle's `t`
+//! depends only on its pack data and the ray, not on where it sits in the tree, so a refitted
+//! tree, a rebuilt one and a scene split into several trees ([`WideBvh::closest_within`]
+//! chains them) return the same hit.
+//!
 //! Children are visited nearest-first: with one hit child we descend directly, with more the
 //! hit children are sorted by entry distance, the nearest is visited next and the others are
 //! pushed farthest-first with their entry distance, so a popped entry beyond the closest hit
-//! found so far is skipped (the usual ordered traversal of Embree's BVH8 kernels).
+//! found so far is skipped (the usual ordered traversal of Embree's BVH8 kernels). Pushed
+//! entries are prefetched (see `prefetch`).
 
 use std::mem::MaybeUninit;
 
@@ -77,14 +84,22 @@ fn have_avx2() -> bool {
 }
 
 impl WideBvh {
-    /// Closest hit of `ray` in `[tmin, tmax]`: `(t, triangle index in the build input)`.
+    /// Closest hit of `ray` in `[tmin, tmax]`: `(t, slot)`.
+    #[cfg(test)]
     pub(crate) fn closest(&self, ray: &Ray) -> Option<(f32, u32)> {
+        self.closest_within(ray, None)
+    }
+
+    /// The smaller of `best` (a hit found elsewhere, e.g. in another tree, with `t <=
+    /// ray.tmax`) and the closest hit of `ray` in this tree, by `(t, slot)`.
+    pub(crate) fn closest_within(&self, ray: &Ray, best: Option<(f32, u32)>) -> Option<(f32, u32)> {
+        let best = best.unwrap_or((ray.tmax, u32::MAX));
         #[cfg(target_arch = "x86_64")]
         if have_avx2() {
             // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            return unsafe { closest_avx2(self, ray) };
+            return unsafe { closest_avx2(self, ray, best) };
         }
-        self.with_stack(|stack| traverse::<false, false>(self, &RayPre::new(ray), ray.tmax, stack))
+        self.with_stack(|stack| traverse::<false, false>(self, &RayPre::new(ray), best, stack))
     }
 
     /// True when some triangle intersects `ray` in `[tmin, tmax]`.
@@ -94,7 +109,7 @@ impl WideBvh {
             // SAFETY: as in `closest`.
             return unsafe { occluded_avx2(self, ray) };
         }
-        self.with_stack(|stack| traverse::<false, true>(self, &RayPre::new(ray), ray.tmax, stack)).is_some()
+        self.with_stack(|stack| traverse::<false, true>(self, &RayPre::new(ray), (ray.tmax, u32::MAX), stack)).is_some()
     }
 
     /// Runs `f` with a traversal stack of at least `max_stack` entries: on the call stack
@@ -114,27 +129,27 @@ impl WideBvh {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn closest_avx2(bvh: &WideBvh, ray: &Ray) -> Option<(f32, u32)> {
-    bvh.with_stack(|stack| traverse::<true, false>(bvh, &RayPre::new(ray), ray.tmax, stack))
+unsafe fn closest_avx2(bvh: &WideBvh, ray: &Ray, best: (f32, u32)) -> Option<(f32, u32)> {
+    bvh.with_stack(|stack| traverse::<true, false>(bvh, &RayPre::new(ray), best, stack))
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn occluded_avx2(bvh: &WideBvh, ray: &Ray) -> bool {
-    bvh.with_stack(|stack| traverse::<true, true>(bvh, &RayPre::new(ray), ray.tmax, stack)).is_some()
+    bvh.with_stack(|stack| traverse::<true, true>(bvh, &RayPre::new(ray), (ray.tmax, u32::MAX), stack)).is_some()
 }
 
 /// The traversal loop. `AVX`: use the AVX2 node kernel (only instantiated inside functions
-/// compiled with AVX2 and FMA). `ANY`: stop at the first hit (occlusion).
+/// compiled with AVX2 and FMA). `ANY`: stop at the first hit (occlusion). `best`: the
+/// `(t, slot)` to beat (`(tmax, u32::MAX)` when nothing was found yet).
 #[inline(always)]
 fn traverse<const AVX: bool, const ANY: bool>(
     bvh: &WideBvh,
     r: &RayPre,
-    tmax: f32,
+    best: (f32, u32),
     stack: &mut [MaybeUninit<(u32, f32)>],
 ) -> Option<(f32, u32)> {
-    let mut best_t = tmax;
-    let mut best_prim = u32::MAX;
+    let (mut best_t, mut best_prim) = best;
     let mut sp = 0usize;
     let mut cur = 0u32;
     loop {
@@ -164,6 +179,7 @@ fn traverse<const AVX: bool, const ANY: bool>(
                     let second = rest.trailing_zeros() as usize;
                     let (a, b) = ((node.children[first], tn[first]), (node.children[second], tn[second]));
                     let (near, far) = if ANY || a.1 <= b.1 { (a, b) } else { (b, a) };
+                    prefetch(bvh, far.0);
                     stack[sp] = MaybeUninit::new(far);
                     sp += 1;
                     cur = near.0;
@@ -191,6 +207,7 @@ fn traverse<const AVX: bool, const ANY: bool>(
                     n += 1;
                 }
                 for k in (1..n).rev() {
+                    prefetch(bvh, refs[k]);
                     stack[sp] = MaybeUninit::new((refs[k], dist[k]));
                     sp += 1;
                 }
@@ -199,12 +216,16 @@ fn traverse<const AVX: bool, const ANY: bool>(
             }
         } else {
             let (first, count) = leaf_packs(cur);
-            for (k, pack) in bvh.packs[first..first + count].iter().enumerate() {
-                if let Some((t, lane)) = leaf_test(pack, r, best_t) {
-                    best_t = t;
-                    best_prim = bvh.pack_prims[first + k][lane];
+            for (pack, prims) in bvh.packs[first..first + count].iter().zip(&bvh.pack_prims[first..]) {
+                if let Some((t, lane)) = leaf_test(pack, prims, r, best_t) {
+                    // `t <= best_t`; on a tie the smaller slot wins.
+                    let prim = prims[lane];
                     if ANY {
-                        return Some((t, best_prim));
+                        return Some((t, prim));
+                    }
+                    if t < best_t || prim < best_prim {
+                        best_t = t;
+                        best_prim = prim;
                     }
                 }
             }
@@ -223,6 +244,32 @@ fn traverse<const AVX: bool, const ANY: bool>(
             }
         }
     }
+}
+
+/// Asks the memory system for the node or leaf `child`, which was just pushed and will be
+/// visited later unless a closer hit culls it. The tree (~1 MB of nodes and ~4 MB of leaf
+/// packs for 80k triangles) does not fit the L2 cache, so a popped entry usually waits on
+/// memory; fetching it while the nearer subtree is traversed hides part of that wait.
+/// Measured with `tests/peers/embree` (1M incoherent rays, icosphere(6), one thread, per CPU
+/// second, same run): 2.73-2.88 without, 2.91-3.01 Mrays/s with (+4-7 %).
+#[inline(always)]
+fn prefetch(bvh: &WideBvh, child: u32) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // A node is 4 cache lines, a pack 3.
+        let (ptr, lines) = if child & LEAF_BIT == 0 {
+            (bvh.nodes.as_ptr().wrapping_add(child as usize) as *const i8, 4)
+        } else {
+            (bvh.packs.as_ptr().wrapping_add(leaf_packs(child).0) as *const i8, 3)
+        };
+        for l in 0..lines {
+            // SAFETY: a prefetch is only a hint; it never faults, whatever the address.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(ptr.wrapping_add(64 * l)) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (bvh, child);
 }
 
 /// Hit mask and entry distances of the 8 children, portable version.
@@ -275,27 +322,28 @@ unsafe fn node_avx2(node: &Node8, r: &RayPre, tmax: f32) -> (u32, [f32; WIDTH]) 
     }
 }
 
-/// Closest of the pack's 4 triangles hit in `[tmin, tmax]`: `(t, lane)`.
+/// Closest of the pack's 4 triangles hit in `[tmin, tmax]`: `(t, lane)`, the smallest
+/// `(t, prims[lane])`.
 ///
 /// Möller & Trumbore 1997 in the form of obvhs' `RtTriangle::intersect`: with
 /// `c = v0 - o`, `r = d x c`, `1/det = 1 / (ng . d)`, barycentrics `u = (r . e2) / det`,
 /// `v = (r . e1) / det`, `w = 1 - u - v`, all non-negative (sign bits clear), and
 /// `t = (ng . c) / det`.
 #[inline(always)]
-fn leaf_test(p: &TriPack, r: &RayPre, tmax: f32) -> Option<(f32, usize)> {
+fn leaf_test(p: &TriPack, prims: &[u32; PACK], r: &RayPre, tmax: f32) -> Option<(f32, usize)> {
     #[cfg(target_arch = "x86_64")]
     {
-        leaf_sse(p, r, tmax)
+        leaf_sse(p, prims, r, tmax)
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        leaf_scalar(p, r, tmax)
+        leaf_scalar(p, prims, r, tmax)
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn leaf_sse(p: &TriPack, r: &RayPre, tmax: f32) -> Option<(f32, usize)> {
+fn leaf_sse(p: &TriPack, prims: &[u32; PACK], r: &RayPre, tmax: f32) -> Option<(f32, usize)> {
     use std::arch::x86_64::*;
     // SAFETY (whole body): SSE2 is part of the x86_64 baseline; `TriPack` is 16-byte aligned
     // and every row is 4 contiguous f32 at a 16-byte multiple.
@@ -329,13 +377,13 @@ fn leaf_sse(p: &TriPack, r: &RayPre, tmax: f32) -> Option<(f32, usize)> {
         }
         let mut ts = [0f32; PACK];
         _mm_storeu_ps(ts.as_mut_ptr(), t);
-        pick_closest(&ts, valid)
+        pick_closest(&ts, prims, valid)
     }
 }
 
 /// Scalar twin of `leaf_sse`, same operation order.
 #[cfg(any(test, not(target_arch = "x86_64")))]
-fn leaf_scalar(p: &TriPack, r: &RayPre, tmax: f32) -> Option<(f32, usize)> {
+fn leaf_scalar(p: &TriPack, prims: &[u32; PACK], r: &RayPre, tmax: f32) -> Option<(f32, usize)> {
     let mut ts = [0f32; PACK];
     let mut valid = 0u32;
     for l in 0..PACK {
@@ -354,15 +402,15 @@ fn leaf_scalar(p: &TriPack, r: &RayPre, tmax: f32) -> Option<(f32, usize)> {
         }
         ts[l] = t;
     }
-    if valid == 0 { None } else { pick_closest(&ts, valid) }
+    if valid == 0 { None } else { pick_closest(&ts, prims, valid) }
 }
 
-/// The smallest `t` among the lanes in `valid` (the first such lane on ties).
+/// The lane in `valid` with the smallest `(t, prims[lane])`.
 #[inline(always)]
-fn pick_closest(ts: &[f32; PACK], valid: u32) -> Option<(f32, usize)> {
+fn pick_closest(ts: &[f32; PACK], prims: &[u32; PACK], valid: u32) -> Option<(f32, usize)> {
     let mut best: Option<(f32, usize)> = None;
     for (l, &t) in ts.iter().enumerate() {
-        if valid & (1 << l) != 0 && best.is_none_or(|(bt, _)| t < bt) {
+        if valid & (1 << l) != 0 && best.is_none_or(|(bt, bl)| t < bt || (t == bt && prims[l] < prims[bl])) {
             best = Some((t, l));
         }
     }
@@ -411,6 +459,10 @@ mod tests {
         (tris, rays)
     }
 
+    fn slots(n: usize) -> Vec<u32> {
+        (0..n as u32).collect()
+    }
+
     fn brute(tris: &[RtTriangle], ray: &Ray) -> Option<(f32, u32)> {
         let mut best: Option<(f32, u32)> = None;
         for (i, t) in tris.iter().enumerate() {
@@ -426,12 +478,13 @@ mod tests {
     fn closest_and_occluded_match_brute_force() {
         let (tris, rays) = scene();
         let rt: Vec<RtTriangle> = tris.iter().map(RtTriangle::from).collect();
-        let bvh = WideBvh::build(&tris).unwrap();
+        let bvh = WideBvh::build(&tris, &slots(tris.len())).unwrap();
         let mut hits = 0;
         for ray in &rays {
             let want = brute(&rt, ray);
             let got = bvh.closest(ray);
-            let portable = bvh.with_stack(|s| traverse::<false, false>(&bvh, &RayPre::new(ray), ray.tmax, s));
+            let portable =
+                bvh.with_stack(|s| traverse::<false, false>(&bvh, &RayPre::new(ray), (ray.tmax, u32::MAX), s));
             assert_eq!(got, portable, "{ray:?}");
             match (want, got) {
                 (None, None) => {}
@@ -454,11 +507,11 @@ mod tests {
     #[test]
     fn sse_and_scalar_leaf_tests_agree() {
         let (tris, rays) = scene();
-        let bvh = WideBvh::build(&tris).unwrap();
+        let bvh = WideBvh::build(&tris, &slots(tris.len())).unwrap();
         for ray in rays.iter().take(300) {
             let r = RayPre::new(ray);
-            for p in &bvh.packs {
-                assert_eq!(leaf_test(p, &r, ray.tmax), leaf_scalar(p, &r, ray.tmax));
+            for (p, prims) in bvh.packs.iter().zip(&bvh.pack_prims) {
+                assert_eq!(leaf_test(p, prims, &r, ray.tmax), leaf_scalar(p, prims, &r, ray.tmax));
             }
         }
     }

@@ -8,10 +8,12 @@
 //! these types, so the two cannot drift apart.
 
 mod clip;
+mod environment;
 mod render;
 mod validate;
 
 pub use clip::*;
+pub use environment::*;
 pub use render::*;
 pub use validate::FieldError;
 

@@ -3,6 +3,8 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use super::EnvironmentSpec;
+
 /// Image size, sampling, camera, lights.
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
@@ -16,12 +18,17 @@ pub struct RenderSpec {
     /// Seed of the sampler; with the frame number and pixel it fixes every sample.
     pub seed: u64,
     pub camera: CameraSpec,
-    /// Lights; when empty, a default sun from the upper front left.
+    /// Motion blur over the shutter interval; `null` (the default) renders each frame at
+    /// its own instant.
+    pub motion_blur: Option<MotionBlurSpec>,
+    /// Lights; when empty, a default sun from the upper front left (none when `environment`
+    /// is a map: the map then lights the scene alone).
     pub lights: Vec<LightSpec>,
     /// A ground plane under the rig, or `null` for none.
     pub ground: Option<GroundSpec>,
-    /// Constant radiance of the sky (linear RGB).
-    pub environment: [f32; 3],
+    /// The sky: a constant radiance `[r, g, b]` (linear RGB) or an equirectangular EXR map
+    /// `{"type": "map", "path": ..., "intensity": 1, "rotation_deg": 0}`.
+    pub environment: EnvironmentSpec,
     /// Material overrides, applied in order (a later one wins): without `mesh` to every
     /// mesh, with `mesh` to the meshes of that glTF/rig mesh name.
     pub materials: Vec<MaterialSpec>,
@@ -71,15 +78,50 @@ impl Default for RenderSpec {
             max_depth: 5,
             seed: 0,
             camera: CameraSpec::default(),
+            motion_blur: None,
             lights: Vec::new(),
             ground: Some(GroundSpec::default()),
-            environment: [0.25, 0.27, 0.3],
+            environment: EnvironmentSpec::default(),
             materials: Vec::new(),
         }
     }
 }
 
-/// The camera: placed by hand, or framing the clip automatically.
+/// Motion blur: each frame averages the rig (and the camera) over the shutter interval.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MotionBlurSpec {
+    /// Open time of the shutter as a fraction of the frame interval `1 / fps`, centred on
+    /// the frame's time, in [0, 1] (0.5 is a 180-degree shutter).
+    #[serde(default = "default_shutter")]
+    pub shutter: f64,
+    /// Poses (time slices) evaluated inside the interval, 1 to 64, at the stratum centres
+    /// `t + shutter / fps * ((k + 0.5) / steps - 0.5)`; each gets its own BVH.
+    #[serde(default = "default_motion_steps")]
+    pub steps: u32,
+}
+
+fn default_shutter() -> f64 {
+    0.5
+}
+fn default_motion_steps() -> u32 {
+    8
+}
+
+/// Thin-lens depth of field.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DepthOfFieldSpec {
+    /// Radius of the lens, in rig units (>= 0; 0 is a pinhole).
+    pub aperture_radius: f32,
+    /// Distance from the camera to the plane of focus along the view direction, rig units
+    /// (> 0). Defaults to the distance to `to` (look_at), to the clip's centre (auto), or
+    /// to the depth of the clip's bounding-box centre in front of the camera (gltf).
+    #[serde(default)]
+    pub focus_distance: Option<f32>,
+}
+
+/// The camera: placed by hand, framing the clip automatically, or a camera of the glTF rig.
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum CameraSpec {
@@ -90,6 +132,8 @@ pub enum CameraSpec {
         up: [f32; 3],
         #[serde(default = "default_fov")]
         fov_y_deg: f32,
+        #[serde(default)]
+        depth_of_field: Option<DepthOfFieldSpec>,
     },
     /// Looks at the bounding box of the rig over all the job's frames, from `direction`
     /// (pointing from the subject toward the camera), far enough that the box's bounding
@@ -101,7 +145,28 @@ pub enum CameraSpec {
         fov_y_deg: f32,
         #[serde(default = "default_margin")]
         margin: f32,
+        #[serde(default)]
+        depth_of_field: Option<DepthOfFieldSpec>,
     },
+    /// A camera of the glTF rig, by the camera's name or its node's; it follows its node's
+    /// animation, looking down the node's -Z with +Y up (glTF 2.0 §3.10), with the file's
+    /// `yfov`. The image keeps the job's width and height.
+    Gltf {
+        name: String,
+        #[serde(default)]
+        depth_of_field: Option<DepthOfFieldSpec>,
+    },
+}
+
+impl CameraSpec {
+    /// The depth of field, whatever the kind of camera.
+    pub fn depth_of_field(&self) -> Option<&DepthOfFieldSpec> {
+        match self {
+            CameraSpec::LookAt { depth_of_field, .. }
+            | CameraSpec::Auto { depth_of_field, .. }
+            | CameraSpec::Gltf { depth_of_field, .. } => depth_of_field.as_ref(),
+        }
+    }
 }
 
 fn default_up() -> [f32; 3] {
@@ -119,7 +184,12 @@ fn default_margin() -> f32 {
 
 impl Default for CameraSpec {
     fn default() -> Self {
-        CameraSpec::Auto { direction: default_auto_direction(), fov_y_deg: default_fov(), margin: default_margin() }
+        CameraSpec::Auto {
+            direction: default_auto_direction(),
+            fov_y_deg: default_fov(),
+            margin: default_margin(),
+            depth_of_field: None,
+        }
     }
 }
 
@@ -138,6 +208,9 @@ pub enum LightSpec {
         #[serde(default = "default_sun_size")]
         angular_diameter_deg: f32,
     },
+    /// Sphere emitting `radiance` outward from its whole surface; opaque (it shadows other
+    /// lights).
+    Sphere { center: [f32; 3], radius: f32, radiance: [f32; 3] },
 }
 
 fn default_sun_size() -> f32 {

@@ -85,7 +85,7 @@ impl JobSpec {
         in_range(r.spp, 1, 65536, "render.spp")?;
         in_range(r.max_depth, 1, 1024, "render.max_depth")?;
         match &r.camera {
-            CameraSpec::LookAt { from, to, up, fov_y_deg } => {
+            CameraSpec::LookAt { from, to, up, fov_y_deg, .. } => {
                 finite3(from, "render.camera.from")?;
                 finite3(to, "render.camera.to")?;
                 nonzero3(up, "render.camera.up")?;
@@ -99,11 +99,36 @@ impl JobSpec {
                 }
                 in_range(*fov_y_deg, 1.0, 170.0, "render.camera.fov_y_deg")?;
             }
-            CameraSpec::Auto { direction, fov_y_deg, margin } => {
+            CameraSpec::Auto { direction, fov_y_deg, margin, .. } => {
                 nonzero3(direction, "render.camera.direction")?;
                 in_range(*fov_y_deg, 1.0, 170.0, "render.camera.fov_y_deg")?;
                 in_range(*margin, 0.1, 100.0, "render.camera.margin")?;
             }
+            CameraSpec::Gltf { name, .. } => {
+                if name.trim().is_empty() {
+                    return fail("render.camera.name", "must name a camera of the glTF rig");
+                }
+            }
+        }
+        if let Some(dof) = r.camera.depth_of_field() {
+            let a = dof.aperture_radius;
+            if !(a.is_finite() && a >= 0.0) {
+                return fail(
+                    "render.camera.depth_of_field.aperture_radius",
+                    format!("must be finite and >= 0, got {a}"),
+                );
+            }
+            if let Some(f) = dof.focus_distance
+                && !(f.is_finite() && f > 0.0)
+            {
+                return fail("render.camera.depth_of_field.focus_distance", format!("must be finite and > 0, got {f}"));
+            }
+        }
+        if let Some(mb) = &r.motion_blur {
+            if !(mb.shutter.is_finite() && (0.0..=1.0).contains(&mb.shutter)) {
+                return fail("render.motion_blur.shutter", format!("must be between 0 and 1, got {}", mb.shutter));
+            }
+            in_range(mb.steps, 1, 64, "render.motion_blur.steps")?;
         }
         for (i, l) in r.lights.iter().enumerate() {
             let at = |f: &str| format!("render.lights[{i}].{f}");
@@ -127,6 +152,13 @@ impl JobSpec {
                     non_negative3(irradiance, &at("irradiance"))?;
                     in_range(*angular_diameter_deg, 0.0, 30.0, &at("angular_diameter_deg"))?;
                 }
+                LightSpec::Sphere { center, radius, radiance } => {
+                    finite3(center, &at("center"))?;
+                    if !(radius.is_finite() && *radius > 0.0 && *radius <= 1e6) {
+                        return fail(at("radius"), format!("must be > 0 and at most 1e6, got {radius}"));
+                    }
+                    non_negative3(radiance, &at("radiance"))?;
+                }
             }
         }
         if let Some(g) = &r.ground {
@@ -140,7 +172,20 @@ impl JobSpec {
                 return fail("render.ground.albedo", "must be between 0 and 1 in every channel");
             }
         }
-        non_negative3(&r.environment, "render.environment")?;
+        match &r.environment {
+            EnvironmentSpec::Constant(c) => non_negative3(c, "render.environment")?,
+            EnvironmentSpec::Map(m) => {
+                if m.path.trim().is_empty() {
+                    return fail("render.environment.path", "must name an .exr file");
+                }
+                if !(m.intensity.is_finite() && m.intensity >= 0.0) {
+                    return fail("render.environment.intensity", format!("must be >= 0, got {}", m.intensity));
+                }
+                if !m.rotation_deg.is_finite() {
+                    return fail("render.environment.rotation_deg", "must be a finite number of degrees");
+                }
+            }
+        }
         for (i, m) in r.materials.iter().enumerate() {
             let at = |f: &str| format!("render.materials[{i}].{f}");
             let unit3 = |v: &[f32; 3], field: &str| {

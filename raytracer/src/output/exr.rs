@@ -9,9 +9,10 @@
 //! | `N.X`, `N.Y`, `N.Z` | f16 | world-space shading normal |
 //! | `albedo.R`, `albedo.G`, `albedo.B` | f16 | material albedo |
 //! | `id.mesh` | u32 | mesh index, `u32::MAX` (0xffffffff) on a miss/ground/light |
+//! | `id.joint` | u32 | joint of the hit's dominant vertex, `u32::MAX` on a miss/ground/light/no joints |
 //! | face channels, e.g. `check.intersection`, `check.volume` | f32 | [`Film::face_channels`] |
 //!
-//! `id.mesh` is stored as OpenEXR `UINT` rather than float so indices stay exact at any scene
+//! `id.mesh` and `id.joint` are stored as OpenEXR `UINT` rather than float so indices stay exact at any scene
 //! size (f32 is exact only up to 2^24) and nobody filters them.
 //!
 //! Reproducibility: the file is encoded single-threaded (`non_parallel`, which also avoids
@@ -117,6 +118,7 @@ fn encode_exr(film: &Film, options: &ExrOptions) -> Result<Vec<u8>, EncodeError>
         AnyChannel::new("albedo.G", half3(&film.albedo, 1)),
         AnyChannel::new("albedo.B", half3(&film.albedo, 2)),
         AnyChannel::new("id.mesh", FlatSamples::U32(film.mesh_id.clone())),
+        AnyChannel::new("id.joint", FlatSamples::U32(film.joint_id.clone())),
     ]);
     // Face channels (check masks) in f32: their values are small signed fractions and flags
     // that should read back exactly. `Film::validate` checked names and lengths.
@@ -242,6 +244,7 @@ mod tests {
             f.normal[i] = [0.0, 1.0, -0.5];
             f.albedo[i] = [0.2, 0.4, 0.8];
             f.mesh_id[i] = if i % 2 == 0 { u32::MAX } else { i as u32 };
+            f.joint_id[i] = if i % 3 == 0 { u32::MAX } else { 7 * i as u32 };
         }
         f
     }
@@ -280,9 +283,11 @@ mod tests {
                 assert_eq!(layer.size.0, 5);
                 assert_eq!(layer.size.1, 3);
                 let names: Vec<String> = layer.channel_data.list.iter().map(|c| c.name.to_string()).collect();
-                for want in
-                    ["R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "albedo.R", "albedo.G", "albedo.B", "id.mesh"]
-                {
+                let want_names = [
+                    "R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "albedo.R", "albedo.G", "albedo.B", "id.mesh",
+                    "id.joint",
+                ];
+                for want in want_names {
                     assert!(names.iter().any(|n| n == want), "{want} missing from {names:?}");
                 }
                 let chan = |name: &str| {
@@ -316,6 +321,8 @@ mod tests {
                 }
                 let FlatSamples::U32(ids) = chan("id.mesh") else { panic!("id.mesh is not u32") };
                 assert_eq!(ids, &film.mesh_id);
+                let FlatSamples::U32(joints) = chan("id.joint") else { panic!("id.joint is not u32") };
+                assert_eq!(joints, &film.joint_id);
                 let ny: Vec<f32> = chan("N.Y").values_as_f32().collect();
                 assert!(ny.iter().all(|&v| v == 1.0));
                 let attrs = &layer.attributes;

@@ -1,0 +1,192 @@
+//! The job's camera: a fixed one (look-at, automatic framing) or a camera of the glTF rig
+//! that follows its node, each with an optional thin-lens depth of field.
+//!
+//! A glTF camera looks down its node's local -Z with +Y up (glTF 2.0 §3.10), with the
+//! file's vertical field of view `yfov`; the image keeps the job's `width` x `height`, so an
+//! `aspectRatio` that differs from it only widens or narrows the horizontal view (a warning
+//! says so). `znear` / `zfar` are ignored: a path tracer has no depth range.
+//!
+//! Default focus distance (when `depth_of_field.focus_distance` is not given): the distance
+//! from the camera to its look-at point (`to` for look_at; the clip's centre for auto), and
+//! for a glTF camera the depth, along the view direction, of the centre of the clip's
+//! bounding box (over the spec's frames) on each frame, at least 1e-3.
+
+use anim::Rig;
+use anim::gltf_camera::RigCamera;
+use glam::{DAffine3, Vec3};
+use raytracer::{Camera, DepthOfField};
+
+use crate::error::JobError;
+use crate::report::{CameraReport, DepthOfFieldReport};
+use crate::scene::{ClipBounds, plan_camera};
+use crate::spec::{CameraSpec, DepthOfFieldSpec};
+
+/// The camera of a job, planned once before the first frame.
+#[derive(Debug, Clone)]
+pub enum CameraPlan {
+    /// The same camera on every frame.
+    Fixed(Camera),
+    /// A glTF camera, placed by its node's world transform on each evaluated pose.
+    Node {
+        camera: RigCamera,
+        fov_y_deg: f32,
+        depth_of_field: Option<DepthOfFieldSpec>,
+        /// What an unset focus distance focuses on: the clip's centre.
+        subject: Vec3,
+    },
+}
+
+impl CameraPlan {
+    /// Plans the camera of `spec` for `rig`, the clip's `bounds` and a `width x height`
+    /// image. Returns the plan and warnings for the report.
+    pub fn new(
+        spec: &CameraSpec,
+        rig: &Rig,
+        bounds: &ClipBounds,
+        width: u32,
+        height: u32,
+    ) -> Result<(CameraPlan, Vec<String>), JobError> {
+        let aspect = width as f32 / height as f32;
+        let dof = spec.depth_of_field().copied();
+        let CameraSpec::Gltf { name, .. } = spec else {
+            // Look-at and automatic cameras are fixed: `plan_camera` places them.
+            let fixed = plan_camera(spec, bounds, aspect)
+                .ok_or_else(|| JobError::input("render.camera: this kind of camera cannot be placed"))?;
+            let focus = (fixed.to - fixed.from).length();
+            let camera = Camera { depth_of_field: dof.map(|d| lens(&d, focus)), ..fixed };
+            return Ok((CameraPlan::Fixed(camera), Vec::new()));
+        };
+        if rig.source != anim::RigSource::Gltf {
+            return Err(JobError::input(format!(
+                "render.camera.name: a gltf camera needs a .gltf or .glb rig, but rig '{}' is a {:?} rig without \
+                 cameras",
+                rig.name, rig.source
+            )));
+        }
+        let input = |e: anim::Error| JobError::input(format!("render.camera.name: {e}"));
+        let camera = rig.camera(name).map_err(input)?;
+        let (fov_y_deg, file_aspect) = camera.perspective().map_err(input)?;
+        let mut warnings = Vec::new();
+        if let Some(a) = file_aspect
+            && (a - f64::from(aspect)).abs() > 1e-3 * a
+        {
+            warnings.push(format!(
+                "camera {}: its aspectRatio {a:.4} differs from the image's {width}x{height} ({aspect:.4}); the image \
+                 keeps the job's size and the camera's vertical field of view",
+                camera.label()
+            ));
+        }
+        let plan = CameraPlan::Node {
+            camera: camera.clone(),
+            fov_y_deg: fov_y_deg as f32,
+            depth_of_field: dof,
+            subject: bounds.center(),
+        };
+        Ok((plan, warnings))
+    }
+
+    /// Whether the camera can differ from frame to frame.
+    pub fn moves(&self) -> bool {
+        matches!(self, CameraPlan::Node { .. })
+    }
+
+    /// The camera for the pose whose world matrices (forward kinematics) are `world`.
+    pub fn camera(&self, world: &[DAffine3]) -> Result<Camera, String> {
+        match self {
+            CameraPlan::Fixed(c) => Ok(*c),
+            CameraPlan::Node { camera, fov_y_deg, depth_of_field, subject } => {
+                let v = camera.view(world).map_err(|e| e.to_string())?;
+                let (eye, forward) = (v.eye.as_vec3(), v.forward.as_vec3());
+                let focus = (*subject - eye).dot(forward).max(1e-3);
+                Ok(Camera {
+                    from: eye,
+                    to: eye + forward,
+                    up: v.up.as_vec3(),
+                    fov_y_deg: *fov_y_deg,
+                    depth_of_field: depth_of_field.map(|d| lens(&d, focus)),
+                })
+            }
+        }
+    }
+
+    /// The glTF camera's label, for the report.
+    pub fn gltf_name(&self) -> Option<String> {
+        match self {
+            CameraPlan::Fixed(_) => None,
+            CameraPlan::Node { camera, .. } => Some(camera.name.clone().unwrap_or_else(|| camera.node.clone())),
+        }
+    }
+}
+
+/// The renderer's depth of field, with `default_focus` where the spec gives none.
+fn lens(spec: &DepthOfFieldSpec, default_focus: f32) -> DepthOfField {
+    DepthOfField {
+        aperture_radius: spec.aperture_radius,
+        focus_distance: spec.focus_distance.unwrap_or(default_focus.max(1e-3)),
+    }
+}
+
+impl From<&Camera> for CameraReport {
+    fn from(c: &Camera) -> Self {
+        CameraReport {
+            from: c.from.into(),
+            to: c.to.into(),
+            up: c.up.into(),
+            fov_y_deg: c.fov_y_deg,
+            depth_of_field: c
+                .depth_of_field
+                .map(|d| DepthOfFieldReport { aperture_radius: d.aperture_radius, focus_distance: d.focus_distance }),
+            gltf_camera: None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bounds() -> ClipBounds {
+        ClipBounds { min: Vec3::new(-1.0, 0.0, -1.0), max: Vec3::new(1.0, 2.0, 1.0) }
+    }
+
+    fn json_rig() -> Rig {
+        let json = r#"{"version": 1, "name": "stick", "joints": [{"name": "root", "type": "fixed"}]}"#;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("stick.rig.json");
+        std::fs::write(&path, json).unwrap();
+        Rig::load(&path).unwrap()
+    }
+
+    #[test]
+    fn fixed_cameras_focus_on_their_look_at_point_by_default() {
+        let rig = json_rig();
+        let dof = Some(DepthOfFieldSpec { aperture_radius: 0.05, focus_distance: None });
+        let spec = CameraSpec::LookAt {
+            from: [0.0, 1.0, 6.0],
+            to: [0.0, 1.0, 2.0],
+            up: [0.0, 1.0, 0.0],
+            fov_y_deg: 30.0,
+            depth_of_field: dof,
+        };
+        let (plan, warnings) = CameraPlan::new(&spec, &rig, &bounds(), 64, 48).unwrap();
+        assert!(warnings.is_empty() && !plan.moves());
+        let cam = plan.camera(&[]).unwrap();
+        assert_eq!(cam.depth_of_field, Some(DepthOfField { aperture_radius: 0.05, focus_distance: 4.0 }));
+        let spec = CameraSpec::Auto {
+            direction: [0.0, 0.0, 1.0],
+            fov_y_deg: 40.0,
+            margin: 1.0,
+            depth_of_field: Some(DepthOfFieldSpec { aperture_radius: 0.1, focus_distance: Some(2.5) }),
+        };
+        let cam = CameraPlan::new(&spec, &rig, &bounds(), 64, 48).unwrap().0.camera(&[]).unwrap();
+        assert_eq!(cam.depth_of_field.unwrap().focus_distance, 2.5);
+        assert_eq!(cam.to, bounds().center());
+    }
+
+    #[test]
+    fn a_gltf_camera_on_a_json_rig_names_the_field() {
+        let spec = CameraSpec::Gltf { name: "Camera".into(), depth_of_field: None };
+        let err = CameraPlan::new(&spec, &json_rig(), &bounds(), 64, 48).unwrap_err().to_string();
+        assert!(err.contains("render.camera.name") && err.contains("stick"), "{err}");
+    }
+}

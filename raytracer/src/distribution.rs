@@ -1,0 +1,163 @@
+//! Piecewise-constant 1D and 2D distributions over `[0, 1)` and `[0, 1)^2`, sampled by
+//! inverting their CDFs (pbrt-v4 §A.4.2 `PiecewiseConstant1D` and §A.5.2
+//! `PiecewiseConstant2D`; pbrt-v3 §13.6.7 `Distribution2D`).
+//!
+//! A 1D function of `n` non-negative bin values `f_i` over `[0, 1)` has the density
+//! `p(x) = f_i / F` on bin `i = floor(n x)`, where `F = (1/n) sum f_i` is its integral. The 2D
+//! version is a marginal distribution over rows (`v`) whose bin values are the rows'
+//! integrals, and one conditional distribution per row over columns (`u`): `p(u, v) =
+//! p(v) p(u | v) = f(u, v) / F`.
+//!
+//! A function that is zero everywhere samples uniformly (pbrt does the same), so the density
+//! never divides by zero. Sums run in f64 so the CDF of a large image keeps its precision;
+//! the tables are stored in f32.
+
+use glam::Vec2;
+
+/// A piecewise-constant density over `[0, 1)`.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Distribution1D {
+    /// Bin values (non-negative).
+    func: Vec<f32>,
+    /// `cdf[i]` = probability of the bins before `i`; `cdf[0] = 0`, `cdf[n] = 1`.
+    cdf: Vec<f32>,
+    /// Integral of `func` over `[0, 1)`: the mean bin value.
+    integral: f64,
+}
+
+impl Distribution1D {
+    /// The distribution of `func` (at least one bin, every value finite and >= 0).
+    pub(crate) fn new(func: Vec<f32>) -> Self {
+        debug_assert!(!func.is_empty() && func.iter().all(|f| f.is_finite() && *f >= 0.0));
+        let n = func.len();
+        let mut running = vec![0.0f64; n + 1];
+        for (i, f) in func.iter().enumerate() {
+            running[i + 1] = running[i] + f64::from(*f);
+        }
+        let total = running[n];
+        let cdf: Vec<f32> = if total > 0.0 {
+            running.iter().map(|c| (c / total) as f32).collect()
+        } else {
+            (0..=n).map(|i| i as f32 / n as f32).collect()
+        };
+        Self { func, cdf, integral: total / n as f64 }
+    }
+
+    /// Integral over `[0, 1)` (mean bin value); 0 for an all-zero function.
+    pub(crate) fn integral(&self) -> f64 {
+        self.integral
+    }
+
+    /// Density at a point of bin `i`.
+    pub(crate) fn pdf_bin(&self, i: usize) -> f32 {
+        if self.integral > 0.0 { (f64::from(self.func[i]) / self.integral) as f32 } else { 1.0 }
+    }
+
+    /// Maps `u` in `[0, 1)` to `(x, bin)` with `x` distributed by the density.
+    ///
+    /// The bin is the last `i` with `cdf[i] <= u` (a binary search); inside it, `x` is
+    /// placed linearly by where `u` falls between `cdf[i]` and `cdf[i + 1]`, which keeps
+    /// stratified `u` stratified in `x`.
+    pub(crate) fn sample(&self, u: f32) -> (f32, usize) {
+        let n = self.func.len();
+        // First index with cdf > u, minus one; bins of zero width are never selected
+        // because their cdf equals the next one's.
+        let i = self.cdf.partition_point(|&c| c <= u).saturating_sub(1).min(n - 1);
+        let (c0, c1) = (self.cdf[i], self.cdf[i + 1]);
+        let du = if c1 > c0 { ((u - c0) / (c1 - c0)).clamp(0.0, 1.0) } else { 0.0 };
+        // Stay inside [0, 1): the bin's end would belong to the next bin.
+        let x = ((i as f32 + du) / n as f32).min(1.0 - f32::EPSILON / 2.0);
+        (x, i)
+    }
+}
+
+/// A piecewise-constant density over `[0, 1)^2` from a `width x height` grid of values,
+/// row-major (`values[y * width + x]`, `x` along `u`, `y` along `v`).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Distribution2D {
+    /// One distribution over `u` per row.
+    conditional: Vec<Distribution1D>,
+    /// Distribution over rows (`v`), bin values = the rows' integrals.
+    marginal: Distribution1D,
+}
+
+impl Distribution2D {
+    pub(crate) fn new(values: &[f32], width: usize, height: usize) -> Self {
+        debug_assert_eq!(values.len(), width * height);
+        let conditional: Vec<Distribution1D> =
+            values.chunks_exact(width).map(|row| Distribution1D::new(row.to_vec())).collect();
+        let marginal = Distribution1D::new(conditional.iter().map(|c| c.integral() as f32).collect());
+        Self { conditional, marginal }
+    }
+
+    /// Maps `u` in `[0, 1)^2` to `((u, v), (column, row), pdf(u, v))`.
+    pub(crate) fn sample(&self, u: Vec2) -> (Vec2, (usize, usize), f32) {
+        let (v, row) = self.marginal.sample(u.y);
+        let c = &self.conditional[row];
+        let (x, col) = c.sample(u.x);
+        (Vec2::new(x, v), (col, row), self.marginal.pdf_bin(row) * c.pdf_bin(col))
+    }
+
+    /// Density of the cell `(column, row)`.
+    pub(crate) fn pdf_cell(&self, col: usize, row: usize) -> f32 {
+        self.marginal.pdf_bin(row) * self.conditional[row].pdf_bin(col)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_d_density_follows_the_function() {
+        let d = Distribution1D::new(vec![1.0, 0.0, 3.0, 4.0]);
+        assert!((d.integral() - 2.0).abs() < 1e-12);
+        assert_eq!(d.pdf_bin(1), 0.0);
+        assert!((d.pdf_bin(3) - 2.0).abs() < 1e-6);
+        // 800 stratified samples: bin counts proportional to f (100, 0, 300, 400).
+        let mut counts = [0usize; 4];
+        for k in 0..800 {
+            let (x, i) = d.sample((k as f32 + 0.5) / 800.0);
+            assert!((0.0..1.0).contains(&x) && i == (x * 4.0) as usize, "{x} {i}");
+            counts[i] += 1;
+        }
+        assert_eq!(counts, [100, 0, 300, 400]);
+        assert_eq!(d.sample(0.0).1, 0);
+        assert!(d.sample(0.999_999_9).0 < 1.0);
+    }
+
+    #[test]
+    fn all_zero_is_uniform() {
+        let d = Distribution1D::new(vec![0.0; 5]);
+        assert_eq!(d.pdf_bin(2), 1.0);
+        let (x, i) = d.sample(0.5);
+        assert_eq!(i, 2);
+        assert!((x - 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn two_d_pdf_integrates_to_one_and_matches_sampling() {
+        let (w, h) = (3, 2);
+        let values = [1.0, 2.0, 0.0, 0.5, 0.5, 4.0];
+        let d = Distribution2D::new(&values, w, h);
+        let integral: f32 = (0..h).flat_map(|r| (0..w).map(move |c| (c, r))).map(|(c, r)| d.pdf_cell(c, r)).sum();
+        assert!((integral / (w * h) as f32 - 1.0).abs() < 1e-6);
+        // Each cell's share of n x n stratified samples is pdf / (w h), up to one stratum row
+        // (n samples) where a row boundary of the marginal falls inside a stratum.
+        let n = 240;
+        let mut counts = vec![0usize; w * h];
+        for j in 0..n {
+            for i in 0..n {
+                let u = Vec2::new((i as f32 + 0.5) / n as f32, (j as f32 + 0.5) / n as f32);
+                let (p, (c, r), pdf) = d.sample(u);
+                assert_eq!((c, r), ((p.x * w as f32) as usize, (p.y * h as f32) as usize));
+                assert_eq!(pdf, d.pdf_cell(c, r));
+                counts[r * w + c] += 1;
+            }
+        }
+        for (k, &count) in counts.iter().enumerate() {
+            let want = d.pdf_cell(k % w, k / w) / (w * h) as f32 * (n * n) as f32;
+            assert!((count as f32 - want).abs() <= n as f32 + 1.0, "cell {k}: {count} vs {want}");
+        }
+    }
+}
