@@ -236,7 +236,7 @@ fn render_pixel(
 
 #[cfg(test)]
 #[path = "render_tests.rs"]
-mod tests;
+pub(crate) mod tests;
 
 #[cfg(test)]
 #[path = "camera_render_tests.rs"]

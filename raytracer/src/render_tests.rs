@@ -17,7 +17,7 @@ fn look(from: Vec3, to: Vec3, fov_y_deg: f32) -> Camera {
 }
 
 /// World point seen by the centre ray of each pixel (from the depth AOV).
-fn centre_points(film: &Film, camera: &Camera) -> Vec<Option<Vec3>> {
+pub(crate) fn centre_points(film: &Film, camera: &Camera) -> Vec<Option<Vec3>> {
     let cam = CameraRays::new(camera, film.width, film.height).unwrap();
     (0..film.pixel_count())
         .map(|i| {

@@ -9,9 +9,8 @@ use glam::{Vec2, Vec3};
 use crate::{
     Camera, Film, GroundPlane, Light, Material, PbrMaterial, RenderError, RenderSettings, Scene, SceneAccel,
     TextureRef, TriangleMesh,
-    camera::CameraRays,
     integrator::RectStrategy,
-    render::{render, render_with_strategy},
+    render::{render, render_with_strategy, tests::centre_points},
     texture::{ColorSpace, Texture, TextureFilter, WrapMode, srgb_to_linear},
 };
 
@@ -41,18 +40,6 @@ fn texture(width: u32, height: u32, texels: &[[u8; 4]], filter: TextureFilter) -
 
 fn tex(texture: u32) -> Option<TextureRef> {
     Some(TextureRef { texture, texcoord: 0 })
-}
-
-/// World point seen by the centre ray of each pixel.
-fn centre_points(film: &Film, camera: &Camera) -> Vec<Option<Vec3>> {
-    let cam = CameraRays::new(camera, film.width, film.height).unwrap();
-    (0..film.pixel_count())
-        .map(|i| {
-            let (x, y) = (i as u32 % film.width, i as u32 / film.width);
-            let d = film.depth[i];
-            d.is_finite().then(|| cam.origin() + d * cam.direction(Vec2::new(x as f32 + 0.5, y as f32 + 0.5)))
-        })
-        .collect()
 }
 
 fn top_down() -> Camera {

@@ -39,6 +39,9 @@ def write_kinetrace_job(work, spp):
             "lights": [{"type": "rect", "center": l["center"], "u": l["u"], "v": l["v"], "radiance": l["radiance"]}],
             "ground": {"height": g["height"], "albedo": g["albedo"]},
             "environment": [0.0, 0.0, 0.0],
+            # The same Lambertian BSDF as Mitsuba's `diffuse` (the glTF material alone would
+            # be metallic-roughness with roughness 1, which keeps a GGX layer).
+            "materials": [{"type": "diffuse", "albedo": SCENE["sphere"]["albedo"]}],
         },
         "checks": {"joint_limits": False, "max_volume_change": None},
         "output": {"dir": os.path.join(work, f"kt{spp}"), "pixel": "float", "compression": "zip", "png": True},
