@@ -50,14 +50,15 @@ impl SceneAccel {
         // Gather the rays in sorted order first: reading them by index inside the traversal
         // loop would add a dependent cache miss per ray (measured: it ate the whole gain).
         let sorted_rays: Vec<[f32; 6]> = order.par_iter().map(|&i| rays[i as usize]).collect();
+        // An indexed parallel iterator collects straight into the output vector (a
+        // `flat_map_iter` over chunks collects into per-task vectors and concatenates them).
         let sorted: Vec<f32> = sorted_rays
-            .par_chunks(CHUNK)
-            .flat_map_iter(|chunk| {
-                chunk.iter().map(|r| {
-                    let o = Vec3A::new(r[0], r[1], r[2]);
-                    let ray = Ray::new(o, Vec3A::new(r[3], r[4], r[5]), 0.0, f32::INFINITY);
-                    self.intersect(ray).map_or(f32::INFINITY, |h| h.t)
-                })
+            .par_iter()
+            .with_min_len(CHUNK)
+            .map(|r| {
+                let o = Vec3A::new(r[0], r[1], r[2]);
+                let ray = Ray::new(o, Vec3A::new(r[3], r[4], r[5]), 0.0, f32::INFINITY);
+                self.intersect(ray).map_or(f32::INFINITY, |h| h.t)
             })
             .collect();
         for (&i, t) in order.iter().zip(sorted) {
