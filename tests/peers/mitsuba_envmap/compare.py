@@ -15,6 +15,7 @@ Checks (exit 1 on failure):
   * a deliberately wrong rotation (+90 degrees) must fail the sky check (the test's power).
 """
 import argparse
+import importlib.util
 import json
 import os
 import subprocess
@@ -24,6 +25,12 @@ import time
 import numpy as np
 import OpenEXR
 import trimesh
+
+# The Mitsuba peer's module (its variant loading), loaded by path: both files are compare.py.
+_spec = importlib.util.spec_from_file_location(
+    "mitsuba_peer", os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "mitsuba", "compare.py"))
+mts_peer = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(mts_peer)
 
 W, H, MAX_DEPTH = 160, 120, 3
 CAMERA = {"from": [0.0, 0.4, 4.0], "to": [0.0, 0.0, 0.0], "up": [0.0, 1.0, 0.0], "fov_y_deg": 50.0}
@@ -151,11 +158,8 @@ def main():
     a = ap.parse_args()
     os.makedirs(a.work, exist_ok=True)
     make_map(os.path.join(a.work, "sky.exr"))
-    import mitsuba as mi
-    import drjit as dr
-    mi.set_variant(a.variant)
-    dr.set_thread_count(a.threads)
-    print(f"mitsuba {mi.__version__} {mi.variant()}, {a.threads} threads, {W}x{H}, max_depth {MAX_DEPTH}")
+    mi = mts_peer.load_mitsuba(a.variant, a.threads)
+    print(f"envmap scene: {W}x{H}, max_depth {MAX_DEPTH}")
     ref, ref_secs = render_mitsuba(mi, a.work, a.ref_spp, seed=0)
     mts, mts_secs = render_mitsuba(mi, a.work, a.spp, seed=1)
     kt_ref, alpha, _, _ = render_kinetrace(a.kinetrace, a.work, a.ref_spp, a.threads, ROTATION_DEG)
