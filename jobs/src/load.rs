@@ -26,6 +26,8 @@ pub struct LoadedJob {
     /// `render.environment`, an environment map already read from its file (once per job;
     /// cloning it for a frame's scene shares the texels).
     pub environment: raytracer::Environment,
+    /// Textures, materials and vertex joint ids of the rig's meshes, made once per job.
+    pub assets: crate::scene::SceneAssets,
 }
 
 /// Parses a job document; errors name the field (`render.spp: ...`).
@@ -93,7 +95,8 @@ pub fn load_spec(
     }
     let environment = crate::scene::load_environment(&spec.render.environment, &base_dir)
         .map_err(|e| JobError::input(format!("{origin}: {e}")))?;
-    Ok(LoadedJob { spec, spec_path, base_dir, rig_path, rig, clip, frames, environment })
+    let assets = crate::scene::SceneAssets::new(&rig, &spec.render);
+    Ok(LoadedJob { spec, spec_path, base_dir, rig_path, rig, clip, frames, environment, assets })
 }
 
 /// Turns the spec's clip into a clip bound to the rig.

@@ -259,7 +259,7 @@ fn render_frame(
     let checks_time = tc.elapsed();
 
     let t0 = Instant::now();
-    let mut scene = build_scene(&job.rig, eval, r, ground_height, lights, &job.environment, &masks);
+    let mut scene = build_scene(&job.rig, &job.assets, eval, r, ground_height, lights, &job.environment, &masks);
     for (mesh, &is_static) in scene.meshes.iter_mut().zip(&bvh.static_meshes) {
         mesh.is_static = is_static;
     }
@@ -272,7 +272,8 @@ fn render_frame(
         None => Default::default(),
         Some(m) => m
             .prepare(time, camera_plan, &hint, |slice_eval| {
-                let mut s = build_scene(&job.rig, slice_eval, r, ground_height, lights, &job.environment, &[]);
+                let mut s =
+                    build_scene(&job.rig, &job.assets, slice_eval, r, ground_height, lights, &job.environment, &[]);
                 for (mesh, &is_static) in s.meshes.iter_mut().zip(&bvh.static_meshes) {
                     mesh.is_static = is_static;
                 }

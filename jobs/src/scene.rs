@@ -142,8 +142,8 @@ pub fn vertex_joints(mesh: &anim::SkinnedMesh) -> Vec<u32> {
 }
 
 /// The rig's glTF textures as renderer textures, indexed like
-/// [`anim::gltf_material::MaterialLibrary::textures`]. Cheap enough for every frame: the
-/// texels were decoded once when the rig was loaded and are shared (`Arc`), not copied.
+/// [`anim::gltf_material::MaterialLibrary::textures`]; the texels were decoded once when the
+/// rig was loaded and are shared (`Arc`), not copied.
 /// `None` for a texture the renderer refuses (it cannot happen for images the loader decoded).
 pub fn rig_textures(rig: &Rig) -> Vec<Option<raytracer::Texture>> {
     use anim::gltf_material::{MagFilter, WrapMode as W};
@@ -229,10 +229,52 @@ pub fn check_material_overrides(rig: &Rig, spec: &RenderSpec) -> Result<(), Stri
     Ok(())
 }
 
+/// The parts of every frame's scene that depend only on the rig and the job's render
+/// settings, derived once per job: the textures (their texels shared with the rig), each
+/// mesh's material after the overrides, and each vertex's dominant joint (the `id.joint`
+/// AOV). Cloning a texture for a frame shares its texels and its cached mean.
+#[derive(Debug, Clone, Default)]
+pub struct SceneAssets {
+    pub textures: Vec<raytracer::Texture>,
+    /// Per rig mesh.
+    pub materials: Vec<Material>,
+    /// Per rig mesh, per vertex.
+    pub vertex_joints: Vec<Vec<u32>>,
+}
+
+impl SceneAssets {
+    pub fn new(rig: &Rig, spec: &RenderSpec) -> Self {
+        let textures = rig_textures(rig);
+        let materials = rig
+            .meshes
+            .iter()
+            .map(|m| {
+                // The glTF material with its textures; meshes without one (JSON rigs, BVH
+                // capsules) are diffuse in their base colour. An override replaces either.
+                let own = match m.material.and_then(|k| rig.materials.materials.get(k)) {
+                    Some(gm) => rig_material(gm, &textures),
+                    None => Material::Diffuse { albedo: Vec3::from(m.base_color).clamp(Vec3::ZERO, Vec3::ONE) },
+                };
+                material_for(&m.name, own, &spec.materials)
+            })
+            .collect();
+        SceneAssets {
+            // Unusable textures (none in practice) become 1x1 black ones so indices stay
+            // valid; `rig_material` already dropped every reference to them.
+            textures: textures.into_iter().map(|t| t.unwrap_or_else(black_texture)).collect(),
+            materials,
+            vertex_joints: rig.meshes.iter().map(vertex_joints).collect(),
+        }
+    }
+}
+
 /// The scene of the evaluator's current frame. Each rig mesh is one scene mesh with its own
-/// diffuse material, so mesh ids in the AOVs match the rig's mesh order.
+/// material, so mesh ids in the AOVs match the rig's mesh order. `assets` must have been
+/// made from the same rig and `spec`.
+#[allow(clippy::too_many_arguments)]
 pub fn build_scene(
     rig: &Rig,
+    assets: &SceneAssets,
     eval: &Evaluator,
     spec: &RenderSpec,
     ground_height: Option<f32>,
@@ -241,17 +283,8 @@ pub fn build_scene(
     masks: &[FaceMasks],
 ) -> Scene {
     let mut meshes = Vec::with_capacity(rig.meshes.len());
-    let mut materials = Vec::with_capacity(rig.meshes.len());
-    let textures = rig_textures(rig);
     for (i, m) in rig.meshes.iter().enumerate() {
         let sk = &eval.skinned[i];
-        // The glTF material with its textures; meshes without one (JSON rigs, BVH capsules)
-        // are diffuse in their base colour. An override replaces either entirely.
-        let own = match m.material.and_then(|k| rig.materials.materials.get(k)) {
-            Some(gm) => rig_material(gm, &textures),
-            None => Material::Diffuse { albedo: Vec3::from(m.base_color).clamp(Vec3::ZERO, Vec3::ONE) },
-        };
-        materials.push(material_for(&m.name, own, &spec.materials));
         meshes.push(TriangleMesh {
             name: format!("{}#{}", m.name, m.primitive),
             positions: sk.positions.clone(),
@@ -259,7 +292,7 @@ pub fn build_scene(
             indices: m.indices.clone(),
             material: i as u32,
             face_channels: face_channels(masks.get(i), m.indices.len()),
-            vertex_joints: Some(vertex_joints(m)),
+            vertex_joints: assets.vertex_joints.get(i).cloned(),
             // Texture coordinates do not change with skinning.
             uvs: m.texcoords[0].clone(),
             uvs1: m.texcoords[1].clone(),
@@ -271,18 +304,14 @@ pub fn build_scene(
         (Some(g), None) => g.height.map(|h| GroundPlane { height: h, albedo: Vec3::from(g.albedo) }),
         (None, _) => None,
     };
-    let mut scene = Scene {
+    Scene {
         meshes,
-        materials,
+        materials: assets.materials.clone(),
+        textures: assets.textures.clone(),
         lights: lights.to_vec(),
         ground,
         environment: environment.clone(),
-        ..Default::default()
-    };
-    // Unusable textures (none in practice) become 1x1 black ones so indices stay valid;
-    // `rig_material` already dropped every reference to them.
-    scene.textures = textures.into_iter().map(|t| t.unwrap_or_else(black_texture)).collect();
-    scene
+    }
 }
 
 #[cfg(test)]

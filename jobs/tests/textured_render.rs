@@ -17,7 +17,7 @@ use anim::skinning::Skinning;
 use anim::{Clip, Rig};
 use glam::{Vec2, Vec3};
 use jobs::evaluate::Evaluator;
-use jobs::scene::{ClipBounds, build_scene, plan_camera, plan_lights};
+use jobs::scene::{ClipBounds, SceneAssets, build_scene, plan_camera, plan_lights};
 use jobs::spec::{MaterialSpec, RenderSpec};
 use raytracer::{Camera, Environment, Film, RenderSettings, SceneAccel};
 
@@ -58,7 +58,8 @@ fn render(rig: &Rig, overrides: Vec<MaterialSpec>) -> (Film, Camera, Vec<[Vec3; 
     let camera = plan_camera(&spec.camera, &ClipBounds { min: lo, max: hi }, WIDTH as f32 / HEIGHT as f32)
         .expect("the default camera is automatic");
     let lights = plan_lights(&spec);
-    let scene = build_scene(rig, &eval, &spec, None, &lights, &Environment::Constant(Vec3::splat(0.5)), &[]);
+    let assets = SceneAssets::new(rig, &spec);
+    let scene = build_scene(rig, &assets, &eval, &spec, None, &lights, &Environment::Constant(Vec3::splat(0.5)), &[]);
     let accel = SceneAccel::build(&scene).unwrap();
     let settings = RenderSettings { width: WIDTH, height: HEIGHT, spp: 1, max_depth: 1, seed: 1, frame: 0 };
     let film = raytracer::render(&scene, &accel, &camera, &settings).unwrap();

@@ -62,6 +62,9 @@ pub struct Texture {
     pub wrap_s: WrapMode,
     pub wrap_t: WrapMode,
     pub filter: TextureFilter,
+    /// [`Texture::mean_rgb`] per colour space (sRGB, linear), computed on first use and
+    /// shared by every clone, so a texture reused across frames is averaged once.
+    mean: Arc<[OnceLock<Vec3>; 2]>,
 }
 
 impl std::fmt::Debug for Texture {
@@ -125,7 +128,7 @@ impl Texture {
                 rgba.len()
             )));
         }
-        Ok(Self { width, height, rgba, wrap_s, wrap_t, filter })
+        Ok(Self { width, height, rgba, wrap_s, wrap_t, filter, mean: Arc::default() })
     }
 
     pub fn width(&self) -> u32 {
@@ -178,6 +181,14 @@ impl Texture {
 
     /// Mean decoded RGB over all texels (the emitters' power estimate uses it).
     pub(crate) fn mean_rgb(&self, space: ColorSpace) -> Vec3 {
+        let slot = match space {
+            ColorSpace::Srgb => 0,
+            ColorSpace::Linear => 1,
+        };
+        *self.mean[slot].get_or_init(|| self.compute_mean_rgb(space))
+    }
+
+    fn compute_mean_rgb(&self, space: ColorSpace) -> Vec3 {
         // Histogram of each channel's bytes, then one decode per byte value.
         let mut counts = [[0u64; 256]; 3];
         for t in self.rgba.chunks_exact(4) {
