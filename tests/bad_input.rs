@@ -139,7 +139,7 @@ fn a_failed_check_exits_3_with_the_reason() {
     assert_eq!(code, 3, "{err}");
     assert!(err.contains("joint_limits") && err.contains("knee"), "{err}");
     let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap()).unwrap();
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/leg_walk.report.json")).unwrap()).unwrap();
     assert_eq!(report["summary"]["passed"], false);
     assert_eq!(report["summary"]["frames_failed"], serde_json::json!([1, 2]));
     // The frames were still written.

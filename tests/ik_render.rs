@@ -17,8 +17,14 @@ fn render(job: &Path, out: &Path, extra: &[&str]) -> (i32, Value, String) {
     let mut cmd = kinetrace();
     cmd.arg("render").arg(job).arg("--out").arg(out).args(extra);
     let o = cmd.output().expect("kinetrace runs");
-    let report =
-        std::fs::read_to_string(out.join("report.json")).map_or(Value::Null, |t| serde_json::from_str(&t).unwrap());
+    // The job's report, `<name>.report.json` (whatever the job is called).
+    let report = std::fs::read_dir(out)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .find(|e| e.file_name().to_string_lossy().ends_with(".report.json"))
+        .and_then(|e| std::fs::read_to_string(e.path()).ok())
+        .map_or(Value::Null, |t| serde_json::from_str(&t).unwrap());
     (o.status.code().unwrap_or(-1), report, stderr(&o))
 }
 

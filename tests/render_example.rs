@@ -45,20 +45,30 @@ fn every_frame_is_written_with_the_right_name_and_reported() {
             assert!(p.is_file(), "missing {}", p.display());
         }
     }
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("leg_walk.report.json")).unwrap()).unwrap();
     let frames = report["frames"].as_array().unwrap();
     assert_eq!(frames.len(), 24);
     for (i, f) in frames.iter().enumerate() {
         assert_eq!(f["frame"], i as i64 + 1);
         assert_eq!(f["exr"], format!("leg_walk.{:04}.exr", i + 1));
-        for stage in ["sample", "fk", "skin", "bvh", "render", "checks", "write", "total"] {
-            assert!(f["timings_ms"][stage].as_f64().unwrap() >= 0.0, "stage {stage}");
-        }
+        // The stages are parts of the frame: each one finite and inside the frame's total,
+        // and together no more than it (they do not overlap).
+        let t = &f["timings_ms"];
+        let total = t["total"].as_f64().unwrap();
+        let stages = ["sample", "fk", "skin", "bvh", "render", "checks", "write"].map(|s| t[s].as_f64().unwrap());
+        assert!(total > 0.0 && stages.iter().all(|&v| (0.0..=total).contains(&v)), "{t}");
+        assert!(stages.iter().sum::<f64>() <= total * 1.001 + 0.01, "stages add up to more than the frame: {t}");
+        assert!(t["render"].as_f64().unwrap() > 0.0, "the frame was path-traced: {t}");
         assert!(f["triangles"].as_u64().unwrap() > 1000);
-        // The leg deforms: its BVH is rebuilt on the first frame, then refitted or rebuilt.
-        let update = f["bvh"]["update"].as_str().unwrap();
-        assert!(if i == 0 { update == "rebuild" } else { update == "refit" || update == "rebuild" }, "{update}");
-        assert!(f["bvh"]["ms"].as_f64().unwrap() >= 0.0);
+        // The leg deforms, so its BVH is never the static layer: built on the first frame,
+        // then refitted or rebuilt, always over the leg's triangles.
+        let bvh = &f["bvh"];
+        let expected: &[&str] = if i == 0 { &["rebuild"] } else { &["refit", "rebuild"] };
+        assert!(expected.contains(&bvh["update"].as_str().unwrap()), "frame {}: {bvh}", i + 1);
+        assert!(bvh["dynamic_triangles"].as_u64().unwrap() > 1000, "{bvh}");
+        let ms = bvh["ms"].as_f64().unwrap();
+        assert!(ms > 0.0 && ms <= total, "{bvh}");
         let checks: Vec<&str> = f["checks"].as_array().unwrap().iter().map(|c| c["check"].as_str().unwrap()).collect();
         assert!(checks.contains(&"joint_limits") && checks.contains(&"volume"), "{checks:?}");
     }
@@ -156,7 +166,7 @@ fn a_frame_rendered_alone_matches_the_full_run() {
     let name = "leg_walk.0017.exr";
     assert!(std::fs::read(full.join(name)).unwrap() == std::fs::read(alone.path().join(name)).unwrap());
     let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(alone.path().join("report.json")).unwrap()).unwrap();
+        serde_json::from_slice(&std::fs::read(alone.path().join("leg_walk.report.17-17.json")).unwrap()).unwrap();
     assert_eq!(report["frames"].as_array().unwrap().len(), 1);
 }
 
@@ -179,7 +189,8 @@ fn a_rig_that_never_moves_renders_from_a_static_bvh_built_once() {
     let out = dir.path().join("out");
     let o = run(&["render", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(o.status.code().is_some_and(|c| c == 0 || c == 3), "render failed: {}", stderr(&o));
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("leg_walk.report.json")).unwrap()).unwrap();
     let frames = report["frames"].as_array().unwrap();
     assert_eq!(frames.len(), 3);
     for (i, f) in frames.iter().enumerate() {

@@ -15,6 +15,10 @@ pub enum JobError {
     /// The renderer refused the scene or failed.
     #[error("rendering frame {frame} failed: {message}")]
     Render { frame: i64, message: String },
+    /// The run's [`CancelToken`](crate::CancelToken) was raised; `done` frames had finished
+    /// (they stay on disk with their records), the frame in flight was dropped.
+    #[error("the run was stopped after {done} finished frame(s)")]
+    Cancelled { done: usize },
 }
 
 impl JobError {

@@ -102,11 +102,36 @@ impl FrameSet {
     pub fn spec(&self) -> &str {
         &self.spec
     }
+
+    /// Sorted frame numbers written back as a short range string: `[1, 2, 3, 7, 9, 10]` is
+    /// `1-3,7,9-10` (runs of consecutive frames; what `kinetrace merge` prints as missing).
+    pub fn describe(frames: &[i64]) -> String {
+        let mut parts = Vec::new();
+        let mut i = 0;
+        while i < frames.len() {
+            let mut j = i;
+            while j + 1 < frames.len() && frames[j + 1] == frames[j] + 1 {
+                j += 1;
+            }
+            parts.push(if i == j { frames[i].to_string() } else { format!("{}-{}", frames[i], frames[j]) });
+            i = j + 1;
+        }
+        parts.join(",")
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn describe_writes_runs_back_as_ranges() {
+        assert_eq!(FrameSet::describe(&[1, 2, 3, 7, 9, 10]), "1-3,7,9-10");
+        assert_eq!(FrameSet::describe(&[-2, -1, 0]), "-2-0");
+        assert_eq!(FrameSet::describe(&[]), "");
+        let again = FrameSet::parse(&FrameSet::describe(&[1, 2, 3, 7, 9, 10])).unwrap();
+        assert_eq!(again.frames(), [1, 2, 3, 7, 9, 10]);
+    }
 
     fn frames(s: &str) -> Vec<i64> {
         FrameSet::parse(s).unwrap().frames().to_vec()

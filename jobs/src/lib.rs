@@ -3,21 +3,30 @@
 //! runs jobs through [`load_job`] and [`run_job`], so they all run the very same code.
 
 pub mod camera;
+pub mod cancel;
 pub mod checks;
 pub mod error;
 pub mod evaluate;
+pub mod frame_record;
 pub mod frames;
+pub mod inputs;
 pub mod load;
+pub mod merge;
 pub mod motion;
 pub mod pipeline;
+pub mod plan;
 pub mod pose;
+pub mod ray_bench;
 pub mod report;
 pub mod scene;
 pub mod spec;
 
+pub use cancel::CancelToken;
 pub use error::JobError;
 pub use frames::FrameSet;
+pub use inputs::{ReferencedFile, content_hash, referenced_files};
 pub use load::{LoadedJob, load_job};
+pub use merge::merge_reports;
 pub use pipeline::{NoProgress, Progress, RunOptions, run_job};
 pub use report::Report;
 pub use spec::{JobSpec, json_schema};

@@ -28,6 +28,8 @@ pub struct LoadedJob {
     pub environment: raytracer::Environment,
     /// Textures, materials and vertex joint ids of the rig's meshes, made once per job.
     pub assets: crate::scene::SceneAssets,
+    /// sha256 of the spec and every file it reads (see [`crate::inputs::content_hash`]).
+    pub content_hash: String,
 }
 
 /// Parses a job document; errors name the field (`render.spp: ...`).
@@ -96,7 +98,9 @@ pub fn load_spec(
     let environment = crate::scene::load_environment(&spec.render.environment, &base_dir)
         .map_err(|e| JobError::input(format!("{origin}: {e}")))?;
     let assets = crate::scene::SceneAssets::new(&rig, &spec.render);
-    Ok(LoadedJob { spec, spec_path, base_dir, rig_path, rig, clip, frames, environment, assets })
+    let content_hash =
+        crate::inputs::content_hash(&spec, &base_dir).map_err(|e| JobError::input(format!("{origin}: {e}")))?;
+    Ok(LoadedJob { spec, spec_path, base_dir, rig_path, rig, clip, frames, environment, assets, content_hash })
 }
 
 /// Turns the spec's clip into a clip bound to the rig.

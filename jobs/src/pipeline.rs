@@ -1,6 +1,19 @@
 //! The render pipeline: for every frame, sample -> FK -> skin -> BVH -> path trace ->
-//! checks -> EXR + PNG, with a report written after every frame so that a run that stops
-//! keeps what it finished. The CLI and (later) the REST server both call [`run_job`].
+//! checks -> EXR + PNG -> frame record. The CLI, the REST service and farm tasks all call
+//! [`run_job`], so a frame is the same bits whichever way it was asked for.
+//!
+//! The run contract (what a farm or the service may rely on):
+//! * only frames of the job's own range run (`RunOptions::frames` outside it is an input
+//!   error), and any subset renders each frame to the same bits as a run over the whole
+//!   range: framing, ground and static meshes come from the job's [`JobPlan`], which is
+//!   computed over the whole range once and cached beside the outputs;
+//! * a frame whose record verifies (see [`crate::frame_record`]) is skipped unless
+//!   `RunOptions::force`; files are written temp + fsync + rename, the record last, so a run
+//!   killed at any moment leaves only whole frames under final names;
+//! * the report (`<name>.report.json`, or `<name>.report.<first>-<last>.json` for a subset)
+//!   is written when the run starts (saying it has not finished), and again when it ends,
+//!   stops or fails: never once per frame, so the cost of a frame does not grow with the job;
+//! * a raised [`CancelToken`] stops the run between frames or between tiles of a frame.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -9,31 +22,44 @@ use anim::skinning::Skinning;
 use raytracer::{Compression, ExrOptions, PixelType, RenderSettings, SceneAccel, UpdateHint};
 
 use crate::camera::CameraPlan;
+use crate::cancel::CancelToken;
 use crate::checks::{CheckBaseline, run_checks_with_masks};
 use crate::error::JobError;
 use crate::evaluate::Evaluator;
+use crate::frame_record::{FileDigest, FrameRecord};
 use crate::frames::FrameSet;
 use crate::load::{LoadedJob, resolve};
 use crate::motion::MotionSlices;
-use crate::report::{BvhReport, CameraReport, FrameReport, IkGoalReport, Report, Settings, StageTimings, Summary};
-use crate::scene::{ClipBounds, build_scene, plan_lights};
+use crate::plan::JobPlan;
+use crate::report::{
+    BvhReport, CameraReport, FrameReport, IkGoalReport, REPORT_FORMAT_VERSION, Report, Settings, StageTimings, Summary,
+    report_file_name,
+};
+use crate::scene::{build_scene, plan_lights};
 use crate::spec::{ClipSpec, CompressionSpec, PixelSpec, SkinningSpec};
 
 /// What the caller may override at run time.
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
-    /// Frames to render instead of the spec's (camera framing still uses the spec's).
+    /// Frames to render instead of the spec's; every one must be in the spec's range
+    /// (camera framing still uses the spec's).
     pub frames: Option<FrameSet>,
     /// Output folder instead of the spec's `output.dir`.
     pub out_dir: Option<PathBuf>,
     /// Worker threads (default: all cores).
     pub threads: Option<usize>,
+    /// Render frames again even when their outputs are already there and verify.
+    pub force: bool,
+    /// Raised from outside to stop the run (between frames, or between tiles of a frame).
+    pub cancel: Option<CancelToken>,
 }
 
 /// Told about progress; the CLI draws a bar or logs lines, a server updates a job row.
 pub trait Progress: Sync {
     fn start(&self, _total_frames: usize) {}
     fn frame_done(&self, _frame: &FrameReport) {}
+    /// A frame finished by an earlier run (its record verified); it counts as done.
+    fn frame_skipped(&self, _frame: &FrameReport) {}
 }
 
 /// A progress sink that ignores everything.
@@ -53,12 +79,39 @@ pub fn output_dir(job: &LoadedJob, opts: &RunOptions) -> PathBuf {
     opts.out_dir.clone().unwrap_or_else(|| resolve(&job.base_dir, &job.spec.output.dir))
 }
 
+/// The frames a run covers: `opts.frames`, checked against the job's range, or the job's.
+pub fn frames_to_run(job: &LoadedJob, opts: &RunOptions) -> Result<FrameSet, JobError> {
+    let Some(frames) = &opts.frames else { return Ok(job.frames.clone()) };
+    let outside: Vec<i64> = frames.frames().iter().copied().filter(|f| !job.frames.frames().contains(f)).collect();
+    if !outside.is_empty() {
+        let shown: Vec<String> = outside.iter().take(8).map(i64::to_string).collect();
+        return Err(JobError::input(format!(
+            "frames {}: {} not in the job's frame range {} ({}{})",
+            frames.spec(),
+            if outside.len() == 1 { "frame is" } else { "frames are" },
+            job.frames.spec(),
+            shown.join(", "),
+            if outside.len() > 8 { ", ..." } else { "" }
+        )));
+    }
+    Ok(frames.clone())
+}
+
+/// Where a run over `frames` writes its report (see [`report_file_name`]).
+pub fn report_path(job: &LoadedJob, opts: &RunOptions, frames: &FrameSet) -> PathBuf {
+    let chunk = (frames.frames() != job.frames.frames())
+        .then(|| (frames.frames().first().copied(), frames.frames().last().copied()))
+        .and_then(|(a, b)| Some((a?, b?)));
+    output_dir(job, opts).join(report_file_name(&job.spec.name, chunk))
+}
+
 /// Runs the job on a pool of `opts.threads` threads and returns the report (also written to
-/// `<out>/report.json`). Failed checks are in the report, not an error.
+/// [`report_path`]). Failed checks are in the report, not an error; a raised cancel token
+/// gives [`JobError::Cancelled`] after the report is written.
 pub fn run_job(job: &LoadedJob, opts: &RunOptions, progress: &dyn Progress) -> Result<Report, JobError> {
     let threads = opts.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     if threads == 0 || threads > 1024 {
-        return Err(JobError::input(format!("--threads must be between 1 and 1024, got {threads}")));
+        return Err(JobError::input(format!("threads: must be between 1 and 1024, got {threads}")));
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -79,10 +132,10 @@ fn run_in_pool(
 ) -> Result<Report, JobError> {
     let started = Instant::now();
     let spec = &job.spec;
+    let frames = frames_to_run(job, opts)?;
     let out_dir = output_dir(job, opts);
     std::fs::create_dir_all(&out_dir)
         .map_err(|e| JobError::Output { path: out_dir.clone(), message: e.to_string() })?;
-    let frames = opts.frames.clone().unwrap_or_else(|| job.frames.clone());
     let skinning = skinning_of(spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
     for name in spec.skinning_by_mesh.keys() {
@@ -97,21 +150,11 @@ fn run_in_pool(
     eval.mesh_skinning =
         job.rig.meshes.iter().map(|m| spec.skinning_by_mesh.get(&m.name).map(|s| skinning_of(*s))).collect();
 
-    // Framing and ground over all of the spec's frames, so any subset renders identically.
-    // The same pass finds the static meshes: skinned positions bitwise equal on every frame.
-    let mut bounds: Option<ClipBounds> = None;
-    let mut statics = StaticMeshes::default();
-    for &f in job.frames.frames() {
-        eval.evaluate(f as f64 / spec.fps, true);
-        statics.observe(&eval);
-        if let Some((lo, hi)) = eval.bounds() {
-            bounds = Some(match bounds {
-                None => ClipBounds { min: lo, max: hi },
-                Some(b) => ClipBounds { min: b.min.min(lo), max: b.max.max(hi) },
-            });
-        }
-    }
-    let bounds = bounds.unwrap_or(ClipBounds { min: glam::Vec3::splat(-1.0), max: glam::Vec3::splat(1.0) });
+    // Framing, ground and static meshes over all of the spec's frames (cached per job), so
+    // any subset renders identically and a one-frame task costs about one frame.
+    let (plan, plan_source) = JobPlan::for_job(job, &mut eval, &out_dir)?;
+    tracing::debug!(source = ?plan_source, "job plan");
+    let bounds = plan.bounds();
     let r = &spec.render;
     let (camera_plan, camera_warnings) = CameraPlan::new(&r.camera, &job.rig, &bounds, r.width, r.height)?;
     // The report's camera: the first frame's (a glTF camera may move; frames report theirs).
@@ -128,11 +171,14 @@ fn run_in_pool(
     warnings.extend(camera_warnings);
 
     let mut report = Report {
+        format_version: REPORT_FORMAT_VERSION,
         kinetrace_version: env!("CARGO_PKG_VERSION").to_string(),
         job: spec.name.clone(),
         spec: job.spec_path.as_ref().map(|p| p.display().to_string()),
         rig: job.rig_path.display().to_string(),
         clip: describe_clip(&spec.clip),
+        job_hash: job.content_hash.clone(),
+        job_frames: job.frames.spec().to_string(),
         frames_requested: frames.spec().to_string(),
         settings: Settings {
             width: r.width,
@@ -148,9 +194,14 @@ fn run_in_pool(
         camera: CameraReport { gltf_camera: camera_plan.gltf_name(), ..CameraReport::from(&first_camera) },
         warnings,
         frames: Vec::new(),
-        summary: Summary { passed: true, ..Default::default() },
+        summary: Summary {
+            passed: true,
+            interrupted: Some("the run has not finished (it is still running, or it was killed)".into()),
+            ..Default::default()
+        },
     };
-    let report_path = out_dir.join("report.json");
+    let report_path = report_path(job, opts, &frames);
+    report.write(&report_path)?;
     let exr_options = ExrOptions {
         pixel_type: match spec.output.pixel {
             PixelSpec::Half => PixelType::Half,
@@ -166,44 +217,60 @@ fn run_in_pool(
         attributes: Vec::new(),
     };
 
-    let mut bvh = BvhState { accel: SceneAccel::default(), static_meshes: statics.flags(), previous_trace_ms: None };
+    let mut bvh = BvhState { accel: SceneAccel::default(), static_meshes: plan.static_meshes, previous_trace_ms: None };
+    let ctx = FrameContext {
+        job,
+        camera_plan: &camera_plan,
+        lights: &lights,
+        ground_height,
+        baseline: &baseline,
+        out_dir: &out_dir,
+        exr_options: &exr_options,
+        cancel: opts.cancel.as_ref(),
+    };
+    let finish = |report: &mut Report, interrupted: Option<String>| -> Result<(), JobError> {
+        report.summary.frames_rendered = report.frames.len();
+        report.summary.frames_missing =
+            frames.frames().iter().copied().filter(|f| !report.frames.iter().any(|r| r.frame == *f)).collect();
+        report.summary.interrupted = interrupted;
+        report.summary.total_seconds = started.elapsed().as_secs_f64();
+        report.write(&report_path)
+    };
     progress.start(frames.len());
     for &frame in frames.frames() {
-        match render_frame(
-            job,
-            &mut eval,
-            frame,
-            &camera_plan,
-            &mut motion,
-            &lights,
-            ground_height,
-            &baseline,
-            &out_dir,
-            &exr_options,
-            &mut bvh,
-        ) {
+        let stem = frame_stem(&spec.name, frame);
+        let done = (!opts.force).then(|| FrameRecord::verified(&out_dir, &stem, &job.content_hash, frame)).flatten();
+        let result = match done {
+            Some(record) => {
+                report.summary.frames_skipped.push(frame);
+                progress.frame_skipped(&record.report);
+                Ok(record.report)
+            }
+            None if opts.cancel.as_ref().is_some_and(CancelToken::is_cancelled) => Err(JobError::Cancelled { done: 0 }),
+            None => render_frame(&ctx, &mut eval, frame, &mut motion, &mut bvh).inspect(|fr| progress.frame_done(fr)),
+        };
+        match result {
             Ok(fr) => {
                 if !fr.passed {
                     report.summary.passed = false;
                     report.summary.frames_failed.push(frame);
                 }
-                progress.frame_done(&fr);
                 report.frames.push(fr);
-                report.summary.frames_rendered = report.frames.len();
-                report.summary.total_seconds = started.elapsed().as_secs_f64();
-                report.write(&report_path)?;
+            }
+            Err(JobError::Cancelled { .. }) => {
+                let done = report.frames.len();
+                finish(&mut report, Some(format!("stopped on request after {done} finished frame(s)")))?;
+                return Err(JobError::Cancelled { done });
             }
             Err(e) => {
                 report.summary.error = Some(e.to_string());
                 report.summary.passed = false;
-                report.summary.total_seconds = started.elapsed().as_secs_f64();
-                report.write(&report_path)?;
+                finish(&mut report, Some(format!("stopped by an error at frame {frame}")))?;
                 return Err(e);
             }
         }
     }
-    report.summary.total_seconds = started.elapsed().as_secs_f64();
-    report.write(&report_path)?;
+    finish(&mut report, None)?;
     Ok(report)
 }
 
@@ -232,20 +299,27 @@ pub fn frame_stem(name: &str, frame: i64) -> String {
     format!("{name}.{frame:04}")
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What every frame of a run shares.
+struct FrameContext<'a> {
+    job: &'a LoadedJob,
+    camera_plan: &'a CameraPlan,
+    lights: &'a [raytracer::Light],
+    ground_height: Option<f32>,
+    baseline: &'a CheckBaseline,
+    out_dir: &'a Path,
+    exr_options: &'a ExrOptions,
+    cancel: Option<&'a CancelToken>,
+}
+
+/// Renders, checks and writes one frame, then its record.
 fn render_frame(
-    job: &LoadedJob,
+    ctx: &FrameContext<'_>,
     eval: &mut Evaluator,
     frame: i64,
-    camera_plan: &CameraPlan,
     motion: &mut Option<MotionSlices>,
-    lights: &[raytracer::Light],
-    ground_height: Option<f32>,
-    baseline: &CheckBaseline,
-    out_dir: &Path,
-    exr_options: &ExrOptions,
     bvh: &mut BvhState,
 ) -> Result<FrameReport, JobError> {
+    let FrameContext { job, camera_plan, lights, ground_height, baseline, out_dir, exr_options, cancel } = *ctx;
     let spec = &job.spec;
     let r = &spec.render;
     let t_start = Instant::now();
@@ -286,8 +360,14 @@ fn render_frame(
         RenderSettings { width: r.width, height: r.height, spp: r.spp, max_depth: r.max_depth, seed: r.seed, frame };
     let frame_slice = raytracer::SceneSlice { scene: &scene, accel, camera: &camera };
     let slices = motion.as_ref().map(MotionSlices::slices).unwrap_or_default();
-    let film = raytracer::render_motion(frame_slice, &slices, &settings)
-        .map_err(|e| JobError::Render { frame, message: e.to_string() })?;
+    let film = match cancel {
+        None => raytracer::render_motion(frame_slice, &slices, &settings),
+        Some(c) => raytracer::render_motion_until(frame_slice, &slices, &settings, c.flag()),
+    }
+    .map_err(|e| match e {
+        raytracer::RenderError::Stopped => JobError::Cancelled { done: 0 },
+        e => JobError::Render { frame, message: e.to_string() },
+    })?;
     let t2 = Instant::now();
     bvh.previous_trace_ms = Some(ms(t2 - t1));
 
@@ -301,6 +381,7 @@ fn render_frame(
         ("kinetrace/spp".into(), r.spp.to_string()),
         ("kinetrace/seed".into(), r.seed.to_string()),
         ("kinetrace/version".into(), env!("CARGO_PKG_VERSION").to_string()),
+        ("kinetrace/job_hash".into(), job.content_hash.clone()),
     ];
     let exr_path = out_dir.join(&exr_name);
     raytracer::write_exr(&exr_path, &film, &opts)
@@ -324,7 +405,7 @@ fn render_frame(
     };
     let t4 = Instant::now();
     let passed = checks.iter().all(|c| c.passed);
-    Ok(FrameReport {
+    let report = FrameReport {
         frame,
         time,
         exr: exr_name,
@@ -348,7 +429,21 @@ fn render_frame(
         ik: eval.ik.iter().map(IkGoalReport::from).collect(),
         camera: camera_plan.moves().then(|| CameraReport::from(&camera)),
         bvh: Some(BvhReport::from(&bvh_update)),
-    })
+    };
+    // The record goes last: it vouches for files that are already whole on disk.
+    let mut files = vec![FileDigest::of(out_dir, &report.exr)?];
+    if let Some(png) = &report.png {
+        files.push(FileDigest::of(out_dir, png)?);
+    }
+    let record = FrameRecord {
+        format_version: crate::frame_record::FRAME_RECORD_VERSION,
+        job_hash: job.content_hash.clone(),
+        frame,
+        files,
+        report,
+    };
+    record.write(out_dir, &stem)?;
+    Ok(record.report)
 }
 
 /// The BVH carried from frame to frame: the static meshes' layer is built once, the moving
@@ -359,35 +454,6 @@ struct BvhState {
     static_meshes: Vec<bool>,
     /// Render milliseconds of the previous frame, for the refit-or-rebuild choice.
     previous_trace_ms: Option<f64>,
-}
-
-/// Finds the meshes whose skinned positions are bitwise the same on every frame observed
-/// (a glTF without skin or node animation is all static). Uses the spec's whole frame range,
-/// so every chunk of a job agrees.
-#[derive(Default)]
-struct StaticMeshes {
-    first: Vec<Vec<glam::Vec3>>,
-    moving: Vec<bool>,
-}
-
-impl StaticMeshes {
-    fn observe(&mut self, eval: &Evaluator) {
-        if self.first.is_empty() {
-            self.first = eval.skinned.iter().map(|s| s.positions.clone()).collect();
-            self.moving = vec![false; self.first.len()];
-            return;
-        }
-        let bits = |v: &glam::Vec3| v.to_array().map(f32::to_bits);
-        for ((first, now), moving) in self.first.iter().zip(&eval.skinned).zip(&mut self.moving) {
-            *moving = *moving
-                || first.len() != now.positions.len()
-                || first.iter().zip(&now.positions).any(|(a, b)| bits(a) != bits(b));
-        }
-    }
-
-    fn flags(&self) -> Vec<bool> {
-        self.moving.iter().map(|m| !m).collect()
-    }
 }
 
 /// The `ik` check, when the IK clip sets `max_residual` or `max_angle_residual_deg`: fails

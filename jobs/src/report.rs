@@ -8,14 +8,29 @@ use serde::{Deserialize, Serialize};
 use crate::checks::CheckResult;
 use crate::error::JobError;
 
+/// Version of the report format. 1: reports before the run contract (no version field,
+/// written as `report.json`); 2: `format_version`, `job_hash`, `job_frames`, and the
+/// summary's `frames_skipped`, `frames_missing` and `interrupted`. Older reports still read
+/// (the new fields default).
+pub const REPORT_FORMAT_VERSION: u32 = 2;
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Report {
+    /// See [`REPORT_FORMAT_VERSION`]; absent (1) in the oldest reports.
+    #[serde(default = "format_version_1")]
+    pub format_version: u32,
     pub kinetrace_version: String,
     pub job: String,
     /// The job file, when there was one.
     pub spec: Option<String>,
     pub rig: String,
     pub clip: String,
+    /// sha256 of the job spec and the files it reads (see `inputs::content_hash`).
+    #[serde(default)]
+    pub job_hash: String,
+    /// The job's own frame range (what a merged report must cover).
+    #[serde(default)]
+    pub job_frames: String,
     /// The frame range that ran.
     pub frames_requested: String,
     pub settings: Settings,
@@ -178,14 +193,39 @@ impl From<&anim::ik::GoalResult> for IkGoalReport {
     }
 }
 
+fn format_version_1() -> u32 {
+    1
+}
+
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct Summary {
+    /// Frames in `frames` (rendered now or finished by an earlier run and skipped).
     pub frames_rendered: usize,
     pub frames_failed: Vec<i64>,
+    /// Frames that were already finished (their record verified) and were not rendered again.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub frames_skipped: Vec<i64>,
+    /// Frames of the job's range with no finished frame (merged reports; interrupted runs).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub frames_missing: Vec<i64>,
     pub passed: bool,
     /// Set when the run stopped early; the frames above are the ones that finished.
     pub error: Option<String>,
+    /// Why the run did not finish, when it did not: written at the start of a run (so a
+    /// report left by a killed process says so), and on cancel, signal or error.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interrupted: Option<String>,
     pub total_seconds: f64,
+}
+
+/// The report's file name: `<name>.report.json` for a run over the job's whole frame range
+/// (and a merged report), `<name>.report.<first>-<last>.json` for a run over part of it, so
+/// chunks and jobs sharing an output folder never overwrite each other's reports.
+pub fn report_file_name(job_name: &str, chunk: Option<(i64, i64)>) -> String {
+    match chunk {
+        None => format!("{job_name}.report.json"),
+        Some((first, last)) => format!("{job_name}.report.{first}-{last}.json"),
+    }
 }
 
 impl Report {
@@ -195,19 +235,52 @@ impl Report {
         let text = serde_json::to_string_pretty(self).expect("reports always serialise");
         write_atomic(path, text.as_bytes())
     }
+
+    /// Reads a report of any format version.
+    pub fn read(path: &Path) -> Result<Report, JobError> {
+        let bytes = std::fs::read(path)
+            .map_err(|e| JobError::input(format!("{}: cannot read the report: {e}", path.display())))?;
+        serde_json::from_slice(&bytes)
+            .map_err(|e| JobError::input(format!("{}: not a kinetrace report: {e}", path.display())))
+    }
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
+/// Writes `bytes` to `path` crash-safely: a uniquely named temporary file in the same
+/// folder, fsync, rename, fsync of the folder (the one atomic writer of the project, shared
+/// with the EXR and PNG output; two processes writing into one folder never share a
+/// temporary name).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), JobError> {
-    let tmp = path.with_extension("tmp");
-    let err = |e: std::io::Error| JobError::Output { path: path.to_path_buf(), message: e.to_string() };
-    std::fs::write(&tmp, bytes).map_err(err)?;
-    std::fs::rename(&tmp, path).map_err(err)
+    raytracer::write_file_atomically(path, bytes)
+        .map_err(|e| JobError::Output { path: path.to_path_buf(), message: e.to_string() })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A report in the shape kinetrace 0.1 wrote before the format had a version (the fields of
+    /// that release only), kept to prove that old reports still read.
+    const REPORT_V1: &str = include_str!("../tests/data/report_v1.json");
+
+    #[test]
+    fn a_version_1_report_still_reads() {
+        let r: Report = serde_json::from_str(REPORT_V1).unwrap();
+        assert_eq!(r.format_version, 1);
+        assert_eq!((r.job.as_str(), r.frames.len(), r.summary.frames_rendered), ("leg_walk", 2, 2));
+        assert_eq!(r.job_hash, "");
+        assert!(r.summary.frames_skipped.is_empty() && r.summary.interrupted.is_none());
+        // Written again, it is a current report with the new fields.
+        let again: serde_json::Value = serde_json::to_value(&r).unwrap();
+        assert_eq!(again["format_version"], 1, "the version says what the data is, not who wrote it");
+        assert!(again.get("job_hash").is_some());
+    }
+
+    #[test]
+    fn report_names_keep_chunks_and_jobs_apart() {
+        assert_eq!(report_file_name("walk", None), "walk.report.json");
+        assert_eq!(report_file_name("walk", Some((1, 10))), "walk.report.1-10.json");
+        assert_eq!(report_file_name("walk", Some((-5, -1))), "walk.report.-5--1.json");
+    }
 
     #[test]
     fn bvh_report_round_trips_and_older_reports_without_it_still_read() {

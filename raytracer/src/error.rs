@@ -91,6 +91,11 @@ pub enum RenderError {
         reason: String,
     },
 
+    /// The caller's stop flag was raised while the frame rendered (see
+    /// [`render_motion_until`](crate::render::render_motion_until)); nothing was produced.
+    #[error("rendering was stopped")]
+    Stopped,
+
     /// Creating, writing or renaming an output file failed.
     #[error("i/o error on `{}`: {source}", path.display())]
     Io {

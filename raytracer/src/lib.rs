@@ -58,10 +58,11 @@ pub use error::RenderError;
 pub use film::{Film, FilmChannel, RenderStats};
 pub use glam;
 pub use output::{
+    atomic::write_atomically as write_file_atomically,
     exr::{Compression, ExrOptions, PixelType, write_exr},
     png::{PreviewOptions, write_png_preview},
 };
-pub use render::{SceneSlice, render, render_motion};
+pub use render::{SceneSlice, render, render_motion, render_motion_until};
 pub use scene::*;
 pub use settings::RenderSettings;
 pub use texture::{ColorSpace, Texture, TextureFilter, WrapMode};

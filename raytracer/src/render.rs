@@ -23,6 +23,8 @@
 //! albedo, ids, face channels) come from the `frame` slice, the scene at the frame's own
 //! time, through the pixel centre.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use glam::{DVec3, Vec2};
 use rayon::prelude::*;
 
@@ -67,7 +69,20 @@ pub fn render_motion(
     slices: &[SceneSlice<'_>],
     settings: &RenderSettings,
 ) -> Result<Film, RenderError> {
-    render_slices(frame, slices, settings, RectStrategy::Mis)
+    render_slices(frame, slices, settings, RectStrategy::Mis, None)
+}
+
+/// [`render_motion`] that gives up as soon as `stop` is raised: the flag is read before each
+/// tile starts, so a frame stops within one tile's work per thread and returns
+/// [`RenderError::Stopped`]. Tiles that did run are thrown away; a frame that was not stopped
+/// is bit-identical to [`render_motion`]'s.
+pub fn render_motion_until(
+    frame: SceneSlice<'_>,
+    slices: &[SceneSlice<'_>],
+    settings: &RenderSettings,
+    stop: &AtomicBool,
+) -> Result<Film, RenderError> {
+    render_slices(frame, slices, settings, RectStrategy::Mis, Some(stop))
 }
 
 /// The views a pixel is rendered through: the frame's (AOVs) and the beauty slices'.
@@ -101,7 +116,7 @@ pub(crate) fn render_with_strategy(
     settings: &RenderSettings,
     strategy: RectStrategy,
 ) -> Result<Film, RenderError> {
-    render_slices(SceneSlice { scene, accel, camera }, &[], settings, strategy)
+    render_slices(SceneSlice { scene, accel, camera }, &[], settings, strategy, None)
 }
 
 /// [`render_motion`] with a choice of rect-light strategy.
@@ -110,6 +125,7 @@ fn render_slices(
     slices: &[SceneSlice<'_>],
     settings: &RenderSettings,
     strategy: RectStrategy,
+    stop: Option<&AtomicBool>,
 ) -> Result<Film, RenderError> {
     settings.validate()?;
     let accel = frame.accel;
@@ -133,8 +149,13 @@ fn render_slices(
         (0..tiles_y).flat_map(|ty| (0..tiles_x).map(move |tx| (tx * TILE, ty * TILE))).collect();
 
     let start = std::time::Instant::now();
-    let outs: Vec<TileOut> =
-        tiles.par_iter().map(|&(x0, y0)| render_tile(&views, settings, strategy, x0, y0)).collect();
+    let stopped = || stop.is_some_and(|s| s.load(Ordering::Relaxed));
+    // `None` from a tile short-circuits the collect: the remaining tiles never start.
+    let outs: Option<Vec<TileOut>> = tiles
+        .par_iter()
+        .map(|&(x0, y0)| (!stopped()).then(|| render_tile(&views, settings, strategy, x0, y0)))
+        .collect();
+    let Some(outs) = outs.filter(|_| !stopped()) else { return Err(RenderError::Stopped) };
 
     let mut film = Film::new(settings.width, settings.height);
     let n = film.pixel_count();

@@ -43,6 +43,18 @@ pub enum Command {
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Render frames again even when their outputs are already there and verify.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Join the reports of a job rendered in chunks (and its frame records) into
+    /// `<name>.report.json`; exit 1 naming the frames that are missing.
+    Merge {
+        /// The output folder the chunks rendered into.
+        out_dir: PathBuf,
+        /// The job's name (needed when the folder holds reports of several jobs).
+        #[arg(long)]
+        job: Option<String>,
     },
     /// Print world-space joint transforms (and skinned vertices) of a rig as JSON.
     Pose {
@@ -112,7 +124,7 @@ pub fn exit_code_of(e: &anyhow::Error) -> u8 {
 
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Render { job, frames, out, threads } => {
+        Command::Render { job, frames, out, threads, force } => {
             let loaded = load_job(&job)?;
             let frames = frames
                 .map(|f| FrameSet::parse(&f).map_err(|e| JobError::input(format!("--frames: {e}"))))
@@ -120,16 +132,32 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             if threads == Some(0) {
                 return Err(JobError::input("--threads must be at least 1").into());
             }
-            let opts = RunOptions { frames, out_dir: out, threads };
-            let out_dir = jobs::pipeline::output_dir(&loaded, &opts);
+            let signals = crate::signals::StopSignals::install()?;
+            let opts = RunOptions { frames, out_dir: out, threads, force, cancel: Some(signals.token()) };
+            let frames =
+                jobs::pipeline::frames_to_run(&loaded, &opts).map_err(|e| JobError::input(format!("--{e}")))?;
+            let report_path = jobs::pipeline::report_path(&loaded, &opts, &frames);
             let progress = CliProgress::new();
-            let report = run_job(&loaded, &opts, &progress)?;
+            let result = run_job(&loaded, &opts, &progress);
             progress.finish();
+            let report = match result {
+                Ok(r) => r,
+                Err(JobError::Cancelled { done }) => {
+                    let signal = signals.received().unwrap_or("a stop request");
+                    eprintln!(
+                        "stopped by {signal} after {done} finished frame(s); they are kept, see {}",
+                        crate::paths::shown(&report_path)
+                    );
+                    return Ok(ExitCode::from(signals.exit_code()));
+                }
+                Err(e) => return Err(e.into()),
+            };
             let failed = &report.summary.frames_failed;
             tracing::info!(
-                "rendered {} frame(s) to {} in {:.1} s",
+                "{} frame(s) done ({} already finished) in {} in {:.1} s",
                 report.summary.frames_rendered,
-                out_dir.display(),
+                report.summary.frames_skipped.len(),
+                crate::paths::shown(report_path.parent().unwrap_or(&report_path)),
                 report.summary.total_seconds
             );
             if report.summary.passed {
@@ -144,10 +172,27 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
                     "{} of {} frame(s) failed their checks; see {}",
                     failed.len(),
                     report.frames.len(),
-                    out_dir.join("report.json").display()
+                    crate::paths::shown(&report_path)
                 );
                 Ok(ExitCode::from(3))
             }
+        }
+        Command::Merge { out_dir, job } => {
+            let report = jobs::merge_reports(&out_dir, job.as_deref())?;
+            let s = &report.summary;
+            let path = out_dir.join(jobs::report::report_file_name(&report.job, None));
+            if !s.frames_missing.is_empty() {
+                let missing = FrameSet::describe(&s.frames_missing);
+                eprintln!(
+                    "{}: {} of the job's frames are missing: {missing} ({} merged)",
+                    crate::paths::shown(&path),
+                    s.frames_missing.len(),
+                    s.frames_rendered
+                );
+                return Ok(ExitCode::from(1));
+            }
+            println!("{}: {} frame(s) merged", crate::paths::shown(&path), s.frames_rendered);
+            Ok(ExitCode::from(if s.passed { 0 } else { 3 }))
         }
         Command::Pose { rig, clip, animation, times, frames, fps, vertices, skinning } => {
             let times = match (times, frames) {
@@ -159,10 +204,11 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
                 (None, None) => return Err(JobError::input("give --times or --frames").into()),
             };
             let skinning = match skinning {
-                SkinningArg::Rigid => anim::Skinning::Rigid,
-                SkinningArg::Lbs => anim::Skinning::Lbs,
-                SkinningArg::Dqs => anim::Skinning::Dqs,
+                SkinningArg::Rigid => jobs::spec::SkinningSpec::Rigid,
+                SkinningArg::Lbs => jobs::spec::SkinningSpec::Lbs,
+                SkinningArg::Dqs => jobs::spec::SkinningSpec::Dqs,
             };
+            let skinning = jobs::pipeline::skinning_of(skinning);
             let out = pose(&PoseRequest { rig, clip, animation, times, vertices, skinning })?;
             let mut stdout = std::io::stdout().lock();
             serde_json::to_writer(&mut stdout, &out)?;
@@ -171,7 +217,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Bench { what: BenchCommand::Rays { mesh, rays, threads } } => {
             let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-            let result = crate::bench::bench_rays(&mesh, &rays, threads)?;
+            let result = jobs::ray_bench::bench_rays(&mesh, &rays, threads)?;
             println!("{}", result.json_line());
             Ok(ExitCode::SUCCESS)
         }

@@ -3,9 +3,10 @@
 //! Exit codes: 0 success; 2 bad input or usage; 3 the run finished but a check failed;
 //! 1 any other failure. Errors go to stderr as one sentence each.
 
-mod bench;
 mod cli;
+mod paths;
 mod progress;
+mod signals;
 
 use std::process::ExitCode;
 

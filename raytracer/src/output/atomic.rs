@@ -17,7 +17,7 @@ use crate::RenderError;
 static COUNTER: AtomicU64 = AtomicU64::new(0);
 
 /// Writes `bytes` to `path` atomically (see the module docs).
-pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), RenderError> {
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), RenderError> {
     let tmp = temp_path(path)?;
     let result = (|| {
         let mut file = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
@@ -32,7 +32,23 @@ pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), RenderEr
         let _ = fs::remove_file(&tmp);
         return Err(RenderError::io(path, e));
     }
+    sync_parent(path);
     Ok(())
+}
+
+/// Flushes the folder entry of the rename too, so a power cut after we return cannot bring
+/// back the old file (POSIX leaves directory updates in the cache until the folder is
+/// synced). Best effort: some file systems refuse to open or sync a folder.
+fn sync_parent(path: &Path) {
+    #[cfg(unix)]
+    if let Some(dir) = path.parent() {
+        let dir = if dir.as_os_str().is_empty() { Path::new(".") } else { dir };
+        if let Ok(d) = fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = path;
 }
 
 /// `<dir>/.<name>.<pid>.<n>.tmp` next to `path`.

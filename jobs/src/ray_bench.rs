@@ -12,10 +12,12 @@ use std::path::Path;
 use std::time::Instant;
 
 use anim::{Clip, Rig, skinning::Skinning};
-use anyhow::{Context, Result};
-use jobs::JobError;
-use jobs::evaluate::Evaluator;
 use raytracer::{Environment, Material, Scene, SceneAccel, TriangleMesh, glam::Vec3};
+
+use crate::JobError;
+use crate::evaluate::Evaluator;
+
+type Result<T> = std::result::Result<T, JobError>;
 
 /// Most a ray direction's length may differ from 1.
 const UNIT_TOLERANCE: f32 = 1e-3;
@@ -66,14 +68,14 @@ fn cpu_seconds() -> Option<f64> {
 
 /// Reads a ray file, checking its size, finiteness and unit directions.
 pub fn read_rays(path: &Path) -> Result<Vec<[f32; 6]>> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read ray file {}", path.display()))?;
+    let bytes =
+        std::fs::read(path).map_err(|e| JobError::input(format!("cannot read ray file {}: {e}", path.display())))?;
     if bytes.len() % 24 != 0 {
         return Err(JobError::input(format!(
             "ray file {}: {} bytes is not a multiple of 24 (6 little-endian f32 per ray)",
             path.display(),
             bytes.len()
-        ))
-        .into());
+        )));
     }
     let mut rays = Vec::with_capacity(bytes.len() / 24);
     for (i, chunk) in bytes.chunks_exact(24).enumerate() {
@@ -86,8 +88,7 @@ pub fn read_rays(path: &Path) -> Result<Vec<[f32; 6]>> {
             return Err(JobError::input(format!(
                 "ray file {}: ray {i} is {r:?}; origins must be finite and directions of unit length",
                 path.display()
-            ))
-            .into());
+            )));
         }
         rays.push(r);
     }
@@ -98,7 +99,7 @@ pub fn read_rays(path: &Path) -> Result<Vec<[f32; 6]>> {
 pub fn load_scene(path: &Path) -> Result<Scene> {
     let rig = Rig::load(path).map_err(|e| JobError::input(format!("mesh file {}: {e}", path.display())))?;
     if rig.meshes.is_empty() {
-        return Err(JobError::input(format!("mesh file {} has no meshes", path.display())).into());
+        return Err(JobError::input(format!("mesh file {} has no meshes", path.display())));
     }
     let clip = Clip::Rest;
     let mut eval = Evaluator::new(&rig, &clip, Skinning::Lbs);
@@ -130,11 +131,14 @@ pub fn load_scene(path: &Path) -> Result<Scene> {
 /// Runs the benchmark on `threads` worker threads.
 pub fn bench_rays(mesh: &Path, rays: &Path, threads: usize) -> Result<RaysResult> {
     if threads == 0 || threads > 1024 {
-        return Err(JobError::input(format!("--threads must be between 1 and 1024, got {threads}")).into());
+        return Err(JobError::input(format!("threads: must be between 1 and 1024, got {threads}")));
     }
     let scene = load_scene(mesh)?;
     let rays = read_rays(rays)?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("cannot start worker threads")?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| JobError::Render { frame: 0, message: format!("cannot start {threads} worker threads: {e}") })?;
     pool.install(|| {
         let accel =
             SceneAccel::build(&scene).map_err(|e| JobError::input(format!("mesh file {}: {e}", mesh.display())))?;
