@@ -7,6 +7,7 @@ pub mod checks;
 pub mod error;
 pub mod evaluate;
 pub mod frames;
+pub mod golden;
 pub mod load;
 pub mod motion;
 pub mod pipeline;
@@ -14,6 +15,7 @@ pub mod pose;
 pub mod report;
 pub mod scene;
 pub mod spec;
+pub mod validate_job;
 
 pub use error::JobError;
 pub use frames::FrameSet;

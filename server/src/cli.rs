@@ -78,6 +78,68 @@ pub enum Command {
     },
     /// Print the JSON Schema of job files.
     Schema,
+    /// Render golden cases (or take frames already rendered) and compare them with their
+    /// approved frames and metrics; writes report.json, junit.xml and index.html.
+    Check {
+        /// Case folders (holding case.json), or folders of them.
+        #[arg(required = true)]
+        cases: Vec<PathBuf>,
+        /// Only these frames of each case.
+        #[arg(long)]
+        frames: Option<String>,
+        /// Report folder.
+        #[arg(long, default_value = "kinetrace-report")]
+        report: PathBuf,
+        /// Take `<job>.<frame:04>.exr` from this folder instead of rendering.
+        #[arg(long)]
+        rendered: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Render golden cases and approve the result as their golden frames and metrics.
+    Bless {
+        #[arg(required = true)]
+        cases: Vec<PathBuf>,
+        #[arg(long)]
+        frames: Option<String>,
+        /// Overwrite golden files tracked by git that would change from their committed version.
+        #[arg(long)]
+        yes: bool,
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Compare two EXR frames the way `check` does; prints the comparison as JSON.
+    Diff {
+        a: PathBuf,
+        b: PathBuf,
+        /// Write a.png, b.png, diff.png, flip.png and diff.json here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// idiff-style thresholds and FLIP instead of exact equality.
+        #[arg(long)]
+        tolerant: bool,
+        #[arg(long, requires = "tolerant")]
+        fail: Option<f64>,
+        #[arg(long, requires = "tolerant")]
+        fail_percent: Option<f64>,
+        #[arg(long, requires = "tolerant")]
+        hard_fail: Option<f64>,
+        #[arg(long, requires = "tolerant")]
+        flip_mean: Option<f64>,
+    },
+    /// Pose, skin and check every frame of a job without path tracing.
+    Validate {
+        job: PathBuf,
+        #[arg(long)]
+        frames: Option<String>,
+        /// Output folder instead of the job's output.dir.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Do not write the mask images.
+        #[arg(long)]
+        no_masks: bool,
+    },
     /// Measure the renderer's speed.
     Bench {
         #[command(subcommand)]
@@ -174,6 +236,17 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             let result = crate::bench::bench_rays(&mesh, &rays, threads)?;
             println!("{}", result.json_line());
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Check { cases, frames, report, rendered, threads } => {
+            crate::golden::check(&cases, frames.as_deref(), &report, rendered, threads)
+        }
+        Command::Bless { cases, frames, yes, threads } => crate::golden::bless(&cases, frames.as_deref(), yes, threads),
+        Command::Diff { a, b, out, tolerant, fail, fail_percent, hard_fail, flip_mean } => {
+            let args = crate::golden::DiffArgs { tolerant, fail, fail_percent, hard_fail, flip_mean };
+            crate::golden::diff(&a, &b, out.as_deref(), &args)
+        }
+        Command::Validate { job, frames, out, no_masks } => {
+            crate::golden::validate(&job, frames.as_deref(), out, !no_masks)
         }
         Command::Schema => {
             println!("{}", jobs::json_schema());

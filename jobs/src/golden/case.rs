@@ -1,0 +1,270 @@
+//! A golden case: a folder holding `case.json` (the job, the frames to check, tolerances
+//! that differ from the defaults), the approved frames `frames/<job>.<frame:04>.exr` and the
+//! approved per-frame metrics `metrics.json`.
+//!
+//! ```json
+//! {
+//!   "version": 1,
+//!   "description": "LBS candy wrapper: the twist collapses the forearm",
+//!   "job": "job.json",
+//!   "frames": "1-3",
+//!   "images": true,
+//!   "compare": { "mode": "exact" },
+//!   "metrics": { "volume_ratio": 0.005 },
+//!   "expect_failing": ["local_volume", "cross_section"]
+//! }
+//! ```
+//!
+//! `job` is a path (relative to the case folder) or an inline job document (its relative
+//! paths then resolve against the case folder). `frames` defaults to the job's own frames.
+//! `images: false` makes a metrics-only case: no path tracing, only `kinetrace validate`'s
+//! pose, skin and checks. `expect_failing` names checks the case exists to show failing
+//! (the candy wrapper under LBS): `check` fails if one of them passes on a frame.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::JobError;
+use crate::frames::FrameSet;
+use crate::load::{LoadedJob, load_job, load_spec, parse_spec};
+
+/// The case file's name inside a case folder.
+pub const CASE_FILE: &str = "case.json";
+/// The approved metrics' file name inside a case folder.
+pub const METRICS_FILE: &str = "metrics.json";
+/// The folder of the approved frames inside a case folder.
+pub const FRAMES_DIR: &str = "frames";
+
+/// How frames are compared (see [`crate::golden::compare`] for the rules per channel).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CompareMode {
+    /// Every sample bit-equal (after decoding): renders are deterministic on one platform
+    /// and version, so this is the default.
+    #[default]
+    Exact,
+    /// Thresholds in the style of OpenImageIO's `idiff`, plus a FLIP mean.
+    Tolerant,
+}
+
+/// Image tolerances. The defaults of the tolerant mode are Blender's render tests'
+/// (`fail = 0.016` on sRGB-encoded values, 1 % of pixels) with a hard cap so that one
+/// exploded pixel still fails, and a FLIP mean of 0.05 (wgpu's guidance: 0.01-0.1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImageTolerances {
+    pub mode: CompareMode,
+    /// Per-pixel error threshold on the sRGB-encoded beauty and the albedo (idiff `-fail`).
+    pub fail: f64,
+    /// Percentage of pixels allowed over `fail` (idiff `-failpercent`).
+    pub fail_percent: f64,
+    /// No pixel may differ by more than this (idiff `-hardfail`).
+    pub hard_fail: f64,
+    /// Largest mean LDR-FLIP of the beauty.
+    pub flip_mean: f64,
+    /// Largest relative depth difference (`|dz| / z`) of a pixel; misses (infinite depth)
+    /// must stay misses.
+    pub depth_relative: f64,
+    /// Largest angle between normals, degrees.
+    pub normal_deg: f64,
+    /// Percentage of pixels whose ids (`id.mesh`, `id.joint`) or check masks may differ
+    /// (silhouettes move by a pixel between platforms).
+    pub id_percent: f64,
+}
+
+impl Default for ImageTolerances {
+    fn default() -> Self {
+        ImageTolerances {
+            mode: CompareMode::Exact,
+            fail: 0.016,
+            fail_percent: 1.0,
+            hard_fail: 0.25,
+            flip_mean: 0.05,
+            depth_relative: 0.01,
+            normal_deg: 5.0,
+            id_percent: 1.0,
+        }
+    }
+}
+
+/// Metric tolerances: how much worse than golden a value may get before `check` fails.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MetricTolerances {
+    /// Global and local volume ratios: `|ratio - 1|` may grow by this much.
+    pub volume_ratio: f64,
+    /// Cross-section ratios may drop by this much.
+    pub cross_section_ratio: f64,
+    /// IK residuals (rig units) may grow by this much.
+    pub ik_residual: f64,
+    /// Joint-limit excess (degrees, or rig units for sliders) may grow by this much.
+    pub joint_limit: f64,
+}
+
+impl Default for MetricTolerances {
+    fn default() -> Self {
+        MetricTolerances { volume_ratio: 0.005, cross_section_ratio: 0.01, ik_residual: 1e-4, joint_limit: 0.5 }
+    }
+}
+
+/// `job` in `case.json`: a path or an inline job document.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum JobRef {
+    Path(String),
+    Inline(Box<serde_json::Value>),
+}
+
+/// `case.json` as written.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseFile {
+    pub version: u32,
+    #[serde(default)]
+    pub description: String,
+    pub job: JobRef,
+    #[serde(default)]
+    pub frames: Option<String>,
+    #[serde(default = "yes")]
+    pub images: bool,
+    #[serde(default)]
+    pub compare: ImageTolerances,
+    #[serde(default)]
+    pub metrics: MetricTolerances,
+    #[serde(default)]
+    pub expect_failing: Vec<String>,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// A loaded case, ready to check or bless.
+#[derive(Debug)]
+pub struct GoldenCase {
+    /// The case folder.
+    pub dir: PathBuf,
+    /// The folder's name.
+    pub name: String,
+    pub file: CaseFile,
+    pub job: LoadedJob,
+    /// The frames to check (the case's, narrowed by `--frames`).
+    pub frames: FrameSet,
+}
+
+impl GoldenCase {
+    /// Loads `dir/case.json` and its job; `only` narrows the frames (it must be a subset).
+    pub fn load(dir: &Path, only: Option<&FrameSet>) -> Result<GoldenCase, JobError> {
+        let path = dir.join(CASE_FILE);
+        let origin = path.display().to_string();
+        let text =
+            std::fs::read_to_string(&path).map_err(|e| JobError::input(format!("{origin}: cannot read: {e}")))?;
+        let de = &mut serde_json::Deserializer::from_str(&text);
+        let file: CaseFile = serde_path_to_error::deserialize(de).map_err(|e| {
+            let field = e.path().to_string();
+            let msg = e.into_inner().to_string();
+            JobError::input(if field == "." { format!("{origin}: {msg}") } else { format!("{origin}: {field}: {msg}") })
+        })?;
+        if file.version != 1 {
+            return Err(JobError::input(format!("{origin}: version: must be 1, got {}", file.version)));
+        }
+        let t = &file.compare;
+        for (field, v) in [
+            ("fail", t.fail),
+            ("fail_percent", t.fail_percent),
+            ("hard_fail", t.hard_fail),
+            ("flip_mean", t.flip_mean),
+            ("depth_relative", t.depth_relative),
+            ("normal_deg", t.normal_deg),
+            ("id_percent", t.id_percent),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(JobError::input(format!("{origin}: compare.{field}: must be a number >= 0, got {v}")));
+            }
+        }
+        let m = &file.metrics;
+        for (field, v) in [
+            ("volume_ratio", m.volume_ratio),
+            ("cross_section_ratio", m.cross_section_ratio),
+            ("ik_residual", m.ik_residual),
+            ("joint_limit", m.joint_limit),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(JobError::input(format!("{origin}: metrics.{field}: must be a number >= 0, got {v}")));
+            }
+        }
+        let job = match &file.job {
+            JobRef::Path(p) => load_job(&crate::load::resolve(dir, p))?,
+            JobRef::Inline(v) => {
+                let (spec, frames) = parse_spec(&v.to_string(), &format!("{origin}: job"))?;
+                load_spec(spec, frames, None, dir.to_path_buf())?
+            }
+        };
+        let mut frames = match &file.frames {
+            None => job.frames.clone(),
+            Some(f) => FrameSet::parse(f).map_err(|e| JobError::input(format!("{origin}: frames: {e}")))?,
+        };
+        if let Some(extra) = frames.frames().iter().find(|f| !job.frames.frames().contains(f)) {
+            return Err(JobError::input(format!(
+                "{origin}: frames: frame {extra} is not one of the job's frames ({})",
+                job.frames.spec()
+            )));
+        }
+        if let Some(only) = only {
+            let picked: Vec<i64> = frames.frames().iter().copied().filter(|f| only.frames().contains(f)).collect();
+            if picked.is_empty() {
+                return Err(JobError::input(format!(
+                    "--frames {}: none of the case's frames ({}) in {}",
+                    only.spec(),
+                    frames.spec(),
+                    dir.display()
+                )));
+            }
+            let spec = picked.iter().map(i64::to_string).collect::<Vec<_>>().join(",");
+            frames = FrameSet::parse(&spec).expect("a list of distinct frames parses");
+        }
+        let name = dir
+            .canonicalize()
+            .ok()
+            .and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .unwrap_or_else(|| dir.display().to_string());
+        Ok(GoldenCase { dir: dir.to_path_buf(), name, file, job, frames })
+    }
+
+    /// The approved EXR of `frame`.
+    pub fn golden_frame(&self, frame: i64) -> PathBuf {
+        self.dir.join(FRAMES_DIR).join(format!("{}.exr", crate::pipeline::frame_stem(&self.job.spec.name, frame)))
+    }
+
+    pub fn metrics_path(&self) -> PathBuf {
+        self.dir.join(METRICS_FILE)
+    }
+}
+
+/// The case folders named by `paths`: a folder with a `case.json` is a case; any other
+/// folder is searched (one level deep, sorted) for case folders.
+pub fn find_cases(paths: &[PathBuf]) -> Result<Vec<PathBuf>, JobError> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.join(CASE_FILE).is_file() {
+            out.push(p.clone());
+            continue;
+        }
+        if p.is_file() && p.file_name().is_some_and(|n| n == CASE_FILE) {
+            out.push(p.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf));
+            continue;
+        }
+        let entries = std::fs::read_dir(p).map_err(|e| {
+            JobError::input(format!("{}: not a golden case or a folder of cases: {e}", p.display()))
+        })?;
+        let mut found: Vec<PathBuf> =
+            entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|d| d.join(CASE_FILE).is_file()).collect();
+        if found.is_empty() {
+            return Err(JobError::input(format!("{}: no {CASE_FILE} in it or in its sub-folders", p.display())));
+        }
+        found.sort();
+        out.extend(found);
+    }
+    Ok(out)
+}

@@ -1,0 +1,239 @@
+//! Checking golden cases: produce the case's frames now (render them, take them from a
+//! folder a farm rendered into, or for metrics-only cases validate without path tracing),
+//! compare each with its approved frame and metrics, and write the pictures of the frames
+//! that fail.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use super::case::GoldenCase;
+use super::metrics::MetricsFile;
+use super::compare::compare_frames;
+use super::image::FrameImage;
+use super::metrics::{FrameMetrics, compare_metrics};
+use super::pictures;
+use super::report::{CaseErrorKind, CaseResult, FrameImages, FrameResult};
+use crate::checks::CheckResult;
+use crate::error::JobError;
+use crate::frames::FrameSet;
+use crate::pipeline::{NoProgress, RunOptions, frame_stem, run_job};
+use crate::report::IkGoalReport;
+use crate::validate_job::{ValidateOptions, validate_job};
+
+/// How `check` runs.
+#[derive(Debug, Clone, Default)]
+pub struct CheckOptions {
+    /// Only these frames of each case.
+    pub frames: Option<FrameSet>,
+    /// The report folder; every case's renders and pictures go into `<report>/<case>/`.
+    pub report_dir: PathBuf,
+    /// Frames already rendered (`<job>.<frame:04>.exr`) instead of rendering them.
+    pub rendered: Option<PathBuf>,
+    /// Render threads (default: all cores).
+    pub threads: Option<usize>,
+}
+
+/// One frame as it came out now.
+pub struct NewFrame {
+    pub frame: i64,
+    /// The EXR (cases with images).
+    pub exr: Option<PathBuf>,
+    pub checks: Vec<CheckResult>,
+    pub ik: Vec<IkGoalReport>,
+    /// The validate mask picture (metrics-only cases).
+    pub masks_png: Option<PathBuf>,
+}
+
+impl NewFrame {
+    pub fn metrics(&self) -> FrameMetrics {
+        FrameMetrics::new(self.frame, &self.checks, &self.ik)
+    }
+}
+
+/// Renders (or validates) the case's frames into `work`.
+pub fn produce(
+    case: &GoldenCase,
+    work: &Path,
+    rendered: Option<&Path>,
+    threads: Option<usize>,
+) -> Result<Vec<NewFrame>, JobError> {
+    let name = &case.job.spec.name;
+    if case.file.images && rendered.is_none() {
+        #[allow(clippy::needless_update)] // RunOptions grows with the run-control fields
+        let opts = RunOptions {
+            frames: Some(case.frames.clone()),
+            out_dir: Some(work.to_path_buf()),
+            threads,
+            ..Default::default()
+        };
+        let report = run_job(&case.job, &opts, &NoProgress)?;
+        return Ok(report
+            .frames
+            .iter()
+            .map(|f| NewFrame {
+                frame: f.frame,
+                exr: Some(work.join(&f.exr)),
+                checks: f.checks.clone(),
+                ik: f.ik.clone(),
+                masks_png: None,
+            })
+            .collect());
+    }
+    // Metrics without path tracing; images (if any) from the rendered folder.
+    let masks = !case.file.images;
+    let opts = ValidateOptions { frames: Some(case.frames.clone()), out_dir: Some(work.to_path_buf()), mask_images: masks };
+    let report = validate_job(&case.job, &opts)?;
+    Ok(report
+        .frames
+        .into_iter()
+        .map(|f| NewFrame {
+            frame: f.frame,
+            exr: rendered.map(|d| d.join(format!("{}.exr", frame_stem(name, f.frame)))),
+            checks: f.checks,
+            ik: f.ik,
+            masks_png: f.masks.map(|m| work.join(m)),
+        })
+        .collect())
+}
+
+/// Reads a case's `metrics.json`.
+pub fn read_metrics(path: &Path) -> Result<MetricsFile, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("{}: no approved metrics ({e}); run `kinetrace bless` on the case", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: not a metrics file: {e}", path.display()))
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), JobError> {
+    crate::report::write_atomic(path, bytes)
+}
+
+/// Checks one case folder; every problem ends up in the result, nothing is returned early.
+pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
+    let started = Instant::now();
+    let fallback_name =
+        dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let mut result = CaseResult {
+        name: fallback_name,
+        dir: dir.to_path_buf(),
+        description: String::new(),
+        passed: false,
+        error: None,
+        error_kind: None,
+        images: true,
+        mode: Default::default(),
+        frames: Vec::new(),
+        seconds: 0.0,
+    };
+    let fail = |mut r: CaseResult, e: JobError| {
+        r.error_kind = Some(if e.is_input() { CaseErrorKind::Input } else { CaseErrorKind::Other });
+        r.error = Some(e.to_string());
+        r.seconds = started.elapsed().as_secs_f64();
+        r
+    };
+    let case = match GoldenCase::load(dir, opts.frames.as_ref()) {
+        Ok(c) => c,
+        Err(e) => return fail(result, e),
+    };
+    result.name = case.name.clone();
+    result.description = case.file.description.clone();
+    result.images = case.file.images;
+    result.mode = case.file.compare.mode;
+    let case_dir = opts.report_dir.join(&case.name);
+    let work = case_dir.join("render");
+    if let Err(e) = std::fs::create_dir_all(&work) {
+        return fail(result, JobError::Output { path: work, message: e.to_string() });
+    }
+    let new = match produce(&case, &work, opts.rendered.as_deref(), opts.threads) {
+        Ok(n) => n,
+        Err(e) => return fail(result, e),
+    };
+    let golden_metrics = read_metrics(&case.metrics_path());
+    let threshold = case.job.spec.checks.max_local_volume_change.unwrap_or(0.1);
+    for nf in &new {
+        let stem = frame_stem(&case.job.spec.name, nf.frame);
+        let mut fr = FrameResult {
+            frame: nf.frame,
+            passed: false,
+            image: None,
+            image_error: None,
+            metrics: Vec::new(),
+            metrics_error: None,
+            checks: nf.checks.clone(),
+            images: FrameImages::default(),
+        };
+        match &golden_metrics {
+            Err(e) => fr.metrics_error = Some(e.clone()),
+            Ok(g) => match g.frames.iter().find(|f| f.frame == nf.frame) {
+                None => {
+                    fr.metrics_error = Some(format!(
+                        "{}: frame {} has no approved metrics; run `kinetrace bless`",
+                        case.metrics_path().display(),
+                        nf.frame
+                    ))
+                }
+                Some(gm) => {
+                    fr.metrics = compare_metrics(gm, &nf.metrics(), &case.file.metrics, &case.file.expect_failing)
+                }
+            },
+        }
+        let mut pics: Vec<(&str, Result<Vec<u8>, String>)> = Vec::new();
+        if let Some(exr) = &nf.exr {
+            let golden_path = case.golden_frame(nf.frame);
+            match (FrameImage::read(&golden_path), FrameImage::read(exr)) {
+                (Err(e), _) => {
+                    fr.image_error = Some(if golden_path.exists() {
+                        e
+                    } else {
+                        format!("{}: no approved frame; run `kinetrace bless` on the case", golden_path.display())
+                    })
+                }
+                (_, Err(e)) => fr.image_error = Some(format!("the new frame: {e}")),
+                (Ok(g), Ok(n)) => {
+                    let (cmp, map) = compare_frames(&g, &n, &case.file.compare);
+                    if !cmp.passed || !fr.metrics.is_empty() || fr.metrics_error.is_some() {
+                        pics.push(("new", pictures::beauty(&n).png()));
+                        if (g.width, g.height) == (n.width, n.height) {
+                            pics.push(("golden", pictures::beauty(&g).png()));
+                            pics.push(("diff", pictures::difference(&g, &n).png()));
+                            let map = map.unwrap_or_else(|| {
+                                super::flip::flip_map(&g.srgb(), &n.srgb(), n.width, n.height, super::flip::PIXELS_PER_DEGREE)
+                            });
+                            pics.push(("flip", pictures::flip_heat(&map, n.width, n.height).png()));
+                        }
+                        if let Some(m) = pictures::masks_over(&n, threshold) {
+                            pics.push(("masks", m.png()));
+                        }
+                    }
+                    fr.image = Some(cmp);
+                }
+            }
+        }
+        fr.passed = fr.image_error.is_none()
+            && fr.image.as_ref().is_none_or(|i| i.passed)
+            && fr.metrics_error.is_none()
+            && fr.metrics.is_empty();
+        if !fr.passed
+            && let Some(m) = &nf.masks_png
+        {
+            pics.push(("masks", std::fs::read(m).map_err(|e| e.to_string())));
+        }
+        for (kind, bytes) in pics {
+            let Ok(bytes) = bytes else { continue };
+            let rel = format!("{}/{stem}.{kind}.png", case.name);
+            if write_file(&opts.report_dir.join(&rel), &bytes).is_ok() {
+                let slot = match kind {
+                    "new" => &mut fr.images.new,
+                    "golden" => &mut fr.images.golden,
+                    "diff" => &mut fr.images.diff,
+                    "flip" => &mut fr.images.flip,
+                    _ => &mut fr.images.masks,
+                };
+                *slot = Some(rel);
+            }
+        }
+        result.frames.push(fr);
+    }
+    result.passed = !result.frames.is_empty() && result.frames.iter().all(|f| f.passed);
+    result.seconds = started.elapsed().as_secs_f64();
+    result
+}

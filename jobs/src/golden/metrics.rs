@@ -1,0 +1,329 @@
+//! Approved per-frame metrics (`metrics.json` of a case) and their comparison.
+//!
+//! A frame's metrics are read off the public check results (`checks::CheckResult`: check
+//! name, verdict, subjects with one value each, details) and the IK report, so they follow
+//! whatever checks the job runs:
+//!
+//! | check | value per subject | worse than golden when |
+//! |---|---|---|
+//! | `volume`, `local_volume` | volume ratio | `abs(ratio - 1)` grew by more than `metrics.volume_ratio` |
+//! | `cross_section` | smallest radius ratio | it dropped by more than `metrics.cross_section_ratio` |
+//! | `intersection` | intersecting pairs | a subject (mesh pair) or face not in golden appears, or the count grows |
+//! | `joint_limits` | excess | a joint newly exceeds its limits, or by `metrics.joint_limit` more |
+//! | `ik` (and every IK goal) | residual | it grew by more than `metrics.ik_residual`; a goal no longer reached |
+//!
+//! Whatever the check, a verdict that differs from golden fails (bless to approve a fix),
+//! and so does a check listed in the case's `expect_failing` that passes.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use serde::{Deserialize, Serialize};
+
+use super::case::MetricTolerances;
+use crate::checks::CheckResult;
+use crate::report::IkGoalReport;
+
+/// One check's metrics on one frame.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+pub struct CheckMetrics {
+    pub passed: bool,
+    /// Value per subject (`null` when not finite).
+    #[serde(default)]
+    pub values: BTreeMap<String, Option<f64>>,
+    /// Intersecting faces per `subject/mesh` (the `intersection` check's face sets).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub faces: BTreeMap<String, BTreeSet<u32>>,
+}
+
+/// One IK goal on one frame.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct IkMetric {
+    pub residual: f64,
+    pub reached: bool,
+}
+
+/// Everything approved about one frame.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+pub struct FrameMetrics {
+    pub frame: i64,
+    pub checks: BTreeMap<String, CheckMetrics>,
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub ik: BTreeMap<String, IkMetric>,
+}
+
+/// `metrics.json`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct MetricsFile {
+    pub format_version: u32,
+    pub job: String,
+    pub frames: Vec<FrameMetrics>,
+}
+
+impl FrameMetrics {
+    pub fn new(frame: i64, checks: &[CheckResult], ik: &[IkGoalReport]) -> Self {
+        let mut out = FrameMetrics { frame, ..Default::default() };
+        for c in checks {
+            let mut m = CheckMetrics { passed: c.passed, ..Default::default() };
+            for (s, v) in c.subjects.iter().zip(&c.values) {
+                m.values.insert(s.clone(), v.is_finite().then_some(*v));
+            }
+            // Face sets: details `[{subject, faces: [{mesh, faces: [..]}]}]` (intersection).
+            if let Some(list) = c.details.as_array() {
+                for d in list {
+                    let (Some(subject), Some(groups)) = (d["subject"].as_str(), d["faces"].as_array()) else { continue };
+                    for g in groups {
+                        let (Some(mesh), Some(faces)) = (g["mesh"].as_str(), g["faces"].as_array()) else { continue };
+                        let set = m.faces.entry(format!("{subject}/{mesh}")).or_default();
+                        set.extend(faces.iter().filter_map(|f| f.as_u64()).map(|f| f as u32));
+                    }
+                }
+            }
+            out.checks.insert(c.check.clone(), m);
+        }
+        for g in ik {
+            out.ik.insert(g.goal.clone(), IkMetric { residual: g.residual, reached: g.reached });
+        }
+        out
+    }
+}
+
+/// One difference from golden that fails the frame.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct MetricFinding {
+    pub check: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub subject: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub golden: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub new: Option<f64>,
+    pub message: String,
+}
+
+fn finding(check: &str, subject: Option<&String>, golden: Option<f64>, new: Option<f64>, message: String) -> MetricFinding {
+    MetricFinding { check: check.into(), subject: subject.cloned(), golden, new, message }
+}
+
+fn fmt(v: Option<f64>) -> String {
+    v.map_or("not finite".into(), |v| format!("{v:.4}"))
+}
+
+/// The ways `new` is worse than `golden` (empty: the frame's metrics pass).
+pub fn compare_metrics(
+    golden: &FrameMetrics,
+    new: &FrameMetrics,
+    tol: &MetricTolerances,
+    expect_failing: &[String],
+) -> Vec<MetricFinding> {
+    let mut out = Vec::new();
+    for (name, g) in &golden.checks {
+        let Some(n) = new.checks.get(name) else {
+            out.push(finding(name, None, None, None, format!("check {name} no longer runs (golden has it)")));
+            continue;
+        };
+        if g.passed != n.passed {
+            let what = if n.passed { "passes now but failed in golden" } else { "fails now but passed in golden" };
+            out.push(finding(name, None, None, None, format!("check {name} {what}")));
+        }
+        for (subject, &gv) in &g.values {
+            let nv = n.values.get(subject).copied();
+            let worse = match (name.as_str(), gv, nv.flatten()) {
+                (_, _, None) if nv.is_none() => {
+                    if name == "intersection" || name == "joint_limits" {
+                        None // gone: better
+                    } else {
+                        Some(format!("{subject} is no longer measured"))
+                    }
+                }
+                (_, Some(_), None) => Some(format!("{subject}: value is not finite (golden {})", fmt(gv))),
+                ("volume" | "local_volume", Some(a), Some(b)) if (b - 1.0).abs() > (a - 1.0).abs() + tol.volume_ratio => {
+                    Some(format!(
+                        "{subject}: volume ratio {b:.4} is further from 1 than golden {a:.4} by more than {}",
+                        tol.volume_ratio
+                    ))
+                }
+                ("cross_section", Some(a), Some(b)) if b < a - tol.cross_section_ratio => Some(format!(
+                    "{subject}: cross-section ratio {b:.4} below golden {a:.4} by more than {}",
+                    tol.cross_section_ratio
+                )),
+                ("intersection", Some(a), Some(b)) if b > a => {
+                    Some(format!("{subject}: {b} intersecting pairs, golden has {a}"))
+                }
+                ("joint_limits", Some(a), Some(b)) if b > a + tol.joint_limit => {
+                    Some(format!("{subject}: beyond its limits by {b:.3}, golden {a:.3}"))
+                }
+                ("ik", Some(a), Some(b)) if b > a + tol.ik_residual => {
+                    Some(format!("{subject}: IK residual {b:.3e} over golden {a:.3e} + {}", tol.ik_residual))
+                }
+                _ => None,
+            };
+            if let Some(m) = worse {
+                out.push(finding(name, Some(subject), gv, nv.flatten(), m));
+            }
+        }
+        for (subject, nv) in &n.values {
+            if g.values.contains_key(subject) {
+                continue;
+            }
+            match name.as_str() {
+                "intersection" => out.push(finding(
+                    name,
+                    Some(subject),
+                    None,
+                    *nv,
+                    format!("new intersection: {subject} ({} pairs; golden has none)", fmt(*nv)),
+                )),
+                "joint_limits" => out.push(finding(
+                    name,
+                    Some(subject),
+                    None,
+                    *nv,
+                    format!("{subject} newly beyond its limits (by {})", fmt(*nv)),
+                )),
+                _ => {}
+            }
+        }
+        for (key, faces) in &n.faces {
+            let known = g.faces.get(key);
+            let fresh: Vec<u32> = faces.iter().filter(|f| !known.is_some_and(|k| k.contains(f))).copied().collect();
+            if !fresh.is_empty() && known.is_some() {
+                let shown: Vec<String> = fresh.iter().take(12).map(u32::to_string).collect();
+                out.push(finding(
+                    name,
+                    Some(key),
+                    None,
+                    None,
+                    format!(
+                        "{key}: {} intersecting face(s) not in golden: {}{}",
+                        fresh.len(),
+                        shown.join(", "),
+                        if fresh.len() > 12 { ", ..." } else { "" }
+                    ),
+                ));
+            }
+        }
+    }
+    for name in new.checks.keys().filter(|k| !golden.checks.contains_key(*k)) {
+        out.push(finding(name, None, None, None, format!("check {name} is new (not in golden): bless to approve it")));
+    }
+    for name in expect_failing {
+        if new.checks.get(name).is_some_and(|c| c.passed) {
+            out.push(finding(
+                name,
+                None,
+                None,
+                None,
+                format!("check {name} passes, but the case expects it to fail (case.json expect_failing)"),
+            ));
+        }
+    }
+    for (goal, g) in &golden.ik {
+        match new.ik.get(goal) {
+            None => out.push(finding("ik", Some(goal), Some(g.residual), None, format!("IK goal {goal} is gone"))),
+            Some(n) => {
+                if g.reached && !n.reached {
+                    out.push(finding(
+                        "ik",
+                        Some(goal),
+                        Some(g.residual),
+                        Some(n.residual),
+                        format!("IK goal {goal} is no longer reached (residual {:.3e}, golden {:.3e})", n.residual, g.residual),
+                    ));
+                } else if n.residual > g.residual + tol.ik_residual && !golden.checks.contains_key("ik") {
+                    out.push(finding(
+                        "ik",
+                        Some(goal),
+                        Some(g.residual),
+                        Some(n.residual),
+                        format!("IK goal {goal}: residual {:.3e} over golden {:.3e} + {}", n.residual, g.residual, tol.ik_residual),
+                    ));
+                }
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn result(check: &str, passed: bool, subjects: &[&str], values: &[f64]) -> CheckResult {
+        CheckResult {
+            check: check.into(),
+            passed,
+            message: String::new(),
+            subjects: subjects.iter().map(|s| s.to_string()).collect(),
+            values: values.to_vec(),
+            details: serde_json::Value::Null,
+        }
+    }
+
+    fn metrics(checks: &[CheckResult]) -> FrameMetrics {
+        FrameMetrics::new(1, checks, &[])
+    }
+
+    #[test]
+    fn equal_metrics_pass_and_survive_json() {
+        let m = metrics(&[result("volume", true, &["leg#0"], &[0.99]), result("cross_section", true, &["knee"], &[0.8])]);
+        let again: FrameMetrics = serde_json::from_str(&serde_json::to_string(&m).unwrap()).unwrap();
+        assert_eq!(again, m);
+        assert!(compare_metrics(&m, &again, &MetricTolerances::default(), &[]).is_empty());
+    }
+
+    #[test]
+    fn worse_ratios_beyond_tolerance_fail_and_better_ones_pass() {
+        let tol = MetricTolerances::default();
+        let g = metrics(&[result("local_volume", true, &["knee"], &[0.97]), result("cross_section", true, &["knee"], &[0.8])]);
+        let slightly = metrics(&[result("local_volume", true, &["knee"], &[0.968]), result("cross_section", true, &["knee"], &[0.795])]);
+        assert!(compare_metrics(&g, &slightly, &tol, &[]).is_empty());
+        let better = metrics(&[result("local_volume", true, &["knee"], &[1.0]), result("cross_section", true, &["knee"], &[0.9])]);
+        assert!(compare_metrics(&g, &better, &tol, &[]).is_empty());
+        let worse = metrics(&[result("local_volume", true, &["knee"], &[0.95]), result("cross_section", true, &["knee"], &[0.7])]);
+        let f = compare_metrics(&g, &worse, &tol, &[]);
+        assert_eq!(f.len(), 2, "{f:#?}");
+        let local = f.iter().find(|f| f.check == "local_volume").unwrap();
+        assert!(local.message.contains("knee: volume ratio 0.9500"), "{}", local.message);
+        assert!(f.iter().any(|f| f.check == "cross_section" && f.new == Some(0.7)));
+    }
+
+    #[test]
+    fn new_intersections_faces_limits_and_verdicts_fail() {
+        let tol = MetricTolerances::default();
+        let mut gi = result("intersection", false, &["body#0 self"], &[2.0]);
+        gi.details = json!([{"subject": "body#0 self", "pairs": 2, "faces": [{"mesh": "body#0", "faces": [1, 2]}]}]);
+        let g = metrics(&[gi, result("joint_limits", true, &[], &[])]);
+        let mut ni = result("intersection", false, &["body#0 self", "body#0 x arm#0"], &[2.0, 5.0]);
+        ni.details = json!([{"subject": "body#0 self", "pairs": 2, "faces": [{"mesh": "body#0", "faces": [1, 2, 9]}]}]);
+        let n = metrics(&[ni, result("joint_limits", false, &["knee"], &[3.0])]);
+        let f = compare_metrics(&g, &n, &tol, &[]);
+        let text: Vec<&str> = f.iter().map(|f| f.message.as_str()).collect();
+        assert!(text.iter().any(|m| m.contains("new intersection: body#0 x arm#0")), "{text:?}");
+        assert!(text.iter().any(|m| m.contains("1 intersecting face(s) not in golden: 9")), "{text:?}");
+        assert!(text.iter().any(|m| m.contains("joint_limits fails now")), "{text:?}");
+        assert!(text.iter().any(|m| m.contains("knee newly beyond its limits")), "{text:?}");
+    }
+
+    #[test]
+    fn ik_goals_and_expected_failures() {
+        let tol = MetricTolerances::default();
+        let goal = |residual: f64, reached: bool| IkGoalReport {
+            goal: "foot".into(),
+            solver: "fabrik".into(),
+            target: [0.0; 3],
+            residual,
+            angle_residual_deg: None,
+            iterations: 3,
+            reached,
+        };
+        let g = FrameMetrics::new(1, &[result("local_volume", false, &["wrist"], &[0.5])], &[goal(1e-6, true)]);
+        let n = FrameMetrics::new(1, &[result("local_volume", false, &["wrist"], &[0.5])], &[goal(0.2, false)]);
+        let f = compare_metrics(&g, &n, &tol, &["local_volume".into()]);
+        assert_eq!(f.len(), 1, "{f:#?}");
+        assert!(f[0].message.contains("IK goal foot is no longer reached"));
+        let fixed = FrameMetrics::new(1, &[result("local_volume", true, &["wrist"], &[0.99])], &[goal(1e-6, true)]);
+        let f = compare_metrics(&g, &fixed, &tol, &["local_volume".into()]);
+        assert!(f.iter().any(|f| f.message.contains("expects it to fail")), "{f:#?}");
+    }
+}

@@ -1,0 +1,16 @@
+//! Golden-image regression: cases (`case`), frames read back (`image`), the comparison of
+//! frames (`compare`, with the perceptual metric in `flip`) and of per-frame metrics
+//! (`metrics`), checking and blessing cases (`check`), and the reports CI and people read
+//! (`report`: `report.json`, `junit`: `junit.xml`, `html`: `index.html`).
+
+pub mod case;
+pub mod compare;
+pub mod flip;
+pub mod image;
+pub mod metrics;
+pub mod pictures;
+pub mod report;
+pub mod check;
+pub mod bless;
+pub mod junit;
+pub mod html;

@@ -1,0 +1,266 @@
+//! `kinetrace validate`: pose, skin and check every frame of a job without path tracing.
+//! A rig team checks a thousand-frame clip in seconds; golden cases that hold metrics only
+//! are checked this way.
+//!
+//! It runs the very code the render pipeline runs for these stages ([`Evaluator`],
+//! [`CheckBaseline`], [`run_checks_with_masks`]) and writes `<out>/<name>.validate.json`
+//! (the frames' check results, IK residuals and verdicts) and, per frame, the deformation
+//! masks as an image `<name>.<frame:04>.masks.png`: the skinned meshes seen from the front
+//! (+z, orthographic, framed on the whole clip), flat-shaded grey, intersecting faces red,
+//! joint regions that lost volume blue and gained volume yellow (from half the check's
+//! threshold, as in the render previews).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use crate::checks::{CheckBaseline, CheckResult, FaceMasks, run_checks_with_masks};
+use crate::error::JobError;
+use crate::evaluate::Evaluator;
+use crate::frames::FrameSet;
+use crate::load::LoadedJob;
+use crate::pipeline::{frame_stem, skinning_of};
+use crate::report::IkGoalReport;
+
+/// One frame's checks.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ValidatedFrame {
+    pub frame: i64,
+    pub time: f64,
+    pub checks: Vec<CheckResult>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ik: Vec<IkGoalReport>,
+    pub passed: bool,
+    /// The mask image, relative to the output folder (absent when images are off).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub masks: Option<String>,
+}
+
+/// `<name>.validate.json`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ValidateReport {
+    pub format_version: u32,
+    pub kinetrace_version: String,
+    pub job: String,
+    pub frames_requested: String,
+    pub warnings: Vec<String>,
+    pub frames: Vec<ValidatedFrame>,
+    pub frames_failed: Vec<i64>,
+    pub passed: bool,
+    pub total_seconds: f64,
+}
+
+/// What `validate` is asked for.
+#[derive(Debug, Clone, Default)]
+pub struct ValidateOptions {
+    /// Frames instead of the job's (they must be among the job's).
+    pub frames: Option<FrameSet>,
+    /// Where to write the report and the masks; `None`: write nothing.
+    pub out_dir: Option<PathBuf>,
+    /// Write the mask images (with `out_dir`).
+    pub mask_images: bool,
+}
+
+/// The report's file name for job `name`.
+pub fn validate_report_name(name: &str) -> String {
+    format!("{name}.validate.json")
+}
+
+/// Poses, skins and checks the frames; failed checks are in the report, not an error.
+pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateReport, JobError> {
+    let started = Instant::now();
+    let spec = &job.spec;
+    let frames = opts.frames.clone().unwrap_or_else(|| job.frames.clone());
+    if let Some(f) = frames.frames().iter().find(|f| !job.frames.frames().contains(f)) {
+        return Err(JobError::input(format!("--frames: frame {f} is not one of the job's frames ({})", job.frames.spec())));
+    }
+    let skinning = skinning_of(spec.skinning);
+    let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
+    for name in spec.skinning_by_mesh.keys() {
+        if !job.rig.meshes.iter().any(|m| &m.name == name) {
+            return Err(JobError::input(format!("skinning_by_mesh: the rig has no mesh named '{name}'")));
+        }
+    }
+    eval.mesh_skinning =
+        job.rig.meshes.iter().map(|m| spec.skinning_by_mesh.get(&m.name).map(|s| skinning_of(*s))).collect();
+    let baseline = CheckBaseline::with_skinning(&job.rig, &eval.mesh_skinning, skinning);
+    let mut warnings = job.rig.warnings.clone();
+    warnings.extend(baseline.notes(&job.rig));
+    if let Some(dir) = &opts.out_dir {
+        std::fs::create_dir_all(dir).map_err(|e| JobError::Output { path: dir.clone(), message: e.to_string() })?;
+    }
+    // The mask images' framing: the clip's bounds over the job's frames (like the renders).
+    let view = if opts.mask_images && opts.out_dir.is_some() {
+        let mut b: Option<(Vec3, Vec3)> = None;
+        for &f in job.frames.frames() {
+            eval.evaluate(f as f64 / spec.fps, true);
+            if let Some((lo, hi)) = eval.bounds() {
+                b = Some(b.map_or((lo, hi), |(l, h)| (l.min(lo), h.max(hi))));
+            }
+        }
+        b
+    } else {
+        None
+    };
+    let threshold = spec.checks.max_local_volume_change.unwrap_or(0.1) as f32;
+    let mut out = Vec::with_capacity(frames.len());
+    for &frame in frames.frames() {
+        let time = frame as f64 / spec.fps;
+        eval.evaluate(time, true);
+        let (mut checks, masks) = run_checks_with_masks(&spec.checks, &baseline, &eval);
+        checks.extend(ik_check(&job.clip, &eval));
+        let mut masks_name = None;
+        if let (Some(dir), Some(view)) = (&opts.out_dir, view) {
+            let name = format!("{}.masks.png", frame_stem(&spec.name, frame));
+            let (w, h) = (spec.render.width.clamp(16, 1024), spec.render.height.clamp(16, 1024));
+            let rgb = rasterize_masks(&eval, &masks, view, w, h, threshold);
+            write_png(&dir.join(&name), w, h, &rgb)?;
+            masks_name = Some(name);
+        }
+        let passed = checks.iter().all(|c| c.passed);
+        out.push(ValidatedFrame {
+            frame,
+            time,
+            checks,
+            ik: eval.ik.iter().map(IkGoalReport::from).collect(),
+            passed,
+            masks: masks_name,
+        });
+    }
+    let frames_failed: Vec<i64> = out.iter().filter(|f| !f.passed).map(|f| f.frame).collect();
+    let report = ValidateReport {
+        format_version: 1,
+        kinetrace_version: env!("CARGO_PKG_VERSION").to_string(),
+        job: spec.name.clone(),
+        frames_requested: frames.spec().to_string(),
+        warnings,
+        passed: frames_failed.is_empty(),
+        frames_failed,
+        frames: out,
+        total_seconds: started.elapsed().as_secs_f64(),
+    };
+    if let Some(dir) = &opts.out_dir {
+        let text = serde_json::to_string_pretty(&report).expect("reports always serialise");
+        crate::report::write_atomic(&dir.join(validate_report_name(&spec.name)), text.as_bytes())?;
+    }
+    Ok(report)
+}
+
+/// The `ik` check of an IK clip that sets `max_residual` / `max_angle_residual_deg`, with
+/// the same rule and wording as the render pipeline's (`pipeline::ik_check` is private to
+/// the pipeline; this mirrors it until it is shared).
+fn ik_check(clip: &anim::Clip, eval: &Evaluator) -> Option<CheckResult> {
+    let anim::Clip::Ik(ik) = clip else { return None };
+    let s = ik.settings();
+    if s.max_residual.is_none() && s.max_angle_residual.is_none() {
+        return None;
+    }
+    let (max_d, max_a) = (s.max_residual.unwrap_or(f64::INFINITY), s.max_angle_residual.unwrap_or(f64::INFINITY));
+    let failed: Vec<String> = eval
+        .ik
+        .iter()
+        .filter(|g| g.residual > max_d || g.angle_residual_deg.unwrap_or(0.0) > max_a.to_degrees())
+        .map(|g| format!("{} ({:.3e} from its target)", g.goal, g.residual))
+        .collect();
+    let passed = failed.is_empty();
+    Some(CheckResult {
+        check: "ik".into(),
+        passed,
+        message: if passed {
+            "every IK goal reached its target within the allowed residual".into()
+        } else {
+            format!("IK goals beyond the allowed residual: {}", failed.join(", "))
+        },
+        subjects: eval.ik.iter().map(|g| g.goal.clone()).collect(),
+        values: eval.ik.iter().map(|g| g.residual).collect(),
+        details: serde_json::Value::Null,
+    })
+}
+
+/// Draws the skinned meshes with their masks: orthographic along -z, z-buffered,
+/// edge-function triangle fill (pixel centres), flat shading by the face normal's z.
+/// Hand-written: a few lines of rasterisation instead of tracing rays for a check view.
+pub fn rasterize_masks(
+    eval: &Evaluator,
+    masks: &[FaceMasks],
+    (lo, hi): (Vec3, Vec3),
+    width: u32,
+    height: u32,
+    volume_threshold: f32,
+) -> Vec<[u8; 3]> {
+    let (w, h) = (width as usize, height as usize);
+    let mut rgb = vec![[28u8, 30, 36]; w * h];
+    let mut depth = vec![f32::NEG_INFINITY; w * h];
+    let size = (hi - lo).max(Vec3::splat(1e-6));
+    let scale = 0.92 * (w as f32 / size.x).min(h as f32 / size.y);
+    let centre = (lo + hi) * 0.5;
+    let to_px = |p: Vec3| {
+        Vec3::new((p.x - centre.x) * scale + w as f32 * 0.5, h as f32 * 0.5 - (p.y - centre.y) * scale, p.z)
+    };
+    for (mi, (mesh, skinned)) in eval.rig.meshes.iter().zip(&eval.skinned).enumerate() {
+        for (f, tri) in mesh.indices.iter().enumerate() {
+            let [a, b, c] = tri.map(|v| skinned.positions.get(v as usize).copied().unwrap_or(Vec3::NAN));
+            if !(a.is_finite() && b.is_finite() && c.is_finite()) {
+                continue;
+            }
+            let n = (b - a).cross(c - a).normalize_or_zero();
+            let shade = 0.3 + 0.6 * n.z.abs();
+            let m = masks.get(mi);
+            let hit = m.and_then(|m| m.intersection.get(f)).is_some_and(|v| *v > 0.5);
+            let vol = m.and_then(|m| m.volume.get(f)).copied().unwrap_or(0.0);
+            let base = if hit {
+                [0.95, 0.15, 0.12]
+            } else if vol < -0.5 * volume_threshold {
+                [0.2, 0.35, 1.0]
+            } else if vol > 0.5 * volume_threshold {
+                [1.0, 0.85, 0.2]
+            } else {
+                [0.8, 0.8, 0.8]
+            };
+            let colour = base.map(|c: f32| (c * shade * 255.0).clamp(0.0, 255.0) as u8);
+            let (pa, pb, pc) = (to_px(a), to_px(b), to_px(c));
+            let area = (pb.x - pa.x) * (pc.y - pa.y) - (pb.y - pa.y) * (pc.x - pa.x);
+            if area.abs() < 1e-12 {
+                continue;
+            }
+            let x0 = pa.x.min(pb.x).min(pc.x).floor().max(0.0) as usize;
+            let x1 = (pa.x.max(pb.x).max(pc.x).ceil() as usize).min(w);
+            let y0 = pa.y.min(pb.y).min(pc.y).floor().max(0.0) as usize;
+            let y1 = (pa.y.max(pb.y).max(pc.y).ceil() as usize).min(h);
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    let (px, py) = (x as f32 + 0.5, y as f32 + 0.5);
+                    let e = |p: Vec3, q: Vec3| ((q.x - p.x) * (py - p.y) - (q.y - p.y) * (px - p.x)) / area;
+                    let (wa, wb, wc) = (e(pb, pc), e(pc, pa), e(pa, pb));
+                    if wa < 0.0 || wb < 0.0 || wc < 0.0 {
+                        continue;
+                    }
+                    let z = wa * pa.z + wb * pb.z + wc * pc.z;
+                    let i = y * w + x;
+                    if z > depth[i] {
+                        depth[i] = z;
+                        rgb[i] = colour;
+                    }
+                }
+            }
+        }
+    }
+    rgb
+}
+
+/// Writes an 8-bit RGB PNG atomically.
+pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<(), JobError> {
+    let bytes = png_bytes(width, height, rgb).map_err(|e| JobError::Output { path: path.to_path_buf(), message: e })?;
+    crate::report::write_atomic(path, &bytes)
+}
+
+/// An 8-bit RGB image encoded as PNG.
+pub fn png_bytes(width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<Vec<u8>, String> {
+    let flat: Vec<u8> = rgb.iter().flatten().copied().collect();
+    let img = image::RgbImage::from_raw(width, height, flat).ok_or("image size does not match its pixels")?;
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Png).map_err(|e| e.to_string())?;
+    Ok(out.into_inner())
+}
