@@ -78,7 +78,11 @@ fn a_rig_change_that_makes_limbs_intersect_fails_the_intersection_metrics() {
     assert!(f.iter().any(|m| m.starts_with("new intersection: torso_arm#0 self")), "{f:?}");
     assert!(findings(&r, 0).is_empty(), "the rest pose is unchanged");
     let junit = std::fs::read_to_string(report.join("junit.xml")).unwrap();
-    assert!(junit.contains("name=\"frame 0024 check intersection\"><failure") || junit.contains("frame 0024 check intersection\" time"), "{junit}");
+    assert!(
+        junit.contains("name=\"frame 0024 check intersection\"><failure")
+            || junit.contains("frame 0024 check intersection\" time"),
+        "{junit}"
+    );
     assert!(report.join("torso_arm/torso_arm.0024.masks.png").is_file());
     bless(&case);
     assert_eq!(check(&case, &report, &[]).0, 0);
@@ -166,7 +170,10 @@ fn bless_refuses_to_overwrite_committed_golden_files_without_yes() {
     edit_json(&case.join("job.json"), |v| v["render"]["seed"] = 6.into());
     let (c, err) = code(&["bless", case.to_str().unwrap()]);
     assert_eq!(c, 2, "{err}");
-    assert!(err.contains("tracked by git would change") && err.contains("--yes") && err.contains("leg_ik.0006.exr"), "{err}");
+    assert!(
+        err.contains("tracked by git would change") && err.contains("--yes") && err.contains("leg_ik.0006.exr"),
+        "{err}"
+    );
     assert_eq!(std::fs::read(&frame).unwrap(), before, "nothing written");
     let (c, err) = code(&["bless", case.to_str().unwrap(), "--yes"]);
     assert_eq!(c, 0, "{err}");

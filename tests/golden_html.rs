@@ -64,7 +64,11 @@ fn the_html_report_is_self_contained_and_renders_in_chromium() {
     let red = img.pixels().filter(|p| p[0] > 150 && p[1] < 80 && p[2] < 80).count();
     let fail_row = img.pixels().filter(|p| (p[0], p[1], p[2]) == (0xfd, 0xe8, 0xe8)).count();
     let colours: std::collections::HashSet<[u8; 3]> = img.pixels().map(|p| p.0).collect();
-    assert!(red > 20 && fail_row > 1000 && colours.len() > 500, "red {red}, fail rows {fail_row}, colours {}", colours.len());
+    assert!(
+        red > 20 && fail_row > 1000 && colours.len() > 500,
+        "red {red}, fail rows {fail_row}, colours {}",
+        colours.len()
+    );
     let keep = repo().join("target/golden_html");
     if std::fs::create_dir_all(&keep).is_ok() {
         let _ = std::fs::copy(&shot, keep.join("screenshot.png"));

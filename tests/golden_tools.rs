@@ -49,7 +49,8 @@ fn validate_checks_every_frame_without_rendering() {
     let masks = tmp.path().join("arm_twist_lbs.0024.masks.png");
     assert!(masks.is_file());
     let dqs = repo().join("golden/arm_twist_dqs/job.json");
-    let o = run(&["validate", dqs.to_str().unwrap(), "--out", tmp.path().join("dqs").to_str().unwrap(), "--frames", "24"]);
+    let o =
+        run(&["validate", dqs.to_str().unwrap(), "--out", tmp.path().join("dqs").to_str().unwrap(), "--frames", "24"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let o = run(&["validate", dqs.to_str().unwrap(), "--frames", "5", "--out", tmp.path().to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));

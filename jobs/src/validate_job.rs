@@ -74,7 +74,10 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
     let spec = &job.spec;
     let frames = opts.frames.clone().unwrap_or_else(|| job.frames.clone());
     if let Some(f) = frames.frames().iter().find(|f| !job.frames.frames().contains(f)) {
-        return Err(JobError::input(format!("--frames: frame {f} is not one of the job's frames ({})", job.frames.spec())));
+        return Err(JobError::input(format!(
+            "--frames: frame {f} is not one of the job's frames ({})",
+            job.frames.spec()
+        )));
     }
     let skinning = skinning_of(spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
@@ -196,9 +199,8 @@ pub fn rasterize_masks(
     let size = (hi - lo).max(Vec3::splat(1e-6));
     let scale = 0.92 * (w as f32 / size.x).min(h as f32 / size.y);
     let centre = (lo + hi) * 0.5;
-    let to_px = |p: Vec3| {
-        Vec3::new((p.x - centre.x) * scale + w as f32 * 0.5, h as f32 * 0.5 - (p.y - centre.y) * scale, p.z)
-    };
+    let to_px =
+        |p: Vec3| Vec3::new((p.x - centre.x) * scale + w as f32 * 0.5, h as f32 * 0.5 - (p.y - centre.y) * scale, p.z);
     for (mi, (mesh, skinned)) in eval.rig.meshes.iter().zip(&eval.skinned).enumerate() {
         for (f, tri) in mesh.indices.iter().enumerate() {
             let [a, b, c] = tri.map(|v| skinned.positions.get(v as usize).copied().unwrap_or(Vec3::NAN));

@@ -92,7 +92,8 @@ fn head_version(path: &Path) -> Option<Vec<u8>> {
     let dir = path.parent()?;
     let name = path.file_name()?.to_str()?;
     let dir = if dir.as_os_str().is_empty() { Path::new(".") } else { dir };
-    let out = Command::new("git").arg("-C").arg(dir).args(["cat-file", "blob", &format!("HEAD:./{name}")]).output().ok()?;
+    let out =
+        Command::new("git").arg("-C").arg(dir).args(["cat-file", "blob", &format!("HEAD:./{name}")]).output().ok()?;
     out.status.success().then_some(out.stdout)
 }
 
@@ -164,7 +165,12 @@ pub fn diff(a: &Path, b: &Path, out: Option<&Path>, args: &DiffArgs) -> Result<E
         flip_mean: args.flip_mean.unwrap_or(d.flip_mean),
         ..d
     };
-    for (name, v) in [("--fail", tol.fail), ("--fail-percent", tol.fail_percent), ("--hard-fail", tol.hard_fail), ("--flip-mean", tol.flip_mean)] {
+    for (name, v) in [
+        ("--fail", tol.fail),
+        ("--fail-percent", tol.fail_percent),
+        ("--hard-fail", tol.hard_fail),
+        ("--flip-mean", tol.flip_mean),
+    ] {
         if !(v.is_finite() && v >= 0.0) {
             return Err(JobError::input(format!("{name}: must be a number >= 0, got {v}")).into());
         }
@@ -180,7 +186,13 @@ pub fn diff(a: &Path, b: &Path, out: Option<&Path>, args: &DiffArgs) -> Result<E
         if (golden.width, golden.height) == (new.width, new.height) {
             write(&dir.join("diff.png"), &png(pictures::difference(&golden, &new))?)?;
             let map = map.unwrap_or_else(|| {
-                jobs::golden::flip::flip_map(&golden.srgb(), &new.srgb(), new.width, new.height, jobs::golden::flip::PIXELS_PER_DEGREE)
+                jobs::golden::flip::flip_map(
+                    &golden.srgb(),
+                    &new.srgb(),
+                    new.width,
+                    new.height,
+                    jobs::golden::flip::PIXELS_PER_DEGREE,
+                )
             });
             write(&dir.join("flip.png"), &png(pictures::flip_heat(&map, new.width, new.height))?)?;
         }

@@ -47,13 +47,15 @@ pub fn check(case: &Path, report: &Path, extra: &[&str]) -> (i32, String, Value)
     let mut args = vec!["check", case.to_str().unwrap(), "--report", report.to_str().unwrap()];
     args.extend_from_slice(extra);
     let (c, err) = code(&args);
-    let text = std::fs::read_to_string(report.join("report.json")).unwrap_or_else(|e| panic!("no report.json ({e}): {err}"));
+    let text =
+        std::fs::read_to_string(report.join("report.json")).unwrap_or_else(|e| panic!("no report.json ({e}): {err}"));
     (c, err, serde_json::from_str(&text).unwrap())
 }
 
 /// The messages of the metric findings of `frame` in the first case of a check report.
 pub fn findings(report: &Value, frame: i64) -> Vec<String> {
-    let f = report["cases"][0]["frames"].as_array().unwrap().iter().find(|f| f["frame"] == frame).expect("frame in report");
+    let f =
+        report["cases"][0]["frames"].as_array().unwrap().iter().find(|f| f["frame"] == frame).expect("frame in report");
     f["metrics"].as_array().unwrap().iter().map(|m| m["message"].as_str().unwrap().to_string()).collect()
 }
 

@@ -70,7 +70,8 @@ fn change_of(path: &Path, bytes: &[u8]) -> Change {
 /// Renders (or validates) the case into a temporary folder and plans the golden files.
 pub fn plan_bless(dir: &Path, frames: Option<&FrameSet>, threads: Option<usize>) -> Result<BlessPlan, JobError> {
     let case = GoldenCase::load(dir, frames)?;
-    let work = tempfile::tempdir().map_err(|e| JobError::Output { path: std::env::temp_dir(), message: e.to_string() })?;
+    let work =
+        tempfile::tempdir().map_err(|e| JobError::Output { path: std::env::temp_dir(), message: e.to_string() })?;
     let new = produce(&case, work.path(), None, threads)?;
     let mut writes = Vec::new();
     if case.file.images {
@@ -107,7 +108,8 @@ pub fn plan_bless(dir: &Path, frames: Option<&FrameSet>, threads: Option<usize>)
         }
         by_frame.insert(m.frame, m);
     }
-    let file = MetricsFile { format_version: 1, job: case.job.spec.name.clone(), frames: by_frame.into_values().collect() };
+    let file =
+        MetricsFile { format_version: 1, job: case.job.spec.name.clone(), frames: by_frame.into_values().collect() };
     let bytes = (serde_json::to_string_pretty(&file).expect("metrics serialise") + "\n").into_bytes();
     let path = case.metrics_path();
     let change = change_of(&path, &bytes);

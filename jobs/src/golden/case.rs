@@ -255,9 +255,8 @@ pub fn find_cases(paths: &[PathBuf]) -> Result<Vec<PathBuf>, JobError> {
             out.push(p.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf));
             continue;
         }
-        let entries = std::fs::read_dir(p).map_err(|e| {
-            JobError::input(format!("{}: not a golden case or a folder of cases: {e}", p.display()))
-        })?;
+        let entries = std::fs::read_dir(p)
+            .map_err(|e| JobError::input(format!("{}: not a golden case or a folder of cases: {e}", p.display())))?;
         let mut found: Vec<PathBuf> =
             entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|d| d.join(CASE_FILE).is_file()).collect();
         if found.is_empty() {

@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use super::case::GoldenCase;
-use super::metrics::MetricsFile;
 use super::compare::compare_frames;
 use super::image::FrameImage;
+use super::metrics::MetricsFile;
 use super::metrics::{FrameMetrics, compare_metrics};
 use super::pictures;
 use super::report::{CaseErrorKind, CaseResult, FrameImages, FrameResult};
@@ -81,7 +81,8 @@ pub fn produce(
     }
     // Metrics without path tracing; images (if any) from the rendered folder.
     let masks = !case.file.images;
-    let opts = ValidateOptions { frames: Some(case.frames.clone()), out_dir: Some(work.to_path_buf()), mask_images: masks };
+    let opts =
+        ValidateOptions { frames: Some(case.frames.clone()), out_dir: Some(work.to_path_buf()), mask_images: masks };
     let report = validate_job(&case.job, &opts)?;
     Ok(report
         .frames
@@ -110,8 +111,7 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<(), JobError> {
 /// Checks one case folder; every problem ends up in the result, nothing is returned early.
 pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
     let started = Instant::now();
-    let fallback_name =
-        dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let fallback_name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned());
     let mut result = CaseResult {
         name: fallback_name,
         dir: dir.to_path_buf(),
@@ -196,7 +196,13 @@ pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
                             pics.push(("golden", pictures::beauty(&g).png()));
                             pics.push(("diff", pictures::difference(&g, &n).png()));
                             let map = map.unwrap_or_else(|| {
-                                super::flip::flip_map(&g.srgb(), &n.srgb(), n.width, n.height, super::flip::PIXELS_PER_DEGREE)
+                                super::flip::flip_map(
+                                    &g.srgb(),
+                                    &n.srgb(),
+                                    n.width,
+                                    n.height,
+                                    super::flip::PIXELS_PER_DEGREE,
+                                )
                             });
                             pics.push(("flip", pictures::flip_heat(&map, n.width, n.height).png()));
                         }

@@ -129,7 +129,11 @@ fn nonfinite_problems(which: &str, img: &FrameImage) -> Vec<String> {
 }
 
 /// Compares `new` against `golden`; also returns the FLIP map when one was computed.
-pub fn compare_frames(golden: &FrameImage, new: &FrameImage, tol: &ImageTolerances) -> (ImageComparison, Option<Vec<f32>>) {
+pub fn compare_frames(
+    golden: &FrameImage,
+    new: &FrameImage,
+    tol: &ImageTolerances,
+) -> (ImageComparison, Option<Vec<f32>>) {
     let mut result = ImageComparison {
         passed: false,
         mode: tol.mode,
@@ -141,16 +145,17 @@ pub fn compare_frames(golden: &FrameImage, new: &FrameImage, tol: &ImageToleranc
         flip_max: None,
     };
     if (golden.width, golden.height) != (new.width, new.height) {
-        result.problems.push(format!(
-            "size differs: golden {}x{}, new {}x{}",
-            golden.width, golden.height, new.width, new.height
-        ));
+        result
+            .problems
+            .push(format!("size differs: golden {}x{}, new {}x{}", golden.width, golden.height, new.width, new.height));
         return (result, None);
     }
     let missing: Vec<&String> = golden.channels.keys().filter(|k| !new.channels.contains_key(*k)).collect();
     let extra: Vec<&String> = new.channels.keys().filter(|k| !golden.channels.contains_key(*k)).collect();
     if !missing.is_empty() || !extra.is_empty() {
-        let list = |v: &[&String]| if v.is_empty() { "none".to_string() } else { v.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ") };
+        let list = |v: &[&String]| {
+            if v.is_empty() { "none".to_string() } else { v.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ") }
+        };
         result.problems.push(format!(
             "channel set differs: missing from the new frame: {}; not in the golden frame: {}",
             list(&missing),
@@ -179,16 +184,32 @@ pub fn compare_frames(golden: &FrameImage, new: &FrameImage, tol: &ImageToleranc
                 Rule::Value => (0..chans.len()).map(|c| (g[c][i] - t[c][i]).abs()).fold(0.0, f64::max),
                 Rule::Depth => {
                     let (a, b) = (g[0][i], t[0][i]);
-                    if a == b { 0.0 } else if a.is_infinite() || b.is_infinite() { f64::INFINITY } else { (a - b).abs() / a.abs().max(1e-12) }
+                    if a == b {
+                        0.0
+                    } else if a.is_infinite() || b.is_infinite() {
+                        f64::INFINITY
+                    } else {
+                        (a - b).abs() / a.abs().max(1e-12)
+                    }
                 }
                 Rule::Normal => {
                     let dot: f64 = (0..chans.len()).map(|c| g[c][i] * t[c][i]).sum();
                     let la: f64 = (0..chans.len()).map(|c| g[c][i] * g[c][i]).sum::<f64>().sqrt();
                     let lb: f64 = (0..chans.len()).map(|c| t[c][i] * t[c][i]).sum::<f64>().sqrt();
-                    if same { 0.0 } else if la == 0.0 || lb == 0.0 { 180.0 } else { (dot / (la * lb)).clamp(-1.0, 1.0).acos().to_degrees() }
+                    if same {
+                        0.0
+                    } else if la == 0.0 || lb == 0.0 {
+                        180.0
+                    } else {
+                        (dot / (la * lb)).clamp(-1.0, 1.0).acos().to_degrees()
+                    }
                 }
                 Rule::Id => {
-                    if same { 0.0 } else { 1.0 }
+                    if same {
+                        0.0
+                    } else {
+                        1.0
+                    }
                 }
             };
             errors[i] = if same { 0.0 } else { e };
@@ -230,10 +251,22 @@ pub fn compare_frames(golden: &FrameImage, new: &FrameImage, tol: &ImageToleranc
                 ),
                 Rule::Value => (
                     tol.fail_percent,
-                    format!("difference <= {} for all but {}% of pixels, none over {}", tol.fail, tol.fail_percent, tol.hard_fail),
+                    format!(
+                        "difference <= {} for all but {}% of pixels, none over {}",
+                        tol.fail, tol.fail_percent, tol.hard_fail
+                    ),
                 ),
-                Rule::Depth => (tol.fail_percent, format!("relative depth difference <= {} for all but {}% of pixels", tol.depth_relative, tol.fail_percent)),
-                Rule::Normal => (tol.fail_percent, format!("normals within {} degrees for all but {}% of pixels", tol.normal_deg, tol.fail_percent)),
+                Rule::Depth => (
+                    tol.fail_percent,
+                    format!(
+                        "relative depth difference <= {} for all but {}% of pixels",
+                        tol.depth_relative, tol.fail_percent
+                    ),
+                ),
+                Rule::Normal => (
+                    tol.fail_percent,
+                    format!("normals within {} degrees for all but {}% of pixels", tol.normal_deg, tol.fail_percent),
+                ),
                 Rule::Id => (tol.id_percent, format!("at most {}% of pixels differ", tol.id_percent)),
             }
         };
@@ -268,7 +301,8 @@ pub fn compare_frames(golden: &FrameImage, new: &FrameImage, tol: &ImageToleranc
         let mean = flip::mean(&m);
         result.flip_mean = Some(mean);
         result.flip_max = Some(m.iter().copied().fold(0.0f32, f32::max) as f64);
-        if tol.mode == CompareMode::Tolerant && mean > tol.flip_mean
+        if tol.mode == CompareMode::Tolerant
+            && mean > tol.flip_mean
             && let Some(b) = result.aovs.iter_mut().find(|a| a.aov == "beauty")
         {
             b.passed = false;
@@ -295,10 +329,22 @@ mod tests {
 
     fn base(c: &str, i: usize) -> f64 {
         match c {
-            "Z" => if i % 7 == 0 { f64::INFINITY } else { 2.0 + i as f64 * 0.01 },
+            "Z" => {
+                if i % 7 == 0 {
+                    f64::INFINITY
+                } else {
+                    2.0 + i as f64 * 0.01
+                }
+            }
             "N.Z" => 1.0,
             "N.X" | "N.Y" => 0.0,
-            "id.mesh" => if i % 7 == 0 { u32::MAX as f64 } else { 0.0 },
+            "id.mesh" => {
+                if i % 7 == 0 {
+                    u32::MAX as f64
+                } else {
+                    0.0
+                }
+            }
             "A" => 1.0,
             _ => 0.25 + (i % 5) as f64 * 0.1,
         }
@@ -365,7 +411,10 @@ mod tests {
         let b = frame(24, 16, |c, i| if c == "B" && i == 17 { f64::NAN } else { base(c, i) });
         let tolerant = ImageTolerances { mode: CompareMode::Tolerant, ..Default::default() };
         let c = compare_frames(&a, &b, &tolerant).0;
-        assert!(!c.passed && c.problems[0].contains("channel B has 1 NaN") && c.problems[0].contains("(17, 0)"), "{c:?}");
+        assert!(
+            !c.passed && c.problems[0].contains("channel B has 1 NaN") && c.problems[0].contains("(17, 0)"),
+            "{c:?}"
+        );
         let b = frame(24, 16, |c, i| if c == "R" && i == 2 { f64::INFINITY } else { base(c, i) });
         assert!(!compare_frames(&a, &b, &tolerant).0.passed);
         let small = frame(20, 16, base);
@@ -375,6 +424,8 @@ mod tests {
         fewer.channels.remove("Z");
         fewer.channels.insert("extra".into(), vec![0.0; 24 * 16]);
         let c = compare_frames(&a, &fewer, &tolerant).0;
-        assert!(c.problems[0].contains("missing from the new frame: Z") && c.problems[0].contains("golden frame: extra"));
+        assert!(
+            c.problems[0].contains("missing from the new frame: Z") && c.problems[0].contains("golden frame: extra")
+        );
     }
 }

@@ -172,8 +172,7 @@ pub fn flip_map(reference: &[[f32; 3]], test: &[[f32; 3]], width: usize, height:
     let (edge, point) = (feature_kernel(ppd, false), feature_kernel(ppd, true));
     // Colour pipeline: filtered, Hunt-adjusted CIELAB per image.
     let prepare = |img: &[[f32; 3]]| {
-        let opp: Vec<[f64; 3]> =
-            img.iter().map(|p| linear_to_ycxcz(p.map(|c| srgb_to_linear(c as f64)))).collect();
+        let opp: Vec<[f64; 3]> = img.iter().map(|p| linear_to_ycxcz(p.map(|c| srgb_to_linear(c as f64)))).collect();
         let filtered: Vec<Vec<f64>> = (0..3)
             .map(|c| convolve(&opp.iter().map(|p| p[c]).collect::<Vec<_>>(), width, height, &csf[c], false))
             .collect();
@@ -198,7 +197,8 @@ pub fn flip_map(reference: &[[f32; 3]], test: &[[f32; 3]], width: usize, height:
     (0..width * height)
         .map(|i| {
             let de = hyab(lab_r[i], lab_t[i]).powf(QC);
-            let de_c = if de < pccmax { (PT / pccmax) * de } else { PT + ((de - pccmax) / (cmax - pccmax)) * (1.0 - PT) };
+            let de_c =
+                if de < pccmax { (PT / pccmax) * de } else { PT + ((de - pccmax) / (cmax - pccmax)) * (1.0 - PT) };
             let fd = (edge_t[i] - edge_r[i]).abs().max((point_t[i] - point_r[i]).abs());
             let de_f = (fd / 2f64.sqrt()).powf(QF);
             de_c.powf(1.0 - de_f) as f32

@@ -27,7 +27,14 @@ fn verdict(passed: bool) -> &'static str {
 }
 
 fn frame_section(x: &mut String, report_dir: &Path, case: &CaseResult, f: &FrameResult) {
-    let _ = writeln!(x, "<div class=\"frame\" id=\"{}-{}\"><h3>{} &mdash; frame {}</h3>", escape(&case.name), f.frame, escape(&case.name), f.frame);
+    let _ = writeln!(
+        x,
+        "<div class=\"frame\" id=\"{}-{}\"><h3>{} &mdash; frame {}</h3>",
+        escape(&case.name),
+        f.frame,
+        escape(&case.name),
+        f.frame
+    );
     x.push_str("<ul>");
     for line in f.failures() {
         let _ = write!(x, "<li>{}</li>", escape(&line));
@@ -42,13 +49,19 @@ fn frame_section(x: &mut String, report_dir: &Path, case: &CaseResult, f: &Frame
     ];
     for (rel, caption) in pics {
         if let Some(uri) = rel.as_deref().and_then(|r| data_uri(report_dir, r)) {
-            let _ = write!(x, "<figure><img alt=\"{caption}\" src=\"{uri}\"><figcaption>{caption}</figcaption></figure>");
+            let _ =
+                write!(x, "<figure><img alt=\"{caption}\" src=\"{uri}\"><figcaption>{caption}</figcaption></figure>");
         }
     }
     x.push_str("</div>");
     if let Some(i) = &f.image {
-        let flip = i.flip_mean.map_or(String::new(), |m| format!(", mean FLIP {m:.4} (max {:.3})", i.flip_max.unwrap_or(0.0)));
-        let _ = write!(x, "<p>{}x{}, {:?} mode{flip}</p><table><tr><th>AOV</th><th>rule</th><th>largest error</th><th>pixels over</th><th>result</th></tr>", i.width, i.height, i.mode);
+        let flip =
+            i.flip_mean.map_or(String::new(), |m| format!(", mean FLIP {m:.4} (max {:.3})", i.flip_max.unwrap_or(0.0)));
+        let _ = write!(
+            x,
+            "<p>{}x{}, {:?} mode{flip}</p><table><tr><th>AOV</th><th>rule</th><th>largest error</th><th>pixels over</th><th>result</th></tr>",
+            i.width, i.height, i.mode
+        );
         for a in &i.aovs {
             let at = a.max_at.map_or(String::new(), |[px, py]| format!(" at ({px}, {py})"));
             let _ = write!(
@@ -105,15 +118,29 @@ pub fn index_html(report: &CheckReport, report_dir: &Path) -> String {
         escape(&report.kinetrace_version)
     );
     if !s.passed {
-        let dirs: Vec<String> = report.cases.iter().filter(|c| !c.passed).map(|c| escape(&c.dir.display().to_string())).collect();
-        let _ = writeln!(x, "<p>If the change is intended, approve it with <code>kinetrace bless {} --yes</code> and commit the golden files.</p>", dirs.join(" "));
+        let dirs: Vec<String> =
+            report.cases.iter().filter(|c| !c.passed).map(|c| escape(&c.dir.display().to_string())).collect();
+        let _ = writeln!(
+            x,
+            "<p>If the change is intended, approve it with <code>kinetrace bless {} --yes</code> and commit the golden files.</p>",
+            dirs.join(" ")
+        );
     }
     x.push_str("<h2>Summary</h2><table><tr><th>case</th><th>description</th><th>compare</th><th>frames</th><th>failed</th><th>worst FLIP</th><th>result</th></tr>\n");
     let mut order: Vec<&CaseResult> = report.cases.iter().collect();
     order.sort_by_key(|c| c.passed);
     for c in &order {
-        let failed: Vec<String> = c.frames.iter().filter(|f| !f.passed).map(|f| format!("<a href=\"#{}-{}\">{}</a>", escape(&c.name), f.frame, f.frame)).collect();
-        let flip = c.frames.iter().filter_map(|f| f.image.as_ref().and_then(|i| i.flip_mean)).fold(None, |a: Option<f64>, b| Some(a.map_or(b, |a| a.max(b))));
+        let failed: Vec<String> = c
+            .frames
+            .iter()
+            .filter(|f| !f.passed)
+            .map(|f| format!("<a href=\"#{}-{}\">{}</a>", escape(&c.name), f.frame, f.frame))
+            .collect();
+        let flip = c
+            .frames
+            .iter()
+            .filter_map(|f| f.image.as_ref().and_then(|i| i.flip_mean))
+            .fold(None, |a: Option<f64>, b| Some(a.map_or(b, |a| a.max(b))));
         let _ = writeln!(
             x,
             "<tr class=\"{}\"><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",

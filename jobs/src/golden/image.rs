@@ -20,7 +20,8 @@ impl FrameImage {
         if !path.is_file() {
             return Err(format!("{}: no such file", path.display()));
         }
-        let image = read_all_flat_layers_from_file(path).map_err(|e| format!("{}: not a readable EXR: {e}", path.display()))?;
+        let image =
+            read_all_flat_layers_from_file(path).map_err(|e| format!("{}: not a readable EXR: {e}", path.display()))?;
         let layer = image.layer_data.first().ok_or_else(|| format!("{}: the EXR has no layer", path.display()))?;
         let mut channels = BTreeMap::new();
         for ch in &layer.channel_data.list {

@@ -90,8 +90,7 @@ fn cases_of(case: &CaseResult) -> Vec<TestCase> {
 pub fn junit_xml(report: &CheckReport) -> String {
     let suites: Vec<(&CaseResult, Vec<TestCase>)> = report.cases.iter().map(|c| (c, cases_of(c))).collect();
     let count = |f: fn(&TestCase) -> bool| suites.iter().flat_map(|(_, t)| t).filter(|t| f(t)).count();
-    let (tests, failures, errors) =
-        (count(|_| true), count(|t| t.failure.is_some()), count(|t| t.error.is_some()));
+    let (tests, failures, errors) = (count(|_| true), count(|t| t.failure.is_some()), count(|t| t.error.is_some()));
     let mut x = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
     let _ = writeln!(
         x,
@@ -123,7 +122,12 @@ pub fn junit_xml(report: &CheckReport) -> String {
             }
             x.push_str(">\n");
             if let Some((msg, text)) = &t.failure {
-                let _ = writeln!(x, "      <failure type=\"golden\" message=\"{}\">{}</failure>", escape(msg), escape(text));
+                let _ = writeln!(
+                    x,
+                    "      <failure type=\"golden\" message=\"{}\">{}</failure>",
+                    escape(msg),
+                    escape(text)
+                );
             }
             if let Some(e) = &t.error {
                 let _ = writeln!(x, "      <error type=\"case\" message=\"{}\">{}</error>", escape(e), escape(e));

@@ -70,7 +70,9 @@ impl FrameMetrics {
             // Face sets: details `[{subject, faces: [{mesh, faces: [..]}]}]` (intersection).
             if let Some(list) = c.details.as_array() {
                 for d in list {
-                    let (Some(subject), Some(groups)) = (d["subject"].as_str(), d["faces"].as_array()) else { continue };
+                    let (Some(subject), Some(groups)) = (d["subject"].as_str(), d["faces"].as_array()) else {
+                        continue;
+                    };
                     for g in groups {
                         let (Some(mesh), Some(faces)) = (g["mesh"].as_str(), g["faces"].as_array()) else { continue };
                         let set = m.faces.entry(format!("{subject}/{mesh}")).or_default();
@@ -100,7 +102,13 @@ pub struct MetricFinding {
     pub message: String,
 }
 
-fn finding(check: &str, subject: Option<&String>, golden: Option<f64>, new: Option<f64>, message: String) -> MetricFinding {
+fn finding(
+    check: &str,
+    subject: Option<&String>,
+    golden: Option<f64>,
+    new: Option<f64>,
+    message: String,
+) -> MetricFinding {
     MetricFinding { check: check.into(), subject: subject.cloned(), golden, new, message }
 }
 
@@ -136,7 +144,9 @@ pub fn compare_metrics(
                     }
                 }
                 (_, Some(_), None) => Some(format!("{subject}: value is not finite (golden {})", fmt(gv))),
-                ("volume" | "local_volume", Some(a), Some(b)) if (b - 1.0).abs() > (a - 1.0).abs() + tol.volume_ratio => {
+                ("volume" | "local_volume", Some(a), Some(b))
+                    if (b - 1.0).abs() > (a - 1.0).abs() + tol.volume_ratio =>
+                {
                     Some(format!(
                         "{subject}: volume ratio {b:.4} is further from 1 than golden {a:.4} by more than {}",
                         tol.volume_ratio
@@ -227,7 +237,10 @@ pub fn compare_metrics(
                         Some(goal),
                         Some(g.residual),
                         Some(n.residual),
-                        format!("IK goal {goal} is no longer reached (residual {:.3e}, golden {:.3e})", n.residual, g.residual),
+                        format!(
+                            "IK goal {goal} is no longer reached (residual {:.3e}, golden {:.3e})",
+                            n.residual, g.residual
+                        ),
                     ));
                 } else if n.residual > g.residual + tol.ik_residual && !golden.checks.contains_key("ik") {
                     out.push(finding(
@@ -235,7 +248,10 @@ pub fn compare_metrics(
                         Some(goal),
                         Some(g.residual),
                         Some(n.residual),
-                        format!("IK goal {goal}: residual {:.3e} over golden {:.3e} + {}", n.residual, g.residual, tol.ik_residual),
+                        format!(
+                            "IK goal {goal}: residual {:.3e} over golden {:.3e} + {}",
+                            n.residual, g.residual, tol.ik_residual
+                        ),
                     ));
                 }
             }
@@ -266,7 +282,8 @@ mod tests {
 
     #[test]
     fn equal_metrics_pass_and_survive_json() {
-        let m = metrics(&[result("volume", true, &["leg#0"], &[0.99]), result("cross_section", true, &["knee"], &[0.8])]);
+        let m =
+            metrics(&[result("volume", true, &["leg#0"], &[0.99]), result("cross_section", true, &["knee"], &[0.8])]);
         let again: FrameMetrics = serde_json::from_str(&serde_json::to_string(&m).unwrap()).unwrap();
         assert_eq!(again, m);
         assert!(compare_metrics(&m, &again, &MetricTolerances::default(), &[]).is_empty());
@@ -275,12 +292,24 @@ mod tests {
     #[test]
     fn worse_ratios_beyond_tolerance_fail_and_better_ones_pass() {
         let tol = MetricTolerances::default();
-        let g = metrics(&[result("local_volume", true, &["knee"], &[0.97]), result("cross_section", true, &["knee"], &[0.8])]);
-        let slightly = metrics(&[result("local_volume", true, &["knee"], &[0.968]), result("cross_section", true, &["knee"], &[0.795])]);
+        let g = metrics(&[
+            result("local_volume", true, &["knee"], &[0.97]),
+            result("cross_section", true, &["knee"], &[0.8]),
+        ]);
+        let slightly = metrics(&[
+            result("local_volume", true, &["knee"], &[0.968]),
+            result("cross_section", true, &["knee"], &[0.795]),
+        ]);
         assert!(compare_metrics(&g, &slightly, &tol, &[]).is_empty());
-        let better = metrics(&[result("local_volume", true, &["knee"], &[1.0]), result("cross_section", true, &["knee"], &[0.9])]);
+        let better = metrics(&[
+            result("local_volume", true, &["knee"], &[1.0]),
+            result("cross_section", true, &["knee"], &[0.9]),
+        ]);
         assert!(compare_metrics(&g, &better, &tol, &[]).is_empty());
-        let worse = metrics(&[result("local_volume", true, &["knee"], &[0.95]), result("cross_section", true, &["knee"], &[0.7])]);
+        let worse = metrics(&[
+            result("local_volume", true, &["knee"], &[0.95]),
+            result("cross_section", true, &["knee"], &[0.7]),
+        ]);
         let f = compare_metrics(&g, &worse, &tol, &[]);
         assert_eq!(f.len(), 2, "{f:#?}");
         let local = f.iter().find(|f| f.check == "local_volume").unwrap();
