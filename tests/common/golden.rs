@@ -72,7 +72,7 @@ pub fn perturb_exr(path: &Path, name: &str, x: usize, y: usize, delta: f32) {
     let mut image = read_all_flat_layers_from_file(path).unwrap();
     let layer = &mut image.layer_data[0];
     let w = layer.size.0;
-    let ch = layer.channel_data.list.iter_mut().find(|c| c.name == Text::from(name)).expect("channel exists");
+    let ch = layer.channel_data.list.iter_mut().find(|c| c.name == *name).expect("channel exists");
     match &mut ch.sample_data {
         FlatSamples::F16(v) => v[y * w + x] = f16::from_f32(v[y * w + x].to_f32() + delta),
         FlatSamples::F32(v) => v[y * w + x] += delta,

@@ -330,7 +330,7 @@ mod tests {
     fn base(c: &str, i: usize) -> f64 {
         match c {
             "Z" => {
-                if i % 7 == 0 {
+                if i.is_multiple_of(7) {
                     f64::INFINITY
                 } else {
                     2.0 + i as f64 * 0.01
@@ -339,7 +339,7 @@ mod tests {
             "N.Z" => 1.0,
             "N.X" | "N.Y" => 0.0,
             "id.mesh" => {
-                if i % 7 == 0 {
+                if i.is_multiple_of(7) {
                     u32::MAX as f64
                 } else {
                     0.0
