@@ -199,3 +199,38 @@ fn bad_cases_exit_2_naming_the_file_and_field() {
     assert_eq!(c, 2);
     assert!(err.contains("compare.mode") && err.contains("fuzzy"), "{err}");
 }
+
+#[test]
+fn a_case_made_the_way_the_readme_says_blesses_checks_and_narrows_frames() {
+    // A new case with its job inline in case.json, next to a rig and clip of its own.
+    let tmp = tempfile::tempdir().unwrap();
+    let case = tmp.path().join("golden/walk_lbs");
+    std::fs::create_dir_all(&case).unwrap();
+    for f in ["leg.rig.json", "walk.clip.json"] {
+        std::fs::copy(repo().join("examples/leg_walk").join(f), case.join(f)).unwrap();
+    }
+    let mut job: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(repo().join("golden/leg_keyframes/job.json")).unwrap()).unwrap();
+    job["name"] = "walk_lbs".into();
+    let doc = serde_json::json!({"version": 1, "description": "walk cycle, LBS", "job": job, "frames": "1-24:8"});
+    std::fs::write(case.join("case.json"), serde_json::to_vec_pretty(&doc).unwrap()).unwrap();
+    let cases = tmp.path().join("golden");
+    let (c, err) = code(&["bless", cases.to_str().unwrap()]);
+    assert_eq!(c, 0, "{err}");
+    assert!(
+        err.contains("new") && case.join("frames/walk_lbs.0017.exr").is_file() && case.join("metrics.json").is_file()
+    );
+    let report = tmp.path().join("report");
+    let (c, err, r) = check(&cases, &report, &[]);
+    assert_eq!(c, 0, "{err}");
+    assert_eq!(r["summary"]["frames"], 3);
+    let (c, _, r) = check(&cases, &report, &["--frames", "9"]);
+    assert_eq!(c, 0);
+    assert_eq!(r["cases"][0]["frames"].as_array().unwrap().len(), 1);
+    let (c, err, _) = check(&cases, &report, &["--frames", "2"]);
+    assert_eq!(c, 2, "{err}");
+    assert!(err.contains("none of the case's frames"), "{err}");
+    for f in ["report.json", "junit.xml", "index.html"] {
+        assert!(report.join(f).is_file(), "{f}");
+    }
+}

@@ -181,7 +181,10 @@ pub fn compare_metrics(
                     Some(subject),
                     None,
                     *nv,
-                    format!("new intersection: {subject} ({} pairs; golden has none)", fmt(*nv)),
+                    format!(
+                        "new intersection: {subject} ({} pairs; golden has none)",
+                        nv.map_or("?".into(), |v| v.to_string())
+                    ),
                 )),
                 "joint_limits" => out.push(finding(
                     name,
