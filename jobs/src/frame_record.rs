@@ -22,6 +22,9 @@ pub const FRAME_RECORD_VERSION: u32 = 1;
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct FrameRecord {
     pub format_version: u32,
+    /// The kinetrace that rendered the frame: a frame of another version is rendered again
+    /// (the job's content hash does not cover the renderer).
+    pub kinetrace_version: String,
     pub job_hash: String,
     pub frame: i64,
     /// The frame's output files, names relative to the output folder.
@@ -76,10 +79,11 @@ impl FrameRecord {
     }
 
     /// The record of `frame` in `out_dir` when it is for this job (same content hash and
-    /// frame) and every file it lists is there, whole and unchanged.
+    /// frame), was written by this version of kinetrace, and every file it lists is there, whole and unchanged.
     pub fn verified(out_dir: &Path, stem: &str, job_hash: &str, frame: i64) -> Option<FrameRecord> {
         let record = Self::read(&out_dir.join(record_file_name(stem)))?;
         (record.job_hash == job_hash
+            && record.kinetrace_version == env!("CARGO_PKG_VERSION")
             && record.frame == frame
             && !record.files.is_empty()
             && record.files.iter().all(|f| f.verifies(out_dir)))

@@ -9,6 +9,7 @@ pub mod error;
 pub mod evaluate;
 pub mod frame_record;
 pub mod frames;
+pub mod golden;
 pub mod inputs;
 pub mod load;
 pub mod merge;
@@ -20,6 +21,7 @@ pub mod ray_bench;
 pub mod report;
 pub mod scene;
 pub mod spec;
+pub mod validate_job;
 
 pub use cancel::CancelToken;
 pub use error::JobError;

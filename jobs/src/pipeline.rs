@@ -437,6 +437,7 @@ fn render_frame(
     }
     let record = FrameRecord {
         format_version: crate::frame_record::FRAME_RECORD_VERSION,
+        kinetrace_version: env!("CARGO_PKG_VERSION").to_string(),
         job_hash: job.content_hash.clone(),
         frame,
         files,
@@ -458,7 +459,7 @@ struct BvhState {
 
 /// The `ik` check, when the IK clip sets `max_residual` or `max_angle_residual_deg`: fails
 /// the frame when a goal ends farther from its target (or its orientation) than that.
-fn ik_check(clip: &anim::Clip, eval: &Evaluator) -> Option<crate::checks::CheckResult> {
+pub fn ik_check(clip: &anim::Clip, eval: &Evaluator) -> Option<crate::checks::CheckResult> {
     let anim::Clip::Ik(ik) = clip else { return None };
     let s = ik.settings();
     if s.max_residual.is_none() && s.max_angle_residual.is_none() {

@@ -62,6 +62,14 @@ pub use output::{
     exr::{Compression, ExrOptions, PixelType, write_exr},
     png::{PreviewOptions, write_png_preview},
 };
+/// What a render's bits depend on besides the scene and settings: the CPU architecture, the
+/// OS (its maths library) and the traversal kernel chosen at run time, e.g.
+/// `x86_64-linux avx2+fma`. Two machines with the same platform (and kinetrace version) give
+/// bit-identical frames; golden checks compare exactly only then.
+pub fn render_platform() -> String {
+    format!("{}-{} {}", std::env::consts::ARCH, std::env::consts::OS, wide_traverse::kernel_name())
+}
+
 pub use render::{SceneSlice, render, render_motion, render_motion_until};
 pub use scene::*;
 pub use settings::RenderSettings;

@@ -70,6 +70,11 @@ impl RayPre {
     }
 }
 
+/// The node kernel this CPU runs: `avx2+fma` or `scalar` (part of [`crate::render_platform`]).
+pub(crate) fn kernel_name() -> &'static str {
+    if have_avx2() { "avx2+fma" } else { "scalar" }
+}
+
 /// Whether the AVX2 node kernel can run here.
 #[inline(always)]
 fn have_avx2() -> bool {

@@ -4,6 +4,7 @@
 //! 1 any other failure. Errors go to stderr as one sentence each.
 
 mod cli;
+mod golden;
 mod paths;
 mod progress;
 mod signals;
