@@ -6,6 +6,7 @@ pub mod camera;
 pub mod checks;
 pub mod error;
 pub mod evaluate;
+pub mod farm;
 pub mod frames;
 pub mod load;
 pub mod motion;

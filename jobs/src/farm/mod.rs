@@ -1,0 +1,210 @@
+//! Job files for the render farms studios already run: kinetrace does not schedule frames
+//! across machines itself; it is a renderer any farm manager can run, one
+//! `kinetrace render JOB --frames CHUNK` per task, and these exports describe a job to each
+//! manager (see `../shared/notes/farm.md`, sections 1 and 6):
+//!
+//! * [`slurm`]: an sbatch array script (one array task per chunk) that, run with `bash`,
+//!   submits itself and a dependent `kinetrace merge` step;
+//! * [`openjd`]: an Open Job Description template (AWS Deadline Cloud's format) with a
+//!   chunked frame parameter and a merge step;
+//! * [`flamenco`]: a Flamenco custom job type (its JavaScript compiler script);
+//! * [`k8s`]: a Kubernetes Indexed Job whose completion index picks the chunk.
+//!
+//! Every export runs the same command lines, so a frame is the same bits whichever farm
+//! rendered it, and they all lean on the renderer's contract: frames that already exist
+//! and verify are skipped (a resubmitted job renders only what is missing), each chunk
+//! writes its own report, `kinetrace merge` joins them, and exit codes say whether a
+//! failure is worth retrying (1) or not (2 bad input, 3 a check failed).
+
+pub mod chunks;
+pub mod flamenco;
+pub mod k8s;
+pub mod openjd;
+pub mod slurm;
+
+use std::path::{Path, PathBuf};
+
+pub use chunks::{Chunk, compact_spec, contiguous_spec, plan_chunks};
+
+use crate::error::JobError;
+use crate::frames::FrameSet;
+
+/// What every export needs to know about the job, with paths as the farm's workers see
+/// them (absolute: a farm task does not start in the submitter's folder).
+#[derive(Debug, Clone)]
+pub struct FarmJob {
+    /// The job's name (its output file prefix).
+    pub name: String,
+    /// The job file.
+    pub job_file: PathBuf,
+    /// The folder the frames, frame records and chunk reports go to.
+    pub out_dir: PathBuf,
+    /// The `kinetrace` executable (a path, or a command name found on the workers' PATH).
+    pub kinetrace: String,
+    /// The job's frames.
+    pub frames: FrameSet,
+    /// Frames per task.
+    pub chunk_size: usize,
+    /// Render threads per task (`--threads`); `None`: all the cores a task gets.
+    pub threads: Option<usize>,
+}
+
+/// The farm to write a job for, with the settings only that farm has.
+#[derive(Debug, Clone)]
+pub enum FarmTarget {
+    Slurm(slurm::SlurmOptions),
+    Openjd,
+    Flamenco,
+    K8s(k8s::K8sOptions),
+}
+
+impl FarmJob {
+    /// Checks what every export relies on; errors name the option.
+    pub fn validate(&self) -> Result<(), JobError> {
+        if self.name.is_empty() || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c)) {
+            return Err(JobError::input(format!(
+                "the job name {:?} must be letters, digits, '_', '-' and '.'",
+                self.name
+            )));
+        }
+        if self.chunk_size == 0 {
+            return Err(JobError::input("--chunk must be at least 1 frame"));
+        }
+        if self.threads == Some(0) {
+            return Err(JobError::input("--threads must be at least 1"));
+        }
+        if self.kinetrace.trim().is_empty() {
+            return Err(JobError::input("--kinetrace must name the kinetrace executable"));
+        }
+        for (what, p) in [("the job file", &self.job_file), ("--output-dir", &self.out_dir)] {
+            let s = utf8(p, what)?;
+            if !p.is_absolute() {
+                return Err(JobError::input(format!(
+                    "{what} must be an absolute path on the farm (a task does not start in this folder), got {s}"
+                )));
+            }
+            if s.chars().any(char::is_control) {
+                return Err(JobError::input(format!("{what}: the path {s:?} holds a control character")));
+            }
+        }
+        Ok(())
+    }
+
+    /// The job's chunks.
+    pub fn chunks(&self) -> Vec<Chunk> {
+        plan_chunks(&self.frames, self.chunk_size)
+    }
+
+    pub fn job_file_str(&self) -> &str {
+        self.job_file.to_str().expect("validated as UTF-8")
+    }
+
+    pub fn out_dir_str(&self) -> &str {
+        self.out_dir.to_str().expect("validated as UTF-8")
+    }
+
+    /// The arguments of one chunk's render, after the executable.
+    pub fn render_args(&self, frames: &str) -> Vec<String> {
+        let mut args =
+            vec!["render".into(), self.job_file_str().into(), "--frames".into(), frames.into(), "--out".into()];
+        args.push(self.out_dir_str().into());
+        if let Some(t) = self.threads {
+            args.extend(["--threads".into(), t.to_string()]);
+        }
+        args
+    }
+
+    /// The arguments of the merge step, after the executable.
+    pub fn merge_args(&self) -> Vec<String> {
+        vec!["merge".into(), self.out_dir_str().into(), "--job".into(), self.job_file_str().into()]
+    }
+
+    /// One line that says what the export holds, for the files' headers.
+    pub fn summary_line(&self) -> String {
+        let n = self.chunks().len();
+        format!(
+            "job '{}': frames {} ({} frame(s)) in {n} chunk(s) of at most {}",
+            self.name,
+            compact_spec(self.frames.frames()),
+            self.frames.len(),
+            self.chunk_size
+        )
+    }
+}
+
+fn utf8<'a>(p: &'a Path, what: &str) -> Result<&'a str, JobError> {
+    p.to_str().ok_or_else(|| JobError::input(format!("{what}: the path {} is not valid UTF-8", p.display())))
+}
+
+/// Writes the job for `target`: the text of the file to hand to the farm.
+pub fn export(target: &FarmTarget, job: &FarmJob) -> Result<String, JobError> {
+    job.validate()?;
+    match target {
+        FarmTarget::Slurm(o) => slurm::export(job, o),
+        FarmTarget::Openjd => openjd::export(job),
+        FarmTarget::Flamenco => flamenco::export(job),
+        FarmTarget::K8s(o) => k8s::export(job, o),
+    }
+}
+
+/// Quotes a word for a POSIX shell (`sh`, `bash`): plain words stay as they are.
+pub(crate) fn sh_quote(word: &str) -> Result<String, JobError> {
+    shlex::try_quote(word)
+        .map(|q| q.into_owned())
+        .map_err(|e| JobError::input(format!("cannot put {word:?} on a shell command line: {e}")))
+}
+
+/// A command line for a POSIX shell.
+pub(crate) fn sh_join<S: AsRef<str>>(words: &[S]) -> Result<String, JobError> {
+    words.iter().map(|w| sh_quote(w.as_ref())).collect::<Result<Vec<_>, _>>().map(|w| w.join(" "))
+}
+
+#[cfg(test)]
+pub(crate) mod test_job {
+    use super::*;
+
+    /// A job to export in unit tests.
+    pub fn job(frames: &str, chunk: usize) -> FarmJob {
+        FarmJob {
+            name: "leg_walk".into(),
+            job_file: "/farm/jobs/leg walk/leg_walk.job.json".into(),
+            out_dir: "/farm/out/leg_walk".into(),
+            kinetrace: "/opt/kinetrace/bin/kinetrace".into(),
+            frames: FrameSet::parse(frames).unwrap(),
+            chunk_size: chunk,
+            threads: None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_job::job;
+    use super::*;
+
+    #[test]
+    fn validation_names_the_option() {
+        let mut j = job("1-10", 0);
+        assert!(j.validate().unwrap_err().to_string().contains("--chunk"));
+        j.chunk_size = 3;
+        j.out_dir = "relative/out".into();
+        let e = j.validate().unwrap_err().to_string();
+        assert!(e.contains("--output-dir") && e.contains("absolute"), "{e}");
+        j.out_dir = "/out".into();
+        j.threads = Some(0);
+        assert!(j.validate().unwrap_err().to_string().contains("--threads"));
+        j.threads = None;
+        j.job_file = "/a\nb.json".into();
+        assert!(j.validate().unwrap_err().to_string().contains("control character"));
+    }
+
+    #[test]
+    fn command_lines_quote_what_needs_it() {
+        let j = job("1-10", 4);
+        let line = sh_join(&j.render_args("1-4")).unwrap();
+        assert_eq!(line, "render '/farm/jobs/leg walk/leg_walk.job.json' --frames 1-4 --out /farm/out/leg_walk");
+        for word in ["it's", "a b", "$HOME", "x\"y", "1-4:2,7"] {
+            assert_eq!(shlex::split(&sh_quote(word).unwrap()).unwrap(), [word], "{word}");
+        }
+    }
+}

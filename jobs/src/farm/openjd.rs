@@ -1,0 +1,267 @@
+//! Open Job Description (the template format of AWS Deadline Cloud and the `openjd` CLI,
+//! `specificationVersion: jobtemplate-2023-09`): one template per job with
+//!
+//! * job parameters `JobFile`, `OutputDir`, `Frames`, `ChunkSize` and `Kinetrace`,
+//!   defaulting to the exported job, so a submitter can change them without editing;
+//! * a `Render` step whose task parameter `Frame` is a `CHUNK[INT]` over `{{Param.Frames}}`
+//!   (the `TASK_CHUNKING` extension), `NONCONTIGUOUS` so stepped ranges stay one chunk
+//!   (`1-7:2`; a contiguous constraint would cut them into single frames), each task
+//!   running `kinetrace render JOB --frames {{Task.Param.Frame}}`;
+//! * a `Merge` step after it running `kinetrace merge`.
+//!
+//! Cancelling notifies first (SIGTERM, then a grace period before SIGKILL), so a cancelled
+//! task stops at a tile boundary and keeps its finished frames. kinetrace prints
+//! `openjd_progress:` lines, which Deadline Cloud shows as the task's progress.
+
+use serde::Serialize;
+
+use crate::error::JobError;
+
+use super::{FarmJob, compact_spec};
+
+/// Seconds between the SIGTERM of a cancel and the SIGKILL: enough for a render to reach
+/// its next tile boundary and remove the partial frame.
+pub const CANCEL_GRACE_SECONDS: u32 = 30;
+
+#[derive(Debug, Serialize)]
+#[serde(rename_all = "camelCase")]
+struct JobTemplate {
+    specification_version: &'static str,
+    extensions: Vec<&'static str>,
+    name: String,
+    description: String,
+    parameter_definitions: Vec<ParameterDefinition>,
+    steps: Vec<Step>,
+}
+
+#[derive(Debug, Serialize)]
+#[serde(rename_all = "camelCase")]
+struct ParameterDefinition {
+    name: &'static str,
+    #[serde(rename = "type")]
+    kind: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    object_type: Option<&'static str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    data_flow: Option<&'static str>,
+    default: serde_json::Value,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    min_value: Option<u64>,
+    description: String,
+}
+
+#[derive(Debug, Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Step {
+    name: &'static str,
+    description: &'static str,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    dependencies: Vec<Dependency>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    parameter_space: Option<ParameterSpace>,
+    script: StepScript,
+}
+
+#[derive(Debug, Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Dependency {
+    depends_on: &'static str,
+}
+
+#[derive(Debug, Serialize)]
+#[serde(rename_all = "camelCase")]
+struct ParameterSpace {
+    task_parameter_definitions: Vec<TaskParameter>,
+}
+
+#[derive(Debug, Serialize)]
+#[serde(rename_all = "camelCase")]
+struct TaskParameter {
+    name: &'static str,
+    #[serde(rename = "type")]
+    kind: &'static str,
+    range: &'static str,
+    chunks: Chunks,
+}
+
+#[derive(Debug, Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Chunks {
+    default_task_count: &'static str,
+    range_constraint: &'static str,
+}
+
+#[derive(Debug, Serialize)]
+struct StepScript {
+    actions: Actions,
+}
+
+#[derive(Debug, Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Actions {
+    on_run: Action,
+}
+
+#[derive(Debug, Serialize)]
+struct Action {
+    command: &'static str,
+    args: Vec<String>,
+    cancelation: Cancelation,
+}
+
+#[derive(Debug, Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Cancelation {
+    mode: &'static str,
+    notify_period_in_seconds: u32,
+}
+
+fn cancelation() -> Cancelation {
+    Cancelation { mode: "NOTIFY_THEN_TERMINATE", notify_period_in_seconds: CANCEL_GRACE_SECONDS }
+}
+
+/// The template as YAML.
+pub fn export(job: &FarmJob) -> Result<String, JobError> {
+    let frames = compact_spec(job.frames.frames());
+    let mut render_args: Vec<String> = vec![
+        "render".into(),
+        "{{Param.JobFile}}".into(),
+        "--frames".into(),
+        "{{Task.Param.Frame}}".into(),
+        "--out".into(),
+        "{{Param.OutputDir}}".into(),
+    ];
+    if let Some(t) = job.threads {
+        render_args.extend(["--threads".into(), t.to_string()]);
+    }
+    let template = JobTemplate {
+        specification_version: "jobtemplate-2023-09",
+        extensions: vec!["TASK_CHUNKING"],
+        name: format!("kinetrace {}", job.name),
+        description: format!("Renders and checks the kinetrace {}.", job.summary_line()),
+        parameter_definitions: vec![
+            ParameterDefinition {
+                name: "JobFile",
+                kind: "PATH",
+                object_type: Some("FILE"),
+                data_flow: Some("IN"),
+                default: job.job_file_str().into(),
+                min_value: None,
+                description: "The kinetrace job file.".into(),
+            },
+            ParameterDefinition {
+                name: "OutputDir",
+                kind: "PATH",
+                object_type: Some("DIRECTORY"),
+                data_flow: Some("OUT"),
+                default: job.out_dir_str().into(),
+                min_value: None,
+                description: "Where the frames, frame records and chunk reports go.".into(),
+            },
+            ParameterDefinition {
+                name: "Frames",
+                kind: "STRING",
+                object_type: None,
+                data_flow: None,
+                default: frames.clone().into(),
+                min_value: None,
+                description: format!("Frames to render (an Open Job Description range; the job's own: {frames})."),
+            },
+            ParameterDefinition {
+                name: "ChunkSize",
+                kind: "INT",
+                object_type: None,
+                data_flow: None,
+                default: job.chunk_size.into(),
+                min_value: Some(1),
+                description: "Frames per task.".into(),
+            },
+            ParameterDefinition {
+                name: "Kinetrace",
+                kind: "STRING",
+                object_type: None,
+                data_flow: None,
+                default: job.kinetrace.clone().into(),
+                min_value: None,
+                description: "The kinetrace executable on the workers.".into(),
+            },
+        ],
+        steps: vec![
+            Step {
+                name: "Render",
+                description: "One task per chunk of frames; frames that already exist and verify are skipped.",
+                dependencies: vec![],
+                parameter_space: Some(ParameterSpace {
+                    task_parameter_definitions: vec![TaskParameter {
+                        name: "Frame",
+                        kind: "CHUNK[INT]",
+                        range: "{{Param.Frames}}",
+                        chunks: Chunks { default_task_count: "{{Param.ChunkSize}}", range_constraint: "NONCONTIGUOUS" },
+                    }],
+                }),
+                script: StepScript {
+                    actions: Actions {
+                        on_run: Action {
+                            command: "{{Param.Kinetrace}}",
+                            args: render_args,
+                            cancelation: cancelation(),
+                        },
+                    },
+                },
+            },
+            Step {
+                name: "Merge",
+                description: "Joins the chunk reports into the job's report; fails naming any missing frame.",
+                dependencies: vec![Dependency { depends_on: "Render" }],
+                parameter_space: None,
+                script: StepScript {
+                    actions: Actions {
+                        on_run: Action {
+                            command: "{{Param.Kinetrace}}",
+                            args: vec![
+                                "merge".into(),
+                                "{{Param.OutputDir}}".into(),
+                                "--job".into(),
+                                "{{Param.JobFile}}".into(),
+                            ],
+                            cancelation: cancelation(),
+                        },
+                    },
+                },
+            },
+        ],
+    };
+    let yaml = serde_yaml::to_string(&template)
+        .map_err(|e| JobError::input(format!("cannot write the Open Job Description template: {e}")))?;
+    Ok(format!(
+        "# kinetrace farm export for Open Job Description (kinetrace {})\n# {}.\n# Check: openjd check FILE    Run locally: openjd run FILE    Deadline Cloud: deadline bundle submit\n{yaml}",
+        env!("CARGO_PKG_VERSION"),
+        job.summary_line()
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_job::job;
+    use super::*;
+
+    #[test]
+    fn template_has_the_chunked_render_and_the_merge() {
+        let y = export(&job("1-48:2", 4)).unwrap();
+        let doc: serde_yaml::Value = serde_yaml::from_str(&y).unwrap();
+        assert_eq!(doc["specificationVersion"], "jobtemplate-2023-09");
+        assert_eq!(doc["extensions"][0], "TASK_CHUNKING");
+        let params = doc["parameterDefinitions"].as_sequence().unwrap();
+        let param = |n: &str| params.iter().find(|p| p["name"] == n).unwrap().clone();
+        assert_eq!(param("Frames")["default"], "1-47:2");
+        assert_eq!(param("ChunkSize")["default"], 4);
+        assert_eq!(param("JobFile")["default"], "/farm/jobs/leg walk/leg_walk.job.json");
+        let render = &doc["steps"][0];
+        let frame = &render["parameterSpace"]["taskParameterDefinitions"][0];
+        assert_eq!(frame["type"], "CHUNK[INT]");
+        assert_eq!(frame["chunks"]["rangeConstraint"], "NONCONTIGUOUS");
+        assert_eq!(render["script"]["actions"]["onRun"]["args"][3], "{{Task.Param.Frame}}");
+        assert_eq!(doc["steps"][1]["dependencies"][0]["dependsOn"], "Render");
+        assert_eq!(doc["steps"][1]["script"]["actions"]["onRun"]["args"][0], "merge");
+    }
+}
