@@ -78,6 +78,11 @@ pub enum Command {
     },
     /// Print the JSON Schema of job files.
     Schema,
+    /// Run jobs on a render farm: write the job for Slurm, Open Job Description, Flamenco or Kubernetes.
+    Farm {
+        #[command(subcommand)]
+        what: crate::farm::FarmCommand,
+    },
     /// Measure the renderer's speed.
     Bench {
         #[command(subcommand)]
@@ -175,6 +180,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             println!("{}", result.json_line());
             Ok(ExitCode::SUCCESS)
         }
+        Command::Farm { what } => crate::farm::run(what),
         Command::Schema => {
             println!("{}", jobs::json_schema());
             Ok(ExitCode::SUCCESS)

@@ -1,0 +1,177 @@
+//! `kinetrace farm export`: writes a job for a render farm manager (the exports live in
+//! `jobs::farm`; this is the command line around them).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand, ValueEnum};
+use jobs::farm::{FarmJob, FarmTarget, k8s::K8sOptions, slurm::SlurmOptions};
+use jobs::{JobError, RunOptions, load_job};
+
+#[derive(Debug, Subcommand)]
+pub enum FarmCommand {
+    /// Write a job for a farm manager: a Slurm array script, an Open Job Description
+    /// template, a Flamenco job type or a Kubernetes Indexed Job.
+    Export(ExportArgs),
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Engine {
+    /// An sbatch array script; `bash FILE` submits it and a dependent merge.
+    Slurm,
+    /// An Open Job Description template (AWS Deadline Cloud, `openjd run`).
+    Openjd,
+    /// A Flamenco custom job type (JavaScript, for the Manager's scripts/ folder).
+    Flamenco,
+    /// A Kubernetes Indexed Job (the completion index picks the chunk).
+    K8s,
+}
+
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The farm manager to write the job for.
+    #[arg(long, value_enum)]
+    engine: Engine,
+    /// The job file (JSON; see `kinetrace schema`).
+    job: PathBuf,
+    /// Frames per task.
+    #[arg(long)]
+    chunk: usize,
+    /// Write the export here instead of to stdout.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// The kinetrace executable as the farm's workers run it (default: this one).
+    #[arg(long)]
+    kinetrace: Option<String>,
+    /// The job file as the workers see it (default: JOB, made absolute).
+    #[arg(long)]
+    job_path: Option<PathBuf>,
+    /// The render output folder as the workers see it (default: the job's output.dir, made absolute).
+    #[arg(long)]
+    output_dir: Option<PathBuf>,
+    /// Render threads per task (default: all the cores a task gets).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// slurm: the partition to submit to.
+    #[arg(long)]
+    partition: Option<String>,
+    /// k8s: the container image that holds kinetrace.
+    #[arg(long)]
+    image: Option<String>,
+    /// k8s: a PersistentVolumeClaim holding the job and its outputs.
+    #[arg(long)]
+    volume_claim: Option<String>,
+    /// k8s: where the claim is mounted in the pods.
+    #[arg(long)]
+    mount: Option<String>,
+    /// k8s: pods at once (default: every chunk at once).
+    #[arg(long)]
+    parallelism: Option<usize>,
+    /// k8s: retries of a chunk after a failure worth retrying (exit code 1).
+    #[arg(long, default_value_t = 2)]
+    retries: u32,
+}
+
+/// `p` made absolute and normalised (`.` and `..` folded), as the farm's workers will read it.
+fn absolute(p: &Path, what: &str) -> Result<PathBuf> {
+    let abs = std::path::absolute(p)
+        .map_err(|e| JobError::input(format!("{what}: cannot make {} absolute: {e}", p.display())))?;
+    // Folding `..` by hand is what a reader expects of `a/b/../c`; it differs from the file
+    // system only across a symlinked folder, which resolving the real path would hide.
+    let mut out = PathBuf::new();
+    for c in abs.components() {
+        match c {
+            std::path::Component::CurDir => {}
+            std::path::Component::ParentDir => {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    Ok(out)
+}
+
+pub fn run(command: FarmCommand) -> Result<ExitCode> {
+    let FarmCommand::Export(a) = command;
+    // The whole job is loaded, so a broken job fails here, not on every farm task.
+    let loaded = load_job(&a.job)?;
+    let kinetrace = match a.kinetrace {
+        Some(k) => k,
+        None => std::env::current_exe()
+            .context("cannot find this kinetrace executable; name it with --kinetrace")?
+            .to_str()
+            .ok_or_else(|| JobError::input("this executable's path is not UTF-8; name it with --kinetrace"))?
+            .to_string(),
+    };
+    let out_dir = a.output_dir.unwrap_or_else(|| jobs::pipeline::output_dir(&loaded, &RunOptions::default()));
+    let job = FarmJob {
+        name: loaded.spec.name.clone(),
+        job_file: absolute(a.job_path.as_deref().unwrap_or(a.job.as_path()), "the job file")?,
+        out_dir: absolute(&out_dir, "--output-dir")?,
+        kinetrace,
+        frames: loaded.frames.clone(),
+        chunk_size: a.chunk,
+        threads: a.threads,
+    };
+    let only = |engine: &str, set: &[(&str, bool)]| -> Result<()> {
+        match set.iter().find(|(_, given)| *given) {
+            Some((flag, _)) => Err(JobError::input(format!("{flag} is only for the {engine} engine")).into()),
+            None => Ok(()),
+        }
+    };
+    let k8s_flags = [
+        ("--image", a.image.is_some()),
+        ("--volume-claim", a.volume_claim.is_some()),
+        ("--mount", a.mount.is_some()),
+        ("--parallelism", a.parallelism.is_some()),
+    ];
+    let target = match a.engine {
+        Engine::Slurm => {
+            only("k8s", &k8s_flags)?;
+            FarmTarget::Slurm(SlurmOptions { partition: a.partition })
+        }
+        Engine::K8s => {
+            only("slurm", &[("--partition", a.partition.is_some())])?;
+            FarmTarget::K8s(K8sOptions {
+                image: a.image.unwrap_or_default(),
+                claim: a.volume_claim,
+                mount: a.mount,
+                parallelism: a.parallelism,
+                retries_per_chunk: a.retries,
+            })
+        }
+        Engine::Openjd | Engine::Flamenco => {
+            only("slurm", &[("--partition", a.partition.is_some())])?;
+            only("k8s", &k8s_flags)?;
+            if matches!(a.engine, Engine::Openjd) { FarmTarget::Openjd } else { FarmTarget::Flamenco }
+        }
+    };
+    let text = jobs::farm::export(&target, &job)?;
+    match &a.out {
+        None => print!("{text}"),
+        Some(file) => {
+            write_file(file, &text, matches!(a.engine, Engine::Slurm))?;
+            eprintln!("kinetrace: wrote {} ({})", file.display(), job.summary_line());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Writes through a temporary file in the same folder and a rename, so a farm never picks
+/// up half a job file; scripts are made executable.
+fn write_file(file: &Path, text: &str, executable: bool) -> Result<()> {
+    let dir = file.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let fail = |e: std::io::Error| JobError::Output { path: file.to_path_buf(), message: e.to_string() };
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(fail)?;
+    std::io::Write::write_all(&mut tmp, text.as_bytes()).map_err(fail)?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = if executable { 0o755 } else { 0o644 };
+        std::fs::set_permissions(tmp.path(), std::fs::Permissions::from_mode(mode)).map_err(fail)?;
+    }
+    tmp.as_file().sync_all().map_err(fail)?;
+    tmp.persist(file).map_err(|e| fail(e.error))?;
+    Ok(())
+}

@@ -1,0 +1,62 @@
+# Shared by the farm scripts: the kinetrace binary, tiny jobs, checks on outputs.
+# Sourced, not run. Needs: cargo (or KINETRACE=/path/to/kinetrace), python3.
+
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
+
+say() { printf '[%s %5ss] %s\n' "$(basename "$0")" "$SECONDS" "$*"; }
+die() { say "FAILED: $*" >&2; exit 1; }
+
+# The kinetrace binary: $KINETRACE, else built here (the test profile's optimised deps).
+kinetrace_binary() {
+    if [ -n "${KINETRACE:-}" ]; then
+        [ -x "$KINETRACE" ] || die "KINETRACE=$KINETRACE is not executable"
+    else
+        (cd "$ROOT" && cargo build -q --bin kinetrace) || die "cargo build failed"
+        KINETRACE=$ROOT/target/debug/kinetrace
+    fi
+    export KINETRACE
+}
+
+# write_job FILE NAME FRAMES WIDTH HEIGHT SPP: a job of the bundled leg walk, output in out/.
+write_job() {
+    local file=$1 name=$2 frames=$3 w=$4 h=$5 spp=$6 ex=$ROOT/examples/leg_walk
+    cat > "$file" <<EOJ
+{
+  "version": 1,
+  "name": "$name",
+  "rig": { "path": "$ex/leg.rig.json" },
+  "clip": { "kind": "keyframes", "path": "$ex/walk.clip.json" },
+  "frames": "$frames",
+  "render": { "width": $w, "height": $h, "spp": $spp, "max_depth": 3, "seed": 11 },
+  "output": { "dir": "out" }
+}
+EOJ
+}
+
+# same_frames A B NAME FRAMES...: the EXRs and PNGs of NAME in folders A and B are equal bytes.
+same_frames() {
+    local a=$1 b=$2 name=$3 f ext
+    shift 3
+    for f in "$@"; do
+        for ext in exr png; do
+            local p; p=$(printf '%s.%04d.%s' "$name" "$f" "$ext")
+            cmp -s "$a/$p" "$b/$p" || die "$p differs between $a and $b (or is missing)"
+        done
+    done
+}
+
+# report_check REPORT FRAMES...: the merged report lists exactly these frames and none missing.
+report_check() {
+    python3 - "$@" <<'EOPY' || die "merged report $1 is not complete"
+import json, sys
+path, frames = sys.argv[1], [int(f) for f in sys.argv[2:]]
+r = json.load(open(path))
+got = [f["frame"] for f in r["frames"]]
+missing = r["summary"].get("frames_missing") or []
+if got != frames or missing:
+    sys.exit(f"{path}: frames {got}, missing {missing}; expected {frames}")
+EOPY
+}
+
+# json_get FILE EXPR: prints a value of a JSON file (EXPR in Python, the document is `r`).
+json_get() { python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print($2)" "$1"; }

@@ -1,0 +1,472 @@
+//! `kinetrace farm export`: every engine's export is parsed and checked against its format
+//! (Open Job Description with `openjd check`, the Kubernetes Job against the fields of
+//! batch/v1 Job, the Flamenco job type compiled under node with a stand-in for Flamenco's
+//! author API, the Slurm script with `bash -n` and its #SBATCH lines), and then the
+//! commands each export would run are run for real on a tiny job, chunk by chunk, and
+//! their frames compared bit for bit with one local render of the whole job.
+//! (tests/farm/slurm.sh and tests/farm/openjd.sh run real Slurm and openjd.)
+
+mod common;
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+use common::*;
+use serde_json::Value;
+
+const FRAMES: &str = "1-11:2";
+const FRAME_LIST: [i64; 6] = [1, 3, 5, 7, 9, 11];
+
+/// A tiny job (16x12 pixels, 1 sample) of the leg walk, in its own folder.
+fn tiny_job(dir: &Path, out: &str) -> PathBuf {
+    let ex = repo().join("examples/leg_walk");
+    let job = serde_json::json!({
+        "version": 1,
+        "name": "tiny_walk",
+        "rig": { "path": ex.join("leg.rig.json") },
+        "clip": { "kind": "keyframes", "path": ex.join("walk.clip.json") },
+        "frames": FRAMES,
+        "render": { "width": 16, "height": 12, "spp": 1, "max_depth": 2, "seed": 3 },
+        "output": { "dir": out }
+    });
+    let path = dir.join("tiny_walk.job.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&job).unwrap()).unwrap();
+    path
+}
+
+/// The whole job rendered once locally: the frames every farm run must reproduce.
+fn reference() -> &'static Path {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let job = tiny_job(dir.path(), "out");
+        let o = run(&["render", job.to_str().unwrap(), "--threads", "1"]);
+        assert!(o.status.success(), "reference render failed: {}", stderr(&o));
+        dir
+    })
+    .path()
+}
+
+fn exr_bytes(dir: &Path) -> BTreeMap<i64, Vec<u8>> {
+    FRAME_LIST
+        .iter()
+        .map(|f| {
+            let p = dir.join(format!("tiny_walk.{f:04}.exr"));
+            (*f, std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())))
+        })
+        .collect()
+}
+
+/// The frames in `out` equal the local render's bit for bit, and the merged report is complete.
+fn assert_same_frames_and_complete(out: &Path) {
+    assert_eq!(exr_bytes(out), exr_bytes(&reference().join("out")), "farm frames differ from a local render");
+    let report: Value = serde_json::from_slice(&std::fs::read(out.join("tiny_walk.report.json")).unwrap()).unwrap();
+    let frames: Vec<i64> = report["frames"].as_array().unwrap().iter().map(|f| f["frame"].as_i64().unwrap()).collect();
+    assert_eq!(frames, FRAME_LIST, "the merged report lists every frame once");
+    let missing = &report["summary"]["frames_missing"];
+    assert!(missing.is_null() || missing.as_array().is_some_and(|m| m.is_empty()), "missing: {missing}");
+}
+
+struct Export {
+    dir: tempfile::TempDir,
+    job: PathBuf,
+    out: PathBuf,
+    file: PathBuf,
+}
+
+fn export(engine: &str, chunk: &str, extra: &[&str]) -> Export {
+    let dir = tempfile::tempdir().unwrap();
+    let job = tiny_job(dir.path(), "out");
+    let file = dir.path().join(format!("export.{engine}"));
+    let mut args = vec!["farm", "export", "--engine", engine, job.to_str().unwrap(), "--chunk", chunk];
+    args.extend(["--out", file.to_str().unwrap()]);
+    args.extend(extra);
+    let o = run(&args);
+    assert!(o.status.success(), "export failed: {}", stderr(&o));
+    assert!(stderr(&o).contains("wrote"), "{}", stderr(&o));
+    let out = dir.path().join("out");
+    Export { dir, job, out, file }
+}
+
+fn text(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap()
+}
+
+fn ok(o: &Output, what: &str) {
+    assert!(o.status.success(), "{what} failed ({:?}):\n{}\n{}", o.status.code(), stdout(o), stderr(o));
+}
+
+/// A peer tool, or `None` with a message; under CI a missing tool fails the test.
+fn peer_tool(candidates: &[PathBuf], probe: &str, what: &str) -> Option<PathBuf> {
+    for c in candidates {
+        if Command::new(c).arg(probe).output().is_ok_and(|o| o.status.success()) {
+            return Some(c.clone());
+        }
+    }
+    let msg = format!("{what} not found (tried {candidates:?})");
+    if std::env::var_os("CI").is_some() {
+        panic!("{msg}");
+    }
+    eprintln!("SKIPPED: {msg}");
+    None
+}
+
+// ---------------------------------------------------------------------------------------
+// Slurm
+
+/// sbatch options the script may set on #SBATCH lines (`man sbatch`, long forms).
+const SBATCH_OPTIONS: &[&str] =
+    &["job-name", "array", "output", "error", "open-mode", "cpus-per-task", "partition", "time", "mem"];
+
+#[test]
+fn slurm_script_is_valid_bash_with_valid_sbatch_lines() {
+    let e = export("slurm", "4", &["--threads", "1"]);
+    let script = text(&e.file);
+    ok(&Command::new("bash").arg("-n").arg(&e.file).output().unwrap(), "bash -n");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        assert_eq!(std::fs::metadata(&e.file).unwrap().permissions().mode() & 0o111, 0o111, "the script is executable");
+    }
+    // sbatch reads #SBATCH lines only before the first command.
+    let mut options = BTreeMap::new();
+    let mut seen_command = false;
+    for line in script.lines().skip(1) {
+        if let Some(opt) = line.strip_prefix("#SBATCH ") {
+            assert!(!seen_command, "#SBATCH line after the first command: {line}");
+            let (k, v) = opt.strip_prefix("--").and_then(|o| o.split_once('=')).expect("--option=value");
+            assert!(SBATCH_OPTIONS.contains(&k), "unknown sbatch option {k}");
+            options.insert(k.to_string(), v.to_string());
+        } else if !line.trim().is_empty() && !line.starts_with('#') {
+            seen_command = true;
+        }
+    }
+    // 6 frames in chunks of 4: array tasks 0 and 1.
+    assert_eq!(options["array"], "0-1");
+    assert_eq!(options["job-name"], "kinetrace-tiny_walk");
+    assert_eq!(options["cpus-per-task"], "1");
+    assert!(options["output"].ends_with("/out/logs/tiny_walk.render.%A_%a.log"), "{}", options["output"]);
+}
+
+/// A stand-in `sbatch` that records its arguments and prints a job id, so the submission
+/// half of the script runs here without Slurm.
+fn fake_sbatch(dir: &Path) -> PathBuf {
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let log = dir.join("sbatch.calls");
+    let sbatch = bin.join("sbatch");
+    std::fs::write(
+        &sbatch,
+        format!(
+            "#!/bin/bash\nprintf '%s\\n' \"$@\" > {log}.$$\necho ---  >> {log}.$$\ncat {log}.$$ >> {log}\nrm {log}.$$\nn=$(grep -c -- --- {log})\necho \"$((100 + n))\"\n",
+            log = log.display()
+        ),
+    )
+    .unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&sbatch, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+    bin
+}
+
+#[test]
+fn slurm_script_submits_the_array_then_the_merge_and_its_tasks_render_the_job() {
+    let e = export("slurm", "4", &[]);
+    let bin = fake_sbatch(e.dir.path());
+    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default());
+    let o = Command::new("bash").arg(&e.file).arg("--time=5").env("PATH", &path).output().unwrap();
+    ok(&o, "submission");
+    assert!(stdout(&o).contains("submitted render array 101 (2 chunk(s)) and merge job 102"), "{}", stdout(&o));
+    let calls = text(&e.dir.path().join("sbatch.calls"));
+    let calls: Vec<Vec<&str>> = calls.split("---\n").filter(|c| !c.is_empty()).map(|c| c.lines().collect()).collect();
+    assert_eq!(calls.len(), 2, "{calls:?}");
+    // The array: the script itself, with the extra sbatch options passed through.
+    assert!(calls[0].contains(&"--parsable") && calls[0].contains(&"--time=5"), "{:?}", calls[0]);
+    assert_eq!(Path::new(calls[0].last().unwrap()), e.file);
+    // The merge: after the whole array, whatever its tasks' exit codes.
+    assert!(calls[1].contains(&"--dependency=afterany:101"), "{:?}", calls[1]);
+    let wrap = calls[1].iter().find_map(|a| a.strip_prefix("--wrap=")).expect("--wrap");
+    assert!(e.out.join("logs").is_dir(), "the log folder exists before sbatch opens logs in it");
+
+    // The array tasks, as Slurm would start them, then the merge command line under sh.
+    for task in 0..2 {
+        let o = Command::new("bash")
+            .arg(&e.file)
+            .env("SLURM_ARRAY_TASK_ID", task.to_string())
+            .env("SLURM_ARRAY_JOB_ID", "101")
+            .output()
+            .unwrap();
+        ok(&o, &format!("array task {task}"));
+    }
+    let o = Command::new("bash").arg(&e.file).env("SLURM_ARRAY_TASK_ID", "2").output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "an index past the chunks is bad input: {}", stderr(&o));
+    ok(&Command::new("sh").arg("-c").arg(wrap).output().unwrap(), "merge");
+    assert_same_frames_and_complete(&e.out);
+}
+
+// ---------------------------------------------------------------------------------------
+// Open Job Description
+
+#[test]
+fn openjd_template_passes_openjd_check() {
+    let e = export("openjd", "4", &[]);
+    let doc: serde_yaml::Value = serde_yaml::from_str(&text(&e.file)).unwrap();
+    assert_eq!(doc["specificationVersion"], "jobtemplate-2023-09");
+    let params = doc["parameterDefinitions"].as_sequence().unwrap();
+    let default = |n: &str| params.iter().find(|p| p["name"] == n).unwrap()["default"].clone();
+    assert_eq!(default("Frames"), FRAMES);
+    assert_eq!(default("JobFile").as_str().map(PathBuf::from), Some(std::path::absolute(&e.job).unwrap()));
+    let Some(openjd) = peer_tool(
+        &[repo().join("tests/peers/.venv-openjd/bin/openjd"), "openjd".into()],
+        "--help",
+        "the openjd CLI (`python3 -m venv tests/peers/.venv-openjd && tests/peers/.venv-openjd/bin/pip install openjd-cli`)",
+    ) else {
+        return;
+    };
+    let o = Command::new(&openjd).arg("check").arg(&e.file).output().unwrap();
+    ok(&o, "openjd check");
+    assert!(stdout(&o).contains("passes validation checks"), "{}", stdout(&o));
+}
+
+// ---------------------------------------------------------------------------------------
+// Flamenco
+
+#[test]
+fn flamenco_job_type_compiles_and_its_tasks_render_the_job() {
+    let e = export("flamenco", "4", &[]);
+    let Some(node) = peer_tool(&["node".into(), "nodejs".into()], "--version", "node (for the Flamenco job type)")
+    else {
+        return;
+    };
+    let compile = |settings: &str| {
+        let o = Command::new(&node)
+            .arg(repo().join("tests/farm/flamenco_compile.js"))
+            .arg(&e.file)
+            .arg(settings)
+            .output()
+            .unwrap();
+        ok(&o, "compiling the Flamenco job type");
+        serde_json::from_slice::<Value>(&o.stdout).unwrap()
+    };
+    let job = compile("{}");
+    assert_eq!(job["settings"]["frames"], "1,3,5,7,9,11", "Flamenco's grammar has no steps");
+    let tasks = job["tasks"].as_array().unwrap();
+    let names: Vec<&str> = tasks.iter().map(|t| t["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["render-1,3,5,7", "render-9,11", "merge"]);
+    let merge = &tasks[2];
+    assert_eq!(merge["dependencies"], serde_json::json!(["render-1,3,5,7", "render-9,11"]));
+    for t in tasks {
+        assert_eq!(t["type"], "misc", "exec belongs to the misc task type every worker runs");
+        assert_eq!(t["commands"][0]["name"], "exec");
+    }
+    assert_eq!(tasks[0]["commands"][0]["totalStepCount"], 4);
+    // Settings a submitter changes are honoured.
+    let other = compile(r#"{"chunk_size": 1, "frames": "3-5", "threads": 2}"#);
+    let args = &other["tasks"][0]["commands"][0]["parameters"]["args"];
+    assert_eq!(other["tasks"].as_array().unwrap().len(), 4);
+    assert_eq!(args[3], "3");
+    assert_eq!(args.as_array().unwrap()[6..], [Value::from("--threads"), Value::from("2")]);
+
+    // Run the default job's tasks as a worker would (exec: no shell), dependencies first.
+    for t in tasks {
+        let params = &t["commands"][0]["parameters"];
+        let args: Vec<&str> = params["args"].as_array().unwrap().iter().map(|a| a.as_str().unwrap()).collect();
+        let o =
+            Command::new(params["exe"].as_str().unwrap()).args(&args).env("KINETRACE_LOG", "warn").output().unwrap();
+        ok(&o, &format!("task {}", t["name"]));
+    }
+    assert_same_frames_and_complete(&e.out);
+}
+
+// ---------------------------------------------------------------------------------------
+// Kubernetes
+
+/// The fields of the batch/v1 Job objects the export may use (Kubernetes 1.33 API
+/// reference: Job, JobSpec, PodFailurePolicy, PodTemplateSpec, PodSpec, Container,
+/// Volume), by the path of the object that holds them; `[]` marks list items.
+fn batch_v1_job_fields() -> BTreeMap<&'static str, Vec<&'static str>> {
+    BTreeMap::from([
+        ("", vec!["apiVersion", "kind", "metadata", "spec", "status"]),
+        ("metadata", vec!["name", "generateName", "namespace", "labels", "annotations"]),
+        ("metadata.labels", vec!["*"]),
+        (
+            "spec",
+            vec![
+                "activeDeadlineSeconds",
+                "backoffLimit",
+                "backoffLimitPerIndex",
+                "completionMode",
+                "completions",
+                "managedBy",
+                "manualSelector",
+                "maxFailedIndexes",
+                "parallelism",
+                "podFailurePolicy",
+                "podReplacementPolicy",
+                "selector",
+                "successPolicy",
+                "suspend",
+                "template",
+                "ttlSecondsAfterFinished",
+            ],
+        ),
+        ("spec.podFailurePolicy", vec!["rules"]),
+        ("spec.podFailurePolicy.rules[]", vec!["action", "onExitCodes", "onPodConditions"]),
+        ("spec.podFailurePolicy.rules[].onExitCodes", vec!["containerName", "operator", "values"]),
+        ("spec.podFailurePolicy.rules[].onPodConditions[]", vec!["type", "status"]),
+        ("spec.template", vec!["metadata", "spec"]),
+        ("spec.template.metadata", vec!["name", "labels", "annotations"]),
+        ("spec.template.metadata.labels", vec!["*"]),
+        (
+            "spec.template.spec",
+            vec![
+                "activeDeadlineSeconds",
+                "affinity",
+                "containers",
+                "initContainers",
+                "nodeSelector",
+                "restartPolicy",
+                "securityContext",
+                "serviceAccountName",
+                "terminationGracePeriodSeconds",
+                "tolerations",
+                "volumes",
+            ],
+        ),
+        (
+            "spec.template.spec.containers[]",
+            vec![
+                "args",
+                "command",
+                "env",
+                "envFrom",
+                "image",
+                "imagePullPolicy",
+                "name",
+                "resources",
+                "securityContext",
+                "volumeMounts",
+                "workingDir",
+            ],
+        ),
+        ("spec.template.spec.containers[].resources", vec!["limits", "requests", "claims"]),
+        ("spec.template.spec.containers[].resources.requests", vec!["cpu", "memory", "ephemeral-storage"]),
+        ("spec.template.spec.containers[].volumeMounts[]", vec!["mountPath", "name", "readOnly", "subPath"]),
+        ("spec.template.spec.volumes[]", vec!["name", "persistentVolumeClaim", "hostPath", "emptyDir", "nfs"]),
+        ("spec.template.spec.volumes[].persistentVolumeClaim", vec!["claimName", "readOnly"]),
+    ])
+}
+
+/// Every key of `v` is a field of the object at `path`, recursively.
+fn check_fields(v: &Value, path: &str, fields: &BTreeMap<&str, Vec<&str>>) {
+    match v {
+        Value::Object(map) => {
+            let allowed = fields.get(path).unwrap_or_else(|| panic!("{path}: not an object in batch/v1 Job"));
+            for (k, child) in map {
+                if allowed != &["*"] {
+                    assert!(allowed.contains(&k.as_str()), "{path}: {k} is not a field of batch/v1 Job");
+                    let sub = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                    check_fields(child, &sub, fields);
+                } else {
+                    assert!(child.is_string(), "{path}.{k}: label values are strings");
+                }
+            }
+        }
+        Value::Array(items) => {
+            for item in items {
+                if item.is_object() {
+                    check_fields(item, &format!("{path}[]"), fields);
+                }
+            }
+        }
+        _ => {}
+    }
+}
+
+fn is_dns_label(s: &str) -> bool {
+    (1..=63).contains(&s.len())
+        && s.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-')
+        && !s.starts_with('-')
+        && !s.ends_with('-')
+}
+
+#[test]
+fn k8s_indexed_job_has_batch_v1_fields_and_its_pods_render_the_job() {
+    let e = export("k8s", "4", &["--image", "registry.example/kinetrace:0.1", "--threads", "1"]);
+    let doc: Value = serde_yaml::from_str(&text(&e.file)).unwrap();
+    check_fields(&doc, "", &batch_v1_job_fields());
+    assert_eq!(doc["apiVersion"], "batch/v1");
+    assert_eq!(doc["kind"], "Job");
+    assert!(is_dns_label(doc["metadata"]["name"].as_str().unwrap()));
+    let spec = &doc["spec"];
+    // The rules the API server enforces on what the export uses.
+    assert_eq!(spec["completionMode"], "Indexed");
+    assert_eq!(spec["completions"], 2);
+    assert!(spec["parallelism"].as_u64().unwrap() <= 2);
+    let pod = &spec["template"]["spec"];
+    assert_eq!(pod["restartPolicy"], "Never", "podFailurePolicy needs restartPolicy Never");
+    assert!(spec["backoffLimitPerIndex"].is_u64(), "FailIndex needs backoffLimitPerIndex");
+    let containers: BTreeSet<&str> =
+        pod["containers"].as_array().unwrap().iter().map(|c| c["name"].as_str().unwrap()).collect();
+    for rule in spec["podFailurePolicy"]["rules"].as_array().unwrap() {
+        assert!(["FailJob", "FailIndex", "Ignore", "Count"].contains(&rule["action"].as_str().unwrap()));
+        if let Some(codes) = rule.get("onExitCodes") {
+            assert!(containers.contains(codes["containerName"].as_str().unwrap()));
+            assert_eq!(codes["operator"], "In");
+            let values: Vec<i64> = codes["values"].as_array().unwrap().iter().map(|v| v.as_i64().unwrap()).collect();
+            assert_eq!(values, [2, 3], "bad input and failed checks are not retried");
+        }
+    }
+    let container = &pod["containers"][0];
+    assert_eq!(container["image"], "registry.example/kinetrace:0.1");
+    assert_eq!(container["resources"]["requests"]["cpu"], "1");
+    let command: Vec<&str> = container["command"].as_array().unwrap().iter().map(|c| c.as_str().unwrap()).collect();
+    assert_eq!(command[..2], ["/bin/sh", "-c"]);
+
+    // Each pod as Kubernetes starts it: the completion index picks the chunk.
+    for index in 0..2 {
+        let o = Command::new(command[0])
+            .args(&command[1..])
+            .env("JOB_COMPLETION_INDEX", index.to_string())
+            .env("KINETRACE_LOG", "warn")
+            .output()
+            .unwrap();
+        ok(&o, &format!("pod {index}"));
+    }
+    let o = Command::new(command[0]).args(&command[1..]).env("JOB_COMPLETION_INDEX", "2").output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "an index past the chunks fails its index: {}", stderr(&o));
+    ok(&run(&["merge", e.out.to_str().unwrap(), "--job", e.job.to_str().unwrap()]), "merge");
+    assert_same_frames_and_complete(&e.out);
+}
+
+// ---------------------------------------------------------------------------------------
+// Bad input
+
+#[test]
+fn bad_exports_are_refused_with_exit_code_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let job = tiny_job(dir.path(), "out");
+    let job = job.to_str().unwrap();
+    let cases: [(&[&str], &str); 5] = [
+        (&["--engine", "slurm", job, "--chunk", "0"], "--chunk"),
+        (&["--engine", "k8s", job, "--chunk", "2"], "--image"),
+        (&["--engine", "slurm", job, "--chunk", "2", "--image", "x"], "--image is only for the k8s engine"),
+        (&["--engine", "openjd", "/no/such/job.json", "--chunk", "2"], "/no/such/job.json"),
+        (&["--engine", "k8s", job, "--chunk", "2", "--image", "x", "--volume-claim", "data"], "--mount"),
+    ];
+    for (args, expect) in cases {
+        let mut all = vec!["farm", "export"];
+        all.extend(args);
+        let o = run(&all);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expect), "{args:?}: {}", stderr(&o));
+    }
+    // Without --out the export goes to stdout.
+    let o = run(&["farm", "export", "--engine", "openjd", job, "--chunk", "3"]);
+    ok(&o, "export to stdout");
+    assert!(stdout(&o).contains("specificationVersion: jobtemplate-2023-09"));
+}
