@@ -439,7 +439,7 @@ fn k8s_indexed_job_has_batch_v1_fields_and_its_pods_render_the_job() {
     }
     let o = Command::new(command[0]).args(&command[1..]).env("JOB_COMPLETION_INDEX", "2").output().unwrap();
     assert_eq!(o.status.code(), Some(2), "an index past the chunks fails its index: {}", stderr(&o));
-    ok(&run(&["merge", e.out.to_str().unwrap(), "--job", e.job.to_str().unwrap()]), "merge");
+    ok(&run(&["merge", e.out.to_str().unwrap(), "--job", "tiny_walk"]), "merge");
     assert_same_frames_and_complete(&e.out);
 }
 

@@ -77,19 +77,7 @@ pub struct ExportArgs {
 fn absolute(p: &Path, what: &str) -> Result<PathBuf> {
     let abs = std::path::absolute(p)
         .map_err(|e| JobError::input(format!("{what}: cannot make {} absolute: {e}", p.display())))?;
-    // Folding `..` by hand is what a reader expects of `a/b/../c`; it differs from the file
-    // system only across a symlinked folder, which resolving the real path would hide.
-    let mut out = PathBuf::new();
-    for c in abs.components() {
-        match c {
-            std::path::Component::CurDir => {}
-            std::path::Component::ParentDir => {
-                out.pop();
-            }
-            other => out.push(other),
-        }
-    }
-    Ok(out)
+    Ok(crate::paths::normalised(&abs))
 }
 
 pub fn run(command: FarmCommand) -> Result<ExitCode> {
@@ -158,20 +146,15 @@ pub fn run(command: FarmCommand) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Writes through a temporary file in the same folder and a rename, so a farm never picks
-/// up half a job file; scripts are made executable.
+/// Writes through a temporary file and a rename (jobs' one atomic writer), so a farm never
+/// picks up half a job file; scripts are made executable.
 fn write_file(file: &Path, text: &str, executable: bool) -> Result<()> {
-    let dir = file.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let fail = |e: std::io::Error| JobError::Output { path: file.to_path_buf(), message: e.to_string() };
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(fail)?;
-    std::io::Write::write_all(&mut tmp, text.as_bytes()).map_err(fail)?;
+    jobs::report::write_atomic(file, text.as_bytes())?;
     #[cfg(unix)]
-    {
+    if executable {
         use std::os::unix::fs::PermissionsExt;
-        let mode = if executable { 0o755 } else { 0o644 };
-        std::fs::set_permissions(tmp.path(), std::fs::Permissions::from_mode(mode)).map_err(fail)?;
+        std::fs::set_permissions(file, std::fs::Permissions::from_mode(0o755))
+            .map_err(|e| JobError::Output { path: file.to_path_buf(), message: e.to_string() })?;
     }
-    tmp.as_file().sync_all().map_err(fail)?;
-    tmp.persist(file).map_err(|e| fail(e.error))?;
     Ok(())
 }

@@ -52,7 +52,7 @@ if ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
     [ "$(id -u)" = 0 ] || die "installing Slurm needs root"
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends slurm-wlm munge >/dev/null
 fi
-say "$(slurmctld -V), munge $(munged --version 2>&1 | awk '{print $2}')"
+say "$(dpkg-query -W -f='${Package} ${Version}  ' slurm-wlm munge)"
 mkdir -p "$DIR"/{state,spool,log}
 cat > "$DIR/slurm.conf" <<EOC
 ClusterName=kinetrace-test

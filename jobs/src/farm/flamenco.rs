@@ -63,7 +63,7 @@ function compileJob(job) {
     const merge = author.Task("merge", "misc");
     merge.addCommand(author.Command("exec", {
         exe: settings.kinetrace,
-        args: ["merge", settings.output_dir, "--job", settings.job_file],
+        args: ["merge", settings.output_dir, "--job", settings.job_name],
     }));
     for (const task of renderTasks) {
         merge.addDependency(task);
@@ -133,6 +133,16 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
                 propargs: Some(json!({"min": 0})),
                 visible: "submission",
                 description: "Render threads per task (0: all cores)",
+            },
+            Setting {
+                key: "job_name",
+                kind: "string",
+                subtype: None,
+                required: true,
+                default: job.name.clone().into(),
+                propargs: None,
+                visible: "hidden",
+                description: "The job's name (its output file prefix), for the merge",
             },
             Setting {
                 key: "kinetrace",

@@ -261,7 +261,7 @@ pub fn export(job: &FarmJob, opts: &K8sOptions) -> Result<String, JobError> {
         env!("CARGO_PKG_VERSION"),
         job.summary_line(),
         sh_quote(job.out_dir_str())?,
-        sh_quote(job.job_file_str())?
+        job.name
     ))
 }
 

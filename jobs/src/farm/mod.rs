@@ -114,9 +114,10 @@ impl FarmJob {
         args
     }
 
-    /// The arguments of the merge step, after the executable.
+    /// The arguments of the merge step, after the executable (`--job` takes the job's
+    /// name, so jobs sharing an output folder merge apart).
     pub fn merge_args(&self) -> Vec<String> {
-        vec!["merge".into(), self.out_dir_str().into(), "--job".into(), self.job_file_str().into()]
+        vec!["merge".into(), self.out_dir_str().into(), "--job".into(), self.name.clone()]
     }
 
     /// One line that says what the export holds, for the files' headers.

@@ -222,7 +222,7 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
                                 "merge".into(),
                                 "{{Param.OutputDir}}".into(),
                                 "--job".into(),
-                                "{{Param.JobFile}}".into(),
+                                job.name.clone(),
                             ],
                             cancelation: cancelation(),
                         },
