@@ -7,6 +7,7 @@ pub mod cancel;
 pub mod checks;
 pub mod error;
 pub mod evaluate;
+pub mod farm;
 pub mod frame_record;
 pub mod frames;
 pub mod golden;

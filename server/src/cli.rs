@@ -152,6 +152,11 @@ pub enum Command {
         #[arg(long)]
         no_masks: bool,
     },
+    /// Run jobs on a render farm: write the job for Slurm, Open Job Description, Flamenco or Kubernetes.
+    Farm {
+        #[command(subcommand)]
+        what: crate::farm::FarmCommand,
+    },
     /// Measure the renderer's speed.
     Bench {
         #[command(subcommand)]
@@ -294,6 +299,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Validate { job, frames, out, no_masks } => {
             crate::golden::validate(&job, frames.as_deref(), out, !no_masks)
         }
+        Command::Farm { what } => crate::farm::run(what),
         Command::Schema => {
             println!("{}", jobs::json_schema());
             Ok(ExitCode::SUCCESS)
