@@ -78,6 +78,59 @@ pub enum Command {
     },
     /// Print the JSON Schema of job files.
     Schema,
+    /// Run the REST job service (see README "Running the service").
+    Serve {
+        /// Address to listen on (port 0: any free port; the line `listening on` says which).
+        #[arg(long, default_value = "127.0.0.1:8080")]
+        addr: std::net::SocketAddr,
+        /// Folder for all state: the database, uploads and outputs.
+        #[arg(long, default_value = "kinetrace-data")]
+        data: PathBuf,
+        /// Jobs rendered at once.
+        #[arg(long, default_value_t = 1)]
+        workers: usize,
+        /// Render threads per job (default: all cores shared among the workers).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// A file whose first line is the access token (else KINETRACE_TOKEN).
+        #[arg(long)]
+        token_file: Option<PathBuf>,
+        /// Largest upload (one job with its files), in MiB.
+        #[arg(long, default_value_t = 1024)]
+        max_upload_mb: usize,
+        /// Largest width x height x spp x frames of one job.
+        #[arg(long, default_value_t = 1_000_000_000_000)]
+        max_job_samples: u64,
+        /// Most jobs queued or running at once.
+        #[arg(long, default_value_t = 1000)]
+        max_queued: i64,
+        /// Nice value of the render threads, so the HTTP side stays responsive (0: none).
+        #[arg(long, default_value_t = 10)]
+        render_nice: i32,
+    },
+    /// Submit a job with its files to a `kinetrace serve` and print the job id.
+    Submit {
+        /// The job file.
+        job: PathBuf,
+        /// The service, e.g. http://127.0.0.1:8080.
+        #[arg(long)]
+        server: String,
+        /// Follow the job, then exit with its exit code (0, 2, 3 or 1, as `render`).
+        #[arg(long)]
+        wait: bool,
+        /// When the job has finished, download its frames and report here (implies --wait).
+        #[arg(long)]
+        download: Option<PathBuf>,
+        /// 0 to 100 (default 50); higher runs first.
+        #[arg(long, value_parser = clap::value_parser!(u8).range(0..=100))]
+        priority: Option<u8>,
+        /// A retried submission with the same key returns the same job instead of a new one.
+        #[arg(long)]
+        idempotency_key: Option<String>,
+        /// A file whose first line is the access token (else KINETRACE_TOKEN).
+        #[arg(long)]
+        token_file: Option<PathBuf>,
+    },
     /// Measure the renderer's speed.
     Bench {
         #[command(subcommand)]
@@ -174,6 +227,45 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             let result = crate::bench::bench_rays(&mesh, &rays, threads)?;
             println!("{}", result.json_line());
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Serve {
+            addr,
+            data,
+            workers,
+            threads,
+            token_file,
+            max_upload_mb,
+            max_job_samples,
+            max_queued,
+            render_nice,
+        } => {
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            let config = crate::serve::Config {
+                addr,
+                data,
+                workers,
+                threads_per_job: threads.unwrap_or_else(|| (cores / workers.max(1)).max(1)),
+                render_nice,
+                token: crate::serve::config::load_token(token_file.as_deref())?,
+                limits: crate::serve::Limits {
+                    max_body_bytes: max_upload_mb.saturating_mul(1 << 20),
+                    max_job_samples,
+                    max_queued_jobs: max_queued,
+                },
+            };
+            crate::serve::serve(config)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Submit { job, server, wait, download, priority, idempotency_key, token_file } => {
+            crate::submit::submit(crate::submit::SubmitArgs {
+                job,
+                server,
+                wait,
+                download,
+                priority,
+                idempotency_key,
+                token: crate::serve::config::load_token(token_file.as_deref())?,
+            })
         }
         Command::Schema => {
             println!("{}", jobs::json_schema());

@@ -6,6 +6,8 @@
 mod bench;
 mod cli;
 mod progress;
+mod serve;
+mod submit;
 
 use std::process::ExitCode;
 

@@ -38,18 +38,42 @@ fn in_range<T: PartialOrd + std::fmt::Display + Copy>(v: T, lo: T, hi: T, field:
     if v >= lo && v <= hi { Ok(()) } else { fail(field, format!("must be between {lo} and {hi}, got {v}")) }
 }
 
+/// Gathers every problem of a spec, so that one answer can list them all (the REST API's
+/// 422 does; the CLI prints the first).
+#[derive(Default)]
+struct Problems(Vec<FieldError>);
+
+impl Problems {
+    fn fail(&mut self, field: impl Into<String>, message: impl Into<String>) {
+        self.0.push(FieldError { field: field.into(), message: message.into() });
+    }
+
+    fn check(&mut self, r: Result<(), FieldError>) {
+        if let Err(e) = r {
+            self.0.push(e);
+        }
+    }
+}
+
 impl JobSpec {
     /// Checks every value that serde cannot; the first problem is returned.
     pub fn validate(&self) -> Result<FrameSet, FieldError> {
+        self.validate_all().map_err(|mut all| all.swap_remove(0))
+    }
+
+    /// Checks every value that serde cannot and returns every problem, in field order
+    /// (never an empty list).
+    pub fn validate_all(&self) -> Result<FrameSet, Vec<FieldError>> {
+        let mut p = Problems::default();
         if self.version != 1 {
-            return fail("version", format!("must be 1, got {}", self.version));
+            p.fail("version", format!("must be 1, got {}", self.version));
         }
         if self.name.is_empty()
             || self.name.len() > 128
             || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
             || self.name.starts_with('.')
         {
-            return fail(
+            p.fail(
                 "name",
                 format!(
                     "must be 1 to 128 letters, digits, '_', '-' or '.' (not starting with '.'), got '{}'",
@@ -58,15 +82,18 @@ impl JobSpec {
             );
         }
         if self.rig.path.trim().is_empty() {
-            return fail("rig.path", "must name a rig file");
+            p.fail("rig.path", "must name a rig file");
         }
-        let frames = FrameSet::parse(&self.frames).or_else(|e| fail("frames", e.0))?;
+        let frames = FrameSet::parse(&self.frames).map_err(|e| p.fail("frames", e.0)).ok();
         if !(self.fps.is_finite() && self.fps > 0.0 && self.fps <= 10_000.0) {
-            return fail("fps", format!("must be > 0 and at most 10000, got {}", self.fps));
+            p.fail("fps", format!("must be > 0 and at most 10000, got {}", self.fps));
         }
         let (clip, clip_field) = match &self.clip {
             ClipSpec::Ik(ik) => match ik.base.as_deref() {
-                Some(ClipSpec::Ik(_)) => return fail("clip.base", "an ik clip cannot be the base of another ik clip"),
+                Some(ClipSpec::Ik(_)) => {
+                    p.fail("clip.base", "an ik clip cannot be the base of another ik clip");
+                    (&self.clip, "clip")
+                }
                 Some(base) => (base, "clip.base"),
                 None => (&self.clip, "clip"),
             },
@@ -74,46 +101,47 @@ impl JobSpec {
         };
         if let ClipSpec::Keyframes(k) = clip {
             match (&k.path, &k.channels) {
-                (Some(_), Some(_)) => return fail(clip_field, "give either `path` or inline `channels`, not both"),
-                (None, None) => return fail(clip_field, "a keyframes clip needs a `path` or inline `channels`"),
+                (Some(_), Some(_)) => p.fail(clip_field, "give either `path` or inline `channels`, not both"),
+                (None, None) => p.fail(clip_field, "a keyframes clip needs a `path` or inline `channels`"),
                 _ => {}
             }
         }
         let r = &self.render;
-        in_range(r.width, 1, 16384, "render.width")?;
-        in_range(r.height, 1, 16384, "render.height")?;
-        in_range(r.spp, 1, 65536, "render.spp")?;
-        in_range(r.max_depth, 1, 1024, "render.max_depth")?;
+        p.check(in_range(r.width, 1, 16384, "render.width"));
+        p.check(in_range(r.height, 1, 16384, "render.height"));
+        p.check(in_range(r.spp, 1, 65536, "render.spp"));
+        p.check(in_range(r.max_depth, 1, 1024, "render.max_depth"));
         match &r.camera {
             CameraSpec::LookAt { from, to, up, fov_y_deg, .. } => {
-                finite3(from, "render.camera.from")?;
-                finite3(to, "render.camera.to")?;
-                nonzero3(up, "render.camera.up")?;
+                p.check(finite3(from, "render.camera.from"));
+                p.check(finite3(to, "render.camera.to"));
+                p.check(nonzero3(up, "render.camera.up"));
                 if from == to {
-                    return fail("render.camera.to", "must differ from render.camera.from");
-                }
+                    p.fail("render.camera.to", "must differ from render.camera.from");
+                } else {
                 let d = [to[0] - from[0], to[1] - from[1], to[2] - from[2]];
                 let c = [d[1] * up[2] - d[2] * up[1], d[2] * up[0] - d[0] * up[2], d[0] * up[1] - d[1] * up[0]];
                 if c.iter().map(|x| x * x).sum::<f32>() < 1e-12 * d.iter().map(|x| x * x).sum::<f32>() {
-                    return fail("render.camera.up", "must not be parallel to the viewing direction");
+                    p.fail("render.camera.up", "must not be parallel to the viewing direction");
                 }
-                in_range(*fov_y_deg, 1.0, 170.0, "render.camera.fov_y_deg")?;
+                }
+                p.check(in_range(*fov_y_deg, 1.0, 170.0, "render.camera.fov_y_deg"));
             }
             CameraSpec::Auto { direction, fov_y_deg, margin, .. } => {
-                nonzero3(direction, "render.camera.direction")?;
-                in_range(*fov_y_deg, 1.0, 170.0, "render.camera.fov_y_deg")?;
-                in_range(*margin, 0.1, 100.0, "render.camera.margin")?;
+                p.check(nonzero3(direction, "render.camera.direction"));
+                p.check(in_range(*fov_y_deg, 1.0, 170.0, "render.camera.fov_y_deg"));
+                p.check(in_range(*margin, 0.1, 100.0, "render.camera.margin"));
             }
             CameraSpec::Gltf { name, .. } => {
                 if name.trim().is_empty() {
-                    return fail("render.camera.name", "must name a camera of the glTF rig");
+                    p.fail("render.camera.name", "must name a camera of the glTF rig");
                 }
             }
         }
         if let Some(dof) = r.camera.depth_of_field() {
             let a = dof.aperture_radius;
             if !(a.is_finite() && a >= 0.0) {
-                return fail(
+                p.fail(
                     "render.camera.depth_of_field.aperture_radius",
                     format!("must be finite and >= 0, got {a}"),
                 );
@@ -121,43 +149,43 @@ impl JobSpec {
             if let Some(f) = dof.focus_distance
                 && !(f.is_finite() && f > 0.0)
             {
-                return fail("render.camera.depth_of_field.focus_distance", format!("must be finite and > 0, got {f}"));
+                p.fail("render.camera.depth_of_field.focus_distance", format!("must be finite and > 0, got {f}"));
             }
         }
         if let Some(mb) = &r.motion_blur {
             if !(mb.shutter.is_finite() && (0.0..=1.0).contains(&mb.shutter)) {
-                return fail("render.motion_blur.shutter", format!("must be between 0 and 1, got {}", mb.shutter));
+                p.fail("render.motion_blur.shutter", format!("must be between 0 and 1, got {}", mb.shutter));
             }
-            in_range(mb.steps, 1, 64, "render.motion_blur.steps")?;
+            p.check(in_range(mb.steps, 1, 64, "render.motion_blur.steps"));
         }
         for (i, l) in r.lights.iter().enumerate() {
             let at = |f: &str| format!("render.lights[{i}].{f}");
             match l {
                 LightSpec::Rect { center, u, v, radiance } => {
-                    finite3(center, &at("center"))?;
-                    nonzero3(u, &at("u"))?;
-                    nonzero3(v, &at("v"))?;
-                    non_negative3(radiance, &at("radiance"))?;
+                    p.check(finite3(center, &at("center")));
+                    p.check(nonzero3(u, &at("u")));
+                    p.check(nonzero3(v, &at("v")));
+                    p.check(non_negative3(radiance, &at("radiance")));
                     let n = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
                     if n.iter().map(|x| x * x).sum::<f32>() < 1e-20 {
-                        return fail(at("v"), "must not be parallel to u (the rectangle has no area)");
+                        p.fail(at("v"), "must not be parallel to u (the rectangle has no area)");
                     }
                 }
                 LightSpec::Point { position, intensity } => {
-                    finite3(position, &at("position"))?;
-                    non_negative3(intensity, &at("intensity"))?;
+                    p.check(finite3(position, &at("position")));
+                    p.check(non_negative3(intensity, &at("intensity")));
                 }
                 LightSpec::Sun { direction, irradiance, angular_diameter_deg } => {
-                    nonzero3(direction, &at("direction"))?;
-                    non_negative3(irradiance, &at("irradiance"))?;
-                    in_range(*angular_diameter_deg, 0.0, 30.0, &at("angular_diameter_deg"))?;
+                    p.check(nonzero3(direction, &at("direction")));
+                    p.check(non_negative3(irradiance, &at("irradiance")));
+                    p.check(in_range(*angular_diameter_deg, 0.0, 30.0, &at("angular_diameter_deg")));
                 }
                 LightSpec::Sphere { center, radius, radiance } => {
-                    finite3(center, &at("center"))?;
+                    p.check(finite3(center, &at("center")));
                     if !(radius.is_finite() && *radius > 0.0 && *radius <= 1e6) {
-                        return fail(at("radius"), format!("must be > 0 and at most 1e6, got {radius}"));
+                        p.fail(at("radius"), format!("must be > 0 and at most 1e6, got {radius}"));
                     }
-                    non_negative3(radiance, &at("radiance"))?;
+                    p.check(non_negative3(radiance, &at("radiance")));
                 }
             }
         }
@@ -165,24 +193,24 @@ impl JobSpec {
             if let Some(h) = g.height
                 && !h.is_finite()
             {
-                return fail("render.ground.height", "must be finite");
+                p.fail("render.ground.height", "must be finite");
             }
-            finite3(&g.albedo, "render.ground.albedo")?;
+            p.check(finite3(&g.albedo, "render.ground.albedo"));
             if g.albedo.iter().any(|a| !(0.0..=1.0).contains(a)) {
-                return fail("render.ground.albedo", "must be between 0 and 1 in every channel");
+                p.fail("render.ground.albedo", "must be between 0 and 1 in every channel");
             }
         }
         match &r.environment {
-            EnvironmentSpec::Constant(c) => non_negative3(c, "render.environment")?,
+            EnvironmentSpec::Constant(rgb) => p.check(non_negative3(rgb, "render.environment")),
             EnvironmentSpec::Map(m) => {
                 if m.path.trim().is_empty() {
-                    return fail("render.environment.path", "must name an .exr file");
+                    p.fail("render.environment.path", "must name an .exr file");
                 }
                 if !(m.intensity.is_finite() && m.intensity >= 0.0) {
-                    return fail("render.environment.intensity", format!("must be >= 0, got {}", m.intensity));
+                    p.fail("render.environment.intensity", format!("must be >= 0, got {}", m.intensity));
                 }
                 if !m.rotation_deg.is_finite() {
-                    return fail("render.environment.rotation_deg", "must be a finite number of degrees");
+                    p.fail("render.environment.rotation_deg", "must be a finite number of degrees");
                 }
             }
         }
@@ -196,17 +224,17 @@ impl JobSpec {
                 }
             };
             match m {
-                MaterialSpec::Diffuse { albedo, .. } => unit3(albedo, "albedo")?,
+                MaterialSpec::Diffuse { albedo, .. } => p.check(unit3(albedo, "albedo")),
                 MaterialSpec::MetallicRoughness { base_color, metallic, roughness, .. } => {
-                    unit3(base_color, "base_color")?;
-                    in_range(*metallic, 0.0, 1.0, &at("metallic"))?;
-                    in_range(*roughness, 0.0, 1.0, &at("roughness"))?;
+                    p.check(unit3(base_color, "base_color"));
+                    p.check(in_range(*metallic, 0.0, 1.0, &at("metallic")));
+                    p.check(in_range(*roughness, 0.0, 1.0, &at("roughness")));
                 }
             }
         }
         let c = &self.checks;
         if !(c.joint_limit_tolerance_deg.is_finite() && c.joint_limit_tolerance_deg >= 0.0) {
-            return fail(
+            p.fail(
                 "checks.joint_limit_tolerance_deg",
                 format!("must be >= 0, got {}", c.joint_limit_tolerance_deg),
             );
@@ -214,30 +242,85 @@ impl JobSpec {
         if let Some(v) = c.max_volume_change
             && !(v.is_finite() && v >= 0.0)
         {
-            return fail("checks.max_volume_change", format!("must be >= 0, got {v}"));
+            p.fail("checks.max_volume_change", format!("must be >= 0, got {v}"));
         }
         if let Some(v) = c.max_local_volume_change
             && !(v.is_finite() && v >= 0.0)
         {
-            return fail("checks.max_local_volume_change", format!("must be >= 0, got {v}"));
+            p.fail("checks.max_local_volume_change", format!("must be >= 0, got {v}"));
         }
         if let Some(v) = c.min_cross_section_ratio
             && !(v.is_finite() && (0.0..=1.0).contains(&v))
         {
-            return fail("checks.min_cross_section_ratio", format!("must be between 0 and 1, got {v}"));
+            p.fail("checks.min_cross_section_ratio", format!("must be between 0 and 1, got {v}"));
         }
         if let Some(h) = c.ground_height
             && !h.is_finite()
         {
-            return fail("checks.ground_height", format!("must be finite, got {h}"));
+            p.fail("checks.ground_height", format!("must be finite, got {h}"));
         }
         let o = &self.output;
         if o.dir.trim().is_empty() {
-            return fail("output.dir", "must name a folder");
+            p.fail("output.dir", "must name a folder");
         }
         if !(o.exposure.is_finite() && o.exposure > 0.0) {
-            return fail("output.exposure", format!("must be > 0, got {}", o.exposure));
+            p.fail("output.exposure", format!("must be > 0, got {}", o.exposure));
         }
-        Ok(frames)
+        match frames {
+            Some(frames) if p.0.is_empty() => Ok(frames),
+            _ => Err(p.0),
+        }
+    }
+}
+
+/// Parses a job document and checks its values, returning every problem, each worded as the
+/// CLI words it (`job.json: render.spp: must be between 1 and 65536, got 0`). A wrong shape
+/// (an unknown field, a wrong type, bad JSON) stops serde at its first problem, so that one is
+/// alone; the value checks all run.
+pub fn parse_spec_all(text: &str, origin: &str) -> Result<(JobSpec, FrameSet), Vec<String>> {
+    match serde_json::from_str::<JobSpec>(text) {
+        Err(shape) => Err(vec![match crate::load::parse_spec(text, origin) {
+            Err(e) => e.to_string(),
+            Ok(_) => format!("{origin}: {shape}"),
+        }]),
+        Ok(spec) => match spec.validate_all() {
+            Ok(frames) => Ok((spec, frames)),
+            Err(all) => Err(all.iter().map(|e| format!("{origin}: {e}")).collect()),
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"{"version": 1, "name": "t", "rig": {"path": "r.json"}, "frames": "1-3"}"#;
+
+    #[test]
+    fn a_good_spec_has_no_problems() {
+        let (spec, frames) = parse_spec_all(GOOD, "job.json").unwrap();
+        assert_eq!(spec.name, "t");
+        assert_eq!(frames.len(), 3);
+    }
+
+    #[test]
+    fn every_wrong_value_is_listed_in_field_order_and_the_first_is_what_validate_says() {
+        let text = r#"{"version": 2, "name": "t", "rig": {"path": "r.json"}, "frames": "5-1",
+            "render": {"width": 0, "spp": 0}, "output": {"exposure": -1}}"#;
+        let errors = parse_spec_all(text, "job.json").unwrap_err();
+        let fields: Vec<&str> = errors.iter().map(|e| e.split(": ").nth(1).unwrap()).collect();
+        assert_eq!(fields, ["version", "frames", "render.width", "render.spp", "output.exposure"], "{errors:?}");
+        assert!(errors[2].ends_with("render.width: must be between 1 and 16384, got 0"), "{}", errors[2]);
+        let spec: JobSpec = serde_json::from_str(text).unwrap();
+        assert_eq!(format!("job.json: {}", spec.validate().unwrap_err()), errors[0]);
+        assert_eq!(spec.validate_all().unwrap_err().len(), errors.len());
+    }
+
+    #[test]
+    fn a_shape_error_is_reported_alone_with_its_field() {
+        let text = r#"{"version": 1, "name": "t", "rig": {"path": "r.json"}, "frames": "1", "render": {"spp": "x"}}"#;
+        let errors = parse_spec_all(text, "job.json").unwrap_err();
+        assert_eq!(errors.len(), 1);
+        assert!(errors[0].starts_with("job.json: render.spp: "), "{}", errors[0]);
     }
 }

@@ -1,0 +1,425 @@
+//! The `/v1` handlers: submit, list, show, cancel, retry, priority, frames and report.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::body::Body;
+use axum::extract::{Multipart, Path, Query, State};
+use axum::http::{HeaderMap, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
+
+use super::App;
+use super::store::{FrameCounts, FrameRow, JOB_STATES, JobRow, NewJob, StoreError};
+use super::upload;
+use super::worker::job_dir;
+
+/// An error answer: `{"error": "...", "errors": ["...", ...]}`; `errors` lists every problem
+/// of a refused submission, each worded as `kinetrace render` words it.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ApiError {
+    #[serde(skip)]
+    pub status: StatusCode,
+    pub error: String,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub errors: Vec<String>,
+}
+
+impl ApiError {
+    pub fn new(status: StatusCode, error: impl Into<String>) -> ApiError {
+        ApiError { status, error: error.into(), errors: Vec::new() }
+    }
+
+    /// 422: the submission is wrong; every problem is listed.
+    pub fn invalid(errors: Vec<String>) -> ApiError {
+        let error = match errors.len() {
+            1 => format!("the job was refused: {}", errors[0]),
+            n => format!("the job was refused: {n} problems"),
+        };
+        ApiError { status: StatusCode::UNPROCESSABLE_ENTITY, error, errors }
+    }
+
+    pub fn internal(e: impl std::fmt::Display) -> ApiError {
+        tracing::error!("internal error: {e}");
+        ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, format!("internal error: {e}"))
+    }
+
+    fn not_found(id: &str) -> ApiError {
+        ApiError::new(StatusCode::NOT_FOUND, format!("no job with id '{id}'"))
+    }
+}
+
+impl From<StoreError> for ApiError {
+    fn from(e: StoreError) -> Self {
+        ApiError::internal(e)
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        (self.status, Json(&self)).into_response()
+    }
+}
+
+type ApiResult<T> = Result<T, ApiError>;
+
+/// A job as the API shows it.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct JobView {
+    pub id: String,
+    pub name: String,
+    /// queued, running, completed, failed or canceled.
+    pub state: String,
+    /// 0 to 100; higher runs first, then submission order.
+    pub priority: i64,
+    /// Finished frames over all frames, 0 to 1.
+    pub progress: f64,
+    pub frames: FrameCounts,
+    /// The exit code `kinetrace render` would give: 0 ok, 2 bad input, 3 a check failed, 1 other.
+    pub exit_code: Option<i64>,
+    pub error: Option<String>,
+    /// Unix times in seconds.
+    pub created_at: f64,
+    pub started_at: Option<f64>,
+    pub finished_at: Option<f64>,
+    /// Seconds from start to finish (or to now while running).
+    pub elapsed_seconds: Option<f64>,
+    /// How many times a worker took the job (restarts and retries count).
+    pub attempts: i64,
+    /// Uploaded files: relative path -> sha256.
+    pub files: std::collections::BTreeMap<String, String>,
+    /// Every frame with its state and check results (only in `GET /v1/jobs/{id}`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frame_list: Option<Vec<FrameRow>>,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct JobList {
+    pub jobs: Vec<JobView>,
+    /// Jobs matching the filter, over all pages.
+    pub total: i64,
+    pub limit: i64,
+    pub offset: i64,
+}
+
+fn view(app: &App, j: JobRow, with_frames: bool) -> ApiResult<JobView> {
+    let frames = app.store.frame_counts(&j.id)?;
+    let progress = if frames.total > 0 { frames.done as f64 / frames.total as f64 } else { 0.0 };
+    let elapsed = j.started_at.map(|s| j.finished_at.unwrap_or_else(super::store::now) - s);
+    let frame_list = if with_frames { Some(app.store.frames(&j.id)?) } else { None };
+    Ok(JobView {
+        id: j.id,
+        name: j.name,
+        state: j.state,
+        priority: j.priority,
+        progress,
+        frames,
+        exit_code: j.exit_code,
+        error: j.error,
+        created_at: j.created_at,
+        started_at: j.started_at,
+        finished_at: j.finished_at,
+        elapsed_seconds: elapsed,
+        attempts: j.attempts,
+        files: j.files,
+        frame_list,
+    })
+}
+
+fn job_or_404(app: &App, id: &str) -> ApiResult<JobRow> {
+    app.store.job(id)?.ok_or_else(|| ApiError::not_found(id))
+}
+
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct SubmitParams {
+    /// 0 to 100 (default 50).
+    pub priority: Option<i64>,
+}
+
+/// The form of `POST /v1/jobs`.
+#[derive(ToSchema)]
+#[allow(dead_code)]
+pub struct SubmitForm {
+    /// The job document (JSON).
+    job: String,
+    /// One part per file the job uses, named by its relative path (`leg.rig.json`,
+    /// `walk.clip.json`, the buffers and images of a .gltf, ...).
+    #[schema(value_type = String, format = Binary)]
+    files: Vec<u8>,
+}
+
+/// Submit a job with its files.
+#[utoipa::path(post, path = "/v1/jobs", tag = "jobs",
+    params(SubmitParams, ("Idempotency-Key" = Option<String>, Header, description = "a retried submission with the same key returns the same job")),
+    request_body(content = inline(SubmitForm), content_type = "multipart/form-data"),
+    responses(
+        (status = 201, description = "accepted and queued", body = JobView),
+        (status = 200, description = "the job this Idempotency-Key already made", body = JobView),
+        (status = 400, description = "malformed form", body = ApiError),
+        (status = 413, description = "upload over the size limit", body = ApiError),
+        (status = 422, description = "the job is wrong: every problem is listed", body = ApiError),
+        (status = 429, description = "the queue is full", body = ApiError),
+        (status = 503, description = "the server is shutting down", body = ApiError)),
+    security(("bearer" = [])))]
+pub async fn submit(
+    State(app): State<Arc<App>>,
+    Query(params): Query<SubmitParams>,
+    headers: HeaderMap,
+    form: Multipart,
+) -> ApiResult<Response> {
+    if app.stopping() {
+        return Err(ApiError::new(StatusCode::SERVICE_UNAVAILABLE, "the server is shutting down; submit again later"));
+    }
+    let key = match headers.get("idempotency-key").map(|v| v.to_str()) {
+        None => None,
+        Some(Ok(k)) if !k.trim().is_empty() && k.len() <= 256 => Some(k.trim().to_string()),
+        Some(_) => {
+            return Err(ApiError::new(StatusCode::BAD_REQUEST, "Idempotency-Key must be 1 to 256 visible characters"));
+        }
+    };
+    if let Some(k) = &key
+        && let Some(existing) = app.store.job_by_idempotency_key(k)?
+    {
+        return Ok((StatusCode::OK, Json(view(&app, existing, false)?)).into_response());
+    }
+    let priority = params.priority.unwrap_or(50);
+    if !(0..=100).contains(&priority) {
+        return Err(ApiError::invalid(vec![format!("priority: must be between 0 and 100, got {priority}")]));
+    }
+    let active = app.store.active_jobs()?;
+    if active >= app.config.limits.max_queued_jobs {
+        let mut r = ApiError::new(
+            StatusCode::TOO_MANY_REQUESTS,
+            format!("the queue is full ({active} jobs queued or running, --max-queued); submit again later"),
+        )
+        .into_response();
+        r.headers_mut().insert(header::RETRY_AFTER, header::HeaderValue::from_static("30"));
+        return Ok(r);
+    }
+    let (job, files) = upload::read_form(&app, form).await?;
+    let id = uuid::Uuid::new_v4().to_string();
+    let a = app.clone();
+    let id2 = id.clone();
+    let (name, spec, files, frames) = tokio::task::spawn_blocking(move || -> ApiResult<_> {
+        let checked = upload::check(&a, job, files)?;
+        let name = checked.name.clone();
+        let (spec, files, frames) = upload::store_and_load(&a, &id2, checked)?;
+        Ok((name, spec, files, frames))
+    })
+    .await
+    .map_err(ApiError::internal)??;
+    let inserted = app.store.insert_job(&NewJob {
+        id: &id,
+        name: &name,
+        priority,
+        spec: &spec,
+        files: &files,
+        idempotency_key: key.as_deref(),
+        frames: &frames,
+    });
+    if let Err(e) = inserted {
+        // Two submissions with one key at once: the other one won.
+        let _ = std::fs::remove_dir_all(job_dir(&app.config.data, &id));
+        if let Some(k) = &key
+            && let Some(existing) = app.store.job_by_idempotency_key(k)?
+        {
+            return Ok((StatusCode::OK, Json(view(&app, existing, false)?)).into_response());
+        }
+        return Err(e.into());
+    }
+    app.pool.notify();
+    tracing::info!("job {id} ({name}): queued, {} frame(s)", frames.len());
+    let job = job_or_404(&app, &id)?;
+    let mut r = (StatusCode::CREATED, Json(view(&app, job, false)?)).into_response();
+    if let Ok(loc) = header::HeaderValue::from_str(&format!("/v1/jobs/{id}")) {
+        r.headers_mut().insert(header::LOCATION, loc);
+    }
+    Ok(r)
+}
+
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct ListParams {
+    /// Only jobs in this state.
+    pub state: Option<String>,
+    /// Page size, 1 to 500 (default 50).
+    pub limit: Option<i64>,
+    /// Jobs to skip (newest first).
+    pub offset: Option<i64>,
+}
+
+/// List jobs, newest first.
+#[utoipa::path(get, path = "/v1/jobs", tag = "jobs", params(ListParams),
+    responses((status = 200, body = JobList), (status = 400, body = ApiError)), security(("bearer" = [])))]
+pub async fn list(State(app): State<Arc<App>>, Query(p): Query<ListParams>) -> ApiResult<Json<JobList>> {
+    if let Some(s) = &p.state
+        && !JOB_STATES.contains(&s.as_str())
+    {
+        return Err(ApiError::new(
+            StatusCode::BAD_REQUEST,
+            format!("state: must be one of {}, got '{s}'", JOB_STATES.join(", ")),
+        ));
+    }
+    let limit = p.limit.unwrap_or(50).clamp(1, 500);
+    let offset = p.offset.unwrap_or(0).max(0);
+    let (rows, total) = app.store.jobs(p.state.as_deref(), limit, offset)?;
+    let jobs = rows.into_iter().map(|j| view(&app, j, false)).collect::<ApiResult<Vec<_>>>()?;
+    Ok(Json(JobList { jobs, total, limit, offset }))
+}
+
+/// One job: state, frame counts and every frame's state and check results.
+#[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path)),
+    responses((status = 200, body = JobView), (status = 404, body = ApiError)), security(("bearer" = [])))]
+pub async fn show(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Json<JobView>> {
+    let job = job_or_404(&app, &id)?;
+    Ok(Json(view(&app, job, true)?))
+}
+
+/// Cancel a job: a queued one at once, a running one within two seconds (between tiles).
+/// Finished frames stay downloadable.
+#[utoipa::path(post, path = "/v1/jobs/{id}/cancel", tag = "jobs", params(("id" = String, Path)),
+    responses((status = 202, body = JobView), (status = 404, body = ApiError), (status = 409, description = "already finished", body = ApiError)),
+    security(("bearer" = [])))]
+pub async fn cancel(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
+    match app.store.request_cancel(&id)?.as_deref() {
+        None => Err(ApiError::not_found(&id)),
+        Some("queued") => Ok((StatusCode::ACCEPTED, Json(view(&app, job_or_404(&app, &id)?, false)?)).into_response()),
+        Some("running") => {
+            app.pool.cancel(&id);
+            Ok((StatusCode::ACCEPTED, Json(view(&app, job_or_404(&app, &id)?, false)?)).into_response())
+        }
+        Some(state) => Err(ApiError::new(StatusCode::CONFLICT, format!("the job is {state}; only queued or running jobs can be canceled"))),
+    }
+}
+
+/// Run a failed or canceled job again: only its unfinished frames render.
+#[utoipa::path(post, path = "/v1/jobs/{id}/retry", tag = "jobs", params(("id" = String, Path)),
+    responses((status = 202, body = JobView), (status = 404, body = ApiError), (status = 409, description = "not failed or canceled", body = ApiError)),
+    security(("bearer" = [])))]
+pub async fn retry(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
+    if app.stopping() {
+        return Err(ApiError::new(StatusCode::SERVICE_UNAVAILABLE, "the server is shutting down"));
+    }
+    match app.store.retry(&id)?.as_deref() {
+        None => Err(ApiError::not_found(&id)),
+        Some("failed" | "canceled") => {
+            app.pool.notify();
+            Ok((StatusCode::ACCEPTED, Json(view(&app, job_or_404(&app, &id)?, false)?)).into_response())
+        }
+        Some(state) => Err(ApiError::new(StatusCode::CONFLICT, format!("the job is {state}; only failed or canceled jobs can be retried"))),
+    }
+}
+
+#[derive(Debug, Deserialize, ToSchema)]
+pub struct PriorityBody {
+    /// 0 to 100.
+    pub priority: i64,
+}
+
+/// Change a job's priority (it counts when a worker next takes a job).
+#[utoipa::path(post, path = "/v1/jobs/{id}/priority", tag = "jobs", params(("id" = String, Path)), request_body = PriorityBody,
+    responses((status = 200, body = JobView), (status = 404, body = ApiError), (status = 422, body = ApiError)), security(("bearer" = [])))]
+pub async fn priority(
+    State(app): State<Arc<App>>,
+    Path(id): Path<String>,
+    Json(body): Json<PriorityBody>,
+) -> ApiResult<Json<JobView>> {
+    if !(0..=100).contains(&body.priority) {
+        return Err(ApiError::invalid(vec![format!("priority: must be between 0 and 100, got {}", body.priority)]));
+    }
+    if !app.store.set_priority(&id, body.priority)? {
+        return Err(ApiError::not_found(&id));
+    }
+    Ok(Json(view(&app, job_or_404(&app, &id)?, false)?))
+}
+
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct FrameParams {
+    /// `exr` (default) or `png` (the preview, with the check overlays).
+    pub format: Option<String>,
+}
+
+async fn send_file(path: std::path::PathBuf, content_type: &'static str, name: &str) -> ApiResult<Response> {
+    let bytes = tokio::fs::read(&path).await.map_err(ApiError::internal)?;
+    let mut r = Response::new(Body::from(bytes));
+    let h = r.headers_mut();
+    h.insert(header::CONTENT_TYPE, header::HeaderValue::from_static(content_type));
+    if let Ok(v) = header::HeaderValue::from_str(&format!("inline; filename=\"{name}\"")) {
+        h.insert(header::CONTENT_DISPOSITION, v);
+    }
+    h.insert(header::CACHE_CONTROL, header::HeaderValue::from_static("private, max-age=31536000, immutable"));
+    Ok(r)
+}
+
+/// Download a finished frame: the EXR, or `?format=png` its preview.
+#[utoipa::path(get, path = "/v1/jobs/{id}/frames/{frame}", tag = "jobs",
+    params(("id" = String, Path), ("frame" = i64, Path), FrameParams),
+    responses((status = 200, description = "the file", body = [u8], content_type = "image/x-exr"), (status = 404, body = ApiError), (status = 409, description = "not finished yet", body = ApiError)),
+    security(("bearer" = [])))]
+pub async fn frame(
+    State(app): State<Arc<App>>,
+    Path((id, frame)): Path<(String, i64)>,
+    Query(p): Query<FrameParams>,
+) -> ApiResult<Response> {
+    let job = job_or_404(&app, &id)?;
+    let Some(row) = app.store.frame(&id, frame)? else {
+        return Err(ApiError::new(StatusCode::NOT_FOUND, format!("job '{id}' has no frame {frame}")));
+    };
+    if row.state != "done" {
+        return Err(ApiError::new(StatusCode::CONFLICT, format!("frame {frame} is {}, not done", row.state)));
+    }
+    let stem = jobs::pipeline::frame_stem(&job.name, frame);
+    let (sha, ct, name) = match p.format.as_deref().unwrap_or("exr") {
+        "exr" => (row.exr_sha256, "image/x-exr", format!("{stem}.exr")),
+        "png" => (row.png_sha256, "image/png", format!("{stem}.png")),
+        other => {
+            return Err(ApiError::new(StatusCode::BAD_REQUEST, format!("format: must be exr or png, got '{other}'")));
+        }
+    };
+    let Some(sha) = sha.filter(|s| app.blobs.contains(s)) else {
+        return Err(ApiError::new(StatusCode::NOT_FOUND, format!("frame {frame} has no {name} (output.png off?)")));
+    };
+    send_file(app.blobs.path_of(&sha), ct, &name).await
+}
+
+/// The job's report (report.json), as `kinetrace render` writes it.
+#[utoipa::path(get, path = "/v1/jobs/{id}/report", tag = "jobs", params(("id" = String, Path)),
+    responses((status = 200, description = "report.json", body = String, content_type = "application/json"), (status = 404, body = ApiError)),
+    security(("bearer" = [])))]
+pub async fn report(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
+    let job = job_or_404(&app, &id)?;
+    let path = job_dir(&app.config.data, &id).join("out").join("report.json");
+    if !path.is_file() {
+        return Err(ApiError::new(StatusCode::NOT_FOUND, format!("job '{id}' has no report yet (it is {})", job.state)));
+    }
+    send_file(path, "application/json", "report.json").await
+}
+
+/// Liveness: 200 while the server runs (no token needed).
+#[utoipa::path(get, path = "/healthz", tag = "service", responses((status = 200, description = "ok")))]
+pub async fn healthz(State(app): State<Arc<App>>) -> Response {
+    let body = serde_json::json!({ "status": if app.stopping() { "stopping" } else { "ok" },
+                                   "version": env!("CARGO_PKG_VERSION") });
+    Json(body).into_response()
+}
+
+/// Prometheus metrics (OpenMetrics text).
+#[utoipa::path(get, path = "/metrics", tag = "service", responses((status = 200, description = "metrics", body = String, content_type = "application/openmetrics-text")),
+    security(("bearer" = [])))]
+pub async fn metrics(State(app): State<Arc<App>>) -> ApiResult<Response> {
+    let by_state = app.store.count_by_state()?;
+    for s in JOB_STATES {
+        let n = by_state.get(s).copied().unwrap_or(0);
+        app.metrics.jobs.get_or_create(&super::metrics::StateLabel { state: s.into() }).set(n);
+    }
+    app.metrics.queue_depth.set(by_state.get("queued").copied().unwrap_or(0));
+    let mut r = Response::new(Body::from(app.metrics.encode()));
+    r.headers_mut().insert(
+        header::CONTENT_TYPE,
+        header::HeaderValue::from_static("application/openmetrics-text; version=1.0.0; charset=utf-8"),
+    );
+    Ok(r)
+}

@@ -1,0 +1,184 @@
+//! The content-addressed file store: every upload and every output file is kept once, under
+//! `DATA/blobs/<aa>/<sha256>`, whatever job or name it came with. A blob never changes once
+//! written (temporary name, fsync, rename), so jobs link their inputs to it instead of copying.
+
+use std::fs::File;
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+
+use sha2::{Digest, Sha256};
+
+pub struct Blobs {
+    root: PathBuf,
+    tmp: PathBuf,
+}
+
+/// Hex of a sha256 digest.
+pub fn hex(digest: &[u8]) -> String {
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Whether `s` looks like a blob name (64 lowercase hex digits).
+pub fn is_sha256(s: &str) -> bool {
+    s.len() == 64 && s.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
+}
+
+/// The sha256 of a file's bytes, streamed.
+pub fn sha256_file(path: &Path) -> std::io::Result<String> {
+    let mut f = File::open(path)?;
+    let mut h = Sha256::new();
+    let mut buf = vec![0u8; 1 << 16];
+    loop {
+        let n = f.read(&mut buf)?;
+        if n == 0 {
+            break;
+        }
+        h.update(&buf[..n]);
+    }
+    Ok(hex(&h.finalize()))
+}
+
+/// A file being written into the store: bytes go to a temporary file and into the hash.
+pub struct BlobWriter {
+    file: File,
+    path: PathBuf,
+    hash: Sha256,
+    pub bytes: u64,
+}
+
+impl BlobWriter {
+    pub fn write(&mut self, chunk: &[u8]) -> std::io::Result<()> {
+        self.hash.update(chunk);
+        self.bytes += chunk.len() as u64;
+        self.file.write_all(chunk)
+    }
+}
+
+/// A staged file: hashed and on disk, not yet in the store.
+pub struct Staged {
+    pub path: PathBuf,
+    pub sha256: String,
+    pub bytes: u64,
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        // Still staged when dropped: the upload was refused; the store keeps nothing of it.
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+impl Blobs {
+    pub fn open(data: &Path) -> std::io::Result<Blobs> {
+        let root = data.join("blobs");
+        let tmp = data.join("tmp");
+        std::fs::create_dir_all(&root)?;
+        // Uploads cut off by a crash leave temporary files and nothing else.
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir_all(&tmp)?;
+        Ok(Blobs { root, tmp })
+    }
+
+    pub fn path_of(&self, sha256: &str) -> PathBuf {
+        self.root.join(&sha256[..2]).join(sha256)
+    }
+
+    pub fn contains(&self, sha256: &str) -> bool {
+        is_sha256(sha256) && self.path_of(sha256).is_file()
+    }
+
+    pub fn writer(&self) -> std::io::Result<BlobWriter> {
+        let path = self.tmp.join(format!("upload-{}", uuid::Uuid::new_v4()));
+        Ok(BlobWriter { file: File::create(&path)?, path, hash: Sha256::new(), bytes: 0 })
+    }
+
+    /// Flushes a written file to disk and hands it back hashed, still outside the store.
+    pub fn stage(&self, w: BlobWriter) -> std::io::Result<Staged> {
+        w.file.sync_all()?;
+        Ok(Staged { path: w.path, sha256: hex(&w.hash.finalize()), bytes: w.bytes })
+    }
+
+    /// Moves a staged file into the store (or drops it when that content is there already).
+    pub fn commit(&self, staged: Staged) -> std::io::Result<String> {
+        let dest = self.path_of(&staged.sha256);
+        if !dest.is_file() {
+            std::fs::create_dir_all(dest.parent().expect("blob paths have a folder"))?;
+            std::fs::rename(&staged.path, &dest)?;
+            sync_dir(dest.parent().expect("blob paths have a folder"));
+        }
+        Ok(staged.sha256.clone())
+    }
+
+    /// Adds an existing file (a rendered frame) to the store by linking it, and returns its
+    /// hash. The file must not change afterwards: outputs are written once, by rename.
+    pub fn adopt(&self, file: &Path) -> std::io::Result<String> {
+        let sha = sha256_file(file)?;
+        let dest = self.path_of(&sha);
+        if !dest.is_file() {
+            std::fs::create_dir_all(dest.parent().expect("blob paths have a folder"))?;
+            let tmp = self.tmp.join(format!("adopt-{}", uuid::Uuid::new_v4()));
+            if std::fs::hard_link(file, &tmp).is_err() {
+                std::fs::copy(file, &tmp)?;
+                File::open(&tmp)?.sync_all()?;
+            }
+            std::fs::rename(&tmp, &dest)?;
+        }
+        Ok(sha)
+    }
+
+    /// Puts blob `sha256` at `dest` (a hard link; a copy across file systems).
+    pub fn materialize(&self, sha256: &str, dest: &Path) -> std::io::Result<()> {
+        if let Some(dir) = dest.parent() {
+            std::fs::create_dir_all(dir)?;
+        }
+        let _ = std::fs::remove_file(dest);
+        let src = self.path_of(sha256);
+        if std::fs::hard_link(&src, dest).is_err() {
+            std::fs::copy(&src, dest)?;
+        }
+        Ok(())
+    }
+
+    /// How many blobs the store holds (for tests and metrics).
+    pub fn count(&self) -> usize {
+        let Ok(dirs) = std::fs::read_dir(&self.root) else { return 0 };
+        dirs.flatten().filter_map(|d| std::fs::read_dir(d.path()).ok()).map(|files| files.count()).sum()
+    }
+}
+
+/// Makes a rename durable (POSIX needs the folder itself synced).
+pub fn sync_dir(dir: &Path) {
+    if let Ok(d) = File::open(dir) {
+        let _ = d.sync_all();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn identical_content_is_stored_once_and_refused_uploads_leave_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let blobs = Blobs::open(dir.path()).unwrap();
+        let mut shas = Vec::new();
+        for _ in 0..2 {
+            let mut w = blobs.writer().unwrap();
+            w.write(b"hello ").unwrap();
+            w.write(b"world").unwrap();
+            shas.push(blobs.commit(blobs.stage(w).unwrap()).unwrap());
+        }
+        assert_eq!(shas[0], shas[1]);
+        // sha256("hello world")
+        assert_eq!(shas[0], "b94d27b9934d3e08a52e52d7da7dabfac484efe37a5380ee9088f7ace2efcde9");
+        assert_eq!(blobs.count(), 1);
+        let mut w = blobs.writer().unwrap();
+        w.write(b"refused").unwrap();
+        drop(blobs.stage(w).unwrap());
+        assert_eq!(std::fs::read_dir(dir.path().join("tmp")).unwrap().count(), 0);
+        assert_eq!(blobs.count(), 1);
+        let out = dir.path().join("x/y.txt");
+        blobs.materialize(&shas[0], &out).unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"hello world");
+    }
+}

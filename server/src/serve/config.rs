@@ -1,0 +1,66 @@
+//! How the service is started: address, data folder, workers, limits and the access token.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+
+/// Limits that keep one request or one job from taking the machine down; beyond them a
+/// request gets a 4xx that names the limit and the flag that sets it.
+#[derive(Debug, Clone)]
+pub struct Limits {
+    /// Largest request body (a whole multipart upload), in bytes (`--max-upload-mb`).
+    pub max_body_bytes: usize,
+    /// Largest `width x height x spp x frames` of one job (`--max-job-samples`).
+    pub max_job_samples: u64,
+    /// Most jobs queued or running at once (`--max-queued`).
+    pub max_queued_jobs: i64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Config {
+    pub addr: SocketAddr,
+    pub data: PathBuf,
+    pub workers: usize,
+    /// Render threads of each worker.
+    pub threads_per_job: usize,
+    /// The nice value of the render threads (the HTTP side keeps the default, 0).
+    pub render_nice: i32,
+    pub token: Option<String>,
+    pub limits: Limits,
+}
+
+/// The bearer token: `--token-file` (its first line), else `KINETRACE_TOKEN`, else none.
+pub fn load_token(token_file: Option<&Path>) -> Result<Option<String>> {
+    let token = match token_file {
+        Some(f) => {
+            let text = std::fs::read_to_string(f).with_context(|| format!("{}: cannot read the token file", f.display()))?;
+            Some(text.lines().next().unwrap_or("").trim().to_string())
+        }
+        None => std::env::var("KINETRACE_TOKEN").ok().map(|t| t.trim().to_string()),
+    };
+    match token {
+        Some(t) if t.is_empty() => bail!("the access token is empty (KINETRACE_TOKEN or --token-file)"),
+        Some(t) if t.len() < 16 => bail!("the access token is shorter than 16 characters; use a longer random one"),
+        t => Ok(t),
+    }
+}
+
+impl Config {
+    /// Refuses what is unsafe: listening beyond loopback without a token.
+    pub fn check(&self) -> Result<()> {
+        if self.token.is_none() && !self.addr.ip().is_loopback() {
+            bail!(
+                "refusing to listen on {} without an access token: set KINETRACE_TOKEN or --token-file, or listen on 127.0.0.1",
+                self.addr
+            );
+        }
+        if self.workers == 0 || self.workers > 64 {
+            bail!("--workers must be between 1 and 64, got {}", self.workers);
+        }
+        if self.threads_per_job == 0 {
+            bail!("--threads must be at least 1");
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,646 @@
+//! The service's state: jobs, their frames and their events, in one SQLite database
+//! (`DATA/kinetrace.sqlite`, WAL mode). Every change is one transaction, so a `kill -9` at
+//! any moment leaves a consistent database; [`Store::recover`] puts the jobs that were running
+//! back in the queue at the next start.
+//!
+//! States follow Flamenco's small job model (see `../shared/notes/farm.md` 1.1): a job is
+//! `queued -> running -> completed | failed | canceled`, and `retry` puts a failed or
+//! canceled job back to `queued`, where only its unfinished frames run again. A frame is
+//! `queued`, `running`, `done`, `failed` or `canceled`.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::Mutex;
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use rusqlite::{Connection, OptionalExtension, params};
+use serde::Serialize;
+
+pub const JOB_STATES: [&str; 5] = ["queued", "running", "completed", "failed", "canceled"];
+
+/// Seconds since the Unix epoch, with milliseconds.
+pub fn now() -> f64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("database: {0}")]
+    Sql(#[from] rusqlite::Error),
+    #[error("database: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
+pub type Result<T> = std::result::Result<T, StoreError>;
+
+/// One job as stored.
+#[derive(Debug, Clone)]
+pub struct JobRow {
+    pub id: String,
+    pub seq: i64,
+    pub name: String,
+    pub state: String,
+    pub priority: i64,
+    pub created_at: f64,
+    pub started_at: Option<f64>,
+    pub finished_at: Option<f64>,
+    /// The exit code `kinetrace render` would have given (0, 2, 3 or 1), once finished.
+    pub exit_code: Option<i64>,
+    pub error: Option<String>,
+    /// The job document, byte for byte as submitted.
+    pub spec: String,
+    /// Uploaded files: the relative path the job uses -> blob sha256.
+    pub files: BTreeMap<String, String>,
+    pub idempotency_key: Option<String>,
+    pub cancel_requested: bool,
+    pub attempts: i64,
+}
+
+/// One frame of a job.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct FrameRow {
+    pub frame: i64,
+    /// queued, running, done, failed or canceled.
+    pub state: String,
+    /// Whether every check passed (once done).
+    pub passed: Option<bool>,
+    /// The frame's check results (`check`, `passed`, `message`, ...), once done.
+    #[schema(value_type = Object)]
+    pub checks: serde_json::Value,
+    /// Milliseconds per stage (sample, fk, skin, bvh, render, checks, write, total), once done.
+    #[schema(value_type = Object)]
+    pub timings_ms: serde_json::Value,
+    /// Whether this frame was found finished on disk instead of rendered by this run.
+    pub skipped: bool,
+    pub exr_sha256: Option<String>,
+    pub png_sha256: Option<String>,
+    pub error: Option<String>,
+}
+
+/// One event of a job's history.
+#[derive(Debug, Clone, Serialize)]
+pub struct EventRow {
+    pub id: i64,
+    pub job_id: String,
+    pub kind: String,
+    pub at: f64,
+    pub data: serde_json::Value,
+}
+
+/// Counts of a job's frames by state.
+#[derive(Debug, Clone, Default, Serialize, utoipa::ToSchema)]
+pub struct FrameCounts {
+    pub total: i64,
+    pub queued: i64,
+    pub running: i64,
+    pub done: i64,
+    pub failed: i64,
+    pub canceled: i64,
+    /// Done frames one of whose checks failed.
+    pub checks_failed: i64,
+}
+
+pub struct NewJob<'a> {
+    pub id: &'a str,
+    pub name: &'a str,
+    pub priority: i64,
+    pub spec: &'a str,
+    pub files: &'a BTreeMap<String, String>,
+    pub idempotency_key: Option<&'a str>,
+    pub frames: &'a [i64],
+}
+
+const SCHEMA: &str = r#"
+CREATE TABLE IF NOT EXISTS jobs (
+    seq INTEGER PRIMARY KEY AUTOINCREMENT,
+    id TEXT NOT NULL UNIQUE,
+    name TEXT NOT NULL,
+    state TEXT NOT NULL,
+    priority INTEGER NOT NULL,
+    created_at REAL NOT NULL,
+    started_at REAL,
+    finished_at REAL,
+    exit_code INTEGER,
+    error TEXT,
+    spec TEXT NOT NULL,
+    files TEXT NOT NULL,
+    idempotency_key TEXT UNIQUE,
+    cancel_requested INTEGER NOT NULL DEFAULT 0,
+    attempts INTEGER NOT NULL DEFAULT 0
+);
+CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs (state, priority DESC, seq);
+CREATE TABLE IF NOT EXISTS frames (
+    job_id TEXT NOT NULL REFERENCES jobs (id),
+    frame INTEGER NOT NULL,
+    state TEXT NOT NULL,
+    passed INTEGER,
+    checks TEXT,
+    timings TEXT,
+    skipped INTEGER NOT NULL DEFAULT 0,
+    exr_sha256 TEXT,
+    png_sha256 TEXT,
+    error TEXT,
+    PRIMARY KEY (job_id, frame)
+);
+CREATE TABLE IF NOT EXISTS events (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    job_id TEXT NOT NULL,
+    kind TEXT NOT NULL,
+    at REAL NOT NULL,
+    data TEXT NOT NULL
+);
+CREATE INDEX IF NOT EXISTS events_by_job ON events (job_id, id);
+"#;
+
+const JOB_COLUMNS: &str = "id, seq, name, state, priority, created_at, started_at, finished_at, exit_code, error, \
+                           spec, files, idempotency_key, cancel_requested, attempts";
+
+fn job_of(r: &rusqlite::Row) -> rusqlite::Result<JobRow> {
+    let files: String = r.get(11)?;
+    Ok(JobRow {
+        id: r.get(0)?,
+        seq: r.get(1)?,
+        name: r.get(2)?,
+        state: r.get(3)?,
+        priority: r.get(4)?,
+        created_at: r.get(5)?,
+        started_at: r.get(6)?,
+        finished_at: r.get(7)?,
+        exit_code: r.get(8)?,
+        error: r.get(9)?,
+        spec: r.get(10)?,
+        files: serde_json::from_str(&files).unwrap_or_default(),
+        idempotency_key: r.get(12)?,
+        cancel_requested: r.get::<_, i64>(13)? != 0,
+        attempts: r.get(14)?,
+    })
+}
+
+fn frame_of(r: &rusqlite::Row) -> rusqlite::Result<FrameRow> {
+    let json = |i: usize| -> rusqlite::Result<serde_json::Value> {
+        let s: Option<String> = r.get(i)?;
+        Ok(s.and_then(|s| serde_json::from_str(&s).ok()).unwrap_or(serde_json::Value::Null))
+    };
+    Ok(FrameRow {
+        frame: r.get(0)?,
+        state: r.get(1)?,
+        passed: r.get::<_, Option<i64>>(2)?.map(|p| p != 0),
+        checks: json(3)?,
+        timings_ms: json(4)?,
+        skipped: r.get::<_, i64>(5)? != 0,
+        exr_sha256: r.get(6)?,
+        png_sha256: r.get(7)?,
+        error: r.get(8)?,
+    })
+}
+
+/// The database. Writes go through one connection (SQLite has one writer anyway); reads
+/// use a few more, which WAL lets run beside the writer.
+pub struct Store {
+    writer: Mutex<Connection>,
+    readers: Vec<Mutex<Connection>>,
+    /// The id of the newest event; SSE streams wait on its changes.
+    pub last_event: tokio::sync::watch::Sender<i64>,
+}
+
+fn open_connection(path: &Path) -> Result<Connection> {
+    let c = Connection::open(path)?;
+    c.busy_timeout(std::time::Duration::from_secs(10))?;
+    c.pragma_update(None, "journal_mode", "WAL")?;
+    // With WAL, NORMAL is durable against process crashes (kill -9); FULL adds power loss.
+    c.pragma_update(None, "synchronous", "FULL")?;
+    c.pragma_update(None, "foreign_keys", "ON")?;
+    Ok(c)
+}
+
+impl Store {
+    pub fn open(data: &Path) -> Result<Store> {
+        let path = data.join("kinetrace.sqlite");
+        let writer = open_connection(&path)?;
+        writer.execute_batch(SCHEMA)?;
+        let readers = (0..4).map(|_| open_connection(&path).map(Mutex::new)).collect::<Result<Vec<_>>>()?;
+        let last: i64 = writer.query_row("SELECT COALESCE(MAX(id), 0) FROM events", [], |r| r.get(0))?;
+        Ok(Store { writer: Mutex::new(writer), readers, last_event: tokio::sync::watch::channel(last).0 })
+    }
+
+    fn read<T>(&self, f: impl FnOnce(&Connection) -> Result<T>) -> Result<T> {
+        // Any free reader; when all are busy, wait on one (queries take microseconds).
+        for r in &self.readers {
+            if let Ok(c) = r.try_lock() {
+                return f(&c);
+            }
+        }
+        let c = self.readers[0].lock().unwrap_or_else(|e| e.into_inner());
+        f(&c)
+    }
+
+    /// Runs `f` in one write transaction and announces the events it added.
+    fn write<T>(&self, f: impl FnOnce(&rusqlite::Transaction) -> Result<T>) -> Result<T> {
+        let mut c = self.writer.lock().unwrap_or_else(|e| e.into_inner());
+        let tx = c.transaction_with_behavior(rusqlite::TransactionBehavior::Immediate)?;
+        let out = f(&tx)?;
+        let last: i64 = tx.query_row("SELECT COALESCE(MAX(id), 0) FROM events", [], |r| r.get(0))?;
+        tx.commit()?;
+        self.last_event.send_if_modified(|v| {
+            let changed = *v != last;
+            *v = last;
+            changed
+        });
+        Ok(out)
+    }
+
+    fn event(tx: &Connection, job_id: &str, kind: &str, data: serde_json::Value) -> Result<()> {
+        tx.execute(
+            "INSERT INTO events (job_id, kind, at, data) VALUES (?1, ?2, ?3, ?4)",
+            params![job_id, kind, now(), data.to_string()],
+        )?;
+        Ok(())
+    }
+
+    fn set_state(tx: &Connection, job_id: &str, state: &str, extra: serde_json::Value) -> Result<()> {
+        tx.execute("UPDATE jobs SET state = ?2 WHERE id = ?1", params![job_id, state])?;
+        let mut data = serde_json::json!({ "state": state });
+        if let (Some(d), serde_json::Value::Object(e)) = (data.as_object_mut(), extra) {
+            d.extend(e);
+        }
+        Self::event(tx, job_id, "state", data)
+    }
+
+    pub fn insert_job(&self, j: &NewJob) -> Result<()> {
+        self.write(|tx| {
+            tx.execute(
+                "INSERT INTO jobs (id, name, state, priority, created_at, spec, files, idempotency_key)
+                 VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7)",
+                params![j.id, j.name, j.priority, now(), j.spec, serde_json::to_string(j.files)?, j.idempotency_key],
+            )?;
+            let mut ins = tx.prepare("INSERT INTO frames (job_id, frame, state) VALUES (?1, ?2, 'queued')")?;
+            for f in j.frames {
+                ins.execute(params![j.id, f])?;
+            }
+            Self::event(tx, j.id, "state", serde_json::json!({ "state": "queued", "frames": j.frames.len() }))
+        })
+    }
+
+    pub fn job(&self, id: &str) -> Result<Option<JobRow>> {
+        self.read(|c| {
+            Ok(c.query_row(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?1"), [id], job_of).optional()?)
+        })
+    }
+
+    pub fn job_by_idempotency_key(&self, key: &str) -> Result<Option<JobRow>> {
+        self.read(|c| {
+            Ok(c.query_row(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE idempotency_key = ?1"), [key], job_of)
+                .optional()?)
+        })
+    }
+
+    /// Jobs, newest first, optionally in one state; and how many match in all.
+    pub fn jobs(&self, state: Option<&str>, limit: i64, offset: i64) -> Result<(Vec<JobRow>, i64)> {
+        self.read(|c| {
+            let mut q = c.prepare(&format!(
+                "SELECT {JOB_COLUMNS} FROM jobs WHERE (?1 IS NULL OR state = ?1) ORDER BY seq DESC LIMIT ?2 OFFSET ?3"
+            ))?;
+            let rows = q.query_map(params![state, limit, offset], job_of)?.collect::<rusqlite::Result<Vec<_>>>()?;
+            let total = c.query_row("SELECT COUNT(*) FROM jobs WHERE (?1 IS NULL OR state = ?1)", [state], |r| {
+                r.get(0)
+            })?;
+            Ok((rows, total))
+        })
+    }
+
+    pub fn frames(&self, job_id: &str) -> Result<Vec<FrameRow>> {
+        self.read(|c| {
+            let mut q = c.prepare(
+                "SELECT frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256, error
+                 FROM frames WHERE job_id = ?1 ORDER BY frame",
+            )?;
+            Ok(q.query_map([job_id], frame_of)?.collect::<rusqlite::Result<Vec<_>>>()?)
+        })
+    }
+
+    pub fn frame(&self, job_id: &str, frame: i64) -> Result<Option<FrameRow>> {
+        self.read(|c| {
+            Ok(c.query_row(
+                "SELECT frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256, error
+                 FROM frames WHERE job_id = ?1 AND frame = ?2",
+                params![job_id, frame],
+                frame_of,
+            )
+            .optional()?)
+        })
+    }
+
+    pub fn frame_counts(&self, job_id: &str) -> Result<FrameCounts> {
+        self.read(|c| {
+            let mut q = c.prepare("SELECT state, COUNT(*), SUM(passed = 0) FROM frames WHERE job_id = ?1 GROUP BY state")?;
+            let mut counts = FrameCounts::default();
+            for row in q.query_map([job_id], |r| {
+                Ok((r.get::<_, String>(0)?, r.get::<_, i64>(1)?, r.get::<_, Option<i64>>(2)?))
+            })? {
+                let (state, n, failed_checks) = row?;
+                counts.total += n;
+                match state.as_str() {
+                    "queued" => counts.queued = n,
+                    "running" => counts.running = n,
+                    "done" => {
+                        counts.done = n;
+                        counts.checks_failed = failed_checks.unwrap_or(0);
+                    }
+                    "failed" => counts.failed = n,
+                    _ => counts.canceled += n,
+                }
+            }
+            Ok(counts)
+        })
+    }
+
+    /// Jobs waiting or running (the queue limit counts these).
+    pub fn active_jobs(&self) -> Result<i64> {
+        self.read(|c| Ok(c.query_row("SELECT COUNT(*) FROM jobs WHERE state IN ('queued', 'running')", [], |r| r.get(0))?))
+    }
+
+    pub fn count_by_state(&self) -> Result<BTreeMap<String, i64>> {
+        self.read(|c| {
+            let mut q = c.prepare("SELECT state, COUNT(*) FROM jobs GROUP BY state")?;
+            let rows = q.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?;
+            Ok(rows.collect::<rusqlite::Result<_>>()?)
+        })
+    }
+
+    /// Events of one job (or of all jobs) after `after`, oldest first.
+    pub fn events_after(&self, job_id: Option<&str>, after: i64, limit: i64) -> Result<Vec<EventRow>> {
+        self.read(|c| {
+            let mut q = c.prepare(
+                "SELECT id, job_id, kind, at, data FROM events WHERE id > ?1 AND (?2 IS NULL OR job_id = ?2)
+                 ORDER BY id LIMIT ?3",
+            )?;
+            let rows = q.query_map(params![after, job_id, limit], |r| {
+                let data: String = r.get(4)?;
+                Ok(EventRow {
+                    id: r.get(0)?,
+                    job_id: r.get(1)?,
+                    kind: r.get(2)?,
+                    at: r.get(3)?,
+                    data: serde_json::from_str(&data).unwrap_or(serde_json::Value::Null),
+                })
+            })?;
+            Ok(rows.collect::<rusqlite::Result<Vec<_>>>()?)
+        })
+    }
+
+    /// Takes the next job to run: highest priority first, then submission order.
+    pub fn claim_next(&self) -> Result<Option<JobRow>> {
+        self.write(|tx| {
+            let id: Option<String> = tx
+                .query_row(
+                    "SELECT id FROM jobs WHERE state = 'queued' ORDER BY priority DESC, seq ASC LIMIT 1",
+                    [],
+                    |r| r.get(0),
+                )
+                .optional()?;
+            let Some(id) = id else { return Ok(None) };
+            tx.execute(
+                "UPDATE jobs SET started_at = COALESCE(started_at, ?2), attempts = attempts + 1, cancel_requested = 0
+                 WHERE id = ?1",
+                params![id, now()],
+            )?;
+            Self::set_state(tx, &id, "running", serde_json::json!({}))?;
+            Ok(tx.query_row(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?1"), [&id], job_of).optional()?)
+        })
+    }
+
+    pub fn frame_running(&self, job_id: &str, frame: i64) -> Result<()> {
+        self.write(|tx| {
+            tx.execute(
+                "UPDATE frames SET state = 'running' WHERE job_id = ?1 AND frame = ?2 AND state = 'queued'",
+                params![job_id, frame],
+            )?;
+            Ok(())
+        })
+    }
+
+    /// Records a finished frame (rendered now, or found finished on disk) and its events.
+    #[allow(clippy::too_many_arguments)]
+    pub fn frame_done(
+        &self,
+        job_id: &str,
+        frame: i64,
+        passed: bool,
+        checks: &serde_json::Value,
+        timings: &serde_json::Value,
+        skipped: bool,
+        exr_sha256: &str,
+        png_sha256: Option<&str>,
+        progress: (i64, i64),
+    ) -> Result<()> {
+        self.write(|tx| {
+            tx.execute(
+                "UPDATE frames SET state = 'done', passed = ?3, checks = ?4, timings = ?5, skipped = ?6,
+                 exr_sha256 = ?7, png_sha256 = ?8, error = NULL WHERE job_id = ?1 AND frame = ?2",
+                params![
+                    job_id,
+                    frame,
+                    passed as i64,
+                    checks.to_string(),
+                    timings.to_string(),
+                    skipped as i64,
+                    exr_sha256,
+                    png_sha256
+                ],
+            )?;
+            let kind = if skipped { "frame_skipped" } else { "frame_done" };
+            Self::event(
+                tx,
+                job_id,
+                kind,
+                serde_json::json!({ "frame": frame, "passed": passed, "done": progress.0, "total": progress.1,
+                                    "ms": timings.get("total") }),
+            )?;
+            if let Some(list) = checks.as_array() {
+                for c in list.iter().filter(|c| c.get("passed") == Some(&serde_json::Value::Bool(false))) {
+                    Self::event(
+                        tx,
+                        job_id,
+                        "check_failed",
+                        serde_json::json!({ "frame": frame, "check": c.get("check"), "message": c.get("message") }),
+                    )?;
+                }
+            }
+            Ok(())
+        })
+    }
+
+    /// Ends a run. `state` is completed, failed or canceled, or queued when the run was
+    /// given back (shutdown); running frames go back to queued, or become failed/canceled.
+    pub fn finish_job(
+        &self,
+        job_id: &str,
+        state: &str,
+        exit_code: Option<i64>,
+        error: Option<&str>,
+        failed_frame: Option<i64>,
+    ) -> Result<()> {
+        self.write(|tx| {
+            let frame_state = match state {
+                "canceled" => "canceled",
+                _ => "queued",
+            };
+            if let Some(f) = failed_frame {
+                tx.execute(
+                    "UPDATE frames SET state = 'failed', error = ?3 WHERE job_id = ?1 AND frame = ?2",
+                    params![job_id, f, error],
+                )?;
+            }
+            tx.execute(
+                "UPDATE frames SET state = ?2 WHERE job_id = ?1 AND state IN ('running', 'queued')",
+                params![job_id, frame_state],
+            )?;
+            let finished = (state != "queued").then(now);
+            tx.execute(
+                "UPDATE jobs SET exit_code = ?2, error = ?3, finished_at = ?4, cancel_requested = 0 WHERE id = ?1",
+                params![job_id, exit_code, error, finished],
+            )?;
+            Self::set_state(tx, job_id, state, serde_json::json!({ "exit_code": exit_code, "error": error }))
+        })
+    }
+
+    /// Cancels a queued job at once; marks a running one for its worker. Returns the state
+    /// the job was in, or `None` when there is no such job.
+    pub fn request_cancel(&self, job_id: &str) -> Result<Option<String>> {
+        self.write(|tx| {
+            let state: Option<String> =
+                tx.query_row("SELECT state FROM jobs WHERE id = ?1", [job_id], |r| r.get(0)).optional()?;
+            match state.as_deref() {
+                Some("queued") => {
+                    tx.execute(
+                        "UPDATE frames SET state = 'canceled' WHERE job_id = ?1 AND state IN ('queued', 'running')",
+                        [job_id],
+                    )?;
+                    tx.execute("UPDATE jobs SET finished_at = ?2, exit_code = 1 WHERE id = ?1", params![job_id, now()])?;
+                    Self::set_state(tx, job_id, "canceled", serde_json::json!({ "reason": "canceled by request" }))?;
+                }
+                Some("running") => {
+                    tx.execute("UPDATE jobs SET cancel_requested = 1 WHERE id = ?1", [job_id])?;
+                    Self::event(tx, job_id, "cancel_requested", serde_json::json!({}))?;
+                }
+                _ => {}
+            }
+            Ok(state)
+        })
+    }
+
+    /// Puts a failed or canceled job back in the queue: its failed and canceled frames run
+    /// again, the finished ones stay. Returns the state it was in (`None`: no such job).
+    pub fn retry(&self, job_id: &str) -> Result<Option<String>> {
+        self.write(|tx| {
+            let state: Option<String> =
+                tx.query_row("SELECT state FROM jobs WHERE id = ?1", [job_id], |r| r.get(0)).optional()?;
+            if matches!(state.as_deref(), Some("failed" | "canceled")) {
+                let n = tx.execute(
+                    "UPDATE frames SET state = 'queued', error = NULL WHERE job_id = ?1 AND state IN ('failed', 'canceled')",
+                    [job_id],
+                )?;
+                tx.execute(
+                    "UPDATE jobs SET exit_code = NULL, error = NULL, finished_at = NULL WHERE id = ?1",
+                    [job_id],
+                )?;
+                Self::set_state(tx, job_id, "queued", serde_json::json!({ "retry": true, "frames": n }))?;
+            }
+            Ok(state)
+        })
+    }
+
+    pub fn set_priority(&self, job_id: &str, priority: i64) -> Result<bool> {
+        self.write(|tx| {
+            let n = tx.execute("UPDATE jobs SET priority = ?2 WHERE id = ?1", params![job_id, priority])?;
+            if n > 0 {
+                Self::event(tx, job_id, "priority", serde_json::json!({ "priority": priority }))?;
+            }
+            Ok(n > 0)
+        })
+    }
+
+    pub fn cancel_requested(&self, job_id: &str) -> Result<bool> {
+        self.read(|c| {
+            Ok(c.query_row("SELECT cancel_requested FROM jobs WHERE id = ?1", [job_id], |r| r.get::<_, i64>(0))?
+                != 0)
+        })
+    }
+
+    /// At start: the jobs a crash (or a stop) left running go back to the queue; their
+    /// finished frames stay finished (the pipeline verifies and skips them).
+    pub fn recover(&self) -> Result<usize> {
+        self.write(|tx| {
+            let ids: Vec<String> = tx
+                .prepare("SELECT id FROM jobs WHERE state = 'running'")?
+                .query_map([], |r| r.get(0))?
+                .collect::<rusqlite::Result<_>>()?;
+            for id in &ids {
+                tx.execute("UPDATE frames SET state = 'queued' WHERE job_id = ?1 AND state = 'running'", [id])?;
+                Self::set_state(tx, id, "queued", serde_json::json!({ "reason": "requeued after a restart" }))?;
+            }
+            Ok(ids.len())
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn store() -> (tempfile::TempDir, Store) {
+        let dir = tempfile::tempdir().unwrap();
+        let s = Store::open(dir.path()).unwrap();
+        (dir, s)
+    }
+
+    fn add(s: &Store, id: &str, priority: i64) {
+        let files = BTreeMap::new();
+        s.insert_job(&NewJob { id, name: "j", priority, spec: "{}", files: &files, idempotency_key: None, frames: &[1, 2] })
+            .unwrap();
+    }
+
+    #[test]
+    fn jobs_are_claimed_by_priority_then_submission_order() {
+        let (_d, s) = store();
+        add(&s, "a", 50);
+        add(&s, "b", 80);
+        add(&s, "c", 50);
+        let order: Vec<String> = std::iter::from_fn(|| s.claim_next().unwrap().map(|j| j.id)).collect();
+        assert_eq!(order, ["b", "a", "c"]);
+    }
+
+    #[test]
+    fn a_restart_requeues_running_jobs_and_keeps_done_frames() {
+        let dir = tempfile::tempdir().unwrap();
+        {
+            let s = Store::open(dir.path()).unwrap();
+            add(&s, "a", 50);
+            s.claim_next().unwrap().unwrap();
+            let v = serde_json::json!([]);
+            s.frame_done("a", 1, true, &v, &v, false, "00", None, (1, 2)).unwrap();
+            s.frame_running("a", 2).unwrap();
+        }
+        let s = Store::open(dir.path()).unwrap();
+        assert_eq!(s.recover().unwrap(), 1);
+        let j = s.job("a").unwrap().unwrap();
+        assert_eq!(j.state, "queued");
+        let states: Vec<String> = s.frames("a").unwrap().into_iter().map(|f| f.state).collect();
+        assert_eq!(states, ["done", "queued"]);
+        let kinds: Vec<String> = s.events_after(Some("a"), 0, 100).unwrap().into_iter().map(|e| e.kind).collect();
+        assert_eq!(kinds, ["state", "state", "frame_done", "state"]);
+    }
+
+    #[test]
+    fn cancel_and_retry_follow_the_state_machine() {
+        let (_d, s) = store();
+        add(&s, "a", 50);
+        assert_eq!(s.request_cancel("a").unwrap().as_deref(), Some("queued"));
+        assert_eq!(s.job("a").unwrap().unwrap().state, "canceled");
+        assert_eq!(s.frame_counts("a").unwrap().canceled, 2);
+        assert_eq!(s.retry("a").unwrap().as_deref(), Some("canceled"));
+        assert_eq!(s.job("a").unwrap().unwrap().state, "queued");
+        assert_eq!(s.frame_counts("a").unwrap().queued, 2);
+        assert_eq!(s.request_cancel("nope").unwrap(), None);
+    }
+}

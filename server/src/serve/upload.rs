@@ -1,0 +1,172 @@
+//! `POST /v1/jobs`: a multipart form with a part `job` (the job document) and one part per
+//! file, named by the relative path the job uses. The whole submission is checked before
+//! anything is accepted, and every problem is listed: the job's values (as the CLI words
+//! them), files it names that were not sent, paths (and .gltf URIs) that leave the upload,
+//! and the per-job work limit. Then the rig and clip are loaded as `kinetrace render` would.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use axum::extract::multipart::{Field, Multipart, MultipartError};
+use axum::http::StatusCode;
+
+use super::App;
+use super::api::ApiError;
+use super::blobs::Staged;
+use super::references::{escape_reason, gltf_references, job_references, normalize};
+use super::worker::{JOB_FILE, job_dir, materialize, strip_dir};
+
+/// Largest job document (the JSON itself; files have the body limit).
+const MAX_JOB_DOCUMENT: usize = 4 << 20;
+
+/// A submission that passed every check, not yet stored.
+pub struct Checked {
+    pub spec_text: String,
+    pub name: String,
+    pub frames: Vec<i64>,
+    pub files: Vec<(String, Staged)>,
+}
+
+fn multipart_error(e: MultipartError) -> ApiError {
+    let status = e.status();
+    if status == StatusCode::PAYLOAD_TOO_LARGE {
+        ApiError::new(status, format!("the upload is larger than this server's limit ({e}); see --max-upload-mb"))
+    } else {
+        ApiError::new(StatusCode::BAD_REQUEST, format!("malformed multipart form: {}", e.body_text()))
+    }
+}
+
+async fn read_text(mut field: Field<'_>) -> Result<String, ApiError> {
+    let mut buf = Vec::new();
+    while let Some(chunk) = field.chunk().await.map_err(multipart_error)? {
+        buf.extend_from_slice(&chunk);
+        if buf.len() > MAX_JOB_DOCUMENT {
+            return Err(ApiError::new(StatusCode::PAYLOAD_TOO_LARGE, "the part 'job' is larger than 4 MiB"));
+        }
+    }
+    String::from_utf8(buf).map_err(|_| ApiError::invalid(vec!["job: the job document is not UTF-8 text".into()]))
+}
+
+/// Reads the form: the job document and every file, each hashed into a staging file.
+pub async fn read_form(app: &Arc<App>, mut form: Multipart) -> Result<(Option<String>, Vec<(String, Staged)>), ApiError> {
+    let mut job = None;
+    let mut files: Vec<(String, Staged)> = Vec::new();
+    let mut problems = Vec::new();
+    while let Some(mut field) = form.next_field().await.map_err(multipart_error)? {
+        let name = field.name().unwrap_or("").to_string();
+        if name == "job" {
+            if job.is_some() {
+                problems.push("the form has two parts named 'job'".to_string());
+            }
+            job = Some(read_text(field).await?);
+            continue;
+        }
+        let mut w = app.blobs.writer().map_err(ApiError::internal)?;
+        while let Some(chunk) = field.chunk().await.map_err(multipart_error)? {
+            w.write(&chunk).map_err(ApiError::internal)?;
+        }
+        let staged = app.blobs.stage(w).map_err(ApiError::internal)?;
+        if let Some(why) = escape_reason(&name) {
+            problems.push(format!("form part '{name}': the name {why}; name each file by the relative path the job uses"));
+            continue;
+        }
+        let key = normalize(&name);
+        if key == JOB_FILE {
+            problems.push(format!("form part '{name}': this name is reserved"));
+        } else if files.iter().any(|(k, _)| *k == key) {
+            problems.push(format!("form part '{name}': sent twice"));
+        } else {
+            files.push((key, staged));
+        }
+    }
+    if !problems.is_empty() {
+        return Err(ApiError::invalid(problems));
+    }
+    Ok((job, files))
+}
+
+/// Checks a submission as a whole and lists every problem.
+pub fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>) -> Result<Checked, ApiError> {
+    let Some(spec_text) = job else {
+        return Err(ApiError::invalid(vec![
+            "the form has no part named 'job' (the job document, e.g. `-F job=@walk.job.json`)".into(),
+        ]));
+    };
+    let mut problems = Vec::new();
+    let parsed = jobs::spec::parse_spec_all(&spec_text, "job");
+    let uploaded: BTreeMap<&str, &Staged> = files.iter().map(|(k, s)| (k.as_str(), s)).collect();
+    let mut wanted = Vec::new();
+    match &parsed {
+        Err(errors) => problems.extend(errors.iter().cloned()),
+        Ok((spec, frames)) => {
+            wanted.extend(job_references(spec).into_iter().map(|r| (format!("job: {}", r.field), r.path)));
+            let r = &spec.render;
+            let steps = r.motion_blur.as_ref().map_or(1, |m| m.steps.max(1)) as u64;
+            let samples = (r.width as u64) * (r.height as u64) * (r.spp as u64) * (frames.len() as u64) * steps;
+            if samples > app.config.limits.max_job_samples {
+                problems.push(format!(
+                    "job: render.width x render.height x render.spp x frames{} is {samples} samples, over this server's \
+                     limit of {} per job (--max-job-samples); lower the resolution, the samples or the frame count",
+                    if steps > 1 { " x motion_blur.steps" } else { "" },
+                    app.config.limits.max_job_samples
+                ));
+            }
+        }
+    }
+    for (path, staged) in &files {
+        if path.to_ascii_lowercase().ends_with(".gltf") {
+            match std::fs::read(&staged.path) {
+                Ok(text) => match gltf_references(path, &text) {
+                    Ok(refs) => wanted.extend(refs.into_iter().map(|r| (r.field, r.path))),
+                    Err(errors) => problems.extend(errors),
+                },
+                Err(e) => return Err(ApiError::internal(e)),
+            }
+        }
+    }
+    for (field, path) in &wanted {
+        if let Some(why) = escape_reason(path) {
+            problems.push(format!("{field}: '{path}' {why}; a job can only use files uploaded with it"));
+        } else if !uploaded.contains_key(normalize(path).as_str()) {
+            problems.push(format!("{field}: '{path}' was not uploaded (add a form part named '{path}')"));
+        }
+    }
+    match parsed {
+        Ok((spec, frames)) if problems.is_empty() => {
+            Ok(Checked { spec_text, name: spec.name, frames: frames.frames().to_vec(), files })
+        }
+        _ => Err(ApiError::invalid(problems)),
+    }
+}
+
+/// Stores a checked submission's files, lays out its folder and loads it as the CLI would
+/// (rig, clip, environment). Returns the uploads' hashes. Blocking.
+pub fn store_and_load(app: &App, id: &str, checked: Checked) -> Result<(String, BTreeMap<String, String>, Vec<i64>), ApiError> {
+    let mut files = BTreeMap::new();
+    for (path, staged) in checked.files {
+        files.insert(path, app.blobs.commit(staged).map_err(ApiError::internal)?);
+    }
+    let row = super::store::JobRow {
+        id: id.to_string(),
+        seq: 0,
+        name: checked.name.clone(),
+        state: "queued".into(),
+        priority: 50,
+        created_at: 0.0,
+        started_at: None,
+        finished_at: None,
+        exit_code: None,
+        error: None,
+        spec: checked.spec_text,
+        files: files.clone(),
+        idempotency_key: None,
+        cancel_requested: false,
+        attempts: 0,
+    };
+    let spec_path = materialize(&app.blobs, &app.config.data, &row).map_err(ApiError::internal)?;
+    if let Err(e) = jobs::load_job(&spec_path) {
+        let _ = std::fs::remove_dir_all(job_dir(&app.config.data, id));
+        return Err(ApiError::invalid(vec![strip_dir(&e.to_string(), &spec_path)]));
+    }
+    Ok((row.spec, files, checked.frames))
+}

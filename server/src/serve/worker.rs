@@ -1,0 +1,299 @@
+//! The worker pool: dedicated OS threads (not the async runtime's) that take jobs from the
+//! store by priority and submission order and run them through `jobs::run_job`, the very
+//! function `kinetrace render` calls, so a served frame is the CLI's frame bit for bit.
+//!
+//! Render threads run at a higher nice value than the HTTP side, so status requests are
+//! answered promptly while every core renders. A job can be canceled (its token is checked
+//! between tiles) and given back at shutdown; the frames it finished stay finished, and the
+//! next run skips them (the pipeline verifies their records).
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::Duration;
+
+use jobs::report::FrameReport;
+use jobs::{JobError, Progress, RunOptions};
+use super::compat::CancelToken;
+
+use super::blobs::Blobs;
+use super::metrics::Metrics;
+use super::store::{JobRow, Store};
+
+/// The name of the job document inside a job's input folder (refused as an upload name).
+pub const JOB_FILE: &str = ".job.json";
+
+/// Where a job's files live: `DATA/jobs/<id>/input` (its uploads) and `.../out` (frames).
+pub fn job_dir(data: &Path, id: &str) -> PathBuf {
+    data.join("jobs").join(id)
+}
+
+/// Puts a job's uploads (and its document) in its input folder, linked from the blob store.
+pub fn materialize(blobs: &Blobs, data: &Path, job: &JobRow) -> std::io::Result<PathBuf> {
+    let input = job_dir(data, &job.id).join("input");
+    std::fs::create_dir_all(&input)?;
+    for (rel, sha) in &job.files {
+        let dest = input.join(rel);
+        if !dest.is_file() {
+            blobs.materialize(sha, &dest)?;
+        }
+    }
+    let spec = input.join(JOB_FILE);
+    if std::fs::read_to_string(&spec).ok().as_deref() != Some(job.spec.as_str()) {
+        std::fs::write(&spec, &job.spec)?;
+    }
+    Ok(spec)
+}
+
+pub struct Shared {
+    pub store: Arc<Store>,
+    pub blobs: Arc<Blobs>,
+    pub metrics: Arc<Metrics>,
+    pub data: PathBuf,
+    pub threads_per_job: usize,
+    pub render_nice: i32,
+    /// Set at shutdown: take no new job, give running ones back.
+    stopping: AtomicBool,
+    wake: (Mutex<u64>, Condvar),
+    running: Mutex<HashMap<String, CancelToken>>,
+}
+
+pub struct Pool {
+    shared: Arc<Shared>,
+    threads: Mutex<Vec<std::thread::JoinHandle<()>>>,
+}
+
+impl Pool {
+    pub fn start(
+        store: Arc<Store>,
+        blobs: Arc<Blobs>,
+        metrics: Arc<Metrics>,
+        data: PathBuf,
+        workers: usize,
+        threads_per_job: usize,
+        render_nice: i32,
+    ) -> Pool {
+        let shared = Arc::new(Shared {
+            store,
+            blobs,
+            metrics,
+            data,
+            threads_per_job,
+            render_nice,
+            stopping: AtomicBool::new(false),
+            wake: (Mutex::new(0), Condvar::new()),
+            running: Mutex::new(HashMap::new()),
+        });
+        let threads = (0..workers)
+            .map(|i| {
+                let s = shared.clone();
+                std::thread::Builder::new()
+                    .name(format!("kinetrace-worker-{i}"))
+                    .spawn(move || worker_loop(&s))
+                    .expect("the OS starts a worker thread")
+            })
+            .collect();
+        Pool { shared, threads: Mutex::new(threads) }
+    }
+
+    /// A job was queued: wake an idle worker.
+    pub fn notify(&self) {
+        let (m, cv) = &self.shared.wake;
+        *m.lock().unwrap_or_else(|e| e.into_inner()) += 1;
+        cv.notify_all();
+    }
+
+    /// Fires the cancel token of a running job (its worker records the cancellation).
+    pub fn cancel(&self, job_id: &str) -> bool {
+        let running = self.shared.running.lock().unwrap_or_else(|e| e.into_inner());
+        running.get(job_id).map(CancelToken::cancel).is_some()
+    }
+
+    pub fn busy_workers(&self) -> usize {
+        self.shared.running.lock().map_or(0, |r| r.len())
+    }
+
+    /// Stops taking jobs, gives the running ones back (they stop at a tile boundary) and
+    /// waits for the workers to end. Blocking: call from a blocking context.
+    pub fn shutdown(&self) {
+        self.shared.stopping.store(true, Ordering::SeqCst);
+        for t in self.shared.running.lock().unwrap_or_else(|e| e.into_inner()).values() {
+            t.cancel();
+        }
+        self.notify();
+        let threads = std::mem::take(&mut *self.threads.lock().unwrap_or_else(|e| e.into_inner()));
+        for t in threads {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Lowers this thread's priority; threads it starts (the render pool) inherit it (Linux
+/// keeps a nice value per thread, and `setpriority(PRIO_PROCESS, 0, ..)` sets the caller's).
+fn lower_priority(nice: i32) {
+    if nice > 0 {
+        // SAFETY: setpriority only reads its integer arguments.
+        let rc = unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) };
+        if rc != 0 {
+            tracing::debug!("could not lower the render threads' priority: {}", std::io::Error::last_os_error());
+        }
+    }
+}
+
+fn worker_loop(s: &Arc<Shared>) {
+    lower_priority(s.render_nice);
+    loop {
+        if s.stopping.load(Ordering::SeqCst) {
+            return;
+        }
+        let seen = *s.wake.0.lock().unwrap_or_else(|e| e.into_inner());
+        match s.store.claim_next() {
+            Ok(Some(job)) => run_one(s, job),
+            Ok(None) => {
+                let (m, cv) = &s.wake;
+                let guard = m.lock().unwrap_or_else(|e| e.into_inner());
+                if *guard == seen && !s.stopping.load(Ordering::SeqCst) {
+                    let _ = cv.wait_timeout(guard, Duration::from_secs(2));
+                }
+            }
+            Err(e) => {
+                tracing::error!("cannot take a job from the queue: {e}");
+                std::thread::sleep(Duration::from_secs(1));
+            }
+        }
+    }
+}
+
+/// Records each frame in the store as the pipeline finishes it.
+struct StoreProgress<'a> {
+    s: &'a Shared,
+    job_id: &'a str,
+    out_dir: PathBuf,
+    /// The job's frames in order, to mark the next one running.
+    frames: Vec<i64>,
+    done: AtomicI64,
+    total: AtomicI64,
+    /// The frame being rendered (for a render failure's frame).
+    current: AtomicI64,
+}
+
+impl StoreProgress<'_> {
+    fn record(&self, f: &FrameReport, skipped: bool) {
+        let adopt = |name: &str| match self.s.blobs.adopt(&self.out_dir.join(name)) {
+            Ok(sha) => Some(sha),
+            Err(e) => {
+                tracing::error!("job {}: cannot store {name}: {e}", self.job_id);
+                None
+            }
+        };
+        let exr = adopt(&f.exr).unwrap_or_default();
+        let png = f.png.as_deref().and_then(adopt);
+        let done = self.done.fetch_add(1, Ordering::SeqCst) + 1;
+        let checks = serde_json::to_value(&f.checks).unwrap_or_default();
+        let timings = serde_json::to_value(f.timings_ms).unwrap_or_default();
+        let total = self.total.load(Ordering::SeqCst);
+        if let Err(e) = self.s.store.frame_done(
+            self.job_id,
+            f.frame,
+            f.passed,
+            &checks,
+            &timings,
+            skipped,
+            &exr,
+            png.as_deref(),
+            (done, total),
+        ) {
+            tracing::error!("job {}: cannot record frame {}: {e}", self.job_id, f.frame);
+        }
+        if skipped {
+            self.s.metrics.frames_skipped.inc();
+        } else {
+            self.s.metrics.frame_rendered(f);
+        }
+        if let Some(&next) = self.frames.iter().find(|&&n| n > f.frame) {
+            self.current.store(next, Ordering::SeqCst);
+            let _ = self.s.store.frame_running(self.job_id, next);
+        }
+    }
+}
+
+impl Progress for StoreProgress<'_> {
+    fn start(&self, total_frames: usize) {
+        self.total.store(total_frames as i64, Ordering::SeqCst);
+        if let Some(&first) = self.frames.first() {
+            self.current.store(first, Ordering::SeqCst);
+            let _ = self.s.store.frame_running(self.job_id, first);
+        }
+    }
+
+    fn frame_done(&self, f: &FrameReport) {
+        self.record(f, false);
+    }
+
+}
+
+/// How a run ended, for the store: (state, exit code, error, the frame that failed).
+type Outcome = (&'static str, Option<i64>, Option<String>, Option<i64>);
+
+fn run_one(s: &Arc<Shared>, job: JobRow) {
+    let token = CancelToken::new();
+    s.running.lock().unwrap_or_else(|e| e.into_inner()).insert(job.id.clone(), token.clone());
+    // A cancel that arrived between the claim and now.
+    if s.stopping.load(Ordering::SeqCst) || s.store.cancel_requested(&job.id).unwrap_or(false) {
+        token.cancel();
+    }
+    tracing::info!("job {} ({}): running", job.id, job.name);
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_job(s, &job, &token)))
+        .unwrap_or_else(|_| ("failed", Some(1), Some("internal error: the render panicked".into()), None));
+    s.running.lock().unwrap_or_else(|e| e.into_inner()).remove(&job.id);
+    let (state, code, error, failed_frame) = outcome;
+    tracing::info!("job {} ({}): {state}{}", job.id, job.name, error.as_deref().map_or(String::new(), |e| format!(": {e}")));
+    if let Err(e) = s.store.finish_job(&job.id, state, code, error.as_deref(), failed_frame) {
+        tracing::error!("job {}: cannot record its end: {e}", job.id);
+    }
+}
+
+fn run_job(s: &Arc<Shared>, job: &JobRow, token: &CancelToken) -> Outcome {
+    let spec_path = match materialize(&s.blobs, &s.data, job) {
+        Ok(p) => p,
+        Err(e) => return ("failed", Some(1), Some(format!("cannot lay out the job's files: {e}")), None),
+    };
+    let loaded = match jobs::load_job(&spec_path) {
+        Ok(l) => l,
+        Err(e) => return ("failed", Some(2), Some(strip_dir(&e.to_string(), &spec_path)), None),
+    };
+    let out_dir = job_dir(&s.data, &job.id).join("out");
+    let progress = StoreProgress {
+        s,
+        job_id: &job.id,
+        out_dir: out_dir.clone(),
+        frames: loaded.frames.frames().to_vec(),
+        done: AtomicI64::new(0),
+        total: AtomicI64::new(0),
+        current: AtomicI64::new(i64::MIN),
+    };
+    let opts = RunOptions {
+        out_dir: Some(out_dir),
+        threads: Some(s.threads_per_job),
+        ..Default::default()
+    };
+    match jobs::run_job(&loaded, &opts, &progress) {
+        Ok(report) if report.summary.passed => ("completed", Some(0), None, None),
+        Ok(report) => {
+            let n = report.summary.frames_failed.len();
+            ("completed", Some(3), Some(format!("{n} frame(s) failed their checks")), None)
+        }
+        Err(e) if e.is_input() => ("failed", Some(2), Some(strip_dir(&e.to_string(), &spec_path)), None),
+        Err(e) => {
+            let frame = progress.current.load(Ordering::SeqCst);
+            ("failed", Some(1), Some(strip_dir(&e.to_string(), &spec_path)), (frame != i64::MIN).then_some(frame))
+        }
+    }
+}
+
+/// Error messages name files as the job does (`leg.rig.json`), not by the server's folders.
+pub fn strip_dir(message: &str, spec_path: &Path) -> String {
+    let input = spec_path.parent().unwrap_or(Path::new(""));
+    message.replace(&spec_path.display().to_string(), "job").replace(&format!("{}/", input.display()), "")
+}

@@ -1,0 +1,177 @@
+#!/usr/bin/env python3
+"""Load benchmark of `kinetrace serve` (a script, not a test).
+
+Starts the real service on a loopback port with a temporary data folder, submits a job that
+renders on every core, and while it renders runs CLIENTS concurrent clients polling the
+job's status (GET /v1/jobs/{id}, keep-alive) and FOLLOWERS clients following its events
+(SSE), for SECONDS seconds. Prints requests per second, p50/p99/max latency, errors, the
+events received and the load average, as one JSON line at the end.
+
+    python3 tests/load/serve_load.py [--binary target/debug/kinetrace] [--clients 200]
+                                      [--followers 20] [--seconds 30]
+
+Standard library only (asyncio streams), one thread, so the client's own overhead stays small.
+"""
+
+import argparse
+import asyncio
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def multipart(parts):
+    boundary = "load-" + uuid.uuid4().hex
+    body = b""
+    for name, data in parts:
+        body += (f"--{boundary}\r\nContent-Disposition: form-data; name=\"{name}\"; filename=\"{name}\"\r\n\r\n").encode()
+        body += data + b"\r\n"
+    body += f"--{boundary}--\r\n".encode()
+    return f"multipart/form-data; boundary={boundary}", body
+
+
+async def request(reader, writer, host, method, path, body=b"", content_type=None):
+    head = f"{method} {path} HTTP/1.1\r\nHost: {host}\r\nConnection: keep-alive\r\n"
+    if content_type:
+        head += f"Content-Type: {content_type}\r\n"
+    head += f"Content-Length: {len(body)}\r\n\r\n"
+    writer.write(head.encode() + body)
+    await writer.drain()
+    status_line = await reader.readline()
+    if not status_line:
+        raise ConnectionError("connection closed")
+    status = int(status_line.split()[1])
+    length = 0
+    while True:
+        line = await reader.readline()
+        if line in (b"\r\n", b"\n", b""):
+            break
+        k, _, v = line.decode().partition(":")
+        if k.lower() == "content-length":
+            length = int(v.strip())
+    data = await reader.readexactly(length) if length else b""
+    return status, data
+
+
+async def poller(host, port, path, stop_at, latencies, errors):
+    reader, writer = await asyncio.open_connection(host, port)
+    while time.monotonic() < stop_at:
+        t0 = time.perf_counter()
+        try:
+            status, _ = await request(reader, writer, f"{host}:{port}", "GET", path)
+            if status != 200:
+                errors.append(f"status {status}")
+        except Exception as e:  # a refused or dropped connection is an error
+            errors.append(repr(e))
+            reader, writer = await asyncio.open_connection(host, port)
+            continue
+        latencies.append(time.perf_counter() - t0)
+    writer.close()
+
+
+async def follower(host, port, path, stop_at, counts, errors):
+    reader, writer = await asyncio.open_connection(host, port)
+    writer.write(f"GET {path} HTTP/1.1\r\nHost: {host}:{port}\r\nAccept: text/event-stream\r\n\r\n".encode())
+    await writer.drain()
+    status = int((await reader.readline()).split()[1])
+    if status != 200:
+        errors.append(f"events status {status}")
+        return
+    n = 0
+    while time.monotonic() < stop_at:
+        try:
+            line = await asyncio.wait_for(reader.readline(), timeout=max(0.1, stop_at - time.monotonic()))
+        except asyncio.TimeoutError:
+            break
+        if not line:
+            errors.append("event stream closed early")
+            break
+        if line.startswith(b"event:"):
+            n += 1
+    counts.append(n)
+    writer.close()
+
+
+async def main_async(args, host, port, job_id):
+    stop_at = time.monotonic() + args.seconds
+    latencies, errors, counts = [], [], []
+    tasks = [poller(host, port, f"/v1/jobs/{job_id}", stop_at, latencies, errors) for _ in range(args.clients)]
+    tasks += [follower(host, port, f"/v1/jobs/{job_id}/events", stop_at, counts, errors) for _ in range(args.followers)]
+    t0 = time.monotonic()
+    await asyncio.gather(*tasks)
+    return latencies, errors, counts, time.monotonic() - t0
+
+
+def http_json(host, port, method, path, body=b"", content_type=None):
+    async def go():
+        r, w = await asyncio.open_connection(host, port)
+        s, d = await request(r, w, f"{host}:{port}", method, path, body, content_type)
+        w.close()
+        return s, json.loads(d) if d else None
+    return asyncio.run(go())
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--binary", default=os.path.join(ROOT, "target/debug/kinetrace"))
+    ap.add_argument("--clients", type=int, default=200)
+    ap.add_argument("--followers", type=int, default=20)
+    ap.add_argument("--seconds", type=float, default=30)
+    args = ap.parse_args()
+
+    data = tempfile.mkdtemp(prefix="kinetrace-load-")
+    server = subprocess.Popen([args.binary, "serve", "--addr", "127.0.0.1:0", "--data", data],
+                              stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=dict(os.environ, KINETRACE_LOG="warn"))
+    line = server.stdout.readline().decode().strip()
+    url = line.rsplit(" ", 1)[-1]
+    host, port = url.removeprefix("http://").split(":")
+    port = int(port)
+    try:
+        example = os.path.join(ROOT, "examples/leg_walk")
+        job = json.load(open(os.path.join(example, "leg_walk.job.json")))
+        job["frames"] = "1-2000"  # far more than the run lasts: every core renders throughout
+        job["render"].update(width=320, height=240, spp=16)
+        parts = [("job", json.dumps(job).encode())]
+        for f in ["leg.rig.json", "walk.clip.json"]:
+            parts.append((f, open(os.path.join(example, f), "rb").read()))
+        ct, body = multipart(parts)
+        s, created = http_json(host, port, "POST", "/v1/jobs", body, ct)
+        assert s == 201, (s, created)
+        job_id = created["id"]
+        while http_json(host, port, "GET", f"/v1/jobs/{job_id}")[1]["state"] != "running":
+            time.sleep(0.1)
+        load_before = os.getloadavg()
+        latencies, errors, counts, elapsed = asyncio.run(main_async(args, host, port, job_id))
+        load_after = os.getloadavg()
+        _, j = http_json(host, port, "GET", f"/v1/jobs/{job_id}")
+        latencies.sort()
+        q = lambda p: latencies[min(len(latencies) - 1, int(p * len(latencies)))] * 1000 if latencies else None
+        result = {
+            "clients": args.clients, "followers": args.followers, "seconds": round(elapsed, 1),
+            "requests": len(latencies), "requests_per_s": round(len(latencies) / elapsed, 1),
+            "p50_ms": round(q(0.50), 2), "p99_ms": round(q(0.99), 2), "max_ms": round(latencies[-1] * 1000, 2),
+            "errors": len(errors), "error_kinds": sorted(set(errors))[:5],
+            "events_per_follower": [min(counts), max(counts)] if counts else None,
+            "frames_rendered_meanwhile": j["frames"]["done"], "job_state": j["state"],
+            "cpus": os.cpu_count(), "loadavg_before": load_before, "loadavg_after": load_after,
+        }
+        http_json(host, port, "POST", f"/v1/jobs/{job_id}/cancel", b"{}", "application/json")
+        print(json.dumps(result))
+    finally:
+        server.send_signal(signal.SIGTERM)
+        try:
+            server.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            server.kill()
+        subprocess.run(["rm", "-rf", data])
+
+
+if __name__ == "__main__":
+    sys.exit(main())
