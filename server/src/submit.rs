@@ -327,7 +327,7 @@ fn download_all(client: &Client, job: &serde_json::Value, dir: &Path) -> Result<
         }
         n += 1;
     }
-    let report = "report.json".to_string();
+    let report = jobs::report::report_file_name(name, None);
     if n > 0 {
         client.download(&format!("/v1/jobs/{id}/report"), &dir.join(&report))?;
     }

@@ -391,7 +391,7 @@ pub async fn frame(
     security(("bearer" = [])))]
 pub async fn report(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
     let job = job_or_404(&app, &id)?;
-    let path = job_dir(&app.config.data, &id).join("out").join("report.json");
+    let path = job_dir(&app.config.data, &id).join("out").join(jobs::report::report_file_name(&job.name, None));
     if !path.is_file() {
         return Err(ApiError::new(StatusCode::NOT_FOUND, format!("job '{id}' has no report yet (it is {})", job.state)));
     }

@@ -12,7 +12,6 @@
 pub mod api;
 pub mod auth;
 pub mod blobs;
-pub mod compat;
 pub mod config;
 pub mod events;
 pub mod metrics;

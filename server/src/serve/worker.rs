@@ -14,8 +14,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
 use jobs::report::FrameReport;
-use jobs::{JobError, Progress, RunOptions};
-use super::compat::CancelToken;
+use jobs::{CancelToken, JobError, Progress, RunOptions};
 
 use super::blobs::Blobs;
 use super::metrics::Metrics;
@@ -231,6 +230,9 @@ impl Progress for StoreProgress<'_> {
         self.record(f, false);
     }
 
+    fn frame_skipped(&self, f: &FrameReport) {
+        self.record(f, true);
+    }
 }
 
 /// How a run ended, for the store: (state, exit code, error, the frame that failed).
@@ -276,6 +278,7 @@ fn run_job(s: &Arc<Shared>, job: &JobRow, token: &CancelToken) -> Outcome {
     let opts = RunOptions {
         out_dir: Some(out_dir),
         threads: Some(s.threads_per_job),
+        cancel: Some(token.clone()),
         ..Default::default()
     };
     match jobs::run_job(&loaded, &opts, &progress) {
@@ -284,6 +287,8 @@ fn run_job(s: &Arc<Shared>, job: &JobRow, token: &CancelToken) -> Outcome {
             let n = report.summary.frames_failed.len();
             ("completed", Some(3), Some(format!("{n} frame(s) failed their checks")), None)
         }
+        Err(JobError::Cancelled { .. }) if s.stopping.load(Ordering::SeqCst) => ("queued", None, None, None),
+        Err(JobError::Cancelled { .. }) => ("canceled", Some(1), Some("canceled by request".into()), None),
         Err(e) if e.is_input() => ("failed", Some(2), Some(strip_dir(&e.to_string(), &spec_path)), None),
         Err(e) => {
             let frame = progress.current.load(Ordering::SeqCst);
