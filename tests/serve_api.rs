@@ -10,8 +10,6 @@ use std::time::Duration;
 use common::*;
 use server_harness::*;
 
-const WAIT: Duration = Duration::from_secs(180);
-
 fn exr_files(dir: &std::path::Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
         .unwrap()
@@ -40,7 +38,8 @@ fn a_multipart_job_runs_its_events_resume_and_its_frames_equal_the_cli_render() 
     // The stream ends once the job has finished; every state change and frame is in it.
     let events = server.events(&id, None);
     let kinds: Vec<&str> = events.iter().map(|(_, k, _)| k.as_str()).collect();
-    let states: Vec<&str> = events.iter().filter(|(_, k, _)| k == "state").map(|(_, _, d)| d["state"].as_str().unwrap()).collect();
+    let states: Vec<&str> =
+        events.iter().filter(|(_, k, _)| k == "state").map(|(_, _, d)| d["state"].as_str().unwrap()).collect();
     assert_eq!(states, ["queued", "running", "completed"], "{kinds:?}");
     let frames: Vec<i64> =
         events.iter().filter(|(_, k, _)| k == "frame_done").map(|(_, _, d)| d["frame"].as_i64().unwrap()).collect();
@@ -96,7 +95,12 @@ fn a_multipart_job_runs_its_events_resume_and_its_frames_equal_the_cli_render() 
     let (s, metrics) = server.get("/metrics");
     assert_eq!(s, 200);
     let metrics = String::from_utf8(metrics).unwrap();
-    for m in ["kinetrace_queue_depth", "kinetrace_frames_rendered_total 4", "kinetrace_frame_seconds_bucket", "kinetrace_stage_seconds_bucket{"] {
+    for m in [
+        "kinetrace_queue_depth",
+        "kinetrace_frames_rendered_total 4",
+        "kinetrace_frame_seconds_bucket",
+        "kinetrace_stage_seconds_bucket{",
+    ] {
         assert!(metrics.contains(m), "{m} missing from /metrics:\n{metrics}");
     }
     assert_eq!(server.get_json("/healthz")["status"], "ok");
@@ -113,7 +117,14 @@ fn kinetrace_submit_waits_downloads_and_an_idempotent_resubmission_returns_the_s
     std::fs::write(&token_file, format!("{TOKEN}\n")).unwrap();
     let download = tmp.path().join("download");
     let submit = |extra: &[&str]| {
-        let mut args = vec!["submit", job.to_str().unwrap(), "--server", &server.url, "--token-file", token_file.to_str().unwrap()];
+        let mut args = vec![
+            "submit",
+            job.to_str().unwrap(),
+            "--server",
+            &server.url,
+            "--token-file",
+            token_file.to_str().unwrap(),
+        ];
         args.extend_from_slice(extra);
         run(&args)
     };
@@ -127,7 +138,10 @@ fn kinetrace_submit_waits_downloads_and_an_idempotent_resubmission_returns_the_s
     for n in [2, 3] {
         for ext in ["exr", "png"] {
             let name = format!("tiny.{n:04}.{ext}");
-            assert!(std::fs::read(download.join(&name)).unwrap() == std::fs::read(reference.join(&name)).unwrap(), "{name} differs");
+            assert!(
+                std::fs::read(download.join(&name)).unwrap() == std::fs::read(reference.join(&name)).unwrap(),
+                "{name} differs"
+            );
         }
     }
     assert!(download.join("tiny.report.json").is_file());
@@ -147,7 +161,8 @@ fn kinetrace_submit_waits_downloads_and_an_idempotent_resubmission_returns_the_s
 
     // A bad job: `submit` says why (the CLI's words) and exits 2, like `render`.
     let bad = tiny_job(&tmp.path().join("bad"), "1", 40, 30, 0);
-    let o = run(&["submit", bad.to_str().unwrap(), "--server", &server.url, "--token-file", token_file.to_str().unwrap()]);
+    let o =
+        run(&["submit", bad.to_str().unwrap(), "--server", &server.url, "--token-file", token_file.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("render.spp: must be between 1 and 65536, got 0"), "{}", stderr(&o));
 }
@@ -248,7 +263,10 @@ fn malformed_oversized_invalid_and_path_escaping_submissions_are_refused_with_ev
     // A file the job names that was not sent is named.
     let (s, v) = server.submit(&parts[..2], &[]);
     assert_eq!(s, 422, "{v}");
-    assert_eq!(errors(&v), ["job: clip.path: 'walk.clip.json' was not uploaded (add a form part named 'walk.clip.json')"]);
+    assert_eq!(
+        errors(&v),
+        ["job: clip.path: 'walk.clip.json' was not uploaded (add a form part named 'walk.clip.json')"]
+    );
 
     // Paths that leave the upload: in the job, as a part name, and inside a .gltf.
     let mut escaping: serde_json::Value = serde_json::from_slice(&parts[0].1).unwrap();
@@ -272,7 +290,10 @@ fn malformed_oversized_invalid_and_path_escaping_submissions_are_refused_with_ev
     let (s, v) = server.submit(&[("job", serde_json::to_vec(&gltf_job).unwrap()), ("hero.gltf", gltf.to_vec())], &[]);
     assert_eq!(s, 422, "{v}");
     let e = errors(&v);
-    assert!(e.iter().any(|m| m.starts_with("hero.gltf: buffers[0].uri: '../../etc/passwd' leaves the upload")), "{e:?}");
+    assert!(
+        e.iter().any(|m| m.starts_with("hero.gltf: buffers[0].uri: '../../etc/passwd' leaves the upload")),
+        "{e:?}"
+    );
     assert!(e.iter().any(|m| m.starts_with("hero.gltf: images[0].uri: 'file:///etc/shadow' is a URL")), "{e:?}");
 
     // A rig that parses as JSON but not as a rig: the load error, without server paths.

@@ -121,7 +121,8 @@ fn cancel_stops_a_job_within_two_seconds_and_retry_runs_only_the_unfinished_fram
     assert!(done >= 1 && done < 60, "{j}");
     assert_eq!(j["frames"]["canceled"].as_i64().unwrap(), 60 - done);
     // What was finished stays downloadable; a second cancel is refused.
-    let first_done = j["frame_list"].as_array().unwrap().iter().find(|f| f["state"] == "done").unwrap()["frame"].as_i64().unwrap();
+    let first_done =
+        j["frame_list"].as_array().unwrap().iter().find(|f| f["state"] == "done").unwrap()["frame"].as_i64().unwrap();
     assert_eq!(server.get(&format!("/v1/jobs/{id}/frames/{first_done}")).0, 200);
     assert_eq!(server.post(&format!("/v1/jobs/{id}/cancel")).0, 409);
     assert_eq!(server.post("/v1/jobs/nope/cancel").0, 404);

@@ -39,7 +39,9 @@ fn webdriver(method: &str, url: &str, body: Option<Value>) -> Value {
     };
     let resp = match resp {
         Ok(r) => r,
-        Err(ureq::Error::Status(s, r)) => panic!("WebDriver {method} {url}: {s} {}", r.into_string().unwrap_or_default()),
+        Err(ureq::Error::Status(s, r)) => {
+            panic!("WebDriver {method} {url}: {s} {}", r.into_string().unwrap_or_default())
+        }
         Err(e) => panic!("WebDriver {method} {url}: {e}"),
     };
     resp.into_json().unwrap()
@@ -106,7 +108,11 @@ fn the_web_page_follows_a_job_to_completed_and_shows_its_previews() {
     );
     let sid = session["value"]["sessionId"].as_str().expect("a WebDriver session").to_string();
     let s = format!("{}/session/{sid}", driver.url);
-    webdriver("POST", &format!("{s}/url"), Some(json!({ "url": format!("{}/?access_token={TOKEN}#job={id}", server.url) })));
+    webdriver(
+        "POST",
+        &format!("{s}/url"),
+        Some(json!({ "url": format!("{}/?access_token={TOKEN}#job={id}", server.url) })),
+    );
     assert_eq!(webdriver("GET", &format!("{s}/title"), None)["value"], "kinetrace jobs");
 
     // What the page shows, read from its DOM.
@@ -122,7 +128,8 @@ fn the_web_page_follows_a_job_to_completed_and_shows_its_previews() {
     );
     let mut seen = Vec::new();
     let shown = loop {
-        let v = webdriver("POST", &format!("{s}/execute/sync"), Some(json!({ "script": probe, "args": [] })))["value"].clone();
+        let v = webdriver("POST", &format!("{s}/execute/sync"), Some(json!({ "script": probe, "args": [] })))["value"]
+            .clone();
         if let Some(st) = v["state"].as_str()
             && seen.last().map(String::as_str) != Some(st)
         {

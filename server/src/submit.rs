@@ -243,7 +243,11 @@ fn follow(client: &Client, id: &str) -> Result<serde_json::Value> {
 
 /// Reads one SSE connection. Returns true when the stream ended because the job finished
 /// (the server closes it then), false when the connection broke.
-fn read_events(resp: ureq::Response, last_id: &mut Option<String>, bar: Option<&indicatif::ProgressBar>) -> Result<bool> {
+fn read_events(
+    resp: ureq::Response,
+    last_id: &mut Option<String>,
+    bar: Option<&indicatif::ProgressBar>,
+) -> Result<bool> {
     let reader = BufReader::new(resp.into_reader());
     let (mut kind, mut data) = (String::new(), String::new());
     let mut finished = false;
@@ -275,7 +279,8 @@ fn read_events(resp: ureq::Response, last_id: &mut Option<String>, bar: Option<&
 fn show(kind: &str, v: &serde_json::Value, bar: Option<&indicatif::ProgressBar>) {
     match kind {
         "frame_done" | "frame_skipped" => {
-            let (frame, done, total) = (v["frame"].as_i64().unwrap_or(0), v["done"].as_i64().unwrap_or(0), v["total"].as_i64().unwrap_or(0));
+            let (frame, done, total) =
+                (v["frame"].as_i64().unwrap_or(0), v["done"].as_i64().unwrap_or(0), v["total"].as_i64().unwrap_or(0));
             let what = if kind == "frame_skipped" { "already done" } else { "done" };
             match bar {
                 Some(b) => {

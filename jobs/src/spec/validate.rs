@@ -119,11 +119,11 @@ impl JobSpec {
                 if from == to {
                     p.fail("render.camera.to", "must differ from render.camera.from");
                 } else {
-                let d = [to[0] - from[0], to[1] - from[1], to[2] - from[2]];
-                let c = [d[1] * up[2] - d[2] * up[1], d[2] * up[0] - d[0] * up[2], d[0] * up[1] - d[1] * up[0]];
-                if c.iter().map(|x| x * x).sum::<f32>() < 1e-12 * d.iter().map(|x| x * x).sum::<f32>() {
-                    p.fail("render.camera.up", "must not be parallel to the viewing direction");
-                }
+                    let d = [to[0] - from[0], to[1] - from[1], to[2] - from[2]];
+                    let c = [d[1] * up[2] - d[2] * up[1], d[2] * up[0] - d[0] * up[2], d[0] * up[1] - d[1] * up[0]];
+                    if c.iter().map(|x| x * x).sum::<f32>() < 1e-12 * d.iter().map(|x| x * x).sum::<f32>() {
+                        p.fail("render.camera.up", "must not be parallel to the viewing direction");
+                    }
                 }
                 p.check(in_range(*fov_y_deg, 1.0, 170.0, "render.camera.fov_y_deg"));
             }
@@ -141,10 +141,7 @@ impl JobSpec {
         if let Some(dof) = r.camera.depth_of_field() {
             let a = dof.aperture_radius;
             if !(a.is_finite() && a >= 0.0) {
-                p.fail(
-                    "render.camera.depth_of_field.aperture_radius",
-                    format!("must be finite and >= 0, got {a}"),
-                );
+                p.fail("render.camera.depth_of_field.aperture_radius", format!("must be finite and >= 0, got {a}"));
             }
             if let Some(f) = dof.focus_distance
                 && !(f.is_finite() && f > 0.0)
@@ -234,10 +231,7 @@ impl JobSpec {
         }
         let c = &self.checks;
         if !(c.joint_limit_tolerance_deg.is_finite() && c.joint_limit_tolerance_deg >= 0.0) {
-            p.fail(
-                "checks.joint_limit_tolerance_deg",
-                format!("must be >= 0, got {}", c.joint_limit_tolerance_deg),
-            );
+            p.fail("checks.joint_limit_tolerance_deg", format!("must be >= 0, got {}", c.joint_limit_tolerance_deg));
         }
         if let Some(v) = c.max_volume_change
             && !(v.is_finite() && v >= 0.0)

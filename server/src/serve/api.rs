@@ -290,7 +290,10 @@ pub async fn cancel(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiR
             app.pool.cancel(&id);
             Ok((StatusCode::ACCEPTED, Json(view(&app, job_or_404(&app, &id)?, false)?)).into_response())
         }
-        Some(state) => Err(ApiError::new(StatusCode::CONFLICT, format!("the job is {state}; only queued or running jobs can be canceled"))),
+        Some(state) => Err(ApiError::new(
+            StatusCode::CONFLICT,
+            format!("the job is {state}; only queued or running jobs can be canceled"),
+        )),
     }
 }
 
@@ -308,7 +311,10 @@ pub async fn retry(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiRe
             app.pool.notify();
             Ok((StatusCode::ACCEPTED, Json(view(&app, job_or_404(&app, &id)?, false)?)).into_response())
         }
-        Some(state) => Err(ApiError::new(StatusCode::CONFLICT, format!("the job is {state}; only failed or canceled jobs can be retried"))),
+        Some(state) => Err(ApiError::new(
+            StatusCode::CONFLICT,
+            format!("the job is {state}; only failed or canceled jobs can be retried"),
+        )),
     }
 }
 
@@ -393,7 +399,10 @@ pub async fn report(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiR
     let job = job_or_404(&app, &id)?;
     let path = job_dir(&app.config.data, &id).join("out").join(jobs::report::report_file_name(&job.name, None));
     if !path.is_file() {
-        return Err(ApiError::new(StatusCode::NOT_FOUND, format!("job '{id}' has no report yet (it is {})", job.state)));
+        return Err(ApiError::new(
+            StatusCode::NOT_FOUND,
+            format!("job '{id}' has no report yet (it is {})", job.state),
+        ));
     }
     send_file(path, "application/json", "report.json").await
 }

@@ -32,7 +32,8 @@ pub async fn require_token(State(token): State<Arc<Option<String>>>, req: Reques
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.strip_prefix("Bearer "))
         .map(str::trim);
-    let from_query = (req.method() == axum::http::Method::GET).then(|| req.uri().query().and_then(query_token)).flatten();
+    let from_query =
+        (req.method() == axum::http::Method::GET).then(|| req.uri().query().and_then(query_token)).flatten();
     let given = from_header.or(from_query);
     match given {
         Some(g) if same(g.as_bytes(), token.as_bytes()) => next.run(req).await,

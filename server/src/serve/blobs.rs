@@ -54,11 +54,19 @@ impl BlobWriter {
     }
 }
 
+impl Drop for BlobWriter {
+    fn drop(&mut self) {
+        // Dropped before it was staged: the upload broke off; keep nothing of it.
+        if !self.path.as_os_str().is_empty() {
+            let _ = std::fs::remove_file(&self.path);
+        }
+    }
+}
+
 /// A staged file: hashed and on disk, not yet in the store.
 pub struct Staged {
     pub path: PathBuf,
     pub sha256: String,
-    pub bytes: u64,
 }
 
 impl Drop for Staged {
@@ -93,9 +101,10 @@ impl Blobs {
     }
 
     /// Flushes a written file to disk and hands it back hashed, still outside the store.
-    pub fn stage(&self, w: BlobWriter) -> std::io::Result<Staged> {
+    pub fn stage(&self, mut w: BlobWriter) -> std::io::Result<Staged> {
         w.file.sync_all()?;
-        Ok(Staged { path: w.path, sha256: hex(&w.hash.finalize()), bytes: w.bytes })
+        let path = std::mem::take(&mut w.path);
+        Ok(Staged { path, sha256: hex(&std::mem::take(&mut w.hash).finalize()) })
     }
 
     /// Moves a staged file into the store (or drops it when that content is there already).
@@ -139,7 +148,8 @@ impl Blobs {
         Ok(())
     }
 
-    /// How many blobs the store holds (for tests and metrics).
+    /// How many blobs the store holds.
+    #[cfg(test)]
     pub fn count(&self) -> usize {
         let Ok(dirs) = std::fs::read_dir(&self.root) else { return 0 };
         dirs.flatten().filter_map(|d| std::fs::read_dir(d.path()).ok()).map(|files| files.count()).sum()

@@ -34,7 +34,8 @@ pub struct Config {
 pub fn load_token(token_file: Option<&Path>) -> Result<Option<String>> {
     let token = match token_file {
         Some(f) => {
-            let text = std::fs::read_to_string(f).with_context(|| format!("{}: cannot read the token file", f.display()))?;
+            let text =
+                std::fs::read_to_string(f).with_context(|| format!("{}: cannot read the token file", f.display()))?;
             Some(text.lines().next().unwrap_or("").trim().to_string())
         }
         None => std::env::var("KINETRACE_TOKEN").ok().map(|t| t.trim().to_string()),

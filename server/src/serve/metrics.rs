@@ -54,7 +54,11 @@ impl Metrics {
         registry.register("queue_depth", "Jobs waiting for a worker", queue_depth.clone());
         registry.register("jobs", "Jobs by state", jobs.clone());
         registry.register("frames_rendered", "Frames rendered", frames_rendered.clone());
-        registry.register("frames_skipped", "Frames found finished on disk and not rendered again", frames_skipped.clone());
+        registry.register(
+            "frames_skipped",
+            "Frames found finished on disk and not rendered again",
+            frames_skipped.clone(),
+        );
         registry.register("frame_seconds", "Wall time of one frame, all stages", frame_seconds.clone());
         registry.register("stage_seconds", "Wall time of one stage of a frame", stage_seconds.clone());
         registry.register("checks_failed", "Checks that failed, by check", checks_failed.clone());

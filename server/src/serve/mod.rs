@@ -111,16 +111,8 @@ pub fn serve(config: Config) -> Result<()> {
             config.render_nice,
         );
         let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
-        let app = Arc::new(App {
-            config,
-            store,
-            blobs,
-            metrics,
-            pool,
-            stopping: AtomicBool::new(false),
-            stop_tx,
-            stop_rx,
-        });
+        let app =
+            Arc::new(App { config, store, blobs, metrics, pool, stopping: AtomicBool::new(false), stop_tx, stop_rx });
         // Tests and scripts read this line to learn the port (with --addr 127.0.0.1:0).
         println!("kinetrace: listening on http://{addr}");
         use std::io::Write;

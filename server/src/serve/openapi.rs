@@ -27,7 +27,10 @@ struct BearerToken;
 impl Modify for BearerToken {
     fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
         let components = openapi.components.get_or_insert_with(Default::default);
-        components.add_security_scheme("bearer", SecurityScheme::Http(HttpBuilder::new().scheme(HttpAuthScheme::Bearer).build()));
+        components.add_security_scheme(
+            "bearer",
+            SecurityScheme::Http(HttpBuilder::new().scheme(HttpAuthScheme::Bearer).build()),
+        );
     }
 }
 
@@ -41,8 +44,17 @@ mod tests {
     fn the_document_is_openapi_3_1_and_names_every_route() {
         let doc: serde_json::Value = serde_json::from_str(&super::document()).unwrap();
         assert!(doc["openapi"].as_str().unwrap().starts_with("3.1"), "{}", doc["openapi"]);
-        for p in ["/v1/jobs", "/v1/jobs/{id}", "/v1/jobs/{id}/events", "/v1/jobs/{id}/cancel", "/v1/jobs/{id}/retry",
-                  "/v1/jobs/{id}/frames/{frame}", "/v1/jobs/{id}/report", "/healthz", "/metrics"] {
+        for p in [
+            "/v1/jobs",
+            "/v1/jobs/{id}",
+            "/v1/jobs/{id}/events",
+            "/v1/jobs/{id}/cancel",
+            "/v1/jobs/{id}/retry",
+            "/v1/jobs/{id}/frames/{frame}",
+            "/v1/jobs/{id}/report",
+            "/healthz",
+            "/metrics",
+        ] {
             assert!(doc["paths"].get(p).is_some(), "missing {p}");
         }
         assert!(doc["components"]["schemas"].get("JobView").is_some());

@@ -115,8 +115,8 @@ fn percent_decode(s: &str) -> String {
 /// skipped. Errors name the field and what is wrong: a URI that leaves the upload, a URI with
 /// a scheme (the service fetches nothing), or a document that is not JSON.
 pub fn gltf_references(gltf_path: &str, text: &[u8]) -> Result<Vec<Reference>, Vec<String>> {
-    let doc: serde_json::Value =
-        serde_json::from_slice(text).map_err(|e| vec![format!("{gltf_path}: not a valid glTF (JSON) document: {e}")])?;
+    let doc: serde_json::Value = serde_json::from_slice(text)
+        .map_err(|e| vec![format!("{gltf_path}: not a valid glTF (JSON) document: {e}")])?;
     let folder = gltf_path.rfind('/').map_or("", |i| &gltf_path[..=i]);
     let mut refs = Vec::new();
     let mut errors = Vec::new();
@@ -132,7 +132,9 @@ pub fn gltf_references(gltf_path: &str, text: &[u8]) -> Result<Vec<Reference>, V
                 && !uri[..colon].contains('/')
                 && colon > 1
             {
-                errors.push(format!("{gltf_path}: {field}: '{uri}' is a URL; only files uploaded with the job can be used"));
+                errors.push(format!(
+                    "{gltf_path}: {field}: '{uri}' is a URL; only files uploaded with the job can be used"
+                ));
                 continue;
             }
             let decoded = percent_decode(uri);
@@ -141,7 +143,9 @@ pub fn gltf_references(gltf_path: &str, text: &[u8]) -> Result<Vec<Reference>, V
                 _ => resolve_inside(folder, &decoded).ok_or("leaves the upload ('..')"),
             };
             match resolved {
-                Err(why) => errors.push(format!("{gltf_path}: {field}: '{uri}' {why}; it must name a file of the upload")),
+                Err(why) => {
+                    errors.push(format!("{gltf_path}: {field}: '{uri}' {why}; it must name a file of the upload"))
+                }
                 Ok(path) => refs.push(Reference { field: format!("{gltf_path}: {field}"), path }),
             }
         }
@@ -176,7 +180,11 @@ mod tests {
         let bad = br#"{"buffers": [{"uri": "../../etc/passwd"}], "images": [{"uri": "/etc/shadow"}, {"uri": "https://x/y.png"}]}"#;
         let errors = gltf_references("hero.gltf", bad).unwrap_err();
         assert_eq!(errors.len(), 3, "{errors:?}");
-        assert!(errors[0].starts_with("hero.gltf: buffers[0].uri: '../../etc/passwd' leaves the upload"), "{}", errors[0]);
+        assert!(
+            errors[0].starts_with("hero.gltf: buffers[0].uri: '../../etc/passwd' leaves the upload"),
+            "{}",
+            errors[0]
+        );
         assert!(errors[1].contains("images[0].uri: '/etc/shadow' is an absolute path"), "{}", errors[1]);
         assert!(errors[2].contains("is a URL"), "{}", errors[2]);
         assert!(gltf_references("x.gltf", b"not json").is_err());

@@ -37,7 +37,6 @@ pub type Result<T> = std::result::Result<T, StoreError>;
 #[derive(Debug, Clone)]
 pub struct JobRow {
     pub id: String,
-    pub seq: i64,
     pub name: String,
     pub state: String,
     pub priority: i64,
@@ -51,8 +50,6 @@ pub struct JobRow {
     pub spec: String,
     /// Uploaded files: the relative path the job uses -> blob sha256.
     pub files: BTreeMap<String, String>,
-    pub idempotency_key: Option<String>,
-    pub cancel_requested: bool,
     pub attempts: i64,
 }
 
@@ -152,27 +149,24 @@ CREATE TABLE IF NOT EXISTS events (
 CREATE INDEX IF NOT EXISTS events_by_job ON events (job_id, id);
 "#;
 
-const JOB_COLUMNS: &str = "id, seq, name, state, priority, created_at, started_at, finished_at, exit_code, error, \
-                           spec, files, idempotency_key, cancel_requested, attempts";
+const JOB_COLUMNS: &str =
+    "id, name, state, priority, created_at, started_at, finished_at, exit_code, error, spec, files, attempts";
 
 fn job_of(r: &rusqlite::Row) -> rusqlite::Result<JobRow> {
-    let files: String = r.get(11)?;
+    let files: String = r.get(10)?;
     Ok(JobRow {
         id: r.get(0)?,
-        seq: r.get(1)?,
-        name: r.get(2)?,
-        state: r.get(3)?,
-        priority: r.get(4)?,
-        created_at: r.get(5)?,
-        started_at: r.get(6)?,
-        finished_at: r.get(7)?,
-        exit_code: r.get(8)?,
-        error: r.get(9)?,
-        spec: r.get(10)?,
+        name: r.get(1)?,
+        state: r.get(2)?,
+        priority: r.get(3)?,
+        created_at: r.get(4)?,
+        started_at: r.get(5)?,
+        finished_at: r.get(6)?,
+        exit_code: r.get(7)?,
+        error: r.get(8)?,
+        spec: r.get(9)?,
         files: serde_json::from_str(&files).unwrap_or_default(),
-        idempotency_key: r.get(12)?,
-        cancel_requested: r.get::<_, i64>(13)? != 0,
-        attempts: r.get(14)?,
+        attempts: r.get(11)?,
     })
 }
 
@@ -301,9 +295,8 @@ impl Store {
                 "SELECT {JOB_COLUMNS} FROM jobs WHERE (?1 IS NULL OR state = ?1) ORDER BY seq DESC LIMIT ?2 OFFSET ?3"
             ))?;
             let rows = q.query_map(params![state, limit, offset], job_of)?.collect::<rusqlite::Result<Vec<_>>>()?;
-            let total = c.query_row("SELECT COUNT(*) FROM jobs WHERE (?1 IS NULL OR state = ?1)", [state], |r| {
-                r.get(0)
-            })?;
+            let total =
+                c.query_row("SELECT COUNT(*) FROM jobs WHERE (?1 IS NULL OR state = ?1)", [state], |r| r.get(0))?;
             Ok((rows, total))
         })
     }
@@ -332,7 +325,8 @@ impl Store {
 
     pub fn frame_counts(&self, job_id: &str) -> Result<FrameCounts> {
         self.read(|c| {
-            let mut q = c.prepare("SELECT state, COUNT(*), SUM(passed = 0) FROM frames WHERE job_id = ?1 GROUP BY state")?;
+            let mut q =
+                c.prepare("SELECT state, COUNT(*), SUM(passed = 0) FROM frames WHERE job_id = ?1 GROUP BY state")?;
             let mut counts = FrameCounts::default();
             for row in q.query_map([job_id], |r| {
                 Ok((r.get::<_, String>(0)?, r.get::<_, i64>(1)?, r.get::<_, Option<i64>>(2)?))
@@ -356,7 +350,9 @@ impl Store {
 
     /// Jobs waiting or running (the queue limit counts these).
     pub fn active_jobs(&self) -> Result<i64> {
-        self.read(|c| Ok(c.query_row("SELECT COUNT(*) FROM jobs WHERE state IN ('queued', 'running')", [], |r| r.get(0))?))
+        self.read(|c| {
+            Ok(c.query_row("SELECT COUNT(*) FROM jobs WHERE state IN ('queued', 'running')", [], |r| r.get(0))?)
+        })
     }
 
     pub fn count_by_state(&self) -> Result<BTreeMap<String, i64>> {
@@ -516,7 +512,10 @@ impl Store {
                         "UPDATE frames SET state = 'canceled' WHERE job_id = ?1 AND state IN ('queued', 'running')",
                         [job_id],
                     )?;
-                    tx.execute("UPDATE jobs SET finished_at = ?2, exit_code = 1 WHERE id = ?1", params![job_id, now()])?;
+                    tx.execute(
+                        "UPDATE jobs SET finished_at = ?2, exit_code = 1 WHERE id = ?1",
+                        params![job_id, now()],
+                    )?;
                     Self::set_state(tx, job_id, "canceled", serde_json::json!({ "reason": "canceled by request" }))?;
                 }
                 Some("running") => {
@@ -562,8 +561,7 @@ impl Store {
 
     pub fn cancel_requested(&self, job_id: &str) -> Result<bool> {
         self.read(|c| {
-            Ok(c.query_row("SELECT cancel_requested FROM jobs WHERE id = ?1", [job_id], |r| r.get::<_, i64>(0))?
-                != 0)
+            Ok(c.query_row("SELECT cancel_requested FROM jobs WHERE id = ?1", [job_id], |r| r.get::<_, i64>(0))? != 0)
         })
     }
 
@@ -596,8 +594,16 @@ mod tests {
 
     fn add(s: &Store, id: &str, priority: i64) {
         let files = BTreeMap::new();
-        s.insert_job(&NewJob { id, name: "j", priority, spec: "{}", files: &files, idempotency_key: None, frames: &[1, 2] })
-            .unwrap();
+        s.insert_job(&NewJob {
+            id,
+            name: "j",
+            priority,
+            spec: "{}",
+            files: &files,
+            idempotency_key: None,
+            frames: &[1, 2],
+        })
+        .unwrap();
     }
 
     #[test]

@@ -48,7 +48,10 @@ async fn read_text(mut field: Field<'_>) -> Result<String, ApiError> {
 }
 
 /// Reads the form: the job document and every file, each hashed into a staging file.
-pub async fn read_form(app: &Arc<App>, mut form: Multipart) -> Result<(Option<String>, Vec<(String, Staged)>), ApiError> {
+pub async fn read_form(
+    app: &Arc<App>,
+    mut form: Multipart,
+) -> Result<(Option<String>, Vec<(String, Staged)>), ApiError> {
     let mut job = None;
     let mut files: Vec<(String, Staged)> = Vec::new();
     let mut problems = Vec::new();
@@ -67,7 +70,8 @@ pub async fn read_form(app: &Arc<App>, mut form: Multipart) -> Result<(Option<St
         }
         let staged = app.blobs.stage(w).map_err(ApiError::internal)?;
         if let Some(why) = escape_reason(&name) {
-            problems.push(format!("form part '{name}': the name {why}; name each file by the relative path the job uses"));
+            problems
+                .push(format!("form part '{name}': the name {why}; name each file by the relative path the job uses"));
             continue;
         }
         let key = normalize(&name);
@@ -141,14 +145,17 @@ pub fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>) -> Re
 
 /// Stores a checked submission's files, lays out its folder and loads it as the CLI would
 /// (rig, clip, environment). Returns the uploads' hashes. Blocking.
-pub fn store_and_load(app: &App, id: &str, checked: Checked) -> Result<(String, BTreeMap<String, String>, Vec<i64>), ApiError> {
+pub fn store_and_load(
+    app: &App,
+    id: &str,
+    checked: Checked,
+) -> Result<(String, BTreeMap<String, String>, Vec<i64>), ApiError> {
     let mut files = BTreeMap::new();
     for (path, staged) in checked.files {
         files.insert(path, app.blobs.commit(staged).map_err(ApiError::internal)?);
     }
     let row = super::store::JobRow {
         id: id.to_string(),
-        seq: 0,
         name: checked.name.clone(),
         state: "queued".into(),
         priority: 50,
@@ -159,8 +166,6 @@ pub fn store_and_load(app: &App, id: &str, checked: Checked) -> Result<(String, 
         error: None,
         spec: checked.spec_text,
         files: files.clone(),
-        idempotency_key: None,
-        cancel_requested: false,
         attempts: 0,
     };
     let spec_path = materialize(&app.blobs, &app.config.data, &row).map_err(ApiError::internal)?;

@@ -109,10 +109,6 @@ impl Pool {
         running.get(job_id).map(CancelToken::cancel).is_some()
     }
 
-    pub fn busy_workers(&self) -> usize {
-        self.shared.running.lock().map_or(0, |r| r.len())
-    }
-
     /// Stops taking jobs, gives the running ones back (they stop at a tile boundary) and
     /// waits for the workers to end. Blocking: call from a blocking context.
     pub fn shutdown(&self) {
@@ -250,7 +246,12 @@ fn run_one(s: &Arc<Shared>, job: JobRow) {
         .unwrap_or_else(|_| ("failed", Some(1), Some("internal error: the render panicked".into()), None));
     s.running.lock().unwrap_or_else(|e| e.into_inner()).remove(&job.id);
     let (state, code, error, failed_frame) = outcome;
-    tracing::info!("job {} ({}): {state}{}", job.id, job.name, error.as_deref().map_or(String::new(), |e| format!(": {e}")));
+    tracing::info!(
+        "job {} ({}): {state}{}",
+        job.id,
+        job.name,
+        error.as_deref().map_or(String::new(), |e| format!(": {e}"))
+    );
     if let Err(e) = s.store.finish_job(&job.id, state, code, error.as_deref(), failed_frame) {
         tracing::error!("job {}: cannot record its end: {e}", job.id);
     }
