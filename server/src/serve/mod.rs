@@ -67,7 +67,6 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/metrics", get(api::metrics))
         .route("/healthz", get(api::healthz))
         .route("/", get(web::index))
-        .route("/app.js", get(web::script))
         .layer(axum::middleware::from_fn_with_state(token, auth::require_token))
         .with_state(app)
 }

@@ -10,12 +10,13 @@ use axum::response::{IntoResponse, Response};
 const INDEX: &str = include_str!("web/index.html");
 const SCRIPT: &str = include_str!("web/app.js");
 
+/// The page with its script inline: one request, so the `?access_token=` of the page's
+/// address is all a browser needs (a separate script request would not carry it).
 pub async fn index() -> Response {
-    ([(header::CONTENT_TYPE, "text/html; charset=utf-8"), (header::CACHE_CONTROL, "no-cache")], INDEX).into_response()
-}
-
-pub async fn script() -> Response {
-    ([(header::CONTENT_TYPE, "text/javascript; charset=utf-8"), (header::CACHE_CONTROL, "no-cache")], SCRIPT)
+    static PAGE: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
+        INDEX.replace("<script src=\"app.js\"></script>", &format!("<script>\n{SCRIPT}</script>"))
+    });
+    ([(header::CONTENT_TYPE, "text/html; charset=utf-8"), (header::CACHE_CONTROL, "no-cache")], PAGE.as_str())
         .into_response()
 }
 
