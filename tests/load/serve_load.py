@@ -136,8 +136,8 @@ def main():
     try:
         example = os.path.join(ROOT, "examples/leg_walk")
         job = json.load(open(os.path.join(example, "leg_walk.job.json")))
-        job["frames"] = "1-2000"  # far more than the run lasts: every core renders throughout
-        job["render"].update(width=320, height=240, spp=16)
+        job["frames"] = "1-100"  # more than the run lasts: every core renders throughout (GET returns every frame)
+        job["render"].update(width=640, height=480, spp=32)
         parts = [("job", json.dumps(job).encode())]
         for f in ["leg.rig.json", "walk.clip.json"]:
             parts.append((f, open(os.path.join(example, f), "rb").read()))
