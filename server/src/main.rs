@@ -8,7 +8,9 @@ mod farm;
 mod golden;
 mod paths;
 mod progress;
+mod serve;
 mod signals;
+mod submit;
 
 use std::process::ExitCode;
 
