@@ -14,6 +14,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use super::bvh::{Aabb, Bvh};
+use super::segment::intersection_length;
 use super::tritri::{Plane, adjacent_pair_intersects_with, is_degenerate, triangles_intersect_with};
 
 /// Vertex -> welded vertex id (vertices at the same bind position share an id).
@@ -98,6 +99,12 @@ impl<'a> MeshBvh<'a> {
             let ((ti, pi), (tj, pj)) = (self.tri(i), self.tri(j));
             adjacent_pair_intersects_with(ti, pi, s1, tj, pj, s2)
         })
+    }
+
+    /// Total length of the segments where the pairs `(i, j)` cross, `i` here and `j` in
+    /// `other` (`self` for self-intersections): the intersection curves' length.
+    pub fn curve_length(&self, other: &MeshBvh, pairs: &[(u32, u32)]) -> f64 {
+        pairs.par_iter().map(|&(i, j)| intersection_length(&self.tri(i).0, &other.tri(j).0)).sum()
     }
 
     /// Triangle pairs `(i, j)`, `i` here and `j` in `other`, that intersect. Sorted.

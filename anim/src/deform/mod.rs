@@ -1,14 +1,18 @@
 //! Deformation checks: measurements of a skinned mesh that flag bad deformation.
 //!
 //! * [`volume`]: enclosed volume by the divergence theorem, and the closed parts of a mesh.
-//! * [`local`]: per-joint-region volume and bone cross-sections.
+//! * [`cells`]: volumes of a face partition, each cell closed at its cuts (they add up).
+//! * [`local`]: per-joint-region volume (slabs closed at their cuts) and bone cross-sections.
 //! * [`intersect`]: self-intersection, mesh-mesh intersection and ground penetration, with
 //!   the [`bvh`] broad phase and the exact [`tritri`] narrow phase.
+//! * [`segment`]: the length of the segment where two triangles cross (intersection severity).
 //! * [`testmesh`]: a two-bone tube, the subject of the candy-wrapper and elbow experiments.
 
 pub mod bvh;
+pub mod cells;
 pub mod intersect;
 pub mod local;
+pub mod segment;
 pub mod testmesh;
 pub mod tritri;
 pub mod volume;
