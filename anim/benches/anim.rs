@@ -18,16 +18,7 @@ use kinetrace_anim::{Clip, Pose, Rig, forward_kinematics};
 mod common;
 
 fn assets() -> Option<PathBuf> {
-    let dir = match std::env::var_os("KINETRACE_ASSETS") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets"),
-    };
-    if dir.join("bvh").is_dir() && dir.join("gltf").is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("anim bench: assets missing in {} (set KINETRACE_ASSETS); skipping the asset benches", dir.display());
-        None
-    }
+    test_support::assets_with(&["bvh", "gltf"])
 }
 
 fn sampling(c: &mut Criterion, assets: &Path) {

@@ -1,9 +1,14 @@
-//! The per-frame deformation checks on a 100k-triangle skinned mesh on two cores: global
-//! volume, local volume and cross-sections, self-intersection. Goal (issue 5): under 20 ms.
+//! The per-frame deformation checks on 100k-triangle skinned meshes on two cores: global
+//! volume, local volume (closed slabs) and cross-sections, self-intersection with its curve
+//! length. Two subjects: a tube on a chain of 8 joints, every joint bent 25° and twisted 17°,
+//! and the issue-16 subject, a two-bone tube bent 150° under LBS (the elbow folds into
+//! itself). Goal (issue 16): all checks of a frame in about 20 ms.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use glam::DQuat;
 use kinetrace_anim::Skeleton;
 use kinetrace_anim::deform::bvh::{Aabb, Bvh};
+use kinetrace_anim::deform::testmesh::{Tube, two_bone_pose, two_bone_tube};
 use kinetrace_anim::deform::{LocalRegions, MeshBvh, Parts, Welding};
 use kinetrace_anim::joint::JointKind;
 use kinetrace_anim::skeleton::Joint;
@@ -64,5 +69,47 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+/// The two-bone tube bent 150 degrees: every check of a frame, as the job runs them.
+fn bent_tube(c: &mut Criterion) {
+    let t = Tube { length: 2.0, radius: 0.25, rings: 392, segments: 128 };
+    let (skeleton, mesh) = two_bone_tube(&t, 0.5);
+    let tris = mesh.indices.len();
+    assert!(tris >= 100_000);
+    let pool = common::two_cores();
+    let welded = Welding::new(&mesh.positions).triangles(&mesh.indices);
+    let parts = Parts::new(&welded);
+    let rest = parts.closed_volume(&mesh.positions, &mesh.indices);
+    let regions = LocalRegions::new(&mesh, &skeleton);
+    let world = two_bone_pose(&t, DQuat::from_rotation_z(150f64.to_radians()));
+    let mut out = SkinnedVertices::default();
+    skin(&mesh, &world, Skinning::Lbs, &[], &mut out);
+    let palette = skinning_matrices_f64(&mesh, &world);
+    let mut group = c.benchmark_group(format!("checks_bent_tube_{}k_triangles_2_threads", tris / 1000));
+    group.bench_function("local_volume_and_cross_sections", |b| {
+        b.iter(|| pool.install(|| regions.measure(&out.positions, &mesh.indices, &palette)))
+    });
+    group.bench_function("self_intersection_and_curve_length", |b| {
+        b.iter(|| {
+            pool.install(|| {
+                let bvh = MeshBvh::new(&out.positions, &mesh.indices);
+                let pairs = bvh.self_intersections(&welded);
+                bvh.curve_length(&bvh, &pairs)
+            })
+        })
+    });
+    group.bench_function("all_checks", |b| {
+        b.iter(|| {
+            pool.install(|| {
+                let v = parts.closed_volume(&out.positions, &mesh.indices) / rest;
+                let l = regions.measure(&out.positions, &mesh.indices, &palette);
+                let bvh = MeshBvh::new(&out.positions, &mesh.indices);
+                let pairs = bvh.self_intersections(&welded);
+                (v, l.len(), bvh.curve_length(&bvh, &pairs))
+            })
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench, bent_tube);
 criterion_main!(benches);

@@ -18,22 +18,7 @@ use anim::mocap::{BvhFile, BvhOptions, RootPosition, load_bvh};
 use glam::{DAffine3, DMat3, DVec3};
 
 fn assets() -> Option<PathBuf> {
-    let dir = match std::env::var_os("KINETRACE_ASSETS") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets"),
-    };
-    if dir.join("bvh").is_dir() && dir.join("reference").is_dir() {
-        return Some(dir);
-    }
-    let msg = format!(
-        "BVH test assets are missing: looked for bvh/ and reference/ in {} (set KINETRACE_ASSETS)",
-        dir.display()
-    );
-    if std::env::var_os("CI").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("{msg}; skipping");
-    None
+    test_support::assets_with(&["bvh", "reference"])
 }
 
 fn load(path: &Path, options: &BvhOptions) -> BvhFile {

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use glam::{DAffine3, DQuat, Vec3};
 use kinetrace_anim::deform::intersect::faces_of_self;
 use kinetrace_anim::deform::testmesh::{Tube, two_bone_pose, two_bone_tube};
-use kinetrace_anim::deform::{LocalRegions, Parts, Welding, self_intersections};
+use kinetrace_anim::deform::{LocalRegions, MeshBvh, Parts, Welding, self_intersections};
 use kinetrace_anim::skinning::{SkinnedVertices, Skinning, skin, skinning_matrices_f64};
 use kinetrace_anim::{Pose, Rig, forward_kinematics};
 
@@ -70,18 +70,35 @@ fn elbow_bent_past_its_limit_intersects_inside_the_bend() {
     eprintln!("elbow 150 deg LBS: {} pairs, {} faces", pairs.len(), faces.len());
 }
 
+/// The intersection severity (curve length over model size) of the elbow bent 150 degrees
+/// under LBS, on a 2k and a 200k triangle version of the same tube: the pair count grows
+/// with the resolution, the curve length does not.
+#[test]
+fn intersection_severity_does_not_depend_on_resolution() {
+    let measure = |rings: usize, segments: usize| {
+        let t = Tube { rings, segments, ..Default::default() };
+        let (_, mesh) = two_bone_tube(&t, 0.5);
+        let welded = Welding::new(&mesh.positions).triangles(&mesh.indices);
+        let world = two_bone_pose(&t, DQuat::from_rotation_z(150f64.to_radians()));
+        let mut out = SkinnedVertices::default();
+        skin(&mesh, &world, Skinning::Lbs, &[], &mut out);
+        let bvh = MeshBvh::new(&out.positions, &mesh.indices);
+        let pairs = bvh.self_intersections(&welded);
+        let size = (2.0f64 * 2.0 + 0.5 * 0.5 * 2.0).sqrt();
+        (mesh.indices.len(), pairs.len(), bvh.curve_length(&bvh, &pairs) / size)
+    };
+    let (coarse_tris, coarse_pairs, coarse) = measure(42, 24);
+    let (fine_tris, fine_pairs, fine) = measure(417, 240);
+    eprintln!("{coarse_tris} triangles: {coarse_pairs} pairs, severity {coarse}");
+    eprintln!("{fine_tris} triangles: {fine_pairs} pairs, severity {fine}");
+    assert!((1900..2100).contains(&coarse_tris) && (195_000..205_000).contains(&fine_tris));
+    assert!(fine_pairs > 5 * coarse_pairs, "the pair count should grow with the resolution");
+    assert!(coarse > 0.05, "the fold must be a severe intersection: {coarse}");
+    assert!((fine / coarse - 1.0).abs() < 0.15, "severity {coarse} at 2k vs {fine} at 200k");
+}
+
 fn assets() -> Option<PathBuf> {
-    let dir = std::env::var_os("KINETRACE_ASSETS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets"));
-    if dir.join("gltf").is_dir() {
-        return Some(dir);
-    }
-    if std::env::var_os("CI").is_some() {
-        panic!("test assets not found at {} (set KINETRACE_ASSETS)", dir.display());
-    }
-    eprintln!("test assets not found at {}: skipping", dir.display());
-    None
+    test_support::assets_with(&["gltf"])
 }
 
 #[test]
@@ -109,10 +126,17 @@ fn rest_poses_of_the_shipped_models_report_a_stable_set() {
             assert_eq!(runs[0], runs[1], "{} {}", path.display(), mesh.name);
             let regions = LocalRegions::new(mesh, &rig.skeleton);
             let bind = regions.measure(&mesh.positions, &mesh.indices, &vec![DAffine3::IDENTITY; mesh.joints.len()]);
-            // Measured on the bind pose against the bind pose itself: every ratio is 1
-            // (with identity skinning matrices the apex and bone stay in place).
+            // Measured on the bind pose against the bind pose itself: every ratio is 1, and
+            // the regions' closed volumes add up to the closed mesh's.
             for m in bind {
                 assert!(m.volume_ratio.is_none_or(|v| (v - 1.0).abs() < 1e-9));
+                assert!(m.worst_slab.is_none_or(|(v, _)| (v - 1.0).abs() < 1e-9));
+            }
+            let parts = Parts::new(&welded);
+            if parts.is_closed() {
+                let sum: f64 = regions.regions.iter().map(|r| r.rest_volume).sum();
+                let whole = parts.closed_volume(&mesh.positions, &mesh.indices);
+                assert!((sum - whole).abs() <= 1e-9 * whole.abs().max(1e-12), "{}: {sum} vs {whole}", mesh.name);
             }
             let bind_pairs = self_intersections(&mesh.positions, &mesh.indices, &welded);
             eprintln!(

@@ -21,20 +21,9 @@ use glam::{DAffine3, Vec3};
 use serde_json::{Value, json};
 
 fn simple_skin() -> Option<(Vec<u8>, PathBuf)> {
-    let dir = match std::env::var_os("KINETRACE_ASSETS") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets"),
-    };
-    let path = dir.join("gltf/SimpleSkin.gltf");
-    if let Ok(bytes) = std::fs::read(&path) {
-        return Some((bytes, path));
-    }
-    let msg = format!("{} is missing (set KINETRACE_ASSETS)", path.display());
-    if std::env::var_os("CI").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("{msg}; skipping");
-    None
+    let path = test_support::assets_with(&["gltf/SimpleSkin.gltf"])?.join("gltf/SimpleSkin.gltf");
+    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    Some((bytes, path))
 }
 
 fn load(json: &Value) -> Rig {

@@ -16,19 +16,7 @@ use gltf::animation::util::ReadOutputs;
 use gltf::animation::{Interpolation, Property};
 
 fn assets() -> Option<PathBuf> {
-    let dir = match std::env::var_os("KINETRACE_ASSETS") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets"),
-    };
-    if dir.join("gltf/InterpolationTest.glb").is_file() {
-        return Some(dir);
-    }
-    let msg = format!("InterpolationTest.glb is missing from {}/gltf (set KINETRACE_ASSETS)", dir.display());
-    if std::env::var_os("CI").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("{msg}; skipping");
-    None
+    test_support::assets_with(&["gltf/InterpolationTest.glb"])
 }
 
 /// One channel's raw sampler data, as f64 vectors of 3 (T, S) or 4 (R, xyzw) components.

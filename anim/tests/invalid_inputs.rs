@@ -19,19 +19,7 @@ use anim::{Error, Rig};
 use serde_json::{Value, json};
 
 fn assets() -> Option<PathBuf> {
-    let dir = match std::env::var_os("KINETRACE_ASSETS") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets"),
-    };
-    if dir.join("gltf").is_dir() && dir.join("bvh").is_dir() {
-        return Some(dir);
-    }
-    let msg = format!("test assets are missing: looked for gltf/ and bvh/ in {} (set KINETRACE_ASSETS)", dir.display());
-    if std::env::var_os("CI").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("{msg}; skipping");
-    None
+    test_support::assets_with(&["gltf", "bvh"])
 }
 
 /// Runs `f`, turning a panic into a test failure that names `case`.

@@ -79,6 +79,9 @@ pub struct CheckBaseline {
     /// `(mesh a, part of a, mesh b, part of b)`, `a < b`: any intersection between them is
     /// the rig's own (an eye in its head, a layer of clothing).
     pub rest_cross: HashSet<(usize, u32, usize, u32)>,
+    /// The model's size: the diagonal of its bind-pose bounding box (all meshes). The
+    /// intersection severity is the intersection curves' length relative to it.
+    pub model_size: f64,
 }
 
 fn mesh_label(m: &SkinnedMesh) -> String {
@@ -130,7 +133,14 @@ impl CheckBaseline {
             .into_iter()
             .map(|(a, b, i, j)| (a, meshes[a].parts.face_part[i as usize], b, meshes[b].parts.face_part[j as usize]))
             .collect();
-        CheckBaseline { meshes, rest_cross }
+        let (lo, hi) = rig
+            .meshes
+            .iter()
+            .flat_map(|m| &m.positions)
+            .filter(|p| p.is_finite())
+            .fold((glam::Vec3::INFINITY, glam::Vec3::NEG_INFINITY), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+        let model_size = if lo.x <= hi.x { (hi - lo).as_dvec3().length() } else { 0.0 };
+        CheckBaseline { meshes, rest_cross, model_size }
     }
 
     /// Warnings about what the checks cannot measure and what the rest pose already has.
@@ -321,9 +331,10 @@ fn local(spec: &ChecksSpec, baseline: &CheckBaseline, eval: &Evaluator, masks: &
     let (mut cs, mut cv, mut cfail, mut cdet) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (i, (b, mesh)) in baseline.meshes.iter().zip(&eval.rig.meshes).enumerate() {
         let palette = skinning_matrices_f64(mesh, &eval.world);
-        let measures = b.regions.measure(&eval.skinned[i].positions, &mesh.indices, &palette);
-        for (f, &r) in b.regions.face_region.iter().enumerate() {
-            if let Some(ratio) = measures.get(r as usize).and_then(|m| m.volume_ratio) {
+        let volumes = b.regions.cell_volumes(&eval.skinned[i].positions, &mesh.indices);
+        let measures = b.regions.measure_with(&eval.skinned[i].positions, &volumes, &palette);
+        for (f, ratio) in b.regions.face_ratios(&volumes, &measures).into_iter().enumerate() {
+            if let Some(ratio) = ratio {
                 masks[i].volume[f] = (ratio - 1.0) as f32;
             }
         }
@@ -331,13 +342,20 @@ fn local(spec: &ChecksSpec, baseline: &CheckBaseline, eval: &Evaluator, masks: &
         for (region, m) in b.regions.regions.iter().zip(&measures) {
             let joint = &skeleton.joint(region.joint).name;
             let subject = if multi { format!("{joint} ({})", mesh_label(mesh)) } else { joint.clone() };
-            if let (Some(max), Some(ratio)) = (spec.max_local_volume_change, m.volume_ratio) {
+            if let (Some(max), Some((ratio, t))) = (spec.max_local_volume_change, m.judged_ratio()) {
                 if !ratio.is_finite() || (ratio - 1.0).abs() > max {
-                    vfail.push(format!("{subject} at {:.1}%", ratio * 100.0));
+                    let whole = m.volume_ratio.map_or(String::new(), |r| format!(", the region {:.1}%", r * 100.0));
+                    vfail.push(match t {
+                        Some(t) => {
+                            format!("{subject} at {:.1}% {:.0}% along the bone{whole}", ratio * 100.0, t * 100.0)
+                        }
+                        None => format!("{subject} at {:.1}%", ratio * 100.0),
+                    });
                 }
-                vdet.push(
-                    json!({"joint": joint, "mesh": mesh_label(mesh), "ratio": ratio, "faces": region.faces.len()}),
-                );
+                vdet.push(json!({
+                    "joint": joint, "mesh": mesh_label(mesh), "ratio": ratio, "along_bone": t,
+                    "region_ratio": m.volume_ratio, "faces": region.faces.len(),
+                }));
                 vs.push(subject.clone());
                 vv.push(ratio);
             }
@@ -404,18 +422,41 @@ fn intersections(
     let bvhs: Vec<MeshBvh> =
         meshes.iter().zip(&eval.skinned).map(|(m, s)| MeshBvh::new(&s.positions, &m.indices)).collect();
     let (mut subjects, mut values, mut details, mut failed) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut below = Vec::new();
     let mut rest_seen = 0usize;
-    let mut report = |subject: String, pairs: usize, faces: Vec<(usize, Vec<u32>)>, joints: Vec<String>| {
-        failed.push(format!(
-            "{subject}: {pairs} ({} near {})",
-            if pairs == 1 { "pair" } else { "pairs" },
-            joints.join(", ")
-        ));
+    let size = baseline.model_size.max(f64::MIN_POSITIVE);
+    let limit = spec.max_intersection_length;
+    // `severity`: the intersection curves' length over the model's size (see
+    // anim::deform::segment); the ground check's severity is the deepest point below it.
+    let mut report = |subject: String,
+                      pairs: usize,
+                      length: Option<f64>,
+                      severity: f64,
+                      faces: Vec<(usize, Vec<u32>)>,
+                      joints: Vec<String>| {
+        let fails = length.is_none() || limit.is_none_or(|max| !(severity <= max));
+        let what = match length {
+            Some(_) => format!(
+                "{pairs} {} crossing along {:.2}% of the model's size",
+                if pairs == 1 { "pair" } else { "pairs" },
+                severity * 100.0
+            ),
+            None => format!("{pairs} faces down to {:.2}% of the model's size", severity * 100.0),
+        };
+        let line = format!("{subject}: {what} (near {})", joints.join(", "));
+        if fails {
+            failed.push(line)
+        } else {
+            below.push(line)
+        }
         let faces: Vec<serde_json::Value> =
             faces.into_iter().map(|(m, f)| json!({"mesh": mesh_label(&meshes[m]), "faces": f})).collect();
-        details.push(json!({"subject": subject, "pairs": pairs, "faces": faces, "joints": joints}));
+        details.push(json!({
+            "subject": subject, "pairs": pairs, "curve_length": length, "severity": severity, "failed": fails,
+            "faces": faces, "joints": joints,
+        }));
         subjects.push(subject);
-        values.push(pairs as f64);
+        values.push(severity);
     };
     if spec.intersections {
         for (i, (b, bvh)) in baseline.meshes.iter().zip(&bvhs).enumerate() {
@@ -431,7 +472,9 @@ fn intersections(
                 masks[i].intersection[f as usize] = 1.0;
             }
             let joints = joints_near(eval, &meshes[i], &faces);
-            report(format!("{} self", mesh_label(&meshes[i])), new.len(), vec![(i, faces)], joints);
+            let length = bvh.curve_length(bvh, &new);
+            let subject = format!("{} self", mesh_label(&meshes[i]));
+            report(subject, new.len(), Some(length), length / size, vec![(i, faces)], joints);
         }
         for a in 0..bvhs.len() {
             for c in a + 1..bvhs.len() {
@@ -458,7 +501,8 @@ fn intersections(
                 joints.sort();
                 joints.dedup();
                 let subject = format!("{} x {}", mesh_label(&meshes[a]), mesh_label(&meshes[c]));
-                report(subject, new.len(), vec![(a, fa), (c, fc)], joints);
+                let length = bvhs[a].curve_length(&bvhs[c], &new);
+                report(subject, new.len(), Some(length), length / size, vec![(a, fa), (c, fc)], joints);
             }
         }
     }
@@ -472,15 +516,19 @@ fn intersections(
                 masks[i].intersection[f as usize] = 1.0;
             }
             let joints = joints_near(eval, m, &faces);
-            report(format!("{} x ground", mesh_label(m)), faces.len(), vec![(i, faces)], joints);
+            let depth = s.positions.iter().map(|p| (h - p.y) as f64).fold(0.0, f64::max);
+            report(format!("{} x ground", mesh_label(m)), faces.len(), None, depth / size, vec![(i, faces)], joints);
         }
     }
     let passed = failed.is_empty();
     let own = if rest_seen > 0 { format!(" ({rest_seen} rest-pose pairs not counted)") } else { String::new() };
-    let message = if passed {
+    let limit_text = limit.map_or("any".to_string(), |m| format!("{:.2}%", m * 100.0));
+    let message = if passed && below.is_empty() {
         format!("no mesh passes through itself, another mesh or the ground{own}")
+    } else if passed {
+        format!("interpenetration within the {limit_text} limit{own}: {}", below.join("; "))
     } else {
-        format!("interpenetration{own}: {}", failed.join("; "))
+        format!("interpenetration beyond the {limit_text} limit{own}: {}", failed.join("; "))
     };
     let mut r = CheckResult::new("intersection", passed, message, subjects, values);
     r.details = json!(details);

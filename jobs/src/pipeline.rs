@@ -305,20 +305,27 @@ fn render_frame(
     let exr_path = out_dir.join(&exr_name);
     raytracer::write_exr(&exr_path, &film, &opts)
         .map_err(|e| JobError::Output { path: exr_path.clone(), message: e.to_string() })?;
+    // The preview is the clean beauty image; the check overlay is its own image, written
+    // where a check failed (or always / never, as `output.check_overlay` says).
+    let failed = checks.iter().any(|c| !c.passed);
     let png = if spec.output.png {
-        let name = format!("{stem}.png");
-        let p = out_dir.join(&name);
-        raytracer::write_png_preview(
-            &p,
-            &film,
-            &raytracer::PreviewOptions {
-                exposure: spec.output.exposure,
-                overlay: true,
-                volume_threshold: spec.checks.max_local_volume_change.unwrap_or(0.1) as f32,
-            },
-        )
-        .map_err(|e| JobError::Output { path: p.clone(), message: e.to_string() })?;
-        Some(name)
+        let preview = |name: String, overlay: bool| {
+            let p = out_dir.join(&name);
+            let volume_threshold = spec.checks.max_local_volume_change.unwrap_or(0.1) as f32;
+            let opts = raytracer::PreviewOptions { exposure: spec.output.exposure, overlay, volume_threshold };
+            raytracer::write_png_preview(&p, &film, &opts)
+                .map_err(|e| JobError::Output { path: p.clone(), message: e.to_string() })
+                .map(|()| name)
+        };
+        let overlay = match spec.output.check_overlay {
+            crate::spec::OverlaySpec::Always => true,
+            crate::spec::OverlaySpec::Failed => failed,
+            crate::spec::OverlaySpec::Never => false,
+        };
+        if overlay {
+            preview(format!("{stem}.checks.png"), true)?;
+        }
+        Some(preview(format!("{stem}.png"), false)?)
     } else {
         None
     };

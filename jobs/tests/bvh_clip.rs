@@ -13,19 +13,7 @@ use kinetrace_jobs::load::{load_spec, parse_spec};
 use kinetrace_jobs::pose::{PoseRequest, PoseTimes, pose};
 
 fn assets() -> Option<PathBuf> {
-    let dir = match std::env::var_os("KINETRACE_ASSETS") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets"),
-    };
-    if dir.join("bvh/cmu_12_01_walk.bvh").is_file() {
-        return Some(dir);
-    }
-    let msg = format!("BVH assets are missing in {} (set KINETRACE_ASSETS)", dir.display());
-    if std::env::var_os("CI").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("{msg}; skipping");
-    None
+    test_support::assets_with(&["bvh/cmu_12_01_walk.bvh"])
 }
 
 fn job(rig: &str, clip: serde_json::Value) -> String {

@@ -30,22 +30,7 @@ use serde_json::Value;
 const RELATIVE_TOLERANCE: f64 = 1e-5;
 
 fn assets() -> Option<PathBuf> {
-    let dir = match std::env::var_os("KINETRACE_ASSETS") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets"),
-    };
-    if dir.join("gltf").is_dir() && dir.join("reference").is_dir() {
-        return Some(dir);
-    }
-    let msg = format!(
-        "glTF test assets are missing: looked for gltf/ and reference/ in {} (set KINETRACE_ASSETS)",
-        dir.display()
-    );
-    if std::env::var_os("CI").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("{msg}; skipping");
-    None
+    test_support::assets_with(&["gltf", "reference"])
 }
 
 /// The model file a reference's `"file"` names: its last path component, up to the first space.

@@ -22,19 +22,7 @@ use jobs::spec::{MaterialSpec, RenderSpec};
 use raytracer::{Camera, Environment, Film, RenderSettings, SceneAccel};
 
 fn assets() -> Option<PathBuf> {
-    let dir = match std::env::var_os("KINETRACE_ASSETS") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets"),
-    };
-    if dir.join("gltf").is_dir() {
-        return Some(dir);
-    }
-    let msg = format!("test assets not found at {} (set KINETRACE_ASSETS to the shared assets folder)", dir.display());
-    if std::env::var_os("CI").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("SKIPPED: {msg}");
-    None
+    test_support::assets_with(&["gltf"])
 }
 
 const WIDTH: u32 = 48;

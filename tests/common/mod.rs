@@ -37,19 +37,9 @@ pub fn stdout(o: &Output) -> String {
 }
 
 /// The shared assets folder (`KINETRACE_ASSETS`, else `../shared/assets`), or `None` with
-/// a clear message when it is absent. Under CI a missing folder fails the test.
+/// a clear message when it is absent; under CI a missing folder fails the test.
 pub fn assets() -> Option<PathBuf> {
-    let dir =
-        std::env::var_os("KINETRACE_ASSETS").map(PathBuf::from).unwrap_or_else(|| repo().join("../shared/assets"));
-    if dir.is_dir() {
-        return Some(dir);
-    }
-    let msg = format!("test assets not found at {} (set KINETRACE_ASSETS to the shared assets folder)", dir.display());
-    if std::env::var_os("CI").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("SKIPPED: {msg}");
-    None
+    test_support::assets()
 }
 
 /// Every channel of an EXR's first layer as f32 samples, by name, plus its size.
@@ -66,25 +56,9 @@ pub fn read_exr(path: &Path) -> (usize, usize, BTreeMap<String, Vec<f32>>) {
     (size.0, size.1, map)
 }
 
-/// A Python interpreter that has the official OpenEXR bindings (the independent reader),
-/// from `KINETRACE_PYTHON`, `tests/peers/.venv`, or `python3`.
+/// A Python interpreter that has the official OpenEXR bindings (the independent reader):
+/// `KINETRACE_PYTHON`, else `tests/peers/.venv`, installed on first use (see
+/// `kinetrace_test_support::peer_python`).
 pub fn python_with_openexr() -> Option<PathBuf> {
-    let mut candidates: Vec<PathBuf> = Vec::new();
-    if let Some(p) = std::env::var_os("KINETRACE_PYTHON") {
-        candidates.push(p.into());
-    }
-    candidates.push(repo().join("tests/peers/.venv/bin/python"));
-    candidates.push("python3".into());
-    for c in candidates {
-        let ok = Command::new(&c).args(["-c", "import OpenEXR, numpy"]).output().is_ok_and(|o| o.status.success());
-        if ok {
-            return Some(c);
-        }
-    }
-    let msg = "no Python with the OpenEXR and numpy packages (run `bash tests/peers/setup.sh`, which .ci/run does)";
-    if std::env::var_os("CI").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("SKIPPED: {msg}");
-    None
+    test_support::peer_python("OpenEXR, numpy")
 }

@@ -46,6 +46,8 @@ pub struct Cell {
     caps: Vec<(u32, u32, u32)>,
     /// Indices of the cuts this cell touches (for its origin).
     cuts: Vec<u32>,
+    /// Per (cut, welded vertex): edges out minus edges in (all 0: the cuts are loops).
+    balance: HashMap<(u32, u32), i32>,
 }
 
 /// A partition of a mesh's faces into cells, with the cuts that close them.
@@ -62,7 +64,8 @@ impl ClosedCells {
     pub fn new(indices: &[[u32; 3]], welded: &[[u32; 3]], face_cell: &[u32], count: usize) -> ClosedCells {
         let mut cells: Vec<Cell> = vec![Cell::default(); count];
         // Undirected welded edge -> the faces' (face, raw directed edge) using it.
-        let mut edges: HashMap<(u32, u32), Vec<(u32, u32, u32)>> = HashMap::with_capacity(indices.len() * 3 / 2);
+        let mut edges: HashMap<(u32, u32), Vec<(u32, u32, u32, u32, u32)>> =
+            HashMap::with_capacity(indices.len() * 3 / 2);
         for (f, (t, w)) in indices.iter().zip(welded).enumerate() {
             if face_cell[f] == NO_CELL {
                 continue;
@@ -70,7 +73,7 @@ impl ClosedCells {
             cells[face_cell[f] as usize].faces.push(f as u32);
             for e in 0..3 {
                 let (a, b) = (w[e], w[(e + 1) % 3]);
-                edges.entry((a.min(b), a.max(b))).or_default().push((f as u32, t[e], t[(e + 1) % 3]));
+                edges.entry((a.min(b), a.max(b))).or_default().push((f as u32, t[e], t[(e + 1) % 3], a, b));
             }
         }
         // Cut key: (cell, neighbour cell), or (cell, NO_CELL) for the cell's open edges.
@@ -80,7 +83,7 @@ impl ClosedCells {
         // Deterministic cut numbering whatever the hash order.
         keyed.sort_unstable_by_key(|(k, _)| *k);
         for (_, uses) in keyed {
-            let cell_of = |u: &(u32, u32, u32)| face_cell[u.0 as usize];
+            let cell_of = |u: &(u32, u32, u32, u32, u32)| face_cell[u.0 as usize];
             let interior = uses.len() == 2 && cell_of(&uses[0]) == cell_of(&uses[1]);
             if interior {
                 continue;
@@ -103,6 +106,8 @@ impl ClosedCells {
                 cuts[cut as usize].vertices.extend([u.1, u.2]);
                 let cell = &mut cells[me as usize];
                 cell.caps.push((u.1, u.2, cut));
+                *cell.balance.entry((cut, u.3)).or_default() += 1;
+                *cell.balance.entry((cut, u.4)).or_default() -= 1;
                 if !cell.cuts.contains(&cut) {
                     cell.cuts.push(cut);
                 }
@@ -113,6 +118,14 @@ impl ClosedCells {
             c.vertices.dedup();
         }
         ClosedCells { cells, cuts }
+    }
+
+    /// Whether each cell is exactly closed by its caps: every cut's edges form closed loops
+    /// (no vertex where the cut meets a third cell), so its volume does not depend on the
+    /// origin. On a limb (rings of faces) slabs are closed; where regions meet in a fan of
+    /// three or more they are not.
+    pub fn exactly_closed(&self) -> Vec<bool> {
+        self.cells.iter().map(|c| c.balance.values().all(|&b| b == 0)).collect()
     }
 
     /// Each cell's volume on `positions` (same vertex order as at construction).
@@ -205,6 +218,7 @@ mod tests {
         for (a, b) in vq.iter().zip(&vm) {
             assert!((a - b).abs() < 1e-4 * a.abs(), "{a} vs {b}");
         }
+        assert!(cells.exactly_closed().iter().all(|c| *c));
         let areas = cells.areas(&p, &t);
         assert!(areas.iter().all(|a| *a > 0.0));
     }

@@ -12,8 +12,10 @@
 //! whole region's ratio to the bind pose and its most changed slab: a twist that collapses a
 //! narrow blend zone loses much of one slab while the region as a whole loses little. Slabs
 //! too flat to measure (`V < 1e-2 A^(3/2)`, `A` their area, caps included: a sheet, not a
-//! solid) or too small (under a quarter of an even share of their region's volume) are
-//! folded into the region's ratio but not judged alone.
+//! solid), too small (under a quarter of an even share of their region's volume) or not
+//! exactly closed by their caps (a cut that meets a third cell: its fan leaves a sliver
+//! open, and on real rigs such slabs read 20% to 200% on a rigid motion) are folded into
+//! the region's ratio but not judged alone.
 //!
 //! **Cross-sections.** The bone of joint `j` runs from its origin to the mean of its skinned
 //! children's origins (in bind space, `inverse(IBM)` translations), or to the region's
@@ -241,15 +243,21 @@ impl LocalRegions {
         let cells = ClosedCells::new(&mesh.indices, &welded, &face_cell, cell_slab.len());
         let volumes = cells.volumes(&mesh.positions, &mesh.indices);
         let areas = cells.areas(&mesh.positions, &mesh.indices);
+        let closed = cells.exactly_closed();
         for r in &mut regions {
             r.rest_volume = r.volume_slabs.iter().map(|s| volumes[s.cell as usize]).sum();
             let area: f64 = r.volume_slabs.iter().map(|s| areas[s.cell as usize]).sum();
-            r.measurable = r.faces.len() >= 4 && thick(r.rest_volume, area);
+            // Only a region its caps close exactly has a volume that means something: where
+            // a cut meets a third region the fan leaves a sliver open (see `cells`).
+            r.measurable = r.faces.len() >= 4
+                && thick(r.rest_volume, area)
+                && r.volume_slabs.iter().all(|s| closed[s.cell as usize]);
             let share = r.rest_volume / r.volume_slabs.len().max(1) as f64;
             for s in &mut r.volume_slabs {
                 let c = s.cell as usize;
                 s.rest_volume = volumes[c];
                 s.judged = r.measurable
+                    && closed[c]
                     && cells.cells[c].faces.len() >= MIN_CELL_FACES
                     && thick(volumes[c], areas[c])
                     && volumes[c] >= 0.25 * share;
@@ -266,6 +274,22 @@ impl LocalRegions {
             .map(|(&(r, s), v)| {
                 let slab = &self.regions[r as usize].volume_slabs[s as usize];
                 slab.judged.then(|| v / slab.rest_volume)
+            })
+            .collect()
+    }
+
+    /// Each face's volume ratio for display: its slab's when judged, else its region's.
+    pub fn face_ratios(&self, volumes: &[f64], measures: &[RegionMeasure]) -> Vec<Option<f64>> {
+        let cells = self.cell_ratios(volumes);
+        self.face_cell
+            .iter()
+            .zip(&self.face_region)
+            .map(|(&c, &r)| {
+                cells
+                    .get(c as usize)
+                    .copied()
+                    .flatten()
+                    .or_else(|| measures.get(r as usize).and_then(|m| m.volume_ratio))
             })
             .collect()
     }

@@ -92,9 +92,18 @@ pub struct ChecksSpec {
     /// Fail a frame where a mesh intersects itself or another mesh of the rig, beyond the
     /// intersections its rest pose already has.
     pub intersections: bool,
+    /// How much interpenetration fails a frame: the total length of the intersection curves
+    /// (where the surfaces cross) as a fraction of the model's size (its bind-pose bounding
+    /// box diagonal), so the limit means the same at any mesh resolution. Smaller crossings
+    /// are reported but pass; `null` fails any intersection.
+    pub max_intersection_length: Option<f64>,
     /// Also fail faces that reach below this ground height (`null`: no ground check).
     pub ground_height: Option<f32>,
 }
+
+/// Default of [`ChecksSpec::max_intersection_length`] (see its calibration in the checks
+/// module docs).
+pub const DEFAULT_MAX_INTERSECTION_LENGTH: f64 = 0.02;
 
 impl Default for ChecksSpec {
     fn default() -> Self {
@@ -105,6 +114,7 @@ impl Default for ChecksSpec {
             max_local_volume_change: Some(0.10),
             min_cross_section_ratio: Some(0.5),
             intersections: true,
+            max_intersection_length: Some(DEFAULT_MAX_INTERSECTION_LENGTH),
             ground_height: None,
         }
     }
@@ -129,6 +139,16 @@ pub enum CompressionSpec {
     Pxr24,
 }
 
+/// When the check overlay image is written.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum OverlaySpec {
+    #[default]
+    Failed,
+    Always,
+    Never,
+}
+
 /// Where and how frames are written.
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
@@ -138,8 +158,13 @@ pub struct OutputSpec {
     /// Pixel type of the beauty channels (AOVs have their own fixed types).
     pub pixel: PixelSpec,
     pub compression: CompressionSpec,
-    /// Write a tone-mapped PNG preview beside each EXR.
+    /// Write a tone-mapped PNG preview beside each EXR (`<name>.<frame>.png`, the clean
+    /// beauty image).
     pub png: bool,
+    /// When to write the check overlay `<name>.<frame>.checks.png` (the preview with the
+    /// faces that failed a check tinted): `failed` (default: frames where a check failed),
+    /// `always`, or `never`. Needs `png`.
+    pub check_overlay: OverlaySpec,
     /// Exposure multiplier applied before tone mapping the preview.
     pub exposure: f32,
 }
@@ -151,6 +176,7 @@ impl Default for OutputSpec {
             pixel: PixelSpec::Half,
             compression: CompressionSpec::Zip,
             png: true,
+            check_overlay: OverlaySpec::Failed,
             exposure: 1.0,
         }
     }

@@ -17,7 +17,9 @@
 //! Coverage is in the EXR's `A` channel.
 //!
 //! With [`PreviewOptions::overlay`] the deformation-check face channels are painted over the
-//! tone-mapped image (in display space, so the tint reads the same at any exposure):
+//! tone-mapped image (in display space, so the tint reads the same at any exposure). The job
+//! pipeline writes that as its own image, `<name>.<frame>.checks.png`, beside the clean
+//! preview `<name>.<frame>.png` (only for frames where a check failed, unless the job asks):
 //!
 //! * `check.volume` (signed fraction of volume change, negative = loss): blended toward blue
 //!   for a loss and toward yellow for a gain. Changes below half of
