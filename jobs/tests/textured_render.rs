@@ -8,7 +8,7 @@
 //! Assets: `$KINETRACE_ASSETS`, else `<CARGO_MANIFEST_DIR>/../../shared/assets`. Without them
 //! the tests print where they looked and pass, unless `$CI` is set, where they fail.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use kinetrace_jobs as jobs;
 
