@@ -386,23 +386,29 @@ fn render_frame(
     let exr_path = out_dir.join(&exr_name);
     raytracer::write_exr(&exr_path, &film, &opts)
         .map_err(|e| JobError::Output { path: exr_path.clone(), message: e.to_string() })?;
+    // The preview is the clean beauty image; the check overlay is its own image, written
+    // where a check failed (or always / never, as `output.check_overlay` says).
+    let failed = checks.iter().any(|c| !c.passed);
     let png = if spec.output.png {
-        let name = format!("{stem}.png");
-        let p = out_dir.join(&name);
-        raytracer::write_png_preview(
-            &p,
-            &film,
-            &raytracer::PreviewOptions {
-                exposure: spec.output.exposure,
-                overlay: true,
-                volume_threshold: spec.checks.max_local_volume_change.unwrap_or(0.1) as f32,
-            },
-        )
-        .map_err(|e| JobError::Output { path: p.clone(), message: e.to_string() })?;
-        Some(name)
+        let preview = |name: String, overlay: bool| {
+            let p = out_dir.join(&name);
+            let volume_threshold = spec.checks.max_local_volume_change.unwrap_or(0.1) as f32;
+            let opts = raytracer::PreviewOptions { exposure: spec.output.exposure, overlay, volume_threshold };
+            raytracer::write_png_preview(&p, &film, &opts)
+                .map_err(|e| JobError::Output { path: p.clone(), message: e.to_string() })
+                .map(|()| name)
+        };
+        let overlay = match spec.output.check_overlay {
+            crate::spec::OverlaySpec::Always => true,
+            crate::spec::OverlaySpec::Failed => failed,
+            crate::spec::OverlaySpec::Never => false,
+        };
+        let checks_png = overlay.then(|| preview(format!("{stem}.checks.png"), true)).transpose()?;
+        Some((preview(format!("{stem}.png"), false)?, checks_png))
     } else {
         None
     };
+    let (png, checks_png) = png.map_or((None, None), |(p, c)| (Some(p), c));
     let t4 = Instant::now();
     let passed = checks.iter().all(|c| c.passed);
     let report = FrameReport {
@@ -410,6 +416,7 @@ fn render_frame(
         time,
         exr: exr_name,
         png,
+        checks_png,
         timings_ms: StageTimings {
             sample: ms(et.sample + slice_times.eval.sample),
             fk: ms(et.fk + slice_times.eval.fk),
@@ -432,7 +439,7 @@ fn render_frame(
     };
     // The record goes last: it vouches for files that are already whole on disk.
     let mut files = vec![FileDigest::of(out_dir, &report.exr)?];
-    if let Some(png) = &report.png {
+    for png in report.png.iter().chain(&report.checks_png) {
         files.push(FileDigest::of(out_dir, png)?);
     }
     let record = FrameRecord {

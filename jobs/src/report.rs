@@ -97,6 +97,9 @@ pub struct FrameReport {
     /// File names, relative to the output folder.
     pub exr: String,
     pub png: Option<String>,
+    /// The check overlay image (`<stem>.checks.png`), when one was written.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checks_png: Option<String>,
     pub timings_ms: StageTimings,
     pub triangles: usize,
     pub rays: u64,
