@@ -1,4 +1,5 @@
 use super::*;
+use crate::fk::forward_kinematics;
 use crate::joint::JointKind;
 use crate::mocap::{BvhFile, BvhOptions, parse_bvh};
 use crate::rig_json::{RigDesc, build_rig};
@@ -206,7 +207,7 @@ fn onto_a_json_rig_with_other_rest_orientations() {
 
     // With the full explicit map every joint follows the clip.
     let map: BTreeMap<String, String> = names.iter().map(|(a, b)| (a.to_string(), b.to_string())).collect();
-    let options = RetargetOptions { joint_map: Some(map) };
+    let options = RetargetOptions { joint_map: Some(map), ..Default::default() };
     let (clip_full, report) = RetargetedClip::new(&bvh.skeleton, &bvh.clip, &rig, &options).unwrap();
     assert!(report.unmapped_rig.is_empty());
     assert!((report.root_scale - 1.0).abs() < 1e-12);
@@ -259,6 +260,7 @@ fn explicit_map_errors_name_the_entry() {
     let bvh = biped();
     let map = |pairs: &[(&str, &str)]| RetargetOptions {
         joint_map: Some(pairs.iter().map(|(a, b)| (a.to_string(), b.to_string())).collect()),
+        ..Default::default()
     };
     let e = RetargetedClip::new(&bvh.skeleton, &bvh.clip, &bvh.skeleton, &map(&[("Hipz", "Hips")])).unwrap_err();
     assert_eq!(e.to_string(), "joint_map.Hipz: the clip has no joint 'Hipz'");
