@@ -86,20 +86,52 @@ pub fn load_spec(
         return Err(JobError::input(format!("{origin}: rig.path: no such file: {}", rig_path.display())));
     }
     let mut rig = Rig::load(&rig_path)?;
-    let mut clip = bind_clip(&spec.clip, &rig, &base_dir).map_err(|e| JobError::input(format!("{origin}: {e}")))?;
-    if let Clip::Retargeted(r) = &clip {
-        rig.warnings.extend(r.report().warnings()); // unmapped joints go into the report
-    }
-    if let Clip::Ik(ik) = &mut clip {
-        ik.set_rate(spec.fps); // warm starts follow the job's frame grid
-    }
+    let clip = bind_job_clip(&spec.clip, &mut rig, &base_dir, spec.fps)
+        .map_err(|e| JobError::input(format!("{origin}: {e}")))?;
     let environment = crate::scene::load_environment(&spec.render.environment, &base_dir)
         .map_err(|e| JobError::input(format!("{origin}: {e}")))?;
     let assets = crate::scene::SceneAssets::new(&rig, &spec.render);
     Ok(LoadedJob { spec, spec_path, base_dir, rig_path, rig, clip, frames, environment, assets })
 }
 
-/// Turns the spec's clip into a clip bound to the rig.
+/// The one clip-binding path of `render` and `pose`: binds the spec's clip to the rig, adds
+/// what retargeting reports (undriven joints, implausible proportions) to the rig's warnings,
+/// and puts an IK clip's warm starts on the grid of `fps` (the job's rate).
+pub fn bind_job_clip(spec: &ClipSpec, rig: &mut Rig, base: &Path, fps: f64) -> Result<Clip, String> {
+    let mut clip = bind_clip(spec, rig, base)?;
+    let retargeted = match &clip {
+        Clip::Retargeted(r) => Some(r.report()),
+        Clip::Ik(ik) => match ik.base() {
+            Clip::Retargeted(r) => Some(r.report()),
+            _ => None,
+        },
+        _ => None,
+    };
+    if let Some(report) = retargeted {
+        rig.warnings.extend(report.warnings());
+    }
+    if let Clip::Ik(ik) = &mut clip {
+        ik.set_rate(fps);
+    }
+    Ok(clip)
+}
+
+/// The rig nodes that are joints of a skin (glTF rigs; `None` for the others, whose every
+/// node is a joint), for retargeting.
+fn skin_joints(rig: &Rig) -> Option<Vec<bool>> {
+    if rig.source != anim::RigSource::Gltf || rig.meshes.is_empty() {
+        return None;
+    }
+    let mut mask = vec![false; rig.skeleton.len()];
+    for m in &rig.meshes {
+        for &j in &m.joints {
+            mask[j] = true;
+        }
+    }
+    mask.iter().any(|&b| b).then_some(mask)
+}
+
+/// Turns the spec's clip into a clip bound to the rig (see [`bind_job_clip`]).
 pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, String> {
     match spec {
         ClipSpec::Rest(_) => Ok(Clip::Rest),
@@ -130,7 +162,8 @@ pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, String
         ClipSpec::Bvh(b) => {
             let file = resolve(base, &b.path);
             let bvh = anim::mocap::load_bvh(&file, &b.options()).map_err(|e| e.to_string())?;
-            let options = anim::retarget::RetargetOptions { joint_map: b.joint_map.clone() };
+            let options =
+                anim::retarget::RetargetOptions { joint_map: b.joint_map.clone(), rig_joints: skin_joints(rig) };
             anim::retarget::RetargetedClip::new(&bvh.skeleton, &bvh.clip, &rig.skeleton, &options)
                 .map(|(c, _)| Clip::Retargeted(Box::new(c)))
                 .map_err(|e| e.under("clip").to_string())

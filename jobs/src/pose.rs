@@ -1,6 +1,11 @@
 //! `kinetrace pose`: a rig evaluated at chosen times, as JSON, for inspecting rigs and for
 //! comparing against other implementations (three.js, pybvh). World-space joint positions
 //! and rotations in rig order and, on request, the skinned vertices of every primitive.
+//!
+//! Two forms: a rig with an optional clip file ([`PoseRequest`]), or a whole job
+//! ([`PoseJobRequest`]), whose clip is evaluated whatever its kind (keyframes, embedded, BVH
+//! retargeted with its `joint_map`, IK, IK layered on another clip) with the job's fps and
+//! skinning. Both bind clips through [`crate::load::bind_clip`], the path `render` uses.
 
 use std::path::PathBuf;
 
@@ -12,7 +17,8 @@ use serde::Serialize;
 use crate::error::JobError;
 use crate::evaluate::Evaluator;
 use crate::frames::FrameSet;
-use crate::load::read_keyframe_file;
+use crate::load::{bind_job_clip, load_job};
+use crate::spec::{BvhClipSpec, ClipSpec, EmbeddedClipSpec, KeyframesClipSpec};
 
 /// When to sample.
 #[derive(Debug, Clone)]
@@ -21,6 +27,16 @@ pub enum PoseTimes {
     Times(Vec<f64>),
     /// Frame numbers at a rate (default: the BVH's own rate, else 24 fps).
     Frames { frames: FrameSet, fps: Option<f64> },
+}
+
+/// `kinetrace pose --job`: the job's rig and clip, at the job's frames unless `times` says
+/// otherwise (`Frames` at the job's fps; a `fps` given there is an error).
+#[derive(Debug, Clone)]
+pub struct PoseJobRequest {
+    pub job: PathBuf,
+    /// `None`: the job's own frames.
+    pub times: Option<PoseTimes>,
+    pub vertices: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -74,29 +90,20 @@ pub fn pose(req: &PoseRequest) -> Result<PoseOutput, JobError> {
     if !req.rig.is_file() {
         return Err(JobError::input(format!("--rig: no such file: {}", req.rig.display())));
     }
-    let rig = Rig::load(&req.rig)?;
-    let mut warnings = rig.warnings.clone();
-    let clip = match (&req.clip, &req.animation) {
+    let mut rig = Rig::load(&req.rig)?;
+    let spec = match (&req.clip, &req.animation) {
         (Some(_), Some(_)) => return Err(JobError::input("give either --clip or --animation, not both")),
         (Some(path), None) => {
             if !path.is_file() {
                 return Err(JobError::input(format!("--clip: no such file: {}", path.display())));
             }
             let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+            let path_text = path.to_string_lossy().into_owned();
             match ext.as_deref() {
                 Some("json") => {
-                    let desc = read_keyframe_file(path)?;
-                    Clip::Keyframes(anim::clip::KeyframeClip::bind(&desc, &rig.skeleton).map_err(|e| e.in_file(path))?)
+                    Some(ClipSpec::Keyframes(KeyframesClipSpec { path: Some(path_text), ..Default::default() }))
                 }
-                Some("bvh") => {
-                    let bvh = anim::mocap::load_bvh(path, &anim::mocap::BvhOptions::default())?;
-                    let options = anim::retarget::RetargetOptions::default();
-                    let (clip, report) =
-                        anim::retarget::RetargetedClip::new(&bvh.skeleton, &bvh.clip, &rig.skeleton, &options)
-                            .map_err(|e| e.in_file(path))?;
-                    warnings.extend(report.warnings());
-                    Clip::Retargeted(Box::new(clip))
-                }
+                Some("bvh") => Some(ClipSpec::Bvh(BvhClipSpec { path: path_text, ..Default::default() })),
                 _ => {
                     return Err(JobError::input(format!(
                         "--clip {}: clip files are JSON keyframe clips (.json) or BVH motion (.bvh)",
@@ -106,17 +113,27 @@ pub fn pose(req: &PoseRequest) -> Result<PoseOutput, JobError> {
             }
         }
         (None, Some(a)) => {
-            rig.animation(a).map_err(|e| JobError::input(format!("--animation: {}", e.message)))?.clip.clone()
+            rig.animation(a).map_err(|e| JobError::input(format!("--animation: {}", e.message)))?;
+            Some(ClipSpec::Embedded(EmbeddedClipSpec { animation: Some(crate::spec::AnimationRef::Name(a.clone())) }))
         }
-        (None, None) => rig.default_clip(),
+        (None, None) => None,
     };
-    let samples: Vec<(f64, Option<i64>)> = match &req.times {
-        PoseTimes::Times(ts) => {
-            if let Some(t) = ts.iter().find(|t| !t.is_finite()) {
-                return Err(JobError::input(format!("--times: {t} is not a finite number of seconds")));
-            }
-            ts.iter().map(|&t| (t, None)).collect()
+    let fps_given = match &req.times {
+        PoseTimes::Frames { fps, .. } => *fps,
+        PoseTimes::Times(_) => None,
+    };
+    let clip = match &spec {
+        // A rig's own clip, as `render` takes it for `{"kind": "embedded"}` (or the rest pose).
+        None => rig.default_clip(),
+        Some(spec) => {
+            let ik_rate = fps_given.unwrap_or(24.0);
+            bind_job_clip(spec, &mut rig, std::path::Path::new("."), ik_rate)
+                .map_err(|e| JobError::input(format!("--clip: {e}")))?
         }
+    };
+    let warnings = rig.warnings.clone();
+    let samples: Vec<(f64, Option<i64>)> = match &req.times {
+        PoseTimes::Times(ts) => times_of(ts)?,
         PoseTimes::Frames { frames, fps } => {
             let fps = match (fps, &clip) {
                 (Some(f), _) => *f,
@@ -130,26 +147,94 @@ pub fn pose(req: &PoseRequest) -> Result<PoseOutput, JobError> {
             frames.frames().iter().map(|&f| (f as f64 / fps, Some(f))).collect()
         }
     };
+    // A BVH frame asked for by number is its motion line exactly, not an interpolation.
+    let exact =
+        matches!((&req.times, &clip), (PoseTimes::Frames { fps: None, .. }, Clip::Mocap(_) | Clip::Retargeted(_)));
     let mut eval = Evaluator::new(&rig, &clip, req.skinning);
+    let out = evaluate_samples(&mut eval, &samples, req.vertices, exact);
+    Ok(PoseOutput { samples: out, warnings })
+}
+
+/// Evaluates a job's clip (see [`PoseJobRequest`]).
+pub fn pose_job(req: &PoseJobRequest) -> Result<PoseOutput, JobError> {
+    let job = load_job(&req.job)?;
+    let fps = job.spec.fps;
+    let samples: Vec<(f64, Option<i64>)> = match &req.times {
+        None => job.frames.frames().iter().map(|&f| (f as f64 / fps, Some(f))).collect(),
+        Some(PoseTimes::Times(ts)) => times_of(ts)?,
+        Some(PoseTimes::Frames { fps: Some(_), .. }) => {
+            return Err(JobError::input("--fps cannot be combined with --job: frames are at the job's fps"));
+        }
+        Some(PoseTimes::Frames { frames, fps: None }) => {
+            frames.frames().iter().map(|&f| (f as f64 / fps, Some(f))).collect()
+        }
+    };
+    let skinning = crate::pipeline::skinning_of(job.spec.skinning);
+    let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
+    for name in job.spec.skinning_by_mesh.keys() {
+        if !job.rig.meshes.iter().any(|m| &m.name == name) {
+            return Err(JobError::input(format!(
+                "{}: skinning_by_mesh: the rig has no mesh named '{name}'",
+                req.job.display()
+            )));
+        }
+    }
+    eval.mesh_skinning = job
+        .rig
+        .meshes
+        .iter()
+        .map(|m| job.spec.skinning_by_mesh.get(&m.name).map(|s| crate::pipeline::skinning_of(*s)))
+        .collect();
+    let out = evaluate_samples(&mut eval, &samples, req.vertices, false);
+    Ok(PoseOutput { samples: out, warnings: job.rig.warnings.clone() })
+}
+
+/// Forward kinematics and skinning of the pose already in `eval.pose` (what
+/// [`Evaluator::evaluate`] does after sampling).
+fn pose_and_skin(eval: &mut Evaluator, vertices: bool) {
+    let rig = eval.rig;
+    anim::forward_kinematics(&rig.skeleton, &eval.pose.local, glam::DAffine3::IDENTITY, &mut eval.world);
+    if vertices {
+        for (i, mesh) in rig.meshes.iter().enumerate() {
+            let weights =
+                eval.pose.morph_weights.get(i).filter(|w| !w.is_empty()).unwrap_or(&mesh.default_morph_weights);
+            let method = eval.mesh_skinning.get(i).copied().flatten().unwrap_or(eval.skinning);
+            anim::skinning::skin(mesh, &eval.world, method, weights, &mut eval.skinned[i]);
+        }
+    }
+}
+
+fn times_of(ts: &[f64]) -> Result<Vec<(f64, Option<i64>)>, JobError> {
+    if let Some(t) = ts.iter().find(|t| !t.is_finite()) {
+        return Err(JobError::input(format!("--times: {t} is not a finite number of seconds")));
+    }
+    Ok(ts.iter().map(|&t| (t, None)).collect())
+}
+
+/// Poses (and skins) the rig at every sample. With `exact`, a sample with a frame number `f`
+/// is the mocap clip's frame `f` itself, and the vertices are skinned from that pose.
+fn evaluate_samples(
+    eval: &mut Evaluator,
+    samples: &[(f64, Option<i64>)],
+    vertices: bool,
+    exact: bool,
+) -> Vec<PoseSample> {
+    let (rig, clip) = (eval.rig, eval.clip);
     let mut out = Vec::with_capacity(samples.len());
-    for (time, frame) in samples {
-        eval.evaluate(time, req.vertices);
-        // A BVH frame asked for by number is its motion line exactly, not an interpolation.
-        if let (Some(f @ 0..), PoseTimes::Frames { fps: None, .. }) = (frame, &req.times) {
-            let exact = match &clip {
-                Clip::Mocap(m) => {
-                    m.sample_frame(f as usize, &mut eval.pose);
-                    true
-                }
-                Clip::Retargeted(r) => {
-                    eval.pose.reset(&rig.skeleton);
-                    r.sample_frame(&rig.skeleton, f as usize, &mut eval.pose);
-                    true
-                }
-                _ => false,
-            };
-            if exact {
-                anim::forward_kinematics(&rig.skeleton, &eval.pose.local, glam::DAffine3::IDENTITY, &mut eval.world);
+    for &(time, frame) in samples {
+        match (frame, clip) {
+            (Some(f @ 0..), Clip::Mocap(m)) if exact => {
+                eval.pose.reset(&rig.skeleton);
+                m.sample_frame(f as usize, &mut eval.pose);
+                pose_and_skin(eval, vertices);
+            }
+            (Some(f @ 0..), Clip::Retargeted(r)) if exact => {
+                eval.pose.reset(&rig.skeleton);
+                r.sample_frame(&rig.skeleton, f as usize, &mut eval.pose);
+                pose_and_skin(eval, vertices);
+            }
+            _ => {
+                eval.evaluate(time, vertices);
             }
         }
         let joints = rig
@@ -164,7 +249,7 @@ pub fn pose(req: &PoseRequest) -> Result<PoseOutput, JobError> {
                 rotation: rotation_of(m).to_array(),
             })
             .collect();
-        let meshes = req.vertices.then(|| {
+        let meshes = vertices.then(|| {
             rig.meshes
                 .iter()
                 .zip(&eval.skinned)
@@ -177,5 +262,5 @@ pub fn pose(req: &PoseRequest) -> Result<PoseOutput, JobError> {
         });
         out.push(PoseSample { time, frame, joints, meshes });
     }
-    Ok(PoseOutput { samples: out, warnings })
+    out
 }

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
-use jobs::pose::{PoseRequest, PoseTimes, pose};
+use jobs::pose::{PoseJobRequest, PoseRequest, PoseTimes, pose, pose_job};
 use jobs::{FrameSet, JobError, RunOptions, load_job, run_job};
 
 use crate::progress::CliProgress;
@@ -46,9 +46,13 @@ pub enum Command {
     },
     /// Print world-space joint transforms (and skinned vertices) of a rig as JSON.
     Pose {
+        /// A job file: its rig and clip (any kind: keyframes, embedded, BVH retargeted, IK,
+        /// layered), fps and skinning; default frames: the job's.
+        #[arg(long, conflicts_with_all = ["rig", "clip", "animation", "fps", "skinning"], required_unless_present = "rig")]
+        job: Option<PathBuf>,
         /// A .gltf/.glb, a JSON rig, or a .bvh file.
         #[arg(long)]
-        rig: PathBuf,
+        rig: Option<PathBuf>,
         /// A clip to drive the rig: a keyframe clip (.json) or motion capture (.bvh, retargeted by joint name).
         #[arg(long, conflicts_with = "animation")]
         clip: Option<PathBuf>,
@@ -61,7 +65,7 @@ pub enum Command {
             value_delimiter = ',',
             allow_hyphen_values = true,
             conflicts_with = "frames",
-            required_unless_present = "frames"
+            required_unless_present_any = ["frames", "job"]
         )]
         times: Option<Vec<f64>>,
         /// Frames (a frame range); a BVH's frame 0 is its first motion line.
@@ -73,8 +77,8 @@ pub enum Command {
         /// Also print the skinned vertices of every primitive.
         #[arg(long)]
         vertices: bool,
-        #[arg(long, value_enum, default_value = "lbs")]
-        skinning: SkinningArg,
+        #[arg(long, value_enum)]
+        skinning: Option<SkinningArg>,
     },
     /// Print the JSON Schema of job files.
     Schema,
@@ -149,25 +153,39 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
                 Ok(ExitCode::from(3))
             }
         }
-        Command::Pose { rig, clip, animation, times, frames, fps, vertices, skinning } => {
+        Command::Pose { job, rig, clip, animation, times, frames, fps, vertices, skinning } => {
             let times = match (times, frames) {
-                (Some(t), _) => PoseTimes::Times(t),
-                (None, Some(f)) => PoseTimes::Frames {
+                (Some(t), _) => Some(PoseTimes::Times(t)),
+                (None, Some(f)) => Some(PoseTimes::Frames {
                     frames: FrameSet::parse(&f).map_err(|e| JobError::input(format!("--frames: {e}")))?,
                     fps,
-                },
-                (None, None) => return Err(JobError::input("give --times or --frames").into()),
+                }),
+                (None, None) => None,
             };
-            let skinning = match skinning {
-                SkinningArg::Rigid => anim::Skinning::Rigid,
-                SkinningArg::Lbs => anim::Skinning::Lbs,
-                SkinningArg::Dqs => anim::Skinning::Dqs,
+            let out = match (job, rig) {
+                (Some(job), _) => pose_job(&PoseJobRequest { job, times, vertices })?,
+                (None, Some(rig)) => {
+                    let times = times.ok_or_else(|| JobError::input("give --times or --frames"))?;
+                    let skinning = match skinning.unwrap_or(SkinningArg::Lbs) {
+                        SkinningArg::Rigid => anim::Skinning::Rigid,
+                        SkinningArg::Lbs => anim::Skinning::Lbs,
+                        SkinningArg::Dqs => anim::Skinning::Dqs,
+                    };
+                    pose(&PoseRequest { rig, clip, animation, times, vertices, skinning })?
+                }
+                (None, None) => return Err(JobError::input("give --job or --rig").into()),
             };
-            let out = pose(&PoseRequest { rig, clip, animation, times, vertices, skinning })?;
-            let mut stdout = std::io::stdout().lock();
-            serde_json::to_writer(&mut stdout, &out)?;
-            writeln!(stdout)?;
-            Ok(ExitCode::SUCCESS)
+            // A reader that stops early (`kinetrace pose ... | head`) is not an error.
+            let write = || -> std::io::Result<()> {
+                let mut stdout = std::io::stdout().lock();
+                serde_json::to_writer(&mut stdout, &out)?;
+                writeln!(stdout)?;
+                stdout.flush()
+            };
+            match write() {
+                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(ExitCode::SUCCESS),
+                r => r.map(|_| ExitCode::SUCCESS).map_err(Into::into),
+            }
         }
         Command::Bench { what: BenchCommand::Rays { mesh, rays, threads } } => {
             let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));

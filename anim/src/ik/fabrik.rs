@@ -37,6 +37,8 @@ pub fn solve(chain: &mut Chain, target: DVec3, params: &SolveParams, observer: &
     let pts: Vec<usize> = (0..n).filter(|&i| is_point[i]).collect();
     let m = pts.len();
     let sliders: Vec<usize> = (0..n).filter(|&i| chain.slide_direction(i).is_some()).collect();
+    let limited = super::has_limits(chain);
+    let mut stalled = 0;
     while residual > params.tolerance && iterations < params.max_iterations {
         p.clear();
         p.extend(pts.iter().map(|&i| chain.origin(i)));
@@ -75,6 +77,13 @@ pub fn solve(chain: &mut Chain, target: DVec3, params: &SolveParams, observer: &
         residual = (chain.effector() - target).length();
         slow = residual > SLOW * previous;
         observer(chain);
+        // On a limited chain, reprojection onto the limits can leave FABRIK creeping (or
+        // cycling) short of a reachable target: after STALL iterations that each cut the error
+        // by less than STALL_RATIO, hand over to the fallback of [`super::solve`].
+        stalled = if residual > STALL_RATIO * previous { stalled + 1 } else { 0 };
+        if limited && stalled >= STALL {
+            break;
+        }
     }
     SolveStats { iterations, residual }
 }
@@ -91,6 +100,8 @@ fn aim(target: DVec3, effector: DVec3, root: DVec3, length: f64) -> DVec3 {
 }
 
 const RELAX: f64 = 0.5;
+const STALL: u32 = 2;
+const STALL_RATIO: f64 = 0.8;
 const SLOW: f64 = 0.6;
 
 /// Turns ball (or free) joint `i` so joint `j` points at `at_j`, then about that bone so

@@ -26,8 +26,10 @@ pub mod jacobian;
 pub mod limits;
 pub mod two_bone;
 
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
+
+use crate::joint::{JointKind, JointValue};
 
 pub use chain::{Chain, chain_path};
 pub use clip::IkClip;
@@ -104,6 +106,21 @@ pub struct SolveStats {
 
 /// Moves `chain` so its effector reaches for `target`. `observer` sees the chain after every
 /// iteration (tests use it to check that no iteration leaves the joint limits).
+///
+/// # Limited chains do not stall
+/// Joint limits make the reachable set non-convex for every iterative solver: FABRIK's
+/// reprojection onto the limits can cycle short of a target the chain can reach, CCD can lock
+/// a joint at its limit, and DLS can settle in a local minimum against one. So when `ccd`,
+/// `fabrik` or `dls` stops short of the tolerance on a chain with limits (FABRIK gives up as
+/// soon as it stalls, see [`fabrik`]), the solve goes on, deterministically:
+/// 1. damped least squares from where the solver stopped (Gauss-Newton converges fast once
+///    close, which also cuts FABRIK's slow tail);
+/// 2. if still short, damped least squares restarted from each of [`RESTARTS`] fixed start
+///    poses (the rest pose, the middle of every joint's range), keeping the closest result.
+///
+/// Each stage has the full `max_iterations`; the reported iterations are the sum. Nothing
+/// depends on anything but the inputs, so an IK frame stays a function of its time.
+/// `gradient` (the baseline) and `two_bone` (closed form) are left as they are.
 pub fn solve(
     solver: Solver,
     chain: &mut Chain,
@@ -111,13 +128,67 @@ pub fn solve(
     params: &SolveParams,
     observer: &mut dyn FnMut(&Chain),
 ) -> SolveStats {
-    match solver {
+    let first = match solver {
         Solver::TwoBone => two_bone::solve(chain, target, params, observer),
         Solver::Ccd => ccd::solve(chain, target, params, observer),
         Solver::Fabrik => fabrik::solve(chain, target, params, observer),
         Solver::Dls => dls::solve(chain, target, params, observer),
         Solver::Gradient => gradient::solve(chain, target, params, observer),
+    };
+    if first.residual <= params.tolerance || matches!(solver, Solver::TwoBone | Solver::Gradient) || !has_limits(chain)
+    {
+        return first;
     }
+    let mut iterations = first.iterations;
+    let stats = dls::solve(chain, target, params, observer);
+    iterations += stats.iterations;
+    if stats.residual <= params.tolerance {
+        return SolveStats { iterations, residual: stats.residual };
+    }
+    let mut best = (stats.residual, chain.values().to_vec());
+    for start in 0..RESTARTS {
+        let values: Vec<Option<JointValue>> =
+            (0..chain.len()).map(|i| chain.values()[i].map(|v| restart_value(chain.kind(i), v, start))).collect();
+        chain.set_values(&values);
+        let stats = dls::solve(chain, target, params, observer);
+        iterations += stats.iterations;
+        if stats.residual < best.0 {
+            best = (stats.residual, chain.values().to_vec());
+        }
+        if best.0 <= params.tolerance {
+            break;
+        }
+    }
+    chain.set_values(&best.1);
+    SolveStats { iterations, residual: (chain.effector() - target).length() }
+}
+
+/// Fixed start poses tried when a limited chain stalls.
+pub const RESTARTS: usize = 2;
+
+/// Start pose `k` for one joint value: 0 the rest pose, 1 the middle of the joint's range.
+fn restart_value(kind: &JointKind, v: JointValue, k: usize) -> JointValue {
+    let mid = |l: Option<(f64, f64)>| l.map_or(0.0, |(lo, hi)| 0.5 * (lo + hi));
+    match (kind, v, k) {
+        (JointKind::Pin { limits, .. }, JointValue::Angle(_), 1) => JointValue::Angle(mid(*limits)),
+        (JointKind::Prismatic { limits, .. }, JointValue::Offset(_), 1) => JointValue::Offset(mid(*limits)),
+        (JointKind::Ball { twist_axis, twist_limits, .. }, JointValue::Rotation(_), 1) => {
+            JointValue::Rotation(DQuat::from_axis_angle(*twist_axis, mid(*twist_limits)))
+        }
+        (_, JointValue::Angle(_), _) => JointValue::Angle(0.0),
+        (_, JointValue::Offset(_), _) => JointValue::Offset(0.0),
+        (_, JointValue::Rotation(_), _) => JointValue::Rotation(DQuat::IDENTITY),
+        (_, v, _) => v,
+    }
+}
+
+/// Whether any joint of the chain has limits.
+pub fn has_limits(chain: &Chain) -> bool {
+    (0..chain.len()).any(|i| match chain.kind(i) {
+        JointKind::Pin { limits, .. } | JointKind::Prismatic { limits, .. } => limits.is_some(),
+        JointKind::Ball { swing_limit, twist_limits, .. } => swing_limit.is_some() || twist_limits.is_some(),
+        _ => false,
+    })
 }
 
 /// Per goal, per frame: how close the effector came, for the frame's report.

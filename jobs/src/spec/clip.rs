@@ -43,14 +43,28 @@ pub enum ClipSpec {
     Bvh(BvhClipSpec),
 }
 
-/// A BVH clip driving the rig: joints matched by `joint_map` (BVH joint -> rig joint) or, when
-/// it is absent, by name and common aliases (Hips/pelvis, LeftUpLeg/thigh_l, ...). Rig joints
-/// left unmapped keep their rest pose and are listed in the report's warnings.
+/// A BVH clip retargeted onto the rig (see `anim::retarget`).
+///
+/// Joints: `joint_map` maps **clip (BVH) joint names to rig joint names** (`{"LeftArm":
+/// "upperarm_l"}`: the BVH's `LeftArm` drives the rig's `upperarm_l`). Without it both
+/// skeletons are matched by structure (hips, spine, chest, neck/head, two arms from the chest,
+/// two legs from the hips; names decide left and right), falling back to names and common
+/// aliases for skeletons that are not humanoid.
+///
+/// Rest-pose alignment: the rig is first put in the clip's reference pose (each limb bone,
+/// collarbone to forearm and thigh to shin, turned to the clip's rest bone direction; hands
+/// follow their forearm; spine, head and feet stay upright as they are), and the clip's
+/// world-space motion is applied on top. So an arms-down character driven by a T-pose clip
+/// moves its limbs where the clip's go. Root motion is scaled by the ratio of leg lengths.
+/// Rig joints left undriven keep their rest pose and are listed in the report's warnings, as
+/// are implausible proportions (a mapping whose bone lengths differ by more than 4x is refused).
 #[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct BvhClipSpec {
     /// The .bvh file, relative to the job file.
     pub path: String,
+    /// Clip (BVH) joint name -> rig joint name; only these pairs are used. Default: matched by
+    /// structure.
     #[serde(default)]
     pub joint_map: Option<std::collections::BTreeMap<String, String>>,
     /// How root position channels combine with the root OFFSET (default `replace`).
