@@ -100,10 +100,10 @@ fn bvh_job_is_retargeted_with_aligned_rest_poses() {
         ] {
             let g: Vec<[f64; 3]> = rig_arm.iter().map(|j| position(&got, s, j)).collect();
             let w: Vec<[f64; 3]> = src_arm.iter().map(|j| position(&src, s, j)).collect();
-            let (g_up, w_up) = (sub(position(&got, s, "torso_joint_3"), position(&got, s, "torso_joint_1")), sub(
-                position(&src, s, "Spine1"),
-                position(&src, s, "Hips"),
-            ));
+            let (g_up, w_up) = (
+                sub(position(&got, s, "torso_joint_3"), position(&got, s, "torso_joint_1")),
+                sub(position(&src, s, "Spine1"), position(&src, s, "Hips")),
+            );
             let d_torso = (angle(sub(g[1], g[0]), g_up) - angle(sub(w[1], w[0]), w_up)).abs();
             let d_joint = (angle(sub(g[0], g[1]), sub(g[2], g[1])) - angle(sub(w[0], w[1]), sub(w[2], w[1]))).abs();
             assert!(d_torso < 20.0 && d_joint < 1e-6, "sample {s} {}: {d_torso} {d_joint}", rig_arm[0]);

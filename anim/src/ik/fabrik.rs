@@ -101,7 +101,7 @@ fn aim(target: DVec3, effector: DVec3, root: DVec3, length: f64) -> DVec3 {
 
 const RELAX: f64 = 0.5;
 const STALL: u32 = 2;
-const STALL_RATIO: f64 = 0.8;
+const STALL_RATIO: f64 = 0.7;
 const SLOW: f64 = 0.6;
 
 /// Turns ball (or free) joint `i` so joint `j` points at `at_j`, then about that bone so

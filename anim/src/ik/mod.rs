@@ -111,7 +111,8 @@ pub struct SolveStats {
 /// Joint limits make the reachable set non-convex for every iterative solver: FABRIK's
 /// reprojection onto the limits can cycle short of a target the chain can reach, CCD can lock
 /// a joint at its limit, and DLS can settle in a local minimum against one. So when `ccd`,
-/// `fabrik` or `dls` stops short of the tolerance on a chain with limits (FABRIK gives up as
+/// `fabrik`, `dls` or `two_bone` (whose closed form cannot see limits) stops short of the
+/// tolerance on a chain with limits (FABRIK gives up as
 /// soon as it stalls, see [`fabrik`]), the solve goes on, deterministically:
 /// 1. damped least squares from where the solver stopped (Gauss-Newton converges fast once
 ///    close, which also cuts FABRIK's slow tail);
@@ -120,7 +121,7 @@ pub struct SolveStats {
 ///
 /// Each stage has the full `max_iterations`; the reported iterations are the sum. Nothing
 /// depends on anything but the inputs, so an IK frame stays a function of its time.
-/// `gradient` (the baseline) and `two_bone` (closed form) are left as they are.
+/// `gradient` (the baseline) is left as it is.
 pub fn solve(
     solver: Solver,
     chain: &mut Chain,
@@ -135,11 +136,13 @@ pub fn solve(
         Solver::Dls => dls::solve(chain, target, params, observer),
         Solver::Gradient => gradient::solve(chain, target, params, observer),
     };
-    if first.residual <= params.tolerance || matches!(solver, Solver::TwoBone | Solver::Gradient) || !has_limits(chain)
-    {
+    if first.residual <= params.tolerance || solver == Solver::Gradient || !has_limits(chain) {
         return first;
     }
     let mut iterations = first.iterations;
+    // The fallback has at least DLS's own budget (two_bone's default is a handful).
+    let params =
+        &SolveParams { max_iterations: params.max_iterations.max(Solver::Dls.default_max_iterations()), ..*params };
     let stats = dls::solve(chain, target, params, observer);
     iterations += stats.iterations;
     if stats.residual <= params.tolerance {

@@ -41,7 +41,7 @@ pub(super) fn has_rotation(skeleton: &Skeleton, j: usize) -> bool {
 
 /// Proportions beyond these ratios (rig over clip, each relative to its leg length) are a
 /// warning, and beyond the second an error.
-const WARN_RATIO: f64 = 2.0;
+const WARN_RATIO: f64 = 2.5;
 const REFUSE_RATIO: f64 = 4.0;
 
 /// Rest alignments above this angle are reported: the shortest arc is ill-defined near 180°.
@@ -253,14 +253,16 @@ fn check_proportions(src: &Body, tgt: &Body, notes: &mut Vec<String>) -> Result<
         ("forearm", |b, s| b.arms[s].lower.length()),
         ("thigh", |b, s| b.legs[s].upper.length()),
         ("shin", |b, s| b.legs[s].lower.length()),
-        ("spine (hips to chest)", |b, _| (b.rest[b.chest] - b.rest[b.hips]).length()),
+        ("torso (hips to shoulders)", |b, _| {
+            (0.5 * (b.arms[0].upper.from + b.arms[1].upper.from) - b.rest[b.hips]).length()
+        }),
     ];
     let (ls, lt) = (src.leg_length(), tgt.leg_length());
     for (what, f) in measures {
         for side in 0..2 {
             let (a, b) = (f(tgt, side) / lt, f(src, side) / ls);
             let q = a / b;
-            let side_name = if what.starts_with("spine") {
+            let side_name = if what.starts_with("torso") {
                 String::new()
             } else if side == 0 {
                 "left ".into()
@@ -276,7 +278,7 @@ fn check_proportions(src: &Body, tgt: &Body, notes: &mut Vec<String>) -> Result<
             if !(1.0 / WARN_RATIO..=WARN_RATIO).contains(&q) {
                 notes.push(format!("implausible proportions: {msg}"));
             }
-            if what.starts_with("spine") {
+            if what.starts_with("torso") {
                 break;
             }
         }

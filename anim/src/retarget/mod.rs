@@ -44,7 +44,7 @@
 //!
 //! # Plausibility
 //! Each mapped limb bone's length relative to its skeleton's leg length is compared between
-//! the two skeletons: a ratio beyond 2x is a warning, beyond 4x the mapping is refused (an arm
+//! the two skeletons: a ratio beyond 2.5x is a warning, beyond 4x the mapping is refused (an arm
 //! mapped onto a collarbone, a leg onto a tail).
 //!
 //! # Root motion
@@ -205,7 +205,16 @@ impl RetargetedClip {
         let name = |sk: &Skeleton, j: usize| sk.joint(j).name.clone();
         let mut links = binding.links.clone();
         links.sort_by_key(|l| l.rig);
-        let used_src: Vec<bool> = (0..source.len()).map(|s| links.iter().any(|l| l.a == s || l.b == s)).collect();
+        // A clip joint above a used one (CMU's zero-length `LHipJoint`, a collarbone the rig
+        // lacks) shapes its descendants' world rotations: it is not reported as unused.
+        let mut used_src: Vec<bool> = (0..source.len()).map(|s| links.iter().any(|l| l.a == s || l.b == s)).collect();
+        for s in (0..source.len()).rev() {
+            if used_src[s]
+                && let Some(p) = source.joint(s).parent
+            {
+                used_src[p] = true;
+            }
+        }
         let report = RetargetReport {
             method: binding.method.to_string(),
             mapped: links.iter().map(|l| (name(source, if l.w > 0.5 { l.b } else { l.a }), name(rig, l.rig))).collect(),
