@@ -92,8 +92,9 @@ fn bvh_job_is_retargeted_with_aligned_rest_poses() {
     let got = pose_json(&["--job", job.to_str().unwrap(), "--frames", "0,100,300"]);
     let src = pose_json(&["--rig", bvh.to_str().unwrap(), "--frames", "0,100,300"]);
     for s in 0..3 {
-        // The figure rests with its arms down; the walk's arms hang too, and the elbow bends
-        // as the clip's does.
+        // Limb-to-torso angles follow the clip's (the figure rests arms down, the clip in a
+        // T-pose), elbows and knees bend as the clip's do (the job samples at 120 fps, the
+        // BVH's frame time is 0.0083333 s: a hair of interpolation apart).
         for (rig_arm, src_arm) in [
             (["arm_joint_L_1", "arm_joint_L_2", "arm_joint_L_3"], ["LeftArm", "LeftForeArm", "LeftHand"]),
             (["leg_joint_R_1", "leg_joint_R_2", "leg_joint_R_3"], ["RightUpLeg", "RightLeg", "RightFoot"]),
@@ -106,7 +107,7 @@ fn bvh_job_is_retargeted_with_aligned_rest_poses() {
             );
             let d_torso = (angle(sub(g[1], g[0]), g_up) - angle(sub(w[1], w[0]), w_up)).abs();
             let d_joint = (angle(sub(g[0], g[1]), sub(g[2], g[1])) - angle(sub(w[0], w[1]), sub(w[2], w[1]))).abs();
-            assert!(d_torso < 20.0 && d_joint < 1e-6, "sample {s} {}: {d_torso} {d_joint}", rig_arm[0]);
+            assert!(d_torso < 20.0 && d_joint < 0.01, "sample {s} {}: {d_torso} {d_joint}", rig_arm[0]);
         }
     }
 }
