@@ -37,7 +37,7 @@ fn ball() -> JointKind {
 }
 
 fn pin(i: usize) -> JointKind {
-    let axis = if i % 2 == 0 { DVec3::Z } else { DVec3::X };
+    let axis = if i.is_multiple_of(2) { DVec3::Z } else { DVec3::X };
     JointKind::Pin { axis, limits: Some((-70f64.to_radians(), 70f64.to_radians())) }
 }
 

@@ -252,6 +252,9 @@ impl<'a> Tree<'a> {
     }
 }
 
+/// A leg's parts: pelvis offset, thigh, shin, ankle joint, foot, toe joint.
+type LegParts = (Option<Segment>, Segment, Segment, usize, Option<Segment>, Option<usize>);
+
 /// Labels `skeleton` as a humanoid. `counted` marks the joints that matter (the skin joints
 /// of a glTF rig; `None`: all); other nodes are walked through but do not make branches.
 /// The error says which part of the body could not be found.
@@ -345,29 +348,28 @@ pub fn label(skeleton: &Skeleton, counted: Option<&[bool]>) -> Result<Body, Stri
         Ok((base, segs[n - 2], segs[n - 1], t.carrier(site, &wrist_edges)))
     };
     // 5. Legs: the chain to the leaf.
-    let leg =
-        |first: Segment| -> Result<(Option<Segment>, Segment, Segment, usize, Option<Segment>, Option<usize>), String> {
-            let mut segs = vec![first];
-            let mut site = t.end_site(&first);
-            while let Some(e) = t.heaviest(&t.edges(site)) {
-                segs.push(e);
-                site = t.end_site(&e);
-            }
-            let leaf = t.carrier(site, &[]);
-            let has_base = segs.len() >= 3 && segs[0].length() < 0.75 * segs[1].length();
-            let rest = if has_base { &segs[1..] } else { &segs[..] };
-            if rest.len() < 2 {
-                return Err(format!("the leg at '{}' has fewer than two bones", t.name(first.end_joint)));
-            }
-            let foot = rest.get(2).copied();
-            let end = foot.map_or_else(|| if rest.len() == 2 { leaf } else { rest[1].end_joint }, |f| f.driver);
-            let toe = match (foot, rest.get(3)) {
-                (_, Some(toe)) => Some(toe.driver),
-                (Some(_), None) => Some(leaf),
-                (None, None) => None,
-            };
-            Ok((has_base.then(|| segs[0]), rest[0], rest[1], end, foot, toe))
+    let leg = |first: Segment| -> Result<LegParts, String> {
+        let mut segs = vec![first];
+        let mut site = t.end_site(&first);
+        while let Some(e) = t.heaviest(&t.edges(site)) {
+            segs.push(e);
+            site = t.end_site(&e);
+        }
+        let leaf = t.carrier(site, &[]);
+        let has_base = segs.len() >= 3 && segs[0].length() < 0.75 * segs[1].length();
+        let rest = if has_base { &segs[1..] } else { &segs[..] };
+        if rest.len() < 2 {
+            return Err(format!("the leg at '{}' has fewer than two bones", t.name(first.end_joint)));
+        }
+        let foot = rest.get(2).copied();
+        let end = foot.map_or_else(|| if rest.len() == 2 { leaf } else { rest[1].end_joint }, |f| f.driver);
+        let toe = match (foot, rest.get(3)) {
+            (_, Some(toe)) => Some(toe.driver),
+            (Some(_), None) => Some(leaf),
+            (None, None) => None,
         };
+        Ok((has_base.then(|| segs[0]), rest[0], rest[1], end, foot, toe))
+    };
     let mut arms = Vec::new();
     for e in arm_edges {
         let (base, upper, lower, end) = arm(e)?;
