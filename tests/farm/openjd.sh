@@ -59,7 +59,7 @@ t0=$SECONDS
 "$OPENJD" run "$DIR/walk.template.yaml" > "$DIR/rerun.log" 2>&1 || { tail -30 "$DIR/rerun.log"; die "second openjd run failed"; }
 skipped=$(python3 - "$DIR/out" <<'EOPY'
 import glob, json, sys
-print(sum(json.load(open(p))["summary"]["frames_skipped"] for p in glob.glob(sys.argv[1] + "/ojd_walk.report.*-*.json")))
+print(sum(len(json.load(open(p))["summary"]["frames_skipped"]) for p in glob.glob(sys.argv[1] + "/ojd_walk.report.*-*.json")))
 EOPY
 )
 [ "$skipped" = 12 ] || die "the second run should skip all 12 frames, the chunk reports say $skipped"

@@ -170,8 +170,8 @@ after=$(snapshot)
 while read -r line; do
     grep -qxF "$line" <<<"$after" || die "a finished file was rewritten by the resubmission: ${line%% *}"
 done <<<"$before"
-skipped0=$(json_get "$B_DIR/out/cancel_walk.report.1-4.json" 'r["summary"]["frames_skipped"]')
-skipped1=$(json_get "$B_DIR/out/cancel_walk.report.5-8.json" 'r["summary"]["frames_skipped"]')
+skipped0=$(json_get "$B_DIR/out/cancel_walk.report.1-4.json" 'len(r["summary"]["frames_skipped"])')
+skipped1=$(json_get "$B_DIR/out/cancel_walk.report.5-8.json" 'len(r["summary"]["frames_skipped"])')
 [ "$skipped0" = 4 ] || die "chunk 1-4 should have skipped its 4 finished frames, report says $skipped0"
 [ "$skipped1" = "${#done_frames[@]}" ] || die "chunk 5-8 should have skipped ${#done_frames[@]} frames, report says $skipped1"
 report_check "$B_DIR/out/cancel_walk.report.json" 1 2 3 4 5 6 7 8
