@@ -141,19 +141,21 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
         description: format!("Renders and checks the kinetrace {}.", job.summary_line()),
         parameter_definitions: vec![
             ParameterDefinition {
+                // STRING, not PATH: a PATH parameter's default must be relative to the
+                // template's folder, and the farm's workers need the absolute path.
                 name: "JobFile",
-                kind: "PATH",
-                object_type: Some("FILE"),
-                data_flow: Some("IN"),
+                kind: "STRING",
+                object_type: None,
+                data_flow: None,
                 default: job.job_file_str().into(),
                 min_value: None,
                 description: "The kinetrace job file.".into(),
             },
             ParameterDefinition {
                 name: "OutputDir",
-                kind: "PATH",
-                object_type: Some("DIRECTORY"),
-                data_flow: Some("OUT"),
+                kind: "STRING",
+                object_type: None,
+                data_flow: None,
                 default: job.out_dir_str().into(),
                 min_value: None,
                 description: "Where the frames, frame records and chunk reports go.".into(),
@@ -218,12 +220,7 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
                     actions: Actions {
                         on_run: Action {
                             command: "{{Param.Kinetrace}}",
-                            args: vec![
-                                "merge".into(),
-                                "{{Param.OutputDir}}".into(),
-                                "--job".into(),
-                                job.name.clone(),
-                            ],
+                            args: vec!["merge".into(), "{{Param.OutputDir}}".into(), "--job".into(), job.name.clone()],
                             cancelation: cancelation(),
                         },
                     },
@@ -256,6 +253,7 @@ mod tests {
         assert_eq!(param("Frames")["default"], "1-47:2");
         assert_eq!(param("ChunkSize")["default"], 4);
         assert_eq!(param("JobFile")["default"], "/farm/jobs/leg walk/leg_walk.job.json");
+        assert_eq!(param("JobFile")["type"], "STRING", "PATH defaults must be relative; workers need absolute paths");
         let render = &doc["steps"][0];
         let frame = &render["parameterSpace"]["taskParameterDefinitions"][0];
         assert_eq!(frame["type"], "CHUNK[INT]");
