@@ -212,7 +212,7 @@ fn slurm_script_submits_the_array_then_the_merge_and_its_tasks_render_the_job() 
 // Open Job Description
 
 #[test]
-fn openjd_template_passes_openjd_check() {
+fn openjd_template_passes_openjd_check_and_runs() {
     let e = export("openjd", "4", &[]);
     let doc: serde_yaml::Value = serde_yaml::from_str(&text(&e.file)).unwrap();
     assert_eq!(doc["specificationVersion"], "jobtemplate-2023-09");
@@ -230,6 +230,11 @@ fn openjd_template_passes_openjd_check() {
     let o = Command::new(&openjd).arg("check").arg(&e.file).output().unwrap();
     ok(&o, "openjd check");
     assert!(stdout(&o).contains("passes validation checks"), "{}", stdout(&o));
+    // `openjd check` passes templates `openjd run` refuses (absolute PATH defaults): run it.
+    let o = Command::new(&openjd).arg("run").arg(&e.file).env("KINETRACE_LOG", "warn").output().unwrap();
+    ok(&o, "openjd run");
+    assert!(stdout(&o).contains("Session ended successfully"), "{}", stdout(&o));
+    assert_same_frames_and_complete(&e.out);
 }
 
 // ---------------------------------------------------------------------------------------
