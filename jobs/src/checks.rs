@@ -9,6 +9,10 @@
 //! Besides the results, [`run_checks_with_masks`] returns per-face masks for the renderer
 //! (`check.intersection`, `check.volume`).
 
+/// How many times the local volume allowance one slab of a region may lose or gain on its
+/// own before the check fails (the region as a whole gets the allowance itself).
+pub const SLAB_ALLOWANCE: f64 = 5.0;
+
 use std::collections::{BTreeSet, HashSet};
 
 use anim::deform::intersect::faces_of;
@@ -343,7 +347,16 @@ fn local(spec: &ChecksSpec, baseline: &CheckBaseline, eval: &Evaluator, masks: &
             let joint = &skeleton.joint(region.joint).name;
             let subject = if multi { format!("{joint} ({})", mesh_label(mesh)) } else { joint.clone() };
             if let (Some(max), Some((ratio, t))) = (spec.max_local_volume_change, m.judged_ratio()) {
-                if !ratio.is_finite() || (ratio - 1.0).abs() > max {
+                // A region fails beyond `max`; one slab alone only beyond SLAB_ALLOWANCE x
+                // `max`: at a bending joint volume moves between neighbouring slabs (the
+                // bundled IK reach's hip slab next to the knee reads 60% while the region keeps
+                // 91%), while a candy wrapper empties its slab (6-34%). Calibrated on the
+                // bundled examples and the twisted-tube tests only.
+                let off = |r: f64| !r.is_finite() || (r - 1.0).abs() > max;
+                let region_bad = m.volume_ratio.is_some_and(off);
+                let slab_bad =
+                    m.worst_slab.is_some_and(|(s, _)| !s.is_finite() || (s - 1.0).abs() > SLAB_ALLOWANCE * max);
+                if region_bad || slab_bad {
                     let whole = m.volume_ratio.map_or(String::new(), |r| format!(", the region {:.1}%", r * 100.0));
                     vfail.push(match t {
                         Some(t) => {

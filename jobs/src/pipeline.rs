@@ -381,7 +381,6 @@ fn render_frame(
         ("kinetrace/spp".into(), r.spp.to_string()),
         ("kinetrace/seed".into(), r.seed.to_string()),
         ("kinetrace/version".into(), env!("CARGO_PKG_VERSION").to_string()),
-        ("kinetrace/job_hash".into(), job.content_hash.clone()),
     ];
     let exr_path = out_dir.join(&exr_name);
     raytracer::write_exr(&exr_path, &film, &opts)

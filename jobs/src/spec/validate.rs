@@ -246,7 +246,7 @@ impl JobSpec {
         if let Some(v) = c.max_intersection_length
             && !(v.is_finite() && v >= 0.0)
         {
-            return fail("checks.max_intersection_length", format!("must be >= 0, got {v}"));
+            p.fail("checks.max_intersection_length", format!("must be >= 0, got {v}"));
         }
         if let Some(v) = c.min_cross_section_ratio
             && !(v.is_finite() && (0.0..=1.0).contains(&v))
