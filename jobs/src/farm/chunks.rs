@@ -72,17 +72,7 @@ pub fn compact_spec(frames: &[i64]) -> String {
 /// The frames in Flamenco's grammar, which has no steps: contiguous runs `a-b` and single
 /// frames, comma-separated (`1-48:2` becomes `1,3,5,...`). Its `frameChunker` reads this.
 pub fn contiguous_spec(frames: &[i64]) -> String {
-    let mut parts = Vec::new();
-    let mut i = 0;
-    while i < frames.len() {
-        let mut j = i;
-        while j + 1 < frames.len() && frames[j + 1] == frames[j] + 1 {
-            j += 1;
-        }
-        parts.push(if j == i { frames[i].to_string() } else { format!("{}-{}", frames[i], frames[j]) });
-        i = j + 1;
-    }
-    parts.join(",")
+    FrameSet::describe(frames)
 }
 
 #[cfg(test)]
