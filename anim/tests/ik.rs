@@ -5,20 +5,7 @@ use kinetrace_anim::clip::{Clip, Pose};
 use kinetrace_anim::ik::{Chain, IkClip, IkDesc, SolveParams, Solver, chain_path, solve};
 use kinetrace_anim::{Joint, JointKind, JointValue, Skeleton, Transform, forward_kinematics};
 
-/// SplitMix64: a small deterministic generator, so the tests need no extra crates.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
-    }
-}
+use test_support::Rng;
 
 fn joint(name: &str, parent: Option<usize>, offset: DVec3, kind: JointKind) -> Joint {
     Joint { name: name.into(), parent, rest: Transform::from_translation(offset), kind }
