@@ -31,7 +31,8 @@ pub struct CapsuleOptions {
     pub cap_rings: u32,
     /// Rings along the cylinder (more rings bend more smoothly).
     pub body_rings: u32,
-    /// Blend length as a fraction of the bone length (at most 0.5).
+    /// Blend length as a fraction of the bone length (at most 0.5); 0 makes every capsule
+    /// rigid to its bone.
     pub blend: f64,
 }
 
@@ -98,8 +99,10 @@ pub fn capsule_mesh(name: &str, skeleton: &Skeleton, bones: &[Bone], options: &C
         let weights_at = |s: f64| -> Vec<(u16, f32)> {
             let s = s.clamp(0.0, length);
             let mut list = Vec::with_capacity(3);
-            let wp = if parent.is_some() { 0.5 * (1.0 - smoothstep(0.0, b, s)) } else { 0.0 };
-            let we = if bone.end_joint.is_some() { 0.5 * smoothstep(length - b, length, s) } else { 0.0 };
+            // `blend` 0: rigid, the whole capsule follows its bone.
+            let rigid = b <= 0.0;
+            let wp = if parent.is_some() && !rigid { 0.5 * (1.0 - smoothstep(0.0, b, s)) } else { 0.0 };
+            let we = if bone.end_joint.is_some() && !rigid { 0.5 * smoothstep(length - b, length, s) } else { 0.0 };
             list.push((bone.joint as u16, (1.0 - wp - we) as f32));
             if let (Some(p), true) = (parent, wp > 0.0) {
                 list.push((p as u16, wp as f32));
@@ -220,5 +223,17 @@ mod tests {
             assert!((sum - 1.0).abs() < 1e-5);
         }
         assert_eq!(mesh.influences.of(0).count(), 1, "the root's start has nothing to blend with");
+    }
+
+    #[test]
+    fn zero_blend_makes_rigid_capsules() {
+        let s = chain();
+        let bones = [Bone { joint: 0, end: DVec3::Y, radius: 0.1, end_joint: Some(1) }];
+        let mesh = capsule_mesh("body", &s, &bones, &CapsuleOptions { blend: 0.0, ..CapsuleOptions::default() });
+        for v in 0..mesh.positions.len() {
+            let w: Vec<_> = mesh.influences.of(v).collect();
+            assert_eq!(w.len(), 1, "vertex {v}: {w:?}");
+            assert_eq!(w[0], (0, 1.0), "vertex {v}");
+        }
     }
 }

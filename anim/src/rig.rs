@@ -110,6 +110,12 @@ pub fn load_bvh_rig(path: &Path, options: &BvhOptions) -> Result<Rig> {
 
 /// Capsules from every joint to each of its children, with radii proportional to the bone
 /// and bounded by the skeleton's size (so fingers stay thin and a long spine is not fat).
+///
+/// The capsules are rigid (`blend` 0): each follows its bone, and the two capsules meeting
+/// at a joint overlap in their caps at any angle, the classic stick figure of mocap tools.
+/// This skin exists to show and check the *motion*; a blended one would add LBS artifacts
+/// of its own (on a CMU walk a collarbone cap blended 50/50 with the upper arm kept 50% of
+/// its volume), which the checks would then report against the clip.
 pub fn auto_capsules(skeleton: &Skeleton) -> SkinnedMesh {
     let longest = skeleton
         .joints()
@@ -132,5 +138,5 @@ pub fn auto_capsules(skeleton: &Skeleton) -> SkinnedMesh {
             }
         }
     }
-    capsule_mesh("capsules", skeleton, &bones, &CapsuleOptions::default())
+    capsule_mesh("capsules", skeleton, &bones, &CapsuleOptions { blend: 0.0, ..CapsuleOptions::default() })
 }

@@ -266,21 +266,38 @@ impl LocalRegions {
         LocalRegions { face_region, face_cell, cell_slab, cells, regions }
     }
 
-    /// Each closed cell's volume ratio to the bind pose (`None` for cells not judged).
-    pub fn cell_ratios(&self, volumes: &[f64]) -> Vec<Option<f64>> {
+    /// Each region's volume scale under `palette`: the determinant of its joint's skinning
+    /// matrix. A rig may scale a joint on purpose (bind matrices that size instanced copies of
+    /// one mesh, squash and stretch); the volume a skin keeps then is `det * V(bind)`, and
+    /// only a departure from that is a skinning artifact. 1 for rotations and translations.
+    pub fn region_scales(&self, palette: &[DAffine3]) -> Vec<f64> {
+        self.regions.iter().map(|r| palette.get(r.slot).map_or(1.0, |m| m.matrix3.determinant())).collect()
+    }
+
+    /// Each face's volume scale (its region's, see [`LocalRegions::region_scales`]; 1 for a
+    /// face without influences).
+    pub fn face_scales(&self, palette: &[DAffine3]) -> Vec<f64> {
+        let scales = self.region_scales(palette);
+        self.face_region.iter().map(|&r| scales.get(r as usize).copied().unwrap_or(1.0)).collect()
+    }
+
+    /// Each closed cell's volume ratio to the bind pose, scaled by its region's volume scale
+    /// (`None` for cells not judged).
+    pub fn cell_ratios(&self, volumes: &[f64], palette: &[DAffine3]) -> Vec<Option<f64>> {
+        let scales = self.region_scales(palette);
         self.cell_slab
             .iter()
             .zip(volumes)
             .map(|(&(r, s), v)| {
                 let slab = &self.regions[r as usize].volume_slabs[s as usize];
-                slab.judged.then(|| v / slab.rest_volume)
+                slab.judged.then(|| v / (slab.rest_volume * scales[r as usize]))
             })
             .collect()
     }
 
     /// Each face's volume ratio for display: its slab's when judged, else its region's.
-    pub fn face_ratios(&self, volumes: &[f64], measures: &[RegionMeasure]) -> Vec<Option<f64>> {
-        let cells = self.cell_ratios(volumes);
+    pub fn face_ratios(&self, volumes: &[f64], measures: &[RegionMeasure], palette: &[DAffine3]) -> Vec<Option<f64>> {
+        let cells = self.cell_ratios(volumes, palette);
         self.face_cell
             .iter()
             .zip(&self.face_region)
@@ -312,14 +329,18 @@ impl LocalRegions {
             .par_iter()
             .map(|r| {
                 let m = &palette[r.slot];
-                let volume_ratio = r
-                    .measurable
-                    .then(|| r.volume_slabs.iter().map(|s| volumes[s.cell as usize]).sum::<f64>() / r.rest_volume);
+                // Volumes against what the joint's own scale leaves (`region_scales`), radii
+                // against its cube root (a uniform scale's effect on a length).
+                let scale = m.matrix3.determinant();
+                let length_scale = scale.abs().cbrt();
+                let volume_ratio = r.measurable.then(|| {
+                    r.volume_slabs.iter().map(|s| volumes[s.cell as usize]).sum::<f64>() / (r.rest_volume * scale)
+                });
                 let worst_slab = r
                     .volume_slabs
                     .iter()
                     .filter(|s| s.judged)
-                    .map(|s| (volumes[s.cell as usize] / s.rest_volume, s.t))
+                    .map(|s| (volumes[s.cell as usize] / (s.rest_volume * scale), s.t))
                     .max_by(|x, y| (x.0 - 1.0).abs().total_cmp(&(y.0 - 1.0).abs()));
                 let min_radius = r.bone.and_then(|(a, b)| {
                     let (a, b) = (m.transform_point3(a), m.transform_point3(b));
@@ -328,7 +349,7 @@ impl LocalRegions {
                     }
                     r.slabs
                         .iter()
-                        .map(|s| (mean_radius(positions, &s.vertices, a, b) / s.rest_radius, s.t))
+                        .map(|s| (mean_radius(positions, &s.vertices, a, b) / (s.rest_radius * length_scale), s.t))
                         .min_by(|x, y| x.0.total_cmp(&y.0))
                 });
                 RegionMeasure { volume_ratio, worst_slab, min_radius }

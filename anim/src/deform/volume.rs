@@ -120,6 +120,29 @@ impl Parts {
     pub fn closed_volume(&self, positions: &[Vec3], indices: &[[u32; 3]]) -> f64 {
         self.closed.iter().map(|f| signed_volume_of(positions, indices, f)).sum()
     }
+
+    /// The volume the closed parts of the bind-pose mesh `positions` would have if each face
+    /// were scaled by `face_scale[f]` (the determinant of its joint's skinning matrix), that
+    /// is the volume a skin without blending artifacts keeps when the rig scales its joints
+    /// (bind matrices that size instanced parts, squash and stretch). Each face contributes
+    /// its tetrahedron with the part's first vertex, times its scale: exact when a part's
+    /// faces share one scale, and equal to [`Parts::closed_volume`] when every scale is 1.
+    pub fn scaled_closed_volume(&self, positions: &[Vec3], indices: &[[u32; 3]], face_scale: &[f64]) -> f64 {
+        let mut total = 0.0;
+        for faces in &self.closed {
+            let Some(&f0) = faces.first() else { continue };
+            let origin = positions[indices[f0 as usize][0] as usize].as_dvec3();
+            let sum: f64 = faces
+                .iter()
+                .map(|&f| {
+                    let p: [DVec3; 3] = indices[f as usize].map(|i| positions[i as usize].as_dvec3() - origin);
+                    face_scale.get(f as usize).copied().unwrap_or(1.0) * p[0].dot(p[1].cross(p[2]))
+                })
+                .sum();
+            total += sum / 6.0;
+        }
+        total
+    }
 }
 
 /// Number of edges used by exactly one triangle: 0 for a closed (watertight) mesh.

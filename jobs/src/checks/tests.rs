@@ -1,0 +1,137 @@
+//! Checks on analytic tubes: named joints, masks, rest-pose intersections.
+
+use super::*;
+use anim::deform::testmesh::{Tube, two_bone_pose, two_bone_tube};
+use anim::skinning::{SkinnedVertices, Skinning, skin};
+use anim::{Clip, Rig, RigSource};
+use glam::{DAffine3, DQuat};
+
+fn tube_rig() -> (Rig, Tube) {
+    let t = Tube { rings: 33, segments: 16, ..Default::default() };
+    let (skeleton, mesh) = two_bone_tube(&t, 1.0);
+    let rig = Rig {
+        name: "tube".into(),
+        source: RigSource::Json,
+        skeleton,
+        meshes: vec![mesh],
+        animations: Vec::new(),
+        cameras: Vec::new(),
+        materials: Default::default(),
+        warnings: Vec::new(),
+    };
+    (rig, t)
+}
+
+fn check<'a>(results: &'a [CheckResult], name: &str) -> &'a CheckResult {
+    results.iter().find(|r| r.check == name).unwrap_or_else(|| panic!("no {name} result in {results:?}"))
+}
+
+#[test]
+fn twist_and_bend_fail_with_named_joints_and_masks() {
+    let (rig, t) = tube_rig();
+    let clip = Clip::Rest;
+    let spec = ChecksSpec { joint_limits: false, ..Default::default() };
+    for (method, rotation, fails) in [
+        (Skinning::Lbs, DQuat::from_rotation_x(std::f64::consts::PI), true),
+        (Skinning::Dqs, DQuat::from_rotation_x(std::f64::consts::PI), false),
+        (Skinning::Lbs, DQuat::from_rotation_z(150f64.to_radians()), true),
+    ] {
+        let baseline = CheckBaseline::with_skinning(&rig, &[], method);
+        assert!(baseline.notes(&rig).is_empty(), "{:?}", baseline.notes(&rig));
+        let mut eval = Evaluator::new(&rig, &clip, method);
+        eval.world = two_bone_pose(&t, rotation);
+        let mut out = SkinnedVertices::default();
+        skin(&rig.meshes[0], &eval.world, method, &[], &mut out);
+        eval.skinned = vec![out];
+        let (results, masks) = run_checks_with_masks(&spec, &baseline, &eval);
+        let failed: Vec<&CheckResult> = results.iter().filter(|r| !r.passed).collect();
+        assert_eq!(!failed.is_empty(), fails, "{method:?} {rotation:?}: {results:#?}");
+        let faces = rig.meshes[0].indices.len();
+        assert_eq!((masks[0].intersection.len(), masks[0].volume.len()), (faces, faces));
+        if method == Skinning::Lbs && rotation.x.abs() > 0.5 {
+            // The candy wrapper: local volume and cross-section name the joints.
+            let local = check(&results, "local_volume");
+            assert!(!local.passed && local.message.contains("root"), "{}", local.message);
+            assert!(!check(&results, "cross_section").passed);
+            assert!(masks[0].volume.iter().any(|v| *v < -0.1));
+        }
+        if rotation.z.abs() > 0.5 {
+            let x = check(&results, "intersection");
+            assert!(!x.passed && x.values[0] > 0.0 && x.message.contains("elbow"), "{}", x.message);
+            assert!(masks[0].intersection.contains(&1.0));
+            let again: CheckResult = serde_json::from_str(&serde_json::to_string(x).unwrap()).unwrap();
+            assert_eq!(&again, x);
+        }
+    }
+}
+
+#[test]
+fn rest_pose_intersections_are_the_rigs_own() {
+    let (mut rig, t) = tube_rig();
+    // A second tube crossing the first at rest: reported once, never per frame.
+    let mut other = rig.meshes[0].clone();
+    other.name = "cross".into();
+    for p in &mut other.positions {
+        *p = glam::Vec3::new(1.0 + p.y, p.x - 1.0, p.z);
+    }
+    rig.meshes.push(other);
+    let baseline = CheckBaseline::with_skinning(&rig, &[], Skinning::Lbs);
+    let notes = baseline.notes(&rig);
+    assert!(notes.iter().any(|n| n.contains("'tube#0' and 'cross#0' interpenetrate")), "{notes:?}");
+    let clip = Clip::Rest;
+    let mut eval = Evaluator::new(&rig, &clip, Skinning::Lbs);
+    eval.world = two_bone_pose(&t, DQuat::from_rotation_x(0.3));
+    eval.skinned = rig
+        .meshes
+        .iter()
+        .map(|m| {
+            let mut out = SkinnedVertices::default();
+            skin(m, &eval.world, Skinning::Lbs, &[], &mut out);
+            out
+        })
+        .collect();
+    let spec = ChecksSpec { joint_limits: false, ..Default::default() };
+    let results = run_checks(&spec, &baseline, &eval);
+    let x = check(&results, "intersection");
+    assert!(x.passed && x.message.contains("rest-pose pairs not counted"), "{}", x.message);
+    // The ground check flags faces below the given height.
+    let spec = ChecksSpec { ground_height: Some(0.0), ..spec };
+    let x = run_checks(&spec, &baseline, &eval).into_iter().find(|r| r.check == "intersection").unwrap();
+    assert!(!x.passed && x.subjects.iter().any(|s| s.ends_with("x ground")), "{}", x.message);
+}
+
+/// A rig that scales its joints on purpose (RecursiveSkeletons sizes instanced copies of one
+/// mesh by 0.1 and 0.3 through its bind matrices) keeps its volume: the checks measure
+/// against the volume the joints' own scales leave. A bend under LBS still fails on top.
+#[test]
+fn joint_scale_is_not_volume_loss() {
+    let (rig, t) = tube_rig();
+    let spec = ChecksSpec { joint_limits: false, intersections: false, ..Default::default() };
+    let baseline = CheckBaseline::with_skinning(&rig, &[], Skinning::Lbs);
+    let mut eval = Evaluator::new(&rig, &Clip::Rest, Skinning::Lbs);
+    let scale = DAffine3::from_scale(glam::DVec3::splat(0.3));
+    let run = |eval: &mut Evaluator, rotation: DQuat| {
+        eval.world = two_bone_pose(&t, rotation).into_iter().map(|m| scale * m).collect();
+        let mut out = SkinnedVertices::default();
+        skin(&rig.meshes[0], &eval.world, Skinning::Lbs, &[], &mut out);
+        eval.skinned = vec![out];
+        run_checks(&spec, &baseline, eval)
+    };
+    let results = run(&mut eval, DQuat::IDENTITY);
+    assert!(results.iter().all(|r| r.passed), "{results:#?}");
+    for r in &results {
+        assert!(r.values.iter().all(|v| (v - 1.0).abs() < 1e-4), "{}: {:?}", r.check, r.values);
+    }
+    let results = run(&mut eval, DQuat::from_rotation_x(std::f64::consts::PI));
+    assert!(!check(&results, "local_volume").passed && !check(&results, "cross_section").passed, "{results:#?}");
+}
+
+/// A failing check names its worst subjects first and says how many more there are.
+#[test]
+fn long_failure_lists_are_cut_worst_first() {
+    let items: Vec<(f64, String)> = (0..20).map(|i| (i as f64, format!("j{i}"))).collect();
+    let text = worst_first(items, ", ");
+    assert!(text.starts_with("j19, j18, j17"), "{text}");
+    assert!(text.ends_with(&format!(" and {} more", 20 - MESSAGE_ITEMS)), "{text}");
+    assert_eq!(worst_first(vec![(1.0, "a".into())], ", "), "a");
+}
