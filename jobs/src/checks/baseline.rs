@@ -1,6 +1,6 @@
 //! What the checks compare a frame against: the rig's rest pose, measured once per job.
 
-use std::collections::{BTreeSet, HashSet};
+use std::collections::{BTreeSet, HashMap, HashSet};
 
 use anim::deform::{LocalRegions, MeshBvh, Parts, Welding};
 use anim::skinning::{SkinnedVertices, Skinning, skin};
@@ -21,16 +21,39 @@ pub struct MeshBaseline {
     pub rest_pairs: HashSet<(u32, u32)>,
     /// Pairs of connected parts `(p, q)`, `p < q`, that interpenetrate in the rest pose.
     pub rest_part_pairs: HashSet<(u32, u32)>,
+    /// Each face's joint (its local region's), `u32::MAX` for a face without influences.
+    pub face_joint: Vec<u32>,
+    /// The rest pose's self-intersection curve length per pair of joints (see
+    /// [`MeshBaseline::joint_pair`]): where a rig crosses itself at rest (a lip inside a
+    /// mouth), the crossing moves to neighbouring triangles as the joint turns; what counts
+    /// per frame is the length beyond this, per joint pair, not the pairs that are new.
+    pub rest_joint_pair_length: HashMap<(u32, u32), f64>,
+    /// Pairs of joints `(a, b)`, `a < b`, whose regions touch on the skin (share a vertex).
+    pub touching_joints: HashSet<(u32, u32)>,
 }
 
 impl MeshBaseline {
-    /// Whether the self-intersecting pair `(i, j)` is the rig's own: a pair the rest pose has
-    /// within one part, or any pair between two parts that already interpenetrate at rest
-    /// (parts built to overlap, such as the capsules of a generated skin at its joints).
-    pub(crate) fn own(&self, (i, j): (u32, u32)) -> bool {
-        let (p, q) = (self.parts.face_part[i as usize], self.parts.face_part[j as usize]);
-        if p == q { self.rest_pairs.contains(&(i, j)) } else { self.rest_part_pairs.contains(&(p.min(q), p.max(q))) }
+    /// The unordered pair of joints of faces `i` and `j`.
+    pub(crate) fn joint_pair(&self, (i, j): (u32, u32)) -> (u32, u32) {
+        let (a, b) = (self.face_joint[i as usize], self.face_joint[j as usize]);
+        (a.min(b), a.max(b))
     }
+
+    /// Whether a crossing between joints `a` and `b` is the skin folding onto itself (one
+    /// region, or two regions that touch on the skin: an armpit, the back of a knee, two
+    /// capsules meeting at a joint) rather than one body part passing into another that is
+    /// elsewhere on the skin (a hand into a thigh).
+    pub(crate) fn is_fold(&self, (a, b): (u32, u32)) -> bool {
+        a == b || self.touching_joints.contains(&(a.min(b), a.max(b)))
+    }
+
+    /// Whether faces `i` and `j` lie in two connected parts that interpenetrate at rest
+    /// (parts built to overlap, such as the capsules of a generated skin at its joints).
+    pub(crate) fn parts_overlap_at_rest(&self, (i, j): (u32, u32)) -> bool {
+        let (p, q) = (self.parts.face_part[i as usize], self.parts.face_part[j as usize]);
+        p != q && self.rest_part_pairs.contains(&(p.min(q), p.max(q)))
+    }
+
 }
 
 /// Rest-pose facts the checks compare against, computed once per job.
@@ -76,7 +99,8 @@ impl CheckBaseline {
             let rest_volume = parts.closed_volume(&m.positions, &m.indices);
             let mut rest_pairs = HashSet::new();
             let mut rest_part_pairs = HashSet::new();
-            for (i, j) in MeshBvh::new(&sk.positions, &m.indices).self_intersections(&welded) {
+            let bvh = MeshBvh::new(&sk.positions, &m.indices);
+            for (i, j) in bvh.self_intersections(&welded) {
                 let (p, q) = (parts.face_part[i as usize], parts.face_part[j as usize]);
                 if p == q {
                     rest_pairs.insert((i, j));
@@ -85,7 +109,29 @@ impl CheckBaseline {
                 }
             }
             let regions = LocalRegions::new(m, &rig.skeleton);
-            meshes.push(MeshBaseline { welded, parts, rest_volume, regions, rest_pairs, rest_part_pairs });
+            let face_joint: Vec<u32> = regions
+                .face_region
+                .iter()
+                .map(|&r| regions.regions.get(r as usize).map_or(u32::MAX, |r| r.joint as u32))
+                .collect();
+            let mut b = MeshBaseline {
+                welded,
+                parts,
+                rest_volume,
+                regions,
+                rest_pairs,
+                rest_part_pairs,
+                face_joint,
+                rest_joint_pair_length: HashMap::new(),
+                touching_joints: HashSet::new(),
+            };
+            b.touching_joints = touching_joints(&b.welded, &b.face_joint);
+            let mut by_joints: HashMap<(u32, u32), Vec<(u32, u32)>> = HashMap::new();
+            for &p in &b.rest_pairs {
+                by_joints.entry(b.joint_pair(p)).or_default().push(p);
+            }
+            b.rest_joint_pair_length = by_joints.into_iter().map(|(k, ps)| (k, bvh.curve_length(&bvh, &ps))).collect();
+            meshes.push(b);
         }
         let rest_cross = cross_pairs(rig, &skinned)
             .into_iter()
@@ -161,6 +207,31 @@ fn cross_pairs(rig: &Rig, skinned: &[SkinnedVertices]) -> Vec<(usize, usize, u32
     for a in 0..bvhs.len() {
         for b in a + 1..bvhs.len() {
             out.extend(bvhs[a].intersections_with(&bvhs[b]).into_iter().map(|(i, j)| (a, b, i, j)));
+        }
+    }
+    out
+}
+
+/// Pairs of joints whose regions share a (welded) vertex.
+fn touching_joints(welded: &[[u32; 3]], face_joint: &[u32]) -> HashSet<(u32, u32)> {
+    let mut at_vertex: HashMap<u32, Vec<u32>> = HashMap::new();
+    for (t, &j) in welded.iter().zip(face_joint) {
+        if j == u32::MAX {
+            continue;
+        }
+        for &v in t {
+            let js = at_vertex.entry(v).or_default();
+            if !js.contains(&j) {
+                js.push(j);
+            }
+        }
+    }
+    let mut out = HashSet::new();
+    for js in at_vertex.values() {
+        for (k, &a) in js.iter().enumerate() {
+            for &b in &js[k + 1..] {
+                out.insert((a.min(b), a.max(b)));
+            }
         }
     }
     out

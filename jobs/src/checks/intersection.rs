@@ -1,7 +1,7 @@
 //! `intersection`: self-intersections, mesh-mesh intersections and (optionally) faces below
 //! the ground, beyond those the rest pose already has.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 
 use anim::SkinnedMesh;
 use anim::deform::intersect::faces_of;
@@ -36,6 +36,7 @@ pub(super) fn check(
         meshes.iter().zip(&eval.skinned).map(|(m, s)| MeshBvh::new(&s.positions, &m.indices)).collect();
     let (mut subjects, mut values, mut details, mut failed) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut below = Vec::new();
+    let mut unjudged = Vec::new();
     let mut rest_seen = 0usize;
     let size = baseline.model_size.max(f64::MIN_POSITIVE);
     let limit = spec.max_intersection_length;
@@ -46,8 +47,13 @@ pub(super) fn check(
                       length: Option<f64>,
                       severity: f64,
                       faces: Vec<(usize, Vec<u32>)>,
-                      joints: Vec<String>| {
-        let fails = length.is_none() || limit.is_none_or(|max| !(severity <= max));
+                      joints: Vec<String>,
+                      joint_pairs: Option<serde_json::Value>,
+                      judge: Judge| {
+        let fails = match judge {
+            Judge::Limit(max) => length.is_none() || max.is_none_or(|max| !(severity <= max)),
+            Judge::ReportOnly => false,
+        };
         let what = match length {
             Some(_) => format!(
                 "{pairs} {} crossing along {:.2}% of the model's size",
@@ -59,6 +65,8 @@ pub(super) fn check(
         let line = format!("{subject}: {what} (near {})", joints.join(", "));
         if fails {
             failed.push((severity, line))
+        } else if matches!(judge, Judge::ReportOnly) {
+            unjudged.push((severity, line))
         } else {
             below.push((severity, line))
         }
@@ -68,26 +76,66 @@ pub(super) fn check(
             "subject": subject, "pairs": pairs, "curve_length": length, "severity": severity, "failed": fails,
             "faces": faces, "joints": joints,
         }));
+        if let (Some(g), Some(d)) = (joint_pairs, details.last_mut()) {
+            d["joint_pairs"] = g;
+        }
         subjects.push(subject);
         values.push(severity);
     };
     if spec.intersections {
         for (i, (b, bvh)) in baseline.meshes.iter().zip(&bvhs).enumerate() {
-            let all = bvh.self_intersections(&b.welded);
-            let before = all.len();
-            let new: Vec<(u32, u32)> = all.into_iter().filter(|p| !b.own(*p)).collect();
-            rest_seen += before - new.len();
-            if new.is_empty() {
-                continue;
+            // Keyed by the joint pair and whether both faces are in one connected part.
+            let mut by_joints: BTreeMap<((u32, u32), bool), Vec<(u32, u32)>> = BTreeMap::new();
+            for p in bvh.self_intersections(&b.welded) {
+                if b.parts_overlap_at_rest(p) {
+                    rest_seen += 1;
+                } else {
+                    let one_part = b.parts.face_part[p.0 as usize] == b.parts.face_part[p.1 as usize];
+                    by_joints.entry((b.joint_pair(p), one_part)).or_default().push(p);
+                }
             }
-            let faces = anim::deform::intersect::faces_of_self(&new);
-            for &f in &faces {
-                masks[i].intersection[f as usize] = 1.0;
+            // Per pair of joints: the curve length beyond the rest pose's there, split into
+            // collisions (regions apart on the skin) and folds (one region, or two that touch).
+            let mut kinds = [
+                SelfCrossing::new("self", false, spec.max_intersection_length),
+                SelfCrossing::new("folds", true, spec.max_fold_length),
+            ];
+            for ((key, one_part), pairs) in by_joints {
+                let rest = if one_part { b.rest_joint_pair_length.get(&key).copied().unwrap_or(0.0) } else { 0.0 };
+                let now = bvh.curve_length(bvh, &pairs);
+                let excess = now - rest;
+                if excess <= 1e-9 * size {
+                    rest_seen += pairs.len();
+                    continue;
+                }
+                // Two separate parts (a hand modelled apart from its arm) never fold.
+                let fold = one_part && b.is_fold(key);
+                let kind = &mut kinds[fold as usize];
+                kind.length += excess;
+                let name = |j: u32| eval.rig.skeleton.joints().get(j as usize).map_or("(none)".to_string(), |j| j.name.clone());
+                kind.groups.push(json!({
+                    "joints": [name(key.0), name(key.1)], "hops": joint_hops(&eval.rig.skeleton, key.0, key.1),
+                    "fold": fold, "pairs": pairs.len(), "curve_length": now, "rest_curve_length": rest,
+                }));
+                // Shown: the pairs the rest pose does not have (all of them where it had none).
+                kind.pairs.extend(pairs.into_iter().filter(|p| rest == 0.0 || !b.rest_pairs.contains(p)));
             }
-            let joints = joints_near(eval, &meshes[i], &faces);
-            let length = bvh.curve_length(bvh, &new);
-            let subject = format!("{} self", mesh_label(&meshes[i]));
-            report(subject, new.len(), Some(length), length / size, vec![(i, faces)], joints);
+            for kind in kinds {
+                if kind.groups.is_empty() {
+                    continue;
+                }
+                let faces = anim::deform::intersect::faces_of_self(&kind.pairs);
+                let judge = kind.judge();
+                if matches!(judge, Judge::Limit(_)) {
+                    for &f in &faces {
+                        masks[i].intersection[f as usize] = 1.0;
+                    }
+                }
+                let joints = joints_near(eval, &meshes[i], &faces);
+                let subject = format!("{} {}", mesh_label(&meshes[i]), kind.label);
+                let n = kind.pairs.len();
+                report(subject, n, Some(kind.length), kind.length / size, vec![(i, faces)], joints, Some(json!(kind.groups)), judge);
+            }
         }
         for a in 0..bvhs.len() {
             for c in a + 1..bvhs.len() {
@@ -115,7 +163,7 @@ pub(super) fn check(
                 joints.dedup();
                 let subject = format!("{} x {}", mesh_label(&meshes[a]), mesh_label(&meshes[c]));
                 let length = bvhs[a].curve_length(&bvhs[c], &new);
-                report(subject, new.len(), Some(length), length / size, vec![(a, fa), (c, fc)], joints);
+                report(subject, new.len(), Some(length), length / size, vec![(a, fa), (c, fc)], joints, None, Judge::Limit(limit));
             }
         }
     }
@@ -130,20 +178,84 @@ pub(super) fn check(
             }
             let joints = joints_near(eval, m, &faces);
             let depth = s.positions.iter().map(|p| (h - p.y) as f64).fold(0.0, f64::max);
-            report(format!("{} x ground", mesh_label(m)), faces.len(), None, depth / size, vec![(i, faces)], joints);
+            report(format!("{} x ground", mesh_label(m)), faces.len(), None, depth / size, vec![(i, faces)], joints, None, Judge::Limit(limit));
         }
     }
     let passed = failed.is_empty();
     let own = if rest_seen > 0 { format!(" ({rest_seen} rest-pose pairs not counted)") } else { String::new() };
-    let limit_text = limit.map_or("any".to_string(), |m| format!("{:.2}%", m * 100.0));
-    let message = if passed && below.is_empty() {
+    let pct = |l: Option<f64>| l.map_or("any".to_string(), |m| format!("{:.2}%", m * 100.0));
+    let mut limits = format!("{} limit", pct(limit));
+    if spec.max_fold_length.is_some() {
+        limits = format!("{} limit (folds {})", pct(limit), pct(spec.max_fold_length));
+    }
+    let mut message = if !passed {
+        format!("interpenetration beyond the {limits}{own}: {}", worst_first(failed, "; "))
+    } else if !below.is_empty() {
+        format!("interpenetration within the {limits}{own}: {}", worst_first(below, "; "))
+    } else if unjudged.is_empty() {
         format!("no mesh passes through itself, another mesh or the ground{own}")
-    } else if passed {
-        format!("interpenetration within the {limit_text} limit{own}: {}", worst_first(below, "; "))
     } else {
-        format!("interpenetration beyond the {limit_text} limit{own}: {}", worst_first(failed, "; "))
+        format!("no part of a mesh passes through another part, another mesh or the ground{own}")
     };
+    if !unjudged.is_empty() {
+        message.push_str(&format!(
+            "; skin folds at joints (reported, judged by the local checks): {}",
+            worst_first(unjudged, "; ")
+        ));
+    }
     let mut r = CheckResult::new("intersection", passed, message, subjects, values);
     r.details = json!(details);
     r
+}
+
+/// Edges between joints `a` and `b` in the skeleton tree (`None` when either is not a joint
+/// or they are in different trees): 0 within one joint's region, 1 across a joint, 2 across
+/// two (upper arm against chest over the collarbone).
+fn joint_hops(skeleton: &anim::Skeleton, a: u32, b: u32) -> Option<usize> {
+    let chain = |j: u32| -> Option<Vec<usize>> {
+        let mut out = vec![j as usize];
+        skeleton.joints().get(j as usize)?;
+        while let Some(p) = skeleton.joint(*out.last()?).parent {
+            out.push(p);
+        }
+        Some(out)
+    };
+    let (ca, cb) = (chain(a)?, chain(b)?);
+    let ia = ca.iter().position(|j| cb.contains(j))?;
+    let ib = cb.iter().position(|&j| j == ca[ia])?;
+    Some(ia + ib)
+}
+
+/// How a crossing is judged.
+#[derive(Debug, Clone, Copy)]
+enum Judge {
+    /// Fails beyond this severity (`None`: fails at any).
+    Limit(Option<f64>),
+    /// Reported, never failing (folds without `max_fold_length`).
+    ReportOnly,
+}
+
+/// One kind of self-crossing of a mesh (collisions or folds) being gathered.
+struct SelfCrossing {
+    label: &'static str,
+    fold: bool,
+    limit: Option<f64>,
+    length: f64,
+    pairs: Vec<(u32, u32)>,
+    groups: Vec<serde_json::Value>,
+}
+
+impl SelfCrossing {
+    fn new(label: &'static str, fold: bool, limit: Option<f64>) -> Self {
+        SelfCrossing { label, fold, limit, length: 0.0, pairs: Vec::new(), groups: Vec::new() }
+    }
+
+    /// Collisions are judged against their limit (`None` fails any); folds only when a fold
+    /// limit is set.
+    fn judge(&self) -> Judge {
+        match (self.fold, self.limit) {
+            (true, None) => Judge::ReportOnly,
+            (_, limit) => Judge::Limit(limit),
+        }
+    }
 }

@@ -30,7 +30,8 @@ fn check<'a>(results: &'a [CheckResult], name: &str) -> &'a CheckResult {
 fn twist_and_bend_fail_with_named_joints_and_masks() {
     let (rig, t) = tube_rig();
     let clip = Clip::Rest;
-    let spec = ChecksSpec { joint_limits: false, ..Default::default() };
+    // Folds judged too, so the 150 degree bend's fold fails the intersection check itself.
+    let spec = ChecksSpec { joint_limits: false, max_fold_length: Some(0.02), ..Default::default() };
     for (method, rotation, fails) in [
         (Skinning::Lbs, DQuat::from_rotation_x(std::f64::consts::PI), true),
         (Skinning::Dqs, DQuat::from_rotation_x(std::f64::consts::PI), false),
@@ -134,4 +135,53 @@ fn long_failure_lists_are_cut_worst_first() {
     assert!(text.starts_with("j19, j18, j17"), "{text}");
     assert!(text.ends_with(&format!(" and {} more", 20 - MESSAGE_ITEMS)), "{text}");
     assert_eq!(worst_first(vec![(1.0, "a".into())], ", "), "a");
+}
+
+/// By default a fold (the 150 degree bend folding the tube onto itself at the elbow) is
+/// reported with its length but judged by the local checks, which fail it; a collision
+/// between two separate parts of one mesh fails the intersection check.
+#[test]
+fn folds_are_reported_and_collisions_fail() {
+    let (rig, t) = tube_rig();
+    let spec = ChecksSpec { joint_limits: false, ..Default::default() };
+    let baseline = CheckBaseline::with_skinning(&rig, &[], Skinning::Lbs);
+    let mut eval = Evaluator::new(&rig, &Clip::Rest, Skinning::Lbs);
+    eval.world = two_bone_pose(&t, DQuat::from_rotation_z(150f64.to_radians()));
+    let mut out = SkinnedVertices::default();
+    skin(&rig.meshes[0], &eval.world, Skinning::Lbs, &[], &mut out);
+    eval.skinned = vec![out];
+    let (results, masks) = run_checks_with_masks(&spec, &baseline, &eval);
+    let x = check(&results, "intersection");
+    assert!(x.passed && x.message.contains("skin folds at joints") && x.message.contains("tube#0 folds"), "{}", x.message);
+    assert!(x.values[0] > 0.5, "the fold is long: {:?}", x.values);
+    assert!(!masks[0].intersection.contains(&1.0), "an unjudged fold is not drawn as a failure");
+    let local_failed = results.iter().any(|r| !r.passed && matches!(r.check.as_str(), "local_volume" | "cross_section" | "volume"));
+    assert!(local_failed, "the volume checks judge the fold: {results:#?}");
+
+    // Two copies of the tube in one mesh, side by side at rest, moved into each other.
+    let (mut rig, t) = tube_rig();
+    let m = &mut rig.meshes[0];
+    let n = m.positions.len() as u32;
+    let shifted: Vec<glam::Vec3> = m.positions.iter().map(|p| *p + glam::Vec3::new(0.0, 0.0, 3.0)).collect();
+    m.positions.extend(shifted);
+    let more: Vec<[u32; 3]> = m.indices.iter().map(|t| t.map(|v| v + n)).collect();
+    m.indices.extend(more);
+    let lists: Vec<Vec<(u16, f32)>> = (0..2 * n as usize).map(|v| m.influences.of(v % n as usize).map(|(j, w)| (j as u16, w)).collect()).collect();
+    m.influences = anim::Influences::from_lists(&lists, 1e-3).0;
+    if let Some(normals) = m.normals.as_mut() {
+        let copy = normals.clone();
+        normals.extend(copy);
+    }
+    let baseline = CheckBaseline::with_skinning(&rig, &[], Skinning::Lbs);
+    let mut eval = Evaluator::new(&rig, &Clip::Rest, Skinning::Lbs);
+    eval.world = two_bone_pose(&t, DQuat::IDENTITY);
+    let mut out = SkinnedVertices::default();
+    skin(&rig.meshes[0], &eval.world, Skinning::Lbs, &[], &mut out);
+    for p in &mut out.positions[n as usize..] {
+        p.z -= 3.0;
+        p.y += 0.3 * t.radius;
+    }
+    eval.skinned = vec![out];
+    let x = run_checks(&spec, &baseline, &eval).into_iter().find(|r| r.check == "intersection").unwrap();
+    assert!(!x.passed && x.message.contains("tube#0 self"), "{}", x.message);
 }

@@ -82,6 +82,9 @@ pub struct ChecksSpec {
     pub joint_limit_tolerance_deg: f64,
     /// Fail a frame whose closed meshes' volume changes by more than this fraction of the
     /// rest volume (`null` disables the check). Open meshes are measured on their closed parts.
+    /// Default 10%, the local regions' allowance: the mesh's volume is the sum of its
+    /// regions', so a mesh whose every region keeps within 10% keeps within 10% (CesiumMan's
+    /// and RecursiveSkeletons' own animations lose 5.0-5.9% under LBS, invisibly).
     pub max_volume_change: Option<f64>,
     /// Fail a frame where a joint region's volume (relative to its bone) changes by more
     /// than this fraction of its rest volume (`null` disables the check).
@@ -97,6 +100,15 @@ pub struct ChecksSpec {
     /// box diagonal), so the limit means the same at any mesh resolution. Smaller crossings
     /// are reported but pass; `null` fails any intersection.
     pub max_intersection_length: Option<f64>,
+    /// How much *folding* fails a frame, on the same scale. A fold is a crossing within one
+    /// joint's region or between two regions that touch on the skin (an armpit, the back of a
+    /// knee, a hip crease): how a linear-blend skin bends, on game-ready art as much as on a
+    /// broken rig (the sample Fox's run folds along 79% of its size, CesiumMan's walk 34%).
+    /// Folds are always reported with their length; `null` (the default) judges them by the
+    /// local volume and cross-section checks only, which measure what a fold collapses.
+    /// Crossings between regions that do not touch (a hand into a thigh, one leg through the
+    /// other) are judged by `max_intersection_length`.
+    pub max_fold_length: Option<f64>,
     /// Also fail faces that reach below this ground height (`null`: no ground check).
     pub ground_height: Option<f32>,
 }
@@ -110,11 +122,12 @@ impl Default for ChecksSpec {
         ChecksSpec {
             joint_limits: true,
             joint_limit_tolerance_deg: 0.5,
-            max_volume_change: Some(0.05),
+            max_volume_change: Some(0.10),
             max_local_volume_change: Some(0.10),
             min_cross_section_ratio: Some(0.5),
             intersections: true,
             max_intersection_length: Some(DEFAULT_MAX_INTERSECTION_LENGTH),
+            max_fold_length: None,
             ground_height: None,
         }
     }

@@ -248,6 +248,11 @@ impl JobSpec {
         {
             p.fail("checks.max_intersection_length", format!("must be >= 0, got {v}"));
         }
+        if let Some(v) = c.max_fold_length
+            && !(v.is_finite() && v >= 0.0)
+        {
+            p.fail("checks.max_fold_length", format!("must be >= 0, got {v}"));
+        }
         if let Some(v) = c.min_cross_section_ratio
             && !(v.is_finite() && (0.0..=1.0).contains(&v))
         {
