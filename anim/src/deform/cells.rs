@@ -57,6 +57,9 @@ pub struct ClosedCells {
     cuts: Vec<Cut>,
 }
 
+/// One face's use of a welded edge: `(face, raw a, raw b, welded a, welded b)`.
+type EdgeUse = (u32, u32, u32, u32, u32);
+
 impl ClosedCells {
     /// Closes the cells of `face_cell` (face -> cell index below `count`, or [`NO_CELL`]).
     /// Adjacency is decided on `welded` triangles, so UV seams do not cut a cell; cap points
@@ -64,7 +67,7 @@ impl ClosedCells {
     pub fn new(indices: &[[u32; 3]], welded: &[[u32; 3]], face_cell: &[u32], count: usize) -> ClosedCells {
         let mut cells: Vec<Cell> = vec![Cell::default(); count];
         // Undirected welded edge -> the faces' (face, raw directed edge) using it.
-        let mut edges: HashMap<(u32, u32), Vec<(u32, u32, u32, u32, u32)>> =
+        let mut edges: HashMap<(u32, u32), Vec<EdgeUse>> =
             HashMap::with_capacity(indices.len() * 3 / 2);
         for (f, (t, w)) in indices.iter().zip(welded).enumerate() {
             if face_cell[f] == NO_CELL {

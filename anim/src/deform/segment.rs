@@ -44,8 +44,8 @@ pub fn intersection_length(a: &[Vec3; 3], b: &[Vec3; 3]) -> f64 {
     let nb = (b[1] - b[0]).cross(b[2] - b[0]);
     let dir = na.cross(nb);
     let len = dir.length();
-    // Parallel planes (or a degenerate triangle): no crossing line.
-    if !(len > 1e-12 * na.length() * nb.length()) {
+    // Parallel planes (or a degenerate triangle): no crossing line. (NaN lengths land here too.)
+    if len.partial_cmp(&(1e-12 * na.length() * nb.length())) != Some(std::cmp::Ordering::Greater) {
         return 0.0;
     }
     let dir = dir / len;

@@ -51,7 +51,7 @@ pub(super) fn check(
                       joint_pairs: Option<serde_json::Value>,
                       judge: Judge| {
         let fails = match judge {
-            Judge::Limit(max) => length.is_none() || max.is_none_or(|max| !(severity <= max)),
+            Judge::Limit(max) => length.is_none() || max.is_none_or(|max| severity.is_nan() || severity > max),
             Judge::ReportOnly => false,
         };
         let what = match length {
@@ -85,7 +85,7 @@ pub(super) fn check(
     if spec.intersections {
         for (i, (b, bvh)) in baseline.meshes.iter().zip(&bvhs).enumerate() {
             // Keyed by the joint pair and whether both faces are in one connected part.
-            let mut by_joints: BTreeMap<((u32, u32), bool), Vec<(u32, u32)>> = BTreeMap::new();
+            let mut by_joints: BTreeMap<JointPairKey, Vec<(u32, u32)>> = BTreeMap::new();
             for p in bvh.self_intersections(&b.welded) {
                 if b.parts_overlap_at_rest(p) {
                     rest_seen += 1;
@@ -225,6 +225,9 @@ fn joint_hops(skeleton: &anim::Skeleton, a: u32, b: u32) -> Option<usize> {
     let ib = cb.iter().position(|&j| j == ca[ia])?;
     Some(ia + ib)
 }
+
+/// A joint pair `(a, b)`, `a < b`, and whether both faces are in one connected part.
+type JointPairKey = ((u32, u32), bool);
 
 /// How a crossing is judged.
 #[derive(Debug, Clone, Copy)]
