@@ -45,3 +45,107 @@ fn crates_depend_only_the_way_architecture_md_says() {
     }
     assert!(bad.is_empty(), "dependencies ARCHITECTURE.md does not allow: {bad:?}");
 }
+
+/// The top-level modules of a crate and which others each one names (`crate::x` in a
+/// non-comment line of any of its files; unit-test files and `mod tests` blocks left out,
+/// since tests may reach anywhere).
+fn module_graph(src: &std::path::Path) -> std::collections::BTreeMap<String, BTreeSet<String>> {
+    fn walk(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
+        for e in std::fs::read_dir(dir).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(&p, out);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push(p);
+            }
+        }
+    }
+    let mut files = Vec::new();
+    walk(src, &mut files);
+    let mut graph: std::collections::BTreeMap<String, BTreeSet<String>> = Default::default();
+    for f in files {
+        let name = f.file_name().unwrap().to_string_lossy().to_string();
+        if name == "tests.rs" || name.ends_with("_tests.rs") {
+            continue;
+        }
+        let rel = f.strip_prefix(src).unwrap();
+        let top = rel.components().next().unwrap().as_os_str().to_string_lossy().trim_end_matches(".rs").to_string();
+        if top == "lib" || top == "main" {
+            continue;
+        }
+        let text = std::fs::read_to_string(&f).unwrap();
+        let code = text.split("#[cfg(test)]\nmod tests {").next().unwrap();
+        for line in code.lines().filter(|l| !l.trim_start().starts_with("//")) {
+            for (i, _) in line.match_indices("crate::") {
+                let name: String =
+                    line[i + 7..].chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+                if !name.is_empty() && name != top && name.chars().next().unwrap().is_ascii_lowercase() {
+                    graph.entry(top.clone()).or_default().insert(name);
+                }
+            }
+        }
+        graph.entry(top).or_default();
+    }
+    graph
+}
+
+/// A cycle in `graph`, if there is one (depth-first search).
+fn find_cycle(graph: &std::collections::BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>> {
+    fn dfs<'a>(
+        v: &'a str,
+        graph: &'a std::collections::BTreeMap<String, BTreeSet<String>>,
+        state: &mut std::collections::HashMap<&'a str, u8>,
+        stack: &mut Vec<&'a str>,
+    ) -> Option<Vec<String>> {
+        state.insert(v, 1);
+        stack.push(v);
+        for w in graph.get(v).into_iter().flatten() {
+            match state.get(w.as_str()) {
+                Some(1) => {
+                    let at = stack.iter().position(|s| s == w).unwrap();
+                    let mut c: Vec<String> = stack[at..].iter().map(|s| s.to_string()).collect();
+                    c.push(w.clone());
+                    return Some(c);
+                }
+                None => {
+                    if let Some(c) = dfs(w, graph, state, stack) {
+                        return Some(c);
+                    }
+                }
+                _ => {}
+            }
+        }
+        stack.pop();
+        state.insert(v, 2);
+        None
+    }
+    let mut state = std::collections::HashMap::new();
+    for v in graph.keys() {
+        if !state.contains_key(v.as_str())
+            && let Some(c) = dfs(v, graph, &mut state, &mut Vec::new())
+        {
+            return Some(c);
+        }
+    }
+    None
+}
+
+/// No crate's top-level modules form a cycle (ARCHITECTURE.md's layers inside each crate):
+/// `anim`'s core knows no importer or clip kind, `jobs`' `load` and `scene` do not use each
+/// other both ways, and so on.
+#[test]
+fn no_module_cycle_in_any_crate() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    for krate in ["anim", "raytracer", "jobs", "server"] {
+        let graph = module_graph(&root.join(krate).join("src"));
+        assert!(graph.len() > 3, "{krate}: read {} modules", graph.len());
+        if let Some(cycle) = find_cycle(&graph) {
+            panic!("module cycle in {krate}: {}", cycle.join(" -> "));
+        }
+    }
+    // The check sees cycles: two modules naming each other are one.
+    let mut g = std::collections::BTreeMap::new();
+    g.insert("a".to_string(), BTreeSet::from(["b".to_string()]));
+    g.insert("b".to_string(), BTreeSet::from(["a".to_string()]));
+    assert_eq!(find_cycle(&g), Some(vec!["a".into(), "b".into(), "a".into()]));
+}

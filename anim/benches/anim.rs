@@ -13,7 +13,7 @@ use glam::DAffine3;
 use kinetrace_anim::mocap::{BvhOptions, load_bvh};
 use kinetrace_anim::retarget::{RetargetOptions, RetargetedClip};
 use kinetrace_anim::skinning::{SkinnedVertices, Skinning, skin};
-use kinetrace_anim::{Clip, Pose, Rig, forward_kinematics};
+use kinetrace_anim::{Clip, Pose, forward_kinematics};
 
 mod common;
 
@@ -61,7 +61,7 @@ fn sampling(c: &mut Criterion, assets: &Path) {
     });
     group.finish();
 
-    let fox = Rig::load(&assets.join("gltf/Fox.glb")).expect("Fox loads");
+    let fox = kinetrace_anim::load_rig(&assets.join("gltf/Fox.glb")).expect("Fox loads");
     let walk = fox.animation("Walk").expect("Fox has Walk").clip.clone();
     let (start, end) = walk.time_range();
     let mut group = c.benchmark_group(format!("fox_walk_{}_nodes", fox.skeleton.len()));
@@ -81,7 +81,7 @@ fn sampling(c: &mut Criterion, assets: &Path) {
 
 /// Skins `rig`'s first mesh posed by its animation `name` at mid-clip.
 fn skin_rig(c: &mut Criterion, pool: &rayon::ThreadPool, assets: &Path, file: &str, name: &str) {
-    let rig = Rig::load(&assets.join("gltf").join(file)).expect("rig loads");
+    let rig = kinetrace_anim::load_rig(&assets.join("gltf").join(file)).expect("rig loads");
     let clip = rig.animation(name).expect("animation").clip.clone();
     let (start, end) = clip.time_range();
     let mut pose = Pose::rest(&rig.skeleton);

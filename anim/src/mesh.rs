@@ -76,7 +76,7 @@ pub struct SkinnedMesh {
     /// Linear RGB base colour of the primitive's material, used for rendering.
     pub base_color: [f32; 3],
     /// The primitive's material: an index into [`crate::Rig::materials`]'s
-    /// [`MaterialLibrary::materials`](crate::gltf_material::MaterialLibrary); `None` for
+    /// [`MaterialLibrary::materials`](crate::material::MaterialLibrary); `None` for
     /// meshes without one (JSON rigs, BVH capsules, glTF primitives without `material`), which
     /// render with `base_color` alone.
     pub material: Option<usize>,

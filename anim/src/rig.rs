@@ -1,14 +1,13 @@
-//! A rig: a skeleton, the meshes skinned to it, and the clips its file carries.
+//! A rig: a skeleton, the meshes skinned to it, and the clips its file carries (loaded by
+//! [`crate::import`]).
 
 use std::path::Path;
 
-use glam::DVec3;
-
-use crate::capsule::{Bone, CapsuleOptions, capsule_mesh};
+use crate::camera::RigCamera;
 use crate::clip::Clip;
 use crate::error::{Error, Result};
+use crate::material::MaterialLibrary;
 use crate::mesh::SkinnedMesh;
-use crate::mocap::{BvhOptions, load_bvh};
 use crate::skeleton::Skeleton;
 
 /// Which kind of file a rig came from.
@@ -48,24 +47,15 @@ pub struct Rig {
     pub meshes: Vec<SkinnedMesh>,
     pub animations: Vec<NamedClip>,
     /// Cameras on nodes of the skeleton (glTF rigs; empty for the others).
-    pub cameras: Vec<crate::gltf_camera::RigCamera>,
+    pub cameras: Vec<RigCamera>,
     /// Materials, textures and decoded images of glTF rigs (empty for the others); meshes
     /// refer to them by [`SkinnedMesh::material`](crate::SkinnedMesh::material).
-    pub materials: crate::gltf_material::MaterialLibrary,
+    pub materials: MaterialLibrary,
     /// Things that were wrong but recoverable (renormalised weights, ...), for the report.
     pub warnings: Vec<String>,
 }
 
 impl Rig {
-    /// Loads a rig from a glTF, BVH or JSON rig file.
-    pub fn load(path: &Path) -> Result<Rig> {
-        match RigSource::from_path(path)? {
-            RigSource::Gltf => crate::gltf_rig::load_gltf_rig(path),
-            RigSource::Json => crate::rig_json::load_json_rig(path),
-            RigSource::Bvh => load_bvh_rig(path, &BvhOptions::default()),
-        }
-    }
-
     /// Finds an embedded clip by name or by index (`"0"`, `"1"`, ...).
     pub fn animation(&self, selector: &str) -> Result<&NamedClip> {
         if let Some(c) = self.animations.iter().find(|c| c.name == selector) {
@@ -87,56 +77,21 @@ impl Rig {
     pub fn default_clip(&self) -> Clip {
         self.animations.first().map_or(Clip::Rest, |c| c.clip.clone())
     }
-}
 
-/// A BVH file as a rig: its skeleton, a generated capsule skin, and its motion as the
-/// embedded clip.
-pub fn load_bvh_rig(path: &Path, options: &BvhOptions) -> Result<Rig> {
-    let bvh = load_bvh(path, options)?;
-    let skeleton = bvh.skeleton;
-    let mesh = auto_capsules(&skeleton);
-    let name = path.file_stem().map_or("bvh".into(), |s| s.to_string_lossy().into_owned());
-    Ok(Rig {
-        name: name.clone(),
-        source: RigSource::Bvh,
-        meshes: vec![mesh],
-        animations: vec![NamedClip { name, clip: Clip::Mocap(bvh.clip) }],
-        skeleton,
-        cameras: Vec::new(),
-        materials: Default::default(),
-        warnings: Vec::new(),
-    })
-}
-
-/// Capsules from every joint to each of its children, with radii proportional to the bone
-/// and bounded by the skeleton's size (so fingers stay thin and a long spine is not fat).
-///
-/// The capsules are rigid (`blend` 0): each follows its bone, and the two capsules meeting
-/// at a joint overlap in their caps at any angle, the classic stick figure of mocap tools.
-/// This skin exists to show and check the *motion*; a blended one would add LBS artifacts
-/// of its own (on a CMU walk a collarbone cap blended 50/50 with the upper arm kept 50% of
-/// its volume), which the checks would then report against the clip.
-pub fn auto_capsules(skeleton: &Skeleton) -> SkinnedMesh {
-    let longest = skeleton
-        .joints()
-        .iter()
-        .filter(|j| j.parent.is_some())
-        .map(|j| j.rest.translation.length())
-        .fold(0.0, f64::max);
-    let mut bones = Vec::new();
-    for (i, joint) in skeleton.joints().iter().enumerate() {
-        if let Some(p) = joint.parent {
-            let end: DVec3 = joint.rest.translation;
-            let len = end.length();
-            if len > 1e-9 {
-                bones.push(Bone {
-                    joint: p,
-                    end,
-                    radius: (0.18 * len).min(0.12 * longest).max(1e-6),
-                    end_joint: Some(i),
-                });
-            }
+    /// The camera named `name`: a camera's own name or the name of its node (its own name
+    /// first). The error lists the rig's cameras.
+    pub fn camera(&self, name: &str) -> Result<&RigCamera> {
+        if let Some(c) = self.cameras.iter().find(|c| c.name.as_deref() == Some(name)) {
+            return Ok(c);
         }
+        if let Some(c) = self.cameras.iter().find(|c| c.node == name) {
+            return Ok(c);
+        }
+        let names: Vec<String> = self.cameras.iter().map(RigCamera::label).collect();
+        Err(Error::new(format!(
+            "rig '{}' has no camera '{name}' (it has {})",
+            self.name,
+            if names.is_empty() { "none".to_string() } else { names.join(", ") }
+        )))
     }
-    capsule_mesh("capsules", skeleton, &bones, &CapsuleOptions { blend: 0.0, ..CapsuleOptions::default() })
 }

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use kinetrace_anim as anim;
 
-use anim::clip::Pose;
+use anim::Pose;
 use anim::joint::JointKind;
 use anim::mocap::{BvhFile, BvhOptions, RootPosition, load_bvh};
 use glam::{DAffine3, DMat3, DVec3};

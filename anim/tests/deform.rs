@@ -8,7 +8,7 @@ use kinetrace_anim::deform::intersect::faces_of_self;
 use kinetrace_anim::deform::testmesh::{Tube, two_bone_pose, two_bone_tube};
 use kinetrace_anim::deform::{LocalRegions, MeshBvh, Parts, Welding, self_intersections};
 use kinetrace_anim::skinning::{SkinnedVertices, Skinning, skin, skinning_matrices_f64};
-use kinetrace_anim::{Pose, Rig, forward_kinematics};
+use kinetrace_anim::{Pose, forward_kinematics};
 
 const LOCAL_LIMIT: f64 = 0.10;
 
@@ -110,7 +110,7 @@ fn rest_poses_of_the_shipped_models_report_a_stable_set() {
         if !matches!(path.extension().and_then(|e| e.to_str()), Some("gltf" | "glb")) {
             continue;
         }
-        let rig = Rig::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let rig = kinetrace_anim::load_rig(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let pose = Pose::rest(&rig.skeleton);
         let mut world = Vec::new();
         forward_kinematics(&rig.skeleton, &pose.local, DAffine3::IDENTITY, &mut world);

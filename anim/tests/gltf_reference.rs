@@ -28,7 +28,7 @@ fn simple_skin() -> Option<(Vec<u8>, PathBuf)> {
 
 fn load(json: &Value) -> Rig {
     let bytes = serde_json::to_vec(json).unwrap();
-    anim::gltf_rig::load_gltf_bytes(&bytes, None, Path::new("variant.gltf")).unwrap_or_else(|e| panic!("{e}"))
+    anim::import::gltf::load_gltf_bytes(&bytes, None, Path::new("variant.gltf")).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Skinned positions of every mesh at `t` of the rig's first animation (rest when `None`).

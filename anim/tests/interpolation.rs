@@ -11,7 +11,7 @@ use std::path::PathBuf;
 
 use kinetrace_anim as anim;
 
-use anim::{Pose, Rig};
+use anim::Pose;
 use gltf::animation::util::ReadOutputs;
 use gltf::animation::{Interpolation, Property};
 
@@ -105,7 +105,7 @@ fn every_channel_follows_the_spec_formulas() {
     let Some(assets) = assets() else { return };
     let path = assets.join("gltf/InterpolationTest.glb");
     let (doc, buffers, _) = gltf::import(&path).unwrap();
-    let rig = Rig::load(&path).unwrap();
+    let rig = kinetrace_anim::load_rig(&path).unwrap();
     let mut checked = 0;
     let mut kinds = std::collections::BTreeSet::new();
     for animation in doc.animations() {
@@ -170,7 +170,7 @@ fn every_channel_follows_the_spec_formulas() {
 /// spec's `s = sign(q_k . q_k+1)` matters: the slerp takes the short way round.
 #[test]
 fn slerp_takes_the_short_path_across_hemispheres() {
-    use anim::clip::track::{Interpolation as I, Track};
+    use anim::track::{Interpolation as I, Track};
     use glam::DQuat;
     let a = DQuat::from_rotation_y(0.2);
     let b = -DQuat::from_rotation_y(0.6);

@@ -34,7 +34,7 @@ fn no_panic<T>(case: &str, f: impl FnOnce() -> T) -> T {
 }
 
 fn load_glb(case: &str, bytes: &[u8]) -> Result<Rig, Error> {
-    no_panic(case, || anim::gltf_rig::load_gltf_bytes(bytes, None, Path::new("case.glb")))
+    no_panic(case, || anim::import::gltf::load_gltf_bytes(bytes, None, Path::new("case.glb")))
 }
 
 /// The load must fail, and the message must contain every one of `needles` (any case).
@@ -176,7 +176,7 @@ fn every_file_in_gltf_invalid_is_refused_clearly() {
     assert!(!files.is_empty());
     for path in files {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
-        let result = no_panic(&name, || Rig::load(&path));
+        let result = no_panic(&name, || kinetrace_anim::load_rig(&path));
         match expected.iter().find(|(f, _)| *f == name) {
             Some((_, needles)) => {
                 let mut needles = needles.to_vec();

@@ -11,10 +11,10 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use glam::{DAffine3, DVec3};
-use kinetrace_anim::clip::Pose;
+use kinetrace_anim::Pose;
 use kinetrace_anim::mocap::{BvhFile, BvhOptions, load_bvh};
 use kinetrace_anim::retarget::{RetargetOptions, RetargetReport, RetargetedClip};
-use kinetrace_anim::{Rig, Skeleton, forward_kinematics};
+use kinetrace_anim::{Skeleton, forward_kinematics};
 
 fn assets() -> Option<PathBuf> {
     let dir = match std::env::var_os("KINETRACE_ASSETS") {
@@ -90,7 +90,7 @@ struct Target {
 }
 
 fn load_target(path: &Path) -> Target {
-    let rig = Rig::load(path).unwrap_or_else(|e| panic!("{e}"));
+    let rig = kinetrace_anim::load_rig(path).unwrap_or_else(|e| panic!("{e}"));
     let joints = (!rig.meshes.is_empty() && path.extension().is_some_and(|e| e != "bvh")).then(|| {
         let mut mask = vec![false; rig.skeleton.len()];
         for m in &rig.meshes {

@@ -12,7 +12,7 @@
 //! bounding box (over the spec's frames) on each frame, at least 1e-3.
 
 use anim::Rig;
-use anim::gltf_camera::RigCamera;
+use anim::camera::RigCamera;
 use glam::{DAffine3, Vec3};
 use raytracer::{Camera, DepthOfField};
 
@@ -154,7 +154,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("stick.rig.json");
         std::fs::write(&path, json).unwrap();
-        Rig::load(&path).unwrap()
+        anim::load_rig(&path).unwrap()
     }
 
     #[test]

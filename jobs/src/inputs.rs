@@ -12,8 +12,15 @@ use std::path::{Path, PathBuf};
 use sha2::{Digest, Sha256};
 
 use crate::error::JobError;
-use crate::load::resolve;
 use crate::spec::{ClipSpec, EnvironmentSpec, JobSpec, KeyframesClipSpec};
+
+
+/// Resolves `p` (a path a job file names) against `base` (the job file's folder) unless it
+/// is absolute.
+pub fn resolve(base: &Path, p: &str) -> PathBuf {
+    let p = Path::new(p);
+    if p.is_absolute() { p.to_path_buf() } else { base.join(p) }
+}
 
 /// One file a job reads: the path as the job (or its glTF) names it, relative to the job's
 /// folder, and where it is on disk.
@@ -168,7 +175,7 @@ mod tests {
             std::fs::copy(example.join(f), dir.path().join(f)).unwrap();
         }
         let text = std::fs::read_to_string(dir.path().join("leg_walk.job.json")).unwrap();
-        let (spec, _) = crate::load::parse_spec(&text, "job").unwrap();
+        let (spec, _) = crate::spec::parse_spec(&text, "job").unwrap();
         let files = referenced_files(&spec, dir.path()).unwrap();
         assert_eq!(files.iter().map(|f| f.field.as_str()).collect::<Vec<_>>(), ["rig.path", "clip.path"]);
         let a = content_hash(&spec, dir.path()).unwrap();
@@ -176,7 +183,7 @@ mod tests {
         assert_eq!(a, content_hash(&spec, dir.path()).unwrap(), "deterministic");
         // Reformatting the job file changes nothing; a setting or a referenced file does.
         let pretty: serde_json::Value = serde_json::from_str(&text).unwrap();
-        let (spec2, _) = crate::load::parse_spec(&serde_json::to_string(&pretty).unwrap(), "job").unwrap();
+        let (spec2, _) = crate::spec::parse_spec(&serde_json::to_string(&pretty).unwrap(), "job").unwrap();
         assert_eq!(content_hash(&spec2, dir.path()).unwrap(), a);
         let mut spec3 = spec.clone();
         spec3.render.spp += 1;

@@ -8,7 +8,8 @@ use anim::{Clip, Rig};
 
 use crate::error::JobError;
 use crate::frames::FrameSet;
-use crate::spec::{ClipSpec, JobSpec, KeyframesClipSpec, PATH_MARK};
+use crate::inputs::resolve;
+use crate::spec::{ClipSpec, JobSpec, KeyframesClipSpec, parse_spec};
 
 /// A job ready to run: its spec, the rig, the bound clip, and where things are.
 #[derive(Debug, Clone)]
@@ -32,38 +33,6 @@ pub struct LoadedJob {
     pub content_hash: String,
 }
 
-/// Parses a job document; errors name the field (`render.spp: ...`).
-pub fn parse_spec(text: &str, origin: &str) -> Result<(JobSpec, FrameSet), JobError> {
-    let de = &mut serde_json::Deserializer::from_str(text);
-    let spec: JobSpec = serde_path_to_error::deserialize(de).map_err(|e| {
-        let path = e.path().to_string();
-        let inner = e.into_inner();
-        let msg = inner.to_string();
-        let msg = msg.rfind(" at line ").map_or(msg.clone(), |i| msg[..i].to_string());
-        // A variant deserialized by hand (see `spec::ClipSpec`) carries its inner path.
-        let (path, msg) = match msg.strip_prefix(PATH_MARK).and_then(|m| m.split_once(PATH_MARK)) {
-            Some((inner_path, m)) if path == "." || path.is_empty() => (inner_path.to_string(), m.to_string()),
-            Some((inner_path, m)) if inner_path.starts_with('[') => (format!("{path}{inner_path}"), m.to_string()),
-            Some((inner_path, m)) => (format!("{path}.{inner_path}"), m.to_string()),
-            None => (path, msg),
-        };
-        if inner.is_syntax() || inner.is_eof() {
-            JobError::input(format!("{origin}:{}: not valid JSON: {msg}", inner.line()))
-        } else if path == "." || path.is_empty() {
-            JobError::input(format!("{origin}: {msg}"))
-        } else {
-            JobError::input(format!("{origin}: {path}: {msg}"))
-        }
-    })?;
-    let frames = spec.validate().map_err(|e| JobError::input(format!("{origin}: {e}")))?;
-    Ok((spec, frames))
-}
-
-/// Resolves `p` against `base` unless it is absolute.
-pub fn resolve(base: &Path, p: &str) -> PathBuf {
-    let p = Path::new(p);
-    if p.is_absolute() { p.to_path_buf() } else { base.join(p) }
-}
 
 /// Reads, validates and loads a job file.
 pub fn load_job(path: &Path) -> Result<LoadedJob, JobError> {
@@ -87,7 +56,7 @@ pub fn load_spec(
     if !rig_path.is_file() {
         return Err(JobError::input(format!("{origin}: rig.path: no such file: {}", rig_path.display())));
     }
-    let mut rig = Rig::load(&rig_path)?;
+    let mut rig = anim::load_rig(&rig_path)?;
     let clip = bind_job_clip(&spec.clip, &mut rig, &base_dir, spec.fps)
         .map_err(|e| JobError::input(format!("{origin}: {e}")))?;
     let environment = crate::scene::load_environment(&spec.render.environment, &base_dir)
@@ -184,7 +153,7 @@ pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, String
                     None => e,
                 })?,
             };
-            anim::ik::IkClip::bind(&ik.desc(), base_clip, &rig.skeleton)
+            anim::clip::IkClip::bind(&ik.desc(), base_clip, &rig.skeleton)
                 .map(|c| Clip::Ik(Box::new(c)))
                 .map_err(|e| e.under("clip").to_string())
         }

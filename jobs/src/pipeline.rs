@@ -28,7 +28,8 @@ use crate::error::JobError;
 use crate::evaluate::Evaluator;
 use crate::frame_record::{FileDigest, FrameRecord};
 use crate::frames::FrameSet;
-use crate::load::{LoadedJob, resolve};
+use crate::inputs::resolve;
+use crate::load::LoadedJob;
 use crate::motion::MotionSlices;
 use crate::plan::JobPlan;
 use crate::report::{

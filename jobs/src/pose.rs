@@ -11,7 +11,7 @@ use std::path::PathBuf;
 
 use anim::skinning::Skinning;
 use anim::transform::rotation_of;
-use anim::{Clip, Rig};
+use anim::Clip;
 use serde::Serialize;
 
 use crate::error::JobError;
@@ -90,7 +90,7 @@ pub fn pose(req: &PoseRequest) -> Result<PoseOutput, JobError> {
     if !req.rig.is_file() {
         return Err(JobError::input(format!("--rig: no such file: {}", req.rig.display())));
     }
-    let mut rig = Rig::load(&req.rig)?;
+    let mut rig = anim::load_rig(&req.rig)?;
     let spec = match (&req.clip, &req.animation) {
         (Some(_), Some(_)) => return Err(JobError::input("give either --clip or --animation, not both")),
         (Some(path), None) => {

@@ -11,7 +11,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anim::{Clip, Rig, skinning::Skinning};
+use anim::{Clip, skinning::Skinning};
 use raytracer::{Environment, Material, Scene, SceneAccel, TriangleMesh, glam::Vec3};
 
 use crate::JobError;
@@ -97,7 +97,7 @@ pub fn read_rays(path: &Path) -> Result<Vec<[f32; 6]>> {
 
 /// The triangles of a mesh file in bind pose, world space, one scene mesh per primitive.
 pub fn load_scene(path: &Path) -> Result<Scene> {
-    let rig = Rig::load(path).map_err(|e| JobError::input(format!("mesh file {}: {e}", path.display())))?;
+    let rig = anim::load_rig(path).map_err(|e| JobError::input(format!("mesh file {}: {e}", path.display())))?;
     if rig.meshes.is_empty() {
         return Err(JobError::input(format!("mesh file {} has no meshes", path.display())));
     }

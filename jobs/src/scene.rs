@@ -106,7 +106,7 @@ pub fn load_environment(spec: &EnvironmentSpec, base: &std::path::Path) -> Resul
     match spec {
         EnvironmentSpec::Constant(c) => Ok(Environment::Constant(Vec3::from(*c))),
         EnvironmentSpec::Map(m) => {
-            let file = crate::load::resolve(base, &m.path);
+            let file = crate::inputs::resolve(base, &m.path);
             let cannot = |why: String| format!("render.environment.path: cannot read '{}': {why}", file.display());
             if !file.is_file() {
                 return Err(cannot("no such file".into()));
@@ -142,11 +142,11 @@ pub fn vertex_joints(mesh: &anim::SkinnedMesh) -> Vec<u32> {
 }
 
 /// The rig's glTF textures as renderer textures, indexed like
-/// [`anim::gltf_material::MaterialLibrary::textures`]; the texels were decoded once when the
+/// [`anim::material::MaterialLibrary::textures`]; the texels were decoded once when the
 /// rig was loaded and are shared (`Arc`), not copied.
 /// `None` for a texture the renderer refuses (it cannot happen for images the loader decoded).
 pub fn rig_textures(rig: &Rig) -> Vec<Option<raytracer::Texture>> {
-    use anim::gltf_material::{MagFilter, WrapMode as W};
+    use anim::material::{MagFilter, WrapMode as W};
     use raytracer::{TextureFilter, WrapMode};
     let wrap = |w: W| match w {
         W::Repeat => WrapMode::Repeat,
@@ -179,8 +179,8 @@ fn black_texture() -> raytracer::Texture {
 /// A glTF material as the renderer's [`Material::Pbr`]: factors as they are (the loader
 /// checked their ranges), emission = `emissiveFactor * emissiveStrength`, texture indices
 /// as in [`rig_textures`] (a texture the renderer refused is dropped).
-pub fn rig_material(m: &anim::gltf_material::MeshMaterial, textures: &[Option<raytracer::Texture>]) -> Material {
-    let tex = |t: Option<anim::gltf_material::TextureRef>| {
+pub fn rig_material(m: &anim::material::MeshMaterial, textures: &[Option<raytracer::Texture>]) -> Material {
+    let tex = |t: Option<anim::material::TextureRef>| {
         let t = t?;
         textures.get(t.texture)?.as_ref()?;
         let texture = u32::try_from(t.texture).ok()?;
@@ -355,7 +355,7 @@ mod tests {
 
     #[test]
     fn gltf_materials_map_to_pbr_with_their_textures() {
-        use anim::gltf_material::{MeshMaterial, TextureRef};
+        use anim::material::{MeshMaterial, TextureRef};
         let t = |texture, tex_coord| Some(TextureRef { texture, tex_coord });
         let m = MeshMaterial {
             base_color_factor: [0.5, 0.25, 1.0, 0.3],

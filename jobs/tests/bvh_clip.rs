@@ -9,7 +9,8 @@ use std::path::{Path, PathBuf};
 
 use anim::Clip;
 use anim::skinning::Skinning;
-use kinetrace_jobs::load::{load_spec, parse_spec};
+use kinetrace_jobs::load::load_spec;
+use kinetrace_jobs::spec::parse_spec;
 use kinetrace_jobs::pose::{PoseRequest, PoseTimes, pose};
 
 fn assets() -> Option<PathBuf> {

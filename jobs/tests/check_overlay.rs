@@ -3,7 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use kinetrace_jobs::load::{load_spec, parse_spec};
+use kinetrace_jobs::load::load_spec;
+use kinetrace_jobs::spec::parse_spec;
 use kinetrace_jobs::{NoProgress, RunOptions, run_job};
 
 fn example() -> PathBuf {

@@ -7,7 +7,8 @@
 
 use std::path::Path;
 
-use kinetrace_jobs::load::{load_spec, parse_spec};
+use kinetrace_jobs::load::load_spec;
+use kinetrace_jobs::spec::parse_spec;
 use kinetrace_jobs::{NoProgress, Report, RunOptions, run_job};
 
 fn base64(bytes: &[u8]) -> String {

@@ -142,7 +142,7 @@ fn check_reference(assets: &Path, ref_path: &Path) -> Outcome {
         skinning: Skinning::Lbs,
     };
     let output = pose(&request).unwrap_or_else(|e| panic!("{label}: kinetrace pose failed: {e}"));
-    let rig = Rig::load(&model).unwrap_or_else(|e| panic!("{label}: {e}"));
+    let rig = anim::load_rig(&model).unwrap_or_else(|e| panic!("{label}: {e}"));
     let mesh = reference_mesh(&rig, &reference, &label);
     let size = model_size(&output);
     assert!(size.is_finite() && size > 0.0, "{label}: degenerate model size {size}");
@@ -217,7 +217,7 @@ fn skinned_models_match_three_js() {
 #[test]
 fn cesium_man_weights_are_renormalised_with_a_warning() {
     let Some(assets) = assets() else { return };
-    let rig = Rig::load(&assets.join("gltf/CesiumMan-embedded-pre2020.gltf")).unwrap();
+    let rig = anim::load_rig(&assets.join("gltf/CesiumMan-embedded-pre2020.gltf")).unwrap();
     let warning = rig.warnings.iter().find(|w| w.contains("renormalised")).expect("a renormalisation warning");
     assert!(warning.contains("primitive 0"), "{warning}");
     let off: usize = warning.split(':').nth(1).and_then(|s| s.split_whitespace().next()?.parse().ok()).unwrap();
@@ -234,7 +234,7 @@ fn cesium_man_weights_are_renormalised_with_a_warning() {
 fn recursive_skeletons_pose_every_instance_on_its_own_skin() {
     let Some(assets) = assets() else { return };
     let path = assets.join("gltf/RecursiveSkeletons.glb");
-    let rig = Rig::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let rig = anim::load_rig(&path).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(rig.meshes.len(), 84, "one skinned instance per skinned node");
     let mut all_joints = HashSet::new();
     for mesh in &rig.meshes {

@@ -12,7 +12,7 @@ use std::path::PathBuf;
 
 use kinetrace_jobs as jobs;
 
-use anim::gltf_material::{MagFilter, TextureImage, WrapMode};
+use anim::material::{MagFilter, TextureImage, WrapMode};
 use anim::skinning::Skinning;
 use anim::{Clip, Rig};
 use glam::{Vec2, Vec3};
@@ -115,7 +115,7 @@ fn sample(img: &TextureImage, uv: Vec2) -> Vec3 {
 
 fn check_textured_albedo(file: &str) {
     let Some(dir) = assets() else { return };
-    let rig = Rig::load(&dir.join("gltf").join(file)).unwrap();
+    let rig = anim::load_rig(&dir.join("gltf").join(file)).unwrap();
     let mesh = &rig.meshes[0];
     let material = &rig.materials.materials[mesh.material.expect("the primitive has a material")];
     let tex = material.base_color_texture.expect("a base colour texture");
@@ -196,7 +196,7 @@ fn cesium_man_renders_through_run_job() {
         "output": {"png": false}
     })
     .to_string();
-    let (spec, frames) = jobs::load::parse_spec(&text, "cesium.job.json").unwrap();
+    let (spec, frames) = jobs::spec::parse_spec(&text, "cesium.job.json").unwrap();
     let job = jobs::load::load_spec(spec, frames, None, dir.clone()).unwrap();
     let out = tempfile::tempdir().unwrap();
     let opts = jobs::RunOptions { out_dir: Some(out.path().to_path_buf()), threads: Some(2), ..Default::default() };

@@ -208,7 +208,7 @@ pub fn diff(a: &Path, b: &Path, out: Option<&Path>, args: &DiffArgs) -> Result<E
 pub fn validate(job: &Path, frames: Option<&str>, out: Option<PathBuf>, masks: bool) -> Result<ExitCode> {
     let loaded = load_job(job)?;
     let frames = frames_arg(frames)?;
-    let out_dir = out.unwrap_or_else(|| jobs::load::resolve(&loaded.base_dir, &loaded.spec.output.dir));
+    let out_dir = out.unwrap_or_else(|| jobs::inputs::resolve(&loaded.base_dir, &loaded.spec.output.dir));
     let opts = ValidateOptions { frames, out_dir: Some(out_dir.clone()), mask_images: masks };
     let report = validate_job(&loaded, &opts)?;
     for f in report.frames.iter().filter(|f| !f.passed) {

@@ -157,7 +157,7 @@ fn multipart(parts: &[(String, String, Vec<u8>)]) -> (String, Vec<u8>) {
 pub fn submit(args: SubmitArgs) -> Result<ExitCode> {
     let text = std::fs::read_to_string(&args.job)
         .map_err(|e| JobError::input(format!("{}: cannot read the job file: {e}", args.job.display())))?;
-    let (spec, _) = jobs::load::parse_spec(&text, &args.job.display().to_string())?;
+    let (spec, _) = jobs::spec::parse_spec(&text, &args.job.display().to_string())?;
     let files = collect_files(&args.job, &spec)?;
     let mut parts = vec![(
         "job".to_string(),

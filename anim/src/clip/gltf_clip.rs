@@ -2,8 +2,8 @@
 
 use glam::{DQuat, DVec3};
 
-use super::Pose;
-use super::track::Track;
+use crate::pose::Pose;
+use crate::track::Track;
 
 /// Morph-weight tracks of one node: one scalar track per target, and the rig meshes
 /// (primitives of that node's mesh) they drive.

@@ -5,40 +5,16 @@
 //! fail. Sampling writes into a [`Pose`] that starts from the rest pose.
 
 pub mod gltf_clip;
+pub mod ik;
 pub mod keyframes;
-pub mod track;
 
-use crate::joint::JointValue;
 use crate::mocap::MocapClip;
 use crate::skeleton::Skeleton;
-use crate::transform::Transform;
+use crate::pose::Pose;
 
 pub use gltf_clip::GltfClip;
+pub use ik::IkClip;
 pub use keyframes::{KeyframeClip, KeyframeClipDesc};
-
-/// A skeleton's state at one time: local transforms plus what the clip said.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Pose {
-    pub local: Vec<Transform>,
-    /// Joint values set by the clip (for the joint-limit check), by joint index.
-    pub joint_values: Vec<(usize, JointValue)>,
-    /// Morph-target weights per rig mesh, indexed like `Rig::meshes` (empty: no morphing).
-    pub morph_weights: Vec<Vec<f32>>,
-}
-
-impl Pose {
-    pub fn rest(skeleton: &Skeleton) -> Pose {
-        Pose { local: skeleton.rest_pose(), joint_values: Vec::new(), morph_weights: Vec::new() }
-    }
-
-    /// Resets to the rest pose, keeping allocations.
-    pub fn reset(&mut self, skeleton: &Skeleton) {
-        self.local.clear();
-        self.local.extend(skeleton.joints().iter().map(|j| j.rest));
-        self.joint_values.clear();
-        self.morph_weights.clear();
-    }
-}
 
 /// Any clip, bound to a skeleton.
 #[derive(Debug, Clone)]
@@ -51,8 +27,8 @@ pub enum Clip {
     Keyframes(KeyframeClip),
     /// Motion capture frames (Biovision BVH) on their own skeleton.
     Mocap(MocapClip),
-    /// IK goals layered on a base clip (see [`crate::ik::clip`]).
-    Ik(Box<crate::ik::IkClip>),
+    /// IK goals layered on a base clip (see [`ik`]).
+    Ik(Box<IkClip>),
     /// Motion capture retargeted onto the rig's skeleton (see [`crate::retarget`]).
     Retargeted(Box<crate::retarget::RetargetedClip>),
 }

@@ -24,8 +24,8 @@ use serde::{Deserialize, Serialize};
 
 use super::chain::{Chain, chain_path};
 use super::{DEFAULT_TOLERANCE, SolveParams, Solver, two_bone};
-use crate::clip::keyframes::{KeyDesc, KeyInterpolation, KeyValue, key_times};
-use crate::clip::track::{Interpolation, Track, catmull_rom_tangents};
+use crate::track::keys::{KeyDesc, KeyInterpolation, KeyValue, key_times};
+use crate::track::{Interpolation, Track, catmull_rom_tangents};
 use crate::error::{Error, Result};
 use crate::joint::JointKind;
 use crate::skeleton::Skeleton;

@@ -93,7 +93,7 @@ pub fn read_value(kind: &JointKind, rest: &Transform, local: &Transform) -> Opti
 /// Interpolates between two values of one joint: linearly for angles and offsets, by
 /// shortest-path slerp for rotations. `t = 0` gives `a`, `t = 1` gives `b`.
 pub fn blend(a: JointValue, b: JointValue, t: f64) -> JointValue {
-    use crate::clip::track::Animatable;
+    use crate::track::Animatable;
     match (a, b) {
         (JointValue::Angle(x), JointValue::Angle(y)) => JointValue::Angle(x + (y - x) * t),
         (JointValue::Offset(x), JointValue::Offset(y)) => JointValue::Offset(x + (y - x) * t),

@@ -17,7 +17,6 @@
 
 pub mod ccd;
 pub mod chain;
-pub mod clip;
 pub mod dls;
 pub mod fabrik;
 pub mod goal;
@@ -32,7 +31,6 @@ use serde::{Deserialize, Serialize};
 use crate::joint::{JointKind, JointValue};
 
 pub use chain::{Chain, chain_path};
-pub use clip::IkClip;
 pub use goal::{GoalDesc, IkDesc};
 
 /// Which algorithm solves a goal.

@@ -2,8 +2,8 @@
 
 pub mod bvh;
 
-use crate::clip::Pose;
-use crate::clip::track::Animatable;
+use crate::pose::Pose;
+use crate::track::Animatable;
 use crate::transform::Transform;
 use glam::DQuat;
 

@@ -73,8 +73,8 @@ use glam::{DAffine3, DMat3, DQuat};
 pub use body::{Body, Limb, Segment, label};
 pub use names::{Side, body_part, name_side};
 
-use crate::clip::Pose;
-use crate::clip::track::Animatable;
+use crate::pose::Pose;
+use crate::track::Animatable;
 use crate::error::{Error, Result};
 use crate::mocap::MocapClip;
 use crate::skeleton::Skeleton;

@@ -2,7 +2,7 @@ use super::*;
 use crate::fk::forward_kinematics;
 use crate::joint::JointKind;
 use crate::mocap::{BvhFile, BvhOptions, parse_bvh};
-use crate::rig_json::{RigDesc, build_rig};
+use crate::import::json_rig::{RigDesc, build_rig};
 use crate::skeleton::Joint;
 use crate::transform::Transform;
 

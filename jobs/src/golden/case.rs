@@ -27,7 +27,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::JobError;
 use crate::frames::FrameSet;
-use crate::load::{LoadedJob, load_job, load_spec, parse_spec};
+use crate::load::{LoadedJob, load_job, load_spec};
+use crate::spec::parse_spec;
 
 /// The case file's name inside a case folder.
 pub const CASE_FILE: &str = "case.json";
@@ -198,7 +199,7 @@ impl GoldenCase {
             }
         }
         let job = match &file.job {
-            JobRef::Path(p) => load_job(&crate::load::resolve(dir, p))?,
+            JobRef::Path(p) => load_job(&crate::inputs::resolve(dir, p))?,
             JobRef::Inline(v) => {
                 let (spec, frames) = parse_spec(&v.to_string(), &format!("{origin}: job"))?;
                 load_spec(spec, frames, None, dir.to_path_buf())?

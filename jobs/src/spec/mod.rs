@@ -15,7 +15,7 @@ mod validate;
 pub use clip::*;
 pub use environment::*;
 pub use render::*;
-pub use validate::{FieldError, parse_spec_all};
+pub use validate::{FieldError, parse_spec, parse_spec_all};
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};

@@ -1,6 +1,7 @@
 //! Value checks of a parsed job spec, each naming the field's path.
 
 use super::*;
+use crate::error::JobError;
 use crate::frames::FrameSet;
 
 /// A value that is wrong, with the path of its field.
@@ -277,13 +278,40 @@ impl JobSpec {
     }
 }
 
+/// Parses a job document; errors name the field (`render.spp: ...`).
+pub fn parse_spec(text: &str, origin: &str) -> Result<(JobSpec, FrameSet), JobError> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    let spec: JobSpec = serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        let msg = inner.to_string();
+        let msg = msg.rfind(" at line ").map_or(msg.clone(), |i| msg[..i].to_string());
+        // A variant deserialized by hand (see `spec::ClipSpec`) carries its inner path.
+        let (path, msg) = match msg.strip_prefix(PATH_MARK).and_then(|m| m.split_once(PATH_MARK)) {
+            Some((inner_path, m)) if path == "." || path.is_empty() => (inner_path.to_string(), m.to_string()),
+            Some((inner_path, m)) if inner_path.starts_with('[') => (format!("{path}{inner_path}"), m.to_string()),
+            Some((inner_path, m)) => (format!("{path}.{inner_path}"), m.to_string()),
+            None => (path, msg),
+        };
+        if inner.is_syntax() || inner.is_eof() {
+            JobError::input(format!("{origin}:{}: not valid JSON: {msg}", inner.line()))
+        } else if path == "." || path.is_empty() {
+            JobError::input(format!("{origin}: {msg}"))
+        } else {
+            JobError::input(format!("{origin}: {path}: {msg}"))
+        }
+    })?;
+    let frames = spec.validate().map_err(|e| JobError::input(format!("{origin}: {e}")))?;
+    Ok((spec, frames))
+}
+
 /// Parses a job document and checks its values, returning every problem, each worded as the
 /// CLI words it (`job.json: render.spp: must be between 1 and 65536, got 0`). A wrong shape
 /// (an unknown field, a wrong type, bad JSON) stops serde at its first problem, so that one is
 /// alone; the value checks all run.
 pub fn parse_spec_all(text: &str, origin: &str) -> Result<(JobSpec, FrameSet), Vec<String>> {
     match serde_json::from_str::<JobSpec>(text) {
-        Err(shape) => Err(vec![match crate::load::parse_spec(text, origin) {
+        Err(shape) => Err(vec![match parse_spec(text, origin) {
             Err(e) => e.to_string(),
             Ok(_) => format!("{origin}: {shape}"),
         }]),

@@ -25,11 +25,12 @@ use std::sync::Mutex;
 
 use glam::DAffine3;
 
-use super::chain::Chain;
-use super::goal::{Goal, IkDesc, LayerSettings, bind_goals};
-use super::limits::blend;
-use super::{GoalResult, solve};
-use crate::clip::{Clip, Pose};
+use crate::ik::chain::Chain;
+use crate::ik::goal::{Goal, IkDesc, LayerSettings, bind_goals};
+use crate::ik::limits::blend;
+use crate::ik::{GoalResult, solve};
+use crate::clip::Clip;
+use crate::pose::Pose;
 use crate::error::Result;
 use crate::fk::forward_kinematics;
 use crate::joint::JointValue;

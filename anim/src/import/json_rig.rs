@@ -20,7 +20,7 @@ use std::path::Path;
 use glam::{DQuat, DVec3, EulerRot};
 use serde::Deserialize;
 
-use crate::capsule::{Bone, CapsuleOptions, capsule_mesh};
+use crate::import::capsule::{Bone, CapsuleOptions, capsule_mesh};
 use crate::error::{Error, Result};
 use crate::joint::JointKind;
 use crate::rig::{Rig, RigSource};

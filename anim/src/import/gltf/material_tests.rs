@@ -6,7 +6,7 @@ use std::path::Path;
 use serde_json::{Value, json};
 
 use super::*;
-use crate::gltf_rig::load_gltf_bytes;
+use crate::import::gltf::load_gltf_bytes;
 
 /// A 2x2 RGBA PNG: red, green / blue, half-transparent white.
 fn png() -> Vec<u8> {
@@ -239,12 +239,12 @@ fn external_image_files_resolve_next_to_the_gltf() {
     d["images"][0]["uri"] = json!("tex%20dir/skin.png");
     let path = dir.join("rig.gltf");
     std::fs::write(&path, d.to_string()).unwrap();
-    let rig = crate::gltf_rig::load_gltf_rig(&path).unwrap();
+    let rig = crate::import::gltf::load_gltf_rig(&path).unwrap();
     assert_eq!(rig.materials.images[0].name, "tex%20dir/skin.png");
     assert_eq!(&rig.materials.images[0].rgba[4..8], &[0, 255, 0, 255]);
     d["images"][0]["uri"] = json!("missing.png");
     std::fs::write(&path, d.to_string()).unwrap();
-    let err = crate::gltf_rig::load_gltf_rig(&path).unwrap_err().to_string();
+    let err = crate::import::gltf::load_gltf_rig(&path).unwrap_err().to_string();
     assert!(err.contains("rig.gltf") && err.contains("images[0].uri") && err.contains("missing.png"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -6,6 +6,10 @@
 //! every accessor is validated here, component type, dimensions, count and buffer bounds,
 //! before any reader touches it. Errors name the accessor, mesh, node or animation.
 
+
+pub mod camera;
+pub mod material;
+
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -17,7 +21,7 @@ use gltf::mesh::Mode;
 
 use crate::clip::Clip;
 use crate::clip::gltf_clip::{GltfClip, WeightsChannel};
-use crate::clip::track::{Interpolation, Track};
+use crate::track::{Interpolation, Track};
 use crate::error::{Error, Result};
 use crate::joint::JointKind;
 use crate::mesh::{Influences, MorphTarget, SkinnedMesh};
@@ -214,7 +218,7 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
 
     // Materials (with their decoded images), then meshes: every primitive of every mesh node
     // in the scene.
-    let materials = crate::gltf_material::load_materials(&doc, &buffers, base)?;
+    let materials = material::load_materials(&doc, &buffers, base)?;
     let mut meshes = Vec::new();
     let mut meshes_of_node: HashMap<usize, Vec<usize>> = HashMap::new();
     for (j, (node, _)) in order.iter().enumerate() {
@@ -228,7 +232,7 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
             }
             let m = read_primitive(&prim, node, j, &node_name, &joint_of_node, &buffers, &mut warnings)
                 .and_then(|mut m| {
-                    crate::gltf_material::attach_material(&mut m, &prim, &buffers, &materials)?;
+                    material::attach_material(&mut m, &prim, &buffers, &materials)?;
                     Ok(m)
                 })
                 .map_err(|e| Error::new(format!("{what}: {}", e.message)))?;
@@ -337,7 +341,7 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
         animations.push(NamedClip { name: aname, clip: Clip::Gltf(clip) });
     }
     let rig_name = name.file_stem().map_or("gltf".into(), |s| s.to_string_lossy().into_owned());
-    let cameras = crate::gltf_camera::read_cameras(&doc, &joint_of_node, &skeleton);
+    let cameras = camera::read_cameras(&doc, &joint_of_node, &skeleton);
     Ok(Rig { name: rig_name, source: RigSource::Gltf, skeleton, meshes, animations, cameras, materials, warnings })
 }
 
@@ -428,7 +432,7 @@ fn vec3_track(
 }
 
 /// Builds a track from glTF sampler data; CUBICSPLINE outputs are `[a_k, v_k, b_k]` triplets.
-fn split_keys<T: crate::clip::track::Animatable>(
+fn split_keys<T: crate::track::Animatable>(
     times: &[f64],
     raw: Vec<T>,
     interpolation: Interpolation,

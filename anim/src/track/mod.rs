@@ -8,6 +8,8 @@
 
 use glam::{DQuat, DVec3};
 
+pub mod keys;
+
 /// How values between keys are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Interpolation {
