@@ -30,7 +30,7 @@ use crate::frame_record::{FileDigest, FrameRecord};
 use crate::frames::FrameSet;
 use crate::inputs::resolve;
 use crate::load::LoadedJob;
-use crate::motion::MotionSlices;
+use crate::motion_blur::MotionSlices;
 use crate::plan::JobPlan;
 use crate::report::{
     BvhReport, CameraReport, FrameReport, IkGoalReport, REPORT_FORMAT_VERSION, Report, Settings, StageTimings, Summary,
@@ -330,7 +330,7 @@ fn render_frame(
     // The checks run first: their per-face masks go into the scene as EXR channels.
     let tc = Instant::now();
     let (mut checks, masks) = run_checks_with_masks(&spec.checks, baseline, eval);
-    checks.extend(ik_check(&job.clip, eval));
+    checks.extend(crate::checks::ik_check(&job.clip, eval));
     let checks_time = tc.elapsed();
 
     let t0 = Instant::now();
@@ -462,40 +462,4 @@ struct BvhState {
     static_meshes: Vec<bool>,
     /// Render milliseconds of the previous frame, for the refit-or-rebuild choice.
     previous_trace_ms: Option<f64>,
-}
-
-/// The `ik` check, when the IK clip sets `max_residual` or `max_angle_residual_deg`: fails
-/// the frame when a goal ends farther from its target (or its orientation) than that.
-pub fn ik_check(clip: &anim::Clip, eval: &Evaluator) -> Option<crate::checks::CheckResult> {
-    let anim::Clip::Ik(ik) = clip else { return None };
-    let s = ik.settings();
-    if s.max_residual.is_none() && s.max_angle_residual.is_none() {
-        return None;
-    }
-    let (max_d, max_a) = (s.max_residual.unwrap_or(f64::INFINITY), s.max_angle_residual.unwrap_or(f64::INFINITY));
-    let mut failed = Vec::new();
-    for g in &eval.ik {
-        let angle = g.angle_residual_deg.unwrap_or(0.0);
-        if g.residual > max_d || angle > max_a.to_degrees() {
-            failed.push(format!(
-                "{} ({:.3e} from its target{})",
-                g.goal,
-                g.residual,
-                g.angle_residual_deg.map_or(String::new(), |a| format!(", {a:.2} degrees off"))
-            ));
-        }
-    }
-    let passed = failed.is_empty();
-    Some(crate::checks::CheckResult {
-        check: "ik".into(),
-        passed,
-        message: if passed {
-            "every IK goal reached its target within the allowed residual".into()
-        } else {
-            format!("IK goals beyond the allowed residual: {}", failed.join(", "))
-        },
-        subjects: eval.ik.iter().map(|g| g.goal.clone()).collect(),
-        values: eval.ik.iter().map(|g| g.residual).collect(),
-        details: serde_json::Value::Null,
-    })
 }

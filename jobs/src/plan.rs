@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::JobError;
 use crate::evaluate::Evaluator;
 use crate::load::LoadedJob;
-use crate::scene::ClipBounds;
+use crate::camera::ClipBounds;
 
 /// Version of the cache format; other versions are recomputed.
 const PLAN_VERSION: u32 = 1;

@@ -2,67 +2,11 @@
 
 use anim::Rig;
 use glam::Vec3;
-use raytracer::{Camera, Environment, FaceChannel, GroundPlane, Light, Material, Scene, TriangleMesh};
+use raytracer::{Environment, FaceChannel, GroundPlane, Light, Material, Scene, TriangleMesh};
 
 use crate::checks::FaceMasks;
 use crate::evaluate::Evaluator;
-use crate::spec::{CameraSpec, EnvironmentSpec, LightSpec, MaterialSpec, RenderSpec};
-
-/// Bounds of the rig over a set of frames, for camera framing and the ground height.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ClipBounds {
-    pub min: Vec3,
-    pub max: Vec3,
-}
-
-impl ClipBounds {
-    pub fn center(&self) -> Vec3 {
-        (self.min + self.max) * 0.5
-    }
-
-    /// Radius of the bounding sphere of the box (never zero).
-    pub fn radius(&self) -> f32 {
-        ((self.max - self.min).length() * 0.5).max(1e-3)
-    }
-}
-
-/// The pinhole camera of a look-at or automatic camera; `None` for a glTF camera, which its
-/// node places on every frame (see [`crate::camera::CameraPlan`], which also adds the depth
-/// of field). Automatic framing puts every corner of the clip's box (scaled by `margin`)
-/// inside the frustum.
-pub fn plan_camera(spec: &CameraSpec, bounds: &ClipBounds, aspect: f32) -> Option<Camera> {
-    Some(match spec {
-        CameraSpec::Gltf { .. } => return None,
-        CameraSpec::LookAt { from, to, up, fov_y_deg, .. } => {
-            Camera::look_at(Vec3::from(*from), Vec3::from(*to), Vec3::from(*up), *fov_y_deg)
-        }
-        CameraSpec::Auto { direction, fov_y_deg, margin, .. } => {
-            // Camera basis: `d` points from the subject toward the camera.
-            let d = Vec3::from(*direction).normalize();
-            let up = if d.cross(Vec3::Y).length() < 1e-4 { Vec3::Z } else { Vec3::Y };
-            let right = up.cross(d).normalize();
-            let true_up = d.cross(right);
-            let tan_y = (fov_y_deg.to_radians() * 0.5).min(1.5).tan();
-            let tan_x = tan_y * aspect;
-            // Every corner of the box (scaled by the margin about its centre) must project
-            // inside the frustum: a corner at lateral offsets (x, y) and depth z toward the
-            // camera needs a distance of at least z + |x| / tan_x and z + |y| / tan_y.
-            let c = bounds.center();
-            let half = (bounds.max - bounds.min) * 0.5 * *margin;
-            let mut dist: f32 = 1e-3;
-            for i in 0..8 {
-                let corner = Vec3::new(
-                    if i & 1 == 0 { -half.x } else { half.x },
-                    if i & 2 == 0 { -half.y } else { half.y },
-                    if i & 4 == 0 { -half.z } else { half.z },
-                );
-                let (x, y, z) = (corner.dot(right), corner.dot(true_up), corner.dot(d));
-                dist = dist.max(z + x.abs() / tan_x).max(z + y.abs() / tan_y);
-            }
-            Camera::look_at(c + d * dist, c, up, *fov_y_deg)
-        }
-    })
-}
+use crate::spec::{EnvironmentSpec, LightSpec, MaterialSpec, RenderSpec};
 
 /// The job's lights; a default sun from the upper front left when none are given, unless
 /// an environment map lights the scene (then the map is the only light).
@@ -383,34 +327,5 @@ mod tests {
         // Overrides still replace the whole material.
         let over = [MaterialSpec::Diffuse { mesh: None, albedo: [0.1, 0.2, 0.3] }];
         assert_eq!(material_for("a", Material::Pbr(p), &over), Material::Diffuse { albedo: Vec3::new(0.1, 0.2, 0.3) });
-    }
-
-    #[test]
-    fn auto_camera_fits_the_box_in_the_frustum() {
-        let b = ClipBounds { min: Vec3::new(-1.0, 0.0, -1.0), max: Vec3::new(1.0, 2.0, 1.0) };
-        let spec = CameraSpec::Auto { direction: [0.0, 0.0, 1.0], fov_y_deg: 60.0, margin: 1.0, depth_of_field: None };
-        let cam = plan_camera(&spec, &b, 2.0).unwrap();
-        assert_eq!(cam.to, Vec3::new(0.0, 1.0, 0.0));
-        // The box's front face (z = 1, half height 1) fills the 60-degree view exactly:
-        // distance 1 + 1 / tan(30 degrees); the width (aspect 2) is not the limit.
-        let expected = 1.0 + 1.0 / 30f32.to_radians().tan();
-        assert!((cam.from.z - expected).abs() < 1e-4, "{}", cam.from.z);
-        // Every corner projects inside the frame.
-        let view = (cam.to - cam.from).normalize();
-        for i in 0..8 {
-            let p = Vec3::new(
-                if i & 1 == 0 { -1.0 } else { 1.0 },
-                if i & 2 == 0 { 0.0 } else { 2.0 },
-                if i & 4 == 0 { -1.0 } else { 1.0 },
-            );
-            let rel = p - cam.from;
-            let depth = rel.dot(view);
-            assert!((rel.y / depth).abs() <= 30f32.to_radians().tan() + 1e-5);
-            assert!((rel.x / depth).abs() <= 2.0 * 30f32.to_radians().tan() + 1e-5);
-        }
-        // Straight down: up falls back to +Z.
-        let spec = CameraSpec::Auto { direction: [0.0, 1.0, 0.0], fov_y_deg: 40.0, margin: 1.0, depth_of_field: None };
-        let cam = plan_camera(&spec, &b, 1.0).unwrap();
-        assert_eq!(cam.up, Vec3::Z);
     }
 }

@@ -21,7 +21,8 @@ use crate::error::JobError;
 use crate::evaluate::Evaluator;
 use crate::frames::FrameSet;
 use crate::load::LoadedJob;
-use crate::pipeline::{frame_stem, ik_check, skinning_of};
+use crate::checks::ik_check;
+use crate::pipeline::{frame_stem, skinning_of};
 use crate::report::IkGoalReport;
 
 /// One frame's checks.

@@ -11,7 +11,7 @@ use anim::Clip;
 use anim::skinning::Skinning;
 use kinetrace_jobs::load::load_spec;
 use kinetrace_jobs::spec::parse_spec;
-use kinetrace_jobs::pose::{PoseRequest, PoseTimes, pose};
+use kinetrace_jobs::pose_query::{PoseRequest, PoseTimes, pose};
 
 fn assets() -> Option<PathBuf> {
     test_support::assets_with(&["bvh/cmu_12_01_walk.bvh"])

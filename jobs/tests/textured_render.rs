@@ -17,7 +17,8 @@ use anim::skinning::Skinning;
 use anim::{Clip, Rig};
 use glam::{Vec2, Vec3};
 use jobs::evaluate::Evaluator;
-use jobs::scene::{ClipBounds, SceneAssets, build_scene, plan_camera, plan_lights};
+use jobs::camera::{ClipBounds, plan_camera};
+use jobs::scene::{SceneAssets, build_scene, plan_lights};
 use jobs::spec::{MaterialSpec, RenderSpec};
 use raytracer::{Camera, Environment, Film, RenderSettings, SceneAccel};
 

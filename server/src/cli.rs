@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
-use jobs::pose::{PoseJobRequest, PoseRequest, PoseTimes, pose, pose_job};
+use jobs::pose_query::{PoseJobRequest, PoseRequest, PoseTimes, pose, pose_job};
 use jobs::{FrameSet, JobError, RunOptions, load_job, run_job};
 
 use crate::progress::CliProgress;

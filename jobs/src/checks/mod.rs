@@ -1,15 +1,21 @@
 //! The per-frame checks and their results, as the report shows them.
 //!
+//! One file per check:
 //! * `joint_limits`: joint values against their limits.
-//! * `volume`: each mesh's enclosed volume (of its closed parts) against the bind pose.
-//! * `local_volume`, `cross_section`: per joint region, see [`anim::deform::local`].
-//! * `intersection`: self-intersections, mesh-mesh intersections and (optionally) faces
-//!   below the ground, beyond those the rest pose already has (see [`CheckBaseline`]).
+//! * `volume`: each mesh's enclosed volume (of its closed parts) against the rest pose,
+//!   scaled by what the joints' own scales leave.
+//! * `local` (`local_volume`, `cross_section`): per joint region, see [`anim::deform::local`].
+//! * `intersection`: self-intersections (collisions and folds, per pair of joints, beyond
+//!   the rest pose's), mesh-mesh intersections and (optionally) faces below the ground.
+//! * `ik`: IK goals' residuals, when the IK clip sets a limit.
+//!
+//! [`CheckBaseline`] (in `baseline`) holds what they compare against, measured once per job.
 //!
 //! Besides the results, [`run_checks_with_masks`] returns per-face masks for the renderer
 //! (`check.intersection`, `check.volume`).
 
 mod baseline;
+mod ik;
 mod intersection;
 mod joint_limits;
 mod local;
@@ -18,6 +24,7 @@ mod volume;
 mod tests;
 
 pub use baseline::{CheckBaseline, MeshBaseline};
+pub use ik::ik_check;
 pub use local::SLAB_ALLOWANCE;
 
 use serde::{Deserialize, Serialize};
