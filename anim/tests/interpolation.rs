@@ -174,7 +174,7 @@ fn slerp_takes_the_short_path_across_hemispheres() {
     use glam::DQuat;
     let a = DQuat::from_rotation_y(0.2);
     let b = -DQuat::from_rotation_y(0.6);
-    let track = Track { times: vec![0.0, 1.0], values: vec![a, b], tangents: vec![], interpolation: I::Linear };
+    let track = Track::new(vec![0.0, 1.0], vec![a, b], vec![], I::Linear).unwrap();
     let mid = track.sample(0.5);
     let want = slerp(&a.to_array(), &b.to_array(), 0.5);
     for (g, w) in mid.to_array().iter().zip(&want) {

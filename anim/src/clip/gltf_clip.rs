@@ -9,19 +9,21 @@ use crate::track::Track;
 /// (primitives of that node's mesh) they drive.
 #[derive(Debug, Clone)]
 pub struct WeightsChannel {
-    pub meshes: Vec<usize>,
-    pub targets: Vec<Track<f64>>,
+    pub(crate) meshes: Vec<usize>,
+    pub(crate) targets: Vec<Track<f64>>,
 }
 
 /// A glTF animation: translation, rotation and scale tracks by joint, and morph weights.
+/// Built only by the glTF importer (fields are crate-private), which checks every track and
+/// joint index, so sampling needs no checks.
 #[derive(Debug, Clone, Default)]
 pub struct GltfClip {
-    pub translations: Vec<(usize, Track<DVec3>)>,
-    pub rotations: Vec<(usize, Track<DQuat>)>,
-    pub scales: Vec<(usize, Track<DVec3>)>,
-    pub weights: Vec<WeightsChannel>,
+    pub(crate) translations: Vec<(usize, Track<DVec3>)>,
+    pub(crate) rotations: Vec<(usize, Track<DQuat>)>,
+    pub(crate) scales: Vec<(usize, Track<DVec3>)>,
+    pub(crate) weights: Vec<WeightsChannel>,
     /// Number of rig meshes (so sampled morph weights can be indexed by mesh).
-    pub mesh_count: usize,
+    pub(crate) mesh_count: usize,
 }
 
 impl GltfClip {

@@ -159,7 +159,8 @@ impl KeyframeClip {
                         }
                     }
                     let tangents = if smooth { catmull_rom_tangents(&times, &values) } else { Vec::new() };
-                    let track = Track { times: times.clone(), values, tangents, interpolation };
+                    let track = Track::new(times.clone(), values, tangents, interpolation)
+                        .map_err(|e| Error::field(at("keys"), e))?;
                     if property == Property::Angle {
                         Channel::Angle(joint, track)
                     } else {
@@ -183,12 +184,8 @@ impl KeyframeClip {
                     };
                     Channel::Translation(
                         joint,
-                        Track {
-                            times: times.clone(),
-                            values: values.into_iter().map(DVec3::from).collect(),
-                            tangents,
-                            interpolation,
-                        },
+                        Track::new(times.clone(), values.into_iter().map(DVec3::from).collect(), tangents, interpolation)
+                            .map_err(|e| Error::field(at("keys"), e))?,
                     )
                 }
                 Property::Rotation => {
@@ -231,7 +228,11 @@ impl KeyframeClip {
                     } else {
                         Vec::new()
                     };
-                    Channel::Rotation(joint, Track { times: times.clone(), values, tangents, interpolation })
+                    Channel::Rotation(
+                        joint,
+                        Track::new(times.clone(), values, tangents, interpolation)
+                            .map_err(|e| Error::field(at("keys"), e))?,
+                    )
                 }
             };
             seen.push((joint, property));

@@ -295,7 +295,7 @@ fn vec3_track(desc: &TrackDesc, field: &str, nonzero: bool) -> Result<Track<DVec
     } else {
         Vec::new()
     };
-    Ok(Track { times, values, tangents, interpolation })
+    Track::new(times, values, tangents, interpolation).map_err(|e| Error::field(format!("{field}.keys"), e))
 }
 
 fn rotation_track(desc: &TrackDesc, field: &str) -> Result<Track<DQuat>> {
@@ -327,7 +327,7 @@ fn rotation_track(desc: &TrackDesc, field: &str) -> Result<Track<DQuat>> {
     } else {
         Vec::new()
     };
-    Ok(Track { times, values, tangents, interpolation })
+    Track::new(times, values, tangents, interpolation).map_err(|e| Error::field(format!("{field}.keys"), e))
 }
 
 /// Catmull-Rom tangents per component.

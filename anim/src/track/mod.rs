@@ -84,20 +84,51 @@ impl Animatable for DQuat {
     }
 }
 
-/// Keys of one animated value.
+/// Keys of one animated value. Built only by [`Track::new`], which checks the invariants
+/// sampling relies on, so a track that exists can be sampled without a check.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Track<T> {
     /// Strictly increasing key times, seconds.
-    pub times: Vec<f64>,
-    pub values: Vec<T>,
+    times: Vec<f64>,
+    values: Vec<T>,
     /// For `CubicSpline`: per key (in-tangent a_k, out-tangent b_k), in value units per second.
-    pub tangents: Vec<(T, T)>,
-    pub interpolation: Interpolation,
+    tangents: Vec<(T, T)>,
+    interpolation: Interpolation,
 }
 
 impl<T: Animatable> Track<T> {
+    /// A track from its keys: at least one, finite, times strictly increasing, and one
+    /// tangent pair per key for `CubicSpline` (`tangents` is ignored otherwise). Returns the
+    /// reason when they are not.
+    pub fn new(
+        times: Vec<f64>,
+        values: Vec<T>,
+        tangents: Vec<(T, T)>,
+        interpolation: Interpolation,
+    ) -> Result<Track<T>, String> {
+        let track = Track { times, values, tangents, interpolation };
+        track.validate()?;
+        Ok(track)
+    }
+
+    /// The key times, seconds.
+    pub fn times(&self) -> &[f64] {
+        &self.times
+    }
+
+    /// The key values.
+    pub fn values(&self) -> &[T] {
+        &self.values
+    }
+
+    /// The same keys with each value replaced by `f(key index, value)`, checked again.
+    pub fn map_values<E: From<String>>(self, mut f: impl FnMut(usize, T) -> Result<T, E>) -> Result<Track<T>, E> {
+        let values = self.values.into_iter().enumerate().map(|(k, v)| f(k, v)).collect::<Result<Vec<T>, E>>()?;
+        Ok(Track::new(self.times, values, self.tangents, self.interpolation)?)
+    }
+
     /// Checks the invariants; returns a reason on failure.
-    pub fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), String> {
         if self.times.is_empty() {
             return Err("has no keys".into());
         }

@@ -297,13 +297,15 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
                 }
                 ReadOutputs::Rotations(r) => {
                     let raw: Vec<DQuat> = r.into_f32().map(|q| DQuat::from_array(q.map(f64::from))).collect();
-                    let mut track = split_keys(&times, raw, interpolation, per_key).map_err(bad)?;
+                    let track = split_keys(&times, raw, interpolation, per_key).map_err(bad)?;
                     let mut renormalised = 0;
-                    for (k, q) in track.values.iter_mut().enumerate() {
-                        let (unit, off) = near_unit(*q).map_err(|m| bad(format!("rotation key {k} {m}")))?;
-                        *q = unit;
-                        renormalised += usize::from(off.is_some());
-                    }
+                    let track = track
+                        .map_values(|k, q| {
+                            let (unit, off) = near_unit(q).map_err(|m| format!("rotation key {k} {m}"))?;
+                            renormalised += usize::from(off.is_some());
+                            Ok::<DQuat, String>(unit)
+                        })
+                        .map_err(bad)?;
                     if renormalised > 0 {
                         warnings.push(format!(
                             "{}: {renormalised} rotation keys were not unit quaternions; normalised",
@@ -454,9 +456,7 @@ fn split_keys<T: crate::track::Animatable>(
     } else {
         (raw, Vec::new())
     };
-    let track = Track { times: times.to_vec(), values, tangents, interpolation };
-    track.validate()?;
-    Ok(track)
+    Track::new(times.to_vec(), values, tangents, interpolation)
 }
 
 fn read_primitive(
