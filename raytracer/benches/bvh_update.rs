@@ -38,7 +38,7 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use kinetrace_raytracer::{
-    Environment, Material, Scene, SceneAccel, TriangleMesh, UpdateHint, UpdateMode, glam::Vec3, shapes::icosphere,
+    Environment, Material, Scene, SceneAccel, TriangleMesh, UpdateHint, UpdateMode, fixtures::icosphere, glam::Vec3,
 };
 
 /// Bend amounts in degrees.

@@ -6,7 +6,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use kinetrace_raytracer::{
-    Camera, Environment, EnvironmentMap, GroundPlane, RenderSettings, SceneAccel, glam::Vec3, render, shapes,
+    Camera, Environment, EnvironmentMap, GroundPlane, RenderSettings, SceneAccel, fixtures, glam::Vec3, render,
 };
 
 /// 128 x 64 sky: blue gradient above the horizon, dim below, a 2 x 2 texel sun.
@@ -30,8 +30,8 @@ fn sky() -> EnvironmentMap {
 }
 
 fn bench(c: &mut Criterion) {
-    let mut scene = shapes::empty_scene(0.7);
-    scene.meshes.push(shapes::icosphere("ball", Vec3::new(0.0, 1.0, 0.0), 1.0, 4, true));
+    let mut scene = fixtures::empty_scene(0.7);
+    scene.meshes.push(fixtures::icosphere("ball", Vec3::new(0.0, 1.0, 0.0), 1.0, 4, true));
     scene.ground = Some(GroundPlane { height: 0.0, albedo: Vec3::splat(0.5) });
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let accel = pool.install(|| SceneAccel::build(&scene).unwrap());

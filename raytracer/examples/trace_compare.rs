@@ -15,7 +15,7 @@ use obvhs::{
 
 /// The unit icosphere with `subdiv` subdivisions, as positions and triangles.
 fn icosphere(subdiv: u32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
-    let mesh = kinetrace_raytracer::shapes::icosphere("sphere", Vec3::ZERO, 1.0, subdiv, false);
+    let mesh = kinetrace_raytracer::fixtures::icosphere("sphere", Vec3::ZERO, 1.0, subdiv, false);
     (mesh.positions, mesh.indices)
 }
 

@@ -339,5 +339,4 @@ impl MapLight<'_> {
 }
 
 #[cfg(test)]
-#[path = "envmap_tests.rs"]
 mod tests;

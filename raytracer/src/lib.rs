@@ -11,20 +11,25 @@
 //! film is a pure function of the scene, camera and [`RenderSettings`] (seed and frame
 //! included), independent of the rayon thread count.
 //!
-//! Module map (one concept per file, pbrt-v4 style): `scene` (input types), `accel` (BVH),
-//! `bvh_update` (static and dynamic BVH layers, refit or rebuild per frame via
-//! [`SceneAccel::update`]),
+//! Module map (one concept per file, pbrt-v4 style): `scene` (input types), `accel` (the
+//! ray-triangle acceleration structure, a folder: `accel::bvh_update` (static and dynamic BVH
+//! layers, refit or rebuild per frame via [`SceneAccel::update`]), `accel::wide_bvh` (the
+//! 8-wide tree), `accel::wide_traverse` (its SIMD traversal), `accel::batch` (ray streams)),
 //! `camera`, `sampler`, `warp` (sample warping, MIS heuristic), `geometry` (frames, ray
 //! offsets), `material` (BSDF, texture resolution, normal maps), `texture` (RGBA8 textures,
 //! glTF samplers, sRGB), `light` (light sampling), `sphere` (sphere lights),
 //! `envmap` (equirectangular environment maps), `distribution` (piecewise-constant sampling),
 //! `emitters` (emissive triangles as lights),
 //! `tracer` (scene ray queries),
-//! `integrator` (path tracing), `render` (tiles, film assembly), `film`, `output` (EXR, PNG).
+//! `integrator` (path tracing), `render` (tiles, film assembly), `film`, `output` (EXR, PNG),
+//! `fixtures` (meshes and scenes for tests, benchmarks and examples).
+//!
+//! Unit tests: the tests of module `foo` are its child module `foo::tests`, in `foo/tests.rs`
+//! beside `foo.rs` (the rust-analyzer layout); render tests of one feature each (camera,
+//! lights, materials) are children of `render::tests`. End-to-end tests live in the
+//! workspace's `tests/`.
 
 pub mod accel;
-mod batch;
-pub mod bvh_update;
 mod camera;
 mod distribution;
 mod emitters;
@@ -45,14 +50,13 @@ mod sphere;
 pub mod texture;
 mod tracer;
 mod warp;
-mod wide_bvh;
-mod wide_traverse;
 
-/// Simple meshes and scenes (icosphere, floor quad) for tests, benchmarks and examples.
-pub mod shapes;
+/// Test and benchmark fixtures: simple meshes and scenes (icosphere, floor quad) for tests,
+/// benchmarks and examples.
+pub mod fixtures;
 
 pub use accel::SceneAccel;
-pub use bvh_update::{BvhUpdate, DynamicUpdate, StaticUpdate, UpdateHint, UpdateMode};
+pub use accel::bvh_update::{BvhUpdate, DynamicUpdate, StaticUpdate, UpdateHint, UpdateMode};
 pub use envmap::EnvironmentMap;
 pub use error::RenderError;
 pub use film::{Film, FilmChannel, RenderStats};
@@ -67,13 +71,10 @@ pub use output::{
 /// `x86_64-linux avx2+fma`. Two machines with the same platform (and kinetrace version) give
 /// bit-identical frames; golden checks compare exactly only then.
 pub fn render_platform() -> String {
-    format!("{}-{} {}", std::env::consts::ARCH, std::env::consts::OS, wide_traverse::kernel_name())
+    format!("{}-{} {}", std::env::consts::ARCH, std::env::consts::OS, accel::wide_traverse::kernel_name())
 }
 
 pub use render::{SceneSlice, render, render_motion, render_motion_until};
 pub use scene::*;
 pub use settings::RenderSettings;
 pub use texture::{ColorSpace, Texture, TextureFilter, WrapMode};
-
-#[cfg(test)]
-mod light_render_tests;

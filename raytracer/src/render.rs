@@ -256,9 +256,4 @@ fn render_pixel(
 }
 
 #[cfg(test)]
-#[path = "render_tests.rs"]
-pub(crate) mod tests;
-
-#[cfg(test)]
-#[path = "camera_render_tests.rs"]
-mod camera_tests;
+mod tests;

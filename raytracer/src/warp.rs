@@ -65,43 +65,4 @@ pub(crate) fn power_heuristic(pdf_f: f32, pdf_g: f32) -> f32 {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn grid(n: u32) -> impl Iterator<Item = Vec2> {
-        (0..n * n).map(move |i| Vec2::new(((i % n) as f32 + 0.5) / n as f32, ((i / n) as f32 + 0.5) / n as f32))
-    }
-
-    #[test]
-    fn cosine_hemisphere_integrates_cosine() {
-        // E[cos / pdf] = pi (the integral of cos over the hemisphere).
-        let n = 128;
-        let mut sum = 0.0f64;
-        for u in grid(n) {
-            let w = cosine_hemisphere(u);
-            assert!((w.length() - 1.0).abs() < 1e-4 && w.z >= 0.0);
-            sum += f64::from(w.z / cosine_hemisphere_pdf(w.z).max(1e-12));
-        }
-        let mean = sum / f64::from(n * n);
-        assert!((mean - std::f64::consts::PI).abs() < 1e-2, "{mean}");
-    }
-
-    #[test]
-    fn cone_stays_in_the_cone() {
-        let theta_max = 0.3f32;
-        let omc = 2.0 * (theta_max * 0.5).sin().powi(2);
-        for u in grid(32) {
-            let w = uniform_cone(u, omc);
-            assert!((w.length() - 1.0).abs() < 1e-5);
-            assert!(w.z >= theta_max.cos() - 1e-5);
-        }
-    }
-
-    #[test]
-    fn power_heuristic_sums_to_one() {
-        let (a, b) = (0.3, 1.7);
-        assert!((power_heuristic(a, b) + power_heuristic(b, a) - 1.0).abs() < 1e-6);
-        assert_eq!(power_heuristic(f32::INFINITY, 1.0), 1.0);
-        assert_eq!(power_heuristic(0.0, 0.0), 0.0);
-    }
-}
+mod tests;

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Closest-hit throughput of `kinetrace bench rays` against Embree (PyPI `embreex`) on the same
-# incoherent rays and the same ~80k-triangle mesh. Prints both rates and their ratio.
+# rays and the same ~80k-triangle mesh, for incoherent rays and for coherent camera rays, on 1
+# and 2 threads. Prints both rates and their ratio.
 #
 #   tests/peers/embree/run.sh [RAYS]        (default 1048576 rays)
 #

@@ -62,9 +62,11 @@ def render_kinetrace(bin_path, work, spp, threads, repeats=None):
     best = None
     for _ in range(repeats):
         t0 = time.perf_counter()
-        subprocess.run([bin_path, "render", path, "--threads", str(threads)], check=True, capture_output=True)
+        # --force: render again although the outputs of the previous run are there.
+        subprocess.run([bin_path, "render", path, "--threads", str(threads), "--force"], check=True,
+                       capture_output=True)
         wall = time.perf_counter() - t0
-        with open(os.path.join(out, "report.json")) as f:
+        with open(os.path.join(out, f"{job['name']}.report.json")) as f:
             tm = json.load(f)["frames"][0]["timings_ms"]
         secs = (tm["bvh"] + tm["render"]) / 1e3
         if best is None or secs < best[0]:
@@ -125,10 +127,14 @@ def mitsuba_scene(mi, spp):
     })
 
 
-def render_mitsuba(mi, spp, seed, repeats=1):
-    """The image at `spp` and the best render time of `repeats` runs."""
+def render_mitsuba(mi, spp, seed, repeats=1, timed=True):
+    """The image at `spp` and the best warm render time of `repeats` runs. With `timed`, an
+    untimed render at the same `spp` (another seed) first compiles and caches the kernels,
+    so the timed renders measure rendering only (Dr.Jit's LLVM backend traces the Python
+    loop and JIT-compiles it on the first call, which takes longer than the 64-spp render
+    itself); without it (the reference) a 1-spp render warms up."""
     scene = mitsuba_scene(mi, spp)
-    mi.render(scene, spp=1, seed=seed + 1000)  # JIT compile / warm up (untimed)
+    mi.render(scene, spp=spp if timed else 1, seed=seed + 1000)  # JIT compile / warm up (untimed)
     best = None
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -166,8 +172,11 @@ def load_mitsuba(variant, threads):
         try:
             mi.set_variant(v)
             break
-        except Exception as e:  # llvm variants need a system libLLVM
+        except Exception as e:  # llvm variants need a system libLLVM (run.sh installs one)
             print(f"mitsuba variant {v} unavailable: {e}")
+            if variant != "auto":
+                raise SystemExit(f"mitsuba variant {v} asked for but unavailable "
+                                 f"(DRJIT_LIBLLVM_PATH={os.environ.get('DRJIT_LIBLLVM_PATH')})")
     dr.set_thread_count(threads)
     print(f"mitsuba {mi.__version__} variant {mi.variant()}, {threads} threads; scene "
           f"{SCENE['width']}x{SCENE['height']}, max_depth {SCENE['max_depth']}")
@@ -183,7 +192,7 @@ def reference(work, ref_spp, threads, variant, mi=None):
     if os.path.exists(ref_path):
         print(f"reference: {ref_path} (cached)")
         return np.load(ref_path)
-    ref, secs = render_mitsuba(mi, ref_spp, seed=0)
+    ref, secs = render_mitsuba(mi, ref_spp, seed=0, timed=False)
     np.save(ref_path, ref)
     print(f"reference: mitsuba {ref_spp} spp in {secs:.1f} s")
     return ref

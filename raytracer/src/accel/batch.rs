@@ -113,41 +113,4 @@ fn coherent_order(rays: &[[f32; 6]]) -> Vec<u32> {
 }
 
 #[cfg(test)]
-mod tests {
-    use glam::Vec3;
-
-    use crate::{
-        SceneAccel,
-        shapes::{empty_scene, icosphere},
-    };
-
-    #[test]
-    fn batch_hits_match_single_rays_on_any_thread_count() {
-        let mut scene = empty_scene(0.5);
-        scene.meshes.push(icosphere("s", Vec3::ZERO, 1.0, 3, false));
-        let accel = SceneAccel::build(&scene).unwrap();
-        let rays: Vec<[f32; 6]> = (0..5000)
-            .map(|i| {
-                let a = i as f32 * 0.7;
-                let o = Vec3::new(3.0 * a.cos(), (i % 7) as f32 * 0.3 - 1.0, 3.0 * a.sin());
-                let d = (Vec3::new((a * 3.1).sin() * 0.8, 0.0, (a * 1.7).cos() * 0.8) - o).normalize();
-                [o.x, o.y, o.z, d.x, d.y, d.z]
-            })
-            .collect();
-        let run = |threads| {
-            rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| accel.closest_hits(&rays))
-        };
-        let (a, b) = (run(1), run(2));
-        assert_eq!(a, b);
-        let hits = a.iter().filter(|t| t.is_finite()).count();
-        assert!(hits > 4000, "{hits}");
-        let mut order = super::coherent_order(&rays);
-        order.sort_unstable();
-        assert!(order.iter().enumerate().all(|(i, &o)| o == i as u32)); // a permutation
-        for (r, t) in rays.iter().zip(&a) {
-            let ray =
-                crate::geometry::make_ray(Vec3::new(r[0], r[1], r[2]), Vec3::new(r[3], r[4], r[5]), f32::INFINITY);
-            assert_eq!(accel.intersect(ray).map_or(f32::INFINITY, |h| h.t), *t);
-        }
-    }
-}
+mod tests;

@@ -6,7 +6,7 @@ use std::f32::consts::PI;
 use glam::Vec3;
 
 use super::*;
-use crate::{Environment, GroundPlane, Light, shapes::*};
+use crate::{Environment, GroundPlane, Light, fixtures::*};
 
 fn settings(width: u32, height: u32, spp: u32, max_depth: u32) -> RenderSettings {
     RenderSettings { width, height, spp, max_depth, seed: 1234, frame: 7 }
@@ -335,3 +335,8 @@ fn face_channels_reach_the_film_from_the_centre_hit() {
     // Both triangles of the left quad show up.
     assert!(film.face_channels[1].values.contains(&-0.25) && film.face_channels[1].values.contains(&0.5));
 }
+
+// Render tests of one feature each.
+mod camera;
+mod lights;
+mod materials;

@@ -55,7 +55,8 @@ use std::time::Instant;
 
 use obvhs::triangle::Triangle;
 
-use crate::{Scene, wide_bvh::WideBvh};
+use super::wide_bvh::WideBvh;
+use crate::Scene;
 
 /// Measured relative increase of incoherent trace time per unit of SAH-ratio increase of a
 /// refitted tree: the least-squares slope through the origin of the bench's points with
@@ -305,5 +306,4 @@ impl BvhLayers {
 }
 
 #[cfg(test)]
-#[path = "bvh_update_tests.rs"]
 mod tests;

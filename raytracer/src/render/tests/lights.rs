@@ -8,9 +8,9 @@ use glam::{Vec2, Vec3};
 use crate::{
     Camera, Environment, EnvironmentMap, Film, GroundPlane, Light, RenderSettings, SceneAccel,
     camera::CameraRays,
+    fixtures::{empty_scene, icosphere},
     integrator::RectStrategy,
     render::{render, render_with_strategy},
-    shapes::{empty_scene, icosphere},
 };
 
 fn settings(width: u32, height: u32, spp: u32, max_depth: u32) -> RenderSettings {

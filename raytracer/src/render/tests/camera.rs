@@ -4,8 +4,8 @@
 
 use glam::Vec3;
 
-use super::*;
-use crate::{DepthOfField, Environment, Light, Material, TriangleMesh, shapes::*};
+use crate::render::*;
+use crate::{DepthOfField, Environment, Light, Material, TriangleMesh, fixtures::*};
 
 fn settings(width: u32, height: u32, spp: u32, max_depth: u32) -> RenderSettings {
     RenderSettings { width, height, spp, max_depth, seed: 99, frame: 3 }

@@ -6,8 +6,8 @@ use glam::Vec3;
 use super::*;
 use crate::{
     SceneAccel, TriangleMesh,
+    fixtures::{empty_scene, floor_quad, icosphere},
     geometry::make_ray,
-    shapes::{empty_scene, floor_quad, icosphere},
 };
 
 /// A sphere bent about z by `amount` radians per unit of x (bigger |x|, bigger turn).

@@ -1,6 +1,7 @@
 //! The ray-triangle acceleration structure: an 8-wide BVH over every mesh triangle
 //! (`wide_bvh`, built from obvhs' PLOC binary BVH and traversed by our own AVX2 kernels in
-//! `wide_traverse`; see there for why obvhs' own CWBVH traversal is not used).
+//! `wide_traverse`; see there for why obvhs' own CWBVH traversal is not used), and ray streams
+//! (`batch`).
 //!
 //! Skinned meshes deform every frame. [`SceneAccel::update`] follows them: static meshes
 //! live in a BVH built once, the others are refitted or rebuilt per frame by a cost model
@@ -18,7 +19,7 @@
 //! nearest-neighbour search, min/max AABB unions), and rayon's `par_sort_unstable` is a
 //! parallel pdqsort whose element moves do not depend on scheduling. Identical nodes and
 //! primitive order from 1- and 2-thread pools are asserted by
-//! `render_tests::bvh_build_is_thread_count_independent` (25k triangles, past the 4k-node
+//! `render::tests::bvh_build_is_thread_count_independent` (25k triangles, past the 4k-node
 //! threshold of the parallel PLOC search); a one-off run with 655k triangles (past every
 //! parallel threshold, up to 500k) and 1/2/3/8 threads also matched bit for bit. So the build
 //! runs on the caller's pool, no dedicated single-thread pool needed.
@@ -28,11 +29,14 @@ use std::time::Instant;
 use glam::{Vec2, Vec3, Vec3A};
 use obvhs::{ray::Ray, rt_triangle::RtTriangle, triangle::Triangle};
 
-use crate::{
-    RenderError, Scene, TriangleMesh,
-    bvh_update::{BvhLayers, BvhUpdate, UpdateHint},
-    wide_bvh::is_live,
-};
+use crate::{RenderError, Scene, TriangleMesh};
+use bvh_update::{BvhLayers, BvhUpdate, UpdateHint};
+use wide_bvh::is_live;
+
+mod batch;
+pub mod bvh_update;
+pub(crate) mod wide_bvh;
+pub(crate) mod wide_traverse;
 
 /// Marks a triangle without vertex normals in [`PrimInfo::normals`].
 const NO_NORMALS: u32 = u32::MAX;
@@ -382,7 +386,7 @@ impl SceneAccel {
 
     /// The dynamic BVH (everything for a scene without static meshes); `None` without one.
     #[cfg(test)]
-    pub(crate) fn wide(&self) -> Option<&crate::wide_bvh::WideBvh> {
+    pub(crate) fn wide(&self) -> Option<&wide_bvh::WideBvh> {
         self.layers.dynamic_bvh()
     }
 }
@@ -456,89 +460,4 @@ fn validate_mesh(mesh: &TriangleMesh, mesh_index: usize, material_count: usize) 
 }
 
 #[cfg(test)]
-mod tests {
-    use glam::Vec3;
-
-    use super::*;
-    use crate::shapes::{empty_scene, floor_quad};
-
-    fn scene_with(mesh: TriangleMesh) -> Scene {
-        let mut scene = empty_scene(0.5);
-        scene.meshes.push(floor_quad("good", 0.0, 1.0));
-        scene.meshes.push(mesh);
-        scene
-    }
-
-    fn expect_mesh_error(mesh: TriangleMesh, needle: &str) {
-        let err = SceneAccel::build(&scene_with(mesh)).unwrap_err();
-        let msg = err.to_string();
-        assert!(matches!(err, RenderError::InvalidMesh { mesh_index: 1, .. }), "{msg}");
-        assert!(msg.contains("`bad`") && msg.contains(needle), "{msg}");
-    }
-
-    #[test]
-    fn bad_geometry_is_rejected_naming_the_mesh() {
-        let base = || TriangleMesh { name: "bad".into(), ..floor_quad("bad", 1.0, 1.0) };
-        let mut m = base();
-        m.positions[2].y = f32::NAN;
-        expect_mesh_error(m, "vertex 2");
-        let mut m = base();
-        m.positions[0].x = f32::INFINITY;
-        expect_mesh_error(m, "vertex 0");
-        let mut m = base();
-        m.indices[1][2] = 4;
-        expect_mesh_error(m, "triangle 1 index 4");
-        let mut m = base();
-        m.normals = Some(vec![Vec3::Y; 3]);
-        expect_mesh_error(m, "3 normals for 4 vertices");
-        let mut m = base();
-        m.normals = Some(vec![Vec3::Y, Vec3::Y, Vec3::NAN, Vec3::Y]);
-        expect_mesh_error(m, "normal 2");
-        let mut m = base();
-        m.material = 1;
-        expect_mesh_error(m, "material index 1");
-        let chan = |name: &str, values: Vec<f32>| crate::FaceChannel { name: name.into(), values };
-        let mut m = base();
-        m.face_channels = vec![chan("check.volume", vec![0.0; 3])];
-        expect_mesh_error(m, "has 3 values for 2 triangles");
-        let mut m = base();
-        m.face_channels = vec![chan("check.volume", vec![0.0, f32::NAN])];
-        expect_mesh_error(m, "triangle 1 is not finite");
-        let mut m = base();
-        m.face_channels = vec![chan("a", vec![0.0; 2]), chan("a", vec![1.0; 2])];
-        expect_mesh_error(m, "given twice");
-        let mut m = base();
-        m.face_channels = vec![chan("Z", vec![0.0; 2])];
-        expect_mesh_error(m, "built-in");
-    }
-
-    #[test]
-    fn empty_and_degenerate_meshes_build() {
-        let accel = SceneAccel::build(&empty_scene(0.5)).unwrap();
-        assert_eq!(accel.triangle_count(), 0);
-        let ray = crate::geometry::make_ray(Vec3::ZERO, Vec3::Y, f32::INFINITY);
-        assert!(accel.intersect(ray).is_none() && !accel.occluded(ray));
-        let mut m = floor_quad("flat", 0.0, 1.0);
-        m.indices.push([0, 0, 1]); // zero area: dropped
-        let accel = SceneAccel::build(&scene_with(m)).unwrap();
-        assert_eq!(accel.triangle_count(), 4);
-    }
-
-    #[test]
-    fn hit_point_barycentrics_and_normals() {
-        let mut m = floor_quad("q", 2.0, 1.0);
-        m.normals = Some(vec![Vec3::Y; 4]);
-        let mut scene = empty_scene(0.5);
-        scene.meshes.push(m);
-        let accel = SceneAccel::build(&scene).unwrap();
-        let ray = crate::geometry::make_ray(Vec3::new(0.3, 5.0, -0.4), Vec3::NEG_Y, f32::INFINITY);
-        let hit = accel.intersect(ray).unwrap();
-        assert!((hit.t - 3.0).abs() < 1e-5);
-        let s = accel.surface(&ray, hit);
-        assert!((s.p - Vec3::new(0.3, 2.0, -0.4)).length() < 1e-5, "{}", s.p);
-        assert!((s.ng.abs() - Vec3::Y).length() < 1e-6);
-        assert_eq!(s.ns, Some(Vec3::Y));
-        assert!(accel.occluded(ray));
-        assert!(!accel.occluded(crate::geometry::make_ray(Vec3::new(0.3, 5.0, -0.4), Vec3::NEG_Y, 2.9)));
-    }
-}
+mod tests;
