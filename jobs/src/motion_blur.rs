@@ -14,7 +14,7 @@
 //! reported camera. `steps = 1` or `shutter = 0` is no motion blur: one pose at `t` exactly.
 //!
 //! Each slice keeps its own BVH from frame to frame and updates it like the frame's own
-//! (refit or rebuild, see `raytracer::bvh_update`): slice `k` of one frame is close to
+//! (refit or rebuild, see `raytracer::accel::bvh_update`): slice `k` of one frame is close to
 //! slice `k` of the next.
 
 use std::time::{Duration, Instant};

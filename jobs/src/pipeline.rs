@@ -455,7 +455,7 @@ fn render_frame(
 }
 
 /// The BVH carried from frame to frame: the static meshes' layer is built once, the moving
-/// meshes' one refitted or rebuilt (see `raytracer::bvh_update`).
+/// meshes' one refitted or rebuilt (see `raytracer::accel::bvh_update`).
 struct BvhState {
     accel: SceneAccel,
     /// Per rig mesh: it never moves over the spec's frames.

@@ -118,7 +118,7 @@ pub struct FrameReport {
     pub bvh: Option<BvhReport>,
 }
 
-/// What the BVH update of one frame did (see `raytracer::bvh_update`).
+/// What the BVH update of one frame did (see `raytracer::accel::bvh_update`).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct BvhReport {
     /// The moving meshes' BVH: `"refit"`, `"rebuild"`, or `"static"` when every mesh is static.

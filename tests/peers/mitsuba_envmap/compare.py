@@ -90,9 +90,10 @@ def render_kinetrace(bin_path, work, spp, threads, rotation):
     with open(path, "w") as f:
         json.dump(job, f)
     t0 = time.perf_counter()
-    subprocess.run([bin_path, "render", path, "--threads", str(threads)], check=True, capture_output=True)
+    # --force: render again although a previous run's verified frames are there.
+    subprocess.run([bin_path, "render", path, "--threads", str(threads), "--force"], check=True, capture_output=True)
     wall = time.perf_counter() - t0
-    with open(os.path.join(job["output"]["dir"], "report.json")) as f:
+    with open(os.path.join(job["output"]["dir"], f"{name}.report.json")) as f:
         tm = json.load(f)["frames"][0]["timings_ms"]
     with OpenEXR.File(os.path.join(job["output"]["dir"], f"{name}.0000.exr"), separate_channels=True) as f:
         ch = f.channels()
