@@ -28,6 +28,11 @@
 //! found so far is skipped (the usual ordered traversal of Embree's BVH8 kernels). Pushed
 //! entries are prefetched (see `prefetch`).
 
+// The workspace denies unsafe code; this module is the exception: the AVX2 kernels are
+// `#[target_feature]` functions called only after `is_x86_feature_detected!`, and the
+// traversal stack is a `MaybeUninit` array read only below its top.
+#![allow(unsafe_code)]
+
 use std::mem::MaybeUninit;
 
 use obvhs::ray::Ray;
