@@ -55,9 +55,12 @@ fn a_multipart_job_runs_its_events_resume_and_its_frames_equal_the_cli_render() 
     assert_eq!(j["exit_code"], 0);
     assert_eq!(j["progress"], 1.0);
     assert_eq!(j["frames"]["done"], 4);
-    let list = j["frame_list"].as_array().unwrap();
+    assert!(j.get("frame_list").is_none(), "the job view does not list frames: {j}");
+    assert_eq!(j["frame_states"], serde_json::json!([{ "first": 1, "last": 4, "count": 4, "state": "done" }]));
+    let list = server.frame_list(&id);
     assert_eq!(list.len(), 4);
-    for f in list {
+    assert_eq!(list.iter().map(|f| f["frame"].as_i64().unwrap()).collect::<Vec<_>>(), [1, 2, 3, 4]);
+    for f in &list {
         assert_eq!(f["state"], "done");
         assert_eq!(f["passed"], true);
         let checks: Vec<&str> = f["checks"].as_array().unwrap().iter().map(|c| c["check"].as_str().unwrap()).collect();
@@ -322,4 +325,89 @@ fn malformed_oversized_invalid_and_path_escaping_submissions_are_refused_with_ev
     assert!(busy["error"].as_str().unwrap().contains("--max-queued"), "{busy}");
     let (s, _) = server.post(&format!("/v1/jobs/{}/cancel", v["id"].as_str().unwrap()));
     assert_eq!(s, 202);
+}
+
+/// GET of a job view with an optional `If-None-Match`: (status, ETag, body).
+fn conditional_get(server: &Server, id: &str, etag: Option<&str>) -> (u16, String, Vec<u8>) {
+    let mut r = server.request("GET", &format!("/v1/jobs/{id}"));
+    if let Some(e) = etag {
+        r = r.set("If-None-Match", e);
+    }
+    let resp = r.call().unwrap();
+    let status = resp.status();
+    let tag = resp.header("etag").expect("every job view has an ETag").to_string();
+    let mut body = Vec::new();
+    std::io::Read::read_to_end(&mut resp.into_reader(), &mut body).unwrap();
+    (status, tag, body)
+}
+
+#[test]
+fn the_job_view_is_paged_cached_until_the_job_changes_and_answers_304_while_unchanged() {
+    let tmp = tempfile::tempdir().unwrap();
+    let job = tiny_job(&tmp.path().join("job"), "1-7", 32, 24, 1);
+    let server = Server::start(&tmp.path().join("data"), &[], None);
+    let (status, created) = server.submit(&tiny_parts(&job), &[]);
+    assert_eq!(status, 201, "{created}");
+    let id = created["id"].as_str().unwrap().to_string();
+
+    // While it runs: every 200 carries a new ETag and a newer version; an unchanged view is
+    // a 304 with no body.
+    let (mut etag, mut version) = (None::<String>, -1);
+    let mut statuses = Vec::new();
+    loop {
+        let (s, tag, body) = conditional_get(&server, &id, etag.as_deref());
+        statuses.push(s);
+        if s == 304 {
+            assert!(body.is_empty());
+            assert_eq!(Some(&tag), etag.as_ref());
+        } else {
+            assert_eq!(s, 200);
+            assert_ne!(Some(&tag), etag.as_ref(), "a changed view has a new ETag");
+            let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
+            assert!(v["version"].as_i64().unwrap() > version, "versions only grow: {v}");
+            version = v["version"].as_i64().unwrap();
+            etag = Some(tag);
+            if v["state"] == "completed" {
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    eprintln!("statuses while the job ran: {statuses:?}");
+    let done_tag = etag.unwrap();
+    let (s, tag, body) = conditional_get(&server, &id, Some(&done_tag));
+    assert_eq!((s, tag.as_str(), body.len()), (304, done_tag.as_str(), 0));
+    assert_eq!(conditional_get(&server, &id, Some("\"something-else\"")).0, 200);
+    assert_eq!(conditional_get(&server, &id, Some("*")).0, 304);
+
+    // An event (a priority change) changes the cached view.
+    let (s, b) = server.send(
+        server.request("POST", &format!("/v1/jobs/{id}/priority")),
+        Some(("application/json", br#"{"priority": 70}"#)),
+    );
+    assert_eq!(s, 200, "{}", String::from_utf8_lossy(&b));
+    let (s, tag, body) = conditional_get(&server, &id, Some(&done_tag));
+    assert_eq!(s, 200, "the view changed with the event");
+    assert_ne!(tag, done_tag);
+    let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(v["priority"], 70);
+    assert!(v["version"].as_i64().unwrap() > version);
+    assert_eq!(v["frame_states"], serde_json::json!([{ "first": 1, "last": 7, "count": 7, "state": "done" }]));
+
+    // Paging and filters of the frames.
+    let page = server.get_json(&format!("/v1/jobs/{id}/frames?limit=2&offset=2"));
+    let frames: Vec<i64> = page["frames"].as_array().unwrap().iter().map(|f| f["frame"].as_i64().unwrap()).collect();
+    assert_eq!(frames, [3, 4]);
+    assert_eq!((page["total"].as_i64(), page["limit"].as_i64(), page["offset"].as_i64()), (Some(7), Some(2), Some(2)));
+    let last = server.get_json(&format!("/v1/jobs/{id}/frames?limit=5&offset=5"));
+    assert_eq!(last["frames"].as_array().unwrap().len(), 2);
+    assert_eq!(server.get_json(&format!("/v1/jobs/{id}/frames?offset=99"))["frames"], serde_json::json!([]));
+    assert_eq!(server.get_json(&format!("/v1/jobs/{id}/frames?state=done"))["total"], 7);
+    assert_eq!(server.get_json(&format!("/v1/jobs/{id}/frames?state=queued"))["total"], 0);
+    assert_eq!(server.get_json(&format!("/v1/jobs/{id}/frames?passed=true"))["total"], 7);
+    assert_eq!(server.get_json(&format!("/v1/jobs/{id}/frames?passed=false"))["total"], 0);
+    assert_eq!(server.get(&format!("/v1/jobs/{id}/frames?state=bogus")).0, 400);
+    assert_eq!(server.get("/v1/jobs/no-such-job/frames").0, 404);
+    let doc = server.get_json("/openapi.json");
+    assert!(doc["paths"]["/v1/jobs/{id}/frames"]["get"].is_object(), "the frames page is documented");
 }

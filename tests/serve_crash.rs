@@ -41,7 +41,7 @@ fn a_job_survives_kill_9_and_finished_frames_are_not_rendered_again() {
     let before = server.wait_for(&id, WAIT, "2 frames in", |j| done_frames(j) >= 2);
     assert_eq!(before["state"], "running", "the job finished before the crash; make it longer: {before}");
     server.kill9();
-    let done_before = before["frame_list"].as_array().unwrap().iter().filter(|f| f["state"] == "done").count();
+    let done_before = done_frames(&before) as usize;
 
     let server = Server::start(&data, &[], None);
     let j = server.wait_state(&id, "completed", WAIT);
@@ -49,13 +49,8 @@ fn a_job_survives_kill_9_and_finished_frames_are_not_rendered_again() {
     assert_eq!(j["attempts"], 2, "{j}");
     assert_frames_equal(&server, &id, &reference, 1..=10);
     // The frames finished before the crash were verified and skipped, not rendered again.
-    let skipped: Vec<i64> = j["frame_list"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|f| f["skipped"] == true)
-        .map(|f| f["frame"].as_i64().unwrap())
-        .collect();
+    let skipped: Vec<i64> =
+        server.frame_list(&id).iter().filter(|f| f["skipped"] == true).map(|f| f["frame"].as_i64().unwrap()).collect();
     assert!(skipped.len() >= done_before, "finished before the crash: {done_before}, skipped after it: {skipped:?}");
     let events = server.events(&id, None);
     let rendered: Vec<i64> =
@@ -121,8 +116,7 @@ fn cancel_stops_a_job_within_two_seconds_and_retry_runs_only_the_unfinished_fram
     assert!(done >= 1 && done < 60, "{j}");
     assert_eq!(j["frames"]["canceled"].as_i64().unwrap(), 60 - done);
     // What was finished stays downloadable; a second cancel is refused.
-    let first_done =
-        j["frame_list"].as_array().unwrap().iter().find(|f| f["state"] == "done").unwrap()["frame"].as_i64().unwrap();
+    let first_done = server.frame_list(&id).iter().find(|f| f["state"] == "done").unwrap()["frame"].as_i64().unwrap();
     assert_eq!(server.get(&format!("/v1/jobs/{id}/frames/{first_done}")).0, 200);
     assert_eq!(server.post(&format!("/v1/jobs/{id}/cancel")).0, 409);
     assert_eq!(server.post("/v1/jobs/nope/cancel").0, 404);
@@ -134,7 +128,7 @@ fn cancel_stops_a_job_within_two_seconds_and_retry_runs_only_the_unfinished_fram
     server.wait_for(&id, WAIT, "past its earlier frames", |j| done_frames(j) > done);
     server.post(&format!("/v1/jobs/{id}/cancel"));
     let j = server.wait_state(&id, "canceled", Duration::from_secs(30));
-    let skipped = j["frame_list"].as_array().unwrap().iter().filter(|f| f["skipped"] == true).count() as i64;
+    let skipped = server.frame_list(&id).iter().filter(|f| f["skipped"] == true).count() as i64;
     assert!(skipped >= done, "retry skipped {skipped} finished frames, {done} were finished");
     assert_eq!(server.post(&format!("/v1/jobs/{id}/retry")).0, 202);
     assert_eq!(server.post(&format!("/v1/jobs/{id}/priority")).0, 422); // no body
@@ -161,20 +155,16 @@ fn a_failed_frame_fails_the_job_and_retry_renders_only_the_failed_frames() {
     let j = server.wait_state(&id, "failed", WAIT);
     assert_eq!(j["exit_code"], 1, "{j}");
     assert!(j["error"].as_str().unwrap().contains("tiny.0003.exr"), "{j}");
-    let states: Vec<&str> = j["frame_list"].as_array().unwrap().iter().map(|f| f["state"].as_str().unwrap()).collect();
+    let list = server.frame_list(&id);
+    let states: Vec<&str> = list.iter().map(|f| f["state"].as_str().unwrap()).collect();
     assert_eq!(states, ["done", "done", "failed", "queued"], "{j}");
     assert_eq!(server.post(&format!("/v1/jobs/{id}/cancel")).0, 409);
 
     std::fs::remove_dir_all(out.join("tiny.0003.exr")).unwrap();
     assert_eq!(server.post(&format!("/v1/jobs/{id}/retry")).0, 202);
     let j = server.wait_state(&id, "completed", WAIT);
-    let skipped: Vec<i64> = j["frame_list"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|f| f["skipped"] == true)
-        .map(|f| f["frame"].as_i64().unwrap())
-        .collect();
+    let skipped: Vec<i64> =
+        server.frame_list(&id).iter().filter(|f| f["skipped"] == true).map(|f| f["frame"].as_i64().unwrap()).collect();
     assert_eq!(skipped, [1, 2], "{j}");
     assert_frames_equal(&server, &id, &reference, 1..=4);
     assert_eq!(server.post(&format!("/v1/jobs/{id}/retry")).0, 409, "a completed job is not retried");

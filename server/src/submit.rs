@@ -318,12 +318,29 @@ fn show(kind: &str, v: &serde_json::Value, bar: Option<&indicatif::ProgressBar>)
     }
 }
 
+/// The job's done frames, read page by page from `/v1/jobs/{id}/frames?state=done`.
+fn done_frames(client: &Client, id: &str) -> Result<Vec<serde_json::Value>> {
+    const PAGE: usize = 500;
+    let mut frames = Vec::new();
+    loop {
+        let page =
+            client.json("GET", &format!("/v1/jobs/{id}/frames?state=done&limit={PAGE}&offset={}", frames.len()))?;
+        let got = page["frames"].as_array().cloned().unwrap_or_default();
+        let total = page["total"].as_u64().unwrap_or(0) as usize;
+        let n = got.len();
+        frames.extend(got);
+        if n == 0 || frames.len() >= total {
+            return Ok(frames);
+        }
+    }
+}
+
 fn download_all(client: &Client, job: &serde_json::Value, dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let id = job["id"].as_str().unwrap_or_default();
     let name = job["name"].as_str().unwrap_or("job");
     let mut n = 0;
-    for f in job["frame_list"].as_array().into_iter().flatten().filter(|f| f["state"] == "done") {
+    for f in done_frames(client, id)? {
         let frame = f["frame"].as_i64().unwrap_or(0);
         let stem = jobs::pipeline::frame_stem(name, frame);
         client.download(&format!("/v1/jobs/{id}/frames/{frame}"), &dir.join(format!("{stem}.exr")))?;

@@ -137,6 +137,24 @@ impl Server {
         }
     }
 
+    /// Every frame of a job, read page by page from `/v1/jobs/{id}/frames` (pages of 3, so
+    /// the tests cross page boundaries).
+    pub fn frame_list(&self, id: &str) -> Vec<Value> {
+        let mut frames: Vec<Value> = Vec::new();
+        loop {
+            let page = self.get_json(&format!("/v1/jobs/{id}/frames?limit=3&offset={}", frames.len()));
+            let got = page["frames"].as_array().unwrap().clone();
+            assert!(got.len() <= 3, "{page}");
+            let total = page["total"].as_u64().unwrap() as usize;
+            let empty = got.is_empty();
+            frames.extend(got);
+            if empty || frames.len() >= total {
+                assert_eq!(frames.len(), total, "pages add up to the total");
+                return frames;
+            }
+        }
+    }
+
     pub fn wait_state(&self, id: &str, state: &str, timeout: Duration) -> Value {
         self.wait_for(id, timeout, state, |j| j["state"] == state)
     }

@@ -11,8 +11,9 @@ use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 use super::App;
-use super::store::{FrameCounts, FrameRow, JOB_STATES, JobRow, NewJob, StoreError};
+use super::store::{FrameRow, JOB_STATES, JobRow, NewJob, StoreError};
 use super::upload;
+use super::views::{CachedView, JobView};
 use super::worker::job_dir;
 
 /// An error answer: `{"error": "...", "errors": ["...", ...]}`; `errors` lists every problem
@@ -64,36 +65,6 @@ impl IntoResponse for ApiError {
 
 type ApiResult<T> = Result<T, ApiError>;
 
-/// A job as the API shows it.
-#[derive(Debug, Serialize, ToSchema)]
-pub struct JobView {
-    pub id: String,
-    pub name: String,
-    /// queued, running, completed, failed or canceled.
-    pub state: String,
-    /// 0 to 100; higher runs first, then submission order.
-    pub priority: i64,
-    /// Finished frames over all frames, 0 to 1.
-    pub progress: f64,
-    pub frames: FrameCounts,
-    /// The exit code `kinetrace render` would give: 0 ok, 2 bad input, 3 a check failed, 1 other.
-    pub exit_code: Option<i64>,
-    pub error: Option<String>,
-    /// Unix times in seconds.
-    pub created_at: f64,
-    pub started_at: Option<f64>,
-    pub finished_at: Option<f64>,
-    /// Seconds from start to finish (or to now while running).
-    pub elapsed_seconds: Option<f64>,
-    /// How many times a worker took the job (restarts and retries count).
-    pub attempts: i64,
-    /// Uploaded files: relative path -> sha256.
-    pub files: std::collections::BTreeMap<String, String>,
-    /// Every frame with its state and check results (only in `GET /v1/jobs/{id}`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub frame_list: Option<Vec<FrameRow>>,
-}
-
 #[derive(Debug, Serialize, ToSchema)]
 pub struct JobList {
     pub jobs: Vec<JobView>,
@@ -103,28 +74,32 @@ pub struct JobList {
     pub offset: i64,
 }
 
-fn view(app: &App, j: JobRow, with_frames: bool) -> ApiResult<JobView> {
-    let frames = app.store.frame_counts(&j.id)?;
-    let progress = if frames.total > 0 { frames.done as f64 / frames.total as f64 } else { 0.0 };
-    let elapsed = j.started_at.map(|s| j.finished_at.unwrap_or_else(super::store::now) - s);
-    let frame_list = if with_frames { Some(app.store.frames(&j.id)?) } else { None };
-    Ok(JobView {
-        id: j.id,
-        name: j.name,
-        state: j.state,
-        priority: j.priority,
-        progress,
-        frames,
-        exit_code: j.exit_code,
-        error: j.error,
-        created_at: j.created_at,
-        started_at: j.started_at,
-        finished_at: j.finished_at,
-        elapsed_seconds: elapsed,
-        attempts: j.attempts,
-        files: j.files,
-        frame_list,
-    })
+/// A page of one job's frames, in frame order.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct FramePage {
+    pub frames: Vec<FrameRow>,
+    /// Frames matching the filter, over all pages.
+    pub total: i64,
+    pub limit: i64,
+    pub offset: i64,
+}
+
+/// The job's current view (cached until the job changes), or 404.
+async fn view(app: &Arc<App>, id: &str) -> ApiResult<Arc<CachedView>> {
+    app.views.get(&app.store, id).await?.ok_or_else(|| ApiError::not_found(id))
+}
+
+/// A view as a JSON answer with its ETag.
+fn view_response(status: StatusCode, v: &CachedView) -> Response {
+    let mut r = Response::new(Body::from(v.body.clone()));
+    *r.status_mut() = status;
+    let h = r.headers_mut();
+    h.insert(header::CONTENT_TYPE, header::HeaderValue::from_static("application/json"));
+    h.insert(header::CACHE_CONTROL, header::HeaderValue::from_static("no-cache"));
+    if let Ok(tag) = header::HeaderValue::from_str(&v.etag) {
+        h.insert(header::ETAG, tag);
+    }
+    r
 }
 
 fn job_or_404(app: &App, id: &str) -> ApiResult<JobRow> {
@@ -182,7 +157,7 @@ pub async fn submit(
     if let Some(k) = &key
         && let Some(existing) = app.store.job_by_idempotency_key(k)?
     {
-        return Ok((StatusCode::OK, Json(view(&app, existing, false)?)).into_response());
+        return Ok(view_response(StatusCode::OK, &*view(&app, &existing.id).await?));
     }
     let priority = params.priority.unwrap_or(50);
     if !(0..=100).contains(&priority) {
@@ -225,14 +200,13 @@ pub async fn submit(
         if let Some(k) = &key
             && let Some(existing) = app.store.job_by_idempotency_key(k)?
         {
-            return Ok((StatusCode::OK, Json(view(&app, existing, false)?)).into_response());
+            return Ok(view_response(StatusCode::OK, &*view(&app, &existing.id).await?));
         }
         return Err(e.into());
     }
     app.pool.notify();
     tracing::info!("job {id} ({name}): queued, {} frame(s)", frames.len());
-    let job = job_or_404(&app, &id)?;
-    let mut r = (StatusCode::CREATED, Json(view(&app, job, false)?)).into_response();
+    let mut r = view_response(StatusCode::CREATED, &*view(&app, &id).await?);
     if let Ok(loc) = header::HeaderValue::from_str(&format!("/v1/jobs/{id}")) {
         r.headers_mut().insert(header::LOCATION, loc);
     }
@@ -265,16 +239,79 @@ pub async fn list(State(app): State<Arc<App>>, Query(p): Query<ListParams>) -> A
     let limit = p.limit.unwrap_or(50).clamp(1, 500);
     let offset = p.offset.unwrap_or(0).max(0);
     let (rows, total) = app.store.jobs(p.state.as_deref(), limit, offset)?;
-    let jobs = rows.into_iter().map(|j| view(&app, j, false)).collect::<ApiResult<Vec<_>>>()?;
+    let ids: Vec<String> = rows.into_iter().map(|j| j.id).collect();
+    let jobs = app.views.get_many(&app.store, &ids).await?.iter().map(|v| v.view.clone()).collect();
     Ok(Json(JobList { jobs, total, limit, offset }))
 }
 
-/// One job: state, frame counts and every frame's state and check results.
-#[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path)),
-    responses((status = 200, body = JobView), (status = 404, body = ApiError)), security(("bearer" = [])))]
-pub async fn show(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Json<JobView>> {
-    let job = job_or_404(&app, &id)?;
-    Ok(Json(view(&app, job, true)?))
+/// One job: state, frame counts, the frames' states as runs, progress, timings. Small
+/// whatever the job's length (the frames are paged: `/v1/jobs/{id}/frames`), and cached
+/// until the job changes. Carries an ETag: with `If-None-Match` an unchanged job answers
+/// 304 with no body.
+#[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs",
+    params(("id" = String, Path),
+        ("If-None-Match" = Option<String>, Header, description = "the ETag of a view the client has: 304 while the job is unchanged")),
+    responses((status = 200, body = JobView, headers(("ETag" = String, description = "the view's entity tag"))),
+        (status = 304, description = "unchanged since the view with this ETag"),
+        (status = 404, body = ApiError)),
+    security(("bearer" = [])))]
+pub async fn show(State(app): State<Arc<App>>, Path(id): Path<String>, headers: HeaderMap) -> ApiResult<Response> {
+    let v = view(&app, &id).await?;
+    if let Some(inm) = headers.get(header::IF_NONE_MATCH).and_then(|h| h.to_str().ok())
+        && v.matches(inm)
+    {
+        let mut r = view_response(StatusCode::NOT_MODIFIED, &v);
+        *r.body_mut() = Body::empty();
+        r.headers_mut().remove(header::CONTENT_TYPE);
+        return Ok(r);
+    }
+    Ok(view_response(StatusCode::OK, &v))
+}
+
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct FramesParams {
+    /// Only frames in this state (queued, running, done, failed, canceled).
+    pub state: Option<String>,
+    /// Only done frames whose checks all passed (`true`) or not (`false`).
+    pub passed: Option<bool>,
+    /// Page size, 1 to 1000 (default 100).
+    pub limit: Option<i64>,
+    /// Frames to skip, in frame order.
+    pub offset: Option<i64>,
+}
+
+pub const FRAME_STATES: [&str; 5] = ["queued", "running", "done", "failed", "canceled"];
+
+/// A page of one job's frames, in frame order: each frame's state, check results, stage
+/// timings and file hashes.
+#[utoipa::path(get, path = "/v1/jobs/{id}/frames", tag = "jobs", params(("id" = String, Path), FramesParams),
+    responses((status = 200, body = FramePage), (status = 400, body = ApiError), (status = 404, body = ApiError)),
+    security(("bearer" = [])))]
+pub async fn frames(
+    State(app): State<Arc<App>>,
+    Path(id): Path<String>,
+    Query(p): Query<FramesParams>,
+) -> ApiResult<Json<FramePage>> {
+    if app.store.job_version(&id).is_none() {
+        return Err(ApiError::not_found(&id));
+    }
+    if let Some(s) = &p.state
+        && !FRAME_STATES.contains(&s.as_str())
+    {
+        return Err(ApiError::new(
+            StatusCode::BAD_REQUEST,
+            format!("state: must be one of {}, got '{s}'", FRAME_STATES.join(", ")),
+        ));
+    }
+    let limit = p.limit.unwrap_or(100).clamp(1, 1000);
+    let offset = p.offset.unwrap_or(0).max(0);
+    let store = app.store.clone();
+    let (frames, total) =
+        tokio::task::spawn_blocking(move || store.frames_page(&id, p.state.as_deref(), p.passed, limit, offset))
+            .await
+            .map_err(ApiError::internal)??;
+    Ok(Json(FramePage { frames, total, limit, offset }))
 }
 
 /// Cancel a job: a queued one at once, a running one within two seconds (between tiles).
@@ -285,10 +322,10 @@ pub async fn show(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiRes
 pub async fn cancel(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
     match app.store.request_cancel(&id)?.as_deref() {
         None => Err(ApiError::not_found(&id)),
-        Some("queued") => Ok((StatusCode::ACCEPTED, Json(view(&app, job_or_404(&app, &id)?, false)?)).into_response()),
+        Some("queued") => Ok(view_response(StatusCode::ACCEPTED, &*view(&app, &id).await?)),
         Some("running") => {
             app.pool.cancel(&id);
-            Ok((StatusCode::ACCEPTED, Json(view(&app, job_or_404(&app, &id)?, false)?)).into_response())
+            Ok(view_response(StatusCode::ACCEPTED, &*view(&app, &id).await?))
         }
         Some(state) => Err(ApiError::new(
             StatusCode::CONFLICT,
@@ -309,7 +346,7 @@ pub async fn retry(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiRe
         None => Err(ApiError::not_found(&id)),
         Some("failed" | "canceled") => {
             app.pool.notify();
-            Ok((StatusCode::ACCEPTED, Json(view(&app, job_or_404(&app, &id)?, false)?)).into_response())
+            Ok(view_response(StatusCode::ACCEPTED, &*view(&app, &id).await?))
         }
         Some(state) => Err(ApiError::new(
             StatusCode::CONFLICT,
@@ -331,14 +368,14 @@ pub async fn priority(
     State(app): State<Arc<App>>,
     Path(id): Path<String>,
     Json(body): Json<PriorityBody>,
-) -> ApiResult<Json<JobView>> {
+) -> ApiResult<Response> {
     if !(0..=100).contains(&body.priority) {
         return Err(ApiError::invalid(vec![format!("priority: must be between 0 and 100, got {}", body.priority)]));
     }
     if !app.store.set_priority(&id, body.priority)? {
         return Err(ApiError::not_found(&id));
     }
-    Ok(Json(view(&app, job_or_404(&app, &id)?, false)?))
+    Ok(view_response(StatusCode::OK, &*view(&app, &id).await?))
 }
 
 #[derive(Debug, Deserialize, IntoParams)]

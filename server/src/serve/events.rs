@@ -2,7 +2,7 @@
 //! that lost its connection sends `Last-Event-ID` (browsers do this by themselves) and gets
 //! exactly the events it missed; nothing lives only in memory.
 //!
-//! Event names: `state` (`{"state": ...}`), `frame_done` and `frame_skipped`
+//! Event names: `state` (`{"state": ...}`), `frame_started` (`{"frame"}`), `frame_done` and `frame_skipped`
 //! (`{"frame", "passed", "done", "total", "ms"}`), `check_failed` (`{"frame", "check",
 //! "message"}`), `cancel_requested`, `priority`. Every data object also carries `job_id`
 //! and `at` (Unix seconds). A job's stream ends once the job is completed, failed or

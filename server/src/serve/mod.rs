@@ -4,8 +4,9 @@
 //! content-addressed files ([`blobs`]), so `kill -9` and a restart lose nothing accepted.
 //!
 //! Routes (all but `/healthz` need the bearer token when one is set):
-//! `POST /v1/jobs`, `GET /v1/jobs`, `GET /v1/jobs/{id}`, `GET /v1/jobs/{id}/events` (SSE),
-//! `POST /v1/jobs/{id}/cancel|retry|priority`, `GET /v1/jobs/{id}/frames/{n}[?format=png]`,
+//! `POST /v1/jobs`, `GET /v1/jobs`, `GET /v1/jobs/{id}` (cached, ETag), `GET
+//! /v1/jobs/{id}/events` (SSE), `POST /v1/jobs/{id}/cancel|retry|priority`, `GET
+//! /v1/jobs/{id}/frames?offset=&limit=` (paged), `GET /v1/jobs/{id}/frames/{n}[?format=png]`,
 //! `GET /v1/jobs/{id}/report`, `GET /v1/events`, `GET /openapi.json`, `GET /metrics`,
 //! `GET /healthz`, `GET /` (the web page).
 
@@ -19,6 +20,7 @@ pub mod openapi;
 pub mod references;
 pub mod store;
 pub mod upload;
+pub mod views;
 pub mod web;
 pub mod worker;
 
@@ -39,6 +41,8 @@ pub struct App {
     pub blobs: Arc<blobs::Blobs>,
     pub metrics: Arc<metrics::Metrics>,
     pub pool: worker::Pool,
+    /// Job views, cached until the job changes.
+    pub views: views::ViewCache,
     stopping: AtomicBool,
     stop_tx: tokio::sync::watch::Sender<bool>,
     pub stop_rx: tokio::sync::watch::Receiver<bool>,
@@ -60,6 +64,7 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/v1/jobs/{id}/cancel", post(api::cancel))
         .route("/v1/jobs/{id}/retry", post(api::retry))
         .route("/v1/jobs/{id}/priority", post(api::priority))
+        .route("/v1/jobs/{id}/frames", get(api::frames))
         .route("/v1/jobs/{id}/frames/{frame}", get(api::frame))
         .route("/v1/jobs/{id}/report", get(api::report))
         .route("/v1/events", get(events::all_events))
@@ -110,8 +115,17 @@ pub fn serve(config: Config) -> Result<()> {
             config.render_nice,
         );
         let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
-        let app =
-            Arc::new(App { config, store, blobs, metrics, pool, stopping: AtomicBool::new(false), stop_tx, stop_rx });
+        let app = Arc::new(App {
+            config,
+            store,
+            blobs,
+            metrics,
+            pool,
+            views: views::ViewCache::default(),
+            stopping: AtomicBool::new(false),
+            stop_tx,
+            stop_rx,
+        });
         // Tests and scripts read this line to learn the port (with --addr 127.0.0.1:0).
         println!("kinetrace: listening on http://{addr}");
         use std::io::Write;

@@ -10,11 +10,11 @@ use super::{api, events};
 #[openapi(
     info(title = "kinetrace", description = "Render and validate skeletal animation clips: the job service."),
     paths(
-        api::submit, api::list, api::show, api::cancel, api::retry, api::priority, api::frame, api::report,
+        api::submit, api::list, api::show, api::frames, api::cancel, api::retry, api::priority, api::frame, api::report,
         events::job_events, events::all_events, api::healthz, api::metrics
     ),
     components(schemas(
-        api::JobView, api::JobList, api::ApiError, api::PriorityBody,
+        super::views::JobView, super::views::FrameSpan, api::JobList, api::FramePage, api::ApiError, api::PriorityBody,
         super::store::FrameCounts, super::store::FrameRow
     )),
     modifiers(&BearerToken),
@@ -50,6 +50,7 @@ mod tests {
             "/v1/jobs/{id}/events",
             "/v1/jobs/{id}/cancel",
             "/v1/jobs/{id}/retry",
+            "/v1/jobs/{id}/frames",
             "/v1/jobs/{id}/frames/{frame}",
             "/v1/jobs/{id}/report",
             "/healthz",

@@ -8,7 +8,7 @@
 //! canceled job back to `queued`, where only its unfinished frames run again. A frame is
 //! `queued`, `running`, `done`, `failed` or `canceled`.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 use std::sync::Mutex;
 use std::time::{SystemTime, UNIX_EPOCH};
@@ -29,6 +29,8 @@ pub enum StoreError {
     Sql(#[from] rusqlite::Error),
     #[error("database: {0}")]
     Json(#[from] serde_json::Error),
+    #[error("database task: {0}")]
+    Task(String),
 }
 
 pub type Result<T> = std::result::Result<T, StoreError>;
@@ -189,12 +191,19 @@ fn frame_of(r: &rusqlite::Row) -> rusqlite::Result<FrameRow> {
 }
 
 /// The database. Writes go through one connection (SQLite has one writer anyway); reads
-/// use a few more, which WAL lets run beside the writer.
+/// use a few more, which WAL lets run beside the writer: a reader sees the last committed
+/// state and never waits for a write transaction in progress.
 pub struct Store {
     writer: Mutex<Connection>,
     readers: Vec<Mutex<Connection>>,
+    /// The next reader to wait on when all are busy (round robin).
+    next_reader: std::sync::atomic::AtomicUsize,
     /// The id of the newest event; SSE streams wait on its changes.
     pub last_event: tokio::sync::watch::Sender<i64>,
+    /// Each job's newest event id: its version. Every change to a job or its frames adds an
+    /// event in the same transaction, so a job view built at version v is current until the
+    /// job's version moves (the API caches views on this, see `views`).
+    versions: Mutex<HashMap<String, i64>>,
 }
 
 fn open_connection(path: &Path) -> Result<Connection> {
@@ -214,27 +223,57 @@ impl Store {
         writer.execute_batch(SCHEMA)?;
         let readers = (0..4).map(|_| open_connection(&path).map(Mutex::new)).collect::<Result<Vec<_>>>()?;
         let last: i64 = writer.query_row("SELECT COALESCE(MAX(id), 0) FROM events", [], |r| r.get(0))?;
-        Ok(Store { writer: Mutex::new(writer), readers, last_event: tokio::sync::watch::channel(last).0 })
+        let versions = writer
+            .prepare("SELECT job_id, MAX(id) FROM events GROUP BY job_id")?
+            .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
+            .collect::<rusqlite::Result<HashMap<String, i64>>>()?;
+        Ok(Store {
+            writer: Mutex::new(writer),
+            readers,
+            next_reader: std::sync::atomic::AtomicUsize::new(0),
+            last_event: tokio::sync::watch::channel(last).0,
+            versions: Mutex::new(versions),
+        })
+    }
+
+    /// The job's version (its newest event id), or `None` when there is no such job. Answered
+    /// from memory: no database read.
+    pub fn job_version(&self, id: &str) -> Option<i64> {
+        self.versions.lock().unwrap_or_else(|e| e.into_inner()).get(id).copied()
     }
 
     fn read<T>(&self, f: impl FnOnce(&Connection) -> Result<T>) -> Result<T> {
-        // Any free reader; when all are busy, wait on one (queries take microseconds).
+        // Any free reader; when all are busy, wait on the next in turn (queries take
+        // microseconds to a millisecond).
         for r in &self.readers {
             if let Ok(c) = r.try_lock() {
                 return f(&c);
             }
         }
-        let c = self.readers[0].lock().unwrap_or_else(|e| e.into_inner());
+        let i = self.next_reader.fetch_add(1, std::sync::atomic::Ordering::Relaxed) % self.readers.len();
+        let c = self.readers[i].lock().unwrap_or_else(|e| e.into_inner());
         f(&c)
     }
 
-    /// Runs `f` in one write transaction and announces the events it added.
+    /// Runs `f` in one write transaction, then moves the versions of the jobs whose events it
+    /// added and announces the events.
     fn write<T>(&self, f: impl FnOnce(&rusqlite::Transaction) -> Result<T>) -> Result<T> {
         let mut c = self.writer.lock().unwrap_or_else(|e| e.into_inner());
         let tx = c.transaction_with_behavior(rusqlite::TransactionBehavior::Immediate)?;
+        let before: i64 = tx.query_row("SELECT COALESCE(MAX(id), 0) FROM events", [], |r| r.get(0))?;
         let out = f(&tx)?;
-        let last: i64 = tx.query_row("SELECT COALESCE(MAX(id), 0) FROM events", [], |r| r.get(0))?;
+        let touched = tx
+            .prepare("SELECT job_id, MAX(id) FROM events WHERE id > ?1 GROUP BY job_id")?
+            .query_map([before], |r| Ok((r.get::<_, String>(0)?, r.get::<_, i64>(1)?)))?
+            .collect::<rusqlite::Result<Vec<_>>>()?;
         tx.commit()?;
+        let last = touched.iter().map(|t| t.1).max().unwrap_or(before);
+        {
+            let mut versions = self.versions.lock().unwrap_or_else(|e| e.into_inner());
+            for (job, v) in touched {
+                versions.insert(job, v);
+            }
+        }
         self.last_event.send_if_modified(|v| {
             let changed = *v != last;
             *v = last;
@@ -301,13 +340,45 @@ impl Store {
         })
     }
 
-    pub fn frames(&self, job_id: &str) -> Result<Vec<FrameRow>> {
+    /// One page of a job's frames in frame order, optionally only those in `state` and/or
+    /// whose checks `passed` (or not); and how many match in all.
+    pub fn frames_page(
+        &self,
+        job_id: &str,
+        state: Option<&str>,
+        passed: Option<bool>,
+        limit: i64,
+        offset: i64,
+    ) -> Result<(Vec<FrameRow>, i64)> {
         self.read(|c| {
-            let mut q = c.prepare(
+            let filter = "job_id = ?1 AND (?2 IS NULL OR state = ?2) AND (?3 IS NULL OR passed = ?3)";
+            let mut q = c.prepare(&format!(
                 "SELECT frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256, error
-                 FROM frames WHERE job_id = ?1 ORDER BY frame",
+                 FROM frames WHERE {filter} ORDER BY frame LIMIT ?4 OFFSET ?5"
+            ))?;
+            let passed = passed.map(i64::from);
+            let rows = q
+                .query_map(params![job_id, state, passed, limit, offset], frame_of)?
+                .collect::<rusqlite::Result<Vec<_>>>()?;
+            let total = c.query_row(
+                &format!("SELECT COUNT(*) FROM frames WHERE {filter}"),
+                params![job_id, state, passed],
+                |r| r.get(0),
             )?;
-            Ok(q.query_map([job_id], frame_of)?.collect::<rusqlite::Result<Vec<_>>>()?)
+            Ok((rows, total))
+        })
+    }
+
+    /// When event `id` happened (Unix seconds).
+    pub fn event_time(&self, id: i64) -> Result<Option<f64>> {
+        self.read(|c| Ok(c.query_row("SELECT at FROM events WHERE id = ?1", [id], |r| r.get(0)).optional()?))
+    }
+
+    /// Every frame's number and state, in frame order (for the job view's summary).
+    pub fn frame_states(&self, job_id: &str) -> Result<Vec<(i64, String)>> {
+        self.read(|c| {
+            let mut q = c.prepare("SELECT frame, state FROM frames WHERE job_id = ?1 ORDER BY frame")?;
+            Ok(q.query_map([job_id], |r| Ok((r.get(0)?, r.get(1)?)))?.collect::<rusqlite::Result<Vec<_>>>()?)
         })
     }
 
@@ -405,12 +476,16 @@ impl Store {
         })
     }
 
+    /// Marks a frame running, with a `frame_started` event (so the job's version moves).
     pub fn frame_running(&self, job_id: &str, frame: i64) -> Result<()> {
         self.write(|tx| {
-            tx.execute(
+            let n = tx.execute(
                 "UPDATE frames SET state = 'running' WHERE job_id = ?1 AND frame = ?2 AND state = 'queued'",
                 params![job_id, frame],
             )?;
+            if n > 0 {
+                Self::event(tx, job_id, "frame_started", serde_json::json!({ "frame": frame }))?;
+            }
             Ok(())
         })
     }
@@ -631,10 +706,11 @@ mod tests {
         assert_eq!(s.recover().unwrap(), 1);
         let j = s.job("a").unwrap().unwrap();
         assert_eq!(j.state, "queued");
-        let states: Vec<String> = s.frames("a").unwrap().into_iter().map(|f| f.state).collect();
+        let states: Vec<String> =
+            s.frames_page("a", None, None, 10, 0).unwrap().0.into_iter().map(|f| f.state).collect();
         assert_eq!(states, ["done", "queued"]);
         let kinds: Vec<String> = s.events_after(Some("a"), 0, 100).unwrap().into_iter().map(|e| e.kind).collect();
-        assert_eq!(kinds, ["state", "state", "frame_done", "state"]);
+        assert_eq!(kinds, ["state", "state", "frame_done", "frame_started", "state"]);
     }
 
     #[test]
@@ -648,5 +724,75 @@ mod tests {
         assert_eq!(s.job("a").unwrap().unwrap().state, "queued");
         assert_eq!(s.frame_counts("a").unwrap().queued, 2);
         assert_eq!(s.request_cancel("nope").unwrap(), None);
+    }
+
+    #[test]
+    fn reads_do_not_wait_for_a_write_transaction_in_progress() {
+        let (dir, s) = store();
+        add(&s, "a", 50);
+        // Another connection holds the write lock, with an uncommitted change.
+        let mut other = open_connection(&dir.path().join("kinetrace.sqlite")).unwrap();
+        let tx = other.transaction_with_behavior(rusqlite::TransactionBehavior::Immediate).unwrap();
+        tx.execute("UPDATE jobs SET priority = 99 WHERE id = 'a'", []).unwrap();
+        let t = std::time::Instant::now();
+        let j = s.job("a").unwrap().unwrap();
+        assert_eq!(j.priority, 50, "readers see the last committed state");
+        assert_eq!(s.frame_counts("a").unwrap().queued, 2);
+        // The busy timeout is 10 s; a reader that waited for the writer would take that long.
+        assert!(t.elapsed() < std::time::Duration::from_secs(2), "{:?}", t.elapsed());
+        tx.commit().unwrap();
+        assert_eq!(s.job("a").unwrap().unwrap().priority, 99);
+    }
+
+    #[test]
+    fn a_job_version_moves_with_each_change_and_survives_a_reopen() {
+        let dir = tempfile::tempdir().unwrap();
+        let v0 = {
+            let s = Store::open(dir.path()).unwrap();
+            add(&s, "a", 50);
+            add(&s, "b", 50);
+            let v0 = s.job_version("a").unwrap();
+            s.set_priority("a", 60).unwrap();
+            let v1 = s.job_version("a").unwrap();
+            assert!(v1 > v0);
+            assert_eq!(s.job_version("b"), Some(v0 + 1), "another job's change leaves b alone");
+            s.claim_next().unwrap();
+            s.frame_running("a", 1).unwrap();
+            let v2 = s.job_version("a").unwrap();
+            assert!(v2 > v1, "a frame starting moves the version");
+            assert_eq!(s.job_version("nope"), None);
+            v2
+        };
+        let s = Store::open(dir.path()).unwrap();
+        assert_eq!(s.job_version("a"), Some(v0));
+    }
+
+    #[test]
+    fn frames_are_paged_in_frame_order_with_filters() {
+        let (_d, s) = store();
+        let files = BTreeMap::new();
+        let frames: Vec<i64> = (1..=9).collect();
+        s.insert_job(&NewJob {
+            id: "a",
+            name: "j",
+            priority: 50,
+            spec: "{}",
+            files: &files,
+            idempotency_key: None,
+            frames: &frames,
+        })
+        .unwrap();
+        let v = serde_json::json!([]);
+        s.frame_done("a", 2, true, &v, &v, false, "00", None, (1, 9)).unwrap();
+        s.frame_done("a", 5, false, &v, &v, false, "00", None, (2, 9)).unwrap();
+        let nums = |p: (Vec<FrameRow>, i64)| (p.0.iter().map(|f| f.frame).collect::<Vec<_>>(), p.1);
+        assert_eq!(nums(s.frames_page("a", None, None, 4, 0).unwrap()), (vec![1, 2, 3, 4], 9));
+        assert_eq!(nums(s.frames_page("a", None, None, 4, 8).unwrap()), (vec![9], 9));
+        assert_eq!(nums(s.frames_page("a", Some("done"), None, 10, 0).unwrap()), (vec![2, 5], 2));
+        assert_eq!(nums(s.frames_page("a", Some("done"), Some(false), 10, 0).unwrap()), (vec![5], 1));
+        assert_eq!(nums(s.frames_page("a", None, Some(true), 10, 0).unwrap()), (vec![2], 1));
+        let states = s.frame_states("a").unwrap();
+        assert_eq!(states.len(), 9);
+        assert_eq!(states[1], (2, "done".to_string()));
     }
 }

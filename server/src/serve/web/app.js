@@ -7,6 +7,9 @@ const token = params.get("access_token") || localStorage.getItem("kinetrace_toke
 if (params.get("access_token")) localStorage.setItem("kinetrace_token", token);
 
 const jobs = new Map();          // id -> job view
+const framePages = new Map();    // id -> the selected job's first frames (GET /v1/jobs/{id}/frames)
+const PAGE = 60;                 // frames shown per "more" step
+let shownFrames = PAGE;
 let selected = (location.hash.match(/job=([^&]+)/) || [])[1] || null;
 
 function withToken(url) {
@@ -66,7 +69,10 @@ function renderList() {
 async function refreshJob(id) {
   try { jobs.set(id, await api("/v1/jobs/" + id)); } catch (e) { return; }
   renderList();
-  if (id === selected) renderDetail(jobs.get(id));
+  if (id !== selected) return;
+  // The job view carries counts and state runs; the frames come in pages.
+  try { framePages.set(id, await api("/v1/jobs/" + id + "/frames?limit=" + shownFrames)); } catch (e) { /* keep the last */ }
+  renderDetail(jobs.get(id), framePages.get(id) || { frames: [], total: 0 });
 }
 
 async function refreshAll() {
@@ -81,13 +87,25 @@ async function refreshAll() {
 }
 
 function select(id) {
+  if (id !== selected) shownFrames = PAGE;
   selected = id;
   location.hash = "job=" + id;
   renderList();
   refreshJob(id);
 }
 
-function renderDetail(j) {
+// The frames' states as one strip of runs (the job view's frame_states).
+function stateStrip(j) {
+  const strip = el("div", { class: "strip", title: "frame states" });
+  for (const s of j.frame_states || []) {
+    const part = el("span", { class: "state " + s.state, title: "frames " + s.first + "-" + s.last + ": " + s.state });
+    part.style.flexGrow = s.count;
+    strip.append(part);
+  }
+  return strip;
+}
+
+function renderDetail(j, page) {
   const d = document.getElementById("detail");
   d.replaceChildren();
   const head = el("div", {}, el("h2", {}, j.name, " ", stateBadge(j.state)),
@@ -102,8 +120,9 @@ function renderDetail(j) {
     actions.append(el("button", { onclick: () => api("/v1/jobs/" + j.id + "/retry", { method: "POST" }).then(() => refreshJob(j.id)) }, "Retry"));
   if (j.frames.done) actions.append(" ", el("a", { href: withToken("/v1/jobs/" + j.id + "/report") }, "report.json"));
   d.append(actions);
+  d.append(stateStrip(j));
   const grid = el("div", { class: "frames" });
-  for (const f of j.frame_list || []) {
+  for (const f of page.frames) {
     const failed = (Array.isArray(f.checks) ? f.checks : []).filter(c => !c.passed);
     const card = el("div", { class: "frame" + (failed.length ? " failed-checks" : ""), "data-frame": f.frame, "data-frame-state": f.state });
     card.append(el("div", { class: "title" }, el("span", {}, "frame " + f.frame),
@@ -120,6 +139,10 @@ function renderDetail(j) {
     grid.append(card);
   }
   d.append(grid);
+  if (page.total > page.frames.length) {
+    d.append(el("p", {}, el("span", { class: "muted" }, "showing " + page.frames.length + " of " + page.total + " frames "),
+      el("button", { onclick: () => { shownFrames += PAGE; refreshJob(j.id); } }, "Show more")));
+  }
 }
 
 // Live updates: one stream for every job; each event refreshes its job (batched per frame).
@@ -138,7 +161,7 @@ function follow() {
       pending.clear();
     }, 150);
   };
-  for (const kind of ["state", "frame_done", "frame_skipped", "check_failed", "cancel_requested", "priority"])
+  for (const kind of ["state", "frame_started", "frame_done", "frame_skipped", "check_failed", "cancel_requested", "priority"])
     es.addEventListener(kind, onEvent);
 }
 
