@@ -190,6 +190,16 @@ pub enum Command {
         /// Nice value of the render threads, so the HTTP side stays responsive (0: none).
         #[arg(long, default_value_t = 10)]
         render_nice: i32,
+        /// Where jobs render: `local` (the worker pool) or `slurm` (an sbatch array per job;
+        /// needs sbatch, squeue, scontrol and scancel, and a data folder the nodes share).
+        #[arg(long, value_enum, default_value = "local")]
+        executor: ServeExecutor,
+        /// slurm: frames per array task.
+        #[arg(long, default_value_t = 4)]
+        slurm_chunk: usize,
+        /// slurm: the partition to submit to (default: the cluster's default).
+        #[arg(long)]
+        slurm_partition: Option<String>,
     },
     /// Submit a job with its files to a `kinetrace serve` and print the job id.
     Submit {
@@ -380,6 +390,9 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             max_job_samples,
             max_queued,
             render_nice,
+            executor,
+            slurm_chunk,
+            slurm_partition,
         } => {
             let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
             let config = crate::serve::Config {
@@ -393,6 +406,17 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
                     max_body_bytes: max_upload_mb.saturating_mul(1 << 20),
                     max_job_samples,
                     max_queued_jobs: max_queued,
+                },
+                executor: match executor {
+                    ServeExecutor::Local => crate::serve::executor::ExecutorConfig::Local,
+                    ServeExecutor::Slurm => {
+                        crate::serve::executor::ExecutorConfig::Slurm(crate::serve::slurm::SlurmSettings {
+                            chunk: slurm_chunk,
+                            partition: slurm_partition,
+                            threads,
+                            poll: std::time::Duration::from_millis(500),
+                        })
+                    }
                 },
             };
             crate::serve::serve(config)?;
@@ -414,4 +438,13 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Where `kinetrace serve` renders jobs.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum ServeExecutor {
+    /// The local worker pool.
+    Local,
+    /// A Slurm cluster: one sbatch array per job.
+    Slurm,
 }

@@ -7,8 +7,13 @@ job's status (GET /v1/jobs/{id}, keep-alive) and FOLLOWERS clients following its
 (SSE), for SECONDS seconds. Prints requests per second, p50/p99/max latency, errors, the
 events received and the load average, as one JSON line at the end.
 
-    python3 tests/load/serve_load.py [--binary target/debug/kinetrace] [--clients 200]
-                                      [--followers 20] [--seconds 30]
+    python3 tests/load/serve_load.py [--binary target/release/kinetrace] [--clients 200]
+                                      [--followers 20] [--seconds 30] [--frames 100]
+                                      [--conditional]
+
+--frames sets the length of the rendering job (the job view stays small whatever it is; the
+frames are paged). --conditional makes the pollers send If-None-Match with the last ETag,
+as a well-behaved client does (304 answers count as successes).
 
 Standard library only (asyncio streams), one thread, so the client's own overhead stays small.
 """
@@ -37,8 +42,10 @@ def multipart(parts):
     return f"multipart/form-data; boundary={boundary}", body
 
 
-async def request(reader, writer, host, method, path, body=b"", content_type=None):
+async def request(reader, writer, host, method, path, body=b"", content_type=None, headers=None, meta=None):
     head = f"{method} {path} HTTP/1.1\r\nHost: {host}\r\nConnection: keep-alive\r\n"
+    for k, v in (headers or {}).items():
+        head += f"{k}: {v}\r\n"
     if content_type:
         head += f"Content-Type: {content_type}\r\n"
     head += f"Content-Length: {len(body)}\r\n\r\n"
@@ -56,17 +63,25 @@ async def request(reader, writer, host, method, path, body=b"", content_type=Non
         k, _, v = line.decode().partition(":")
         if k.lower() == "content-length":
             length = int(v.strip())
+        if meta is not None:
+            meta[k.lower()] = v.strip()
     data = await reader.readexactly(length) if length else b""
     return status, data
 
 
-async def poller(host, port, path, stop_at, latencies, errors):
+async def poller(host, port, path, stop_at, latencies, errors, statuses, conditional):
     reader, writer = await asyncio.open_connection(host, port)
+    etag = None
     while time.monotonic() < stop_at:
         t0 = time.perf_counter()
         try:
-            status, _ = await request(reader, writer, f"{host}:{port}", "GET", path)
-            if status != 200:
+            meta = {}
+            headers = {"If-None-Match": etag} if (conditional and etag) else None
+            status, _ = await request(reader, writer, f"{host}:{port}", "GET", path, headers=headers, meta=meta)
+            statuses[status] = statuses.get(status, 0) + 1
+            if status == 200:
+                etag = meta.get("etag")
+            elif status != 304:
                 errors.append(f"status {status}")
         except Exception as e:  # a refused or dropped connection is an error
             errors.append(repr(e))
@@ -101,12 +116,13 @@ async def follower(host, port, path, stop_at, counts, errors):
 
 async def main_async(args, host, port, job_id):
     stop_at = time.monotonic() + args.seconds
-    latencies, errors, counts = [], [], []
-    tasks = [poller(host, port, f"/v1/jobs/{job_id}", stop_at, latencies, errors) for _ in range(args.clients)]
+    latencies, errors, counts, statuses = [], [], [], {}
+    tasks = [poller(host, port, f"/v1/jobs/{job_id}", stop_at, latencies, errors, statuses, args.conditional)
+             for _ in range(args.clients)]
     tasks += [follower(host, port, f"/v1/jobs/{job_id}/events", stop_at, counts, errors) for _ in range(args.followers)]
     t0 = time.monotonic()
     await asyncio.gather(*tasks)
-    return latencies, errors, counts, time.monotonic() - t0
+    return latencies, errors, counts, statuses, time.monotonic() - t0
 
 
 def http_json(host, port, method, path, body=b"", content_type=None):
@@ -120,10 +136,12 @@ def http_json(host, port, method, path, body=b"", content_type=None):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--binary", default=os.path.join(ROOT, "target/debug/kinetrace"))
+    ap.add_argument("--binary", default=os.path.join(ROOT, "target/release/kinetrace"))
     ap.add_argument("--clients", type=int, default=200)
     ap.add_argument("--followers", type=int, default=20)
     ap.add_argument("--seconds", type=float, default=30)
+    ap.add_argument("--frames", type=int, default=100)
+    ap.add_argument("--conditional", action="store_true")
     args = ap.parse_args()
 
     data = tempfile.mkdtemp(prefix="kinetrace-load-")
@@ -136,7 +154,7 @@ def main():
     try:
         example = os.path.join(ROOT, "examples/leg_walk")
         job = json.load(open(os.path.join(example, "leg_walk.job.json")))
-        job["frames"] = "1-100"  # more than the run lasts: every core renders throughout (GET returns every frame)
+        job["frames"] = f"1-{args.frames}"  # more than the run lasts: every core renders throughout
         job["render"].update(width=640, height=480, spp=32)
         parts = [("job", json.dumps(job).encode())]
         for f in ["leg.rig.json", "walk.clip.json"]:
@@ -148,13 +166,15 @@ def main():
         while http_json(host, port, "GET", f"/v1/jobs/{job_id}")[1]["state"] != "running":
             time.sleep(0.1)
         load_before = os.getloadavg()
-        latencies, errors, counts, elapsed = asyncio.run(main_async(args, host, port, job_id))
+        latencies, errors, counts, statuses, elapsed = asyncio.run(main_async(args, host, port, job_id))
         load_after = os.getloadavg()
         _, j = http_json(host, port, "GET", f"/v1/jobs/{job_id}")
         latencies.sort()
         q = lambda p: latencies[min(len(latencies) - 1, int(p * len(latencies)))] * 1000 if latencies else None
         result = {
+            "binary": os.path.relpath(args.binary, ROOT), "job_frames": args.frames, "conditional": args.conditional,
             "clients": args.clients, "followers": args.followers, "seconds": round(elapsed, 1),
+            "statuses": {str(k): v for k, v in sorted(statuses.items())},
             "requests": len(latencies), "requests_per_s": round(len(latencies) / elapsed, 1),
             "p50_ms": round(q(0.50), 2), "p99_ms": round(q(0.99), 2), "max_ms": round(latencies[-1] * 1000, 2),
             "errors": len(errors), "error_kinds": sorted(set(errors))[:5],

@@ -28,6 +28,8 @@ pub struct Config {
     pub render_nice: i32,
     pub token: Option<String>,
     pub limits: Limits,
+    /// Where jobs render: the local worker pool (default) or Slurm.
+    pub executor: super::executor::ExecutorConfig,
 }
 
 /// The bearer token: `--token-file` (its first line), else `KINETRACE_TOKEN`, else none.
@@ -61,6 +63,11 @@ impl Config {
         }
         if self.threads_per_job == 0 {
             bail!("--threads must be at least 1");
+        }
+        if let super::executor::ExecutorConfig::Slurm(s) = &self.executor
+            && s.chunk == 0
+        {
+            bail!("--slurm-chunk must be at least 1 frame");
         }
         Ok(())
     }

@@ -15,9 +15,12 @@ pub mod auth;
 pub mod blobs;
 pub mod config;
 pub mod events;
+pub mod executor;
+pub mod farm_runs;
 pub mod metrics;
 pub mod openapi;
 pub mod references;
+pub mod slurm;
 pub mod store;
 pub mod upload;
 pub mod views;
@@ -40,7 +43,8 @@ pub struct App {
     pub store: Arc<store::Store>,
     pub blobs: Arc<blobs::Blobs>,
     pub metrics: Arc<metrics::Metrics>,
-    pub pool: worker::Pool,
+    /// The local worker pool, or the Slurm executor.
+    pub pool: executor::Executor,
     /// Job views, cached until the job changes.
     pub views: views::ViewCache,
     stopping: AtomicBool,
@@ -86,7 +90,7 @@ pub fn serve(config: Config) -> Result<()> {
         store::Store::open(&config.data)
             .with_context(|| format!("{}: cannot open the database", config.data.display()))?,
     );
-    let recovered = store.recover()?;
+    let recovered = store.recover(config.executor.is_farm())?;
     if recovered > 0 {
         tracing::info!("{recovered} job(s) that were running when the server stopped are queued again");
     }
@@ -105,7 +109,8 @@ pub fn serve(config: Config) -> Result<()> {
             .await
             .with_context(|| format!("cannot listen on {}", config.addr))?;
         let addr = listener.local_addr()?;
-        let pool = worker::Pool::start(
+        let pool = executor::Executor::start(
+            &config.executor,
             store.clone(),
             blobs.clone(),
             metrics.clone(),
@@ -128,6 +133,9 @@ pub fn serve(config: Config) -> Result<()> {
         });
         // Tests and scripts read this line to learn the port (with --addr 127.0.0.1:0).
         println!("kinetrace: listening on http://{addr}");
+        if let executor::ExecutorConfig::Slurm(s) = &app.config.executor {
+            tracing::info!("jobs render on Slurm, {} frame(s) per array task", s.chunk);
+        }
         use std::io::Write;
         let _ = std::io::stdout().flush();
         let shutdown_app = app.clone();

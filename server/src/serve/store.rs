@@ -149,6 +149,13 @@ CREATE TABLE IF NOT EXISTS events (
     data TEXT NOT NULL
 );
 CREATE INDEX IF NOT EXISTS events_by_job ON events (job_id, id);
+CREATE TABLE IF NOT EXISTS farm_runs (
+    job_id TEXT PRIMARY KEY REFERENCES jobs (id),
+    engine TEXT NOT NULL,
+    farm_id TEXT NOT NULL,
+    chunks INTEGER NOT NULL,
+    submitted_at REAL NOT NULL
+);
 "#;
 
 const JOB_COLUMNS: &str =
@@ -242,7 +249,7 @@ impl Store {
         self.versions.lock().unwrap_or_else(|e| e.into_inner()).get(id).copied()
     }
 
-    fn read<T>(&self, f: impl FnOnce(&Connection) -> Result<T>) -> Result<T> {
+    pub(super) fn read<T>(&self, f: impl FnOnce(&Connection) -> Result<T>) -> Result<T> {
         // Any free reader; when all are busy, wait on the next in turn (queries take
         // microseconds to a millisecond).
         for r in &self.readers {
@@ -257,7 +264,7 @@ impl Store {
 
     /// Runs `f` in one write transaction, then moves the versions of the jobs whose events it
     /// added and announces the events.
-    fn write<T>(&self, f: impl FnOnce(&rusqlite::Transaction) -> Result<T>) -> Result<T> {
+    pub(super) fn write<T>(&self, f: impl FnOnce(&rusqlite::Transaction) -> Result<T>) -> Result<T> {
         let mut c = self.writer.lock().unwrap_or_else(|e| e.into_inner());
         let tx = c.transaction_with_behavior(rusqlite::TransactionBehavior::Immediate)?;
         let before: i64 = tx.query_row("SELECT COALESCE(MAX(id), 0) FROM events", [], |r| r.get(0))?;
@@ -282,7 +289,7 @@ impl Store {
         Ok(out)
     }
 
-    fn event(tx: &Connection, job_id: &str, kind: &str, data: serde_json::Value) -> Result<()> {
+    pub(super) fn event(tx: &Connection, job_id: &str, kind: &str, data: serde_json::Value) -> Result<()> {
         tx.execute(
             "INSERT INTO events (job_id, kind, at, data) VALUES (?1, ?2, ?3, ?4)",
             params![job_id, kind, now(), data.to_string()],
@@ -641,11 +648,16 @@ impl Store {
     }
 
     /// At start: the jobs a crash (or a stop) left running go back to the queue; their
-    /// finished frames stay finished (the pipeline verifies and skips them).
-    pub fn recover(&self) -> Result<usize> {
+    /// finished frames stay finished (the pipeline verifies and skips them). With
+    /// `keep_farm_runs` (the Slurm executor), a running job handed to a farm stays running:
+    /// the executor re-attaches to the farm job it recorded instead of submitting again.
+    pub fn recover(&self, keep_farm_runs: bool) -> Result<usize> {
         self.write(|tx| {
+            if !keep_farm_runs {
+                tx.execute("DELETE FROM farm_runs", [])?;
+            }
             let ids: Vec<String> = tx
-                .prepare("SELECT id FROM jobs WHERE state = 'running'")?
+                .prepare("SELECT id FROM jobs WHERE state = 'running' AND id NOT IN (SELECT job_id FROM farm_runs)")?
                 .query_map([], |r| r.get(0))?
                 .collect::<rusqlite::Result<_>>()?;
             for id in &ids {
@@ -703,7 +715,7 @@ mod tests {
             s.frame_running("a", 2).unwrap();
         }
         let s = Store::open(dir.path()).unwrap();
-        assert_eq!(s.recover().unwrap(), 1);
+        assert_eq!(s.recover(false).unwrap(), 1);
         let j = s.job("a").unwrap().unwrap();
         assert_eq!(j.state, "queued");
         let states: Vec<String> =

@@ -53,6 +53,8 @@ pub struct JobView {
     pub attempts: i64,
     /// Uploaded files: relative path -> sha256.
     pub files: std::collections::BTreeMap<String, String>,
+    /// The farm job rendering it, while it runs on one (`--executor slurm`).
+    pub farm: Option<super::farm_runs::FarmRun>,
     /// The job's version: the id of its newest event (it moves with every change).
     pub version: i64,
 }
@@ -88,6 +90,7 @@ pub fn build(store: &Store, j: JobRow, version: i64) -> Result<JobView, StoreErr
     let frames = store.frame_counts(&j.id)?;
     let states = store.frame_states(&j.id)?;
     let updated_at = store.event_time(version)?.unwrap_or(j.created_at);
+    let farm = store.farm_run(&j.id)?;
     let progress = if frames.total > 0 { frames.done as f64 / frames.total as f64 } else { 0.0 };
     let elapsed = j.started_at.map(|s| (j.finished_at.unwrap_or(updated_at) - s).max(0.0));
     Ok(JobView {
@@ -107,6 +110,7 @@ pub fn build(store: &Store, j: JobRow, version: i64) -> Result<JobView, StoreErr
         elapsed_seconds: elapsed,
         attempts: j.attempts,
         files: j.files,
+        farm,
         version,
     })
 }

@@ -173,39 +173,50 @@ struct StoreProgress<'a> {
     current: AtomicI64,
 }
 
+/// Records one finished frame: its files go into the blob store (linked, so the output
+/// folder keeps them), its row and events into the database, its timings into the metrics.
+/// `progress` is (frames done, frames in the run) for the event. Shared by the local
+/// workers and the Slurm executor.
+#[allow(clippy::too_many_arguments)]
+pub fn record_frame(
+    store: &Store,
+    blobs: &Blobs,
+    metrics: &Metrics,
+    job_id: &str,
+    out_dir: &Path,
+    f: &FrameReport,
+    skipped: bool,
+    progress: (i64, i64),
+) {
+    let adopt = |name: &str| match blobs.adopt(&out_dir.join(name)) {
+        Ok(sha) => Some(sha),
+        Err(e) => {
+            tracing::error!("job {job_id}: cannot store {name}: {e}");
+            None
+        }
+    };
+    let exr = adopt(&f.exr).unwrap_or_default();
+    let png = f.png.as_deref().and_then(adopt);
+    let checks = serde_json::to_value(&f.checks).unwrap_or_default();
+    let timings = serde_json::to_value(f.timings_ms).unwrap_or_default();
+    if let Err(e) =
+        store.frame_done(job_id, f.frame, f.passed, &checks, &timings, skipped, &exr, png.as_deref(), progress)
+    {
+        tracing::error!("job {job_id}: cannot record frame {}: {e}", f.frame);
+    }
+    if skipped {
+        metrics.frames_skipped.inc();
+    } else {
+        metrics.frame_rendered(f);
+    }
+}
+
 impl StoreProgress<'_> {
     fn record(&self, f: &FrameReport, skipped: bool) {
-        let adopt = |name: &str| match self.s.blobs.adopt(&self.out_dir.join(name)) {
-            Ok(sha) => Some(sha),
-            Err(e) => {
-                tracing::error!("job {}: cannot store {name}: {e}", self.job_id);
-                None
-            }
-        };
-        let exr = adopt(&f.exr).unwrap_or_default();
-        let png = f.png.as_deref().and_then(adopt);
         let done = self.done.fetch_add(1, Ordering::SeqCst) + 1;
-        let checks = serde_json::to_value(&f.checks).unwrap_or_default();
-        let timings = serde_json::to_value(f.timings_ms).unwrap_or_default();
         let total = self.total.load(Ordering::SeqCst);
-        if let Err(e) = self.s.store.frame_done(
-            self.job_id,
-            f.frame,
-            f.passed,
-            &checks,
-            &timings,
-            skipped,
-            &exr,
-            png.as_deref(),
-            (done, total),
-        ) {
-            tracing::error!("job {}: cannot record frame {}: {e}", self.job_id, f.frame);
-        }
-        if skipped {
-            self.s.metrics.frames_skipped.inc();
-        } else {
-            self.s.metrics.frame_rendered(f);
-        }
+        let s = self.s;
+        record_frame(&s.store, &s.blobs, &s.metrics, self.job_id, &self.out_dir, f, skipped, (done, total));
         if let Some(&next) = self.frames.iter().find(|&&n| n > f.frame) {
             self.current.store(next, Ordering::SeqCst);
             let _ = self.s.store.frame_running(self.job_id, next);
