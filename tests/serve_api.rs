@@ -278,7 +278,7 @@ fn malformed_oversized_invalid_and_path_escaping_submissions_are_refused_with_ev
     let (s, v) = server.submit(&with("job", serde_json::to_vec(&escaping).unwrap()), &[]);
     assert_eq!(s, 422, "{v}");
     let e = errors(&v);
-    assert!(e.iter().any(|m| m.starts_with("job: rig.path: '../../etc/passwd' leaves the upload")), "{e:?}");
+    assert!(e.iter().any(|m| m.starts_with("job: rig.path: '../../etc/passwd' leaves its folder")), "{e:?}");
     assert!(e.iter().any(|m| m.starts_with("job: clip.path: '/etc/shadow' is an absolute path")), "{e:?}");
     let mut evil = parts.clone();
     evil.push(("../evil.txt", b"x".to_vec()));
@@ -294,7 +294,7 @@ fn malformed_oversized_invalid_and_path_escaping_submissions_are_refused_with_ev
     assert_eq!(s, 422, "{v}");
     let e = errors(&v);
     assert!(
-        e.iter().any(|m| m.starts_with("hero.gltf: buffers[0].uri: '../../etc/passwd' leaves the upload")),
+        e.iter().any(|m| m.starts_with("hero.gltf: buffers[0].uri: '../../etc/passwd' leaves its folder")),
         "{e:?}"
     );
     assert!(e.iter().any(|m| m.starts_with("hero.gltf: images[0].uri: 'file:///etc/shadow' is a URL")), "{e:?}");

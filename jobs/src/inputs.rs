@@ -70,10 +70,39 @@ fn clip_files(clip: &ClipSpec, field: &str, add: &mut impl FnMut(&str, String)) 
 
 /// The external (non-`data:`) URIs of a glTF document's buffers and images, percent-decoded,
 /// with the field naming each. A URI that is absolute or climbs out of the glTF's folder is
-/// refused here: a job must be a self-contained folder (the service relies on it).
+/// refused here: a job must be a self-contained folder (the service relies on it). Stops at
+/// the first problem; [`gltf_uri_list`] gives them all.
 pub fn gltf_uris(json: &str) -> Result<Vec<(String, String)>, String> {
+    let (uris, problems) = gltf_uri_list(json)?;
+    match problems.first() {
+        Some(p) if p.reason == NOT_UTF8 => Err(format!("{}: '{}' {}", p.field, p.uri, p.reason)),
+        Some(p) => Err(format!(
+            "{}: '{}' leaves the glTF's folder (absolute paths, drive letters and '..' are refused)",
+            p.field, p.uri
+        )),
+        None => Ok(uris),
+    }
+}
+
+/// A glTF URI that cannot be used, and why (`is a URL`, `leaves its folder ('..')`, ...).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UriProblem {
+    /// `buffers[0].uri`
+    pub field: String,
+    /// The URI as written.
+    pub uri: String,
+    pub reason: &'static str,
+}
+
+const NOT_UTF8: &str = "is not valid UTF-8 once decoded";
+
+/// Every external URI of a glTF document's buffers and images, percent-decoded (glTF URIs
+/// are URI references, RFC 3986 2.1), with the field naming each; and every URI that
+/// cannot be used, each with its reason, so a caller can report all of them at once.
+/// `Err` only when the document is not JSON.
+pub fn gltf_uri_list(json: &str) -> Result<(Vec<(String, String)>, Vec<UriProblem>), String> {
     let doc: serde_json::Value = serde_json::from_str(json).map_err(|e| format!("not valid glTF JSON: {e}"))?;
-    let mut out = Vec::new();
+    let (mut out, mut problems) = (Vec::new(), Vec::new());
     for kind in ["buffers", "images"] {
         let Some(items) = doc.get(kind).and_then(|v| v.as_array()) else { continue };
         for (i, item) in items.iter().enumerate() {
@@ -82,19 +111,69 @@ pub fn gltf_uris(json: &str) -> Result<Vec<(String, String)>, String> {
                 continue;
             }
             let field = format!("{kind}[{i}].uri");
-            let decoded = percent_encoding::percent_decode_str(uri)
-                .decode_utf8()
-                .map_err(|_| format!("{field}: '{uri}' is not valid UTF-8 once decoded"))?
-                .into_owned();
-            if !is_contained(Path::new(&decoded)) {
-                return Err(format!(
-                    "{field}: '{uri}' leaves the glTF's folder (absolute paths, drive letters and '..' are refused)"
-                ));
+            let problem = |reason| UriProblem { field: field.clone(), uri: uri.to_string(), reason };
+            // A scheme (`file:`, `https:`): kinetrace reads files beside the glTF, nothing else.
+            if let Some(colon) = uri.find(':')
+                && colon > 1
+                && !uri[..colon].contains('/')
+            {
+                problems.push(problem("is a URL; only files beside the glTF can be used"));
+                continue;
             }
-            out.push((field, decoded));
+            let Ok(decoded) = percent_encoding::percent_decode_str(uri).decode_utf8() else {
+                problems.push(problem(NOT_UTF8));
+                continue;
+            };
+            let decoded = decoded.into_owned();
+            match escape_reason(&decoded) {
+                Some(why) => problems.push(problem(why)),
+                None if !is_contained(Path::new(&decoded)) => problems.push(problem("contains ':'")),
+                None => out.push((field, decoded)),
+            }
         }
     }
-    Ok(out)
+    Ok((out, problems))
+}
+
+/// Why a relative path would leave the folder it is relative to (or cannot be a file name
+/// there), or `None` when it stays below it: empty, a backslash, a NUL, a drive letter, a
+/// root, or a `..`. The rule that keeps a job inside its own folder (the service's uploads,
+/// a glTF's resources).
+pub fn escape_reason(path: &str) -> Option<&'static str> {
+    use std::path::Component;
+    if path.is_empty() {
+        return Some("is empty");
+    }
+    if path.contains('\\') {
+        return Some("contains a backslash (use '/')");
+    }
+    if path.contains('\0') {
+        return Some("contains a NUL character");
+    }
+    let bytes = path.as_bytes();
+    if bytes.len() >= 2 && bytes[1] == b':' && bytes[0].is_ascii_alphabetic() {
+        return Some("is an absolute path (a drive letter)");
+    }
+    for c in Path::new(path).components() {
+        match c {
+            Component::RootDir | Component::Prefix(_) => return Some("is an absolute path"),
+            Component::ParentDir => return Some("leaves its folder ('..')"),
+            Component::CurDir | Component::Normal(_) => {}
+        }
+    }
+    None
+}
+
+/// The files the job document itself names (the rig, clip files, an environment map), each
+/// as (field, path as written), in the order [`referenced_files`] lists them; a glTF rig's
+/// buffers and images come from its own document ([`gltf_uri_list`]).
+pub fn spec_file_fields(spec: &JobSpec) -> Vec<(String, String)> {
+    let mut out = vec![("rig.path".to_string(), spec.rig.path.clone())];
+    clip_files(&spec.clip, "clip", &mut |p: &str, field: String| out.push((field, p.to_string())));
+    if let EnvironmentSpec::Map(m) = &spec.render.environment {
+        out.push(("render.environment.path".into(), m.path.clone()));
+    }
+    out
 }
 
 /// A relative path that stays below its folder: no root, no prefix, no `..`, no URI scheme.
@@ -158,6 +237,51 @@ mod tests {
             assert!(err.contains("buffers[0].uri") && err.contains("leaves"), "{bad}: {err}");
         }
         assert!(gltf_uris("{").unwrap_err().contains("not valid glTF JSON"));
+    }
+
+    #[test]
+    fn every_unusable_gltf_uri_is_listed_with_its_reason() {
+        let doc = r#"{"buffers":[{"uri":"../../etc/passwd"},{"uri":"ok.bin"}],
+                      "images":[{"uri":"/etc/shadow"},{"uri":"https://x/y.png"},{"uri":"C:/t.png"},{"uri":"%FF.png"}]}"#;
+        let (ok, problems) = gltf_uri_list(doc).unwrap();
+        assert_eq!(ok, [("buffers[1].uri".to_string(), "ok.bin".to_string())]);
+        let got: Vec<(&str, &str)> = problems.iter().map(|p| (p.field.as_str(), p.reason)).collect();
+        assert_eq!(
+            got,
+            [
+                ("buffers[0].uri", "leaves its folder ('..')"),
+                ("images[0].uri", "is an absolute path"),
+                ("images[1].uri", "is a URL; only files beside the glTF can be used"),
+                ("images[2].uri", "is an absolute path (a drive letter)"),
+                ("images[3].uri", NOT_UTF8),
+            ]
+        );
+        for (bad, why) in
+            [("", "is empty"), ("a\\b", "contains a backslash (use '/')"), ("a/../../b", "leaves its folder ('..')")]
+        {
+            assert_eq!(escape_reason(bad), Some(why), "{bad}");
+        }
+        for good in ["a.json", "rigs/a.gltf", "./a//b.bin"] {
+            assert_eq!(escape_reason(good), None, "{good}");
+        }
+    }
+
+    #[test]
+    fn the_spec_names_its_files_in_the_order_they_are_read() {
+        let text = r#"{"version": 1, "name": "x", "rig": {"path": "r/leg.rig.json"},
+                       "clip": {"kind": "keyframes", "path": "walk.clip.json"}, "frames": "1-2",
+                       "render": {"width": 8, "height": 8, "spp": 1, "environment": {"type": "map", "path": "sky.exr"}},
+                       "output": {"dir": "out"}}"#;
+        let (spec, _) = crate::load::parse_spec(text, "job").unwrap();
+        let fields = spec_file_fields(&spec);
+        let want =
+            [("rig.path", "r/leg.rig.json"), ("clip.path", "walk.clip.json"), ("render.environment.path", "sky.exr")];
+        assert_eq!(fields.iter().map(|(f, p)| (f.as_str(), p.as_str())).collect::<Vec<_>>(), want);
+        let listed = referenced_files(&spec, Path::new("/nowhere")).unwrap();
+        assert_eq!(
+            listed.iter().map(|f| f.field.clone()).collect::<Vec<_>>(),
+            fields.iter().map(|f| f.0.clone()).collect::<Vec<_>>()
+        );
     }
 
     #[test]
