@@ -9,7 +9,7 @@ events received and the load average, as one JSON line at the end.
 
     python3 tests/load/serve_load.py [--binary target/release/kinetrace] [--clients 200]
                                       [--followers 20] [--seconds 30] [--frames 100]
-                                      [--conditional]
+                                      [--conditional] [--size 640x480] [--spp 32]
 
 --frames sets the length of the rendering job (the job view stays small whatever it is; the
 frames are paged). --conditional makes the pollers send If-None-Match with the last ETag,
@@ -142,6 +142,8 @@ def main():
     ap.add_argument("--seconds", type=float, default=30)
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--conditional", action="store_true")
+    ap.add_argument("--size", default="640x480", help="frame size of the rendering job, WxH")
+    ap.add_argument("--spp", type=int, default=32, help="samples per pixel of the rendering job (small: frames finish often, so the job view changes often)")
     args = ap.parse_args()
 
     data = tempfile.mkdtemp(prefix="kinetrace-load-")
@@ -155,7 +157,8 @@ def main():
         example = os.path.join(ROOT, "examples/leg_walk")
         job = json.load(open(os.path.join(example, "leg_walk.job.json")))
         job["frames"] = f"1-{args.frames}"  # more than the run lasts: every core renders throughout
-        job["render"].update(width=640, height=480, spp=32)
+        w, h = (int(v) for v in args.size.split("x"))
+        job["render"].update(width=w, height=h, spp=args.spp)
         parts = [("job", json.dumps(job).encode())]
         for f in ["leg.rig.json", "walk.clip.json"]:
             parts.append((f, open(os.path.join(example, f), "rb").read()))
@@ -173,6 +176,7 @@ def main():
         q = lambda p: latencies[min(len(latencies) - 1, int(p * len(latencies)))] * 1000 if latencies else None
         result = {
             "binary": os.path.relpath(args.binary, ROOT), "job_frames": args.frames, "conditional": args.conditional,
+            "frame_size": args.size, "spp": args.spp,
             "clients": args.clients, "followers": args.followers, "seconds": round(elapsed, 1),
             "statuses": {str(k): v for k, v in sorted(statuses.items())},
             "requests": len(latencies), "requests_per_s": round(len(latencies) / elapsed, 1),

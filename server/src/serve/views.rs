@@ -140,6 +140,9 @@ impl CachedView {
     }
 }
 
+/// Views kept at most (a few KiB each).
+const MAX_CACHED_VIEWS: usize = 4096;
+
 #[derive(Default)]
 pub struct ViewCache {
     views: Mutex<HashMap<String, Arc<CachedView>>>,
@@ -173,7 +176,12 @@ impl ViewCache {
         .await
         .unwrap_or_else(|e| Err(StoreError::Task(e.to_string())))?;
         let Some(built) = built.map(Arc::new) else { return Ok(None) };
-        self.views.lock().unwrap_or_else(|e| e.into_inner()).insert(id.to_string(), built.clone());
+        let mut views = self.views.lock().unwrap_or_else(|e| e.into_inner());
+        // Bounded: past the limit the cache starts over (views rebuild on their next request).
+        if views.len() >= MAX_CACHED_VIEWS && !views.contains_key(id) {
+            views.clear();
+        }
+        views.insert(id.to_string(), built.clone());
         Ok(Some(built))
     }
 
