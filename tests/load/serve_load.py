@@ -10,12 +10,15 @@ events received and the load average, as one JSON line at the end.
     python3 tests/load/serve_load.py [--binary target/release/kinetrace] [--clients 200]
                                       [--followers 20] [--seconds 30] [--frames 100]
                                       [--conditional] [--size 640x480] [--spp 32]
+                                      [--processes 1]
 
 --frames sets the length of the rendering job (the job view stays small whatever it is; the
 frames are paged). --conditional makes the pollers send If-None-Match with the last ETag,
 as a well-behaved client does (304 answers count as successes).
 
-Standard library only (asyncio streams), one thread, so the client's own overhead stays small.
+Standard library only (asyncio streams). The clients run in one process by default; with 200
+clients one Python thread is the client's limit (closed loop: latency is about clients over
+throughput), so --processes N spreads them over N processes.
 """
 
 import argparse
@@ -114,15 +117,40 @@ async def follower(host, port, path, stop_at, counts, errors):
     writer.close()
 
 
-async def main_async(args, host, port, job_id):
-    stop_at = time.monotonic() + args.seconds
+async def main_async(clients, followers, seconds, conditional, host, port, job_id):
+    stop_at = time.monotonic() + seconds
     latencies, errors, counts, statuses = [], [], [], {}
-    tasks = [poller(host, port, f"/v1/jobs/{job_id}", stop_at, latencies, errors, statuses, args.conditional)
-             for _ in range(args.clients)]
-    tasks += [follower(host, port, f"/v1/jobs/{job_id}/events", stop_at, counts, errors) for _ in range(args.followers)]
+    tasks = [poller(host, port, f"/v1/jobs/{job_id}", stop_at, latencies, errors, statuses, conditional)
+             for _ in range(clients)]
+    tasks += [follower(host, port, f"/v1/jobs/{job_id}/events", stop_at, counts, errors) for _ in range(followers)]
     t0 = time.monotonic()
     await asyncio.gather(*tasks)
     return latencies, errors, counts, statuses, time.monotonic() - t0
+
+
+def client_share(share):
+    """One client process's part of the load (run in a child process)."""
+    return asyncio.run(main_async(*share))
+
+
+def run_clients(args, host, port, job_id):
+    """The clients, in --processes processes (one Python thread is the client's limit)."""
+    n = max(1, args.processes)
+    shares = [(args.clients // n + (i < args.clients % n), args.followers // n + (i < args.followers % n),
+               args.seconds, args.conditional, host, port, job_id) for i in range(n)]
+    if n == 1:
+        return client_share(shares[0])
+    import multiprocessing
+    with multiprocessing.get_context("fork").Pool(n) as pool:
+        parts = pool.map(client_share, shares)
+    latencies, errors, counts, statuses = [], [], [], {}
+    for lat, err, cnt, st, _ in parts:
+        latencies += lat
+        errors += err
+        counts += cnt
+        for k, v in st.items():
+            statuses[k] = statuses.get(k, 0) + v
+    return latencies, errors, counts, statuses, max(p[4] for p in parts)
 
 
 def http_json(host, port, method, path, body=b"", content_type=None):
@@ -142,6 +170,7 @@ def main():
     ap.add_argument("--seconds", type=float, default=30)
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--conditional", action="store_true")
+    ap.add_argument("--processes", type=int, default=1, help="client processes sharing the clients")
     ap.add_argument("--size", default="640x480", help="frame size of the rendering job, WxH")
     ap.add_argument("--spp", type=int, default=32, help="samples per pixel of the rendering job (small: frames finish often, so the job view changes often)")
     args = ap.parse_args()
@@ -169,14 +198,14 @@ def main():
         while http_json(host, port, "GET", f"/v1/jobs/{job_id}")[1]["state"] != "running":
             time.sleep(0.1)
         load_before = os.getloadavg()
-        latencies, errors, counts, statuses, elapsed = asyncio.run(main_async(args, host, port, job_id))
+        latencies, errors, counts, statuses, elapsed = run_clients(args, host, port, job_id)
         load_after = os.getloadavg()
         _, j = http_json(host, port, "GET", f"/v1/jobs/{job_id}")
         latencies.sort()
         q = lambda p: latencies[min(len(latencies) - 1, int(p * len(latencies)))] * 1000 if latencies else None
         result = {
             "binary": os.path.relpath(args.binary, ROOT), "job_frames": args.frames, "conditional": args.conditional,
-            "frame_size": args.size, "spp": args.spp,
+            "frame_size": args.size, "spp": args.spp, "client_processes": args.processes,
             "clients": args.clients, "followers": args.followers, "seconds": round(elapsed, 1),
             "statuses": {str(k): v for k, v in sorted(statuses.items())},
             "requests": len(latencies), "requests_per_s": round(len(latencies) / elapsed, 1),
