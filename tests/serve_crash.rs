@@ -113,7 +113,7 @@ fn cancel_stops_a_job_within_two_seconds_and_retry_runs_only_the_unfinished_fram
     eprintln!("cancel latency: {:.3} s", latency.as_secs_f64());
     assert!(latency < Duration::from_secs(2), "cancel took {latency:?}");
     let done = done_frames(&j);
-    assert!(done >= 1 && done < 60, "{j}");
+    assert!((1..60).contains(&done), "{j}");
     assert_eq!(j["frames"]["canceled"].as_i64().unwrap(), 60 - done);
     // What was finished stays downloadable; a second cancel is refused.
     let first_done = server.frame_list(&id).iter().find(|f| f["state"] == "done").unwrap()["frame"].as_i64().unwrap();
@@ -127,7 +127,7 @@ fn cancel_stops_a_job_within_two_seconds_and_retry_runs_only_the_unfinished_fram
     // Cancel again soon, to keep the test short, then check the retry skipped what was done.
     server.wait_for(&id, WAIT, "past its earlier frames", |j| done_frames(j) > done);
     server.post(&format!("/v1/jobs/{id}/cancel"));
-    let j = server.wait_state(&id, "canceled", Duration::from_secs(30));
+    server.wait_state(&id, "canceled", Duration::from_secs(30));
     let skipped = server.frame_list(&id).iter().filter(|f| f["skipped"] == true).count() as i64;
     assert!(skipped >= done, "retry skipped {skipped} finished frames, {done} were finished");
     assert_eq!(server.post(&format!("/v1/jobs/{id}/retry")).0, 202);

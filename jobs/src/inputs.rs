@@ -94,13 +94,16 @@ pub struct UriProblem {
     pub reason: &'static str,
 }
 
+/// A glTF's usable URIs as (field, decoded path), and its unusable ones.
+pub type GltfUris = (Vec<(String, String)>, Vec<UriProblem>);
+
 const NOT_UTF8: &str = "is not valid UTF-8 once decoded";
 
 /// Every external URI of a glTF document's buffers and images, percent-decoded (glTF URIs
 /// are URI references, RFC 3986 2.1), with the field naming each; and every URI that
 /// cannot be used, each with its reason, so a caller can report all of them at once.
 /// `Err` only when the document is not JSON.
-pub fn gltf_uri_list(json: &str) -> Result<(Vec<(String, String)>, Vec<UriProblem>), String> {
+pub fn gltf_uri_list(json: &str) -> Result<GltfUris, String> {
     let doc: serde_json::Value = serde_json::from_str(json).map_err(|e| format!("not valid glTF JSON: {e}"))?;
     let (mut out, mut problems) = (Vec::new(), Vec::new());
     for kind in ["buffers", "images"] {

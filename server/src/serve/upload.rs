@@ -143,13 +143,12 @@ pub fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>) -> Re
     }
 }
 
+/// A stored submission: the job document, its uploads (relative path -> sha256), its frames.
+pub type Stored = (String, BTreeMap<String, String>, Vec<i64>);
+
 /// Stores a checked submission's files, lays out its folder and loads it as the CLI would
 /// (rig, clip, environment). Returns the uploads' hashes. Blocking.
-pub fn store_and_load(
-    app: &App,
-    id: &str,
-    checked: Checked,
-) -> Result<(String, BTreeMap<String, String>, Vec<i64>), ApiError> {
+pub fn store_and_load(app: &App, id: &str, checked: Checked) -> Result<Stored, ApiError> {
     let mut files = BTreeMap::new();
     for (path, staged) in checked.files {
         files.insert(path, app.blobs.commit(staged).map_err(ApiError::internal)?);
