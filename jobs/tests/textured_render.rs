@@ -12,12 +12,13 @@ use std::path::PathBuf;
 
 use kinetrace_jobs as jobs;
 
-use anim::gltf_material::{MagFilter, TextureImage, WrapMode};
+use anim::material::{MagFilter, TextureImage, WrapMode};
 use anim::skinning::Skinning;
 use anim::{Clip, Rig};
 use glam::{Vec2, Vec3};
 use jobs::evaluate::Evaluator;
-use jobs::scene::{ClipBounds, SceneAssets, build_scene, plan_camera, plan_lights};
+use jobs::camera::{ClipBounds, plan_camera};
+use jobs::scene::{SceneAssets, build_scene, plan_lights};
 use jobs::spec::{MaterialSpec, RenderSpec};
 use raytracer::{Camera, Environment, Film, RenderSettings, SceneAccel};
 
@@ -115,7 +116,7 @@ fn sample(img: &TextureImage, uv: Vec2) -> Vec3 {
 
 fn check_textured_albedo(file: &str) {
     let Some(dir) = assets() else { return };
-    let rig = Rig::load(&dir.join("gltf").join(file)).unwrap();
+    let rig = anim::load_rig(&dir.join("gltf").join(file)).unwrap();
     let mesh = &rig.meshes[0];
     let material = &rig.materials.materials[mesh.material.expect("the primitive has a material")];
     let tex = material.base_color_texture.expect("a base colour texture");
@@ -196,7 +197,7 @@ fn cesium_man_renders_through_run_job() {
         "output": {"png": false}
     })
     .to_string();
-    let (spec, frames) = jobs::load::parse_spec(&text, "cesium.job.json").unwrap();
+    let (spec, frames) = jobs::spec::parse_spec(&text, "cesium.job.json").unwrap();
     let job = jobs::load::load_spec(spec, frames, None, dir.clone()).unwrap();
     let out = tempfile::tempdir().unwrap();
     let opts = jobs::RunOptions { out_dir: Some(out.path().to_path_buf()), threads: Some(2), ..Default::default() };
