@@ -282,7 +282,7 @@ mod tests {
                        "clip": {"kind": "keyframes", "path": "walk.clip.json"}, "frames": "1-2",
                        "render": {"width": 8, "height": 8, "spp": 1, "environment": {"type": "map", "path": "sky.exr"}},
                        "output": {"dir": "out"}}"#;
-        let (spec, _) = crate::load::parse_spec(text, "job").unwrap();
+        let (spec, _) = crate::spec::parse_spec(text, "job").unwrap();
         let fields = spec_file_fields(&spec);
         let want =
             [("rig.path", "r/leg.rig.json"), ("clip.path", "walk.clip.json"), ("render.environment.path", "sky.exr")];
