@@ -7,10 +7,18 @@ job's status (GET /v1/jobs/{id}, keep-alive) and FOLLOWERS clients following its
 (SSE), for SECONDS seconds. Prints requests per second, p50/p99/max latency, errors, the
 events received and the load average, as one JSON line at the end.
 
-    python3 tests/load/serve_load.py [--binary target/debug/kinetrace] [--clients 200]
-                                      [--followers 20] [--seconds 30]
+    python3 tests/load/serve_load.py [--binary target/release/kinetrace] [--clients 200]
+                                      [--followers 20] [--seconds 30] [--frames 100]
+                                      [--conditional] [--size 640x480] [--spp 32]
+                                      [--processes 1]
 
-Standard library only (asyncio streams), one thread, so the client's own overhead stays small.
+--frames sets the length of the rendering job (the job view stays small whatever it is; the
+frames are paged). --conditional makes the pollers send If-None-Match with the last ETag,
+as a well-behaved client does (304 answers count as successes).
+
+Standard library only (asyncio streams). The clients run in one process by default; with 200
+clients one Python thread is the client's limit (closed loop: latency is about clients over
+throughput), so --processes N spreads them over N processes.
 """
 
 import argparse
@@ -37,8 +45,10 @@ def multipart(parts):
     return f"multipart/form-data; boundary={boundary}", body
 
 
-async def request(reader, writer, host, method, path, body=b"", content_type=None):
+async def request(reader, writer, host, method, path, body=b"", content_type=None, headers=None, meta=None):
     head = f"{method} {path} HTTP/1.1\r\nHost: {host}\r\nConnection: keep-alive\r\n"
+    for k, v in (headers or {}).items():
+        head += f"{k}: {v}\r\n"
     if content_type:
         head += f"Content-Type: {content_type}\r\n"
     head += f"Content-Length: {len(body)}\r\n\r\n"
@@ -56,17 +66,25 @@ async def request(reader, writer, host, method, path, body=b"", content_type=Non
         k, _, v = line.decode().partition(":")
         if k.lower() == "content-length":
             length = int(v.strip())
+        if meta is not None:
+            meta[k.lower()] = v.strip()
     data = await reader.readexactly(length) if length else b""
     return status, data
 
 
-async def poller(host, port, path, stop_at, latencies, errors):
+async def poller(host, port, path, stop_at, latencies, errors, statuses, conditional):
     reader, writer = await asyncio.open_connection(host, port)
+    etag = None
     while time.monotonic() < stop_at:
         t0 = time.perf_counter()
         try:
-            status, _ = await request(reader, writer, f"{host}:{port}", "GET", path)
-            if status != 200:
+            meta = {}
+            headers = {"If-None-Match": etag} if (conditional and etag) else None
+            status, _ = await request(reader, writer, f"{host}:{port}", "GET", path, headers=headers, meta=meta)
+            statuses[status] = statuses.get(status, 0) + 1
+            if status == 200:
+                etag = meta.get("etag")
+            elif status != 304:
                 errors.append(f"status {status}")
         except Exception as e:  # a refused or dropped connection is an error
             errors.append(repr(e))
@@ -99,14 +117,40 @@ async def follower(host, port, path, stop_at, counts, errors):
     writer.close()
 
 
-async def main_async(args, host, port, job_id):
-    stop_at = time.monotonic() + args.seconds
-    latencies, errors, counts = [], [], []
-    tasks = [poller(host, port, f"/v1/jobs/{job_id}", stop_at, latencies, errors) for _ in range(args.clients)]
-    tasks += [follower(host, port, f"/v1/jobs/{job_id}/events", stop_at, counts, errors) for _ in range(args.followers)]
+async def main_async(clients, followers, seconds, conditional, host, port, job_id):
+    stop_at = time.monotonic() + seconds
+    latencies, errors, counts, statuses = [], [], [], {}
+    tasks = [poller(host, port, f"/v1/jobs/{job_id}", stop_at, latencies, errors, statuses, conditional)
+             for _ in range(clients)]
+    tasks += [follower(host, port, f"/v1/jobs/{job_id}/events", stop_at, counts, errors) for _ in range(followers)]
     t0 = time.monotonic()
     await asyncio.gather(*tasks)
-    return latencies, errors, counts, time.monotonic() - t0
+    return latencies, errors, counts, statuses, time.monotonic() - t0
+
+
+def client_share(share):
+    """One client process's part of the load (run in a child process)."""
+    return asyncio.run(main_async(*share))
+
+
+def run_clients(args, host, port, job_id):
+    """The clients, in --processes processes (one Python thread is the client's limit)."""
+    n = max(1, args.processes)
+    shares = [(args.clients // n + (i < args.clients % n), args.followers // n + (i < args.followers % n),
+               args.seconds, args.conditional, host, port, job_id) for i in range(n)]
+    if n == 1:
+        return client_share(shares[0])
+    import multiprocessing
+    with multiprocessing.get_context("fork").Pool(n) as pool:
+        parts = pool.map(client_share, shares)
+    latencies, errors, counts, statuses = [], [], [], {}
+    for lat, err, cnt, st, _ in parts:
+        latencies += lat
+        errors += err
+        counts += cnt
+        for k, v in st.items():
+            statuses[k] = statuses.get(k, 0) + v
+    return latencies, errors, counts, statuses, max(p[4] for p in parts)
 
 
 def http_json(host, port, method, path, body=b"", content_type=None):
@@ -120,10 +164,15 @@ def http_json(host, port, method, path, body=b"", content_type=None):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--binary", default=os.path.join(ROOT, "target/debug/kinetrace"))
+    ap.add_argument("--binary", default=os.path.join(ROOT, "target/release/kinetrace"))
     ap.add_argument("--clients", type=int, default=200)
     ap.add_argument("--followers", type=int, default=20)
     ap.add_argument("--seconds", type=float, default=30)
+    ap.add_argument("--frames", type=int, default=100)
+    ap.add_argument("--conditional", action="store_true")
+    ap.add_argument("--processes", type=int, default=1, help="client processes sharing the clients")
+    ap.add_argument("--size", default="640x480", help="frame size of the rendering job, WxH")
+    ap.add_argument("--spp", type=int, default=32, help="samples per pixel of the rendering job (small: frames finish often, so the job view changes often)")
     args = ap.parse_args()
 
     data = tempfile.mkdtemp(prefix="kinetrace-load-")
@@ -136,8 +185,9 @@ def main():
     try:
         example = os.path.join(ROOT, "examples/leg_walk")
         job = json.load(open(os.path.join(example, "leg_walk.job.json")))
-        job["frames"] = "1-100"  # more than the run lasts: every core renders throughout (GET returns every frame)
-        job["render"].update(width=640, height=480, spp=32)
+        job["frames"] = f"1-{args.frames}"  # more than the run lasts: every core renders throughout
+        w, h = (int(v) for v in args.size.split("x"))
+        job["render"].update(width=w, height=h, spp=args.spp)
         parts = [("job", json.dumps(job).encode())]
         for f in ["leg.rig.json", "walk.clip.json"]:
             parts.append((f, open(os.path.join(example, f), "rb").read()))
@@ -148,13 +198,16 @@ def main():
         while http_json(host, port, "GET", f"/v1/jobs/{job_id}")[1]["state"] != "running":
             time.sleep(0.1)
         load_before = os.getloadavg()
-        latencies, errors, counts, elapsed = asyncio.run(main_async(args, host, port, job_id))
+        latencies, errors, counts, statuses, elapsed = run_clients(args, host, port, job_id)
         load_after = os.getloadavg()
         _, j = http_json(host, port, "GET", f"/v1/jobs/{job_id}")
         latencies.sort()
         q = lambda p: latencies[min(len(latencies) - 1, int(p * len(latencies)))] * 1000 if latencies else None
         result = {
+            "binary": os.path.relpath(args.binary, ROOT), "job_frames": args.frames, "conditional": args.conditional,
+            "frame_size": args.size, "spp": args.spp, "client_processes": args.processes,
             "clients": args.clients, "followers": args.followers, "seconds": round(elapsed, 1),
+            "statuses": {str(k): v for k, v in sorted(statuses.items())},
             "requests": len(latencies), "requests_per_s": round(len(latencies) / elapsed, 1),
             "p50_ms": round(q(0.50), 2), "p99_ms": round(q(0.99), 2), "max_ms": round(latencies[-1] * 1000, 2),
             "errors": len(errors), "error_kinds": sorted(set(errors))[:5],

@@ -4,8 +4,9 @@
 //! content-addressed files ([`blobs`]), so `kill -9` and a restart lose nothing accepted.
 //!
 //! Routes (all but `/healthz` need the bearer token when one is set):
-//! `POST /v1/jobs`, `GET /v1/jobs`, `GET /v1/jobs/{id}`, `GET /v1/jobs/{id}/events` (SSE),
-//! `POST /v1/jobs/{id}/cancel|retry|priority`, `GET /v1/jobs/{id}/frames/{n}[?format=png]`,
+//! `POST /v1/jobs`, `GET /v1/jobs`, `GET /v1/jobs/{id}` (cached, ETag), `GET
+//! /v1/jobs/{id}/events` (SSE), `POST /v1/jobs/{id}/cancel|retry|priority`, `GET
+//! /v1/jobs/{id}/frames?offset=&limit=` (paged), `GET /v1/jobs/{id}/frames/{n}[?format=png]`,
 //! `GET /v1/jobs/{id}/report`, `GET /v1/events`, `GET /openapi.json`, `GET /metrics`,
 //! `GET /healthz`, `GET /` (the web page).
 
@@ -14,11 +15,15 @@ pub mod auth;
 pub mod blobs;
 pub mod config;
 pub mod events;
+pub mod executor;
+pub mod farm_runs;
 pub mod metrics;
 pub mod openapi;
 pub mod references;
+pub mod slurm;
 pub mod store;
 pub mod upload;
+pub mod views;
 pub mod web;
 pub mod worker;
 
@@ -38,7 +43,10 @@ pub struct App {
     pub store: Arc<store::Store>,
     pub blobs: Arc<blobs::Blobs>,
     pub metrics: Arc<metrics::Metrics>,
-    pub pool: worker::Pool,
+    /// The local worker pool, or the Slurm executor.
+    pub pool: executor::Executor,
+    /// Job views, cached until the job changes.
+    pub views: views::ViewCache,
     stopping: AtomicBool,
     stop_tx: tokio::sync::watch::Sender<bool>,
     pub stop_rx: tokio::sync::watch::Receiver<bool>,
@@ -60,6 +68,7 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/v1/jobs/{id}/cancel", post(api::cancel))
         .route("/v1/jobs/{id}/retry", post(api::retry))
         .route("/v1/jobs/{id}/priority", post(api::priority))
+        .route("/v1/jobs/{id}/frames", get(api::frames))
         .route("/v1/jobs/{id}/frames/{frame}", get(api::frame))
         .route("/v1/jobs/{id}/report", get(api::report))
         .route("/v1/events", get(events::all_events))
@@ -81,7 +90,7 @@ pub fn serve(config: Config) -> Result<()> {
         store::Store::open(&config.data)
             .with_context(|| format!("{}: cannot open the database", config.data.display()))?,
     );
-    let recovered = store.recover()?;
+    let recovered = store.recover(config.executor.is_farm())?;
     if recovered > 0 {
         tracing::info!("{recovered} job(s) that were running when the server stopped are queued again");
     }
@@ -100,7 +109,8 @@ pub fn serve(config: Config) -> Result<()> {
             .await
             .with_context(|| format!("cannot listen on {}", config.addr))?;
         let addr = listener.local_addr()?;
-        let pool = worker::Pool::start(
+        let pool = executor::Executor::start(
+            &config.executor,
             store.clone(),
             blobs.clone(),
             metrics.clone(),
@@ -110,10 +120,22 @@ pub fn serve(config: Config) -> Result<()> {
             config.render_nice,
         );
         let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
-        let app =
-            Arc::new(App { config, store, blobs, metrics, pool, stopping: AtomicBool::new(false), stop_tx, stop_rx });
+        let app = Arc::new(App {
+            config,
+            store,
+            blobs,
+            metrics,
+            pool,
+            views: views::ViewCache::default(),
+            stopping: AtomicBool::new(false),
+            stop_tx,
+            stop_rx,
+        });
         // Tests and scripts read this line to learn the port (with --addr 127.0.0.1:0).
         println!("kinetrace: listening on http://{addr}");
+        if let executor::ExecutorConfig::Slurm(s) = &app.config.executor {
+            tracing::info!("jobs render on Slurm, {} frame(s) per array task", s.chunk);
+        }
         use std::io::Write;
         let _ = std::io::stdout().flush();
         let shutdown_app = app.clone();
