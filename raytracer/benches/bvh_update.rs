@@ -113,6 +113,7 @@ fn trace(accel: &SceneAccel, rays: &[(Vec3, Vec3)]) -> f32 {
 
 /// CPU time of the calling thread in ms (`CLOCK_THREAD_CPUTIME_ID`): unlike wall time it
 /// does not count the time other processes held the core.
+#[allow(unsafe_code)] // The workspace denies unsafe code; this libc call is the exception.
 fn thread_cpu_ms() -> f64 {
     let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: `ts` is a valid, writable timespec.

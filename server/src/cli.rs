@@ -13,23 +13,23 @@ use crate::progress::CliProgress;
 
 #[derive(Debug, Parser)]
 #[command(name = "kinetrace", version, about = "Render and validate skeletal animation clips")]
-pub struct Cli {
+pub(crate) struct Cli {
     /// More log output (repeat for more).
     #[arg(short, long, global = true, action = clap::ArgAction::Count)]
-    pub verbose: u8,
+    pub(crate) verbose: u8,
     #[command(subcommand)]
-    pub command: Command,
+    pub(crate) command: Command,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum SkinningArg {
+pub(crate) enum SkinningArg {
     Rigid,
     Lbs,
     Dqs,
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {
+pub(crate) enum Command {
     /// Render a job: an EXR and a PNG preview per frame, and report.json.
     Render {
         /// The job file (JSON; see `kinetrace schema`).
@@ -232,7 +232,7 @@ pub enum Command {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum BenchCommand {
+pub(crate) enum BenchCommand {
     /// Trace a ray file against a mesh file's triangles (closest hits) and print one JSON
     /// line with the rate.
     Rays {
@@ -249,14 +249,14 @@ pub enum BenchCommand {
 }
 
 /// Maps an error to the documented exit code.
-pub fn exit_code_of(e: &anyhow::Error) -> u8 {
+pub(crate) fn exit_code_of(e: &anyhow::Error) -> u8 {
     match e.downcast_ref::<JobError>() {
         Some(j) if j.is_input() => 2,
         _ => 1,
     }
 }
 
-pub fn run(cli: Cli) -> Result<ExitCode> {
+pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Render { job, frames, out, threads, force } => {
             let loaded = load_job(&job)?;
@@ -442,7 +442,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
 
 /// Where `kinetrace serve` renders jobs.
 #[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum ServeExecutor {
+pub(crate) enum ServeExecutor {
     /// The local worker pool.
     Local,
     /// A Slurm cluster: one sbatch array per job.

@@ -10,14 +10,14 @@ use jobs::farm::{FarmJob, FarmTarget, k8s::K8sOptions, slurm::SlurmOptions};
 use jobs::{JobError, RunOptions, load_job};
 
 #[derive(Debug, Subcommand)]
-pub enum FarmCommand {
+pub(crate) enum FarmCommand {
     /// Write a job for a farm manager: a Slurm array script, an Open Job Description
     /// template, a Flamenco job type or a Kubernetes Indexed Job.
     Export(ExportArgs),
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum Engine {
+pub(crate) enum Engine {
     /// An sbatch array script; `bash FILE` submits it and a dependent merge.
     Slurm,
     /// An Open Job Description template (AWS Deadline Cloud, `openjd run`).
@@ -29,7 +29,7 @@ pub enum Engine {
 }
 
 #[derive(Debug, Args)]
-pub struct ExportArgs {
+pub(crate) struct ExportArgs {
     /// The farm manager to write the job for.
     #[arg(long, value_enum)]
     engine: Engine,
@@ -80,7 +80,7 @@ fn absolute(p: &Path, what: &str) -> Result<PathBuf> {
     Ok(crate::paths::normalised(&abs))
 }
 
-pub fn run(command: FarmCommand) -> Result<ExitCode> {
+pub(crate) fn run(command: FarmCommand) -> Result<ExitCode> {
     let FarmCommand::Export(a) = command;
     // The whole job is loaded, so a broken job fails here, not on every farm task.
     let loaded = load_job(&a.job)?;

@@ -27,7 +27,7 @@ fn write(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 /// `kinetrace check CASE_OR_DIR... [--frames] [--report DIR] [--rendered DIR]`
-pub fn check(
+pub(crate) fn check(
     paths: &[PathBuf],
     frames: Option<&str>,
     report_dir: &Path,
@@ -98,7 +98,7 @@ fn head_version(path: &Path) -> Option<Vec<u8>> {
 }
 
 /// `kinetrace bless CASE_OR_DIR... [--frames] [--yes]`
-pub fn bless(paths: &[PathBuf], frames: Option<&str>, yes: bool, threads: Option<usize>) -> Result<ExitCode> {
+pub(crate) fn bless(paths: &[PathBuf], frames: Option<&str>, yes: bool, threads: Option<usize>) -> Result<ExitCode> {
     let frames = frames_arg(frames)?;
     let dirs = find_cases(paths)?;
     let mut plans = Vec::new();
@@ -144,16 +144,16 @@ pub fn bless(paths: &[PathBuf], frames: Option<&str>, yes: bool, threads: Option
 
 /// Tolerances given on the `diff` command line.
 #[derive(Debug, Clone, Default)]
-pub struct DiffArgs {
-    pub tolerant: bool,
-    pub fail: Option<f64>,
-    pub fail_percent: Option<f64>,
-    pub hard_fail: Option<f64>,
-    pub flip_mean: Option<f64>,
+pub(crate) struct DiffArgs {
+    pub(crate) tolerant: bool,
+    pub(crate) fail: Option<f64>,
+    pub(crate) fail_percent: Option<f64>,
+    pub(crate) hard_fail: Option<f64>,
+    pub(crate) flip_mean: Option<f64>,
 }
 
 /// `kinetrace diff A.exr B.exr [--out DIR] [--tolerant ...]`: prints the comparison as JSON.
-pub fn diff(a: &Path, b: &Path, out: Option<&Path>, args: &DiffArgs) -> Result<ExitCode> {
+pub(crate) fn diff(a: &Path, b: &Path, out: Option<&Path>, args: &DiffArgs) -> Result<ExitCode> {
     let golden = FrameImage::read(a).map_err(JobError::input)?;
     let new = FrameImage::read(b).map_err(JobError::input)?;
     let d = ImageTolerances::default();
@@ -205,7 +205,7 @@ pub fn diff(a: &Path, b: &Path, out: Option<&Path>, args: &DiffArgs) -> Result<E
 }
 
 /// `kinetrace validate JOB.json [--frames] [--out DIR]`
-pub fn validate(job: &Path, frames: Option<&str>, out: Option<PathBuf>, masks: bool) -> Result<ExitCode> {
+pub(crate) fn validate(job: &Path, frames: Option<&str>, out: Option<PathBuf>, masks: bool) -> Result<ExitCode> {
     let loaded = load_job(job)?;
     let frames = frames_arg(frames)?;
     let out_dir = out.unwrap_or_else(|| jobs::inputs::resolve(&loaded.base_dir, &loaded.spec.output.dir));

@@ -3,7 +3,7 @@
 
 use std::path::{Component, Path, PathBuf};
 
-pub fn normalised(p: &Path) -> PathBuf {
+pub(crate) fn normalised(p: &Path) -> PathBuf {
     let mut out = PathBuf::new();
     for c in p.components() {
         match c {
@@ -18,7 +18,7 @@ pub fn normalised(p: &Path) -> PathBuf {
 }
 
 /// `p` normalised, for messages.
-pub fn shown(p: &Path) -> String {
+pub(crate) fn shown(p: &Path) -> String {
     normalised(p).to_string_lossy().replace('\\', "/")
 }
 

@@ -17,7 +17,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use jobs::Progress;
 use jobs::report::FrameReport;
 
-pub fn init_logging(verbose: u8) {
+pub(crate) fn init_logging(verbose: u8) {
     let default = match verbose {
         0 => "info",
         1 => "debug",
@@ -39,14 +39,14 @@ fn colour_allowed() -> bool {
     std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
 }
 
-pub struct CliProgress {
+pub(crate) struct CliProgress {
     bar: Option<ProgressBar>,
     total: AtomicUsize,
     done: AtomicUsize,
 }
 
 impl CliProgress {
-    pub fn new() -> Self {
+    pub(crate) fn new() -> Self {
         CliProgress {
             bar: std::io::stderr().is_terminal().then(ProgressBar::hidden),
             total: AtomicUsize::new(0),
@@ -54,7 +54,7 @@ impl CliProgress {
         }
     }
 
-    pub fn finish(&self) {
+    pub(crate) fn finish(&self) {
         if let Some(bar) = &self.bar {
             bar.finish_and_clear();
         }

@@ -9,14 +9,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use jobs::CancelToken;
 use signal_hook::consts::{SIGINT, SIGTERM};
 
-pub struct StopSignals {
+pub(crate) struct StopSignals {
     token: CancelToken,
     int: Arc<AtomicBool>,
     term: Arc<AtomicBool>,
 }
 
 impl StopSignals {
-    pub fn install() -> std::io::Result<StopSignals> {
+    pub(crate) fn install() -> std::io::Result<StopSignals> {
         let token = CancelToken::new();
         let (int, term) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
         // A second Ctrl-C while the first is being honoured exits at once (order matters:
@@ -29,12 +29,12 @@ impl StopSignals {
         Ok(StopSignals { token, int, term })
     }
 
-    pub fn token(&self) -> CancelToken {
+    pub(crate) fn token(&self) -> CancelToken {
         self.token.clone()
     }
 
     /// The signal that stopped the run, if one did.
-    pub fn received(&self) -> Option<&'static str> {
+    pub(crate) fn received(&self) -> Option<&'static str> {
         if self.term.load(Ordering::SeqCst) {
             Some("SIGTERM")
         } else if self.int.load(Ordering::SeqCst) {
@@ -45,7 +45,7 @@ impl StopSignals {
     }
 
     /// 143 after SIGTERM, 130 after SIGINT (or any other stop).
-    pub fn exit_code(&self) -> u8 {
+    pub(crate) fn exit_code(&self) -> u8 {
         if self.term.load(Ordering::SeqCst) { 143 } else { 130 }
     }
 }

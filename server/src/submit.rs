@@ -14,14 +14,14 @@ use jobs::JobError;
 
 use crate::serve::references::{escape_reason, gltf_references, job_references, normalize};
 
-pub struct SubmitArgs {
-    pub job: PathBuf,
-    pub server: String,
-    pub wait: bool,
-    pub download: Option<PathBuf>,
-    pub priority: Option<u8>,
-    pub idempotency_key: Option<String>,
-    pub token: Option<String>,
+pub(crate) struct SubmitArgs {
+    pub(crate) job: PathBuf,
+    pub(crate) server: String,
+    pub(crate) wait: bool,
+    pub(crate) download: Option<PathBuf>,
+    pub(crate) priority: Option<u8>,
+    pub(crate) idempotency_key: Option<String>,
+    pub(crate) token: Option<String>,
 }
 
 struct Client {
@@ -154,7 +154,7 @@ fn multipart(parts: &[(String, String, Vec<u8>)]) -> (String, Vec<u8>) {
     (format!("multipart/form-data; boundary={boundary}"), body)
 }
 
-pub fn submit(args: SubmitArgs) -> Result<ExitCode> {
+pub(crate) fn submit(args: SubmitArgs) -> Result<ExitCode> {
     let text = std::fs::read_to_string(&args.job)
         .map_err(|e| JobError::input(format!("{}: cannot read the job file: {e}", args.job.display())))?;
     let (spec, _) = jobs::spec::parse_spec(&text, &args.job.display().to_string())?;

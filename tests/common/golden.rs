@@ -8,7 +8,7 @@ use super::*;
 use serde_json::Value;
 
 /// Copies `src` into `dst` recursively.
-pub fn copy_dir(src: &Path, dst: &Path) {
+pub(crate) fn copy_dir(src: &Path, dst: &Path) {
     std::fs::create_dir_all(dst).unwrap();
     for e in std::fs::read_dir(src).unwrap() {
         let e = e.unwrap();
@@ -23,7 +23,7 @@ pub fn copy_dir(src: &Path, dst: &Path) {
 
 /// A copy of `golden/<name>` in `tmp` without its approved files (so the test blesses its
 /// own, whatever state the repository's are in).
-pub fn case_copy(tmp: &Path, name: &str) -> PathBuf {
+pub(crate) fn case_copy(tmp: &Path, name: &str) -> PathBuf {
     let dst = tmp.join(name);
     copy_dir(&repo().join("golden").join(name), &dst);
     let _ = std::fs::remove_dir_all(dst.join("frames"));
@@ -32,18 +32,18 @@ pub fn case_copy(tmp: &Path, name: &str) -> PathBuf {
 }
 
 /// Runs `kinetrace` and returns (exit code, stderr).
-pub fn code(args: &[&str]) -> (i32, String) {
+pub(crate) fn code(args: &[&str]) -> (i32, String) {
     let o = run(args);
     (o.status.code().unwrap_or(-1), stderr(&o))
 }
 
-pub fn bless(case: &Path) {
+pub(crate) fn bless(case: &Path) {
     let (c, err) = code(&["bless", case.to_str().unwrap()]);
     assert_eq!(c, 0, "bless {}: {err}", case.display());
 }
 
 /// `kinetrace check CASE --report DIR` -> (exit code, stderr, report.json).
-pub fn check(case: &Path, report: &Path, extra: &[&str]) -> (i32, String, Value) {
+pub(crate) fn check(case: &Path, report: &Path, extra: &[&str]) -> (i32, String, Value) {
     let mut args = vec!["check", case.to_str().unwrap(), "--report", report.to_str().unwrap()];
     args.extend_from_slice(extra);
     let (c, err) = code(&args);
@@ -53,13 +53,13 @@ pub fn check(case: &Path, report: &Path, extra: &[&str]) -> (i32, String, Value)
 }
 
 /// The messages of the metric findings of `frame` in the first case of a check report.
-pub fn findings(report: &Value, frame: i64) -> Vec<String> {
+pub(crate) fn findings(report: &Value, frame: i64) -> Vec<String> {
     let f =
         report["cases"][0]["frames"].as_array().unwrap().iter().find(|f| f["frame"] == frame).expect("frame in report");
     f["metrics"].as_array().unwrap().iter().map(|m| m["message"].as_str().unwrap().to_string()).collect()
 }
 
-pub fn edit_json(path: &Path, edit: impl FnOnce(&mut Value)) {
+pub(crate) fn edit_json(path: &Path, edit: impl FnOnce(&mut Value)) {
     let mut v: Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
     edit(&mut v);
     std::fs::write(path, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
@@ -67,7 +67,7 @@ pub fn edit_json(path: &Path, edit: impl FnOnce(&mut Value)) {
 
 /// Adds `delta` to channel `name` of pixel (x, y) of an EXR, in place (keeping every other
 /// sample and the channel types).
-pub fn perturb_exr(path: &Path, name: &str, x: usize, y: usize, delta: f32) {
+pub(crate) fn perturb_exr(path: &Path, name: &str, x: usize, y: usize, delta: f32) {
     use exr::prelude::*;
     let mut image = read_all_flat_layers_from_file(path).unwrap();
     let layer = &mut image.layer_data[0];

@@ -9,18 +9,18 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-pub const TOKEN: &str = "test-token-0123456789abcdef";
+pub(crate) const TOKEN: &str = "test-token-0123456789abcdef";
 
-pub struct Server {
+pub(crate) struct Server {
     child: Option<Child>,
-    pub url: String,
-    pub data: PathBuf,
-    pub token: Option<String>,
+    pub(crate) url: String,
+    pub(crate) data: PathBuf,
+    pub(crate) token: Option<String>,
 }
 
 /// A running `kinetrace serve`; killed when dropped.
 impl Server {
-    pub fn start(data: &Path, args: &[&str], token: Option<&str>) -> Server {
+    pub(crate) fn start(data: &Path, args: &[&str], token: Option<&str>) -> Server {
         let mut c = Command::new(env!("CARGO_BIN_EXE_kinetrace"));
         c.args(["serve", "--addr", "127.0.0.1:0", "--data", data.to_str().unwrap(), "--threads", "2"])
             .args(args)
@@ -43,12 +43,12 @@ impl Server {
         Server { child: Some(child), url, data: data.to_path_buf(), token: token.map(String::from) }
     }
 
-    pub fn pid(&self) -> u32 {
+    pub(crate) fn pid(&self) -> u32 {
         self.child.as_ref().unwrap().id()
     }
 
     /// `kill -9`: no chance to clean anything up.
-    pub fn kill9(&mut self) {
+    pub(crate) fn kill9(&mut self) {
         if let Some(mut c) = self.child.take() {
             c.kill().unwrap();
             c.wait().unwrap();
@@ -56,7 +56,7 @@ impl Server {
     }
 
     /// SIGTERM, then waits (at most `timeout`) for the exit status.
-    pub fn terminate(&mut self, timeout: Duration) -> std::process::ExitStatus {
+    pub(crate) fn terminate(&mut self, timeout: Duration) -> std::process::ExitStatus {
         let mut c = self.child.take().unwrap();
         let ok = Command::new("kill").args(["-TERM", &c.id().to_string()]).status().unwrap();
         assert!(ok.success());
@@ -73,7 +73,7 @@ impl Server {
         }
     }
 
-    pub fn request(&self, method: &str, path: &str) -> ureq::Request {
+    pub(crate) fn request(&self, method: &str, path: &str) -> ureq::Request {
         let r = ureq::request(method, &format!("{}{path}", self.url)).timeout(Duration::from_secs(60));
         match &self.token {
             Some(t) => r.set("Authorization", &format!("Bearer {t}")),
@@ -82,7 +82,7 @@ impl Server {
     }
 
     /// Status and body of a request (4xx and 5xx are answers, not errors).
-    pub fn send(&self, r: ureq::Request, body: Option<(&str, &[u8])>) -> (u16, Vec<u8>) {
+    pub(crate) fn send(&self, r: ureq::Request, body: Option<(&str, &[u8])>) -> (u16, Vec<u8>) {
         let res = match body {
             Some((ct, b)) => r.set("Content-Type", ct).send_bytes(b),
             None => r.call(),
@@ -98,23 +98,23 @@ impl Server {
         (status, bytes)
     }
 
-    pub fn get(&self, path: &str) -> (u16, Vec<u8>) {
+    pub(crate) fn get(&self, path: &str) -> (u16, Vec<u8>) {
         self.send(self.request("GET", path), None)
     }
 
-    pub fn get_json(&self, path: &str) -> Value {
+    pub(crate) fn get_json(&self, path: &str) -> Value {
         let (status, body) = self.get(path);
         assert_eq!(status, 200, "GET {path}: {}", String::from_utf8_lossy(&body));
         serde_json::from_slice(&body).unwrap()
     }
 
-    pub fn post(&self, path: &str) -> (u16, Value) {
+    pub(crate) fn post(&self, path: &str) -> (u16, Value) {
         let (s, b) = self.send(self.request("POST", path), Some(("application/json", b"{}")));
         (s, serde_json::from_slice(&b).unwrap_or(Value::Null))
     }
 
     /// Posts a multipart form of (part name, bytes).
-    pub fn submit(&self, parts: &[(&str, Vec<u8>)], headers: &[(&str, &str)]) -> (u16, Value) {
+    pub(crate) fn submit(&self, parts: &[(&str, Vec<u8>)], headers: &[(&str, &str)]) -> (u16, Value) {
         let (ct, body) = multipart(parts);
         let mut r = self.request("POST", "/v1/jobs");
         for (k, v) in headers {
@@ -125,7 +125,7 @@ impl Server {
     }
 
     /// Polls the job until `done(job)` holds; panics after `timeout`.
-    pub fn wait_for(&self, id: &str, timeout: Duration, what: &str, done: impl Fn(&Value) -> bool) -> Value {
+    pub(crate) fn wait_for(&self, id: &str, timeout: Duration, what: &str, done: impl Fn(&Value) -> bool) -> Value {
         let start = Instant::now();
         loop {
             let j = self.get_json(&format!("/v1/jobs/{id}"));
@@ -139,7 +139,7 @@ impl Server {
 
     /// Every frame of a job, read page by page from `/v1/jobs/{id}/frames` (pages of 3, so
     /// the tests cross page boundaries).
-    pub fn frame_list(&self, id: &str) -> Vec<Value> {
+    pub(crate) fn frame_list(&self, id: &str) -> Vec<Value> {
         let mut frames: Vec<Value> = Vec::new();
         loop {
             let page = self.get_json(&format!("/v1/jobs/{id}/frames?limit=3&offset={}", frames.len()));
@@ -155,12 +155,12 @@ impl Server {
         }
     }
 
-    pub fn wait_state(&self, id: &str, state: &str, timeout: Duration) -> Value {
+    pub(crate) fn wait_state(&self, id: &str, state: &str, timeout: Duration) -> Value {
         self.wait_for(id, timeout, state, |j| j["state"] == state)
     }
 
     /// Reads a job's SSE stream until the server ends it; returns (id, event, data) triples.
-    pub fn events(&self, id: &str, last_event_id: Option<i64>) -> Vec<(i64, String, Value)> {
+    pub(crate) fn events(&self, id: &str, last_event_id: Option<i64>) -> Vec<(i64, String, Value)> {
         let mut r = self.request("GET", &format!("/v1/jobs/{id}/events"));
         if let Some(l) = last_event_id {
             r = r.set("Last-Event-ID", &l.to_string());
@@ -171,7 +171,7 @@ impl Server {
     }
 }
 
-pub fn parse_sse(reader: impl BufRead) -> Vec<(i64, String, Value)> {
+pub(crate) fn parse_sse(reader: impl BufRead) -> Vec<(i64, String, Value)> {
     let mut out = Vec::new();
     let (mut id, mut kind, mut data) = (0, String::new(), String::new());
     for line in reader.lines() {
@@ -202,7 +202,7 @@ impl Drop for Server {
     }
 }
 
-pub fn multipart(parts: &[(&str, Vec<u8>)]) -> (String, Vec<u8>) {
+pub(crate) fn multipart(parts: &[(&str, Vec<u8>)]) -> (String, Vec<u8>) {
     let boundary = "test-boundary-7d1c2f";
     let mut body = Vec::new();
     for (name, bytes) in parts {
@@ -219,7 +219,7 @@ pub fn multipart(parts: &[(&str, Vec<u8>)]) -> (String, Vec<u8>) {
 
 /// The bundled leg-walk example, made small: a job folder with `leg.rig.json`,
 /// `walk.clip.json` and `tiny.job.json` (`frames`, `width`x`height`, `spp` as given).
-pub fn tiny_job(dir: &Path, frames: &str, width: u32, height: u32, spp: u32) -> PathBuf {
+pub(crate) fn tiny_job(dir: &Path, frames: &str, width: u32, height: u32, spp: u32) -> PathBuf {
     let example = super::common::repo().join("examples/leg_walk");
     std::fs::create_dir_all(dir).unwrap();
     for f in ["leg.rig.json", "walk.clip.json"] {
@@ -238,7 +238,7 @@ pub fn tiny_job(dir: &Path, frames: &str, width: u32, height: u32, spp: u32) -> 
 }
 
 /// The form parts of a job folder made by [`tiny_job`].
-pub fn tiny_parts(job: &Path) -> Vec<(&'static str, Vec<u8>)> {
+pub(crate) fn tiny_parts(job: &Path) -> Vec<(&'static str, Vec<u8>)> {
     let dir = job.parent().unwrap();
     vec![
         ("job", std::fs::read(job).unwrap()),
@@ -248,7 +248,7 @@ pub fn tiny_parts(job: &Path) -> Vec<(&'static str, Vec<u8>)> {
 }
 
 /// Renders `job` with `kinetrace render` into `out` (the reference the service must equal).
-pub fn cli_render(job: &Path, out: &Path) {
+pub(crate) fn cli_render(job: &Path, out: &Path) {
     let o = super::common::run(&["render", job.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "2"]);
     assert!(o.status.success(), "render failed: {}", super::common::stderr(&o));
 }

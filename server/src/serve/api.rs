@@ -19,21 +19,21 @@ use super::worker::job_dir;
 /// An error answer: `{"error": "...", "errors": ["...", ...]}`; `errors` lists every problem
 /// of a refused submission, each worded as `kinetrace render` words it.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct ApiError {
+pub(crate) struct ApiError {
     #[serde(skip)]
-    pub status: StatusCode,
-    pub error: String,
+    pub(crate) status: StatusCode,
+    pub(crate) error: String,
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub errors: Vec<String>,
+    pub(crate) errors: Vec<String>,
 }
 
 impl ApiError {
-    pub fn new(status: StatusCode, error: impl Into<String>) -> ApiError {
+    pub(crate) fn new(status: StatusCode, error: impl Into<String>) -> ApiError {
         ApiError { status, error: error.into(), errors: Vec::new() }
     }
 
     /// 422: the submission is wrong; every problem is listed.
-    pub fn invalid(errors: Vec<String>) -> ApiError {
+    pub(crate) fn invalid(errors: Vec<String>) -> ApiError {
         let error = match errors.len() {
             1 => format!("the job was refused: {}", errors[0]),
             n => format!("the job was refused: {n} problems"),
@@ -41,7 +41,7 @@ impl ApiError {
         ApiError { status: StatusCode::UNPROCESSABLE_ENTITY, error, errors }
     }
 
-    pub fn internal(e: impl std::fmt::Display) -> ApiError {
+    pub(crate) fn internal(e: impl std::fmt::Display) -> ApiError {
         tracing::error!("internal error: {e}");
         ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, format!("internal error: {e}"))
     }
@@ -66,22 +66,22 @@ impl IntoResponse for ApiError {
 type ApiResult<T> = Result<T, ApiError>;
 
 #[derive(Debug, Serialize, ToSchema)]
-pub struct JobList {
-    pub jobs: Vec<JobView>,
+pub(crate) struct JobList {
+    pub(crate) jobs: Vec<JobView>,
     /// Jobs matching the filter, over all pages.
-    pub total: i64,
-    pub limit: i64,
-    pub offset: i64,
+    pub(crate) total: i64,
+    pub(crate) limit: i64,
+    pub(crate) offset: i64,
 }
 
 /// A page of one job's frames, in frame order.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct FramePage {
-    pub frames: Vec<FrameRow>,
+pub(crate) struct FramePage {
+    pub(crate) frames: Vec<FrameRow>,
     /// Frames matching the filter, over all pages.
-    pub total: i64,
-    pub limit: i64,
-    pub offset: i64,
+    pub(crate) total: i64,
+    pub(crate) limit: i64,
+    pub(crate) offset: i64,
 }
 
 /// The job's current view (cached until the job changes), or 404.
@@ -108,15 +108,15 @@ fn job_or_404(app: &App, id: &str) -> ApiResult<JobRow> {
 
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
-pub struct SubmitParams {
+pub(crate) struct SubmitParams {
     /// 0 to 100 (default 50).
-    pub priority: Option<i64>,
+    pub(crate) priority: Option<i64>,
 }
 
 /// The form of `POST /v1/jobs`.
 #[derive(ToSchema)]
 #[allow(dead_code)]
-pub struct SubmitForm {
+pub(crate) struct SubmitForm {
     /// The job document (JSON).
     job: String,
     /// One part per file the job uses, named by its relative path (`leg.rig.json`,
@@ -138,7 +138,7 @@ pub struct SubmitForm {
         (status = 429, description = "the queue is full", body = ApiError),
         (status = 503, description = "the server is shutting down", body = ApiError)),
     security(("bearer" = [])))]
-pub async fn submit(
+pub(crate) async fn submit(
     State(app): State<Arc<App>>,
     Query(params): Query<SubmitParams>,
     headers: HeaderMap,
@@ -215,19 +215,19 @@ pub async fn submit(
 
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
-pub struct ListParams {
+pub(crate) struct ListParams {
     /// Only jobs in this state.
-    pub state: Option<String>,
+    pub(crate) state: Option<String>,
     /// Page size, 1 to 500 (default 50).
-    pub limit: Option<i64>,
+    pub(crate) limit: Option<i64>,
     /// Jobs to skip (newest first).
-    pub offset: Option<i64>,
+    pub(crate) offset: Option<i64>,
 }
 
 /// List jobs, newest first.
 #[utoipa::path(get, path = "/v1/jobs", tag = "jobs", params(ListParams),
     responses((status = 200, body = JobList), (status = 400, body = ApiError)), security(("bearer" = [])))]
-pub async fn list(State(app): State<Arc<App>>, Query(p): Query<ListParams>) -> ApiResult<Json<JobList>> {
+pub(crate) async fn list(State(app): State<Arc<App>>, Query(p): Query<ListParams>) -> ApiResult<Json<JobList>> {
     if let Some(s) = &p.state
         && !JOB_STATES.contains(&s.as_str())
     {
@@ -255,7 +255,7 @@ pub async fn list(State(app): State<Arc<App>>, Query(p): Query<ListParams>) -> A
         (status = 304, description = "unchanged since the view with this ETag"),
         (status = 404, body = ApiError)),
     security(("bearer" = [])))]
-pub async fn show(State(app): State<Arc<App>>, Path(id): Path<String>, headers: HeaderMap) -> ApiResult<Response> {
+pub(crate) async fn show(State(app): State<Arc<App>>, Path(id): Path<String>, headers: HeaderMap) -> ApiResult<Response> {
     let v = view(&app, &id).await?;
     if let Some(inm) = headers.get(header::IF_NONE_MATCH).and_then(|h| h.to_str().ok())
         && v.matches(inm)
@@ -270,25 +270,25 @@ pub async fn show(State(app): State<Arc<App>>, Path(id): Path<String>, headers: 
 
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
-pub struct FramesParams {
+pub(crate) struct FramesParams {
     /// Only frames in this state (queued, running, done, failed, canceled).
-    pub state: Option<String>,
+    pub(crate) state: Option<String>,
     /// Only done frames whose checks all passed (`true`) or not (`false`).
-    pub passed: Option<bool>,
+    pub(crate) passed: Option<bool>,
     /// Page size, 1 to 1000 (default 100).
-    pub limit: Option<i64>,
+    pub(crate) limit: Option<i64>,
     /// Frames to skip, in frame order.
-    pub offset: Option<i64>,
+    pub(crate) offset: Option<i64>,
 }
 
-pub const FRAME_STATES: [&str; 5] = ["queued", "running", "done", "failed", "canceled"];
+pub(crate) const FRAME_STATES: [&str; 5] = ["queued", "running", "done", "failed", "canceled"];
 
 /// A page of one job's frames, in frame order: each frame's state, check results, stage
 /// timings and file hashes.
 #[utoipa::path(get, path = "/v1/jobs/{id}/frames", tag = "jobs", params(("id" = String, Path), FramesParams),
     responses((status = 200, body = FramePage), (status = 400, body = ApiError), (status = 404, body = ApiError)),
     security(("bearer" = [])))]
-pub async fn frames(
+pub(crate) async fn frames(
     State(app): State<Arc<App>>,
     Path(id): Path<String>,
     Query(p): Query<FramesParams>,
@@ -319,7 +319,7 @@ pub async fn frames(
 #[utoipa::path(post, path = "/v1/jobs/{id}/cancel", tag = "jobs", params(("id" = String, Path)),
     responses((status = 202, body = JobView), (status = 404, body = ApiError), (status = 409, description = "already finished", body = ApiError)),
     security(("bearer" = [])))]
-pub async fn cancel(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
+pub(crate) async fn cancel(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
     match app.store.request_cancel(&id)?.as_deref() {
         None => Err(ApiError::not_found(&id)),
         Some("queued") => Ok(view_response(StatusCode::ACCEPTED, &*view(&app, &id).await?)),
@@ -338,7 +338,7 @@ pub async fn cancel(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiR
 #[utoipa::path(post, path = "/v1/jobs/{id}/retry", tag = "jobs", params(("id" = String, Path)),
     responses((status = 202, body = JobView), (status = 404, body = ApiError), (status = 409, description = "not failed or canceled", body = ApiError)),
     security(("bearer" = [])))]
-pub async fn retry(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
+pub(crate) async fn retry(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
     if app.stopping() {
         return Err(ApiError::new(StatusCode::SERVICE_UNAVAILABLE, "the server is shutting down"));
     }
@@ -356,15 +356,15 @@ pub async fn retry(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiRe
 }
 
 #[derive(Debug, Deserialize, ToSchema)]
-pub struct PriorityBody {
+pub(crate) struct PriorityBody {
     /// 0 to 100.
-    pub priority: i64,
+    pub(crate) priority: i64,
 }
 
 /// Change a job's priority (it counts when a worker next takes a job).
 #[utoipa::path(post, path = "/v1/jobs/{id}/priority", tag = "jobs", params(("id" = String, Path)), request_body = PriorityBody,
     responses((status = 200, body = JobView), (status = 404, body = ApiError), (status = 422, body = ApiError)), security(("bearer" = [])))]
-pub async fn priority(
+pub(crate) async fn priority(
     State(app): State<Arc<App>>,
     Path(id): Path<String>,
     Json(body): Json<PriorityBody>,
@@ -380,9 +380,9 @@ pub async fn priority(
 
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
-pub struct FrameParams {
+pub(crate) struct FrameParams {
     /// `exr` (default) or `png` (the preview, with the check overlays).
-    pub format: Option<String>,
+    pub(crate) format: Option<String>,
 }
 
 async fn send_file(path: std::path::PathBuf, content_type: &'static str, name: &str) -> ApiResult<Response> {
@@ -402,7 +402,7 @@ async fn send_file(path: std::path::PathBuf, content_type: &'static str, name: &
     params(("id" = String, Path), ("frame" = i64, Path), FrameParams),
     responses((status = 200, description = "the file", body = [u8], content_type = "image/x-exr"), (status = 404, body = ApiError), (status = 409, description = "not finished yet", body = ApiError)),
     security(("bearer" = [])))]
-pub async fn frame(
+pub(crate) async fn frame(
     State(app): State<Arc<App>>,
     Path((id, frame)): Path<(String, i64)>,
     Query(p): Query<FrameParams>,
@@ -432,7 +432,7 @@ pub async fn frame(
 #[utoipa::path(get, path = "/v1/jobs/{id}/report", tag = "jobs", params(("id" = String, Path)),
     responses((status = 200, description = "report.json", body = String, content_type = "application/json"), (status = 404, body = ApiError)),
     security(("bearer" = [])))]
-pub async fn report(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
+pub(crate) async fn report(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
     let job = job_or_404(&app, &id)?;
     let path = job_dir(&app.config.data, &id).join("out").join(jobs::report::report_file_name(&job.name, None));
     if !path.is_file() {
@@ -446,7 +446,7 @@ pub async fn report(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiR
 
 /// Liveness: 200 while the server runs (no token needed).
 #[utoipa::path(get, path = "/healthz", tag = "service", responses((status = 200, description = "ok")))]
-pub async fn healthz(State(app): State<Arc<App>>) -> Response {
+pub(crate) async fn healthz(State(app): State<Arc<App>>) -> Response {
     let body = serde_json::json!({ "status": if app.stopping() { "stopping" } else { "ok" },
                                    "version": env!("CARGO_PKG_VERSION") });
     Json(body).into_response()
@@ -455,7 +455,7 @@ pub async fn healthz(State(app): State<Arc<App>>) -> Response {
 /// Prometheus metrics (OpenMetrics text).
 #[utoipa::path(get, path = "/metrics", tag = "service", responses((status = 200, description = "metrics", body = String, content_type = "application/openmetrics-text")),
     security(("bearer" = [])))]
-pub async fn metrics(State(app): State<Arc<App>>) -> ApiResult<Response> {
+pub(crate) async fn metrics(State(app): State<Arc<App>>) -> ApiResult<Response> {
     let by_state = app.store.count_by_state()?;
     for s in JOB_STATES {
         let n = by_state.get(s).copied().unwrap_or(0);

@@ -21,7 +21,7 @@ fn query_token(query: &str) -> Option<&str> {
     query.split('&').find_map(|kv| kv.strip_prefix("access_token="))
 }
 
-pub async fn require_token(State(token): State<Arc<Option<String>>>, req: Request, next: Next) -> Response {
+pub(crate) async fn require_token(State(token): State<Arc<Option<String>>>, req: Request, next: Next) -> Response {
     let Some(token) = token.as_deref() else { return next.run(req).await };
     if req.uri().path() == "/healthz" {
         return next.run(req).await;

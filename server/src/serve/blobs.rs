@@ -8,23 +8,23 @@ use std::path::{Path, PathBuf};
 
 use sha2::{Digest, Sha256};
 
-pub struct Blobs {
+pub(crate) struct Blobs {
     root: PathBuf,
     tmp: PathBuf,
 }
 
 /// Hex of a sha256 digest.
-pub fn hex(digest: &[u8]) -> String {
+pub(crate) fn hex(digest: &[u8]) -> String {
     digest.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Whether `s` looks like a blob name (64 lowercase hex digits).
-pub fn is_sha256(s: &str) -> bool {
+pub(crate) fn is_sha256(s: &str) -> bool {
     s.len() == 64 && s.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
 }
 
 /// The sha256 of a file's bytes, streamed.
-pub fn sha256_file(path: &Path) -> std::io::Result<String> {
+pub(crate) fn sha256_file(path: &Path) -> std::io::Result<String> {
     let mut f = File::open(path)?;
     let mut h = Sha256::new();
     let mut buf = vec![0u8; 1 << 16];
@@ -39,15 +39,15 @@ pub fn sha256_file(path: &Path) -> std::io::Result<String> {
 }
 
 /// A file being written into the store: bytes go to a temporary file and into the hash.
-pub struct BlobWriter {
+pub(crate) struct BlobWriter {
     file: File,
     path: PathBuf,
     hash: Sha256,
-    pub bytes: u64,
+    pub(crate) bytes: u64,
 }
 
 impl BlobWriter {
-    pub fn write(&mut self, chunk: &[u8]) -> std::io::Result<()> {
+    pub(crate) fn write(&mut self, chunk: &[u8]) -> std::io::Result<()> {
         self.hash.update(chunk);
         self.bytes += chunk.len() as u64;
         self.file.write_all(chunk)
@@ -64,9 +64,9 @@ impl Drop for BlobWriter {
 }
 
 /// A staged file: hashed and on disk, not yet in the store.
-pub struct Staged {
-    pub path: PathBuf,
-    pub sha256: String,
+pub(crate) struct Staged {
+    pub(crate) path: PathBuf,
+    pub(crate) sha256: String,
 }
 
 impl Drop for Staged {
@@ -77,7 +77,7 @@ impl Drop for Staged {
 }
 
 impl Blobs {
-    pub fn open(data: &Path) -> std::io::Result<Blobs> {
+    pub(crate) fn open(data: &Path) -> std::io::Result<Blobs> {
         let root = data.join("blobs");
         let tmp = data.join("tmp");
         std::fs::create_dir_all(&root)?;
@@ -87,28 +87,28 @@ impl Blobs {
         Ok(Blobs { root, tmp })
     }
 
-    pub fn path_of(&self, sha256: &str) -> PathBuf {
+    pub(crate) fn path_of(&self, sha256: &str) -> PathBuf {
         self.root.join(&sha256[..2]).join(sha256)
     }
 
-    pub fn contains(&self, sha256: &str) -> bool {
+    pub(crate) fn contains(&self, sha256: &str) -> bool {
         is_sha256(sha256) && self.path_of(sha256).is_file()
     }
 
-    pub fn writer(&self) -> std::io::Result<BlobWriter> {
+    pub(crate) fn writer(&self) -> std::io::Result<BlobWriter> {
         let path = self.tmp.join(format!("upload-{}", uuid::Uuid::new_v4()));
         Ok(BlobWriter { file: File::create(&path)?, path, hash: Sha256::new(), bytes: 0 })
     }
 
     /// Flushes a written file to disk and hands it back hashed, still outside the store.
-    pub fn stage(&self, mut w: BlobWriter) -> std::io::Result<Staged> {
+    pub(crate) fn stage(&self, mut w: BlobWriter) -> std::io::Result<Staged> {
         w.file.sync_all()?;
         let path = std::mem::take(&mut w.path);
         Ok(Staged { path, sha256: hex(&std::mem::take(&mut w.hash).finalize()) })
     }
 
     /// Moves a staged file into the store (or drops it when that content is there already).
-    pub fn commit(&self, staged: Staged) -> std::io::Result<String> {
+    pub(crate) fn commit(&self, staged: Staged) -> std::io::Result<String> {
         let dest = self.path_of(&staged.sha256);
         if !dest.is_file() {
             std::fs::create_dir_all(dest.parent().expect("blob paths have a folder"))?;
@@ -120,7 +120,7 @@ impl Blobs {
 
     /// Adds an existing file (a rendered frame) to the store by linking it, and returns its
     /// hash. The file must not change afterwards: outputs are written once, by rename.
-    pub fn adopt(&self, file: &Path) -> std::io::Result<String> {
+    pub(crate) fn adopt(&self, file: &Path) -> std::io::Result<String> {
         let sha = sha256_file(file)?;
         let dest = self.path_of(&sha);
         if !dest.is_file() {
@@ -136,7 +136,7 @@ impl Blobs {
     }
 
     /// Puts blob `sha256` at `dest` (a hard link; a copy across file systems).
-    pub fn materialize(&self, sha256: &str, dest: &Path) -> std::io::Result<()> {
+    pub(crate) fn materialize(&self, sha256: &str, dest: &Path) -> std::io::Result<()> {
         if let Some(dir) = dest.parent() {
             std::fs::create_dir_all(dir)?;
         }
@@ -150,14 +150,14 @@ impl Blobs {
 
     /// How many blobs the store holds.
     #[cfg(test)]
-    pub fn count(&self) -> usize {
+    pub(crate) fn count(&self) -> usize {
         let Ok(dirs) = std::fs::read_dir(&self.root) else { return 0 };
         dirs.flatten().filter_map(|d| std::fs::read_dir(d.path()).ok()).map(|files| files.count()).sum()
     }
 }
 
 /// Makes a rename durable (POSIX needs the folder itself synced).
-pub fn sync_dir(dir: &Path) {
+pub(crate) fn sync_dir(dir: &Path) {
     if let Ok(d) = File::open(dir) {
         let _ = d.sync_all();
     }

@@ -8,32 +8,32 @@ use anyhow::{Context, Result, bail};
 /// Limits that keep one request or one job from taking the machine down; beyond them a
 /// request gets a 4xx that names the limit and the flag that sets it.
 #[derive(Debug, Clone)]
-pub struct Limits {
+pub(crate) struct Limits {
     /// Largest request body (a whole multipart upload), in bytes (`--max-upload-mb`).
-    pub max_body_bytes: usize,
+    pub(crate) max_body_bytes: usize,
     /// Largest `width x height x spp x frames` of one job (`--max-job-samples`).
-    pub max_job_samples: u64,
+    pub(crate) max_job_samples: u64,
     /// Most jobs queued or running at once (`--max-queued`).
-    pub max_queued_jobs: i64,
+    pub(crate) max_queued_jobs: i64,
 }
 
 #[derive(Debug, Clone)]
-pub struct Config {
-    pub addr: SocketAddr,
-    pub data: PathBuf,
-    pub workers: usize,
+pub(crate) struct Config {
+    pub(crate) addr: SocketAddr,
+    pub(crate) data: PathBuf,
+    pub(crate) workers: usize,
     /// Render threads of each worker.
-    pub threads_per_job: usize,
+    pub(crate) threads_per_job: usize,
     /// The nice value of the render threads (the HTTP side keeps the default, 0).
-    pub render_nice: i32,
-    pub token: Option<String>,
-    pub limits: Limits,
+    pub(crate) render_nice: i32,
+    pub(crate) token: Option<String>,
+    pub(crate) limits: Limits,
     /// Where jobs render: the local worker pool (default) or Slurm.
-    pub executor: super::executor::ExecutorConfig,
+    pub(crate) executor: super::executor::ExecutorConfig,
 }
 
 /// The bearer token: `--token-file` (its first line), else `KINETRACE_TOKEN`, else none.
-pub fn load_token(token_file: Option<&Path>) -> Result<Option<String>> {
+pub(crate) fn load_token(token_file: Option<&Path>) -> Result<Option<String>> {
     let token = match token_file {
         Some(f) => {
             let text =
@@ -51,7 +51,7 @@ pub fn load_token(token_file: Option<&Path>) -> Result<Option<String>> {
 
 impl Config {
     /// Refuses what is unsafe: listening beyond loopback without a token.
-    pub fn check(&self) -> Result<()> {
+    pub(crate) fn check(&self) -> Result<()> {
         if self.token.is_none() && !self.addr.ip().is_loopback() {
             bail!(
                 "refusing to listen on {} without an access token: set KINETRACE_TOKEN or --token-file, or listen on 127.0.0.1",

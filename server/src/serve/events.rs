@@ -27,9 +27,9 @@ use super::store::EventRow;
 
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
-pub struct EventParams {
+pub(crate) struct EventParams {
     /// Start after this event id (as the `Last-Event-ID` header does).
-    pub after: Option<i64>,
+    pub(crate) after: Option<i64>,
 }
 
 fn resume_point(headers: &HeaderMap, p: &EventParams) -> i64 {
@@ -125,7 +125,7 @@ fn sse(app: Arc<App>, job: Option<String>, after: i64) -> Response {
         ("Last-Event-ID" = Option<i64>, Header, description = "resume after this event id")),
     responses((status = 200, description = "the event stream", body = String, content_type = "text/event-stream"), (status = 404, body = ApiError)),
     security(("bearer" = [])))]
-pub async fn job_events(
+pub(crate) async fn job_events(
     State(app): State<Arc<App>>,
     Path(id): Path<String>,
     Query(p): Query<EventParams>,
@@ -142,7 +142,7 @@ pub async fn job_events(
         ("Last-Event-ID" = Option<i64>, Header, description = "resume after this event id")),
     responses((status = 200, description = "the event stream", body = String, content_type = "text/event-stream")),
     security(("bearer" = [])))]
-pub async fn all_events(State(app): State<Arc<App>>, Query(p): Query<EventParams>, headers: HeaderMap) -> Response {
+pub(crate) async fn all_events(State(app): State<Arc<App>>, Query(p): Query<EventParams>, headers: HeaderMap) -> Response {
     // A page that just opened wants what happens from now on, not the whole history.
     let after = match resume_point(&headers, &p) {
         0 => *app.store.last_event.borrow(),

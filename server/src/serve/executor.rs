@@ -13,7 +13,7 @@ use super::worker::Pool;
 
 /// Which executor a server runs, as configured.
 #[derive(Debug, Clone)]
-pub enum ExecutorConfig {
+pub(crate) enum ExecutorConfig {
     /// `workers` jobs at once on this machine, `threads_per_job` render threads each.
     Local,
     Slurm(SlurmSettings),
@@ -21,19 +21,19 @@ pub enum ExecutorConfig {
 
 impl ExecutorConfig {
     /// Whether running jobs live on a farm (and survive the server).
-    pub fn is_farm(&self) -> bool {
+    pub(crate) fn is_farm(&self) -> bool {
         matches!(self, ExecutorConfig::Slurm(_))
     }
 }
 
-pub enum Executor {
+pub(crate) enum Executor {
     Local(Pool),
     Slurm(SlurmExecutor),
 }
 
 impl Executor {
     #[allow(clippy::too_many_arguments)]
-    pub fn start(
+    pub(crate) fn start(
         config: &ExecutorConfig,
         store: Arc<Store>,
         blobs: Arc<Blobs>,
@@ -52,7 +52,7 @@ impl Executor {
     }
 
     /// A job was queued (or retried): take it.
-    pub fn notify(&self) {
+    pub(crate) fn notify(&self) {
         match self {
             Executor::Local(p) => p.notify(),
             Executor::Slurm(s) => s.notify(),
@@ -60,7 +60,7 @@ impl Executor {
     }
 
     /// A cancel was recorded for a running job: stop it.
-    pub fn cancel(&self, job_id: &str) -> bool {
+    pub(crate) fn cancel(&self, job_id: &str) -> bool {
         match self {
             Executor::Local(p) => p.cancel(job_id),
             Executor::Slurm(s) => s.cancel(job_id),
@@ -69,7 +69,7 @@ impl Executor {
 
     /// At shutdown (blocking): the local pool gives its running jobs back; Slurm jobs keep
     /// running on the cluster.
-    pub fn shutdown(&self) {
+    pub(crate) fn shutdown(&self) {
         match self {
             Executor::Local(p) => p.shutdown(),
             Executor::Slurm(s) => s.shutdown(),

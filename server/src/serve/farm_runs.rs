@@ -9,22 +9,22 @@ use super::store::{Result, Store, now};
 
 /// A job handed to a farm.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, utoipa::ToSchema)]
-pub struct FarmRun {
+pub(crate) struct FarmRun {
     #[serde(skip)]
-    pub job_id: String,
+    pub(crate) job_id: String,
     /// `slurm`.
-    pub engine: String,
+    pub(crate) engine: String,
     /// The farm's id of the job (Slurm: the array's job id).
-    pub farm_id: String,
+    pub(crate) farm_id: String,
     /// Tasks (chunks of frames) the job was split into.
-    pub chunks: i64,
+    pub(crate) chunks: i64,
     /// Unix seconds.
-    pub submitted_at: f64,
+    pub(crate) submitted_at: f64,
 }
 
 impl Store {
     /// Records that `job_id` was submitted to the farm as `farm_id`.
-    pub fn set_farm_run(&self, job_id: &str, engine: &str, farm_id: &str, chunks: i64) -> Result<()> {
+    pub(crate) fn set_farm_run(&self, job_id: &str, engine: &str, farm_id: &str, chunks: i64) -> Result<()> {
         self.write(|tx| {
             tx.execute(
                 "INSERT OR REPLACE INTO farm_runs (job_id, engine, farm_id, chunks, submitted_at)
@@ -40,7 +40,7 @@ impl Store {
         })
     }
 
-    pub fn farm_run(&self, job_id: &str) -> Result<Option<FarmRun>> {
+    pub(crate) fn farm_run(&self, job_id: &str) -> Result<Option<FarmRun>> {
         self.read(|c| {
             Ok(c.query_row(
                 "SELECT job_id, engine, farm_id, chunks, submitted_at FROM farm_runs WHERE job_id = ?1",
@@ -52,7 +52,7 @@ impl Store {
     }
 
     /// The farm runs of jobs that are running (the ones to track).
-    pub fn running_farm_runs(&self) -> Result<Vec<FarmRun>> {
+    pub(crate) fn running_farm_runs(&self) -> Result<Vec<FarmRun>> {
         self.read(|c| {
             let mut q = c.prepare(
                 "SELECT f.job_id, f.engine, f.farm_id, f.chunks, f.submitted_at FROM farm_runs f
@@ -63,7 +63,7 @@ impl Store {
     }
 
     /// The job's farm run has ended (the job is finished or goes back to the queue).
-    pub fn drop_farm_run(&self, job_id: &str) -> Result<()> {
+    pub(crate) fn drop_farm_run(&self, job_id: &str) -> Result<()> {
         self.write(|tx| {
             tx.execute("DELETE FROM farm_runs WHERE job_id = ?1", [job_id])?;
             Ok(())

@@ -11,18 +11,18 @@ use prometheus_client::registry::Registry;
 use jobs::report::FrameReport;
 
 #[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
-pub struct StageLabel {
-    pub stage: String,
+pub(crate) struct StageLabel {
+    pub(crate) stage: String,
 }
 
 #[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
-pub struct CheckLabel {
-    pub check: String,
+pub(crate) struct CheckLabel {
+    pub(crate) check: String,
 }
 
 #[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
-pub struct StateLabel {
-    pub state: String,
+pub(crate) struct StateLabel {
+    pub(crate) state: String,
 }
 
 /// 1 ms to about 9 minutes, doubling.
@@ -30,19 +30,19 @@ fn seconds_histogram() -> Histogram {
     Histogram::new(exponential_buckets(0.001, 2.0, 20))
 }
 
-pub struct Metrics {
+pub(crate) struct Metrics {
     registry: Registry,
-    pub queue_depth: Gauge,
-    pub jobs: Family<StateLabel, Gauge>,
-    pub frames_rendered: Counter,
-    pub frames_skipped: Counter,
-    pub frame_seconds: Histogram,
-    pub stage_seconds: Family<StageLabel, Histogram, fn() -> Histogram>,
-    pub checks_failed: Family<CheckLabel, Counter>,
+    pub(crate) queue_depth: Gauge,
+    pub(crate) jobs: Family<StateLabel, Gauge>,
+    pub(crate) frames_rendered: Counter,
+    pub(crate) frames_skipped: Counter,
+    pub(crate) frame_seconds: Histogram,
+    pub(crate) stage_seconds: Family<StageLabel, Histogram, fn() -> Histogram>,
+    pub(crate) checks_failed: Family<CheckLabel, Counter>,
 }
 
 impl Metrics {
-    pub fn new() -> Metrics {
+    pub(crate) fn new() -> Metrics {
         let mut registry = Registry::with_prefix("kinetrace");
         let queue_depth = Gauge::default();
         let jobs = Family::<StateLabel, Gauge>::default();
@@ -74,7 +74,7 @@ impl Metrics {
         }
     }
 
-    pub fn frame_rendered(&self, f: &FrameReport) {
+    pub(crate) fn frame_rendered(&self, f: &FrameReport) {
         self.frames_rendered.inc();
         let t = &f.timings_ms;
         self.frame_seconds.observe(t.total / 1000.0);
@@ -94,7 +94,7 @@ impl Metrics {
         }
     }
 
-    pub fn encode(&self) -> String {
+    pub(crate) fn encode(&self) -> String {
         let mut out = String::new();
         prometheus_client::encoding::text::encode(&mut out, &self.registry).expect("writing to a String cannot fail");
         out

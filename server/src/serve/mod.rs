@@ -10,22 +10,22 @@
 //! `GET /v1/jobs/{id}/report`, `GET /v1/events`, `GET /openapi.json`, `GET /metrics`,
 //! `GET /healthz`, `GET /` (the web page).
 
-pub mod api;
-pub mod auth;
-pub mod blobs;
-pub mod config;
-pub mod events;
-pub mod executor;
-pub mod farm_runs;
-pub mod metrics;
-pub mod openapi;
-pub mod references;
-pub mod slurm;
-pub mod store;
-pub mod upload;
-pub mod views;
-pub mod web;
-pub mod worker;
+pub(crate) mod api;
+pub(crate) mod auth;
+pub(crate) mod blobs;
+pub(crate) mod config;
+pub(crate) mod events;
+pub(crate) mod executor;
+pub(crate) mod farm_runs;
+pub(crate) mod metrics;
+pub(crate) mod openapi;
+pub(crate) mod references;
+pub(crate) mod slurm;
+pub(crate) mod store;
+pub(crate) mod upload;
+pub(crate) mod views;
+pub(crate) mod web;
+pub(crate) mod worker;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -35,30 +35,30 @@ use axum::Router;
 use axum::extract::DefaultBodyLimit;
 use axum::routing::{get, post};
 
-pub use config::{Config, Limits};
+pub(crate) use config::{Config, Limits};
 
 /// What every handler shares.
-pub struct App {
-    pub config: Config,
-    pub store: Arc<store::Store>,
-    pub blobs: Arc<blobs::Blobs>,
-    pub metrics: Arc<metrics::Metrics>,
+pub(crate) struct App {
+    pub(crate) config: Config,
+    pub(crate) store: Arc<store::Store>,
+    pub(crate) blobs: Arc<blobs::Blobs>,
+    pub(crate) metrics: Arc<metrics::Metrics>,
     /// The local worker pool, or the Slurm executor.
-    pub pool: executor::Executor,
+    pub(crate) pool: executor::Executor,
     /// Job views, cached until the job changes.
-    pub views: views::ViewCache,
+    pub(crate) views: views::ViewCache,
     stopping: AtomicBool,
     stop_tx: tokio::sync::watch::Sender<bool>,
-    pub stop_rx: tokio::sync::watch::Receiver<bool>,
+    pub(crate) stop_rx: tokio::sync::watch::Receiver<bool>,
 }
 
 impl App {
-    pub fn stopping(&self) -> bool {
+    pub(crate) fn stopping(&self) -> bool {
         self.stopping.load(Ordering::SeqCst)
     }
 }
 
-pub fn router(app: Arc<App>) -> Router {
+pub(crate) fn router(app: Arc<App>) -> Router {
     let token = Arc::new(app.config.token.clone());
     let limit = app.config.limits.max_body_bytes;
     Router::new()
@@ -82,7 +82,7 @@ pub fn router(app: Arc<App>) -> Router {
 
 /// Runs the service until SIGTERM or SIGINT: then it takes no more work, gives the frames in
 /// flight back (they run again at the next start), and exits.
-pub fn serve(config: Config) -> Result<()> {
+pub(crate) fn serve(config: Config) -> Result<()> {
     config.check()?;
     std::fs::create_dir_all(&config.data)
         .with_context(|| format!("{}: cannot create the data folder", config.data.display()))?;

@@ -20,7 +20,7 @@ use super::{api, events};
     modifiers(&BearerToken),
     tags((name = "jobs"), (name = "events"), (name = "service"))
 )]
-pub struct ApiDoc;
+pub(crate) struct ApiDoc;
 
 struct BearerToken;
 
@@ -34,7 +34,7 @@ impl Modify for BearerToken {
     }
 }
 
-pub fn document() -> String {
+pub(crate) fn document() -> String {
     ApiDoc::openapi().to_pretty_json().expect("the OpenAPI document serialises")
 }
 

@@ -7,23 +7,23 @@
 //! keeps every problem, so a refused submission lists all of them.
 
 use jobs::JobSpec;
-pub use jobs::inputs::escape_reason;
+pub(crate) use jobs::inputs::escape_reason;
 
 /// A file named by the job: the field that names it and the path it gives.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Reference {
-    pub field: String,
-    pub path: String,
+pub(crate) struct Reference {
+    pub(crate) field: String,
+    pub(crate) path: String,
 }
 
 /// Every file the job document itself names (rig, clip files, environment map).
-pub fn job_references(spec: &JobSpec) -> Vec<Reference> {
+pub(crate) fn job_references(spec: &JobSpec) -> Vec<Reference> {
     jobs::inputs::spec_file_fields(spec).into_iter().map(|(field, path)| Reference { field, path }).collect()
 }
 
 /// `path` without `.` components and duplicate slashes (`./a//b` -> `a/b`), the key an upload
 /// is stored under. Only for paths that [`escape_reason`] accepts.
-pub fn normalize(path: &str) -> String {
+pub(crate) fn normalize(path: &str) -> String {
     path.split('/').filter(|s| !s.is_empty() && *s != ".").collect::<Vec<_>>().join("/")
 }
 
@@ -32,7 +32,7 @@ pub fn normalize(path: &str) -> String {
 /// skipped. Errors name the field and what is wrong (every one of them): a URI that leaves
 /// the glTF's folder, a URI with a scheme (the service fetches nothing), or a document that
 /// is not JSON.
-pub fn gltf_references(gltf_path: &str, text: &[u8]) -> Result<Vec<Reference>, Vec<String>> {
+pub(crate) fn gltf_references(gltf_path: &str, text: &[u8]) -> Result<Vec<Reference>, Vec<String>> {
     let text = std::str::from_utf8(text)
         .map_err(|e| vec![format!("{gltf_path}: not a valid glTF (JSON) document: not UTF-8: {e}")])?;
     let (uris, problems) = jobs::inputs::gltf_uri_list(text)

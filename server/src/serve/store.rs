@@ -16,15 +16,15 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use rusqlite::{Connection, OptionalExtension, params};
 use serde::Serialize;
 
-pub const JOB_STATES: [&str; 5] = ["queued", "running", "completed", "failed", "canceled"];
+pub(crate) const JOB_STATES: [&str; 5] = ["queued", "running", "completed", "failed", "canceled"];
 
 /// Seconds since the Unix epoch, with milliseconds.
-pub fn now() -> f64 {
+pub(crate) fn now() -> f64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
 }
 
 #[derive(Debug, thiserror::Error)]
-pub enum StoreError {
+pub(crate) enum StoreError {
     #[error("database: {0}")]
     Sql(#[from] rusqlite::Error),
     #[error("database: {0}")]
@@ -33,80 +33,80 @@ pub enum StoreError {
     Task(String),
 }
 
-pub type Result<T> = std::result::Result<T, StoreError>;
+pub(crate) type Result<T> = std::result::Result<T, StoreError>;
 
 /// One job as stored.
 #[derive(Debug, Clone)]
-pub struct JobRow {
-    pub id: String,
-    pub name: String,
-    pub state: String,
-    pub priority: i64,
-    pub created_at: f64,
-    pub started_at: Option<f64>,
-    pub finished_at: Option<f64>,
+pub(crate) struct JobRow {
+    pub(crate) id: String,
+    pub(crate) name: String,
+    pub(crate) state: String,
+    pub(crate) priority: i64,
+    pub(crate) created_at: f64,
+    pub(crate) started_at: Option<f64>,
+    pub(crate) finished_at: Option<f64>,
     /// The exit code `kinetrace render` would have given (0, 2, 3 or 1), once finished.
-    pub exit_code: Option<i64>,
-    pub error: Option<String>,
+    pub(crate) exit_code: Option<i64>,
+    pub(crate) error: Option<String>,
     /// The job document, byte for byte as submitted.
-    pub spec: String,
+    pub(crate) spec: String,
     /// Uploaded files: the relative path the job uses -> blob sha256.
-    pub files: BTreeMap<String, String>,
-    pub attempts: i64,
+    pub(crate) files: BTreeMap<String, String>,
+    pub(crate) attempts: i64,
 }
 
 /// One frame of a job.
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
-pub struct FrameRow {
-    pub frame: i64,
+pub(crate) struct FrameRow {
+    pub(crate) frame: i64,
     /// queued, running, done, failed or canceled.
-    pub state: String,
+    pub(crate) state: String,
     /// Whether every check passed (once done).
-    pub passed: Option<bool>,
+    pub(crate) passed: Option<bool>,
     /// The frame's check results (`check`, `passed`, `message`, ...), once done.
     #[schema(value_type = Object)]
-    pub checks: serde_json::Value,
+    pub(crate) checks: serde_json::Value,
     /// Milliseconds per stage (sample, fk, skin, bvh, render, checks, write, total), once done.
     #[schema(value_type = Object)]
-    pub timings_ms: serde_json::Value,
+    pub(crate) timings_ms: serde_json::Value,
     /// Whether this frame was found finished on disk instead of rendered by this run.
-    pub skipped: bool,
-    pub exr_sha256: Option<String>,
-    pub png_sha256: Option<String>,
-    pub error: Option<String>,
+    pub(crate) skipped: bool,
+    pub(crate) exr_sha256: Option<String>,
+    pub(crate) png_sha256: Option<String>,
+    pub(crate) error: Option<String>,
 }
 
 /// One event of a job's history.
 #[derive(Debug, Clone, Serialize)]
-pub struct EventRow {
-    pub id: i64,
-    pub job_id: String,
-    pub kind: String,
-    pub at: f64,
-    pub data: serde_json::Value,
+pub(crate) struct EventRow {
+    pub(crate) id: i64,
+    pub(crate) job_id: String,
+    pub(crate) kind: String,
+    pub(crate) at: f64,
+    pub(crate) data: serde_json::Value,
 }
 
 /// Counts of a job's frames by state.
 #[derive(Debug, Clone, Default, Serialize, utoipa::ToSchema)]
-pub struct FrameCounts {
-    pub total: i64,
-    pub queued: i64,
-    pub running: i64,
-    pub done: i64,
-    pub failed: i64,
-    pub canceled: i64,
+pub(crate) struct FrameCounts {
+    pub(crate) total: i64,
+    pub(crate) queued: i64,
+    pub(crate) running: i64,
+    pub(crate) done: i64,
+    pub(crate) failed: i64,
+    pub(crate) canceled: i64,
     /// Done frames one of whose checks failed.
-    pub checks_failed: i64,
+    pub(crate) checks_failed: i64,
 }
 
-pub struct NewJob<'a> {
-    pub id: &'a str,
-    pub name: &'a str,
-    pub priority: i64,
-    pub spec: &'a str,
-    pub files: &'a BTreeMap<String, String>,
-    pub idempotency_key: Option<&'a str>,
-    pub frames: &'a [i64],
+pub(crate) struct NewJob<'a> {
+    pub(crate) id: &'a str,
+    pub(crate) name: &'a str,
+    pub(crate) priority: i64,
+    pub(crate) spec: &'a str,
+    pub(crate) files: &'a BTreeMap<String, String>,
+    pub(crate) idempotency_key: Option<&'a str>,
+    pub(crate) frames: &'a [i64],
 }
 
 const SCHEMA: &str = r#"
@@ -200,13 +200,13 @@ fn frame_of(r: &rusqlite::Row) -> rusqlite::Result<FrameRow> {
 /// The database. Writes go through one connection (SQLite has one writer anyway); reads
 /// use a few more, which WAL lets run beside the writer: a reader sees the last committed
 /// state and never waits for a write transaction in progress.
-pub struct Store {
+pub(crate) struct Store {
     writer: Mutex<Connection>,
     readers: Vec<Mutex<Connection>>,
     /// The next reader to wait on when all are busy (round robin).
     next_reader: std::sync::atomic::AtomicUsize,
     /// The id of the newest event; SSE streams wait on its changes.
-    pub last_event: tokio::sync::watch::Sender<i64>,
+    pub(crate) last_event: tokio::sync::watch::Sender<i64>,
     /// Each job's newest event id: its version. Every change to a job or its frames adds an
     /// event in the same transaction, so a job view built at version v is current until the
     /// job's version moves (the API caches views on this, see `views`).
@@ -224,7 +224,7 @@ fn open_connection(path: &Path) -> Result<Connection> {
 }
 
 impl Store {
-    pub fn open(data: &Path) -> Result<Store> {
+    pub(crate) fn open(data: &Path) -> Result<Store> {
         let path = data.join("kinetrace.sqlite");
         let writer = open_connection(&path)?;
         writer.execute_batch(SCHEMA)?;
@@ -245,7 +245,7 @@ impl Store {
 
     /// The job's version (its newest event id), or `None` when there is no such job. Answered
     /// from memory: no database read.
-    pub fn job_version(&self, id: &str) -> Option<i64> {
+    pub(crate) fn job_version(&self, id: &str) -> Option<i64> {
         self.versions.lock().unwrap_or_else(|e| e.into_inner()).get(id).copied()
     }
 
@@ -306,7 +306,7 @@ impl Store {
         Self::event(tx, job_id, "state", data)
     }
 
-    pub fn insert_job(&self, j: &NewJob) -> Result<()> {
+    pub(crate) fn insert_job(&self, j: &NewJob) -> Result<()> {
         self.write(|tx| {
             tx.execute(
                 "INSERT INTO jobs (id, name, state, priority, created_at, spec, files, idempotency_key)
@@ -321,13 +321,13 @@ impl Store {
         })
     }
 
-    pub fn job(&self, id: &str) -> Result<Option<JobRow>> {
+    pub(crate) fn job(&self, id: &str) -> Result<Option<JobRow>> {
         self.read(|c| {
             Ok(c.query_row(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?1"), [id], job_of).optional()?)
         })
     }
 
-    pub fn job_by_idempotency_key(&self, key: &str) -> Result<Option<JobRow>> {
+    pub(crate) fn job_by_idempotency_key(&self, key: &str) -> Result<Option<JobRow>> {
         self.read(|c| {
             Ok(c.query_row(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE idempotency_key = ?1"), [key], job_of)
                 .optional()?)
@@ -335,7 +335,7 @@ impl Store {
     }
 
     /// Jobs, newest first, optionally in one state; and how many match in all.
-    pub fn jobs(&self, state: Option<&str>, limit: i64, offset: i64) -> Result<(Vec<JobRow>, i64)> {
+    pub(crate) fn jobs(&self, state: Option<&str>, limit: i64, offset: i64) -> Result<(Vec<JobRow>, i64)> {
         self.read(|c| {
             let mut q = c.prepare(&format!(
                 "SELECT {JOB_COLUMNS} FROM jobs WHERE (?1 IS NULL OR state = ?1) ORDER BY seq DESC LIMIT ?2 OFFSET ?3"
@@ -349,7 +349,7 @@ impl Store {
 
     /// One page of a job's frames in frame order, optionally only those in `state` and/or
     /// whose checks `passed` (or not); and how many match in all.
-    pub fn frames_page(
+    pub(crate) fn frames_page(
         &self,
         job_id: &str,
         state: Option<&str>,
@@ -377,19 +377,19 @@ impl Store {
     }
 
     /// When event `id` happened (Unix seconds).
-    pub fn event_time(&self, id: i64) -> Result<Option<f64>> {
+    pub(crate) fn event_time(&self, id: i64) -> Result<Option<f64>> {
         self.read(|c| Ok(c.query_row("SELECT at FROM events WHERE id = ?1", [id], |r| r.get(0)).optional()?))
     }
 
     /// Every frame's number and state, in frame order (for the job view's summary).
-    pub fn frame_states(&self, job_id: &str) -> Result<Vec<(i64, String)>> {
+    pub(crate) fn frame_states(&self, job_id: &str) -> Result<Vec<(i64, String)>> {
         self.read(|c| {
             let mut q = c.prepare("SELECT frame, state FROM frames WHERE job_id = ?1 ORDER BY frame")?;
             Ok(q.query_map([job_id], |r| Ok((r.get(0)?, r.get(1)?)))?.collect::<rusqlite::Result<Vec<_>>>()?)
         })
     }
 
-    pub fn frame(&self, job_id: &str, frame: i64) -> Result<Option<FrameRow>> {
+    pub(crate) fn frame(&self, job_id: &str, frame: i64) -> Result<Option<FrameRow>> {
         self.read(|c| {
             Ok(c.query_row(
                 "SELECT frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256, error
@@ -401,7 +401,7 @@ impl Store {
         })
     }
 
-    pub fn frame_counts(&self, job_id: &str) -> Result<FrameCounts> {
+    pub(crate) fn frame_counts(&self, job_id: &str) -> Result<FrameCounts> {
         self.read(|c| {
             let mut q =
                 c.prepare("SELECT state, COUNT(*), SUM(passed = 0) FROM frames WHERE job_id = ?1 GROUP BY state")?;
@@ -427,13 +427,13 @@ impl Store {
     }
 
     /// Jobs waiting or running (the queue limit counts these).
-    pub fn active_jobs(&self) -> Result<i64> {
+    pub(crate) fn active_jobs(&self) -> Result<i64> {
         self.read(|c| {
             Ok(c.query_row("SELECT COUNT(*) FROM jobs WHERE state IN ('queued', 'running')", [], |r| r.get(0))?)
         })
     }
 
-    pub fn count_by_state(&self) -> Result<BTreeMap<String, i64>> {
+    pub(crate) fn count_by_state(&self) -> Result<BTreeMap<String, i64>> {
         self.read(|c| {
             let mut q = c.prepare("SELECT state, COUNT(*) FROM jobs GROUP BY state")?;
             let rows = q.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?;
@@ -442,7 +442,7 @@ impl Store {
     }
 
     /// Events of one job (or of all jobs) after `after`, oldest first.
-    pub fn events_after(&self, job_id: Option<&str>, after: i64, limit: i64) -> Result<Vec<EventRow>> {
+    pub(crate) fn events_after(&self, job_id: Option<&str>, after: i64, limit: i64) -> Result<Vec<EventRow>> {
         self.read(|c| {
             let mut q = c.prepare(
                 "SELECT id, job_id, kind, at, data FROM events WHERE id > ?1 AND (?2 IS NULL OR job_id = ?2)
@@ -463,7 +463,7 @@ impl Store {
     }
 
     /// Takes the next job to run: highest priority first, then submission order.
-    pub fn claim_next(&self) -> Result<Option<JobRow>> {
+    pub(crate) fn claim_next(&self) -> Result<Option<JobRow>> {
         self.write(|tx| {
             let id: Option<String> = tx
                 .query_row(
@@ -484,7 +484,7 @@ impl Store {
     }
 
     /// Marks a frame running, with a `frame_started` event (so the job's version moves).
-    pub fn frame_running(&self, job_id: &str, frame: i64) -> Result<()> {
+    pub(crate) fn frame_running(&self, job_id: &str, frame: i64) -> Result<()> {
         self.write(|tx| {
             let n = tx.execute(
                 "UPDATE frames SET state = 'running' WHERE job_id = ?1 AND frame = ?2 AND state = 'queued'",
@@ -499,7 +499,7 @@ impl Store {
 
     /// Records a finished frame (rendered now, or found finished on disk) and its events.
     #[allow(clippy::too_many_arguments)]
-    pub fn frame_done(
+    pub(crate) fn frame_done(
         &self,
         job_id: &str,
         frame: i64,
@@ -550,7 +550,7 @@ impl Store {
 
     /// Ends a run. `state` is completed, failed or canceled, or queued when the run was
     /// given back (shutdown); running frames go back to queued, or become failed/canceled.
-    pub fn finish_job(
+    pub(crate) fn finish_job(
         &self,
         job_id: &str,
         state: &str,
@@ -584,7 +584,7 @@ impl Store {
 
     /// Cancels a queued job at once; marks a running one for its worker. Returns the state
     /// the job was in, or `None` when there is no such job.
-    pub fn request_cancel(&self, job_id: &str) -> Result<Option<String>> {
+    pub(crate) fn request_cancel(&self, job_id: &str) -> Result<Option<String>> {
         self.write(|tx| {
             let state: Option<String> =
                 tx.query_row("SELECT state FROM jobs WHERE id = ?1", [job_id], |r| r.get(0)).optional()?;
@@ -612,7 +612,7 @@ impl Store {
 
     /// Puts a failed or canceled job back in the queue: its failed and canceled frames run
     /// again, the finished ones stay. Returns the state it was in (`None`: no such job).
-    pub fn retry(&self, job_id: &str) -> Result<Option<String>> {
+    pub(crate) fn retry(&self, job_id: &str) -> Result<Option<String>> {
         self.write(|tx| {
             let state: Option<String> =
                 tx.query_row("SELECT state FROM jobs WHERE id = ?1", [job_id], |r| r.get(0)).optional()?;
@@ -631,7 +631,7 @@ impl Store {
         })
     }
 
-    pub fn set_priority(&self, job_id: &str, priority: i64) -> Result<bool> {
+    pub(crate) fn set_priority(&self, job_id: &str, priority: i64) -> Result<bool> {
         self.write(|tx| {
             let n = tx.execute("UPDATE jobs SET priority = ?2 WHERE id = ?1", params![job_id, priority])?;
             if n > 0 {
@@ -641,7 +641,7 @@ impl Store {
         })
     }
 
-    pub fn cancel_requested(&self, job_id: &str) -> Result<bool> {
+    pub(crate) fn cancel_requested(&self, job_id: &str) -> Result<bool> {
         self.read(|c| {
             Ok(c.query_row("SELECT cancel_requested FROM jobs WHERE id = ?1", [job_id], |r| r.get::<_, i64>(0))? != 0)
         })
@@ -651,7 +651,7 @@ impl Store {
     /// finished frames stay finished (the pipeline verifies and skips them). With
     /// `keep_farm_runs` (the Slurm executor), a running job handed to a farm stays running:
     /// the executor re-attaches to the farm job it recorded instead of submitting again.
-    pub fn recover(&self, keep_farm_runs: bool) -> Result<usize> {
+    pub(crate) fn recover(&self, keep_farm_runs: bool) -> Result<usize> {
         self.write(|tx| {
             if !keep_farm_runs {
                 tx.execute("DELETE FROM farm_runs", [])?;

@@ -20,11 +20,11 @@ use super::worker::{JOB_FILE, job_dir, materialize, strip_dir};
 const MAX_JOB_DOCUMENT: usize = 4 << 20;
 
 /// A submission that passed every check, not yet stored.
-pub struct Checked {
-    pub spec_text: String,
-    pub name: String,
-    pub frames: Vec<i64>,
-    pub files: Vec<(String, Staged)>,
+pub(crate) struct Checked {
+    pub(crate) spec_text: String,
+    pub(crate) name: String,
+    pub(crate) frames: Vec<i64>,
+    pub(crate) files: Vec<(String, Staged)>,
 }
 
 fn multipart_error(e: MultipartError) -> ApiError {
@@ -48,7 +48,7 @@ async fn read_text(mut field: Field<'_>) -> Result<String, ApiError> {
 }
 
 /// Reads the form: the job document and every file, each hashed into a staging file.
-pub async fn read_form(
+pub(crate) async fn read_form(
     app: &Arc<App>,
     mut form: Multipart,
 ) -> Result<(Option<String>, Vec<(String, Staged)>), ApiError> {
@@ -90,7 +90,7 @@ pub async fn read_form(
 }
 
 /// Checks a submission as a whole and lists every problem.
-pub fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>) -> Result<Checked, ApiError> {
+pub(crate) fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>) -> Result<Checked, ApiError> {
     let Some(spec_text) = job else {
         return Err(ApiError::invalid(vec![
             "the form has no part named 'job' (the job document, e.g. `-F job=@walk.job.json`)".into(),
@@ -144,11 +144,11 @@ pub fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>) -> Re
 }
 
 /// A stored submission: the job document, its uploads (relative path -> sha256), its frames.
-pub type Stored = (String, BTreeMap<String, String>, Vec<i64>);
+pub(crate) type Stored = (String, BTreeMap<String, String>, Vec<i64>);
 
 /// Stores a checked submission's files, lays out its folder and loads it as the CLI would
 /// (rig, clip, environment). Returns the uploads' hashes. Blocking.
-pub fn store_and_load(app: &App, id: &str, checked: Checked) -> Result<Stored, ApiError> {
+pub(crate) fn store_and_load(app: &App, id: &str, checked: Checked) -> Result<Stored, ApiError> {
     let mut files = BTreeMap::new();
     for (path, staged) in checked.files {
         files.insert(path, app.blobs.commit(staged).map_err(ApiError::internal)?);

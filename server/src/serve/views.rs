@@ -23,55 +23,55 @@ use super::store::{FrameCounts, JobRow, Store, StoreError};
 
 /// A job as the API shows it.
 #[derive(Debug, Clone, Serialize, ToSchema)]
-pub struct JobView {
-    pub id: String,
-    pub name: String,
+pub(crate) struct JobView {
+    pub(crate) id: String,
+    pub(crate) name: String,
     /// queued, running, completed, failed or canceled.
-    pub state: String,
+    pub(crate) state: String,
     /// 0 to 100; higher runs first, then submission order.
-    pub priority: i64,
+    pub(crate) priority: i64,
     /// Finished frames over all frames, 0 to 1.
-    pub progress: f64,
-    pub frames: FrameCounts,
+    pub(crate) progress: f64,
+    pub(crate) frames: FrameCounts,
     /// The frames' states as runs of consecutive frames of the job, in frame order
     /// (`[{"first": 1, "last": 40, "count": 40, "state": "done"}, ...]`). The frames with
     /// their check results: `GET /v1/jobs/{id}/frames`.
-    pub frame_states: Vec<FrameSpan>,
+    pub(crate) frame_states: Vec<FrameSpan>,
     /// The exit code `kinetrace render` would give: 0 ok, 2 bad input, 3 a check failed, 1 other.
-    pub exit_code: Option<i64>,
-    pub error: Option<String>,
+    pub(crate) exit_code: Option<i64>,
+    pub(crate) error: Option<String>,
     /// Unix times in seconds.
-    pub created_at: f64,
-    pub started_at: Option<f64>,
-    pub finished_at: Option<f64>,
+    pub(crate) created_at: f64,
+    pub(crate) started_at: Option<f64>,
+    pub(crate) finished_at: Option<f64>,
     /// When the job last changed (its newest event), Unix seconds.
-    pub updated_at: f64,
+    pub(crate) updated_at: f64,
     /// Seconds from start to finish; while the job runs, from start to its last change
     /// (`updated_at`), so the view stays the same until the job changes.
-    pub elapsed_seconds: Option<f64>,
+    pub(crate) elapsed_seconds: Option<f64>,
     /// How many times a worker took the job (restarts and retries count).
-    pub attempts: i64,
+    pub(crate) attempts: i64,
     /// Uploaded files: relative path -> sha256.
-    pub files: std::collections::BTreeMap<String, String>,
+    pub(crate) files: std::collections::BTreeMap<String, String>,
     /// The farm job rendering it, while it runs on one (`--executor slurm`).
-    pub farm: Option<super::farm_runs::FarmRun>,
+    pub(crate) farm: Option<super::farm_runs::FarmRun>,
     /// The job's version: the id of its newest event (it moves with every change).
-    pub version: i64,
+    pub(crate) version: i64,
 }
 
 /// A run of consecutive frames of a job in one state.
 #[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
-pub struct FrameSpan {
-    pub first: i64,
-    pub last: i64,
+pub(crate) struct FrameSpan {
+    pub(crate) first: i64,
+    pub(crate) last: i64,
     /// Frames in the run (a job with a frame step has fewer than `last - first + 1`).
-    pub count: i64,
+    pub(crate) count: i64,
     /// queued, running, done, failed or canceled.
-    pub state: String,
+    pub(crate) state: String,
 }
 
 /// Runs of equal states over frames in order.
-pub fn spans(frames: &[(i64, String)]) -> Vec<FrameSpan> {
+pub(crate) fn spans(frames: &[(i64, String)]) -> Vec<FrameSpan> {
     let mut out: Vec<FrameSpan> = Vec::new();
     for (frame, state) in frames {
         match out.last_mut() {
@@ -86,7 +86,7 @@ pub fn spans(frames: &[(i64, String)]) -> Vec<FrameSpan> {
 }
 
 /// Builds a job's view from the database.
-pub fn build(store: &Store, j: JobRow, version: i64) -> Result<JobView, StoreError> {
+pub(crate) fn build(store: &Store, j: JobRow, version: i64) -> Result<JobView, StoreError> {
     let frames = store.frame_counts(&j.id)?;
     let states = store.frame_states(&j.id)?;
     let updated_at = store.event_time(version)?.unwrap_or(j.created_at);
@@ -117,12 +117,12 @@ pub fn build(store: &Store, j: JobRow, version: i64) -> Result<JobView, StoreErr
 
 /// A built view: the view, its JSON and the JSON's ETag.
 #[derive(Debug)]
-pub struct CachedView {
-    pub version: i64,
-    pub view: JobView,
-    pub body: Bytes,
+pub(crate) struct CachedView {
+    pub(crate) version: i64,
+    pub(crate) view: JobView,
+    pub(crate) body: Bytes,
     /// Quoted, as the header carries it: `"3f2a..."`.
-    pub etag: String,
+    pub(crate) etag: String,
 }
 
 impl CachedView {
@@ -135,7 +135,7 @@ impl CachedView {
 
     /// Whether an `If-None-Match` header value names this view (a list, or `*`; weak
     /// validators compare by their opaque part, as RFC 9110 13.1.2 says for GET).
-    pub fn matches(&self, if_none_match: &str) -> bool {
+    pub(crate) fn matches(&self, if_none_match: &str) -> bool {
         if_none_match.split(',').map(str::trim).any(|t| t == "*" || t.trim_start_matches("W/") == self.etag)
     }
 }
@@ -144,7 +144,7 @@ impl CachedView {
 const MAX_CACHED_VIEWS: usize = 4096;
 
 #[derive(Default)]
-pub struct ViewCache {
+pub(crate) struct ViewCache {
     views: Mutex<HashMap<String, Arc<CachedView>>>,
     /// Held while a view is rebuilt, so that 200 clients asking at once after a change cause
     /// one rebuild, not 200.
@@ -157,7 +157,7 @@ impl ViewCache {
     }
 
     /// The job's current view, from the cache or rebuilt; `None` when there is no such job.
-    pub async fn get(&self, store: &Arc<Store>, id: &str) -> Result<Option<Arc<CachedView>>, StoreError> {
+    pub(crate) async fn get(&self, store: &Arc<Store>, id: &str) -> Result<Option<Arc<CachedView>>, StoreError> {
         let Some(version) = store.job_version(id) else { return Ok(None) };
         if let Some(v) = self.current(id, version) {
             return Ok(Some(v));
@@ -186,7 +186,7 @@ impl ViewCache {
     }
 
     /// Views of a page of jobs (the list endpoint), each from the cache when current.
-    pub async fn get_many(&self, store: &Arc<Store>, ids: &[String]) -> Result<Vec<Arc<CachedView>>, StoreError> {
+    pub(crate) async fn get_many(&self, store: &Arc<Store>, ids: &[String]) -> Result<Vec<Arc<CachedView>>, StoreError> {
         let mut out = Vec::with_capacity(ids.len());
         for id in ids {
             if let Some(v) = self.get(store, id).await? {

@@ -12,7 +12,7 @@ const SCRIPT: &str = include_str!("web/app.js");
 
 /// The page with its script inline: one request, so the `?access_token=` of the page's
 /// address is all a browser needs (a separate script request would not carry it).
-pub async fn index() -> Response {
+pub(crate) async fn index() -> Response {
     static PAGE: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
         INDEX.replace("<script src=\"app.js\"></script>", &format!("<script>\n{SCRIPT}</script>"))
     });
@@ -20,6 +20,6 @@ pub async fn index() -> Response {
         .into_response()
 }
 
-pub async fn openapi() -> Response {
+pub(crate) async fn openapi() -> Response {
     ([(header::CONTENT_TYPE, "application/json")], super::openapi::document()).into_response()
 }

@@ -21,15 +21,15 @@ use super::metrics::Metrics;
 use super::store::{JobRow, Store};
 
 /// The name of the job document inside a job's input folder (refused as an upload name).
-pub const JOB_FILE: &str = ".job.json";
+pub(crate) const JOB_FILE: &str = ".job.json";
 
 /// Where a job's files live: `DATA/jobs/<id>/input` (its uploads) and `.../out` (frames).
-pub fn job_dir(data: &Path, id: &str) -> PathBuf {
+pub(crate) fn job_dir(data: &Path, id: &str) -> PathBuf {
     data.join("jobs").join(id)
 }
 
 /// Puts a job's uploads (and its document) in its input folder, linked from the blob store.
-pub fn materialize(blobs: &Blobs, data: &Path, job: &JobRow) -> std::io::Result<PathBuf> {
+pub(crate) fn materialize(blobs: &Blobs, data: &Path, job: &JobRow) -> std::io::Result<PathBuf> {
     let input = job_dir(data, &job.id).join("input");
     std::fs::create_dir_all(&input)?;
     for (rel, sha) in &job.files {
@@ -45,26 +45,26 @@ pub fn materialize(blobs: &Blobs, data: &Path, job: &JobRow) -> std::io::Result<
     Ok(spec)
 }
 
-pub struct Shared {
-    pub store: Arc<Store>,
-    pub blobs: Arc<Blobs>,
-    pub metrics: Arc<Metrics>,
-    pub data: PathBuf,
-    pub threads_per_job: usize,
-    pub render_nice: i32,
+pub(crate) struct Shared {
+    pub(crate) store: Arc<Store>,
+    pub(crate) blobs: Arc<Blobs>,
+    pub(crate) metrics: Arc<Metrics>,
+    pub(crate) data: PathBuf,
+    pub(crate) threads_per_job: usize,
+    pub(crate) render_nice: i32,
     /// Set at shutdown: take no new job, give running ones back.
     stopping: AtomicBool,
     wake: (Mutex<u64>, Condvar),
     running: Mutex<HashMap<String, CancelToken>>,
 }
 
-pub struct Pool {
+pub(crate) struct Pool {
     shared: Arc<Shared>,
     threads: Mutex<Vec<std::thread::JoinHandle<()>>>,
 }
 
 impl Pool {
-    pub fn start(
+    pub(crate) fn start(
         store: Arc<Store>,
         blobs: Arc<Blobs>,
         metrics: Arc<Metrics>,
@@ -97,21 +97,21 @@ impl Pool {
     }
 
     /// A job was queued: wake an idle worker.
-    pub fn notify(&self) {
+    pub(crate) fn notify(&self) {
         let (m, cv) = &self.shared.wake;
         *m.lock().unwrap_or_else(|e| e.into_inner()) += 1;
         cv.notify_all();
     }
 
     /// Fires the cancel token of a running job (its worker records the cancellation).
-    pub fn cancel(&self, job_id: &str) -> bool {
+    pub(crate) fn cancel(&self, job_id: &str) -> bool {
         let running = self.shared.running.lock().unwrap_or_else(|e| e.into_inner());
         running.get(job_id).map(CancelToken::cancel).is_some()
     }
 
     /// Stops taking jobs, gives the running ones back (they stop at a tile boundary) and
     /// waits for the workers to end. Blocking: call from a blocking context.
-    pub fn shutdown(&self) {
+    pub(crate) fn shutdown(&self) {
         self.shared.stopping.store(true, Ordering::SeqCst);
         for t in self.shared.running.lock().unwrap_or_else(|e| e.into_inner()).values() {
             t.cancel();
@@ -126,6 +126,7 @@ impl Pool {
 
 /// Lowers this thread's priority; threads it starts (the render pool) inherit it (Linux
 /// keeps a nice value per thread, and `setpriority(PRIO_PROCESS, 0, ..)` sets the caller's).
+#[allow(unsafe_code)] // The workspace denies unsafe code; this libc call is the exception.
 fn lower_priority(nice: i32) {
     if nice > 0 {
         // SAFETY: setpriority only reads its integer arguments.
@@ -178,7 +179,7 @@ struct StoreProgress<'a> {
 /// `progress` is (frames done, frames in the run) for the event. Shared by the local
 /// workers and the Slurm executor.
 #[allow(clippy::too_many_arguments)]
-pub fn record_frame(
+pub(crate) fn record_frame(
     store: &Store,
     blobs: &Blobs,
     metrics: &Metrics,
@@ -310,7 +311,7 @@ fn run_job(s: &Arc<Shared>, job: &JobRow, token: &CancelToken) -> Outcome {
 }
 
 /// Error messages name files as the job does (`leg.rig.json`), not by the server's folders.
-pub fn strip_dir(message: &str, spec_path: &Path) -> String {
+pub(crate) fn strip_dir(message: &str, spec_path: &Path) -> String {
     let input = spec_path.parent().unwrap_or(Path::new(""));
     message.replace(&spec_path.display().to_string(), "job").replace(&format!("{}/", input.display()), "")
 }

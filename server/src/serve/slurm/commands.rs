@@ -9,7 +9,7 @@ use std::process::Command;
 /// What one array task is doing, as Slurm says it (`JobState`), reduced to what the
 /// service acts on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Phase {
+pub(crate) enum Phase {
     /// Waiting, held, suspended or being requeued: it will still run.
     Waiting,
     Running,
@@ -24,7 +24,7 @@ pub enum Phase {
 /// Maps a Slurm `JobState` (squeue `%T`, scontrol `JobState=`) to a [`Phase`]. The names
 /// are Slurm's job state codes (`man squeue`, JOB STATE CODES); an unknown one counts as
 /// still waiting, so a newer Slurm's state never ends a job early.
-pub fn phase(state: &str) -> Phase {
+pub(crate) fn phase(state: &str) -> Phase {
     match state.trim().trim_end_matches('+') {
         "RUNNING" | "COMPLETING" | "STAGE_OUT" | "SIGNALING" => Phase::Running,
         "COMPLETED" => Phase::Completed,
@@ -38,20 +38,20 @@ pub fn phase(state: &str) -> Phase {
 
 /// One array task as `squeue` or `scontrol` shows it.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct TaskState {
+pub(crate) struct TaskState {
     /// The array index (the chunk); `None` for a line that names no single task.
-    pub task: Option<usize>,
-    pub phase: Phase,
+    pub(crate) task: Option<usize>,
+    pub(crate) phase: Phase,
     /// The Slurm state name as given (for messages).
-    pub state: String,
+    pub(crate) state: String,
     /// The exit code, once ended (`scontrol`'s `ExitCode=code:signal`).
-    pub exit_code: Option<i32>,
+    pub(crate) exit_code: Option<i32>,
     /// The signal that ended it, when one did.
-    pub signal: Option<i32>,
+    pub(crate) signal: Option<i32>,
 }
 
 /// The job id `sbatch --parsable` prints: `12345` or `12345;cluster`.
-pub fn parse_sbatch(stdout: &str) -> Result<String, String> {
+pub(crate) fn parse_sbatch(stdout: &str) -> Result<String, String> {
     let line = stdout.lines().map(str::trim).rfind(|l| !l.is_empty()).unwrap_or("");
     let id = line.split(';').next().unwrap_or("").trim();
     if !id.is_empty() && id.bytes().all(|b| b.is_ascii_digit()) {
@@ -65,7 +65,7 @@ pub fn parse_sbatch(stdout: &str) -> Result<String, String> {
 /// pending as one range show as `12345_[4-7]|PENDING` (`-r` splits them, but some Slurm
 /// versions keep the range while the array is being scheduled), which gives every index of
 /// the range.
-pub fn parse_squeue(stdout: &str) -> Vec<TaskState> {
+pub(crate) fn parse_squeue(stdout: &str) -> Vec<TaskState> {
     let mut out = Vec::new();
     for line in stdout.lines().map(str::trim).filter(|l| !l.is_empty()) {
         let Some((id, state)) = line.split_once('|') else { continue };
@@ -108,7 +108,7 @@ fn indices(s: &str) -> Vec<Option<usize>> {
 /// (`JobId=12346 ArrayJobId=12345 ArrayTaskId=1 JobState=CANCELLED ... ExitCode=0:15`).
 /// Slurm keeps ended jobs for `MinJobAge` (300 s by default), so this tells how each task
 /// ended after `squeue` has forgotten it.
-pub fn parse_scontrol(stdout: &str) -> Vec<TaskState> {
+pub(crate) fn parse_scontrol(stdout: &str) -> Vec<TaskState> {
     let mut out = Vec::new();
     for line in stdout.lines().map(str::trim).filter(|l| l.contains("JobState=")) {
         let field =
@@ -138,7 +138,7 @@ fn run(cmd: &mut Command) -> Result<String, String> {
 
 /// Submits an array script: `sbatch --parsable --output=LOG --comment=COMMENT [--array=..]
 /// SCRIPT`. Returns the array's job id.
-pub fn sbatch(script: &Path, log_pattern: &str, comment: &str, array: Option<&str>) -> Result<String, String> {
+pub(crate) fn sbatch(script: &Path, log_pattern: &str, comment: &str, array: Option<&str>) -> Result<String, String> {
     let mut c = Command::new("sbatch");
     c.arg("--parsable").arg(format!("--output={log_pattern}")).arg(format!("--comment={comment}"));
     if let Some(a) = array {
@@ -149,7 +149,7 @@ pub fn sbatch(script: &Path, log_pattern: &str, comment: &str, array: Option<&st
 }
 
 /// The array's tasks still queued or running (none: every task has ended).
-pub fn squeue(array: &str) -> Result<Vec<TaskState>, String> {
+pub(crate) fn squeue(array: &str) -> Result<Vec<TaskState>, String> {
     // squeue exits non-zero ("Invalid job id") for a job it has already forgotten.
     match run(Command::new("squeue").args(["-h", "-r", "-j", array, "-o", "%i|%T"])) {
         Ok(s) => Ok(parse_squeue(&s)),
@@ -159,13 +159,13 @@ pub fn squeue(array: &str) -> Result<Vec<TaskState>, String> {
 }
 
 /// How each task ended, while Slurm still remembers (empty when it has forgotten the job).
-pub fn scontrol(array: &str) -> Vec<TaskState> {
+pub(crate) fn scontrol(array: &str) -> Vec<TaskState> {
     run(Command::new("scontrol").args(["-o", "show", "job", array])).map(|s| parse_scontrol(&s)).unwrap_or_default()
 }
 
 /// The arrays in the queue whose comment is `comment` (to find a submission the service
 /// made but could not record before a crash): `squeue -h -o '%F|%k'`.
-pub fn find_by_comment(comment: &str) -> Result<Option<String>, String> {
+pub(crate) fn find_by_comment(comment: &str) -> Result<Option<String>, String> {
     let s = run(Command::new("squeue").args(["-h", "-o", "%F|%k"]))?;
     Ok(parse_comment_lines(&s, comment))
 }
@@ -180,7 +180,7 @@ fn parse_comment_lines(stdout: &str, comment: &str) -> Option<String> {
 
 /// `scancel ARRAY`: Slurm sends the tasks SIGTERM (kinetrace stops at a tile boundary and
 /// keeps its finished frames).
-pub fn scancel(array: &str) -> Result<(), String> {
+pub(crate) fn scancel(array: &str) -> Result<(), String> {
     run(Command::new("scancel").arg(array)).map(|_| ())
 }
 

@@ -22,7 +22,7 @@
 //! renders only the missing frames anyway (the renderer skips verified ones). A stopping
 //! server leaves its Slurm jobs running.
 
-pub mod commands;
+pub(crate) mod commands;
 
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -41,15 +41,15 @@ use commands::{Phase, TaskState};
 
 /// Settings of the Slurm executor (`kinetrace serve --executor slurm ...`).
 #[derive(Debug, Clone)]
-pub struct SlurmSettings {
+pub(crate) struct SlurmSettings {
     /// Frames per array task (`--slurm-chunk`).
-    pub chunk: usize,
+    pub(crate) chunk: usize,
     /// `--slurm-partition`; default: the cluster's default partition.
-    pub partition: Option<String>,
+    pub(crate) partition: Option<String>,
     /// Render threads per task (`--threads`; also the tasks' `--cpus-per-task`).
-    pub threads: Option<usize>,
+    pub(crate) threads: Option<usize>,
     /// How often the queue and the output folders are looked at.
-    pub poll: Duration,
+    pub(crate) poll: Duration,
 }
 
 struct Shared {
@@ -62,13 +62,13 @@ struct Shared {
     wake: (Mutex<u64>, Condvar),
 }
 
-pub struct SlurmExecutor {
+pub(crate) struct SlurmExecutor {
     shared: Arc<Shared>,
     thread: Mutex<Option<std::thread::JoinHandle<()>>>,
 }
 
 impl SlurmExecutor {
-    pub fn start(
+    pub(crate) fn start(
         store: Arc<Store>,
         blobs: Arc<Blobs>,
         metrics: Arc<Metrics>,
@@ -93,7 +93,7 @@ impl SlurmExecutor {
     }
 
     /// A job was queued, or a cancel requested: look now rather than at the next poll.
-    pub fn notify(&self) {
+    pub(crate) fn notify(&self) {
         let (m, cv) = &self.shared.wake;
         *m.lock().unwrap_or_else(|e| e.into_inner()) += 1;
         cv.notify_all();
@@ -101,14 +101,14 @@ impl SlurmExecutor {
 
     /// The executor reads the cancel request from the database (so one made before a
     /// restart is honoured too) and runs `scancel`; this only wakes it.
-    pub fn cancel(&self, _job_id: &str) -> bool {
+    pub(crate) fn cancel(&self, _job_id: &str) -> bool {
         self.notify();
         true
     }
 
     /// Stops following the cluster. The Slurm jobs keep running; a restarted server
     /// re-attaches to them.
-    pub fn shutdown(&self) {
+    pub(crate) fn shutdown(&self) {
         self.shared.stopping.store(true, Ordering::SeqCst);
         self.notify();
         if let Some(t) = self.thread.lock().unwrap_or_else(|e| e.into_inner()).take() {
@@ -195,7 +195,7 @@ fn executor_loop(s: &Arc<Shared>) {
 }
 
 /// How a job ended: (state, exit code, error, a frame to mark failed).
-pub type End = (&'static str, Option<i64>, Option<String>, Option<i64>);
+pub(crate) type End = (&'static str, Option<i64>, Option<String>, Option<i64>);
 
 fn finish(s: &Shared, job_id: &str, (state, code, error, frame): End) {
     tracing::info!("job {job_id}: {state}{}", error.as_deref().map_or(String::new(), |e| format!(": {e}")));
@@ -358,7 +358,7 @@ fn last_log_line(logs: &Path, name: &str, array: &str, task: usize) -> Option<St
 
 /// How a job ends once none of its Slurm tasks is left, from the frames that came back,
 /// the checks, whether a cancel was asked, and how the tasks ended.
-pub fn outcome(
+pub(crate) fn outcome(
     array: &str,
     missing: &[i64],
     checks_failed: usize,
