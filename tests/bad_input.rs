@@ -1,6 +1,6 @@
 //! End to end: bad input exits with code 2 and one clear sentence; a failed check exits 3.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

@@ -1,7 +1,7 @@
 //! End to end: `render.environment` as an equirectangular EXR map and `sphere` lights,
 //! through `kinetrace render`; bad maps exit 2 with a sentence naming the field and file.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

@@ -6,7 +6,7 @@
 //! their frames compared bit for bit with one local render of the whole job.
 //! (tests/farm/slurm.sh and tests/farm/openjd.sh run real Slurm and openjd.)
 
-mod common;
+use crate::common;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};

@@ -2,10 +2,9 @@
 //! test blesses a case, breaks it the way a rig or renderer change would, sees `check` fail
 //! with exit code 3 and the right report entries, blesses again and sees it pass.
 
-mod common;
+use crate::common;
 
-#[path = "common/golden.rs"]
-mod golden;
+use crate::common::golden;
 
 use common::*;
 use golden::*;

@@ -3,10 +3,9 @@
 //! `.ci/run` installs). Under CI a missing Chromium fails the test; elsewhere it is skipped
 //! with a message. The screenshot is kept in `target/golden_html/screenshot.png`.
 
-mod common;
+use crate::common;
 
-#[path = "common/golden.rs"]
-mod golden;
+use crate::common::golden;
 
 use std::path::PathBuf;
 use std::process::Command;

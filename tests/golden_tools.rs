@@ -1,7 +1,7 @@
 //! End to end: `kinetrace diff` (two frames, any source) and `kinetrace validate` (checks
 //! without path tracing, report and mask images).
 
-mod common;
+use crate::common;
 
 use common::*;
 

@@ -2,7 +2,7 @@
 //! numbers in the report; a subset of frames renders bit-identical pixels (the warm start is
 //! deterministic); unreachable targets fail the `ik` check; a BVH walk with a foot pinned.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

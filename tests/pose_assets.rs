@@ -1,7 +1,7 @@
 //! End to end: `kinetrace pose` on the bundled rig and on every model and clip in the
 //! shared assets.
 
-mod common;
+use crate::common;
 
 use common::*;
 

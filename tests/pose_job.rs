@@ -2,7 +2,7 @@
 //! (keyframes, embedded, BVH retargeted, IK, IK layered on another clip) with the job's fps
 //! and skinning, and prints what the rig form prints; `pose | head` ends quietly with 0.
 
-mod common;
+use crate::common;
 
 use std::io::Read;
 use std::path::{Path, PathBuf};

@@ -1,7 +1,7 @@
 //! End to end: the real `kinetrace` binary renders the bundled leg-walk example, and the
 //! EXRs it writes are read back (by the `exr` crate and by the official OpenEXR bindings).
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::sync::OnceLock;

@@ -3,7 +3,7 @@
 //! its own report and `merge` joins them, frames outside the job are refused, progress
 //! lines are parseable, and SIGTERM stops a render keeping what was finished.
 
-mod common;
+use crate::common;
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};

@@ -2,8 +2,8 @@
 //! driven over HTTP and by `kinetrace submit`. Frames served must equal, byte for byte, a
 //! `kinetrace render` of the same job.
 
-mod common;
-mod server_harness;
+use crate::common;
+use crate::server_harness;
 
 use std::time::Duration;
 

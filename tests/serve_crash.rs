@@ -4,8 +4,7 @@
 //! given back), cancel (within two seconds, finished frames stay downloadable) and retry
 //! (only the frames that did not finish run again).
 
-mod common;
-mod server_harness;
+use crate::server_harness;
 
 use std::time::{Duration, Instant};
 

@@ -6,8 +6,7 @@
 //! Needs the Debian packages `chromium` and `chromium-driver` (`.ci/run` installs them):
 //! missing under CI the test fails, elsewhere it says SKIPPED and passes.
 
-mod common;
-mod server_harness;
+use crate::server_harness;
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};

@@ -2,6 +2,8 @@
 //! bundled examples and the shared test assets, read EXR files back.
 #![allow(dead_code)]
 
+pub(crate) mod golden;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
