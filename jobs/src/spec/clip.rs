@@ -7,11 +7,14 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(untagged)]
 pub enum AnimationRef {
+    /// The animation's 0-based index in the file.
     Index(usize),
+    /// The animation's name in the file.
     Name(String),
 }
 
 impl AnimationRef {
+    /// The reference as the rig's animation lookup takes it: the index in decimal, or the name.
     pub fn selector(&self) -> String {
         match self {
             AnimationRef::Index(i) => i.to_string(),
@@ -78,6 +81,8 @@ pub struct BvhClipSpec {
     pub up_axis: Option<UpAxisSpec>,
 }
 
+/// How a BVH root's position channels combine with its OFFSET (files differ; see
+/// `anim::mocap`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum RootPositionSpec {
@@ -87,10 +92,13 @@ pub enum RootPositionSpec {
     AddToOffset,
 }
 
+/// The up axis of a BVH file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum UpAxisSpec {
+    /// +Y is up, as the BVH convention and glTF have it.
     Y,
+    /// +Z is up (files from Z-up tools); turned to Y-up on loading.
     Z,
 }
 
@@ -111,25 +119,33 @@ impl BvhClipSpec {
     }
 }
 
+/// An animation stored in the rig file itself.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct EmbeddedClipSpec {
+    /// Which animation of the file, by 0-based index or by name; `null` (the default) takes
+    /// the first.
     #[serde(default)]
     pub animation: Option<AnimationRef>,
 }
 
+/// Joint-value curves, from a clip file or inline; exactly one of `path` and `channels`.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct KeyframesClipSpec {
+    /// A keyframe clip file (JSON), relative to the job file.
     #[serde(default)]
     pub path: Option<String>,
-    /// Wrap time around the keyed span.
+    /// Wrap time around the keyed span. Default: the clip file's own setting, or `false`
+    /// for inline channels.
     #[serde(default, rename = "loop")]
     pub looped: Option<bool>,
+    /// Inline curves, one per joint and property, in the clip file's `channels` format.
     #[serde(default)]
     pub channels: Option<Vec<anim::clip::keyframes::ChannelDesc>>,
 }
 
+/// The rest pose on every frame; takes no fields.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RestClipSpec {}
@@ -143,6 +159,7 @@ pub struct IkClipSpec {
     /// The clip IK is layered on; any kind but `ik`. Default: the rest pose.
     #[serde(default)]
     pub base: Option<Box<ClipSpec>>,
+    /// The goals, each solved on every frame (required; see `anim::ik::goal`).
     pub goals: Vec<anim::ik::GoalDesc>,
     /// Default solver of the goals: `two_bone`, `ccd`, `fabrik` (default), `dls`, `gradient`.
     #[serde(default)]

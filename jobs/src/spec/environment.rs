@@ -25,6 +25,7 @@ pub enum EnvironmentSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct EnvironmentMapSpec {
+    /// Always `"map"`: tells a map object from a constant radiance.
     #[serde(rename = "type")]
     pub kind: EnvironmentMapKind,
     /// The .exr file, relative to the job file.
@@ -41,6 +42,7 @@ pub struct EnvironmentMapSpec {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum EnvironmentMapKind {
+    /// An equirectangular OpenEXR map.
     #[default]
     Map,
 }

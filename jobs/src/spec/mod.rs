@@ -28,6 +28,7 @@ pub struct JobSpec {
     pub version: u32,
     /// Job name; also the prefix of every output file (`<name>.0001.exr`). Letters, digits, `_`, `-`, `.`.
     pub name: String,
+    /// The rig to animate and render (required).
     pub rig: RigSpec,
     /// What drives the rig. Default: the rig file's own first animation.
     #[serde(default)]
@@ -43,10 +44,15 @@ pub struct JobSpec {
     /// Skinning method per mesh (glTF node or JSON body name), overriding `skinning`.
     #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub skinning_by_mesh: std::collections::BTreeMap<String, SkinningSpec>,
+    /// Image size, sampling, camera, lights and materials. Default: every render field's
+    /// own default.
     #[serde(default)]
     pub render: RenderSpec,
+    /// Deformation checks run on every frame. Default: every check on, with its default
+    /// limit.
     #[serde(default)]
     pub checks: ChecksSpec,
+    /// Output folder and file formats. Default: EXR (half, ZIP) with PNG previews in `out`.
     #[serde(default)]
     pub output: OutputSpec,
 }
@@ -60,13 +66,18 @@ fn default_fps() -> f64 {
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RigSpec {
+    /// The rig file, relative to the job file; its extension picks the format.
     pub path: String,
 }
 
+/// How a mesh's vertices follow the joints that influence them.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum SkinningSpec {
+    /// Each vertex follows only its most heavily weighted joint.
     Rigid,
+    /// Linear blend skinning (the default): the weighted sum of the joints' matrices, as
+    /// glTF 2.0 §3.7.3 specifies.
     #[default]
     Lbs,
     /// Dual quaternion skinning (Kavan et al. 2008), scale and shear blended linearly.
@@ -79,6 +90,8 @@ pub enum SkinningSpec {
 pub struct ChecksSpec {
     /// Fail a frame whose joint values leave their joints' limits by more than the tolerance.
     pub joint_limits: bool,
+    /// How far, in degrees (>= 0), a joint may leave its limits before `joint_limits` fails
+    /// the frame. Default 0.5.
     pub joint_limit_tolerance_deg: f64,
     /// Fail a frame whose closed meshes' volume changes by more than this fraction of the
     /// rest volume (`null` disables the check). Open meshes are measured on their closed parts.
@@ -133,22 +146,31 @@ impl Default for ChecksSpec {
     }
 }
 
+/// Pixel type of the beauty channels in the EXR files.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum PixelSpec {
+    /// 16-bit floating point (the default): half the size, ample for a beauty image.
     #[default]
     Half,
+    /// 32-bit floating point.
     Float,
 }
 
+/// OpenEXR compression of the written files (all lossless except `pxr24`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum CompressionSpec {
+    /// Uncompressed.
     None,
+    /// Run-length encoding: fast, small gains.
     Rle,
+    /// zlib over blocks of 16 scan lines (the default).
     #[default]
     Zip,
+    /// Wavelet compression, good on noisy images.
     Piz,
+    /// Rounds 32-bit floats to 24 bits, then zlib: lossy for `float` pixels.
     Pxr24,
 }
 
@@ -156,9 +178,12 @@ pub enum CompressionSpec {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum OverlaySpec {
+    /// Only for frames where a check failed (the default).
     #[default]
     Failed,
+    /// For every frame.
     Always,
+    /// Never.
     Never,
 }
 
@@ -170,6 +195,7 @@ pub struct OutputSpec {
     pub dir: String,
     /// Pixel type of the beauty channels (AOVs have their own fixed types).
     pub pixel: PixelSpec,
+    /// Compression of the EXR files. Default `zip`.
     pub compression: CompressionSpec,
     /// Write a tone-mapped PNG preview beside each EXR (`<name>.<frame>.png`, the clean
     /// beauty image).

@@ -9,14 +9,17 @@ use super::EnvironmentSpec;
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct RenderSpec {
+    /// Image width in pixels, 1 to 16384. Default 320.
     pub width: u32,
+    /// Image height in pixels, 1 to 16384. Default 240.
     pub height: u32,
-    /// Samples per pixel.
+    /// Samples per pixel, 1 to 65536. Default 16.
     pub spp: u32,
-    /// Longest path, in bounces.
+    /// Longest path, in bounces, 1 to 1024. Default 5.
     pub max_depth: u32,
-    /// Seed of the sampler; with the frame number and pixel it fixes every sample.
+    /// Seed of the sampler; with the frame number and pixel it fixes every sample. Default 0.
     pub seed: u64,
+    /// The camera. Default: `auto`, framing the rig over all the job's frames.
     pub camera: CameraSpec,
     /// Motion blur over the shutter interval; `null` (the default) renders each frame at
     /// its own instant.
@@ -40,17 +43,26 @@ pub struct RenderSpec {
 pub enum MaterialSpec {
     /// Lambertian.
     Diffuse {
+        /// Limit the override to the meshes of this glTF/rig mesh name; `null` (the
+        /// default) applies it to every mesh.
         #[serde(default)]
         mesh: Option<String>,
+        /// Diffuse reflectance, linear RGB, each channel in [0, 1].
         albedo: [f32; 3],
     },
     /// glTF metallic-roughness: Lambertian base under a GGX specular layer.
     MetallicRoughness {
+        /// Limit the override to the meshes of this glTF/rig mesh name; `null` (the
+        /// default) applies it to every mesh.
         #[serde(default)]
         mesh: Option<String>,
+        /// glTF `baseColorFactor`: linear RGB, each channel in [0, 1].
         base_color: [f32; 3],
+        /// glTF `metallicFactor` in [0, 1]: 0 is a dielectric, 1 a metal. Default 0.
         #[serde(default)]
         metallic: f32,
+        /// glTF `roughnessFactor` in [0, 1] (perceptual roughness; GGX alpha is its
+        /// square). Default 0.5.
         #[serde(default = "default_roughness")]
         roughness: f32,
     },
@@ -125,13 +137,20 @@ pub struct DepthOfFieldSpec {
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum CameraSpec {
+    /// A camera placed by hand at `from`, looking at `to`.
     LookAt {
+        /// Position of the camera, world space (rig units).
         from: [f32; 3],
+        /// The point looked at, world space; must differ from `from`.
         to: [f32; 3],
+        /// The world direction that is up in the image; must not be parallel to the view
+        /// direction. Default `[0, 1, 0]`.
         #[serde(default = "default_up")]
         up: [f32; 3],
+        /// Vertical field of view in degrees, 1 to 170. Default 35.
         #[serde(default = "default_fov")]
         fov_y_deg: f32,
+        /// Thin-lens depth of field; `null` (the default) is a pinhole camera.
         #[serde(default)]
         depth_of_field: Option<DepthOfFieldSpec>,
     },
@@ -139,12 +158,18 @@ pub enum CameraSpec {
     /// (pointing from the subject toward the camera), far enough that the box's bounding
     /// sphere times `margin` fills the view.
     Auto {
+        /// Direction from the subject toward the camera (any non-zero length). Default
+        /// `[0.35, 0.3, 1]`: front, a little right and above.
         #[serde(default = "default_auto_direction")]
         direction: [f32; 3],
+        /// Vertical field of view in degrees, 1 to 170. Default 35.
         #[serde(default = "default_fov")]
         fov_y_deg: f32,
+        /// Factor on the bounding sphere's radius that must fit the view, 0.1 to 100 (above
+        /// 1 leaves a border). Default 1.05.
         #[serde(default = "default_margin")]
         margin: f32,
+        /// Thin-lens depth of field; `null` (the default) is a pinhole camera.
         #[serde(default)]
         depth_of_field: Option<DepthOfFieldSpec>,
     },
@@ -152,7 +177,9 @@ pub enum CameraSpec {
     /// animation, looking down the node's -Z with +Y up (glTF 2.0 §3.10), with the file's
     /// `yfov`. The image keeps the job's width and height.
     Gltf {
+        /// Name of the glTF camera, or of the node that holds it.
         name: String,
+        /// Thin-lens depth of field; `null` (the default) is a pinhole camera.
         #[serde(default)]
         depth_of_field: Option<DepthOfFieldSpec>,
     },
@@ -198,19 +225,44 @@ impl Default for CameraSpec {
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum LightSpec {
     /// One-sided rectangle `center + s*u + t*v`, s, t in [-1/2, 1/2], emitting toward `u x v`.
-    Rect { center: [f32; 3], u: [f32; 3], v: [f32; 3], radiance: [f32; 3] },
+    Rect {
+        /// Centre of the rectangle, world space.
+        center: [f32; 3],
+        /// First edge, non-zero: the rectangle runs from `center - u/2` to `center + u/2` along it.
+        u: [f32; 3],
+        /// Second edge, not parallel to `u`; the light emits toward `u x v`.
+        v: [f32; 3],
+        /// Emitted radiance, linear RGB, each channel >= 0.
+        radiance: [f32; 3],
+    },
     /// Point light, intensity in W/sr.
-    Point { position: [f32; 3], intensity: [f32; 3] },
+    Point {
+        /// Position of the light, world space.
+        position: [f32; 3],
+        /// Radiant intensity, linear RGB in W/sr, each channel >= 0.
+        intensity: [f32; 3],
+    },
     /// Distant light travelling along `direction`, with `irradiance` on a facing surface.
     Sun {
+        /// Direction the light travels (from the sun toward the scene), non-zero.
         direction: [f32; 3],
+        /// Irradiance on a surface facing the sun, linear RGB, each channel >= 0.
         irradiance: [f32; 3],
+        /// Apparent diameter of the sun's disc in degrees, 0 to 30 (0: a hard shadow).
+        /// Default 0.53, the real sun's.
         #[serde(default = "default_sun_size")]
         angular_diameter_deg: f32,
     },
     /// Sphere emitting `radiance` outward from its whole surface; opaque (it shadows other
     /// lights).
-    Sphere { center: [f32; 3], radius: f32, radiance: [f32; 3] },
+    Sphere {
+        /// Centre of the sphere, world space.
+        center: [f32; 3],
+        /// Radius in rig units, above 0 and at most 1e6.
+        radius: f32,
+        /// Emitted radiance, linear RGB, each channel >= 0.
+        radiance: [f32; 3],
+    },
 }
 
 fn default_sun_size() -> f32 {
@@ -222,7 +274,10 @@ fn default_sun_size() -> f32 {
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct GroundSpec {
+    /// Height (y) of the plane in world space; `null` (the default) puts it at the lowest
+    /// point the rig reaches over the job's frames.
     pub height: Option<f32>,
+    /// Diffuse reflectance of the ground, linear RGB in [0, 1]. Default `[0.5, 0.5, 0.5]`.
     pub albedo: [f32; 3],
 }
 

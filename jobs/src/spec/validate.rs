@@ -7,7 +7,9 @@ use crate::frames::FrameSet;
 /// A value that is wrong, with the path of its field.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FieldError {
+    /// Dotted path of the field, with indices (`render.lights[0].radius`).
     pub field: String,
+    /// What is wrong with the value, for people (`must be > 0, got -1`).
     pub message: String,
 }
 
