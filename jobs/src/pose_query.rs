@@ -26,62 +26,89 @@ pub enum PoseTimes {
     /// Explicit times in seconds.
     Times(Vec<f64>),
     /// Frame numbers at a rate (default: the BVH's own rate, else 24 fps).
-    Frames { frames: FrameSet, fps: Option<f64> },
+    Frames {
+        /// The frame numbers; frame `f` is sampled at `f / fps` seconds.
+        frames: FrameSet,
+        /// Frames per second; `None` for the default above.
+        fps: Option<f64>,
+    },
 }
 
 /// `kinetrace pose --job`: the job's rig and clip, at the job's frames unless `times` says
 /// otherwise (`Frames` at the job's fps; a `fps` given there is an error).
 #[derive(Debug, Clone)]
 pub struct PoseJobRequest {
+    /// The job file.
     pub job: PathBuf,
     /// `None`: the job's own frames.
     pub times: Option<PoseTimes>,
+    /// Also output the skinned vertices of every mesh primitive.
     pub vertices: bool,
 }
 
+/// `kinetrace pose --rig`: a rig file, driven by its own animation or a clip file.
 #[derive(Debug, Clone)]
 pub struct PoseRequest {
+    /// The rig file (`.gltf`, `.glb`, `.bvh` or `.json`).
     pub rig: PathBuf,
     /// A clip file to drive the rig instead of its own animation: a JSON keyframe clip, or a
     /// BVH file retargeted onto the rig (joints matched by name and common aliases).
     pub clip: Option<PathBuf>,
     /// The rig file's own animation, by name or index.
     pub animation: Option<String>,
+    /// When to sample.
     pub times: PoseTimes,
+    /// Also output the skinned vertices of every mesh primitive.
     pub vertices: bool,
+    /// Skinning method for the vertices.
     pub skinning: Skinning,
 }
 
+/// What `kinetrace pose` prints.
 #[derive(Debug, Serialize)]
 pub struct PoseOutput {
+    /// One pose per requested time, in the order asked.
     pub samples: Vec<PoseSample>,
     /// Recoverable problems: renormalised weights, rig joints a retargeted BVH does not drive.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
 }
 
+/// The rig at one time.
 #[derive(Debug, Serialize)]
 pub struct PoseSample {
+    /// Clip time, seconds.
     pub time: f64,
+    /// The frame number, when the times were given as frames; `None` for explicit times.
     pub frame: Option<i64>,
+    /// Every joint, in rig order.
     pub joints: Vec<JointOut>,
+    /// Skinned vertices per primitive, when asked for (`vertices`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub meshes: Option<Vec<MeshOut>>,
 }
 
+/// One joint's world transform.
 #[derive(Debug, Serialize)]
 pub struct JointOut {
+    /// The joint's name in the rig.
     pub name: String,
+    /// The parent joint's name; `None` for a root.
     pub parent: Option<String>,
+    /// World position, rig units.
     pub position: [f64; 3],
     /// World rotation as a unit quaternion `[x, y, z, w]`.
     pub rotation: [f64; 4],
 }
 
+/// The skinned vertices of one mesh primitive.
 #[derive(Debug, Serialize)]
 pub struct MeshOut {
+    /// The mesh's name (glTF node or JSON body name).
     pub node: String,
+    /// Index of the primitive within the glTF mesh (0 for other rigs).
     pub primitive: usize,
+    /// World-space positions, rig units, in the primitive's vertex order.
     pub vertices: Vec<[f32; 3]>,
 }
 

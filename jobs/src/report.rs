@@ -14,16 +14,22 @@ use crate::error::JobError;
 /// (the new fields default).
 pub const REPORT_FORMAT_VERSION: u32 = 2;
 
+/// The report of one run (or of chunks merged into one), as written to
+/// [`report_file_name`].
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Report {
     /// See [`REPORT_FORMAT_VERSION`]; absent (1) in the oldest reports.
     #[serde(default = "format_version_1")]
     pub format_version: u32,
+    /// Version of the kinetrace that wrote the report (the crate version).
     pub kinetrace_version: String,
+    /// The job's `name`.
     pub job: String,
     /// The job file, when there was one.
     pub spec: Option<String>,
+    /// Path of the rig file, resolved against the job file.
     pub rig: String,
+    /// The clip in words (`embedded (first animation)`, `keyframes walk.json`, `rest pose`, ...).
     pub clip: String,
     /// sha256 of the job spec and the files it reads (see `inputs::content_hash`).
     #[serde(default)]
@@ -33,34 +39,55 @@ pub struct Report {
     pub job_frames: String,
     /// The frame range that ran.
     pub frames_requested: String,
+    /// The render settings the frames were made with.
     pub settings: Settings,
+    /// The camera as resolved (an `auto` camera's computed placement).
     pub camera: CameraReport,
+    /// Things worth a look that did not stop the run (undriven joints, a camera inside the
+    /// rig, ...), one sentence each.
     pub warnings: Vec<String>,
+    /// One entry per finished frame, in frame order.
     pub frames: Vec<FrameReport>,
+    /// Totals over the frames, and whether the run passed.
     pub summary: Summary,
 }
 
+/// The settings a run used, copied from the spec (and the command line).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Settings {
+    /// Image width, pixels.
     pub width: u32,
+    /// Image height, pixels.
     pub height: u32,
+    /// Samples per pixel.
     pub spp: u32,
+    /// Longest path, in bounces.
     pub max_depth: u32,
+    /// Seed of the sampler.
     pub seed: u64,
+    /// Frames per second the clip was sampled at.
     pub fps: f64,
+    /// The job's skinning method (`rigid`, `lbs`, `dqs`).
     pub skinning: String,
+    /// Worker threads the run used.
     pub threads: usize,
     /// Motion blur, when on.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub motion_blur: Option<crate::spec::MotionBlurSpec>,
 }
 
+/// A camera as resolved: where it stood and what it looked at (world space, rig units).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct CameraReport {
+    /// Position of the camera.
     pub from: [f32; 3],
+    /// The point looked at.
     pub to: [f32; 3],
+    /// The up direction of the image.
     pub up: [f32; 3],
+    /// Vertical field of view, degrees.
     pub fov_y_deg: f32,
+    /// The thin lens, when depth of field is on; absent for a pinhole.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub depth_of_field: Option<DepthOfFieldReport>,
     /// The glTF camera followed (then this section is the first frame's camera and each
@@ -72,40 +99,58 @@ pub struct CameraReport {
 /// The thin lens used, focus distance resolved.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
 pub struct DepthOfFieldReport {
+    /// Radius of the lens, rig units.
     pub aperture_radius: f32,
+    /// Distance to the plane of focus along the view direction, rig units.
     pub focus_distance: f32,
 }
 
 /// Milliseconds spent in each stage of a frame.
 #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq)]
 pub struct StageTimings {
+    /// Sampling the clip (and solving IK) at the frame's time.
     pub sample: f64,
+    /// Forward kinematics: joint world transforms.
     pub fk: f64,
+    /// Skinning the meshes.
     pub skin: f64,
+    /// Building the scene and updating its BVH.
     pub bvh: f64,
+    /// Path tracing the image.
     pub render: f64,
+    /// Running the deformation checks.
     pub checks: f64,
+    /// Writing the EXR and PNG files.
     pub write: f64,
+    /// The whole frame, wall clock.
     pub total: f64,
 }
 
+/// What one frame produced and what its checks found.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct FrameReport {
+    /// Frame number.
     pub frame: i64,
     /// Clip time in seconds.
     pub time: f64,
     /// File names, relative to the output folder.
     pub exr: String,
+    /// The PNG preview; `None` when `output.png` is off.
     pub png: Option<String>,
     /// The check overlay image (`<stem>.checks.png`), when one was written.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checks_png: Option<String>,
+    /// Milliseconds per stage.
     pub timings_ms: StageTimings,
+    /// Triangles in the frame's scene (rig meshes and ground).
     pub triangles: usize,
+    /// Rays traced: camera, bounce and shadow rays together.
     pub rays: u64,
     /// Samples that came out NaN or infinite and were dropped.
     pub nonfinite_samples: u64,
+    /// Every check's result on this frame.
     pub checks: Vec<CheckResult>,
+    /// Every check passed.
     pub passed: bool,
     /// Per IK goal: how close its effector came (IK clips only).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -131,10 +176,15 @@ pub struct BvhReport {
     pub sah_ratio: Option<f32>,
     /// Milliseconds of the whole update (same as `timings_ms.bvh` minus building the scene).
     pub ms: f64,
+    /// Milliseconds spent refitting the moving meshes' BVH (0 when it was rebuilt).
     pub refit_ms: f64,
+    /// Milliseconds spent rebuilding the moving meshes' BVH (0 when it was refitted).
     pub rebuild_ms: f64,
+    /// Milliseconds spent building the static meshes' BVH (0 when reused).
     pub static_ms: f64,
+    /// Triangles in the moving meshes' BVH.
     pub dynamic_triangles: usize,
+    /// Triangles in the static meshes' BVH (meshes that keep still over the job).
     pub static_triangles: usize,
 }
 
@@ -168,7 +218,9 @@ impl From<&raytracer::BvhUpdate> for BvhReport {
 /// One IK goal on one frame.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct IkGoalReport {
+    /// The goal's `name` (default: its effector joint's name).
     pub goal: String,
+    /// The solver that ran (`two_bone`, `ccd`, `fabrik`, `dls`, `gradient`).
     pub solver: String,
     /// Target position, rig units (world space).
     pub target: [f64; 3],
@@ -177,6 +229,7 @@ pub struct IkGoalReport {
     /// Angle from the target orientation, degrees (goals with an orientation).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angle_residual_deg: Option<f64>,
+    /// Solver iterations used.
     pub iterations: u32,
     /// Within the goal's tolerance; false for a target out of reach.
     pub reached: bool,
@@ -200,10 +253,12 @@ fn format_version_1() -> u32 {
     1
 }
 
+/// Totals of a run.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct Summary {
     /// Frames in `frames` (rendered now or finished by an earlier run and skipped).
     pub frames_rendered: usize,
+    /// Frames where a check failed, in order (empty when all passed).
     pub frames_failed: Vec<i64>,
     /// Frames that were already finished (their record verified) and were not rendered again.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -211,6 +266,7 @@ pub struct Summary {
     /// Frames of the job's range with no finished frame (merged reports; interrupted runs).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub frames_missing: Vec<i64>,
+    /// No frame failed a check and no error stopped the run.
     pub passed: bool,
     /// Set when the run stopped early; the frames above are the ones that finished.
     pub error: Option<String>,
@@ -218,6 +274,7 @@ pub struct Summary {
     /// report left by a killed process says so), and on cancel, signal or error.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub interrupted: Option<String>,
+    /// Wall-clock seconds of the run.
     pub total_seconds: f64,
 }
 

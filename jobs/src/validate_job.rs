@@ -28,11 +28,16 @@ use crate::report::IkGoalReport;
 /// One frame's checks.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct ValidatedFrame {
+    /// Frame number.
     pub frame: i64,
+    /// Clip time, seconds.
     pub time: f64,
+    /// Every check's result on this frame.
     pub checks: Vec<CheckResult>,
+    /// Per IK goal: how close its effector came (IK clips only).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub ik: Vec<IkGoalReport>,
+    /// Every check passed.
     pub passed: bool,
     /// The mask image, relative to the output folder (absent when images are off).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -42,14 +47,23 @@ pub struct ValidatedFrame {
 /// `<name>.validate.json`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct ValidateReport {
+    /// Version of this report's format.
     pub format_version: u32,
+    /// Version of the kinetrace that wrote the report.
     pub kinetrace_version: String,
+    /// The job's `name`.
     pub job: String,
+    /// The frame range that was validated.
     pub frames_requested: String,
+    /// Things worth a look that did not stop the run, one sentence each.
     pub warnings: Vec<String>,
+    /// One entry per frame, in frame order.
     pub frames: Vec<ValidatedFrame>,
+    /// Frames where a check failed (empty when all passed).
     pub frames_failed: Vec<i64>,
+    /// No frame failed.
     pub passed: bool,
+    /// Wall-clock seconds of the run.
     pub total_seconds: f64,
 }
 

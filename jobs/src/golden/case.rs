@@ -58,6 +58,7 @@ pub enum CompareMode {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ImageTolerances {
+    /// How frames are compared. Default `auto`.
     pub mode: CompareMode,
     /// Per-pixel error threshold on the sRGB-encoded beauty and the albedo (idiff `-fail`).
     pub fail: f64,
@@ -116,7 +117,9 @@ impl Default for MetricTolerances {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum JobRef {
+    /// A job file, relative to the case folder.
     Path(String),
+    /// A job document written into `case.json`.
     Inline(Box<serde_json::Value>),
 }
 
@@ -124,18 +127,27 @@ pub enum JobRef {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CaseFile {
+    /// Case format version; must be 1.
     pub version: u32,
+    /// What the case shows, for people reading the report. Default empty.
     #[serde(default)]
     pub description: String,
+    /// The job to render and check.
     pub job: JobRef,
+    /// The frames to check (the job spec's range syntax); `None`: the job's own frames.
     #[serde(default)]
     pub frames: Option<String>,
+    /// Render and compare images; `false` makes a metrics-only case. Default `true`.
     #[serde(default = "yes")]
     pub images: bool,
+    /// Image tolerances that differ from the defaults.
     #[serde(default)]
     pub compare: ImageTolerances,
+    /// Metric tolerances that differ from the defaults.
     #[serde(default)]
     pub metrics: MetricTolerances,
+    /// Names of checks the case exists to show failing; `check` fails a frame where one of
+    /// them passes. Default none.
     #[serde(default)]
     pub expect_failing: Vec<String>,
 }
@@ -151,7 +163,9 @@ pub struct GoldenCase {
     pub dir: PathBuf,
     /// The folder's name.
     pub name: String,
+    /// The parsed `case.json`.
     pub file: CaseFile,
+    /// The case's job, loaded (rig and clip bound).
     pub job: LoadedJob,
     /// The frames to check (the case's, narrowed by `--frames`).
     pub frames: FrameSet,
@@ -241,6 +255,7 @@ impl GoldenCase {
         self.dir.join(FRAMES_DIR).join(format!("{}.exr", crate::pipeline::frame_stem(&self.job.spec.name, frame)))
     }
 
+    /// The case's approved metrics file, `metrics.json`.
     pub fn metrics_path(&self) -> PathBuf {
         self.dir.join(METRICS_FILE)
     }

@@ -35,16 +35,20 @@ pub struct CheckOptions {
 
 /// One frame as it came out now.
 pub struct NewFrame {
+    /// Frame number.
     pub frame: i64,
     /// The EXR (cases with images).
     pub exr: Option<PathBuf>,
+    /// The frame's check results.
     pub checks: Vec<CheckResult>,
+    /// Per IK goal: how close its effector came (IK clips only).
     pub ik: Vec<IkGoalReport>,
     /// The validate mask picture (metrics-only cases).
     pub masks_png: Option<PathBuf>,
 }
 
 impl NewFrame {
+    /// The frame's metrics, in the form `metrics.json` approves.
     pub fn metrics(&self) -> FrameMetrics {
         FrameMetrics::new(self.frame, &self.checks, &self.ik)
     }

@@ -26,6 +26,7 @@ use crate::report::IkGoalReport;
 /// One check's metrics on one frame.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
 pub struct CheckMetrics {
+    /// The check's verdict on the frame.
     pub passed: bool,
     /// Value per subject (`null` when not finite).
     #[serde(default)]
@@ -38,15 +39,20 @@ pub struct CheckMetrics {
 /// One IK goal on one frame.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct IkMetric {
+    /// Distance from the effector to the target, rig units.
     pub residual: f64,
+    /// The goal was reached within its tolerance.
     pub reached: bool,
 }
 
 /// Everything approved about one frame.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
 pub struct FrameMetrics {
+    /// Frame number.
     pub frame: i64,
+    /// Metrics per check, by check name (`volume`, `intersection`, ...).
     pub checks: BTreeMap<String, CheckMetrics>,
+    /// Per IK goal, by goal name (IK clips only).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub ik: BTreeMap<String, IkMetric>,
 }
@@ -54,18 +60,23 @@ pub struct FrameMetrics {
 /// `metrics.json`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct MetricsFile {
+    /// Version of this file's format.
     pub format_version: u32,
+    /// The job's `name` the frames were blessed for.
     pub job: String,
     /// Where the golden frames were rendered (`raytracer::render_platform()`) and by which
     /// kinetrace: `auto` comparison is exact only when both match.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub platform: Option<String>,
+    /// Version of the kinetrace that blessed the frames; absent in older files.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kinetrace_version: Option<String>,
+    /// The approved metrics of every blessed frame.
     pub frames: Vec<FrameMetrics>,
 }
 
 impl FrameMetrics {
+    /// Reads a frame's metrics off its check results and IK report.
     pub fn new(frame: i64, checks: &[CheckResult], ik: &[IkGoalReport]) -> Self {
         let mut out = FrameMetrics { frame, ..Default::default() };
         for c in checks {
@@ -98,13 +109,18 @@ impl FrameMetrics {
 /// One difference from golden that fails the frame.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct MetricFinding {
+    /// The check (or `ik`) that differs.
     pub check: String,
+    /// The subject (mesh, region, joint, goal) that differs; `None` for the check as a whole.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub subject: Option<String>,
+    /// The approved value; `None` when golden has none (a new subject) or it is not a number.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub golden: Option<f64>,
+    /// The value now; `None` when it is gone or not a number.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub new: Option<f64>,
+    /// The difference in words, for the report.
     pub message: String,
 }
 

@@ -12,13 +12,16 @@ use crate::checks::CheckResult;
 /// Images written for a frame, relative to the report folder.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct FrameImages {
+    /// The approved frame's beauty as a PNG.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub golden: Option<String>,
+    /// The beauty rendered now, as a PNG.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub new: Option<String>,
     /// `|golden - new|` on sRGB values, times [`DIFF_GAIN`](super::pictures::DIFF_GAIN).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub diff: Option<String>,
+    /// The per-pixel LDR-FLIP error map of the beauty.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub flip: Option<String>,
     /// The deformation masks (intersections red, volume loss blue, gain yellow).
@@ -29,7 +32,9 @@ pub struct FrameImages {
 /// One frame of one case.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct FrameResult {
+    /// Frame number.
     pub frame: i64,
+    /// The image and the metrics were compared and are within their tolerances.
     pub passed: bool,
     /// The image comparison (cases with images).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -39,10 +44,13 @@ pub struct FrameResult {
     pub image_error: Option<String>,
     /// Differences from the approved metrics that fail the frame.
     pub metrics: Vec<MetricFinding>,
+    /// Why the metrics could not be compared (no approved metrics for the frame, unreadable
+    /// `metrics.json`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub metrics_error: Option<String>,
     /// The frame's check results as they came out now.
     pub checks: Vec<CheckResult>,
+    /// The pictures written for the frame.
     pub images: FrameImages,
 }
 
@@ -73,41 +81,63 @@ pub enum CaseErrorKind {
 /// One case.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct CaseResult {
+    /// The case folder's name.
     pub name: String,
+    /// The case folder.
     pub dir: PathBuf,
+    /// The case's `description`.
     #[serde(default)]
     pub description: String,
+    /// The case could be checked and every frame passed.
     pub passed: bool,
+    /// Why the case could not be checked at all; then `frames` may be empty.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
+    /// What kind of error `error` is.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error_kind: Option<CaseErrorKind>,
+    /// The case compares images (false for a metrics-only case).
     pub images: bool,
+    /// The comparison mode that was used (`auto` resolved to `exact` or `tolerant`).
     pub mode: CompareMode,
+    /// Every checked frame.
     pub frames: Vec<FrameResult>,
+    /// Wall-clock seconds spent on the case.
     pub seconds: f64,
 }
 
+/// Totals over every case of a `check` run.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct CheckSummary {
+    /// Cases checked.
     pub cases: usize,
+    /// Names of the cases that failed or could not be checked.
     pub cases_failed: Vec<String>,
+    /// Frames checked, over all cases.
     pub frames: usize,
+    /// Frames that failed, over all cases.
     pub frames_failed: usize,
+    /// Every case passed.
     pub passed: bool,
+    /// Wall-clock seconds of the run.
     pub seconds: f64,
 }
 
 /// `report.json`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct CheckReport {
+    /// Version of this report's format (1).
     pub format_version: u32,
+    /// Version of the kinetrace that wrote the report.
     pub kinetrace_version: String,
+    /// Every case, in the order checked.
     pub cases: Vec<CaseResult>,
+    /// Totals over the cases.
     pub summary: CheckSummary,
 }
 
 impl CheckReport {
+    /// The report of `cases`, with its summary; `seconds` is the run's wall-clock time.
     pub fn new(cases: Vec<CaseResult>, seconds: f64) -> Self {
         let summary = CheckSummary {
             cases: cases.len(),
