@@ -24,11 +24,14 @@ use crate::spec::{CameraSpec, DepthOfFieldSpec};
 /// Bounds of the rig over a set of frames, for camera framing and the ground height.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClipBounds {
+    /// Smallest corner, world space (rig units).
     pub min: Vec3,
+    /// Largest corner, world space (rig units).
     pub max: Vec3,
 }
 
 impl ClipBounds {
+    /// Centre of the box.
     pub fn center(&self) -> Vec3 {
         (self.min + self.max) * 0.5
     }
@@ -84,8 +87,11 @@ pub enum CameraPlan {
     Fixed(Camera),
     /// A glTF camera, placed by its node's world transform on each evaluated pose.
     Node {
+        /// The glTF camera and the node that carries it.
         camera: RigCamera,
+        /// Vertical field of view, degrees (the file's `yfov`).
         fov_y_deg: f32,
+        /// The job's thin lens; `None` for a pinhole.
         depth_of_field: Option<DepthOfFieldSpec>,
         /// What an unset focus distance focuses on: the clip's centre.
         subject: Vec3,

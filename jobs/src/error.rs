@@ -4,6 +4,7 @@
 
 use std::path::PathBuf;
 
+/// Why a job could not be loaded or run.
 #[derive(Debug, thiserror::Error)]
 pub enum JobError {
     /// The job, a file it names, or a command-line argument is wrong.
@@ -11,17 +12,31 @@ pub enum JobError {
     Input(String),
     /// Writing output failed (disk full, no permission, ...).
     #[error("cannot write {}: {message}", path.display())]
-    Output { path: PathBuf, message: String },
+    Output {
+        /// The file or folder that could not be written.
+        path: PathBuf,
+        /// What the operating system or encoder said.
+        message: String,
+    },
     /// The renderer refused the scene or failed.
     #[error("rendering frame {frame} failed: {message}")]
-    Render { frame: i64, message: String },
+    Render {
+        /// The frame being rendered (0 before the first frame).
+        frame: i64,
+        /// What went wrong.
+        message: String,
+    },
     /// The run's [`CancelToken`](crate::CancelToken) was raised; `done` frames had finished
     /// (they stay on disk with their records), the frame in flight was dropped.
     #[error("the run was stopped after {done} finished frame(s)")]
-    Cancelled { done: usize },
+    Cancelled {
+        /// Frames finished before the stop.
+        done: usize,
+    },
 }
 
 impl JobError {
+    /// An [`JobError::Input`] error with `message`.
     pub fn input(message: impl std::fmt::Display) -> Self {
         JobError::Input(message.to_string())
     }

@@ -9,13 +9,19 @@ use glam::{DAffine3, Vec3};
 
 /// Reusable buffers for evaluating one rig frame after frame.
 pub struct Evaluator<'a> {
+    /// The rig evaluated.
     pub rig: &'a Rig,
+    /// The clip that drives it.
     pub clip: &'a Clip,
+    /// Skinning method of every mesh without an override.
     pub skinning: Skinning,
     /// Per-mesh overrides of `skinning`, indexed like `rig.meshes` (empty: none).
     pub mesh_skinning: Vec<Option<Skinning>>,
+    /// The local joint values of the last evaluation.
     pub pose: Pose,
+    /// World transform per joint of the last evaluation, in rig order.
     pub world: Vec<DAffine3>,
+    /// Skinned vertices per mesh of the last evaluation, indexed like `rig.meshes`.
     pub skinned: Vec<SkinnedVertices>,
     /// Per IK goal, how close the last evaluation came (empty unless the clip is an IK clip).
     pub ik: Vec<anim::ik::GoalResult>,
@@ -24,12 +30,16 @@ pub struct Evaluator<'a> {
 /// Time spent in each stage of one evaluation.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct EvalTimings {
+    /// Sampling the clip (and solving IK).
     pub sample: Duration,
+    /// Forward kinematics.
     pub fk: Duration,
+    /// Skinning the meshes.
     pub skin: Duration,
 }
 
 impl<'a> Evaluator<'a> {
+    /// Buffers sized for `rig`, every mesh skinned with `skinning`.
     pub fn new(rig: &'a Rig, clip: &'a Clip, skinning: Skinning) -> Self {
         Evaluator {
             rig,

@@ -19,23 +19,32 @@ use crate::report::FrameReport;
 /// Version of the record format; a record of another version is not trusted (re-rendered).
 pub const FRAME_RECORD_VERSION: u32 = 1;
 
+/// The record of one finished frame, as written to `<name>.<frame:04>.frame.json`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct FrameRecord {
+    /// See [`FRAME_RECORD_VERSION`].
     pub format_version: u32,
     /// The kinetrace that rendered the frame: a frame of another version is rendered again
     /// (the job's content hash does not cover the renderer).
     pub kinetrace_version: String,
+    /// Content hash of the job the frame belongs to (see `inputs::content_hash`).
     pub job_hash: String,
+    /// Frame number.
     pub frame: i64,
     /// The frame's output files, names relative to the output folder.
     pub files: Vec<FileDigest>,
+    /// The frame's entry of the run report.
     pub report: FrameReport,
 }
 
+/// One output file as it was written.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Eq)]
 pub struct FileDigest {
+    /// File name, relative to the output folder.
     pub name: String,
+    /// Size in bytes.
     pub bytes: u64,
+    /// sha256 of the content, lowercase hex.
     pub sha256: String,
 }
 

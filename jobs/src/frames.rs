@@ -39,6 +39,7 @@ fn int_prefix(s: &str) -> Option<(i64, &str)> {
 pub const MAX_FRAMES: usize = 1_000_000;
 
 impl FrameSet {
+    /// Parses a frame-range string (see the module docs); the error says what is wrong.
     pub fn parse(spec: &str) -> Result<FrameSet, FrameRangeError> {
         let err = |m: String| Err(FrameRangeError(m));
         if spec.trim().is_empty() {
@@ -87,18 +88,22 @@ impl FrameSet {
         Ok(FrameSet { frames: frames.into_iter().map(|(f, _)| f).collect(), spec: spec.trim().to_string() })
     }
 
+    /// The frames, in order.
     pub fn frames(&self) -> &[i64] {
         &self.frames
     }
 
+    /// How many frames.
     pub fn len(&self) -> usize {
         self.frames.len()
     }
 
+    /// Whether there are no frames.
     pub fn is_empty(&self) -> bool {
         self.frames.is_empty()
     }
 
+    /// The range string as given.
     pub fn spec(&self) -> &str {
         &self.spec
     }

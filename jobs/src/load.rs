@@ -14,13 +14,17 @@ use crate::spec::{ClipSpec, JobSpec, KeyframesClipSpec, parse_spec};
 /// A job ready to run: its spec, the rig, the bound clip, and where things are.
 #[derive(Debug, Clone)]
 pub struct LoadedJob {
+    /// The parsed and validated spec.
     pub spec: JobSpec,
     /// The job file, when it came from one.
     pub spec_path: Option<PathBuf>,
     /// Folder that relative paths resolve against.
     pub base_dir: PathBuf,
+    /// The rig file, resolved against `base_dir`.
     pub rig_path: PathBuf,
+    /// The loaded rig.
     pub rig: Rig,
+    /// The job's clip, bound to the rig's skeleton.
     pub clip: Clip,
     /// The frames the spec names (the framing of the camera uses these, whatever subset runs).
     pub frames: FrameSet,

@@ -48,6 +48,7 @@ pub struct MotionSlices<'a> {
 /// Time spent on the slices of one frame.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SliceTimings {
+    /// Sampling, FK and skinning, summed over the slices.
     pub eval: EvalTimings,
     /// Scene assembly and BVH updates of every slice.
     pub bvh: Duration,

@@ -57,7 +57,9 @@ pub struct RunOptions {
 
 /// Told about progress; the CLI draws a bar or logs lines, a server updates a job row.
 pub trait Progress: Sync {
+    /// The run starts; `_total_frames` frames will be rendered or skipped.
     fn start(&self, _total_frames: usize) {}
+    /// A frame was rendered now.
     fn frame_done(&self, _frame: &FrameReport) {}
     /// A frame finished by an earlier run (its record verified); it counts as done.
     fn frame_skipped(&self, _frame: &FrameReport) {}
@@ -67,6 +69,7 @@ pub trait Progress: Sync {
 pub struct NoProgress;
 impl Progress for NoProgress {}
 
+/// The `anim` skinning method a spec's skinning names.
 pub fn skinning_of(spec: SkinningSpec) -> Skinning {
     match spec {
         SkinningSpec::Rigid => Skinning::Rigid,

@@ -19,10 +19,12 @@ use crate::camera::ClipBounds;
 /// Version of the cache format; other versions are recomputed.
 const PLAN_VERSION: u32 = 1;
 
+/// What a job decides once over its whole frame range (see the module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JobPlan {
     /// Bounds of every skinned vertex over the job's frames.
     pub bounds_min: [f32; 3],
+    /// Largest corner of those bounds (the smallest is `bounds_min`).
     pub bounds_max: [f32; 3],
     /// Per rig mesh: its skinned positions are bitwise the same on every frame.
     pub static_meshes: Vec<bool>,
@@ -39,11 +41,14 @@ struct CachedPlan {
 /// Where the plan came from, for the log and tests.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PlanSource {
+    /// Posed and skinned over every frame of the job now.
     Computed,
+    /// Read from `<out>/<name>.plan.json`, written for the same job content.
     Cached,
 }
 
 impl JobPlan {
+    /// The bounds as a box.
     pub fn bounds(&self) -> ClipBounds {
         ClipBounds { min: Vec3::from_array(self.bounds_min), max: Vec3::from_array(self.bounds_max) }
     }

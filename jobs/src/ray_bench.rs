@@ -25,11 +25,18 @@ const UNIT_TOLERANCE: f32 = 1e-3;
 /// What `bench rays` prints, as one JSON line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RaysResult {
+    /// Triangles in the BVH.
     pub triangles: usize,
+    /// Rays traced.
     pub rays: usize,
+    /// Rays that hit a triangle.
     pub hits: usize,
+    /// Sum of the hit distances `t` over the rays that hit: a checksum to compare with
+    /// another tracer's.
     pub sum_t: f64,
+    /// Wall-clock seconds of the tracing alone.
     pub seconds: f64,
+    /// Threads that traced.
     pub threads: usize,
 }
 

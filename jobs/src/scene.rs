@@ -179,6 +179,7 @@ pub fn check_material_overrides(rig: &Rig, spec: &RenderSpec) -> Result<(), Stri
 /// AOV). Cloning a texture for a frame shares its texels and its cached mean.
 #[derive(Debug, Clone, Default)]
 pub struct SceneAssets {
+    /// The rig's textures, indexed as its materials refer to them.
     pub textures: Vec<raytracer::Texture>,
     /// Per rig mesh.
     pub materials: Vec<Material>,
@@ -187,6 +188,7 @@ pub struct SceneAssets {
 }
 
 impl SceneAssets {
+    /// Derives the assets of `rig` under the render settings `spec` (material overrides).
     pub fn new(rig: &Rig, spec: &RenderSpec) -> Self {
         let textures = rig_textures(rig);
         let materials = rig

@@ -12,10 +12,14 @@ use super::{list, mesh_label};
 /// Rest-pose facts about one mesh.
 #[derive(Debug, Clone)]
 pub struct MeshBaseline {
+    /// The mesh's triangles with coincident vertices welded (seams closed), so volumes and
+    /// connected parts see one surface.
     pub welded: Vec<[u32; 3]>,
+    /// The connected parts of the welded mesh, and which of them are closed.
     pub parts: Parts,
     /// Bind-pose volume of the closed parts.
     pub rest_volume: f64,
+    /// The mesh split into per-joint regions, with their rest volumes and cross-sections.
     pub regions: LocalRegions,
     /// Self-intersecting pairs of the rest pose within one connected part.
     pub rest_pairs: HashSet<(u32, u32)>,
@@ -59,6 +63,7 @@ impl MeshBaseline {
 /// Rest-pose facts the checks compare against, computed once per job.
 #[derive(Debug, Clone)]
 pub struct CheckBaseline {
+    /// Per rig mesh, indexed like `rig.meshes`.
     pub meshes: Vec<MeshBaseline>,
     /// Parts of different meshes that interpenetrate in the rest pose, as
     /// `(mesh a, part of a, mesh b, part of b)`, `a < b`: any intersection between them is

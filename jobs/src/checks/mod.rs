@@ -38,6 +38,7 @@ use anim::SkinnedMesh;
 pub struct CheckResult {
     /// `joint_limits`, `volume`, `local_volume`, `cross_section`, `intersection`.
     pub check: String,
+    /// The frame is within the check's limit.
     pub passed: bool,
     /// One sentence a person can act on.
     pub message: String,

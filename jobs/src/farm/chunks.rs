@@ -12,16 +12,19 @@ use crate::frames::FrameSet;
 pub struct Chunk {
     /// Position of the chunk (0-based): a Slurm array index or a Kubernetes completion index.
     pub index: usize,
+    /// The chunk's frames, in order (never empty).
     pub frames: Vec<i64>,
     /// The frames as a `--frames` argument (`1-7:2`), see [`compact_spec`].
     pub spec: String,
 }
 
 impl Chunk {
+    /// The chunk's first frame.
     pub fn first(&self) -> i64 {
         self.frames[0]
     }
 
+    /// The chunk's last frame.
     pub fn last(&self) -> i64 {
         self.frames[self.frames.len() - 1]
     }

@@ -31,6 +31,7 @@ pub struct K8sOptions {
     pub retries_per_chunk: u32,
 }
 
+/// Name of the render container in every pod of the exported Job.
 pub const CONTAINER: &str = "render";
 
 #[derive(Serialize)]

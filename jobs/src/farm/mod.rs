@@ -52,9 +52,13 @@ pub struct FarmJob {
 /// The farm to write a job for, with the settings only that farm has.
 #[derive(Debug, Clone)]
 pub enum FarmTarget {
+    /// A Slurm batch script (`sbatch`) with one array task per chunk.
     Slurm(slurm::SlurmOptions),
+    /// An Open Job Description template (AWS Deadline Cloud, the `openjd` CLI).
     Openjd,
+    /// A Flamenco job.
     Flamenco,
+    /// A Kubernetes indexed Job, one completion index per chunk.
     K8s(k8s::K8sOptions),
 }
 
@@ -95,10 +99,12 @@ impl FarmJob {
         plan_chunks(&self.frames, self.chunk_size)
     }
 
+    /// The job file's path as text (validated as UTF-8 when the job was made).
     pub fn job_file_str(&self) -> &str {
         self.job_file.to_str().expect("validated as UTF-8")
     }
 
+    /// The output folder's path as text (validated as UTF-8 when the job was made).
     pub fn out_dir_str(&self) -> &str {
         self.out_dir.to_str().expect("validated as UTF-8")
     }
@@ -165,7 +171,7 @@ pub(crate) mod test_job {
     use super::*;
 
     /// A job to export in unit tests.
-    pub fn job(frames: &str, chunk: usize) -> FarmJob {
+    pub(crate) fn job(frames: &str, chunk: usize) -> FarmJob {
         FarmJob {
             name: "leg_walk".into(),
             job_file: "/farm/jobs/leg walk/leg_walk.job.json".into(),

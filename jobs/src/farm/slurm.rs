@@ -30,6 +30,7 @@ fn slurm_job_name(name: &str) -> String {
     format!("kinetrace-{name}")
 }
 
+/// The `sbatch` script of `job`; refuses paths and names that Slurm would misread.
 pub fn export(job: &FarmJob, opts: &SlurmOptions) -> Result<String, JobError> {
     let out = job.out_dir_str();
     if out.contains('%') {

@@ -17,16 +17,22 @@ use crate::frames::FrameSet;
 /// Whether a file would be new, changed or left as it is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Change {
+    /// No approved version exists yet.
     New,
+    /// The approved version differs and would be replaced.
     Changed,
+    /// The approved version is byte-identical; nothing is written.
     Unchanged,
 }
 
 /// One file bless would write.
 #[derive(Debug, Clone)]
 pub struct PlannedWrite {
+    /// The file to write, inside the case folder.
     pub path: PathBuf,
+    /// Its new content.
     pub bytes: Vec<u8>,
+    /// How it compares with the file there now.
     pub change: Change,
     /// What differs from the approved version, one line each.
     pub notes: Vec<String>,
@@ -35,8 +41,11 @@ pub struct PlannedWrite {
 /// Everything bless would do for one case.
 #[derive(Debug)]
 pub struct BlessPlan {
+    /// The case folder's name.
     pub case: String,
+    /// The case folder.
     pub dir: PathBuf,
+    /// Every file bless would write (approved frames and `metrics.json`), unchanged ones included.
     pub writes: Vec<PlannedWrite>,
 }
 

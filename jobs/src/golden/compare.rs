@@ -23,37 +23,50 @@ use super::image::{FrameImage, encode_srgb};
 /// One AOV's verdict and numbers.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct AovComparison {
+    /// The AOV (`beauty`, `albedo`, `depth`, `normal`, an id or mask layer).
     pub aov: String,
+    /// The EXR channels compared for it.
     pub channels: Vec<String>,
     /// The rule applied, in words.
     pub rule: String,
+    /// The AOV is within its rule.
     pub passed: bool,
     /// Largest per-pixel error (in the rule's unit) and where, `[x, y]`.
     pub max_error: f64,
+    /// The pixel of `max_error`; `None` when no pixel differs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_at: Option<[usize; 2]>,
+    /// Mean per-pixel error over the finite errors, in the rule's unit.
     pub mean_error: f64,
     /// Pixels over the rule's threshold (any difference in exact mode).
     pub pixels_over: usize,
+    /// `pixels_over` as a percentage (0 to 100) of the image's pixels.
     pub percent_over: f64,
+    /// The verdict in words, for the report.
     pub message: String,
 }
 
 /// A frame against its golden frame.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct ImageComparison {
+    /// No problem and every AOV within its rule (and the FLIP mean within its limit).
     pub passed: bool,
+    /// The mode the frames were compared in (`exact` or `tolerant`).
     pub mode: CompareMode,
+    /// Width of the new frame, pixels.
     pub width: usize,
+    /// Height of the new frame, pixels.
     pub height: usize,
     /// Why the frames could not be compared or are invalid (size, channels, NaN/Inf).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub problems: Vec<String>,
+    /// One verdict per AOV compared.
     pub aovs: Vec<AovComparison>,
     /// Mean and largest LDR-FLIP of the beauty (tolerant mode, or exact mode when the
     /// beauty differs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub flip_mean: Option<f64>,
+    /// Largest per-pixel LDR-FLIP of the beauty, when computed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub flip_max: Option<f64>,
 }

@@ -8,8 +8,11 @@ use std::path::Path;
 /// One frame's channels, each `width * height` samples in scanline order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameImage {
+    /// Width, pixels.
     pub width: usize,
+    /// Height, pixels.
     pub height: usize,
+    /// Samples per channel, by EXR channel name (`R`, `Z`, `N.X`, `id.mesh`, ...).
     pub channels: BTreeMap<String, Vec<f64>>,
 }
 
@@ -35,6 +38,7 @@ impl FrameImage {
         Ok(FrameImage { width: layer.size.0, height: layer.size.1, channels })
     }
 
+    /// The samples of channel `name`, if the file has it.
     pub fn channel(&self, name: &str) -> Option<&[f64]> {
         self.channels.get(name).map(Vec::as_slice)
     }

@@ -10,12 +10,16 @@ pub const DIFF_GAIN: f32 = 16.0;
 
 /// An 8-bit RGB picture.
 pub struct Picture {
+    /// Width, pixels.
     pub width: u32,
+    /// Height, pixels.
     pub height: u32,
+    /// Pixels in scanline order, top row first.
     pub rgb: Vec<[u8; 3]>,
 }
 
 impl Picture {
+    /// The picture encoded as a PNG file.
     pub fn png(&self) -> Result<Vec<u8>, String> {
         crate::validate_job::png_bytes(self.width, self.height, &self.rgb)
     }
