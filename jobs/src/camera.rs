@@ -20,7 +20,6 @@ use crate::error::JobError;
 use crate::report::{CameraReport, DepthOfFieldReport};
 use crate::spec::{CameraSpec, DepthOfFieldSpec};
 
-
 /// Bounds of the rig over a set of frames, for camera framing and the ground height.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClipBounds {

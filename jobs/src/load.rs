@@ -37,7 +37,6 @@ pub struct LoadedJob {
     pub content_hash: String,
 }
 
-
 /// Reads, validates and loads a job file.
 pub fn load_job(path: &Path) -> Result<LoadedJob, JobError> {
     let text = std::fs::read_to_string(path)

@@ -11,10 +11,10 @@ use std::path::Path;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
+use crate::camera::ClipBounds;
 use crate::error::JobError;
 use crate::evaluate::Evaluator;
 use crate::load::LoadedJob;
-use crate::camera::ClipBounds;
 
 /// Version of the cache format; other versions are recomputed.
 const PLAN_VERSION: u32 = 1;

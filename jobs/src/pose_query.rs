@@ -9,9 +9,9 @@
 
 use std::path::PathBuf;
 
+use anim::Clip;
 use anim::skinning::Skinning;
 use anim::transform::rotation_of;
-use anim::Clip;
 use serde::Serialize;
 
 use crate::error::JobError;

@@ -16,12 +16,12 @@ use std::time::Instant;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
+use crate::checks::ik_check;
 use crate::checks::{CheckBaseline, CheckResult, FaceMasks, run_checks_with_masks};
 use crate::error::JobError;
 use crate::evaluate::Evaluator;
 use crate::frames::FrameSet;
 use crate::load::LoadedJob;
-use crate::checks::ik_check;
 use crate::pipeline::{frame_stem, skinning_of};
 use crate::report::IkGoalReport;
 

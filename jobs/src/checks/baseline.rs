@@ -57,7 +57,6 @@ impl MeshBaseline {
         let (p, q) = (self.parts.face_part[i as usize], self.parts.face_part[j as usize]);
         p != q && self.rest_part_pairs.contains(&(p.min(q), p.max(q)))
     }
-
 }
 
 /// Rest-pose facts the checks compare against, computed once per job.
