@@ -21,7 +21,8 @@ pub enum JobError {
     /// The renderer refused the scene or failed.
     #[error("rendering frame {frame} failed: {message}")]
     Render {
-        /// The frame being rendered (0 before the first frame).
+        /// The frame being rendered; 0 when the failure came before any frame (starting the
+        /// worker threads).
         frame: i64,
         /// What went wrong.
         message: String,

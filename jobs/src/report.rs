@@ -142,7 +142,7 @@ pub struct FrameReport {
     pub checks_png: Option<String>,
     /// Milliseconds per stage.
     pub timings_ms: StageTimings,
-    /// Triangles in the frame's scene (rig meshes and ground).
+    /// Triangles in the BVH the frame was traced against.
     pub triangles: usize,
     /// Rays traced: camera, bounce and shadow rays together.
     pub rays: u64,

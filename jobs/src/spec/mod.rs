@@ -48,8 +48,8 @@ pub struct JobSpec {
     /// own default.
     #[serde(default)]
     pub render: RenderSpec,
-    /// Deformation checks run on every frame. Default: every check on, with its default
-    /// limit.
+    /// Deformation checks run on every frame. Default: each check's own default (see its
+    /// fields).
     #[serde(default)]
     pub checks: ChecksSpec,
     /// Output folder and file formats. Default: EXR (half, ZIP) with PNG previews in `out`.
@@ -170,7 +170,8 @@ pub enum CompressionSpec {
     Zip,
     /// Wavelet compression, good on noisy images.
     Piz,
-    /// Rounds 32-bit floats to 24 bits, then zlib: lossy for `float` pixels.
+    /// Rounds 32-bit floats to 24 bits, then zlib: lossy for every 32-bit float channel
+    /// (`float` beauty, depth and the other float AOVs); half and integer channels are exact.
     Pxr24,
 }
 
