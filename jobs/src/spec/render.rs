@@ -159,7 +159,7 @@ pub enum CameraSpec {
     /// sphere times `margin` fills the view.
     Auto {
         /// Direction from the subject toward the camera (any non-zero length). Default
-        /// `[0.35, 0.3, 1]`: front, a little right and above.
+        /// `[0.35, 0.3, 1]`: mostly along +z, a little toward +x and from above.
         #[serde(default = "default_auto_direction")]
         direction: [f32; 3],
         /// Vertical field of view in degrees, 1 to 170. Default 35.
