@@ -113,6 +113,9 @@ fn trace(accel: &SceneAccel, rays: &[(Vec3, Vec3)]) -> f32 {
 
 /// CPU time of the calling thread in ms (`CLOCK_THREAD_CPUTIME_ID`): unlike wall time it
 /// does not count the time other processes held the core.
+// The one unsafe call of the bench: std has no per-thread CPU clock, and libc's
+// `clock_gettime` is the plain way to read it.
+#[allow(unsafe_code)]
 fn thread_cpu_ms() -> f64 {
     let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: `ts` is a valid, writable timespec.

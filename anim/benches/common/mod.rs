@@ -4,12 +4,13 @@ use glam::{DAffine3, DQuat, DVec3};
 use kinetrace_anim::deform::testmesh::{Tube, tube};
 use kinetrace_anim::mesh::{Influences, SkinnedMesh};
 
-pub const JOINTS: usize = 8;
+/// Joints in the bench chain, one unit apart along x.
+pub(crate) const JOINTS: usize = 8;
 
 /// A tube of `rings x segments` vertices along x (length 8) on a chain of `JOINTS` joints one
 /// unit apart; every vertex has four influences, weighted by a smooth kernel of its distance
 /// to the four nearest joints.
-pub fn chain_tube(rings: usize, segments: usize) -> SkinnedMesh {
+pub(crate) fn chain_tube(rings: usize, segments: usize) -> SkinnedMesh {
     let t = Tube { length: JOINTS as f32, radius: 0.4, rings, segments };
     let (positions, indices) = tube(&t);
     let lists: Vec<Vec<(u16, f32)>> = positions
@@ -41,7 +42,7 @@ pub fn chain_tube(rings: usize, segments: usize) -> SkinnedMesh {
 
 /// World matrices of the chain with every joint bent by `bend` about z and twisted by
 /// `twist` about x, relative to its parent.
-pub fn chain_pose(bend: f64, twist: f64) -> Vec<DAffine3> {
+pub(crate) fn chain_pose(bend: f64, twist: f64) -> Vec<DAffine3> {
     let mut world = Vec::with_capacity(JOINTS);
     let local = DQuat::from_rotation_z(bend) * DQuat::from_rotation_x(twist);
     for j in 0..JOINTS {
@@ -56,6 +57,6 @@ pub fn chain_pose(bend: f64, twist: f64) -> Vec<DAffine3> {
 }
 
 /// A rayon pool of two threads: the speed goals are for two cores.
-pub fn two_cores() -> rayon::ThreadPool {
+pub(crate) fn two_cores() -> rayon::ThreadPool {
     rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("two threads")
 }

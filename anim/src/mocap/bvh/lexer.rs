@@ -15,7 +15,7 @@ pub(super) struct Token<'a> {
 
 impl Token<'_> {
     /// Case-insensitive comparison with a keyword.
-    pub fn is(&self, keyword: &str) -> bool {
+    pub(super) fn is(&self, keyword: &str) -> bool {
         self.text.eq_ignore_ascii_case(keyword)
     }
 }
@@ -34,25 +34,25 @@ fn is_space(b: u8) -> bool {
 }
 
 impl<'a> Lexer<'a> {
-    pub fn new(text: &'a str) -> Self {
+    pub(super) fn new(text: &'a str) -> Self {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         Lexer { text, pos: 0, line: 1, last_line: 1, peeked: None }
     }
 
     /// The line of the last token scanned (1 before any): where to report an unexpected end
     /// of file, rather than on the trailing blank lines.
-    pub fn last_line(&self) -> usize {
+    pub(super) fn last_line(&self) -> usize {
         self.last_line
     }
 
-    pub fn peek(&mut self) -> Option<Token<'a>> {
+    pub(super) fn peek(&mut self) -> Option<Token<'a>> {
         if self.peeked.is_none() {
             self.peeked = Some(self.scan());
         }
         self.peeked.unwrap()
     }
 
-    pub fn next_token(&mut self) -> Option<Token<'a>> {
+    pub(super) fn next_token(&mut self) -> Option<Token<'a>> {
         match self.peeked.take() {
             Some(t) => t,
             None => self.scan(),
@@ -85,7 +85,7 @@ impl<'a> Lexer<'a> {
 
     /// The text after the last token returned (no token may be peeked), and the line that
     /// text starts on. Its first line is the remainder of the last token's line.
-    pub fn rest(&self) -> (&'a str, usize) {
+    pub(super) fn rest(&self) -> (&'a str, usize) {
         debug_assert!(self.peeked.is_none(), "rest() after peek()");
         (&self.text[self.pos..], self.line)
     }
