@@ -49,6 +49,7 @@ pub struct Film {
 /// One named per-pixel value plane of a [`Film`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct FilmChannel {
+    /// The channel's name, also its EXR channel name (`check.intersection`, `id.joint`, ...).
     pub name: String,
     /// `width * height` values, row-major.
     pub values: Vec<f32>,

@@ -55,8 +55,11 @@ pub fn render(
 /// One instant of a motion-blurred frame: the scene, the BVH built from it, the camera.
 #[derive(Debug, Clone, Copy)]
 pub struct SceneSlice<'a> {
+    /// The scene at this instant.
     pub scene: &'a Scene,
+    /// The accelerator built (or updated) from `scene`.
     pub accel: &'a SceneAccel,
+    /// The camera at this instant (it may move over the shutter interval).
     pub camera: &'a Camera,
 }
 

@@ -40,6 +40,7 @@ pub struct TriangleMesh {
 /// built-in channels (`R`, `G`, `B`, `A`, `Z`, `N.*`, `albedo.*`, `id.*`).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FaceChannel {
+    /// The channel's name, also its EXR channel name (e.g. `check.intersection`).
     pub name: String,
     /// One finite value per triangle of the mesh.
     pub values: Vec<f32>,
@@ -49,10 +50,21 @@ pub struct FaceChannel {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Material {
     /// Lambertian reflector with the given albedo (each channel in [0, 1]).
-    Diffuse { albedo: Vec3 },
+    Diffuse {
+        /// Reflectance per channel, linear, in [0, 1].
+        albedo: Vec3,
+    },
     /// glTF 2.0 metallic-roughness: Lambertian base under a GGX specular layer (see the
     /// `ggx` module). `base_color` (linear, in [0, 1]), `metallic` and `roughness` in [0, 1].
-    MetallicRoughness { base_color: Vec3, metallic: f32, roughness: f32 },
+    MetallicRoughness {
+        /// Linear base colour, each channel in [0, 1]: the diffuse albedo of a dielectric,
+        /// the specular colour of a metal.
+        base_color: Vec3,
+        /// 0 for a dielectric, 1 for a metal, blended linearly in between.
+        metallic: f32,
+        /// Perceptual roughness in [0, 1]; the GGX `alpha` is its square.
+        roughness: f32,
+    },
     /// glTF 2.0 metallic-roughness with textures, a normal map and emission (see
     /// [`PbrMaterial`]); resolved at each hit into the BSDF of `MetallicRoughness`.
     Pbr(PbrMaterial),
@@ -62,7 +74,9 @@ pub enum Material {
 /// coordinate set it reads (0: [`TriangleMesh::uvs`], 1: [`TriangleMesh::uvs1`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TextureRef {
+    /// Index into [`Scene::textures`].
     pub texture: u32,
+    /// Texture coordinate set: 0 for [`TriangleMesh::uvs`], 1 for [`TriangleMesh::uvs1`].
     pub texcoord: u8,
 }
 
@@ -77,19 +91,26 @@ pub struct TextureRef {
 pub struct PbrMaterial {
     /// Linear base colour factor, each channel in [0, 1].
     pub base_color: Vec3,
+    /// Multiplies `base_color` by its sRGB-decoded RGB; None: the factor alone.
     pub base_color_texture: Option<TextureRef>,
     /// In [0, 1].
     pub metallic: f32,
     /// In [0, 1].
     pub roughness: f32,
+    /// Multiplies `metallic` by its B and `roughness` by its G channel (linear); None: the factors
+    /// alone.
     pub metallic_roughness_texture: Option<TextureRef>,
+    /// Tangent-space normal map; None: the interpolated shading normal is used.
     pub normal_texture: Option<TextureRef>,
     /// glTF `normalTexture.scale`: multiplies the X and Y of the decoded normal.
     pub normal_scale: f32,
     /// Emitted radiance (linear, finite, >= 0): glTF `emissiveFactor` times
     /// `KHR_materials_emissive_strength`.
     pub emission: Vec3,
+    /// Multiplies `emission` by its sRGB-decoded RGB; None: `emission` alone.
     pub emissive_texture: Option<TextureRef>,
+    /// Emit from both faces, not only the front (counter-clockwise) one; reflection is two-sided
+    /// either way.
     pub double_sided: bool,
 }
 
@@ -116,21 +137,52 @@ impl Default for PbrMaterial {
 pub enum Light {
     /// One-sided rectangle: the points `center + s*u + t*v` for s, t in [-1/2, 1/2],
     /// emitting `radiance` toward `normalize(u x v)`.
-    Rect { center: Vec3, u: Vec3, v: Vec3, radiance: Vec3 },
+    Rect {
+        /// Centre of the rectangle, world space.
+        center: Vec3,
+        /// Full edge vector along one side.
+        u: Vec3,
+        /// Full edge vector along the other side (need not be perpendicular to `u`).
+        v: Vec3,
+        /// Emitted radiance per channel, linear, >= 0.
+        radiance: Vec3,
+    },
     /// Isotropic point light; `intensity` in W/sr per channel.
-    Point { position: Vec3, intensity: Vec3 },
+    Point {
+        /// Position, world space.
+        position: Vec3,
+        /// Radiant intensity per channel, W/sr.
+        intensity: Vec3,
+    },
     /// Distant light arriving *along* `direction` (pointing from the sun toward the scene),
     /// with `irradiance` on a surface facing it, over a cone of `angular_diameter_deg`.
-    Sun { direction: Vec3, irradiance: Vec3, angular_diameter_deg: f32 },
+    Sun {
+        /// Direction the light travels, from the sun toward the scene (need not be unit).
+        direction: Vec3,
+        /// Irradiance per channel on a surface facing the sun, W/m^2.
+        irradiance: Vec3,
+        /// Full apparent diameter of the sun's disk in degrees, in [0, 180); 0 is a hard,
+        /// delta light (the real sun is about 0.53).
+        angular_diameter_deg: f32,
+    },
     /// Sphere emitting `radiance` uniformly outward from every point of its surface (black
     /// from inside); opaque, so it also blocks light from behind it.
-    Sphere { center: Vec3, radius: f32, radiance: Vec3 },
+    Sphere {
+        /// Centre, world space.
+        center: Vec3,
+        /// Radius, scene units, > 0.
+        radius: f32,
+        /// Emitted radiance per channel, linear, >= 0.
+        radiance: Vec3,
+    },
 }
 
 /// An infinite horizontal ground plane at `y = height`, lit from above.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GroundPlane {
+    /// Height of the plane on the y axis (scene units).
     pub height: f32,
+    /// Lambertian albedo, each channel in [0, 1].
     pub albedo: Vec3,
 }
 
@@ -155,8 +207,11 @@ impl Default for Environment {
 /// A perspective camera: a pinhole, or a thin lens when `depth_of_field` is set.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
+    /// Camera position, world space.
     pub from: Vec3,
+    /// The point the camera looks at (the view direction is `to - from`).
     pub to: Vec3,
+    /// Up hint, world space; need not be perpendicular to the view direction, only not parallel.
     pub up: Vec3,
     /// Full vertical field of view in degrees.
     pub fov_y_deg: f32,
@@ -185,10 +240,15 @@ pub struct DepthOfField {
 /// Everything that is rendered.
 #[derive(Debug, Clone, Default)]
 pub struct Scene {
+    /// The triangle meshes, world space.
     pub meshes: Vec<TriangleMesh>,
+    /// Materials that [`TriangleMesh::material`] refers to.
     pub materials: Vec<Material>,
+    /// Light sources, sampled by next-event estimation (emissive triangles are lights too).
     pub lights: Vec<Light>,
+    /// The ground plane; None: no ground, and rays that miss the meshes reach the environment.
     pub ground: Option<GroundPlane>,
+    /// Radiance from outside the scene (default black).
     pub environment: Environment,
     /// Textures that [`Material::Pbr`] materials refer to ([`TextureRef::texture`]). Cheap to
     /// clone: the texels are shared.

@@ -29,9 +29,12 @@ use crate::RenderError;
 /// What a texture coordinate outside `[0, 1]` maps to (glTF `sampler.wrapS` / `wrapT`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum WrapMode {
+    /// Tile: the coordinate's fractional part is used (the glTF default).
     #[default]
     Repeat,
+    /// Clamp the coordinate to `[0, 1]`, repeating the edge texel.
     ClampToEdge,
+    /// Tile, flipping every other repetition.
     MirroredRepeat,
 }
 
@@ -39,7 +42,9 @@ pub enum WrapMode {
 /// implementation, ours is bilinear).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum TextureFilter {
+    /// The nearest texel.
     Nearest,
+    /// Bilinear interpolation of the four nearest texels (the default).
     #[default]
     Linear,
 }
@@ -59,8 +64,11 @@ pub struct Texture {
     width: u32,
     height: u32,
     rgba: Arc<[u8]>,
+    /// Wrap mode along u (glTF `wrapS`).
     pub wrap_s: WrapMode,
+    /// Wrap mode along v (glTF `wrapT`).
     pub wrap_t: WrapMode,
+    /// How texels are reconstructed between texel centres.
     pub filter: TextureFilter,
     /// [`Texture::mean_rgb`] per colour space (sRGB, linear), computed on first use and
     /// shared by every clone, so a texture reused across frames is averaged once.
@@ -131,10 +139,12 @@ impl Texture {
         Ok(Self { width, height, rgba, wrap_s, wrap_t, filter, mean: Arc::default() })
     }
 
+    /// Width in texels.
     pub fn width(&self) -> u32 {
         self.width
     }
 
+    /// Height in texels.
     pub fn height(&self) -> u32 {
         self.height
     }

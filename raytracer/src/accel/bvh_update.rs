@@ -76,6 +76,7 @@ pub const MAX_SAH_RATIO: f32 = 1.3;
 pub struct UpdateHint {
     /// Milliseconds the previous frame spent rendering with this accelerator.
     pub previous_trace_ms: Option<f64>,
+    /// Whether the dynamic layer may be refitted, rebuilt, or chosen by the cost model (default).
     pub mode: UpdateMode,
 }
 
@@ -105,7 +106,10 @@ pub enum DynamicUpdate {
 /// What happened to the static layer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StaticUpdate {
+    /// Built from the static meshes: the first update, new topology, or a static mesh that moved
+    /// after all.
     Built,
+    /// The tree from an earlier update was kept: the static meshes are bitwise unchanged.
     Reused,
     /// There are no static triangles.
     None,
@@ -114,7 +118,10 @@ pub enum StaticUpdate {
 /// The outcome of one [`SceneAccel::update`](crate::SceneAccel::update).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BvhUpdate {
+    /// What happened to the dynamic (per-frame) layer.
     pub dynamic: DynamicUpdate,
+    /// What happened to the static layer (meshes flagged
+    /// [`TriangleMesh::is_static`](crate::TriangleMesh::is_static)).
     pub static_layer: StaticUpdate,
     /// SAH cost of the dynamic tree over its cost right after its last rebuild, as measured
     /// before the decision (1 after a plain rebuild, `None` without a dynamic layer).
@@ -129,7 +136,9 @@ pub struct BvhUpdate {
     pub static_ms: f64,
     /// Milliseconds of the whole update (per-triangle data included).
     pub total_ms: f64,
+    /// Triangles in the dynamic layer.
     pub dynamic_triangles: usize,
+    /// Triangles in the static layer.
     pub static_triangles: usize,
 }
 
