@@ -22,9 +22,13 @@ use crate::error::{Error, Result};
 pub enum Projection {
     /// `yfov` (radians, vertical) and the optional `aspectRatio` (width / height).
     Perspective {
+        /// Vertical field of view in radians.
         yfov: f64,
+        /// Width / height; None: the film's own aspect ratio is used.
         aspect_ratio: Option<f64>,
     },
+    /// An orthographic camera: [`RigCamera::perspective`] rejects it, as only perspective cameras
+    /// are supported.
     Orthographic,
     /// The `type` names a projection whose object is missing.
     Missing,
@@ -39,12 +43,14 @@ pub struct RigCamera {
     pub node: String,
     /// The node's joint index.
     pub joint: usize,
+    /// The projection the file gives.
     pub projection: Projection,
 }
 
 /// Where a camera is and where it looks, in world space.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CameraView {
+    /// Camera position: the node's world translation.
     pub eye: DVec3,
     /// Unit viewing direction: the node's -Z axis.
     pub forward: DVec3,

@@ -8,24 +8,32 @@ use std::path::{Path, PathBuf};
 /// `file:line: field: message` with whichever parts are known.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Error {
+    /// The file the input came from; None for in-memory input or when not yet known.
     pub file: Option<PathBuf>,
+    /// 1-based line in `file` (text formats such as BVH); None when not known.
     pub line: Option<usize>,
     /// Path of the field inside the document, e.g. `channels[2].keys[3].time`.
     pub field: Option<String>,
+    /// What was wrong, as a sentence for the user.
     pub message: String,
 }
 
+/// `Result` with [`Error`] as the default error type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
+    /// An error with only a message; locate it with [`Error::in_file`], [`Error::at_line`],
+    /// [`Error::under`].
     pub fn new(message: impl Into<String>) -> Self {
         Error { file: None, line: None, field: None, message: message.into() }
     }
 
+    /// An error about the field at path `field` (e.g. `goals[1].weight`).
     pub fn field(field: impl Into<String>, message: impl Into<String>) -> Self {
         Error { field: Some(field.into()), ..Error::new(message) }
     }
 
+    /// Names the file the error is in, unless it already names one (the innermost file wins).
     pub fn in_file(mut self, file: &Path) -> Self {
         if self.file.is_none() {
             self.file = Some(file.to_path_buf());
@@ -33,6 +41,7 @@ impl Error {
         self
     }
 
+    /// Sets the 1-based line the error is on.
     pub fn at_line(mut self, line: usize) -> Self {
         self.line = Some(line);
         self

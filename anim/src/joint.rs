@@ -25,12 +25,29 @@ pub enum JointKind {
     /// local transform directly or it stays at rest.
     Fixed,
     /// 1-DOF revolute joint about `axis` (unit, rest frame); angle limits in radians.
-    Pin { axis: DVec3, limits: Option<(f64, f64)> },
+    Pin {
+        /// Rotation axis, unit, in the joint's rest frame.
+        axis: DVec3,
+        /// `(min, max)` angle in radians; None: unlimited.
+        limits: Option<(f64, f64)>,
+    },
     /// 3-DOF rotation. `swing_limit`: largest angle (radians) between the rest and the posed
     /// `twist_axis`; `twist_limits`: range of rotation about `twist_axis`.
-    Ball { twist_axis: DVec3, swing_limit: Option<f64>, twist_limits: Option<(f64, f64)> },
+    Ball {
+        /// Unit axis in the rest frame that twist is measured about (usually the bone).
+        twist_axis: DVec3,
+        /// Largest swing of `twist_axis` away from rest, radians; None: unlimited.
+        swing_limit: Option<f64>,
+        /// `(min, max)` twist about `twist_axis`, radians; None: unlimited.
+        twist_limits: Option<(f64, f64)>,
+    },
     /// 1-DOF translation along `axis` (unit, rest frame), limits in rig units.
-    Prismatic { axis: DVec3, limits: Option<(f64, f64)> },
+    Prismatic {
+        /// Slide direction, unit, in the joint's rest frame.
+        axis: DVec3,
+        /// `(min, max)` offset in rig units; None: unlimited.
+        limits: Option<(f64, f64)>,
+    },
     /// 6-DOF: translation and rotation (a root).
     Free,
 }
@@ -49,6 +66,7 @@ pub enum JointValue {
 }
 
 impl JointKind {
+    /// The kind's name in rig files and messages (`fixed`, `pin`, `ball`, `prismatic`, `free`).
     pub fn name(&self) -> &'static str {
         match self {
             JointKind::Fixed => "fixed",
@@ -104,6 +122,7 @@ impl JointKind {
 }
 
 impl JointValue {
+    /// The value's name in clip files and messages (`angle`, `rotation`, `offset`, `translation`).
     pub fn name(&self) -> &'static str {
         match self {
             JointValue::Angle(_) => "angle",

@@ -9,16 +9,21 @@ use std::sync::Arc;
 /// What a texture coordinate outside `[0, 1]` maps to (glTF `sampler.wrapS`/`wrapT`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum WrapMode {
+    /// Tile: the coordinate's fractional part is used (the glTF default).
     #[default]
     Repeat,
+    /// Clamp the coordinate to `[0, 1]`, repeating the edge texel.
     ClampToEdge,
+    /// Tile, flipping every other repetition.
     MirroredRepeat,
 }
 
 /// Magnification filter (glTF `sampler.magFilter`; bilinear when absent).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum MagFilter {
+    /// The nearest texel.
     Nearest,
+    /// Bilinear interpolation of the four nearest texels (the default).
     #[default]
     Linear,
 }
@@ -26,8 +31,11 @@ pub enum MagFilter {
 /// A glTF sampler.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct TextureSampler {
+    /// Wrap mode along u (glTF `wrapS`).
     pub wrap_s: WrapMode,
+    /// Wrap mode along v (glTF `wrapT`).
     pub wrap_t: WrapMode,
+    /// How the image is sampled when magnified.
     pub mag_filter: MagFilter,
 }
 
@@ -37,8 +45,11 @@ pub struct TextureSampler {
 pub struct TextureImage {
     /// The image's name, URI or index, for messages.
     pub name: String,
+    /// Width in texels.
     pub width: u32,
+    /// Height in texels.
     pub height: u32,
+    /// `width * height * 4` bytes, RGBA8, row-major, top row first.
     pub rgba: Arc<[u8]>,
 }
 
@@ -51,7 +62,9 @@ impl std::fmt::Debug for TextureImage {
 /// A texture: an image of [`MaterialLibrary::images`] and how it is sampled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RigTexture {
+    /// Index into [`MaterialLibrary::images`].
     pub image: usize,
+    /// How the image is sampled.
     pub sampler: TextureSampler,
 }
 
@@ -59,26 +72,39 @@ pub struct RigTexture {
 /// texture coordinate set (0 or 1) it reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TextureRef {
+    /// Index into [`MaterialLibrary::textures`].
     pub texture: usize,
+    /// The texture coordinate set it reads (`TEXCOORD_0` or `TEXCOORD_1`).
     pub tex_coord: u32,
 }
 
 /// One glTF material; factors are linear, colours in [0, 1].
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeshMaterial {
+    /// The material's glTF `name`, if it has one.
     pub name: Option<String>,
     /// RGBA; alpha is kept but not rendered.
     pub base_color_factor: [f32; 4],
+    /// Base colour texture (sRGB), multiplied by `base_color_factor`; None: factor only.
     pub base_color_texture: Option<TextureRef>,
+    /// Metalness in [0, 1], 1 when absent.
     pub metallic_factor: f32,
+    /// Perceptual roughness in [0, 1], 1 when absent.
     pub roughness_factor: f32,
+    /// Metalness in the blue channel, roughness in green (glTF §3.9.2); scales the factors.
     pub metallic_roughness_texture: Option<TextureRef>,
+    /// Tangent-space normal map; None: the interpolated shading normal is used.
     pub normal_texture: Option<TextureRef>,
+    /// Scale of the normal map's x and y (glTF `normalTexture.scale`), 1 when absent.
     pub normal_scale: f32,
+    /// Linear emitted radiance factor, black when absent.
     pub emissive_factor: [f32; 3],
     /// `KHR_materials_emissive_strength`, 1 when absent.
     pub emissive_strength: f32,
+    /// Emissive texture (sRGB), multiplied by `emissive_factor`.
     pub emissive_texture: Option<TextureRef>,
+    /// glTF `doubleSided` (false when absent): emission leaves both faces; the renderer reflects
+    /// from both faces either way.
     pub double_sided: bool,
 }
 
@@ -120,8 +146,11 @@ impl MeshMaterial {
 /// images some material refers to are kept; indices are into these lists, not the file's.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct MaterialLibrary {
+    /// The rig's materials; meshes refer to them by index.
     pub materials: Vec<MeshMaterial>,
+    /// Textures some material uses.
     pub textures: Vec<RigTexture>,
+    /// Decoded images some texture uses.
     pub images: Vec<TextureImage>,
 }
 

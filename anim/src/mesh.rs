@@ -7,12 +7,17 @@ use glam::{DAffine3, Vec3};
 /// slots* (indices into [`SkinnedMesh::joints`]). Any number of influences per vertex.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Influences {
+    /// Start of each vertex's run in `joint`/`weight`; `vertex_count + 1` entries, the last the
+    /// total.
     pub offsets: Vec<u32>,
+    /// Skin slot of each influence (an index into [`SkinnedMesh::joints`]).
     pub joint: Vec<u16>,
+    /// Weight of each influence; a vertex's weights sum to 1.
     pub weight: Vec<f32>,
 }
 
 impl Influences {
+    /// Number of vertices the influences cover.
     pub fn vertex_count(&self) -> usize {
         self.offsets.len().saturating_sub(1)
     }
@@ -50,7 +55,9 @@ impl Influences {
 /// A morph target: per-vertex displacements added, weighted, before skinning.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct MorphTarget {
+    /// Displacement of each vertex's position, bind space, one per mesh vertex.
     pub positions: Vec<Vec3>,
+    /// Displacement of each vertex's normal; None: the target leaves normals alone.
     pub normals: Option<Vec<Vec3>>,
 }
 
@@ -62,14 +69,19 @@ pub struct SkinnedMesh {
     pub name: String,
     /// Primitive index within that node's mesh.
     pub primitive: usize,
+    /// Bind-pose vertex positions, bind space (rig units).
     pub positions: Vec<Vec3>,
+    /// Bind-pose vertex normals, one per vertex; None: the mesh has none and none are skinned.
     pub normals: Option<Vec<Vec3>>,
+    /// Triangles as vertex index triples, front faces counter-clockwise (the glTF winding).
     pub indices: Vec<[u32; 3]>,
+    /// The joints (skin slots) and weights each vertex follows.
     pub influences: Influences,
     /// Skin slot -> skeleton joint index.
     pub joints: Vec<usize>,
     /// Skin slot -> inverse bind matrix (bind space to the joint's space).
     pub inverse_bind: Vec<DAffine3>,
+    /// Morph targets, in the order morph weights refer to them (empty: none).
     pub morph_targets: Vec<MorphTarget>,
     /// Morph weights used when no clip animates them (glTF `mesh.weights` / `node.weights`).
     pub default_morph_weights: Vec<f32>,

@@ -7,6 +7,7 @@ use crate::transform::Transform;
 /// A skeleton's state at one time: local transforms plus what the clip said.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pose {
+    /// Local transform of every joint relative to its parent, by joint index.
     pub local: Vec<Transform>,
     /// Joint values set by the clip (for the joint-limit check), by joint index.
     pub joint_values: Vec<(usize, JointValue)>,
@@ -15,6 +16,7 @@ pub struct Pose {
 }
 
 impl Pose {
+    /// The skeleton's rest pose, with no joint values and no morph weights.
     pub fn rest(skeleton: &Skeleton) -> Pose {
         Pose { local: skeleton.rest_pose(), joint_values: Vec::new(), morph_weights: Vec::new() }
     }

@@ -13,8 +13,11 @@ use crate::skeleton::Skeleton;
 /// Which kind of file a rig came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RigSource {
+    /// A glTF 2.0 file (`.gltf` or `.glb`).
     Gltf,
+    /// A BVH motion-capture file: its skeleton with a generated capsule skin.
     Bvh,
+    /// A kinetrace JSON rig (see `import::json_rig`).
     Json,
 }
 
@@ -34,17 +37,24 @@ impl RigSource {
 /// A clip stored in the rig's own file (a glTF animation, a BVH's motion).
 #[derive(Debug, Clone)]
 pub struct NamedClip {
+    /// The clip's name: a glTF animation's `name` (else `animation_<index>`), a BVH file's stem.
     pub name: String,
+    /// The clip, bound to the rig's skeleton.
     pub clip: Clip,
 }
 
 /// A skeleton with skinned meshes.
 #[derive(Debug, Clone)]
 pub struct Rig {
+    /// The rig's name (a glTF or BVH file's stem, a JSON rig's `name`), for messages and reports.
     pub name: String,
+    /// Which kind of file it came from.
     pub source: RigSource,
+    /// The joints and their rest pose.
     pub skeleton: Skeleton,
+    /// Meshes skinned to the skeleton; a BVH or JSON rig has one generated capsule skin.
     pub meshes: Vec<SkinnedMesh>,
+    /// Clips the rig's file carries, in file order (empty when it has none).
     pub animations: Vec<NamedClip>,
     /// Cameras on nodes of the skeleton (glTF rigs; empty for the others).
     pub cameras: Vec<RigCamera>,

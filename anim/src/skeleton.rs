@@ -12,10 +12,13 @@ use crate::transform::Transform;
 /// One joint of a [`Skeleton`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Joint {
+    /// The joint's name, unique in the skeleton; clips, goals and retargeting find it by name.
     pub name: String,
+    /// Index of the parent joint (always smaller than this joint's); None for a root.
     pub parent: Option<usize>,
     /// Local transform relative to the parent in the rest (bind) pose.
     pub rest: Transform,
+    /// Degrees of freedom and limits that clips drive on top of `rest`.
     pub kind: JointKind,
 }
 
@@ -49,22 +52,27 @@ impl Skeleton {
         Ok(Skeleton { joints, by_name })
     }
 
+    /// All joints, parents before children.
     pub fn joints(&self) -> &[Joint] {
         &self.joints
     }
 
+    /// Number of joints.
     pub fn len(&self) -> usize {
         self.joints.len()
     }
 
+    /// Whether the skeleton has no joints.
     pub fn is_empty(&self) -> bool {
         self.joints.is_empty()
     }
 
+    /// The joint at `index`; panics when it is out of range.
     pub fn joint(&self, index: usize) -> &Joint {
         &self.joints[index]
     }
 
+    /// Index of the joint named `name` (exact match), if there is one.
     pub fn find(&self, name: &str) -> Option<usize> {
         self.by_name.get(name).copied()
     }

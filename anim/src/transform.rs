@@ -10,8 +10,11 @@ use glam::{DAffine3, DMat3, DQuat, DVec3};
 /// A translation-rotation-scale transform. Applied to a point `p` it gives `t + r * (s * p)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Transform {
+    /// Translation, in the parent's frame (rig units).
     pub translation: DVec3,
+    /// Rotation, a unit quaternion.
     pub rotation: DQuat,
+    /// Scale per axis, applied first.
     pub scale: DVec3,
 }
 
@@ -22,13 +25,16 @@ impl Default for Transform {
 }
 
 impl Transform {
+    /// No translation, no rotation, unit scale.
     pub const IDENTITY: Transform =
         Transform { translation: DVec3::ZERO, rotation: DQuat::IDENTITY, scale: DVec3::ONE };
 
+    /// A pure translation.
     pub fn from_translation(translation: DVec3) -> Self {
         Transform { translation, ..Self::IDENTITY }
     }
 
+    /// A pure rotation.
     pub fn from_rotation(rotation: DQuat) -> Self {
         Transform { rotation, ..Self::IDENTITY }
     }
@@ -45,6 +51,7 @@ impl Transform {
         Transform { translation, rotation: rotation.normalize(), scale }
     }
 
+    /// Whether every component is finite (no NaN or infinity).
     pub fn is_finite(&self) -> bool {
         self.translation.is_finite() && self.rotation.is_finite() && self.scale.is_finite()
     }

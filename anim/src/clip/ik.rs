@@ -88,14 +88,17 @@ impl IkClip {
         }
     }
 
+    /// The clip the goals are solved on top of.
     pub fn base(&self) -> &Clip {
         &self.base
     }
 
+    /// The bound goals, in the order the file lists them.
     pub fn goals(&self) -> &[Goal] {
         &self.goals
     }
 
+    /// The layer's settings after binding: passes over the goals and the residual limits.
     pub fn settings(&self) -> &LayerSettings {
         &self.settings
     }

@@ -23,32 +23,48 @@ use crate::error::{Error, Result};
 use crate::joint::{JointKind, JointValue};
 use crate::skeleton::Skeleton;
 
+/// A JSON keyframe clip as the file gives it: channels of keyed joint values over time, angles
+/// in degrees, times in seconds.
 #[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct KeyframeClipDesc {
     /// Wrap time around the keyed span (a cycle).
     #[serde(default, rename = "loop")]
     pub looped: bool,
+    /// The animated joint properties, one channel each; at least one, and no joint property keyed
+    /// twice.
     pub channels: Vec<ChannelDesc>,
 }
 
+/// Which value of a joint a channel drives.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, schemars::JsonSchema, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
 pub enum Property {
+    /// A pin joint's angle about its axis, in degrees.
     Angle,
+    /// A prismatic joint's offset along its axis, in the rig's length unit.
     Offset,
+    /// A ball or free joint's rotation: `[x, y, z]` intrinsic XYZ Euler degrees or a quaternion
+    /// `[x, y, z, w]`.
     Rotation,
+    /// A free joint's translation `[x, y, z]`, in the rig's length unit.
     Translation,
 }
 
+/// One keyed curve: a joint's property over time.
 #[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ChannelDesc {
+    /// Name of the joint it drives; must be a joint of the rig.
     pub joint: String,
+    /// The property driven; absent: `angle` for pin joints, `offset` for prismatic, `rotation` for
+    /// ball joints (free joints must name one).
     #[serde(default)]
     pub property: Option<Property>,
+    /// How values between keys are computed (default `linear`).
     #[serde(default)]
     pub interpolation: KeyInterpolation,
+    /// The keys, at least one, times strictly increasing.
     pub keys: Vec<KeyDesc>,
 }
 
@@ -243,10 +259,12 @@ impl KeyframeClip {
         Ok(KeyframeClip { channels, looped: desc.looped, range })
     }
 
+    /// The first and last key time over all channels, in seconds.
     pub fn time_range(&self) -> (f64, f64) {
         self.range
     }
 
+    /// Whether time wraps around the keyed span (the file's `loop`).
     pub fn is_looped(&self) -> bool {
         self.looped
     }

@@ -24,17 +24,22 @@ use rayon::prelude::*;
 /// An axis-aligned box.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Aabb {
+    /// Smallest corner (componentwise minimum).
     pub min: Vec3,
+    /// Largest corner (componentwise maximum).
     pub max: Vec3,
 }
 
 impl Aabb {
+    /// The empty box: `min` at +infinity, `max` at -infinity, so any union replaces it.
     pub const EMPTY: Aabb = Aabb { min: Vec3::splat(f32::INFINITY), max: Vec3::splat(f32::NEG_INFINITY) };
 
+    /// The tightest box around a triangle's corners.
     pub fn of_triangle(p: &[Vec3; 3]) -> Aabb {
         Aabb { min: p[0].min(p[1]).min(p[2]), max: p[0].max(p[1]).max(p[2]) }
     }
 
+    /// The smallest box holding both boxes.
     #[inline]
     pub fn union(&self, o: &Aabb) -> Aabb {
         Aabb { min: self.min.min(o.min), max: self.max.max(o.max) }
@@ -187,6 +192,7 @@ impl Bvh {
         nodes[node] = Node { aabb, first: left as u32, count: 0, size: (hi - lo) as u32 };
     }
 
+    /// Whether the tree has no nodes (built over no boxes).
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
     }

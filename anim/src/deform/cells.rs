@@ -41,6 +41,7 @@ struct Cut {
 /// One cell: its faces and its cut edges.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Cell {
+    /// Indices of the mesh faces in the cell.
     pub faces: Vec<u32>,
     /// Cut edges `(u, v)` as oriented in the cell's face, with their cut's index.
     caps: Vec<(u32, u32, u32)>,
@@ -53,6 +54,7 @@ pub struct Cell {
 /// A partition of a mesh's faces into cells, with the cuts that close them.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ClosedCells {
+    /// The cells, indexed by the cell ids the partition was built from.
     pub cells: Vec<Cell>,
     cuts: Vec<Cut>,
 }

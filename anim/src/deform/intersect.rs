@@ -6,7 +6,7 @@
 //! UV and normal seams, so two triangles that meet along a seam share positions but not
 //! indices. [`Welding`] merges vertices whose bind-pose positions are bit-identical; it is
 //! computed once per mesh. Adjacent pairs count only when they meet away from what they
-//! share (see [`adjacent_pair_intersects`]).
+//! share (see [`adjacent_pair_intersects`](super::tritri::adjacent_pair_intersects)).
 
 use std::collections::HashMap;
 
@@ -20,6 +20,7 @@ use super::tritri::{Plane, adjacent_pair_intersects_with, is_degenerate, triangl
 /// Vertex -> welded vertex id (vertices at the same bind position share an id).
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct Welding {
+    /// Welded id of each vertex, by vertex index.
     pub ids: Vec<u32>,
     /// Number of distinct ids.
     pub unique: usize,
@@ -65,7 +66,9 @@ fn boxes(tris: &[([Vec3; 3], Plane)]) -> Vec<Aabb> {
 /// A mesh's triangles with their BVH, built once per frame and used for the self test and
 /// against every other mesh.
 pub struct MeshBvh<'a> {
+    /// The triangles' vertex positions (this frame's skinned positions).
     pub positions: &'a [Vec3],
+    /// Triangles as vertex index triples into `positions`.
     pub indices: &'a [[u32; 3]],
     bvh: Bvh,
     /// Per triangle: its corners and its plane, contiguous for the pair tests.
@@ -73,6 +76,7 @@ pub struct MeshBvh<'a> {
 }
 
 impl<'a> MeshBvh<'a> {
+    /// Builds the BVH and the per-triangle planes over `indices` (on rayon).
     pub fn new(positions: &'a [Vec3], indices: &'a [[u32; 3]]) -> MeshBvh<'a> {
         let tris: Vec<([Vec3; 3], Plane)> = indices
             .par_iter()

@@ -46,7 +46,9 @@ const MIN_CELL_FACES: usize = 8;
 pub struct Slab {
     /// Centre of the slab along the bone, 0 at the joint, 1 at the bone's end.
     pub t: f64,
+    /// Region vertices whose bind position falls in this slab.
     pub vertices: Vec<u32>,
+    /// Bind-pose mean distance of those vertices to the bone line (rig units).
     pub rest_radius: f64,
 }
 
@@ -57,6 +59,7 @@ pub struct VolumeSlab {
     pub cell: u32,
     /// Centre of the slab along the bone (0.5 for a region without a bone).
     pub t: f64,
+    /// Bind-pose volume of the slab closed at its cuts (rig units cubed).
     pub rest_volume: f64,
     /// Whether the slab is judged on its own (thick and large enough).
     pub judged: bool,
@@ -65,9 +68,11 @@ pub struct VolumeSlab {
 /// The vertices and faces of one joint's region, with its bind-pose measurements.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointRegion {
-    /// Skin slot and skeleton joint.
+    /// Skin slot of the region's joint (an index into the mesh's `joints`).
     pub slot: usize,
+    /// Skeleton index of the region's joint.
     pub joint: usize,
+    /// Indices of the mesh faces in the region.
     pub faces: Vec<u32>,
     /// The bone segment in bind space, when it has a length.
     pub bone: Option<(DVec3, DVec3)>,
@@ -75,7 +80,9 @@ pub struct JointRegion {
     pub rest_volume: f64,
     /// Whether the region is thick enough to measure.
     pub measurable: bool,
+    /// The region's closed volume slabs along its bone.
     pub volume_slabs: Vec<VolumeSlab>,
+    /// The cross-section slabs along the bone (only those with enough vertices).
     pub slabs: Vec<Slab>,
 }
 
@@ -88,7 +95,9 @@ pub struct LocalRegions {
     pub face_cell: Vec<u32>,
     /// Cell -> (region, index into the region's `volume_slabs`).
     pub cell_slab: Vec<(u32, u32)>,
+    /// The closed cells (volume slabs of every region) the mesh's faces are partitioned into.
     pub cells: ClosedCells,
+    /// The regions, one per joint that some face belongs to, in order of their first face.
     pub regions: Vec<JointRegion>,
 }
 

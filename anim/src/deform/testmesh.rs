@@ -13,7 +13,9 @@ use crate::transform::Transform;
 /// A closed tube along +x from `0` to `length`, capped by a fan at each end.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tube {
+    /// Length along +x, from 0.
     pub length: f32,
+    /// Tube radius.
     pub radius: f32,
     /// Rings of vertices along the length (at least 2).
     pub rings: usize,

@@ -91,6 +91,8 @@ pub struct Plane {
 }
 
 impl Plane {
+    /// The plane of triangle `t`, with the permanents that bound the rounding error of
+    /// [`Plane::side`].
     pub fn new(t: &Tri) -> Plane {
         let p = t[0].as_dvec3();
         let (e1, e2) = (t[1].as_dvec3() - p, t[2].as_dvec3() - p);

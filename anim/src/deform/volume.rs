@@ -57,6 +57,7 @@ pub struct Parts {
 }
 
 impl Parts {
+    /// Finds the connected parts of the welded triangles and which of them are closed.
     pub fn new(welded: &[[u32; 3]]) -> Parts {
         // Union-find over welded vertex ids.
         let n = welded.iter().flatten().map(|&v| v as usize + 1).max().unwrap_or(0);
@@ -112,6 +113,7 @@ impl Parts {
         Parts { closed, open, boundary_edges, face_part }
     }
 
+    /// Whether the mesh is closed: it has at least one part and no open ones.
     pub fn is_closed(&self) -> bool {
         self.open == 0 && !self.closed.is_empty()
     }

@@ -17,6 +17,8 @@ use super::chain::Chain;
 use super::{SolveParams, SolveStats};
 use crate::joint::JointValue;
 
+/// Runs CCD sweeps until the effector is within `params.tolerance` of `target` or
+/// `params.max_iterations` sweeps are done; `observer` sees the chain after each sweep.
 pub fn solve(chain: &mut Chain, target: DVec3, params: &SolveParams, observer: &mut dyn FnMut(&Chain)) -> SolveStats {
     let mut residual = (chain.effector() - target).length();
     let mut iterations = 0;

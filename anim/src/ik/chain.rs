@@ -88,10 +88,12 @@ impl Chain {
         chain
     }
 
+    /// Number of joints in the chain.
     pub fn len(&self) -> usize {
         self.joints.len()
     }
 
+    /// Whether the chain has no joints (never, for a bound goal).
     pub fn is_empty(&self) -> bool {
         self.joints.is_empty()
     }
@@ -101,10 +103,13 @@ impl Chain {
         &self.joints
     }
 
+    /// Kind (and limits) of chain joint `i`.
     pub fn kind(&self, i: usize) -> &JointKind {
         &self.kinds[i]
     }
 
+    /// Current joint values, root first, projected onto the limits; None for a joint with no value
+    /// (fixed).
     pub fn values(&self) -> &[Option<JointValue>] {
         &self.values
     }
@@ -150,6 +155,7 @@ impl Chain {
         if i == 0 { self.base } else { self.world[i - 1] }
     }
 
+    /// World matrix of chain joint `i` for the current values.
     pub fn world(&self, i: usize) -> &DAffine3 {
         &self.world[i]
     }

@@ -16,6 +16,8 @@ use super::chain::Chain;
 use super::jacobian::{Dof, apply_step, jacobian};
 use super::{SolveParams, SolveStats};
 
+/// Runs damped least-squares steps until the effector is within `params.tolerance` of `target` or
+/// `params.max_iterations` steps are done; `observer` sees the chain after each step.
 pub fn solve(chain: &mut Chain, target: DVec3, params: &SolveParams, observer: &mut dyn FnMut(&Chain)) -> SolveStats {
     let mut residual = (chain.effector() - target).length();
     let mut iterations = 0;

@@ -22,6 +22,8 @@ use crate::joint::JointValue;
 
 const EPS: f64 = 1e-12;
 
+/// Runs FABRIK iterations until the effector is within `params.tolerance` of `target` or
+/// `params.max_iterations` iterations are done; `observer` sees the chain after each iteration.
 pub fn solve(chain: &mut Chain, target: DVec3, params: &SolveParams, observer: &mut dyn FnMut(&Chain)) -> SolveStats {
     let n = chain.len();
     let mut residual = (chain.effector() - target).length();

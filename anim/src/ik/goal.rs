@@ -34,6 +34,7 @@ use crate::skeleton::Skeleton;
 #[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct IkDesc {
+    /// The goals, at least one; no two may share an effector.
     pub goals: Vec<GoalDesc>,
     /// Default solver of every goal (default `fabrik`).
     #[serde(default)]
@@ -77,10 +78,15 @@ pub struct GoalDesc {
     /// World direction the mid joint bends toward (two_bone only).
     #[serde(default)]
     pub pole: Option<TrackDesc>,
+    /// Solver of this goal (default: the layer's `solver`, else `fabrik`).
     #[serde(default)]
     pub solver: Option<Solver>,
+    /// Position tolerance of this goal, rig units, > 0 (default: the layer's `tolerance`, else
+    /// 1e-4).
     #[serde(default)]
     pub tolerance: Option<f64>,
+    /// Iteration limit of this goal, 1 to 100000 (default: the layer's `max_iterations`, else the
+    /// solver's own).
     #[serde(default)]
     pub max_iterations: Option<u32>,
     /// 0 to 1: how much of the IK solution replaces the base clip's values (default 1).
@@ -95,10 +101,16 @@ pub struct GoalDesc {
 #[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TrackDesc {
+    /// Constant value: `[x, y, z]` for positions and directions, Euler degrees `[x, y, z]` or a
+    /// quaternion `[x, y, z, w]` for orientations. Give either this or `keys`.
     #[serde(default)]
     pub value: Option<Vec<f64>>,
+    /// How keyed values are interpolated: `step`, `linear` (default) or `smooth`; ignored for a
+    /// constant `value`.
     #[serde(default)]
     pub interpolation: KeyInterpolation,
+    /// Keyed values over time (seconds, strictly increasing), each of the shape `value` takes. Give
+    /// either this or `value`.
     #[serde(default)]
     pub keys: Option<Vec<KeyDesc>>,
 }
@@ -106,15 +118,24 @@ pub struct TrackDesc {
 /// A goal bound to a skeleton.
 #[derive(Debug, Clone)]
 pub struct Goal {
+    /// Name in reports: the file's `name`, else the effector joint's.
     pub name: String,
     /// Skeleton joints from the root down to the effector.
     pub chain: Vec<usize>,
+    /// The solver that moves the chain.
     pub solver: Solver,
+    /// Tolerance and iteration limit, after the layer's defaults; `pole` is filled per frame.
     pub params: SolveParams,
+    /// Target position of the effector over time, world space, rig units.
     pub target: Track<DVec3>,
+    /// Target world orientation of the effector over time; None: position only.
     pub orientation: Option<Track<DQuat>>,
+    /// World direction the mid joint bends toward over time (two_bone only); None: the chain's
+    /// current bend plane.
     pub pole: Option<Track<DVec3>>,
+    /// Blend of the solved values over the base clip's, in [0, 1] (1: IK only).
     pub weight: f64,
+    /// Solve order: increasing priority, so the highest wins joints shared with other goals.
     pub priority: i32,
     /// Radians.
     pub angle_tolerance: f64,
@@ -123,7 +144,10 @@ pub struct Goal {
 /// Settings of the whole layer after binding.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LayerSettings {
+    /// Rounds over all goals per frame, 1 to 100.
     pub passes: u32,
+    /// A frame fails check `ik` when a goal's residual exceeds this distance (rig units); None: no
+    /// limit.
     pub max_residual: Option<f64>,
     /// Radians.
     pub max_angle_residual: Option<f64>,

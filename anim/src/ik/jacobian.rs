@@ -18,7 +18,9 @@ use crate::joint::JointValue;
 /// Which degree of freedom a column belongs to.
 #[derive(Debug, Clone, Copy)]
 pub enum Dof {
+    /// The angle of the pin joint at chain index `i`.
     Angle(usize),
+    /// The offset of the prismatic joint at chain index `i`.
     Offset(usize),
     /// Component `c` (0, 1, 2) of joint `i`'s rotation vector, in its frame.
     Rotation(usize, usize),

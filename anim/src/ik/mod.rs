@@ -7,8 +7,8 @@
 //!   and [`gradient`] (plain gradient descent, the baseline); [`solve`] dispatches.
 //! * [`goal`]: goals as JSON (effector, chain root, keyed target, orientation, pole, weight,
 //!   priority) bound to a skeleton.
-//! * [`clip`]: [`IkClip`], goals layered on a base clip (rest, keyframes, mocap), with a
-//!   deterministic warm start from the previous frame.
+//! * [`clip::ik`](crate::clip::ik): [`IkClip`](crate::clip::IkClip), goals layered on a base
+//!   clip (rest, keyframes, mocap), with a deterministic warm start from the previous frame.
 //!
 //! Positions are world (model-space) positions in rig units. The effector point is the
 //! origin of the effector joint; an orientation goal turns the effector joint itself after the
@@ -50,8 +50,10 @@ pub enum Solver {
 }
 
 impl Solver {
+    /// Every solver, in the order reports and benchmarks list them.
     pub const ALL: [Solver; 5] = [Solver::TwoBone, Solver::Ccd, Solver::Fabrik, Solver::Dls, Solver::Gradient];
 
+    /// The solver's name in job files and reports (`two_bone`, `ccd`, `fabrik`, `dls`, `gradient`).
     pub fn name(&self) -> &'static str {
         match self {
             Solver::TwoBone => "two_bone",
@@ -83,6 +85,7 @@ pub const DEFAULT_TOLERANCE: f64 = 1e-4;
 pub struct SolveParams {
     /// Stop when the effector is this close to the target (rig units).
     pub tolerance: f64,
+    /// Stop after this many iterations even when the tolerance is not met.
     pub max_iterations: u32,
     /// Direction (world) the mid joint should bend toward; used by `two_bone`.
     pub pole: Option<DVec3>,
@@ -97,6 +100,7 @@ impl Default for SolveParams {
 /// What one solve did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolveStats {
+    /// Iterations the solver ran.
     pub iterations: u32,
     /// Distance from the effector to the target afterwards.
     pub residual: f64,
@@ -197,6 +201,7 @@ pub fn has_limits(chain: &Chain) -> bool {
 pub struct GoalResult {
     /// The goal's name (default: its effector joint).
     pub goal: String,
+    /// The solver that moved the chain.
     pub solver: Solver,
     /// The target position at this time.
     pub target: [f64; 3],

@@ -54,6 +54,9 @@ pub fn bones(chain: &Chain) -> Result<(usize, usize), String> {
     }
 }
 
+/// Solves the chain's two rotating joints in closed form, bending toward `params.pole` when given,
+/// and repeats (up to `params.max_iterations`) while a solve still improves the residual; a chain
+/// without exactly two rotating joints is left as it is, with 0 iterations.
 pub fn solve(chain: &mut Chain, target: DVec3, params: &SolveParams, observer: &mut dyn FnMut(&Chain)) -> SolveStats {
     let Ok((a, b)) = bones(chain) else {
         return SolveStats { iterations: 0, residual: (chain.effector() - target).length() };

@@ -15,8 +15,11 @@ use crate::skeleton::Skeleton;
 /// A bone: a segment from `joint`'s origin to `end` (in `joint`'s local frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bone {
+    /// The joint the bone belongs to; its capsule is skinned mostly to it.
     pub joint: usize,
+    /// The bone's end point in `joint`'s local frame (rig units).
     pub end: DVec3,
+    /// Radius of the capsule, rig units.
     pub radius: f64,
     /// The joint sitting at the bone's end, if any (its child along the bone).
     pub end_joint: Option<usize>,

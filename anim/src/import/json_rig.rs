@@ -27,34 +27,49 @@ use crate::rig::{Rig, RigSource};
 use crate::skeleton::{Joint, Skeleton};
 use crate::transform::Transform;
 
+/// A kinetrace JSON rig file: joints with types and limits, bones, and the generated capsule
+/// skin (angles in degrees, lengths in rig units).
 #[derive(Debug, Clone, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RigDesc {
     /// Format version; must be 1.
     pub version: u32,
+    /// The rig's name, used for its mesh and in reports.
     pub name: String,
+    /// The joints, parents before children; at least one, names unique.
     pub joints: Vec<JointDesc>,
+    /// Tessellation and colour of the generated capsule skin (default: 16 segments, 4 cap rings, 12
+    /// body rings, blend 0.3, grey).
     #[serde(default)]
     pub mesh: MeshDesc,
 }
 
+/// How a joint moves relative to its parent.
 #[derive(Debug, Clone, Copy, Deserialize, schemars::JsonSchema, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
 pub enum JointType {
+    /// Rotation about `axis` by one angle, optionally limited by `limits_deg`.
     Pin,
+    /// Free rotation, optionally limited by a swing cone and a twist range about `twist_axis`.
     Ball,
+    /// Slide along `axis` by one offset, optionally limited by `limits`.
     Prismatic,
+    /// Free rotation and translation (a root that moves through the world).
     Free,
+    /// Does not move relative to its parent.
     Fixed,
 }
 
+/// One joint: where it sits on its parent, how it moves, and the bone it carries.
 #[derive(Debug, Clone, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct JointDesc {
+    /// The joint's name, unique in the rig; clips and goals refer to it.
     pub name: String,
     /// Name of the parent joint (which must come earlier); absent for a root.
     #[serde(default)]
     pub parent: Option<String>,
+    /// How the joint moves: `pin`, `ball`, `prismatic`, `free` or `fixed`.
     #[serde(rename = "type")]
     pub kind: JointType,
     /// Translation from the parent joint, in the parent's frame.
@@ -72,12 +87,14 @@ pub struct JointDesc {
     /// Slide range of a prismatic joint, rig units.
     #[serde(default)]
     pub limits: Option<[f64; 2]>,
-    /// Ball joints: the twist axis (default: the bone direction), the largest swing away from
-    /// it and the twist range, degrees.
+    /// Twist axis of a ball joint, in the joint's rest frame (default: the bone direction);
+    /// the swing and twist limits below are measured against it.
     #[serde(default)]
     pub twist_axis: Option<[f64; 3]>,
+    /// Largest swing of a ball joint away from its twist axis, degrees, >= 0; absent: unlimited.
     #[serde(default)]
     pub swing_limit_deg: Option<f64>,
+    /// Twist range of a ball joint about its twist axis, degrees `[min, max]`; absent: unlimited.
     #[serde(default)]
     pub twist_limits_deg: Option<[f64; 2]>,
     /// The bone this joint moves (gets a capsule in the generated skin).
@@ -85,24 +102,33 @@ pub struct JointDesc {
     pub bone: Option<BoneDesc>,
 }
 
+/// A bone: a capsule from the joint's origin along `direction`.
 #[derive(Debug, Clone, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct BoneDesc {
+    /// Length of the bone, rig units, > 0; a child joint's `offset` defaults to its end.
     pub length: f64,
+    /// Radius of the bone's capsule, rig units, > 0.
     pub radius: f64,
+    /// Direction of the bone in the joint's frame (normalised); absent: the parent bone's
+    /// direction, or +Y for a root.
     #[serde(default)]
     pub direction: Option<[f64; 3]>,
 }
 
+/// Tessellation, blending and colour of the generated capsule skin.
 #[derive(Debug, Clone, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct MeshDesc {
+    /// Vertices around each bone's axis, 3 to 1024 (default 16).
     pub segments: u32,
+    /// Latitude rings per hemispherical cap, 1 to 256 (default 4).
     pub cap_rings: u32,
+    /// Rings along each capsule's cylinder, 1 to 1024 (default 12); more rings bend more smoothly.
     pub body_rings: u32,
-    /// Blend length at joints, as a fraction of the bone length (0 to 0.5).
+    /// Blend length at joints, as a fraction of the bone length (0 to 0.5; default 0.3).
     pub blend: f64,
-    /// Linear RGB colour of the skin.
+    /// Linear RGB colour of the skin (default grey `[0.8, 0.8, 0.8]`).
     pub color: [f32; 3],
 }
 

@@ -83,10 +83,12 @@ pub enum UpAxis {
 /// How to read a BVH file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BvhOptions {
+    /// How position channels combine with a joint's OFFSET (default: they replace it).
     pub root_position: RootPosition,
     /// Multiplies every offset and position value (e.g. 0.0564440 turns CMU units into metres).
     /// Must be positive and finite.
     pub scale: f64,
+    /// The file's up axis (default Y).
     pub up_axis: UpAxis,
 }
 
@@ -99,15 +101,22 @@ impl Default for BvhOptions {
 /// One BVH channel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Channel {
+    /// Translation along X, in file units.
     Xposition,
+    /// Translation along Y, in file units.
     Yposition,
+    /// Translation along Z, in file units.
     Zposition,
+    /// Rotation about X, in degrees.
     Xrotation,
+    /// Rotation about Y, in degrees.
     Yrotation,
+    /// Rotation about Z, in degrees.
     Zrotation,
 }
 
 impl Channel {
+    /// Every channel, positions first, each in X, Y, Z order.
     pub const ALL: [Channel; 6] = [
         Channel::Xposition,
         Channel::Yposition,
@@ -122,6 +131,7 @@ impl Channel {
         Channel::ALL.into_iter().find(|c| c.name().eq_ignore_ascii_case(name))
     }
 
+    /// The channel's name as BVH files write it (`Xposition`, ..., `Zrotation`).
     pub fn name(self) -> &'static str {
         match self {
             Channel::Xposition => "Xposition",
@@ -133,10 +143,12 @@ impl Channel {
         }
     }
 
+    /// Whether it is a translation channel.
     pub fn is_position(self) -> bool {
         matches!(self, Channel::Xposition | Channel::Yposition | Channel::Zposition)
     }
 
+    /// Whether it is a rotation channel.
     pub fn is_rotation(self) -> bool {
         !self.is_position()
     }
@@ -165,7 +177,9 @@ impl fmt::Display for Channel {
 /// A parsed BVH file: its skeleton and its motion as local transforms.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BvhFile {
+    /// The HIERARCHY as a skeleton: one joint per ROOT, JOINT and End Site, in file order.
     pub skeleton: Skeleton,
+    /// The MOTION section: every frame's local transforms.
     pub clip: MocapClip,
     /// The channels of each skeleton joint as listed in the file (empty for End Sites).
     pub channels: Vec<Vec<Channel>>,

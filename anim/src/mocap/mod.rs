@@ -32,10 +32,12 @@ impl MocapClip {
         Ok(MocapClip { joint_count, frame_time, frames })
     }
 
+    /// Number of frames in the clip.
     pub fn frame_count(&self) -> usize {
         self.frames.len() / self.joint_count
     }
 
+    /// Number of joints each frame holds a transform for.
     pub fn joint_count(&self) -> usize {
         self.joint_count
     }

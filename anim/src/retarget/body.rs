@@ -49,10 +49,12 @@ pub struct Segment {
     pub end_joint: usize,
     /// Rest world positions of the two sites.
     pub from: DVec3,
+    /// Rest world position of the end site.
     pub to: DVec3,
 }
 
 impl Segment {
+    /// Rest length of the segment (rig units).
     pub fn length(&self) -> f64 {
         (self.to - self.from).length()
     }
@@ -66,6 +68,7 @@ impl Segment {
 /// An arm or a leg.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Limb {
+    /// Which side of the body the limb is on.
     pub side: Side,
     /// Chest -> shoulder (hips -> hip joint): a collarbone or pelvis offset; its driver is the
     /// chest (hips) itself when the skeleton has no such joint. `None` when the upper arm

@@ -253,6 +253,8 @@ impl RetargetedClip {
         self.source.frame_time()
     }
 
+    /// Root translation scale `k` (rig leg length over clip leg length), applied to the clip's root
+    /// motion.
     pub fn root_scale(&self) -> f64 {
         self.root_scale
     }

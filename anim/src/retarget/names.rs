@@ -5,8 +5,11 @@
 /// Which side of the body a joint is on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Side {
+    /// The character's left.
     Left,
+    /// The character's right.
     Right,
+    /// On the midline, or no side marker in the name.
     Centre,
 }
 

@@ -29,8 +29,12 @@ use glam::{DAffine3, DMat3, DQuat, Mat3A, Vec3A, Vec4};
 /// applied before it (identity for rigid joints).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointDq {
+    /// Real part: the rotation as a unit quaternion.
     pub real: Vec4,
+    /// Dual part `0.5 * (t, 0) * real`, which carries the translation `t`.
     pub dual: Vec4,
+    /// Scale and shear applied before the rigid transform (two-phase skinning); identity for rigid
+    /// joints.
     pub stretch: Mat3A,
 }
 
@@ -135,6 +139,7 @@ fn rotate(q: Vec4, v: Vec3A) -> Vec3A {
 }
 
 impl Blended {
+    /// The transformed point: stretch (when blended), then the blended rigid transform.
     #[inline]
     pub fn point(&self, p: Vec3A) -> Vec3A {
         let p = match &self.stretch {

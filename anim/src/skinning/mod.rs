@@ -31,13 +31,17 @@ pub const CHUNK: usize = 2048;
 /// How vertices follow their joints.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Skinning {
+    /// Each vertex follows its heaviest influence only: no blending, creases at joints.
     Rigid,
+    /// Linear blend skinning: weighted sum of the skinning matrices (the default).
     #[default]
     Lbs,
+    /// Dual quaternion skinning (Kavan et al. 2008): no candy-wrapper collapse under twist.
     Dqs,
 }
 
 impl Skinning {
+    /// The method's name in job files and reports (`rigid`, `lbs`, `dqs`).
     pub fn name(&self) -> &'static str {
         match self {
             Skinning::Rigid => "rigid",
@@ -50,7 +54,9 @@ impl Skinning {
 /// World-space output of skinning one mesh.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct SkinnedVertices {
+    /// Skinned vertex positions, world space, one per mesh vertex.
     pub positions: Vec<Vec3>,
+    /// Skinned unit normals, one per vertex; empty when the mesh has no normals.
     pub normals: Vec<Vec3>,
 }
 

@@ -5,20 +5,27 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
+/// How a keyframe channel interpolates between keys.
 #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, schemars::JsonSchema, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
 pub enum KeyInterpolation {
+    /// Hold each key's value until the next key.
     Step,
+    /// Straight lines between keys; rotations by shortest-path slerp (the default).
     #[default]
     Linear,
+    /// Cubic Hermite through the keys with Catmull-Rom tangents, computed when the clip is bound.
     Smooth,
 }
 
+/// One key of a channel or goal: a time and a value.
 #[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct KeyDesc {
     /// Seconds, >= 0, strictly increasing along the channel.
     pub time: f64,
+    /// The value at `time`: a number for angles and offsets, an array for rotations and
+    /// translations.
     pub value: KeyValue,
 }
 
@@ -26,7 +33,10 @@ pub struct KeyDesc {
 #[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(untagged)]
 pub enum KeyValue {
+    /// A single number: a pin angle in degrees or a prismatic offset.
     Number(f64),
+    /// An array: 3 numbers for Euler angles (degrees), a translation or a position, 4 for a
+    /// quaternion `[x, y, z, w]`.
     Array(Vec<f64>),
 }
 

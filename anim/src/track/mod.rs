@@ -13,7 +13,9 @@ pub mod keys;
 /// How values between keys are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Interpolation {
+    /// Hold the earlier key's value until the next key (glTF STEP).
     Step,
+    /// Linear interpolation; rotations by shortest-path slerp (glTF LINEAR).
     Linear,
     /// Cubic Hermite; the track carries an in- and an out-tangent per key.
     CubicSpline,
@@ -21,6 +23,7 @@ pub enum Interpolation {
 
 /// A value type that can be interpolated.
 pub trait Animatable: Copy {
+    /// The value a fraction `t` in [0, 1] of the way from `a` to `b`.
     fn interpolate(a: Self, b: Self, t: f64) -> Self;
     /// Whether every component is finite (no NaN or infinity).
     fn is_finite(&self) -> bool;
@@ -166,10 +169,12 @@ impl<T: Animatable> Track<T> {
         Ok(())
     }
 
+    /// Time of the first key, in seconds.
     pub fn start(&self) -> f64 {
         self.times[0]
     }
 
+    /// Time of the last key, in seconds.
     pub fn end(&self) -> f64 {
         self.times[self.times.len() - 1]
     }
