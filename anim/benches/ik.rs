@@ -7,9 +7,9 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::{DAffine3, DQuat, DVec3};
-use kinetrace_anim::{Clip, Pose};
 use kinetrace_anim::clip::IkClip;
 use kinetrace_anim::ik::{Chain, IkDesc, SolveParams, Solver, chain_path, solve};
+use kinetrace_anim::{Clip, Pose};
 use kinetrace_anim::{Joint, JointKind, Skeleton, Transform, forward_kinematics};
 
 fn ball(twist_axis: DVec3, swing_deg: f64) -> JointKind {

@@ -110,4 +110,3 @@ impl RigCamera {
         Ok(CameraView { eye, forward, up })
     }
 }
-

@@ -5,7 +5,6 @@
 
 use std::sync::Arc;
 
-
 /// What a texture coordinate outside `[0, 1]` maps to (glTF `sampler.wrapS`/`wrapT`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum WrapMode {
@@ -153,4 +152,3 @@ pub struct MaterialLibrary {
     /// Decoded images some texture uses.
     pub images: Vec<TextureImage>,
 }
-

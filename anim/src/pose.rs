@@ -29,4 +29,3 @@ impl Pose {
         self.morph_weights.clear();
     }
 }
-

@@ -1,9 +1,9 @@
 //! IK accuracy, limits, smoothness and warm-start determinism.
 
 use glam::{DAffine3, DQuat, DVec3};
-use kinetrace_anim::{Clip, Pose};
 use kinetrace_anim::clip::IkClip;
 use kinetrace_anim::ik::{Chain, IkDesc, SolveParams, Solver, chain_path, solve};
+use kinetrace_anim::{Clip, Pose};
 use kinetrace_anim::{Joint, JointKind, JointValue, Skeleton, Transform, forward_kinematics};
 
 use test_support::Rng;

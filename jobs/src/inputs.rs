@@ -14,7 +14,6 @@ use sha2::{Digest, Sha256};
 use crate::error::JobError;
 use crate::spec::{ClipSpec, EnvironmentSpec, JobSpec, KeyframesClipSpec};
 
-
 /// Resolves `p` (a path a job file names) against `base` (the job file's folder) unless it
 /// is absolute.
 pub fn resolve(base: &Path, p: &str) -> PathBuf {
@@ -31,6 +30,7 @@ pub struct ReferencedFile {
     pub name: String,
     /// The field that names it (`rig.path`, `rig.path -> buffers[0].uri`).
     pub field: String,
+    /// Where it is on disk: `name` resolved against the job file's folder (see [`resolve`]).
     pub path: PathBuf,
 }
 
@@ -98,6 +98,7 @@ pub struct UriProblem {
     pub field: String,
     /// The URI as written.
     pub uri: String,
+    /// Why it cannot be used, as the error message says it (`is a URL`).
     pub reason: &'static str,
 }
 

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use anim::Clip;
 use anim::skinning::Skinning;
 use kinetrace_jobs::load::load_spec;
-use kinetrace_jobs::spec::parse_spec;
 use kinetrace_jobs::pose_query::{PoseRequest, PoseTimes, pose};
+use kinetrace_jobs::spec::parse_spec;
 
 fn assets() -> Option<PathBuf> {
     test_support::assets_with(&["bvh/cmu_12_01_walk.bvh"])

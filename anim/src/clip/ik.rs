@@ -25,15 +25,15 @@ use std::sync::Mutex;
 
 use glam::DAffine3;
 
+use crate::clip::Clip;
+use crate::error::Result;
+use crate::fk::forward_kinematics;
 use crate::ik::chain::Chain;
 use crate::ik::goal::{Goal, IkDesc, LayerSettings, bind_goals};
 use crate::ik::limits::blend;
 use crate::ik::{GoalResult, solve};
-use crate::clip::Clip;
-use crate::pose::Pose;
-use crate::error::Result;
-use crate::fk::forward_kinematics;
 use crate::joint::JointValue;
+use crate::pose::Pose;
 use crate::skeleton::Skeleton;
 use crate::transform::{Transform, rotation_of};
 

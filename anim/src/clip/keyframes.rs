@@ -16,12 +16,12 @@
 use glam::{DQuat, DVec3, DVec4, EulerRot};
 use serde::{Deserialize, Serialize};
 
-use crate::pose::Pose;
-use crate::track::keys::{KeyDesc, KeyInterpolation, KeyValue, key_times};
-use crate::track::{Interpolation, Track, catmull_rom_tangents};
 use crate::error::{Error, Result};
 use crate::joint::{JointKind, JointValue};
+use crate::pose::Pose;
 use crate::skeleton::Skeleton;
+use crate::track::keys::{KeyDesc, KeyInterpolation, KeyValue, key_times};
+use crate::track::{Interpolation, Track, catmull_rom_tangents};
 
 /// A JSON keyframe clip as the file gives it: channels of keyed joint values over time, angles
 /// in degrees, times in seconds.
@@ -200,8 +200,13 @@ impl KeyframeClip {
                     };
                     Channel::Translation(
                         joint,
-                        Track::new(times.clone(), values.into_iter().map(DVec3::from).collect(), tangents, interpolation)
-                            .map_err(|e| Error::field(at("keys"), e))?,
+                        Track::new(
+                            times.clone(),
+                            values.into_iter().map(DVec3::from).collect(),
+                            tangents,
+                            interpolation,
+                        )
+                        .map_err(|e| Error::field(at("keys"), e))?,
                     )
                 }
                 Property::Rotation => {

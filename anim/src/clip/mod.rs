@@ -9,8 +9,8 @@ pub mod ik;
 pub mod keyframes;
 
 use crate::mocap::MocapClip;
-use crate::skeleton::Skeleton;
 use crate::pose::Pose;
+use crate::skeleton::Skeleton;
 
 pub use gltf_clip::GltfClip;
 pub use ik::IkClip;

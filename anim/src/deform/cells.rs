@@ -69,8 +69,7 @@ impl ClosedCells {
     pub fn new(indices: &[[u32; 3]], welded: &[[u32; 3]], face_cell: &[u32], count: usize) -> ClosedCells {
         let mut cells: Vec<Cell> = vec![Cell::default(); count];
         // Undirected welded edge -> the faces' (face, raw directed edge) using it.
-        let mut edges: HashMap<(u32, u32), Vec<EdgeUse>> =
-            HashMap::with_capacity(indices.len() * 3 / 2);
+        let mut edges: HashMap<(u32, u32), Vec<EdgeUse>> = HashMap::with_capacity(indices.len() * 3 / 2);
         for (f, (t, w)) in indices.iter().zip(welded).enumerate() {
             if face_cell[f] == NO_CELL {
                 continue;

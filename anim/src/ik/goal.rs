@@ -24,11 +24,11 @@ use serde::{Deserialize, Serialize};
 
 use super::chain::{Chain, chain_path};
 use super::{DEFAULT_TOLERANCE, SolveParams, Solver, two_bone};
-use crate::track::keys::{KeyDesc, KeyInterpolation, KeyValue, key_times};
-use crate::track::{Interpolation, Track, catmull_rom_tangents};
 use crate::error::{Error, Result};
 use crate::joint::JointKind;
 use crate::skeleton::Skeleton;
+use crate::track::keys::{KeyDesc, KeyInterpolation, KeyValue, key_times};
+use crate::track::{Interpolation, Track, catmull_rom_tangents};
 
 /// The IK layer of a clip: goals and the settings they default to.
 #[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]

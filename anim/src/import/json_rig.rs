@@ -20,8 +20,8 @@ use std::path::Path;
 use glam::{DQuat, DVec3, EulerRot};
 use serde::Deserialize;
 
-use crate::import::capsule::{Bone, CapsuleOptions, capsule_mesh};
 use crate::error::{Error, Result};
+use crate::import::capsule::{Bone, CapsuleOptions, capsule_mesh};
 use crate::joint::JointKind;
 use crate::rig::{Rig, RigSource};
 use crate::skeleton::{Joint, Skeleton};

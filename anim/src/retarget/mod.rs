@@ -73,11 +73,11 @@ use glam::{DAffine3, DMat3, DQuat};
 pub use body::{Body, Limb, Segment, label};
 pub use names::{Side, body_part, name_side};
 
-use crate::pose::Pose;
-use crate::track::Animatable;
 use crate::error::{Error, Result};
 use crate::mocap::MocapClip;
+use crate::pose::Pose;
 use crate::skeleton::Skeleton;
+use crate::track::Animatable;
 
 /// How clip joints are matched to rig joints.
 #[derive(Debug, Clone, Default, PartialEq)]

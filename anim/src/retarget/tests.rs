@@ -1,8 +1,8 @@
 use super::*;
 use crate::fk::forward_kinematics;
+use crate::import::json_rig::{RigDesc, build_rig};
 use crate::joint::JointKind;
 use crate::mocap::{BvhFile, BvhOptions, parse_bvh};
-use crate::import::json_rig::{RigDesc, build_rig};
 use crate::skeleton::Joint;
 use crate::transform::Transform;
 

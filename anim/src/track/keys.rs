@@ -61,4 +61,3 @@ pub fn key_times(keys: &[KeyDesc], field: &str) -> Result<Vec<f64>> {
     }
     Ok(times)
 }
-

@@ -112,7 +112,9 @@ pub(super) fn check(
                 let fold = one_part && b.is_fold(key);
                 let kind = &mut kinds[fold as usize];
                 kind.length += excess;
-                let name = |j: u32| eval.rig.skeleton.joints().get(j as usize).map_or("(none)".to_string(), |j| j.name.clone());
+                let name = |j: u32| {
+                    eval.rig.skeleton.joints().get(j as usize).map_or("(none)".to_string(), |j| j.name.clone())
+                };
                 kind.groups.push(json!({
                     "joints": [name(key.0), name(key.1)], "hops": joint_hops(&eval.rig.skeleton, key.0, key.1),
                     "fold": fold, "pairs": pairs.len(), "curve_length": now, "rest_curve_length": rest,
@@ -134,7 +136,16 @@ pub(super) fn check(
                 let joints = joints_near(eval, &meshes[i], &faces);
                 let subject = format!("{} {}", mesh_label(&meshes[i]), kind.label);
                 let n = kind.pairs.len();
-                report(subject, n, Some(kind.length), kind.length / size, vec![(i, faces)], joints, Some(json!(kind.groups)), judge);
+                report(
+                    subject,
+                    n,
+                    Some(kind.length),
+                    kind.length / size,
+                    vec![(i, faces)],
+                    joints,
+                    Some(json!(kind.groups)),
+                    judge,
+                );
             }
         }
         for a in 0..bvhs.len() {
@@ -163,7 +174,16 @@ pub(super) fn check(
                 joints.dedup();
                 let subject = format!("{} x {}", mesh_label(&meshes[a]), mesh_label(&meshes[c]));
                 let length = bvhs[a].curve_length(&bvhs[c], &new);
-                report(subject, new.len(), Some(length), length / size, vec![(a, fa), (c, fc)], joints, None, Judge::Limit(limit));
+                report(
+                    subject,
+                    new.len(),
+                    Some(length),
+                    length / size,
+                    vec![(a, fa), (c, fc)],
+                    joints,
+                    None,
+                    Judge::Limit(limit),
+                );
             }
         }
     }
@@ -178,7 +198,16 @@ pub(super) fn check(
             }
             let joints = joints_near(eval, m, &faces);
             let depth = s.positions.iter().map(|p| (h - p.y) as f64).fold(0.0, f64::max);
-            report(format!("{} x ground", mesh_label(m)), faces.len(), None, depth / size, vec![(i, faces)], joints, None, Judge::Limit(limit));
+            report(
+                format!("{} x ground", mesh_label(m)),
+                faces.len(),
+                None,
+                depth / size,
+                vec![(i, faces)],
+                joints,
+                None,
+                Judge::Limit(limit),
+            );
         }
     }
     let passed = failed.is_empty();

@@ -7,12 +7,16 @@ use super::{CheckBaseline, CheckResult, FaceMasks, mesh_label, worst_first};
 use crate::evaluate::Evaluator;
 use crate::spec::ChecksSpec;
 
-
 /// How many times the local volume allowance one slab of a region may lose or gain on its
 /// own before the check fails (the region as a whole gets the allowance itself).
 pub const SLAB_ALLOWANCE: f64 = 5.0;
 
-pub(super) fn check(spec: &ChecksSpec, baseline: &CheckBaseline, eval: &Evaluator, masks: &mut [FaceMasks]) -> Vec<CheckResult> {
+pub(super) fn check(
+    spec: &ChecksSpec,
+    baseline: &CheckBaseline,
+    eval: &Evaluator,
+    masks: &mut [FaceMasks],
+) -> Vec<CheckResult> {
     let skeleton = &eval.rig.skeleton;
     let (mut vs, mut vv, mut vfail, mut vdet) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut cs, mut cv, mut cfail, mut cdet) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -42,12 +46,15 @@ pub(super) fn check(spec: &ChecksSpec, baseline: &CheckBaseline, eval: &Evaluato
                 if region_bad || slab_bad {
                     let whole = m.volume_ratio.map_or(String::new(), |r| format!(", the region {:.1}%", r * 100.0));
                     let severity = if ratio.is_finite() { (ratio - 1.0).abs() } else { f64::INFINITY };
-                    vfail.push((severity, match t {
-                        Some(t) => {
-                            format!("{subject} at {:.1}% {:.0}% along the bone{whole}", ratio * 100.0, t * 100.0)
-                        }
-                        None => format!("{subject} at {:.1}%", ratio * 100.0),
-                    }));
+                    vfail.push((
+                        severity,
+                        match t {
+                            Some(t) => {
+                                format!("{subject} at {:.1}% {:.0}% along the bone{whole}", ratio * 100.0, t * 100.0)
+                            }
+                            None => format!("{subject} at {:.1}%", ratio * 100.0),
+                        },
+                    ));
                 }
                 vdet.push(json!({
                     "joint": joint, "mesh": mesh_label(mesh), "ratio": ratio, "along_bone": t,
@@ -61,7 +68,11 @@ pub(super) fn check(spec: &ChecksSpec, baseline: &CheckBaseline, eval: &Evaluato
                     let severity = if ratio.is_finite() { 1.0 - ratio } else { f64::INFINITY };
                     cfail.push((
                         severity,
-                        format!("{subject} at {:.0}% of its rest radius, {:.0}% along the bone", ratio * 100.0, t * 100.0),
+                        format!(
+                            "{subject} at {:.0}% of its rest radius, {:.0}% along the bone",
+                            ratio * 100.0,
+                            t * 100.0
+                        ),
                     ));
                 }
                 cdet.push(json!({"joint": joint, "mesh": mesh_label(mesh), "ratio": ratio, "along_bone": t}));

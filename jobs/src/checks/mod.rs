@@ -19,9 +19,9 @@ mod ik;
 mod intersection;
 mod joint_limits;
 mod local;
-mod volume;
 #[cfg(test)]
 mod tests;
+mod volume;
 
 pub use baseline::{CheckBaseline, MeshBaseline};
 pub use ik::ik_check;

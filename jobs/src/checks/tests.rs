@@ -152,10 +152,15 @@ fn folds_are_reported_and_collisions_fail() {
     eval.skinned = vec![out];
     let (results, masks) = run_checks_with_masks(&spec, &baseline, &eval);
     let x = check(&results, "intersection");
-    assert!(x.passed && x.message.contains("skin folds at joints") && x.message.contains("tube#0 folds"), "{}", x.message);
+    assert!(
+        x.passed && x.message.contains("skin folds at joints") && x.message.contains("tube#0 folds"),
+        "{}",
+        x.message
+    );
     assert!(x.values[0] > 0.5, "the fold is long: {:?}", x.values);
     assert!(!masks[0].intersection.contains(&1.0), "an unjudged fold is not drawn as a failure");
-    let local_failed = results.iter().any(|r| !r.passed && matches!(r.check.as_str(), "local_volume" | "cross_section" | "volume"));
+    let local_failed =
+        results.iter().any(|r| !r.passed && matches!(r.check.as_str(), "local_volume" | "cross_section" | "volume"));
     assert!(local_failed, "the volume checks judge the fold: {results:#?}");
 
     // Two copies of the tube in one mesh, side by side at rest, moved into each other.
@@ -166,7 +171,8 @@ fn folds_are_reported_and_collisions_fail() {
     m.positions.extend(shifted);
     let more: Vec<[u32; 3]> = m.indices.iter().map(|t| t.map(|v| v + n)).collect();
     m.indices.extend(more);
-    let lists: Vec<Vec<(u16, f32)>> = (0..2 * n as usize).map(|v| m.influences.of(v % n as usize).map(|(j, w)| (j as u16, w)).collect()).collect();
+    let lists: Vec<Vec<(u16, f32)>> =
+        (0..2 * n as usize).map(|v| m.influences.of(v % n as usize).map(|(j, w)| (j as u16, w)).collect()).collect();
     m.influences = anim::Influences::from_lists(&lists, 1e-3).0;
     if let Some(normals) = m.normals.as_mut() {
         let copy = normals.clone();

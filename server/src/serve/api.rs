@@ -255,7 +255,11 @@ pub(crate) async fn list(State(app): State<Arc<App>>, Query(p): Query<ListParams
         (status = 304, description = "unchanged since the view with this ETag"),
         (status = 404, body = ApiError)),
     security(("bearer" = [])))]
-pub(crate) async fn show(State(app): State<Arc<App>>, Path(id): Path<String>, headers: HeaderMap) -> ApiResult<Response> {
+pub(crate) async fn show(
+    State(app): State<Arc<App>>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+) -> ApiResult<Response> {
     let v = view(&app, &id).await?;
     if let Some(inm) = headers.get(header::IF_NONE_MATCH).and_then(|h| h.to_str().ok())
         && v.matches(inm)

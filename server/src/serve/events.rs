@@ -142,7 +142,11 @@ pub(crate) async fn job_events(
         ("Last-Event-ID" = Option<i64>, Header, description = "resume after this event id")),
     responses((status = 200, description = "the event stream", body = String, content_type = "text/event-stream")),
     security(("bearer" = [])))]
-pub(crate) async fn all_events(State(app): State<Arc<App>>, Query(p): Query<EventParams>, headers: HeaderMap) -> Response {
+pub(crate) async fn all_events(
+    State(app): State<Arc<App>>,
+    Query(p): Query<EventParams>,
+    headers: HeaderMap,
+) -> Response {
     // A page that just opened wants what happens from now on, not the whole history.
     let after = match resume_point(&headers, &p) {
         0 => *app.store.last_event.borrow(),

@@ -186,7 +186,11 @@ impl ViewCache {
     }
 
     /// Views of a page of jobs (the list endpoint), each from the cache when current.
-    pub(crate) async fn get_many(&self, store: &Arc<Store>, ids: &[String]) -> Result<Vec<Arc<CachedView>>, StoreError> {
+    pub(crate) async fn get_many(
+        &self,
+        store: &Arc<Store>,
+        ids: &[String],
+    ) -> Result<Vec<Arc<CachedView>>, StoreError> {
         let mut out = Vec::with_capacity(ids.len());
         for id in ids {
             if let Some(v) = self.get(store, id).await? {

@@ -41,9 +41,9 @@ pub(crate) fn read_cameras(
 
 #[cfg(test)]
 mod tests {
+    use crate::import::gltf::load_gltf_bytes;
     use crate::rig::Rig;
     use glam::{DAffine3, DVec3};
-    use crate::import::gltf::load_gltf_bytes;
     use std::path::Path;
 
     /// Two camera nodes under a root translated by (0, 1, 0): `Cam` at (0, 0, 5) looking

@@ -25,9 +25,11 @@ use std::sync::Arc;
 use glam::Vec2;
 use gltf::accessor::{DataType, Dimensions};
 
-use crate::error::{Error, Result};
 use super::{Expect, check_accessor};
-use crate::material::{MagFilter, MaterialLibrary, MeshMaterial, RigTexture, TextureImage, TextureRef, TextureSampler, WrapMode};
+use crate::error::{Error, Result};
+use crate::material::{
+    MagFilter, MaterialLibrary, MeshMaterial, RigTexture, TextureImage, TextureRef, TextureSampler, WrapMode,
+};
 use crate::mesh::SkinnedMesh;
 
 /// Reads every material of `doc` and decodes the images they use. `base` resolves external

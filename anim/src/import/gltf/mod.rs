@@ -6,7 +6,6 @@
 //! every accessor is validated here, component type, dimensions, count and buffer bounds,
 //! before any reader touches it. Errors name the accessor, mesh, node or animation.
 
-
 pub mod camera;
 pub mod material;
 
@@ -21,12 +20,12 @@ use gltf::mesh::Mode;
 
 use crate::clip::Clip;
 use crate::clip::gltf_clip::{GltfClip, WeightsChannel};
-use crate::track::{Interpolation, Track};
 use crate::error::{Error, Result};
 use crate::joint::JointKind;
 use crate::mesh::{Influences, MorphTarget, SkinnedMesh};
 use crate::rig::{NamedClip, Rig, RigSource};
 use crate::skeleton::{Joint, Skeleton, uniquify_names};
+use crate::track::{Interpolation, Track};
 use crate::transform::Transform;
 
 /// What an accessor must look like to be read as a given attribute.
