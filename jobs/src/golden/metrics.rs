@@ -8,7 +8,7 @@
 //! |---|---|---|
 //! | `volume`, `local_volume` | volume ratio | `abs(ratio - 1)` grew by more than `metrics.volume_ratio` |
 //! | `cross_section` | smallest radius ratio | it dropped by more than `metrics.cross_section_ratio` |
-//! | `intersection` | intersecting pairs | a subject (mesh pair) or face not in golden appears, or the count grows |
+//! | `intersection` | severity (curve length / model size) | a subject (mesh pair, collisions, folds) or face not in golden appears, or the severity grows by more than 1% |
 //! | `joint_limits` | excess | a joint newly exceeds its limits, or by `metrics.joint_limit` more |
 //! | `ik` (and every IK goal) | residual | it grew by more than `metrics.ik_residual`; a goal no longer reached |
 //!
@@ -178,9 +178,13 @@ pub fn compare_metrics(
                     "{subject}: cross-section ratio {b:.4} below golden {a:.4} by more than {}",
                     tol.cross_section_ratio
                 )),
-                ("intersection", Some(a), Some(b)) if b > a => {
-                    Some(format!("{subject}: {b} intersecting pairs, golden has {a}"))
-                }
+                // The severity: intersection-curve length over the model's size. Grows beyond
+                // 1% (and float noise across platforms) of golden's to count.
+                ("intersection", Some(a), Some(b)) if b > a * 1.01 + 1e-6 => Some(format!(
+                    "{subject}: crossing along {:.2}% of the model's size, golden {:.2}%",
+                    b * 100.0,
+                    a * 100.0
+                )),
                 ("joint_limits", Some(a), Some(b)) if b > a + tol.joint_limit => {
                     Some(format!("{subject}: beyond its limits by {b:.3}, golden {a:.3}"))
                 }
@@ -204,8 +208,8 @@ pub fn compare_metrics(
                     None,
                     *nv,
                     format!(
-                        "new intersection: {subject} ({} pairs; golden has none)",
-                        nv.map_or("?".into(), |v| v.to_string())
+                        "new intersection: {subject} (crossing along {} of the model's size; golden has none)",
+                        nv.map_or("?".into(), |v| format!("{:.2}%", v * 100.0))
                     ),
                 )),
                 "joint_limits" => out.push(finding(
