@@ -47,51 +47,7 @@ until_true() {
 }
 
 # ---- install and start the cluster
-if ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
-    say "installing slurm-wlm and munge"
-    [ "$(id -u)" = 0 ] || die "installing Slurm needs root"
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends slurm-wlm munge >/dev/null
-fi
-say "$(dpkg-query -W -f='${Package} ${Version}  ' slurm-wlm munge)"
-mkdir -p "$DIR"/{state,spool,log}
-cat > "$DIR/slurm.conf" <<EOC
-ClusterName=kinetrace-test
-SlurmctldHost=localhost
-SlurmUser=root
-SlurmdUser=root
-AuthType=auth/munge
-StateSaveLocation=$DIR/state
-SlurmdSpoolDir=$DIR/spool
-SlurmctldPidFile=$DIR/slurmctld.pid
-SlurmdPidFile=$DIR/slurmd.pid
-SlurmctldLogFile=$DIR/log/slurmctld.log
-SlurmdLogFile=$DIR/log/slurmd.log
-ProctrackType=proctrack/linuxproc
-TaskPlugin=task/none
-SelectType=select/cons_tres
-SelectTypeParameters=CR_Core
-SchedulerParameters=batch_sched_delay=0
-AccountingStorageType=accounting_storage/none
-JobAcctGatherType=jobacct_gather/none
-JobCompType=jobcomp/none
-MpiDefault=none
-MailProg=/bin/true
-ReturnToService=2
-KillWait=10
-NodeName=localhost NodeAddr=127.0.0.1 CPUs=2 Sockets=1 CoresPerSocket=2 ThreadsPerCore=1 RealMemory=1000 State=UNKNOWN
-PartitionName=debug Nodes=ALL Default=YES MaxTime=INFINITE State=UP
-EOC
-export SLURM_CONF=$DIR/slurm.conf
-if (echo > /dev/tcp/127.0.0.1/6817) 2>/dev/null; then die "port 6817 is taken: another slurmctld runs here"; fi
-[ -s /etc/munge/munge.key ] || { mungekey -c; chown munge:munge /etc/munge/munge.key; }
-install -d -o munge -g munge -m 0755 /run/munge
-if ! munge -n >/dev/null 2>&1; then runuser -u munge -- /usr/sbin/munged; STARTED_MUNGE=1; fi
-slurmctld -f "$SLURM_CONF"
-slurmd -f "$SLURM_CONF" -N localhost
-node_idle() { [ "$(sinfo -h -o %T 2>/dev/null)" = idle ]; }
-until_true 30 "the node to be idle" node_idle
-say "cluster up: $(sinfo -h -o '%P %a %D %T %N')"
-
+start_slurm_cluster
 kinetrace_binary
 say "kinetrace: $KINETRACE"
 
