@@ -68,7 +68,7 @@ pub struct CheckBaseline {
     /// `(mesh a, part of a, mesh b, part of b)`, `a < b`: any intersection between them is
     /// the rig's own (an eye in its head, a layer of clothing).
     pub rest_cross: HashSet<(usize, u32, usize, u32)>,
-    /// The model's size: the diagonal of its bind-pose bounding box (all meshes). The
+    /// The model's size: the diagonal of its rest-pose bounding box (all meshes). The
     /// intersection severity is the intersection curves' length relative to it.
     pub model_size: f64,
 }

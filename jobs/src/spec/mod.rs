@@ -106,12 +106,15 @@ pub struct ChecksSpec {
     /// of its rest radius (`null` disables the check).
     pub min_cross_section_ratio: Option<f64>,
     /// Fail a frame where a mesh intersects itself or another mesh of the rig, beyond the
-    /// intersections its rest pose already has.
+    /// intersections its rest pose already has (per pair of joints: only the crossing length
+    /// beyond the rest pose's between the same two joints counts).
     pub intersections: bool,
-    /// How much interpenetration fails a frame: the total length of the intersection curves
-    /// (where the surfaces cross) as a fraction of the model's size (its bind-pose bounding
-    /// box diagonal), so the limit means the same at any mesh resolution. Smaller crossings
-    /// are reported but pass; `null` fails any intersection.
+    /// How much interpenetration of *collisions* fails a frame (body parts that are apart on
+    /// the skin, or two meshes, crossing: a hand into a thigh): the total length of the
+    /// intersection curves (where the surfaces cross) as a fraction of the model's size (the
+    /// diagonal of its rest-pose bounding box), so the limit means the same at any mesh
+    /// resolution. Smaller crossings are reported but pass; `null` fails any. Folds are
+    /// judged by `max_fold_length`.
     pub max_intersection_length: Option<f64>,
     /// How much *folding* fails a frame, on the same scale. A fold is a crossing within one
     /// joint's region or between two regions that touch on the skin (an armpit, the back of a
