@@ -111,3 +111,28 @@ EOC
     until_true 30 "the node to be idle" node_idle
     say "cluster up: $(sinfo -h -o '%P %a %D %T %N')"
 }
+
+# until_true SECONDS WHAT COMMAND...: polls COMMAND every 0.25 s.
+until_true() {
+    local limit=$1 what=$2 start=$SECONDS
+    shift 2
+    until "$@"; do
+        (( SECONDS - start < limit )) || die "timed out after ${limit}s waiting for $what"
+        sleep 0.25
+    done
+}
+
+# stop_slurm_cluster: cancels the user's jobs and stops the daemons start_slurm_cluster
+# started (munged only if it started it). For the callers' EXIT traps.
+stop_slurm_cluster() {
+    if [ -f "$DIR/slurmctld.pid" ]; then
+        scancel --user="$(id -un)" 2>/dev/null; sleep 1
+        local p pids=()
+        for p in "$DIR/slurmd.pid" "$DIR/slurmctld.pid"; do [ -f "$p" ] && pids+=("$(cat "$p")"); done
+        kill "${pids[@]}" 2>/dev/null
+        # slurmctld saves its state as it exits: wait (10 s at most) before the folder goes.
+        for _ in $(seq 40); do kill -0 "${pids[@]}" 2>/dev/null || break; sleep 0.25; done
+    fi
+    [ "${STARTED_MUNGE:-0}" = 1 ] && [ -f /run/munge/munged.pid ] && kill "$(cat /run/munge/munged.pid)" 2>/dev/null
+    return 0
+}

@@ -23,11 +23,7 @@ cleanup() {
     local rc=$?
     set +e
     [ -n "${WATCHDOG:-}" ] && kill "$WATCHDOG" 2>/dev/null
-    if [ -f "$DIR/slurmctld.pid" ]; then
-        scancel --user="$(id -un)" 2>/dev/null; sleep 1
-        for p in "$DIR/slurmd.pid" "$DIR/slurmctld.pid"; do [ -f "$p" ] && kill "$(cat "$p")" 2>/dev/null; done
-    fi
-    [ "$STARTED_MUNGE" = 1 ] && [ -f /run/munge/munged.pid ] && kill "$(cat /run/munge/munged.pid)" 2>/dev/null
+    stop_slurm_cluster
     if [ "$rc" = 0 ]; then rm -rf "$DIR"; else say "left $DIR for inspection (logs in $DIR/log, job logs in */out/logs)"; fi
     exit "$rc"
 }
@@ -36,15 +32,6 @@ trap cleanup EXIT
 WATCHDOG=$!
 trap 'exit 124' TERM
 
-# until_true SECONDS WHAT COMMAND...: polls COMMAND every 0.25 s.
-until_true() {
-    local limit=$1 what=$2 start=$SECONDS
-    shift 2
-    until "$@"; do
-        (( SECONDS - start < limit )) || die "timed out after ${limit}s waiting for $what"
-        sleep 0.25
-    done
-}
 
 # ---- install and start the cluster
 start_slurm_cluster
