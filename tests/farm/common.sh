@@ -17,9 +17,11 @@ kinetrace_binary() {
     export KINETRACE
 }
 
-# write_job FILE NAME FRAMES WIDTH HEIGHT SPP: a job of the bundled leg walk, output in out/.
+# write_job FILE NAME FRAMES WIDTH HEIGHT SPP [RIG_DIR]: a job of the bundled leg walk, output
+# in out/. RIG_DIR is the folder of leg.rig.json and walk.clip.json as the job names it
+# (default: the bundled example's absolute path; `.` for files copied beside the job).
 write_job() {
-    local file=$1 name=$2 frames=$3 w=$4 h=$5 spp=$6 ex=$ROOT/examples/leg_walk
+    local file=$1 name=$2 frames=$3 w=$4 h=$5 spp=$6 ex=${7:-$ROOT/examples/leg_walk}
     cat > "$file" <<EOJ
 {
   "version": 1,

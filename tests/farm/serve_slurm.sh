@@ -65,20 +65,9 @@ event_count() { curl -sS --max-time 20 "$URL/v1/jobs/$1/events" | grep -c "^even
 # job_folder DIR NAME FRAMES W H SPP: a job of the bundled leg walk with its files beside it
 # (the service takes only files in the job's folder or below it).
 job_folder() {
-    local d=$1 name=$2 frames=$3 w=$4 h=$5 spp=$6
-    mkdir -p "$d"
-    cp "$ROOT/examples/leg_walk/leg.rig.json" "$ROOT/examples/leg_walk/walk.clip.json" "$d/"
-    cat > "$d/$name.job.json" <<EOJ
-{
-  "version": 1,
-  "name": "$name",
-  "rig": { "path": "leg.rig.json" },
-  "clip": { "kind": "keyframes", "path": "walk.clip.json" },
-  "frames": "$frames",
-  "render": { "width": $w, "height": $h, "spp": $spp, "max_depth": 3, "seed": 11 },
-  "output": { "dir": "out" }
-}
-EOJ
+    mkdir -p "$1"
+    cp "$ROOT/examples/leg_walk/leg.rig.json" "$ROOT/examples/leg_walk/walk.clip.json" "$1/"
+    write_job "$1/$2.job.json" "$2" "$3" "$4" "$5" "$6" .
 }
 local_render() { (cd "$1" && KINETRACE_LOG=warn "$KINETRACE" render "$2.job.json" --out "$1/local" --threads 2 >/dev/null); }
 
