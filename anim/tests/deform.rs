@@ -133,18 +133,16 @@ fn rest_poses_of_the_shipped_models_report_a_stable_set() {
                 assert!(m.worst_slab.is_none_or(|(v, _)| (v - 1.0).abs() < 1e-9));
             }
             let parts = Parts::new(&welded);
-            // The regions add up to the closed mesh where every cell closes exactly at its
-            // cuts. Where three or more cells meet at one cut (Fox's body: 40,779 against
-            // 66,487) they do not yet: those cells are not judged, and the gap is printed
-            // here until the junction caps are exact (issue 16 stays open on it).
+            // The regions add up to the closed mesh: every cell is closed at its cuts and the
+            // caps cancel between neighbours (see `anim::deform::cells`), junctions of three
+            // or more cells included (Fox: 68 cells, gap 9e-16).
             if parts.is_closed() {
                 let sum: f64 = regions.regions.iter().map(|r| r.rest_volume).sum();
                 let whole = parts.closed_volume(&mesh.positions, &mesh.indices);
-                if regions.cells.exactly_closed().iter().all(|&c| c) {
-                    assert!((sum - whole).abs() <= 1e-9 * whole.abs().max(1e-12), "{}: {sum} vs {whole}", mesh.name);
-                } else if (sum - whole).abs() > 1e-9 * whole.abs().max(1e-12) {
-                    eprintln!("KNOWN GAP {} '{}': regions {sum} vs mesh {whole}", path.display(), mesh.name);
-                }
+                let gap = (sum - whole).abs() / whole.abs().max(1e-300);
+                eprintln!("{} '{}': regions {sum} vs mesh {whole}, gap {gap:e}", path.display(), mesh.name);
+                assert!(gap <= 1e-9, "{}: {sum} vs {whole}", mesh.name);
+                assert!(regions.cells.exactly_closed().iter().all(|&c| c), "{}: a cell is not closed", mesh.name);
             }
             let bind_pairs = self_intersections(&mesh.positions, &mesh.indices, &welded);
             eprintln!(

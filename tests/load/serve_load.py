@@ -10,10 +10,15 @@ events received and the load average, as one JSON line at the end.
     python3 tests/load/serve_load.py [--binary target/release/kinetrace] [--clients 200]
                                       [--followers 20] [--seconds 30] [--frames 100]
                                       [--conditional] [--size 640x480] [--spp 32]
-                                      [--processes 1]
+                                      [--processes 1] [--interval 0]
 
 --frames sets the length of the rendering job (the job view stays small whatever it is; the
-frames are paged). --conditional makes the pollers send If-None-Match with the last ETag,
+frames are paged). --interval S paces each poller to one request every S seconds (0, the
+default, is a closed loop: each poller sends its next request as soon as the last one is
+answered, so it measures the service at saturation). A paced run is the realistic one (a
+dashboard or a CI script polls at a rate): its latency is measured from the moment the request
+was due, not from when it was sent, so a stalled server cannot hide its stall by delaying the
+clients (no coordinated omission). --conditional makes the pollers send If-None-Match with the last ETag,
 as a well-behaved client does (304 answers count as successes).
 
 Standard library only (asyncio streams). The clients run in one process by default; with 200
@@ -72,11 +77,19 @@ async def request(reader, writer, host, method, path, body=b"", content_type=Non
     return status, data
 
 
-async def poller(host, port, path, stop_at, latencies, errors, statuses, conditional):
+async def poller(host, port, path, stop_at, latencies, errors, statuses, conditional, interval, phase):
     reader, writer = await asyncio.open_connection(host, port)
     etag = None
+    due = time.perf_counter() + phase * interval  # pollers start spread over one interval
     while time.monotonic() < stop_at:
-        t0 = time.perf_counter()
+        if interval > 0:
+            wait = due - time.perf_counter()
+            if wait > 0:
+                await asyncio.sleep(wait)
+            t0 = due  # latency counts from when the request was due
+            due += interval
+        else:
+            t0 = time.perf_counter()
         try:
             meta = {}
             headers = {"If-None-Match": etag} if (conditional and etag) else None
@@ -117,11 +130,12 @@ async def follower(host, port, path, stop_at, counts, errors):
     writer.close()
 
 
-async def main_async(clients, followers, seconds, conditional, host, port, job_id):
+async def main_async(clients, followers, seconds, conditional, interval, host, port, job_id):
     stop_at = time.monotonic() + seconds
     latencies, errors, counts, statuses = [], [], [], {}
-    tasks = [poller(host, port, f"/v1/jobs/{job_id}", stop_at, latencies, errors, statuses, conditional)
-             for _ in range(clients)]
+    tasks = [poller(host, port, f"/v1/jobs/{job_id}", stop_at, latencies, errors, statuses, conditional,
+                    interval, i / max(1, clients))
+             for i in range(clients)]
     tasks += [follower(host, port, f"/v1/jobs/{job_id}/events", stop_at, counts, errors) for _ in range(followers)]
     t0 = time.monotonic()
     await asyncio.gather(*tasks)
@@ -137,7 +151,7 @@ def run_clients(args, host, port, job_id):
     """The clients, in --processes processes (one Python thread is the client's limit)."""
     n = max(1, args.processes)
     shares = [(args.clients // n + (i < args.clients % n), args.followers // n + (i < args.followers % n),
-               args.seconds, args.conditional, host, port, job_id) for i in range(n)]
+               args.seconds, args.conditional, args.interval, host, port, job_id) for i in range(n)]
     if n == 1:
         return client_share(shares[0])
     import multiprocessing
@@ -170,6 +184,8 @@ def main():
     ap.add_argument("--seconds", type=float, default=30)
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--conditional", action="store_true")
+    ap.add_argument("--interval", type=float, default=0.0,
+                    help="seconds between one poller's requests (0: closed loop, as fast as answered)")
     ap.add_argument("--processes", type=int, default=1, help="client processes sharing the clients")
     ap.add_argument("--size", default="640x480", help="frame size of the rendering job, WxH")
     ap.add_argument("--spp", type=int, default=32, help="samples per pixel of the rendering job (small: frames finish often, so the job view changes often)")
@@ -206,6 +222,7 @@ def main():
         result = {
             "binary": os.path.relpath(args.binary, ROOT), "job_frames": args.frames, "conditional": args.conditional,
             "frame_size": args.size, "spp": args.spp, "client_processes": args.processes,
+            "mode": f"paced, one request per poller every {args.interval} s" if args.interval > 0 else "closed loop",
             "clients": args.clients, "followers": args.followers, "seconds": round(elapsed, 1),
             "statuses": {str(k): v for k, v in sorted(statuses.items())},
             "requests": len(latencies), "requests_per_s": round(len(latencies) / elapsed, 1),

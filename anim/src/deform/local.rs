@@ -8,14 +8,16 @@
 //! It is cut into [`SLABS`] slabs along its bone (each face in the lowest slab of its bind-pose
 //! vertices, so that a cut follows mesh edges), and
 //! every slab is closed at its cuts ([`ClosedCells`]): the slabs' volumes, and so the
-//! regions', add up to the mesh's volume on every frame. Per region the check reports the
-//! whole region's ratio to the bind pose and its most changed slab: a twist that collapses a
-//! narrow blend zone loses much of one slab while the region as a whole loses little. Slabs
-//! too flat to measure (`V < 1e-2 A^(3/2)`, `A` their area, caps included: a sheet, not a
-//! solid), too small (under a quarter of an even share of their region's volume) or not
-//! exactly closed by their caps (a cut that meets a third cell: its fan leaves a sliver
-//! open, and on real rigs such slabs read 20% to 200% on a rigid motion) are folded into
-//! the region's ratio but not judged alone.
+//! regions', add up to the mesh's volume on every frame, junctions of three or more slabs
+//! included. Per region the check reports the whole region's ratio to the bind pose and its
+//! most changed slab: a twist that collapses a narrow blend zone loses much of one slab
+//! while the region as a whole loses little. Slabs too flat to measure (`V < 1e-2 A^(3/2)`,
+//! `A` their area, caps included: a sheet, not a solid), too small (under a quarter of an
+//! even share of their region's volume), not exactly closed (open edges of the mesh) or
+//! closed in part by cones to a junction network's apex (see [`ClosedCells::coned`]: their
+//! volume holds a share of the body's interior that moves with junctions elsewhere; on Fox
+//! and CesiumMan such cells read 40% to 130% on a walk) are folded into the region's ratio
+//! but not judged alone, and a region with such a cell is not judged.
 //!
 //! **Cross-sections.** The bone of joint `j` runs from its origin to the mean of its skinned
 //! children's origins (in bind space, `inverse(IBM)` translations), or to the region's
@@ -252,12 +254,14 @@ impl LocalRegions {
         let cells = ClosedCells::new(&mesh.indices, &welded, &face_cell, cell_slab.len());
         let volumes = cells.volumes(&mesh.positions, &mesh.indices);
         let areas = cells.areas(&mesh.positions, &mesh.indices);
-        let closed = cells.exactly_closed();
+        // A cell measures itself when its caps close it exactly and none of them is a cone
+        // to a junction network's apex (whose share moves with junctions elsewhere).
+        let closed: Vec<bool> = cells.exactly_closed().iter().zip(cells.coned()).map(|(&c, k)| c && !k).collect();
         for r in &mut regions {
             r.rest_volume = r.volume_slabs.iter().map(|s| volumes[s.cell as usize]).sum();
             let area: f64 = r.volume_slabs.iter().map(|s| areas[s.cell as usize]).sum();
-            // Only a region its caps close exactly has a volume that means something: where
-            // a cut meets a third region the fan leaves a sliver open (see `cells`).
+            // Only a region whose cells measure themselves has a volume that means something
+            // (see `cells`: open mesh edges, cones to a junction network's apex).
             r.measurable = r.faces.len() >= 4
                 && thick(r.rest_volume, area)
                 && r.volume_slabs.iter().all(|s| closed[s.cell as usize]);
