@@ -121,6 +121,7 @@ fn bad_command_line_arguments_exit_2() {
     assert!(stderr(&o).contains("--frames: '5-x'"), "{}", stderr(&o));
     let o = run(&["render", example_job().to_str().unwrap(), "--threads", "0"]);
     assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--threads: must be between 1 and 1024, got 0"), "{}", stderr(&o));
     let o = run(&["frobnicate"]);
     assert_eq!(o.status.code(), Some(2));
     let o = run(&["pose", "--rig", "/nonexistent.glb", "--times", "0"]);

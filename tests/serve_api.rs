@@ -218,6 +218,20 @@ fn without_the_token_everything_but_healthz_is_refused_and_a_public_address_need
 }
 
 #[test]
+fn a_bad_thread_count_is_refused_before_the_service_starts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    let o = kinetrace()
+        .args(["serve", "--addr", "127.0.0.1:0", "--data", data.to_str().unwrap(), "--threads", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "a bad option is bad input");
+    let err = stderr(&o);
+    assert!(err.contains("--threads: must be between 1 and 1024, got 0"), "{err}");
+    assert!(!data.exists(), "nothing is created before the settings are checked");
+}
+
+#[test]
 fn malformed_oversized_invalid_and_path_escaping_submissions_are_refused_with_every_reason() {
     let tmp = tempfile::tempdir().unwrap();
     let job = tiny_job(&tmp.path().join("job"), "1-2", 40, 30, 2);

@@ -22,6 +22,7 @@ pub mod ray_bench;
 pub mod report;
 pub mod scene;
 pub mod spec;
+pub mod threads;
 pub mod validate_job;
 
 pub use cancel::CancelToken;

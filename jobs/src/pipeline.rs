@@ -113,14 +113,8 @@ pub fn report_path(job: &LoadedJob, opts: &RunOptions, frames: &FrameSet) -> Pat
 /// [`report_path`]). Failed checks are in the report, not an error; a raised cancel token
 /// gives [`JobError::Cancelled`] after the report is written.
 pub fn run_job(job: &LoadedJob, opts: &RunOptions, progress: &dyn Progress) -> Result<Report, JobError> {
-    let threads = opts.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    if threads == 0 || threads > 1024 {
-        return Err(JobError::input(format!("threads: must be between 1 and 1024, got {threads}")));
-    }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| JobError::Render { frame: 0, message: format!("cannot start {threads} worker threads: {e}") })?;
+    let threads = opts.threads.unwrap_or_else(crate::threads::all_cores);
+    let pool = crate::threads::worker_pool(threads)?;
     pool.install(|| run_in_pool(job, opts, threads, progress))
 }
 

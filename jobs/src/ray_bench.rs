@@ -137,15 +137,9 @@ pub fn load_scene(path: &Path) -> Result<Scene> {
 
 /// Runs the benchmark on `threads` worker threads.
 pub fn bench_rays(mesh: &Path, rays: &Path, threads: usize) -> Result<RaysResult> {
-    if threads == 0 || threads > 1024 {
-        return Err(JobError::input(format!("threads: must be between 1 and 1024, got {threads}")));
-    }
+    let pool = crate::threads::worker_pool(threads)?;
     let scene = load_scene(mesh)?;
     let rays = read_rays(rays)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| JobError::Render { frame: 0, message: format!("cannot start {threads} worker threads: {e}") })?;
     pool.install(|| {
         let accel =
             SceneAccel::build(&scene).map_err(|e| JobError::input(format!("mesh file {}: {e}", mesh.display())))?;

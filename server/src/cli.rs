@@ -263,8 +263,8 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             let frames = frames
                 .map(|f| FrameSet::parse(&f).map_err(|e| JobError::input(format!("--frames: {e}"))))
                 .transpose()?;
-            if threads == Some(0) {
-                return Err(JobError::input("--threads must be at least 1").into());
+            if let Some(t) = threads {
+                jobs::threads::check_threads(t)?;
             }
             let signals = crate::signals::StopSignals::install()?;
             let opts = RunOptions { frames, out_dir: out, threads, force, cancel: Some(signals.token()) };
@@ -363,7 +363,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             }
         }
         Command::Bench { what: BenchCommand::Rays { mesh, rays, threads } } => {
-            let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let threads = threads.unwrap_or_else(jobs::threads::all_cores);
             let result = jobs::ray_bench::bench_rays(&mesh, &rays, threads)?;
             println!("{}", result.json_line());
             Ok(ExitCode::SUCCESS)
@@ -394,7 +394,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             slurm_chunk,
             slurm_partition,
         } => {
-            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            let cores = jobs::threads::all_cores();
             let config = crate::serve::Config {
                 addr,
                 data,

@@ -74,8 +74,8 @@ impl FarmJob {
         if self.chunk_size == 0 {
             return Err(JobError::input("--chunk must be at least 1 frame"));
         }
-        if self.threads == Some(0) {
-            return Err(JobError::input("--threads must be at least 1"));
+        if let Some(t) = self.threads {
+            crate::threads::check_threads(t)?;
         }
         if self.kinetrace.trim().is_empty() {
             return Err(JobError::input("--kinetrace must name the kinetrace executable"));
@@ -200,6 +200,8 @@ mod tests {
         j.out_dir = "/out".into();
         j.threads = Some(0);
         assert!(j.validate().unwrap_err().to_string().contains("--threads"));
+        j.threads = Some(crate::threads::MAX_THREADS + 1);
+        assert!(j.validate().unwrap_err().to_string().contains("--threads: must be between 1 and 1024"));
         j.threads = None;
         j.job_file = "/a\nb.json".into();
         assert!(j.validate().unwrap_err().to_string().contains("control character"));

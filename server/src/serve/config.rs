@@ -61,9 +61,7 @@ impl Config {
         if self.workers == 0 || self.workers > 64 {
             bail!("--workers must be between 1 and 64, got {}", self.workers);
         }
-        if self.threads_per_job == 0 {
-            bail!("--threads must be at least 1");
-        }
+        jobs::threads::check_threads(self.threads_per_job)?;
         if let super::executor::ExecutorConfig::Slurm(s) = &self.executor
             && s.chunk == 0
         {
