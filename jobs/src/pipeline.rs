@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anim::skinning::Skinning;
-use raytracer::{Compression, ExrOptions, PixelType, RenderSettings, SceneAccel, UpdateHint};
+use raytracer::{ExrOptions, RenderSettings, SceneAccel, UpdateHint};
 
 use crate::camera::CameraPlan;
 use crate::cancel::CancelToken;
@@ -37,7 +37,7 @@ use crate::report::{
     report_file_name,
 };
 use crate::scene::{build_scene, plan_lights};
-use crate::spec::{ClipSpec, CompressionSpec, PixelSpec, SkinningSpec};
+use crate::spec::ClipSpec;
 
 /// What the caller may override at run time.
 #[derive(Debug, Clone, Default)]
@@ -68,15 +68,6 @@ pub trait Progress: Sync {
 /// A progress sink that ignores everything.
 pub struct NoProgress;
 impl Progress for NoProgress {}
-
-/// The `anim` skinning method a spec's skinning names.
-pub fn skinning_of(spec: SkinningSpec) -> Skinning {
-    match spec {
-        SkinningSpec::Rigid => Skinning::Rigid,
-        SkinningSpec::Lbs => Skinning::Lbs,
-        SkinningSpec::Dqs => Skinning::Dqs,
-    }
-}
 
 /// The output folder a run will write to.
 pub fn output_dir(job: &LoadedJob, opts: &RunOptions) -> PathBuf {
@@ -134,7 +125,7 @@ fn run_in_pool(
     let out_dir = output_dir(job, opts);
     std::fs::create_dir_all(&out_dir)
         .map_err(|e| JobError::Output { path: out_dir.clone(), message: e.to_string() })?;
-    let skinning = skinning_of(spec.skinning);
+    let skinning = Skinning::from(spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
     for name in spec.skinning_by_mesh.keys() {
         if !job.rig.meshes.iter().any(|m| &m.name == name) {
@@ -146,7 +137,7 @@ fn run_in_pool(
         }
     }
     eval.mesh_skinning =
-        job.rig.meshes.iter().map(|m| spec.skinning_by_mesh.get(&m.name).map(|s| skinning_of(*s))).collect();
+        job.rig.meshes.iter().map(|m| spec.skinning_by_mesh.get(&m.name).map(|&s| Skinning::from(s))).collect();
 
     // Framing, ground and static meshes over all of the spec's frames (cached per job), so
     // any subset renders identically and a one-frame task costs about one frame.
@@ -201,17 +192,8 @@ fn run_in_pool(
     let report_path = report_path(job, opts, &frames);
     report.write(&report_path)?;
     let exr_options = ExrOptions {
-        pixel_type: match spec.output.pixel {
-            PixelSpec::Half => PixelType::Half,
-            PixelSpec::Float => PixelType::Float,
-        },
-        compression: match spec.output.compression {
-            CompressionSpec::None => Compression::None,
-            CompressionSpec::Rle => Compression::Rle,
-            CompressionSpec::Zip => Compression::Zip,
-            CompressionSpec::Piz => Compression::Piz,
-            CompressionSpec::Pxr24 => Compression::Pxr24,
-        },
+        pixel_type: spec.output.pixel.into(),
+        compression: spec.output.compression.into(),
         attributes: Vec::new(),
     };
 

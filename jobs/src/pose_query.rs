@@ -196,7 +196,7 @@ pub fn pose_job(req: &PoseJobRequest) -> Result<PoseOutput, JobError> {
             frames.frames().iter().map(|&f| (f as f64 / fps, Some(f))).collect()
         }
     };
-    let skinning = crate::pipeline::skinning_of(job.spec.skinning);
+    let skinning = Skinning::from(job.spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
     for name in job.spec.skinning_by_mesh.keys() {
         if !job.rig.meshes.iter().any(|m| &m.name == name) {
@@ -206,12 +206,8 @@ pub fn pose_job(req: &PoseJobRequest) -> Result<PoseOutput, JobError> {
             )));
         }
     }
-    eval.mesh_skinning = job
-        .rig
-        .meshes
-        .iter()
-        .map(|m| job.spec.skinning_by_mesh.get(&m.name).map(|s| crate::pipeline::skinning_of(*s)))
-        .collect();
+    eval.mesh_skinning =
+        job.rig.meshes.iter().map(|m| job.spec.skinning_by_mesh.get(&m.name).map(|&s| Skinning::from(s))).collect();
     let out = evaluate_samples(&mut eval, &samples, req.vertices, false);
     Ok(PoseOutput { samples: out, warnings: job.rig.warnings.clone() })
 }

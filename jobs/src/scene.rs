@@ -6,7 +6,7 @@ use raytracer::{Environment, FaceChannel, GroundPlane, Light, Material, Scene, T
 
 use crate::checks::FaceMasks;
 use crate::evaluate::Evaluator;
-use crate::spec::{EnvironmentSpec, LightSpec, MaterialSpec, RenderSpec};
+use crate::spec::{EnvironmentSpec, MaterialSpec, RenderSpec};
 
 /// The job's lights; a default sun from the upper front left when none are given, unless
 /// an environment map lights the scene (then the map is the only light).
@@ -18,28 +18,7 @@ pub fn plan_lights(spec: &RenderSpec) -> Vec<Light> {
             angular_diameter_deg: 2.0,
         }];
     }
-    spec.lights
-        .iter()
-        .map(|l| match l {
-            LightSpec::Rect { center, u, v, radiance } => Light::Rect {
-                center: Vec3::from(*center),
-                u: Vec3::from(*u),
-                v: Vec3::from(*v),
-                radiance: Vec3::from(*radiance),
-            },
-            LightSpec::Point { position, intensity } => {
-                Light::Point { position: Vec3::from(*position), intensity: Vec3::from(*intensity) }
-            }
-            LightSpec::Sun { direction, irradiance, angular_diameter_deg } => Light::Sun {
-                direction: Vec3::from(*direction).normalize(),
-                irradiance: Vec3::from(*irradiance),
-                angular_diameter_deg: *angular_diameter_deg,
-            },
-            LightSpec::Sphere { center, radius, radiance } => {
-                Light::Sphere { center: Vec3::from(*center), radius: *radius, radiance: Vec3::from(*radiance) }
-            }
-        })
-        .collect()
+    spec.lights.iter().map(Light::from).collect()
 }
 
 /// The job's environment, with a map read from its EXR file (relative paths against
@@ -150,12 +129,7 @@ pub fn material_for(name: &str, own: Material, overrides: &[MaterialSpec]) -> Ma
     let applies = |o: &&MaterialSpec| o.mesh().is_none_or(|n| n == name);
     match overrides.iter().rev().find(applies) {
         None => own,
-        Some(MaterialSpec::Diffuse { albedo, .. }) => Material::Diffuse { albedo: Vec3::from(*albedo) },
-        Some(MaterialSpec::MetallicRoughness { base_color, metallic, roughness, .. }) => Material::MetallicRoughness {
-            base_color: Vec3::from(*base_color),
-            metallic: *metallic,
-            roughness: *roughness,
-        },
+        Some(o) => Material::from(o),
     }
 }
 
@@ -263,6 +237,7 @@ pub fn build_scene(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::spec::LightSpec;
 
     #[test]
     fn material_overrides_apply_in_order_by_name() {

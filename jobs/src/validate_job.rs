@@ -13,6 +13,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use anim::skinning::Skinning;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -22,7 +23,7 @@ use crate::error::JobError;
 use crate::evaluate::Evaluator;
 use crate::frames::FrameSet;
 use crate::load::LoadedJob;
-use crate::pipeline::{frame_stem, skinning_of};
+use crate::pipeline::frame_stem;
 use crate::report::IkGoalReport;
 
 /// One frame's checks.
@@ -94,7 +95,7 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
             job.frames.spec()
         )));
     }
-    let skinning = skinning_of(spec.skinning);
+    let skinning = Skinning::from(spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
     for name in spec.skinning_by_mesh.keys() {
         if !job.rig.meshes.iter().any(|m| &m.name == name) {
@@ -102,7 +103,7 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
         }
     }
     eval.mesh_skinning =
-        job.rig.meshes.iter().map(|m| spec.skinning_by_mesh.get(&m.name).map(|s| skinning_of(*s))).collect();
+        job.rig.meshes.iter().map(|m| spec.skinning_by_mesh.get(&m.name).map(|&s| Skinning::from(s))).collect();
     let baseline = CheckBaseline::with_skinning(&job.rig, &eval.mesh_skinning, skinning);
     let mut warnings = job.rig.warnings.clone();
     warnings.extend(baseline.notes(&job.rig));

@@ -28,6 +28,16 @@ pub(crate) enum SkinningArg {
     Dqs,
 }
 
+impl From<SkinningArg> for jobs::spec::SkinningSpec {
+    fn from(s: SkinningArg) -> Self {
+        match s {
+            SkinningArg::Rigid => Self::Rigid,
+            SkinningArg::Lbs => Self::Lbs,
+            SkinningArg::Dqs => Self::Dqs,
+        }
+    }
+}
+
 #[derive(Debug, Subcommand)]
 pub(crate) enum Command {
     /// Render a job: an EXR and a PNG preview per frame, and report.json.
@@ -341,11 +351,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
                 (Some(job), _) => pose_job(&PoseJobRequest { job, times, vertices })?,
                 (None, Some(rig)) => {
                     let times = times.ok_or_else(|| JobError::input("give --times or --frames"))?;
-                    let skinning = jobs::pipeline::skinning_of(match skinning.unwrap_or(SkinningArg::Lbs) {
-                        SkinningArg::Rigid => jobs::spec::SkinningSpec::Rigid,
-                        SkinningArg::Lbs => jobs::spec::SkinningSpec::Lbs,
-                        SkinningArg::Dqs => jobs::spec::SkinningSpec::Dqs,
-                    });
+                    let skinning = jobs::spec::SkinningSpec::from(skinning.unwrap_or(SkinningArg::Lbs)).into();
                     pose(&PoseRequest { rig, clip, animation, times, vertices, skinning })?
                 }
                 (None, None) => return Err(JobError::input("give --job or --rig").into()),

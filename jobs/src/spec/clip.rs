@@ -102,19 +102,32 @@ pub enum UpAxisSpec {
     Z,
 }
 
+impl From<RootPositionSpec> for anim::mocap::RootPosition {
+    fn from(r: RootPositionSpec) -> Self {
+        match r {
+            RootPositionSpec::Replace => Self::Replace,
+            RootPositionSpec::AddToOffset => Self::AddToOffset,
+        }
+    }
+}
+
+impl From<UpAxisSpec> for anim::mocap::UpAxis {
+    fn from(a: UpAxisSpec) -> Self {
+        match a {
+            UpAxisSpec::Y => Self::Y,
+            UpAxisSpec::Z => Self::Z,
+        }
+    }
+}
+
 impl BvhClipSpec {
-    /// The parser options this clip asks for.
+    /// The parser options this clip asks for; unset fields take the parser's defaults
+    /// (`replace`, scale 1, `y`).
     pub fn options(&self) -> anim::mocap::BvhOptions {
         anim::mocap::BvhOptions {
-            root_position: match self.root_position {
-                Some(RootPositionSpec::AddToOffset) => anim::mocap::RootPosition::AddToOffset,
-                _ => anim::mocap::RootPosition::Replace,
-            },
+            root_position: self.root_position.map(Into::into).unwrap_or_default(),
             scale: self.scale.unwrap_or(1.0),
-            up_axis: match self.up_axis {
-                Some(UpAxisSpec::Z) => anim::mocap::UpAxis::Z,
-                _ => anim::mocap::UpAxis::Y,
-            },
+            up_axis: self.up_axis.map(Into::into).unwrap_or_default(),
         }
     }
 }

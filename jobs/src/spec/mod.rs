@@ -84,6 +84,16 @@ pub enum SkinningSpec {
     Dqs,
 }
 
+impl From<SkinningSpec> for anim::skinning::Skinning {
+    fn from(s: SkinningSpec) -> Self {
+        match s {
+            SkinningSpec::Rigid => Self::Rigid,
+            SkinningSpec::Lbs => Self::Lbs,
+            SkinningSpec::Dqs => Self::Dqs,
+        }
+    }
+}
+
 /// Checks run on every frame; a failed check makes the run exit with code 3.
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
@@ -160,6 +170,15 @@ pub enum PixelSpec {
     Float,
 }
 
+impl From<PixelSpec> for raytracer::PixelType {
+    fn from(p: PixelSpec) -> Self {
+        match p {
+            PixelSpec::Half => Self::Half,
+            PixelSpec::Float => Self::Float,
+        }
+    }
+}
+
 /// OpenEXR compression of the written files (all lossless except `pxr24`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
@@ -176,6 +195,18 @@ pub enum CompressionSpec {
     /// Rounds 32-bit floats to 24 bits, then zlib: lossy for every 32-bit float channel
     /// (`float` beauty, depth and the other float AOVs); half and integer channels are exact.
     Pxr24,
+}
+
+impl From<CompressionSpec> for raytracer::Compression {
+    fn from(c: CompressionSpec) -> Self {
+        match c {
+            CompressionSpec::None => Self::None,
+            CompressionSpec::Rle => Self::Rle,
+            CompressionSpec::Zip => Self::Zip,
+            CompressionSpec::Piz => Self::Piz,
+            CompressionSpec::Pxr24 => Self::Pxr24,
+        }
+    }
 }
 
 /// When the check overlay image is written.
@@ -230,3 +261,6 @@ pub fn json_schema() -> String {
     let schema = schemars::schema_for!(JobSpec);
     serde_json::to_string_pretty(&schema).expect("a schema always serialises")
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,5 +1,6 @@
 //! The `render` settings of a job: image, sampling, materials, camera, lights, ground.
 
+use glam::Vec3;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -70,6 +71,19 @@ pub enum MaterialSpec {
 
 fn default_roughness() -> f32 {
     0.5
+}
+
+impl From<&MaterialSpec> for raytracer::Material {
+    fn from(m: &MaterialSpec) -> Self {
+        match m {
+            MaterialSpec::Diffuse { albedo, .. } => Self::Diffuse { albedo: Vec3::from(*albedo) },
+            MaterialSpec::MetallicRoughness { base_color, metallic, roughness, .. } => Self::MetallicRoughness {
+                base_color: Vec3::from(*base_color),
+                metallic: *metallic,
+                roughness: *roughness,
+            },
+        }
+    }
 }
 
 impl MaterialSpec {
@@ -267,6 +281,31 @@ pub enum LightSpec {
 
 fn default_sun_size() -> f32 {
     0.53
+}
+
+impl From<&LightSpec> for raytracer::Light {
+    /// The renderer's light; a sun's direction is normalised.
+    fn from(l: &LightSpec) -> Self {
+        match *l {
+            LightSpec::Rect { center, u, v, radiance } => Self::Rect {
+                center: Vec3::from(center),
+                u: Vec3::from(u),
+                v: Vec3::from(v),
+                radiance: Vec3::from(radiance),
+            },
+            LightSpec::Point { position, intensity } => {
+                Self::Point { position: Vec3::from(position), intensity: Vec3::from(intensity) }
+            }
+            LightSpec::Sun { direction, irradiance, angular_diameter_deg } => Self::Sun {
+                direction: Vec3::from(direction).normalize(),
+                irradiance: Vec3::from(irradiance),
+                angular_diameter_deg,
+            },
+            LightSpec::Sphere { center, radius, radiance } => {
+                Self::Sphere { center: Vec3::from(center), radius, radiance: Vec3::from(radiance) }
+            }
+        }
+    }
 }
 
 /// A ground plane; at the lowest point the rig reaches over the job's frames unless
