@@ -156,7 +156,7 @@ pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, String
                     None => e,
                 })?,
             };
-            anim::clip::IkClip::bind(&ik.desc(), base_clip, &rig.skeleton)
+            anim::clip::IkClip::bind(&ik.layer, base_clip, &rig.skeleton)
                 .map(|c| Clip::Ik(Box::new(c)))
                 .map_err(|e| e.under("clip").to_string())
         }

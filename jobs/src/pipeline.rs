@@ -267,7 +267,7 @@ fn describe_clip(c: &ClipSpec) -> String {
         ClipSpec::Rest(_) => "rest pose".into(),
         ClipSpec::Ik(ik) => format!(
             "ik ({} goals) on {}",
-            ik.goals.len(),
+            ik.layer.goals.len(),
             ik.base.as_deref().map_or_else(|| "rest pose".to_string(), describe_clip)
         ),
         ClipSpec::Bvh(b) => format!("bvh {} (retargeted)", b.path),

@@ -34,9 +34,9 @@ use crate::track::{Interpolation, Track, catmull_rom_tangents};
 #[derive(Debug, Clone, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct IkDesc {
-    /// The goals, at least one; no two may share an effector.
+    /// The goals, each solved on every frame: at least one, no two sharing an effector.
     pub goals: Vec<GoalDesc>,
-    /// Default solver of every goal (default `fabrik`).
+    /// Default solver of every goal: `two_bone`, `ccd`, `fabrik` (default), `dls`, `gradient`.
     #[serde(default)]
     pub solver: Option<Solver>,
     /// Default position tolerance, rig units (default 1e-4).
@@ -51,7 +51,7 @@ pub struct IkDesc {
     /// Orientation goals count as reached within this angle, degrees (default 0.1).
     #[serde(default)]
     pub angle_tolerance_deg: Option<f64>,
-    /// Fail a frame (check `ik`) when a goal's residual exceeds this distance, rig units.
+    /// Fail a frame (check `ik`) when a goal ends farther than this from its target, rig units.
     #[serde(default)]
     pub max_residual: Option<f64>,
     /// Fail a frame (check `ik`) when a goal's orientation is off by more than this, degrees.

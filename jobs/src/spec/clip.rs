@@ -166,50 +166,50 @@ pub struct RestClipSpec {}
 /// IK goals (see `anim::ik::goal` for the goal format) solved on every frame on top of
 /// `base`: the rest pose by default (a clip of IK alone, or from a start pose given as a
 /// keyframes clip), or keyframes / mocap to layer on (pin the feet of a walk).
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
+///
+/// Beside `base`, the fields are `anim`'s own IK layer description ([`anim::ik::IkDesc`]:
+/// `goals`, `solver`, `tolerance`, `max_iterations`, `passes`, `angle_tolerance_deg`,
+/// `max_residual`, `max_angle_residual_deg`), flattened into this object, so the job format
+/// and `anim`'s cannot drift apart. Serde's `flatten` cannot refuse unknown fields, so the
+/// deserialization is by hand (`base` taken out, the rest read as an `IkDesc`, which refuses
+/// them); serialization and the schema use the derived `flatten`.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+#[schemars(deny_unknown_fields)]
 pub struct IkClipSpec {
     /// The clip IK is layered on; any kind but `ik`. Default: the rest pose.
     #[serde(default)]
     pub base: Option<Box<ClipSpec>>,
-    /// The goals, each solved on every frame (required; see `anim::ik::goal`).
-    pub goals: Vec<anim::ik::GoalDesc>,
-    /// Default solver of the goals: `two_bone`, `ccd`, `fabrik` (default), `dls`, `gradient`.
-    #[serde(default)]
-    pub solver: Option<anim::ik::Solver>,
-    /// Default position tolerance, rig units (default 1e-4).
-    #[serde(default)]
-    pub tolerance: Option<f64>,
-    /// Default iteration limit (default per solver).
-    #[serde(default)]
-    pub max_iterations: Option<u32>,
-    /// Rounds over all goals, for chains that share joints (default 1).
-    #[serde(default)]
-    pub passes: Option<u32>,
-    /// Orientation goals count as reached within this angle, degrees (default 0.1).
-    #[serde(default)]
-    pub angle_tolerance_deg: Option<f64>,
-    /// Fail a frame (check `ik`) when a goal ends farther than this from its target, rig units.
-    #[serde(default)]
-    pub max_residual: Option<f64>,
-    /// Fail a frame (check `ik`) when a goal's orientation is off by more than this, degrees.
-    #[serde(default)]
-    pub max_angle_residual_deg: Option<f64>,
+    /// The goals and the settings they default to.
+    #[serde(flatten)]
+    pub layer: anim::ik::IkDesc,
 }
 
-impl IkClipSpec {
-    /// The goals and settings in `anim`'s terms.
-    pub fn desc(&self) -> anim::ik::IkDesc {
-        anim::ik::IkDesc {
-            goals: self.goals.clone(),
-            solver: self.solver,
-            tolerance: self.tolerance,
-            max_iterations: self.max_iterations,
-            passes: self.passes,
-            angle_tolerance_deg: self.angle_tolerance_deg,
-            max_residual: self.max_residual,
-            max_angle_residual_deg: self.max_angle_residual_deg,
-        }
+/// The one field of an ik clip that is not `anim`'s, deserialized on its own so that its
+/// errors carry their path (`base.kind`).
+#[derive(Deserialize)]
+struct IkBase {
+    base: Option<Box<ClipSpec>>,
+}
+
+impl<'de> Deserialize<'de> for IkClipSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let mut value = serde_json::Value::deserialize(d)?;
+        let base = match value.as_object_mut().and_then(|o| o.remove("base")) {
+            None => None,
+            Some(b) => variant_from_value::<IkBase, D::Error>(serde_json::json!({ "base": b }))?.base,
+        };
+        let layer = variant_from_value::<anim::ik::IkDesc, D::Error>(value).map_err(|e| {
+            // `IkDesc` lists the fields it expected; `base` is one too.
+            let msg = e.to_string();
+            match msg.split_once("expected one of `goals`") {
+                Some((head, tail)) if head.contains("unknown field") => {
+                    D::Error::custom(format!("{head}expected one of `base`, `goals`{tail}"))
+                }
+                _ => e,
+            }
+        })?;
+        Ok(IkClipSpec { base, layer })
     }
 }
 

@@ -1,4 +1,5 @@
-//! The spec's enums map onto the libraries' by name.
+//! The spec against the libraries: its enums map onto theirs by name, and an `ik` clip is
+//! `anim`'s IK layer description beside its `base`, in the job format as before.
 
 use super::*;
 
@@ -83,4 +84,154 @@ fn lights_and_materials_become_the_renderers_with_the_sun_direction_normalised()
         Material::from(&mr),
         Material::MetallicRoughness { base_color: Vec3::splat(0.5), metallic: 1.0, roughness: 0.25 }
     );
+}
+
+/// The job file at `rel` (from the repository root), parsed.
+fn parse_file(rel: &str) -> JobSpec {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(rel);
+    let text = std::fs::read_to_string(&path).unwrap();
+    parse_spec(&text, rel).unwrap().0
+}
+
+/// The error of parsing the ik example with its clip changed by `edit`.
+fn ik_error(edit: impl FnOnce(&mut serde_json::Value)) -> String {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/ik_reach/ik_reach.job.json");
+    let mut job: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    edit(&mut job["clip"]);
+    parse_spec(&job.to_string(), "job.json").unwrap_err().to_string()
+}
+
+#[test]
+fn the_ik_example_parses_to_anims_ik_layer_with_every_setting() {
+    let spec = parse_file("examples/ik_reach/ik_reach.job.json");
+    let ClipSpec::Ik(ik) = &spec.clip else { panic!("{:?}", spec.clip) };
+    assert!(ik.base.is_none());
+    let layer = &ik.layer;
+    assert_eq!(layer.solver, Some(anim::ik::Solver::TwoBone));
+    assert_eq!((layer.tolerance, layer.max_residual), (Some(1e-5), Some(1e-4)));
+    assert_eq!((layer.max_iterations, layer.passes, layer.angle_tolerance_deg), (None, None, None));
+    assert_eq!(layer.goals.len(), 1);
+    let g = &layer.goals[0];
+    assert_eq!((g.name.as_deref(), g.effector.as_str(), g.root.as_str()), (Some("foot"), "ankle", "hip"));
+    assert_eq!(g.pole.as_ref().and_then(|p| p.value.clone()), Some(vec![0.0, 0.0, 1.0]));
+    let keys = g.target.keys.as_ref().unwrap();
+    assert_eq!(keys.len(), 5);
+    assert_eq!(keys[2].time, 1.0);
+    // The golden case's job parses too.
+    let golden = parse_file("golden/leg_ik/job.json");
+    let ClipSpec::Ik(ik) = &golden.clip else { panic!("{:?}", golden.clip) };
+    assert_eq!(ik.layer.goals[0].effector, "ankle");
+}
+
+#[test]
+fn an_ik_clip_serialises_flat_as_the_job_file_has_it_and_reads_back_the_same() {
+    let spec = parse_file("examples/ik_reach/ik_reach.job.json");
+    let clip = serde_json::to_value(&spec.clip).unwrap();
+    let keys: Vec<&str> = clip.as_object().unwrap().keys().map(String::as_str).collect();
+    let mut want = vec![
+        "kind",
+        "base",
+        "goals",
+        "solver",
+        "tolerance",
+        "max_iterations",
+        "passes",
+        "angle_tolerance_deg",
+        "max_residual",
+        "max_angle_residual_deg",
+    ];
+    let mut keys = keys.clone();
+    keys.sort_unstable();
+    want.sort_unstable();
+    assert_eq!(keys, want);
+    let again: ClipSpec = serde_json::from_value(clip.clone()).unwrap();
+    assert_eq!(serde_json::to_value(&again).unwrap(), clip);
+}
+
+#[test]
+fn a_base_clip_and_every_layer_setting_are_read() {
+    let clip: ClipSpec = serde_json::from_value(serde_json::json!({
+        "kind": "ik",
+        "base": {"kind": "keyframes", "channels": [{"joint": "knee", "keys": [{"time": 0, "value": -20}]}]},
+        "goals": [{"effector": "ankle", "root": "hip", "target": {"value": [0, 0.2, 0]}}],
+        "solver": "dls", "tolerance": 0.001, "max_iterations": 7, "passes": 2, "angle_tolerance_deg": 0.5,
+        "max_residual": 0.01, "max_angle_residual_deg": 3
+    }))
+    .unwrap();
+    let ClipSpec::Ik(ik) = clip else { panic!() };
+    assert!(matches!(ik.base.as_deref(), Some(ClipSpec::Keyframes(k)) if k.channels.as_ref().unwrap().len() == 1));
+    let l = &ik.layer;
+    assert_eq!(l.solver, Some(anim::ik::Solver::Dls));
+    assert_eq!((l.tolerance, l.max_iterations, l.passes), (Some(0.001), Some(7), Some(2)));
+    assert_eq!((l.angle_tolerance_deg, l.max_residual, l.max_angle_residual_deg), (Some(0.5), Some(0.01), Some(3.0)));
+    let null_base: ClipSpec = serde_json::from_value(serde_json::json!({
+        "kind": "ik", "base": null, "goals": [{"effector": "ankle", "root": "hip", "target": {"value": [0, 0, 0]}}]
+    }))
+    .unwrap();
+    assert!(matches!(null_base, ClipSpec::Ik(IkClipSpec { base: None, .. })));
+}
+
+#[test]
+fn unknown_fields_of_an_ik_clip_are_refused_with_their_path() {
+    let e = ik_error(|c| c["foo"] = 1.into());
+    assert!(
+        e.contains(
+            "job.json: clip.foo: unknown field `foo`, expected one of `base`, `goals`, `solver`, `tolerance`, \
+             `max_iterations`, `passes`, `angle_tolerance_deg`, `max_residual`, `max_angle_residual_deg`"
+        ),
+        "{e}"
+    );
+    let e = ik_error(|c| c["goals"][0]["bar"] = 1.into());
+    assert!(e.contains("job.json: clip.goals[0].bar: unknown field `bar`, expected one of `name`, `effector`"), "{e}");
+    let e = ik_error(|c| c["goals"][0]["target"]["baz"] = 1.into());
+    assert!(e.contains("clip.goals[0].target.baz: unknown field `baz`"), "{e}");
+    let e = ik_error(|c| c["base"] = serde_json::json!({"kind": "keyframes", "zzz": 1}));
+    assert!(e.contains("clip.base.zzz: unknown field `zzz`, expected one of `path`, `loop`, `channels`"), "{e}");
+}
+
+#[test]
+fn wrong_values_in_an_ik_clip_name_their_field() {
+    let e = ik_error(|c| c["goals"][0]["target"]["keys"][1]["time"] = "x".into());
+    assert!(e.contains("clip.goals[0].target.keys[1].time: invalid type: string \"x\", expected f64"), "{e}");
+    let e = ik_error(|c| c["solver"] = "nope".into());
+    assert!(e.contains("clip.solver: unknown variant `nope`"), "{e}");
+    let e = ik_error(|c| {
+        c.as_object_mut().unwrap().remove("goals");
+    });
+    assert!(e.contains("job.json: clip: missing field `goals`"), "{e}");
+    let e = ik_error(|c| c["base"] = serde_json::json!({"kind": "nope"}));
+    assert!(e.contains("clip.base.kind: unknown kind `nope`"), "{e}");
+    let e = ik_error(|c| {
+        c["base"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "knee", "keys": [{"time": "x", "value": 0}]}]})
+    });
+    assert!(e.contains("clip.base.channels[0].keys[0].time: invalid type"), "{e}");
+    let e = ik_error(|c| c["base"] = 3.into());
+    assert!(e.contains("clip.base: must be an object with a `kind`"), "{e}");
+}
+
+#[test]
+fn the_schema_describes_an_ik_clip_flat_and_closed() {
+    let schema: serde_json::Value = serde_json::from_str(&json_schema()).unwrap();
+    let variants = schema["$defs"]["ClipSpec"]["oneOf"].as_array().unwrap();
+    let ik = variants.iter().find(|v| v["properties"]["kind"]["const"] == "ik").unwrap();
+    let mut props: Vec<&str> = ik["properties"].as_object().unwrap().keys().map(String::as_str).collect();
+    props.sort_unstable();
+    assert_eq!(
+        props,
+        [
+            "angle_tolerance_deg",
+            "base",
+            "goals",
+            "kind",
+            "max_angle_residual_deg",
+            "max_iterations",
+            "max_residual",
+            "passes",
+            "solver",
+            "tolerance"
+        ]
+    );
+    assert_eq!(ik["additionalProperties"], false);
+    assert_eq!(ik["required"], serde_json::json!(["kind", "goals"]));
+    assert_eq!(ik["properties"]["goals"]["items"]["$ref"], "#/$defs/GoalDesc");
 }
