@@ -1,6 +1,8 @@
 //! The crate graph ARCHITECTURE.md draws, enforced: `server -> jobs -> {anim, raytracer}`,
 //! nothing else between the workspace's own crates (dev-dependencies included, so a test
 //! cannot reach around `jobs` either; a test-support crate may be used by any crate's tests).
+//! Test fixtures inside a library (`kinetrace-anim`'s `test-fixtures` feature) are switched on
+//! by dev-dependencies only, so they are never part of what a front end builds.
 
 use std::collections::BTreeSet;
 use std::process::Command;
@@ -37,13 +39,44 @@ fn crates_depend_only_the_way_architecture_md_says() {
                 continue;
             }
             let dev = d["kind"].as_str() == Some("dev");
-            let allowed = ALLOWED.contains(&(from, to)) || (dev && TEST_SUPPORT.contains(&to));
+            // A crate's dev-dependency on itself only switches on its own test features
+            // (`kinetrace-anim`'s `test-fixtures` for its benches): no edge between crates.
+            let allowed = ALLOWED.contains(&(from, to)) || (dev && (TEST_SUPPORT.contains(&to) || from == to));
             if !allowed {
                 bad.push(format!("{from} -> {to} ({})", d["kind"].as_str().unwrap_or("normal")));
             }
         }
     }
     assert!(bad.is_empty(), "dependencies ARCHITECTURE.md does not allow: {bad:?}");
+}
+
+#[test]
+fn test_fixtures_are_switched_on_by_dev_dependencies_only() {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let manifest = concat!(env!("CARGO_MANIFEST_DIR"), "/../Cargo.toml");
+    let out = Command::new(cargo)
+        .args(["metadata", "--format-version", "1", "--no-deps", "--offline", "--manifest-path", manifest])
+        .output()
+        .expect("cargo metadata runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let packages = meta["packages"].as_array().unwrap();
+    let anim = packages.iter().find(|p| p["name"] == "kinetrace-anim").unwrap();
+    assert!(anim["features"]["test-fixtures"].is_array(), "anim has a test-fixtures feature");
+    let default = anim["features"]["default"].as_array().cloned().unwrap_or_default();
+    assert!(!default.iter().any(|f| f == "test-fixtures"), "test-fixtures is not a default feature");
+    let mut dev_users = Vec::new();
+    for p in packages {
+        for d in p["dependencies"].as_array().unwrap().iter().filter(|d| d["name"] == "kinetrace-anim") {
+            if d["features"].as_array().unwrap().iter().any(|f| f == "test-fixtures") {
+                let dev = d["kind"].as_str() == Some("dev");
+                assert!(dev, "{} switches on test-fixtures outside its dev-dependencies", p["name"]);
+                dev_users.push(p["name"].as_str().unwrap().to_string());
+            }
+        }
+    }
+    dev_users.sort();
+    assert_eq!(dev_users, ["kinetrace-anim", "kinetrace-jobs"]);
 }
 
 /// The top-level modules of a crate and which others each one names (`crate::x` in a

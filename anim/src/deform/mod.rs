@@ -6,13 +6,15 @@
 //! * [`intersect`]: self-intersection, mesh-mesh intersection and ground penetration, with
 //!   the [`bvh`] broad phase and the exact [`tritri`] narrow phase.
 //! * [`segment`]: the length of the segment where two triangles cross (intersection severity).
-//! * [`testmesh`]: a two-bone tube, the subject of the candy-wrapper and elbow experiments.
+//! * `testmesh` (feature `test-fixtures`, for tests and benches only): a two-bone tube, the
+//!   subject of the candy-wrapper and elbow experiments.
 
 pub mod bvh;
 pub mod cells;
 pub mod intersect;
 pub mod local;
 pub mod segment;
+#[cfg(any(test, feature = "test-fixtures"))]
 pub mod testmesh;
 pub mod tritri;
 pub mod volume;

@@ -1,7 +1,8 @@
 //! Procedural test subjects for the deformation checks: a capped tube on two bones, the
 //! setting of the candy-wrapper and elbow experiments (Kavan et al. 2008, Fig. 2; the
 //! measurements in the project's animation notes §5.1). Used by tests, benches and the
-//! `export_deformed` example.
+//! `export_deformed` example: test support, not API, so it exists only in test builds and
+//! with the `test-fixtures` feature, which only dev-dependencies switch on.
 
 use glam::{DAffine3, DQuat, DVec3, Vec3};
 
