@@ -28,6 +28,16 @@ pub(crate) enum SkinningArg {
     Dqs,
 }
 
+impl From<SkinningArg> for jobs::spec::SkinningSpec {
+    fn from(s: SkinningArg) -> Self {
+        match s {
+            SkinningArg::Rigid => Self::Rigid,
+            SkinningArg::Lbs => Self::Lbs,
+            SkinningArg::Dqs => Self::Dqs,
+        }
+    }
+}
+
 #[derive(Debug, Subcommand)]
 pub(crate) enum Command {
     /// Render a job: an EXR and a PNG preview per frame, and report.json.
@@ -263,8 +273,8 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             let frames = frames
                 .map(|f| FrameSet::parse(&f).map_err(|e| JobError::input(format!("--frames: {e}"))))
                 .transpose()?;
-            if threads == Some(0) {
-                return Err(JobError::input("--threads must be at least 1").into());
+            if let Some(t) = threads {
+                jobs::threads::check_threads(t)?;
             }
             let signals = crate::signals::StopSignals::install()?;
             let opts = RunOptions { frames, out_dir: out, threads, force, cancel: Some(signals.token()) };
@@ -341,11 +351,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
                 (Some(job), _) => pose_job(&PoseJobRequest { job, times, vertices })?,
                 (None, Some(rig)) => {
                     let times = times.ok_or_else(|| JobError::input("give --times or --frames"))?;
-                    let skinning = jobs::pipeline::skinning_of(match skinning.unwrap_or(SkinningArg::Lbs) {
-                        SkinningArg::Rigid => jobs::spec::SkinningSpec::Rigid,
-                        SkinningArg::Lbs => jobs::spec::SkinningSpec::Lbs,
-                        SkinningArg::Dqs => jobs::spec::SkinningSpec::Dqs,
-                    });
+                    let skinning = jobs::spec::SkinningSpec::from(skinning.unwrap_or(SkinningArg::Lbs)).into();
                     pose(&PoseRequest { rig, clip, animation, times, vertices, skinning })?
                 }
                 (None, None) => return Err(JobError::input("give --job or --rig").into()),
@@ -363,7 +369,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             }
         }
         Command::Bench { what: BenchCommand::Rays { mesh, rays, threads } } => {
-            let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let threads = threads.unwrap_or_else(jobs::threads::all_cores);
             let result = jobs::ray_bench::bench_rays(&mesh, &rays, threads)?;
             println!("{}", result.json_line());
             Ok(ExitCode::SUCCESS)
@@ -394,7 +400,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             slurm_chunk,
             slurm_partition,
         } => {
-            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            let cores = jobs::threads::all_cores();
             let config = crate::serve::Config {
                 addr,
                 data,
