@@ -66,6 +66,7 @@ pub(super) fn check(
             if let (Some(min), Some((ratio, t))) = (spec.min_cross_section_ratio, m.min_radius) {
                 if !ratio.is_finite() || ratio < min {
                     let severity = if ratio.is_finite() { 1.0 - ratio } else { f64::INFINITY };
+                    mark_pinch(&mut masks[i].volume, region, t, ratio, &mesh.indices);
                     cfail.push((
                         severity,
                         format!(
@@ -105,4 +106,26 @@ pub(super) fn check(
         out.push(r);
     }
     out
+}
+
+/// Shows a failed cross-section in the overlay: the faces of the pinched slab (at `t` along
+/// the bone) read as a loss of `1 - ratio` in the volume mask, unless their volume already
+/// reads a larger change. Without it a pinch that keeps its slab's volume (the skin pulled
+/// thin along the bone) would fail with nothing tinted.
+pub(super) fn mark_pinch(
+    volume: &mut [f32],
+    region: &anim::deform::local::JointRegion,
+    t: f64,
+    ratio: f64,
+    indices: &[[u32; 3]],
+) {
+    let Some(slab) = region.slabs.iter().find(|s| s.t == t) else { return };
+    let loss = if ratio.is_finite() { (ratio - 1.0) as f32 } else { -1.0 };
+    let in_slab: std::collections::HashSet<u32> = slab.vertices.iter().copied().collect();
+    for &f in &region.faces {
+        let face = indices[f as usize];
+        if face.iter().any(|v| in_slab.contains(v)) && volume[f as usize].abs() < loss.abs() {
+            volume[f as usize] = loss;
+        }
+    }
 }

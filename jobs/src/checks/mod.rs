@@ -91,7 +91,9 @@ pub(crate) fn list<T: std::fmt::Display>(items: impl Iterator<Item = T>) -> Stri
 pub struct FaceMasks {
     /// 1 for faces in an intersection that the rest pose does not have.
     pub intersection: Vec<f32>,
-    /// Signed local volume change of the face's joint region (`ratio - 1`).
+    /// Signed local volume change of the face's joint region (`ratio - 1`); where a bone's
+    /// cross-section fails, its pinched slab's faces read the pinch (`radius ratio - 1`)
+    /// when that is the larger change.
     pub volume: Vec<f32>,
 }
 

@@ -67,6 +67,45 @@ fn twist_and_bend_fail_with_named_joints_and_masks() {
 }
 
 #[test]
+fn a_failed_cross_section_is_tinted_in_the_overlay() {
+    let (rig, t) = tube_rig();
+    let spec = ChecksSpec { joint_limits: false, intersections: false, ..Default::default() };
+    let baseline = CheckBaseline::with_skinning(&rig, &[], Skinning::Lbs);
+    let mut eval = Evaluator::new(&rig, &Clip::Rest, Skinning::Lbs);
+    eval.world = two_bone_pose(&t, DQuat::from_rotation_x(170f64.to_radians()));
+    let mut out = SkinnedVertices::default();
+    skin(&rig.meshes[0], &eval.world, Skinning::Lbs, &[], &mut out);
+    eval.skinned = vec![out];
+    let (results, _) = run_checks_with_masks(&spec, &baseline, &eval);
+    let pinch = check(&results, "cross_section");
+    assert!(!pinch.passed, "{pinch:?}");
+    let (k, worst) = pinch.values.iter().copied().enumerate().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+    let joint = rig.skeleton.find(pinch.details[k]["joint"].as_str().unwrap()).unwrap();
+    let along = pinch.details[k]["along_bone"].as_f64().unwrap();
+    let region = baseline.meshes[0].regions.regions.iter().find(|r| r.joint == joint).unwrap();
+    let slab = region.slabs.iter().find(|s| s.t == along).unwrap();
+    let indices = &rig.meshes[0].indices;
+    let in_slab = |f: u32| indices[f as usize].iter().any(|v| slab.vertices.contains(v));
+    // Where the volume mask reads no change (a slab the local check does not judge alone),
+    // the pinched slab's faces read the pinch as a loss; a larger change already there stays.
+    let mut mask = vec![0.0f32; indices.len()];
+    let bigger = *region.faces.iter().find(|&&f| in_slab(f)).unwrap();
+    mask[bigger as usize] = -0.95;
+    super::local::mark_pinch(&mut mask, region, along, worst, indices);
+    for (f, v) in mask.iter().enumerate() {
+        let expected = if f as u32 == bigger {
+            -0.95
+        } else if region.faces.contains(&(f as u32)) && in_slab(f as u32) {
+            (worst - 1.0) as f32
+        } else {
+            0.0
+        };
+        assert_eq!(*v, expected, "face {f}");
+    }
+    assert!(mask.iter().filter(|v| **v < 0.0).count() > 8);
+}
+
+#[test]
 fn rest_pose_intersections_are_the_rigs_own() {
     let (mut rig, t) = tube_rig();
     // A second tube crossing the first at rest: reported once, never per frame.

@@ -21,7 +21,8 @@
 //! pipeline writes that as its own image, `<name>.<frame>.checks.png`, beside the clean
 //! preview `<name>.<frame>.png` (only for frames where a check failed, unless the job asks):
 //!
-//! * `check.volume` (signed fraction of volume change, negative = loss): blended toward blue
+//! * `check.volume` (signed fraction of volume change, negative = loss; the jobs layer also
+//!   writes a failed cross-section's pinch there as a loss): blended toward blue
 //!   for a loss and toward yellow for a gain. Changes below half of
 //!   [`PreviewOptions::volume_threshold`] are not tinted (they pass the check and a tint would
 //!   only hide the material); the tint ramps up to its full weight 0.65 at the threshold;
