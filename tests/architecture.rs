@@ -17,8 +17,8 @@ const ALLOWED: &[(&str, &str)] = &[
 /// Packages every crate may take as a dev-dependency.
 const TEST_SUPPORT: &[&str] = &["kinetrace-test-support"];
 
-#[test]
-fn crates_depend_only_the_way_architecture_md_says() {
+/// `cargo metadata` of the workspace (its own packages only).
+fn workspace_metadata() -> serde_json::Value {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let manifest = concat!(env!("CARGO_MANIFEST_DIR"), "/../Cargo.toml");
     let out = Command::new(cargo)
@@ -26,7 +26,12 @@ fn crates_depend_only_the_way_architecture_md_says() {
         .output()
         .expect("cargo metadata runs");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn crates_depend_only_the_way_architecture_md_says() {
+    let meta = workspace_metadata();
     let members: BTreeSet<String> =
         meta["packages"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap().to_string()).collect();
     assert!(members.contains("kinetrace-jobs") && members.contains("kinetrace-server"), "{members:?}");
@@ -52,14 +57,7 @@ fn crates_depend_only_the_way_architecture_md_says() {
 
 #[test]
 fn test_fixtures_are_switched_on_by_dev_dependencies_only() {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let manifest = concat!(env!("CARGO_MANIFEST_DIR"), "/../Cargo.toml");
-    let out = Command::new(cargo)
-        .args(["metadata", "--format-version", "1", "--no-deps", "--offline", "--manifest-path", manifest])
-        .output()
-        .expect("cargo metadata runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let meta = workspace_metadata();
     let packages = meta["packages"].as_array().unwrap();
     let anim = packages.iter().find(|p| p["name"] == "kinetrace-anim").unwrap();
     assert!(anim["features"]["test-fixtures"].is_array(), "anim has a test-fixtures feature");

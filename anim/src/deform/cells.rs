@@ -379,21 +379,28 @@ mod tests {
         }
     }
 
-    #[test]
-    fn cells_of_a_closed_mesh_add_up_and_close() {
+    /// A capped tube along x, partitioned by `cell_of(face centroid, slab 0 to 4 along x)`
+    /// into `count` cells.
+    fn tube_cells(cell_of: impl Fn(Vec3, u32) -> u32, count: usize) -> (Vec<Vec3>, Vec<[u32; 3]>, ClosedCells) {
         let spec = Tube { rings: 21, segments: 16, ..Default::default() };
         let (p, t) = tube(&spec);
         let welded = Welding::new(&p).triangles(&t);
-        // Five slabs along x by face centroid: cuts are ring loops (jagged where triangles
-        // straddle), caps at the tube's ends stay in the end cells.
         let face_cell: Vec<u32> = t
             .iter()
             .map(|f| {
-                let x = f.iter().map(|&v| p[v as usize].x).sum::<f32>() / 3.0;
-                ((x / spec.length * 5.0) as u32).min(4)
+                let c = f.iter().map(|&v| p[v as usize]).sum::<Vec3>() / 3.0;
+                cell_of(c, ((c.x / spec.length * 5.0) as u32).min(4))
             })
             .collect();
-        let cells = ClosedCells::new(&t, &welded, &face_cell, 5);
+        let cells = ClosedCells::new(&t, &welded, &face_cell, count);
+        (p, t, cells)
+    }
+
+    #[test]
+    fn cells_of_a_closed_mesh_add_up_and_close() {
+        // Five slabs along x by face centroid: cuts are ring loops (jagged where triangles
+        // straddle), caps at the tube's ends stay in the end cells.
+        let (p, t, cells) = tube_cells(|_, slab| slab, 5);
         let whole = signed_volume(&p, &t);
         let v = cells.volumes(&p, &t);
         assert!((v.iter().sum::<f64>() - whole).abs() < 1e-9 * whole.abs(), "{v:?} vs {whole}");
@@ -414,21 +421,10 @@ mod tests {
 
     #[test]
     fn cells_meeting_at_junctions_close_and_add_up() {
-        let spec = Tube { rings: 21, segments: 16, ..Default::default() };
-        let (p, t) = tube(&spec);
-        let welded = Welding::new(&p).triangles(&t);
         // Five slabs along x; slabs 1 to 4 split into halves by the sign of y. Three cells meet
         // where slab 0 meets slab 1's halves, four where two split slabs meet: every cut
         // between halves and between slabs is an open chain from junction to junction.
-        let face_cell: Vec<u32> = t
-            .iter()
-            .map(|f| {
-                let c = f.iter().map(|&v| p[v as usize]).sum::<Vec3>() / 3.0;
-                let slab = ((c.x / spec.length * 5.0) as u32).min(4);
-                if slab == 0 { 0 } else { 2 * slab - 1 + (c.y > 0.0) as u32 }
-            })
-            .collect();
-        let cells = ClosedCells::new(&t, &welded, &face_cell, 9);
+        let (p, t, cells) = tube_cells(|c, slab| if slab == 0 { 0 } else { 2 * slab - 1 + (c.y > 0.0) as u32 }, 9);
         assert!(cells.cells.iter().any(|c| !c.fans.is_empty()), "the cuts are chains");
         assert!(cells.exactly_closed().iter().all(|c| *c));
         let whole = signed_volume(&p, &t);
