@@ -79,7 +79,7 @@ impl JointKind {
 
     /// Applies the given values (any subset that fits this kind) to `rest`.
     /// Returns `Err` with a reason when a value does not fit the kind.
-    pub fn local_transform(&self, rest: &Transform, values: &[JointValue]) -> Result<Transform, String> {
+    pub fn local_transform(&self, rest: &Transform, values: &[JointValue]) -> Result<Transform, crate::Error> {
         let mut local = *rest;
         for value in values {
             match (self, value) {
@@ -96,7 +96,8 @@ impl JointKind {
                     local.translation += *t;
                 }
                 (kind, value) => {
-                    return Err(format!("a {} joint cannot take a {} value", kind.name(), value.name()));
+                    return Err(crate::Error::new(format!("a {} joint cannot take a {} value", kind.name(), value.name()))
+                        .kind(crate::ErrorKind::Mismatch));
                 }
             }
         }

@@ -37,7 +37,7 @@ pub mod import;
 pub mod rig;
 
 pub use clip::Clip;
-pub use error::{Error, Result};
+pub use error::{Error, ErrorKind, FieldPath, Result};
 pub use fk::forward_kinematics;
 pub use import::load_rig;
 pub use joint::{JointKind, JointValue};

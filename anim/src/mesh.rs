@@ -99,44 +99,44 @@ pub struct SkinnedMesh {
 
 impl SkinnedMesh {
     /// Checks indices and influences against the geometry; returns a reason on failure.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), crate::Error> {
         let n = self.positions.len();
         if let Some(normals) = &self.normals
             && normals.len() != n
         {
-            return Err(format!("has {} normals for {n} vertices", normals.len()));
+            return Err(crate::Error::new(format!("has {} normals for {n} vertices", normals.len())));
         }
         for (set, uv) in self.texcoords.iter().enumerate() {
             if let Some(uv) = uv {
                 if uv.len() != n {
-                    return Err(format!("has {} TEXCOORD_{set} values for {n} vertices", uv.len()));
+                    return Err(crate::Error::new(format!("has {} TEXCOORD_{set} values for {n} vertices", uv.len())));
                 }
                 if let Some(i) = uv.iter().position(|t| !t.is_finite()) {
-                    return Err(format!("vertex {i} has a non-finite TEXCOORD_{set}"));
+                    return Err(crate::Error::new(format!("vertex {i} has a non-finite TEXCOORD_{set}")));
                 }
             }
         }
         if let Some((i, t)) = self.indices.iter().enumerate().find(|(_, t)| t.iter().any(|&v| v as usize >= n)) {
-            return Err(format!("triangle {i} refers to vertex {:?}, but there are only {n} vertices", t));
+            return Err(crate::Error::new(format!("triangle {i} refers to vertex {:?}, but there are only {n} vertices", t)));
         }
         if self.influences.vertex_count() != n {
-            return Err(format!("has influences for {} vertices but {n} vertices", self.influences.vertex_count()));
+            return Err(crate::Error::new(format!("has influences for {} vertices but {n} vertices", self.influences.vertex_count())));
         }
         if self.joints.len() != self.inverse_bind.len() {
-            return Err(format!(
+            return Err(crate::Error::new(format!(
                 "has {} joints but {} inverse bind matrices",
                 self.joints.len(),
                 self.inverse_bind.len()
-            ));
+            )));
         }
         if let Some(&j) = self.influences.joint.iter().find(|&&j| j as usize >= self.joints.len()) {
-            return Err(format!(
+            return Err(crate::Error::new(format!(
                 "a vertex is influenced by joint slot {j}, but the skin has only {} joints",
                 self.joints.len()
-            ));
+            )));
         }
         if let Some(p) = self.positions.iter().position(|p| !p.is_finite()) {
-            return Err(format!("vertex {p} has a non-finite position"));
+            return Err(crate::Error::new(format!("vertex {p} has a non-finite position")));
         }
         Ok(())
     }

@@ -80,7 +80,8 @@ impl Rig {
             "rig '{}' has no animation '{selector}' (it has {})",
             self.name,
             if names.is_empty() { "none".to_string() } else { names.join(", ") }
-        )))
+        ))
+        .kind(crate::ErrorKind::NotFound))
     }
 
     /// The clip to use when none is named: the first embedded one, or the rest pose.
@@ -102,6 +103,7 @@ impl Rig {
             "rig '{}' has no camera '{name}' (it has {})",
             self.name,
             if names.is_empty() { "none".to_string() } else { names.join(", ") }
-        )))
+        ))
+        .kind(crate::ErrorKind::NotFound))
     }
 }

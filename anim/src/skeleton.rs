@@ -31,22 +31,22 @@ pub struct Skeleton {
 
 impl Skeleton {
     /// Builds a skeleton, checking the ordering and naming invariants.
-    pub fn new(joints: Vec<Joint>) -> Result<Skeleton, String> {
+    pub fn new(joints: Vec<Joint>) -> Result<Skeleton, crate::Error> {
         let mut by_name = HashMap::with_capacity(joints.len());
         for (i, joint) in joints.iter().enumerate() {
             if let Some(p) = joint.parent
                 && p >= i
             {
-                return Err(format!(
+                return Err(crate::Error::new(format!(
                     "joint '{}' (index {i}) has parent index {p}: parents must come before their children",
                     joint.name
-                ));
+                )));
             }
             if !joint.rest.is_finite() {
-                return Err(format!("joint '{}' has a non-finite rest transform", joint.name));
+                return Err(crate::Error::new(format!("joint '{}' has a non-finite rest transform", joint.name)));
             }
             if by_name.insert(joint.name.clone(), i).is_some() {
-                return Err(format!("joint name '{}' is used twice", joint.name));
+                return Err(crate::Error::new(format!("joint name '{}' is used twice", joint.name)));
             }
         }
         Ok(Skeleton { joints, by_name })

@@ -165,7 +165,7 @@ pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, String
 
 /// Reads a keyframe clip file (`*.clip.json`).
 pub fn read_keyframe_file(file: &Path) -> Result<KeyframeClipDesc, anim::Error> {
-    let text = std::fs::read_to_string(file).map_err(|e| anim::Error::io(file, &e))?;
+    let text = std::fs::read_to_string(file).map_err(|e| anim::Error::io(file, e))?;
     let de = &mut serde_json::Deserializer::from_str(&text);
     serde_path_to_error::deserialize(de).map_err(|e| anim::Error::json(Some(file), e))
 }

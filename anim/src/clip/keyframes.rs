@@ -110,7 +110,7 @@ impl KeyframeClip {
             let at = |f: &str| format!("channels[{ci}].{f}");
             let joint = skeleton
                 .find(&cd.joint)
-                .ok_or_else(|| Error::field(at("joint"), format!("the rig has no joint named '{}'", cd.joint)))?;
+                .ok_or_else(|| Error::not_found(at("joint"), format!("the rig has no joint named '{}'", cd.joint)))?;
             let kind = skeleton.joint(joint).kind;
             let property = match (cd.property, kind) {
                 (Some(p), _) => p,
@@ -176,7 +176,7 @@ impl KeyframeClip {
                     }
                     let tangents = if smooth { catmull_rom_tangents(&times, &values) } else { Vec::new() };
                     let track = Track::new(times.clone(), values, tangents, interpolation)
-                        .map_err(|e| Error::field(at("keys"), e))?;
+                        .map_err(|e| e.under(at("keys")))?;
                     if property == Property::Angle {
                         Channel::Angle(joint, track)
                     } else {
@@ -206,7 +206,7 @@ impl KeyframeClip {
                             tangents,
                             interpolation,
                         )
-                        .map_err(|e| Error::field(at("keys"), e))?,
+                        .map_err(|e| e.under(at("keys")))?,
                     )
                 }
                 Property::Rotation => {
@@ -252,7 +252,7 @@ impl KeyframeClip {
                     Channel::Rotation(
                         joint,
                         Track::new(times.clone(), values, tangents, interpolation)
-                            .map_err(|e| Error::field(at("keys"), e))?,
+                            .map_err(|e| e.under(at("keys")))?,
                     )
                 }
             };

@@ -38,7 +38,7 @@ pub struct Chain {
 }
 
 /// The joints from `root` down to `effector` (both included), or why there is no such path.
-pub fn chain_path(skeleton: &Skeleton, root: usize, effector: usize) -> Result<Vec<usize>, String> {
+pub fn chain_path(skeleton: &Skeleton, root: usize, effector: usize) -> Result<Vec<usize>, crate::Error> {
     let mut path = vec![effector];
     let mut j = effector;
     while j != root {
@@ -48,11 +48,11 @@ pub fn chain_path(skeleton: &Skeleton, root: usize, effector: usize) -> Result<V
                 j = p;
             }
             None => {
-                return Err(format!(
+                return Err(crate::Error::new(format!(
                     "joint '{}' is not an ancestor of '{}'",
                     skeleton.joint(root).name,
                     skeleton.joint(effector).name
-                ));
+                )));
             }
         }
     }

@@ -190,11 +190,11 @@ pub fn bind_goals(desc: &IkDesc, skeleton: &Skeleton) -> Result<(Vec<Goal>, Laye
     for (gi, g) in desc.goals.iter().enumerate() {
         let at = |f: &str| format!("goals[{gi}].{f}");
         let find = |name: &str, field: &str| {
-            skeleton.find(name).ok_or_else(|| Error::field(at(field), format!("the rig has no joint named '{name}'")))
+            skeleton.find(name).ok_or_else(|| Error::not_found(at(field), format!("the rig has no joint named '{name}'")))
         };
         let effector = find(&g.effector, "effector")?;
         let root = find(&g.root, "root")?;
-        let chain = chain_path(skeleton, root, effector).map_err(|m| Error::field(at("root"), m))?;
+        let chain = chain_path(skeleton, root, effector).map_err(|e| e.under(at("root")))?;
         if let Some(other) = goals.iter().find(|o| o.chain.last() == Some(&effector)) {
             return Err(Error::field(
                 at("effector"),
@@ -213,7 +213,7 @@ pub fn bind_goals(desc: &IkDesc, skeleton: &Skeleton) -> Result<(Vec<Goal>, Laye
             ));
         }
         if solver == Solver::TwoBone {
-            two_bone::bones(&probe).map_err(|m| Error::field(at("solver"), m))?;
+            two_bone::bones(&probe).map_err(|e| e.under(at("solver")))?;
         }
         if g.pole.is_some() && solver != Solver::TwoBone {
             return Err(Error::field(
@@ -319,7 +319,7 @@ fn vec3_track(desc: &TrackDesc, field: &str, nonzero: bool) -> Result<Track<DVec
     } else {
         Vec::new()
     };
-    Track::new(times, values, tangents, interpolation).map_err(|e| Error::field(format!("{field}.keys"), e))
+    Track::new(times, values, tangents, interpolation).map_err(|e| e.under(format!("{field}.keys")))
 }
 
 fn rotation_track(desc: &TrackDesc, field: &str) -> Result<Track<DQuat>> {
@@ -351,7 +351,7 @@ fn rotation_track(desc: &TrackDesc, field: &str) -> Result<Track<DQuat>> {
     } else {
         Vec::new()
     };
-    Track::new(times, values, tangents, interpolation).map_err(|e| Error::field(format!("{field}.keys"), e))
+    Track::new(times, values, tangents, interpolation).map_err(|e| e.under(format!("{field}.keys")))
 }
 
 /// Catmull-Rom tangents per component.

@@ -272,7 +272,7 @@ mod tests {
                 .contains("exactly two rotating joints above the effector, this chain has 3")
         );
         let (_, chain) = arm(true);
-        assert!(two_bone::bones(&chain).unwrap_err().contains("prismatic"));
+        assert!(two_bone::bones(&chain).unwrap_err().message.contains("prismatic"));
     }
 
     #[test]

@@ -32,14 +32,15 @@ use super::{SolveParams, SolveStats};
 use crate::joint::{JointKind, JointValue};
 
 /// The two rotating joints a two-bone chain needs, or why the chain does not fit.
-pub fn bones(chain: &Chain) -> Result<(usize, usize), String> {
+pub fn bones(chain: &Chain) -> Result<(usize, usize), crate::Error> {
     let n = chain.len();
     let mut movable = Vec::new();
     for i in 0..n {
         match chain.kind(i) {
             JointKind::Fixed => {}
             JointKind::Prismatic { .. } => {
-                return Err("the two_bone solver cannot move prismatic joints; use ccd, fabrik or dls".into());
+                return Err(crate::Error::new("the two_bone solver cannot move prismatic joints; use ccd, fabrik or dls")
+                    .kind(crate::ErrorKind::Mismatch));
             }
             _ if i + 1 < n => movable.push(i),
             _ => {} // the effector's own rotation (orientation goals)
@@ -47,10 +48,11 @@ pub fn bones(chain: &Chain) -> Result<(usize, usize), String> {
     }
     match movable.as_slice() {
         [a, b] => Ok((*a, *b)),
-        m => Err(format!(
+        m => Err(crate::Error::new(format!(
             "the two_bone solver needs exactly two rotating joints above the effector, this chain has {}",
             m.len()
-        )),
+        ))
+        .kind(crate::ErrorKind::Mismatch)),
     }
 }
 

@@ -147,7 +147,7 @@ impl Default for MeshDesc {
 
 /// Reads and builds a JSON rig file.
 pub fn load_json_rig(path: &Path) -> Result<Rig> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, &e))?;
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let de = &mut serde_json::Deserializer::from_str(&text);
     let desc: RigDesc = serde_path_to_error::deserialize(de).map_err(|e| Error::json(Some(path), e))?;
     build_rig(&desc).map_err(|e| e.in_file(path))
@@ -284,7 +284,7 @@ pub fn build_rig(desc: &RigDesc) -> Result<Rig> {
         });
         bone_dirs.push(bone);
     }
-    let skeleton = Skeleton::new(joints).map_err(|m| Error::field("joints", m))?;
+    let skeleton = Skeleton::new(joints).map_err(|e| e.under("joints"))?;
 
     let m = &desc.mesh;
     if !(0.0..=0.5).contains(&m.blend) {

@@ -202,7 +202,7 @@ const MAX_FILE_BYTES: u64 = 1 << 30;
 /// Reads and parses a BVH file. Errors carry the file and line.
 pub fn load_bvh(path: &Path, options: &BvhOptions) -> Result<BvhFile, Error> {
     // Only regular files: reading a FIFO or a device could block or never end.
-    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, &e))?;
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     if !meta.is_file() {
         return Err(Error::new("not a regular file").in_file(path));
     }
@@ -211,7 +211,7 @@ pub fn load_bvh(path: &Path, options: &BvhOptions) -> Result<BvhFile, Error> {
             Error::new(format!("file is {} bytes, more than the {MAX_FILE_BYTES} accepted", meta.len())).in_file(path)
         );
     }
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     // Joint names in old files are sometimes Latin-1: keep going with replacement characters.
     let text = String::from_utf8_lossy(&bytes);
     parse_bvh(&text, options).map_err(|e| e.in_file(path))
@@ -290,7 +290,7 @@ fn build(raw: parser::RawBvh, options: &BvhOptions) -> Result<BvhFile, Error> {
     if let Some(node) = nodes.iter().find(|n| !(n.offset * scale).is_finite()) {
         return Err(Error::new(format!("the OFFSET overflows when scaled by {scale}")).at_line(node.line));
     }
-    let skeleton = Skeleton::new(joints).map_err(Error::new)?;
+    let skeleton = Skeleton::new(joints)?;
 
     // Channel value offsets into a frame's values, and converted rotation axes.
     let axes: Vec<DVec3> = Channel::ALL.iter().map(|c| convert(c.axis(), up)).collect();
@@ -323,7 +323,7 @@ fn build(raw: parser::RawBvh, options: &BvhOptions) -> Result<BvhFile, Error> {
             frames.push(Transform { translation, rotation: q, scale: DVec3::ONE });
         }
     }
-    let clip = MocapClip::new(nodes.len(), raw.frame_time, frames).map_err(Error::new)?;
+    let clip = MocapClip::new(nodes.len(), raw.frame_time, frames)?;
     let channels = raw.nodes.into_iter().map(|n| n.channels).collect();
     Ok(BvhFile { skeleton, clip, channels, frame_time: raw.frame_time })
 }

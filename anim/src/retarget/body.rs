@@ -255,15 +255,21 @@ impl<'a> Tree<'a> {
     }
 }
 
+/// Why a skeleton could not be labelled as a humanoid (which part of the body is missing);
+/// retargeting then matches joints by name and says why in a warning.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct NotHumanoid(pub String);
+
 /// A leg's parts: pelvis offset, thigh, shin, ankle joint, foot, toe joint.
 type LegParts = (Option<Segment>, Segment, Segment, usize, Option<Segment>, Option<usize>);
 
 /// Labels `skeleton` as a humanoid. `counted` marks the joints that matter (the skin joints
 /// of a glTF rig; `None`: all); other nodes are walked through but do not make branches.
 /// The error says which part of the body could not be found.
-pub fn label(skeleton: &Skeleton, counted: Option<&[bool]>) -> Result<Body, String> {
+pub fn label(skeleton: &Skeleton, counted: Option<&[bool]>) -> Result<Body, NotHumanoid> {
     if skeleton.is_empty() {
-        return Err("the skeleton is empty".into());
+        return Err(NotHumanoid("the skeleton is empty".into()));
     }
     let t = Tree::new(skeleton, counted);
     let root = (0..skeleton.len())
@@ -280,7 +286,7 @@ pub fn label(skeleton: &Skeleton, counted: Option<&[bool]>) -> Result<Body, Stri
         }
         match t.heaviest(&edges) {
             Some(e) => site = t.end_site(&e),
-            None => return Err("no joint branches into a spine and two legs (hips not found)".into()),
+            None => return Err(NotHumanoid("no joint branches into a spine and two legs (hips not found)".into())),
         }
     };
     let hips = t.carrier(site, &hips_edges);
@@ -308,7 +314,7 @@ pub fn label(skeleton: &Skeleton, counted: Option<&[bool]>) -> Result<Body, Stri
                 spine.push(e);
                 site = t.end_site(&e);
             }
-            None => return Err("the spine never branches into the neck and two arms (chest not found)".into()),
+            None => return Err(NotHumanoid("the spine never branches into the neck and two arms (chest not found)".into())),
         }
     };
     let chest = t.carrier(site, &chest_edges);
@@ -332,7 +338,7 @@ pub fn label(skeleton: &Skeleton, counted: Option<&[bool]>) -> Result<Body, Stri
     let head_end = t.carrier(site, &[]);
 
     // 4. Arms: to the wrist, then count back.
-    let arm = |first: Segment| -> Result<(Option<Segment>, Segment, Segment, usize), String> {
+    let arm = |first: Segment| -> Result<(Option<Segment>, Segment, Segment, usize), NotHumanoid> {
         let mut segs = vec![first];
         let mut site = t.end_site(&first);
         let wrist_edges = loop {
@@ -344,14 +350,14 @@ pub fn label(skeleton: &Skeleton, counted: Option<&[bool]>) -> Result<Body, Stri
             site = t.end_site(&edges[0]);
         };
         if segs.len() < 2 {
-            return Err(format!("the arm at '{}' has fewer than two bones", t.name(first.end_joint)));
+            return Err(NotHumanoid(format!("the arm at '{}' has fewer than two bones", t.name(first.end_joint))));
         }
         let n = segs.len();
         let base = (n >= 3).then(|| segs[n - 3]);
         Ok((base, segs[n - 2], segs[n - 1], t.carrier(site, &wrist_edges)))
     };
     // 5. Legs: the chain to the leaf.
-    let leg = |first: Segment| -> Result<LegParts, String> {
+    let leg = |first: Segment| -> Result<LegParts, NotHumanoid> {
         let mut segs = vec![first];
         let mut site = t.end_site(&first);
         while let Some(e) = t.heaviest(&t.edges(site)) {
@@ -362,7 +368,7 @@ pub fn label(skeleton: &Skeleton, counted: Option<&[bool]>) -> Result<Body, Stri
         let has_base = segs.len() >= 3 && segs[0].length() < 0.75 * segs[1].length();
         let rest = if has_base { &segs[1..] } else { &segs[..] };
         if rest.len() < 2 {
-            return Err(format!("the leg at '{}' has fewer than two bones", t.name(first.end_joint)));
+            return Err(NotHumanoid(format!("the leg at '{}' has fewer than two bones", t.name(first.end_joint))));
         }
         let foot = rest.get(2).copied();
         let end = foot.map_or_else(|| if rest.len() == 2 { leaf } else { rest[1].end_joint }, |f| f.driver);
@@ -388,7 +394,7 @@ pub fn label(skeleton: &Skeleton, counted: Option<&[bool]>) -> Result<Body, Stri
     let mut warnings = Vec::new();
     let up = snap((t.pos[head_end] - hips_pos).normalize_or_zero(), None);
     if up == DVec3::ZERO {
-        return Err("the head's end is at the hips (no up direction)".into());
+        return Err(NotHumanoid("the head's end is at the hips (no up direction)".into()));
     }
     let named_side = |l: &Limb| {
         let joints = [l.upper.driver, l.lower.driver, l.end];
@@ -412,7 +418,7 @@ pub fn label(skeleton: &Skeleton, counted: Option<&[bool]>) -> Result<Body, Stri
         }
         forward = horizontal(horizontal(left).cross(up));
         if forward == DVec3::ZERO {
-            return Err("cannot tell which way the character faces (no feet, no left/right names)".into());
+            return Err(NotHumanoid("cannot tell which way the character faces (no feet, no left/right names)".into()));
         }
     }
     let mut forward = snap(forward, Some(up));
@@ -437,7 +443,7 @@ pub fn label(skeleton: &Skeleton, counted: Option<&[bool]>) -> Result<Body, Stri
         } else if geometric[0] != geometric[1] {
             geometric
         } else {
-            return Err(format!("the two {what} are on the same side of the body"));
+            return Err(NotHumanoid(format!("the two {what} are on the same side of the body")));
         };
         for (l, s) in limbs.iter_mut().zip(sides) {
             l.side = s;

@@ -108,7 +108,7 @@ impl<T: Animatable> Track<T> {
         values: Vec<T>,
         tangents: Vec<(T, T)>,
         interpolation: Interpolation,
-    ) -> Result<Track<T>, String> {
+    ) -> Result<Track<T>, crate::Error> {
         let track = Track { times, values, tangents, interpolation };
         track.validate()?;
         Ok(track)
@@ -125,46 +125,46 @@ impl<T: Animatable> Track<T> {
     }
 
     /// The same keys with each value replaced by `f(key index, value)`, checked again.
-    pub fn map_values<E: From<String>>(self, mut f: impl FnMut(usize, T) -> Result<T, E>) -> Result<Track<T>, E> {
+    pub fn map_values<E: From<crate::Error>>(self, mut f: impl FnMut(usize, T) -> Result<T, E>) -> Result<Track<T>, E> {
         let values = self.values.into_iter().enumerate().map(|(k, v)| f(k, v)).collect::<Result<Vec<T>, E>>()?;
         Ok(Track::new(self.times, values, self.tangents, self.interpolation)?)
     }
 
     /// Checks the invariants; returns a reason on failure.
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), crate::Error> {
         if self.times.is_empty() {
-            return Err("has no keys".into());
+            return Err(crate::Error::new("has no keys"));
         }
         if self.values.len() != self.times.len() {
-            return Err(format!("has {} times but {} values", self.times.len(), self.values.len()));
+            return Err(crate::Error::new(format!("has {} times but {} values", self.times.len(), self.values.len())));
         }
         if self.interpolation == Interpolation::CubicSpline && self.tangents.len() != self.times.len() {
-            return Err(format!(
+            return Err(crate::Error::new(format!(
                 "is CUBICSPLINE with {} keys but {} tangent pairs",
                 self.times.len(),
                 self.tangents.len()
-            ));
+            )));
         }
         for (i, w) in self.times.windows(2).enumerate() {
             // Written so that a NaN time fails too.
             if w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater) {
-                return Err(format!(
+                return Err(crate::Error::new(format!(
                     "key times must increase strictly, but key {} ({}) is not after key {} ({})",
                     i + 1,
                     w[1],
                     i,
                     w[0]
-                ));
+                )));
             }
         }
         if let Some(t) = self.times.iter().find(|t| !t.is_finite()) {
-            return Err(format!("has a non-finite key time {t}"));
+            return Err(crate::Error::new(format!("has a non-finite key time {t}")));
         }
         if let Some(k) = self.values.iter().position(|v| !v.is_finite()) {
-            return Err(format!("key {k} has a non-finite value"));
+            return Err(crate::Error::new(format!("key {k} has a non-finite value")));
         }
         if let Some(k) = self.tangents.iter().position(|(a, b)| !a.is_finite() || !b.is_finite()) {
-            return Err(format!("key {k} has a non-finite tangent"));
+            return Err(crate::Error::new(format!("key {k} has a non-finite tangent")));
         }
         Ok(())
     }
@@ -278,6 +278,6 @@ mod tests {
             tangents: vec![],
             interpolation: Interpolation::Linear,
         };
-        assert!(t.validate().unwrap_err().contains("increase strictly"));
+        assert!(t.validate().unwrap_err().message.contains("increase strictly"));
     }
 }

@@ -26,7 +26,7 @@ use glam::Vec2;
 use gltf::accessor::{DataType, Dimensions};
 
 use super::{Expect, check_accessor};
-use crate::error::{Error, Result};
+use crate::error::{Error, ErrorKind, Result};
 use crate::material::{
     MagFilter, MaterialLibrary, MeshMaterial, RigTexture, TextureImage, TextureRef, TextureSampler, WrapMode,
 };
@@ -52,7 +52,8 @@ pub(crate) fn load_materials(
                 return Err(Error::field(
                     at(&format!("{field}.texCoord")),
                     format!("texture coordinate set {tex_coord} is not supported (only 0 and 1)"),
-                ));
+                )
+                .kind(ErrorKind::Unsupported));
             }
             let texture = match texture_of.get(&t.index()) {
                 Some(&k) => k,
@@ -181,7 +182,7 @@ fn decode_image(
             (bytes.into(), img.name().map_or_else(|| format!("image {i}"), str::to_string), field("bufferView"))
         }
         gltf::image::Source::Uri { uri, .. } => {
-            let bytes = read_uri(uri, base).map_err(|m| Error::field(field("uri"), m))?;
+            let bytes = read_uri(uri, base).map_err(|e| e.under(field("uri")))?;
             let shown = if uri.starts_with("data:") { format!("image {i} (data URI)") } else { uri.to_string() };
             (bytes.into(), img.name().map_or(shown, str::to_string), field("uri"))
         }
@@ -199,22 +200,30 @@ fn decode_image(
 
 /// Bytes of a glTF URI: a base64 `data:` URI, or a file relative to `base` (RFC 3986
 /// percent-encoding decoded).
-fn read_uri(uri: &str, base: Option<&Path>) -> std::result::Result<Vec<u8>, String> {
+fn read_uri(uri: &str, base: Option<&Path>) -> Result<Vec<u8>, Error> {
     if let Some(rest) = uri.strip_prefix("data:") {
-        let (header, payload) = rest.split_once(',').ok_or("is a data URI without a ','")?;
+        let (header, payload) = rest.split_once(',').ok_or_else(|| Error::new("is a data URI without a ','"))?;
         if !header.ends_with(";base64") {
-            return Err("is a data URI that is not base64-encoded".into());
+            return Err(Error::new("is a data URI that is not base64-encoded").kind(ErrorKind::Unsupported));
         }
-        return base64::decode(payload).map_err(|e| format!("has invalid base64 data: {e}"));
+        return base64::decode(payload)
+            .map_err(|e| Error::new(format!("has invalid base64 data: {e}")).kind(ErrorKind::Syntax).with_source(e));
     }
     if uri.contains("://") {
-        return Err(format!("'{uri}' is not a relative file path (only data URIs and relative paths are supported)"));
+        return Err(Error::new(format!(
+            "'{uri}' is not a relative file path (only data URIs and relative paths are supported)"
+        ))
+        .kind(ErrorKind::Unsupported));
     }
-    let rel = percent_decode(uri).ok_or_else(|| format!("'{uri}' has an invalid %-escape"))?;
-    let base =
-        base.ok_or_else(|| format!("'{uri}' is an external file, but the glTF has no folder to resolve it in"))?;
+    let rel = percent_decode(uri).ok_or_else(|| Error::new(format!("'{uri}' has an invalid %-escape")))?;
+    let base = base.ok_or_else(|| {
+        Error::new(format!("'{uri}' is an external file, but the glTF has no folder to resolve it in"))
+            .kind(ErrorKind::NotFound)
+    })?;
     let path = base.join(rel);
-    std::fs::read(&path).map_err(|e| format!("cannot read image file {}: {e}", path.display()))
+    std::fs::read(&path).map_err(|e| {
+        Error::new(format!("cannot read image file {}: {e}", path.display())).kind(ErrorKind::Io).with_source(e)
+    })
 }
 
 fn percent_decode(s: &str) -> Option<String> {

@@ -61,33 +61,33 @@ pub(crate) fn check_accessor(acc: &gltf::Accessor, expect: &Expect, buffers: &[g
     }
     let elem = acc.size();
     let in_bounds =
-        |view: &gltf::buffer::View, offset: usize, count: usize, elem: usize| -> std::result::Result<(), String> {
+        |view: &gltf::buffer::View, offset: usize, count: usize, elem: usize| -> Result<()> {
             let stride = view.stride().unwrap_or(elem);
             if stride < elem {
-                return Err(format!(
+                return Err(Error::new(format!(
                     "buffer view {} has stride {stride}, smaller than the element size {elem}",
                     view.index()
-                ));
+                )));
             }
             let end = offset
-                .checked_add(stride.checked_mul(count - 1).ok_or("size overflows")?)
+                .checked_add(stride.checked_mul(count - 1).ok_or_else(|| Error::new("size overflows"))?)
                 .and_then(|x| x.checked_add(elem))
-                .ok_or("size overflows")?;
+                .ok_or_else(|| Error::new("size overflows"))?;
             if end > view.length() {
-                return Err(format!("needs {end} bytes but buffer view {} has {}", view.index(), view.length()));
+                return Err(Error::new(format!("needs {end} bytes but buffer view {} has {}", view.index(), view.length())));
             }
             let buf_len = buffers.get(view.buffer().index()).map_or(0, |b| b.len());
             if view.offset().checked_add(view.length()).is_none_or(|e| e > buf_len) {
-                return Err(format!(
+                return Err(Error::new(format!(
                     "buffer view {} runs past the end of buffer {} ({buf_len} bytes)",
                     view.index(),
                     view.buffer().index()
-                ));
+                )));
             }
             Ok(())
         };
     match (acc.view(), acc.sparse()) {
-        (Some(view), _) => in_bounds(&view, acc.offset(), acc.count(), elem).or_else(fail)?,
+        (Some(view), _) => in_bounds(&view, acc.offset(), acc.count(), elem).or_else(|e| fail(e.message))?,
         (None, None) => return fail("has no buffer view and no sparse data".into()),
         (None, Some(_)) => {}
     }
@@ -156,7 +156,7 @@ const WEIGHTS_OUT: Expect = Expect {
 
 /// Loads a .gltf or .glb file as a rig.
 pub fn load_gltf_rig(path: &Path) -> Result<Rig> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     load_gltf_bytes(&bytes, path.parent(), path).map_err(|e| e.in_file(path))
 }
 
@@ -213,7 +213,7 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
         }
         joints.push(Joint { name, parent: *parent, rest, kind: JointKind::Free });
     }
-    let skeleton = Skeleton::new(joints).map_err(Error::new)?;
+    let skeleton = Skeleton::new(joints)?;
 
     // Materials (with their decoded images), then meshes: every primitive of every mesh node
     // in the scene.
@@ -280,7 +280,7 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
             let per_key = if cubic { 3 } else { 1 };
             let outputs =
                 reader.read_outputs().ok_or_else(|| Error::new(format!("{}: cannot read its output", at())))?;
-            let bad = |m: String| Error::new(format!("{}: {m}", at()));
+            let bad = |e: Error| e.context(at());
             match outputs {
                 ReadOutputs::Translations(it) => {
                     let track =
@@ -300,9 +300,9 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
                     let mut renormalised = 0;
                     let track = track
                         .map_values(|k, q| {
-                            let (unit, off) = near_unit(q).map_err(|m| format!("rotation key {k} {m}"))?;
+                            let (unit, off) = near_unit(q).map_err(|e| Error::new(format!("rotation key {k} {}", e.message)))?;
                             renormalised += usize::from(off.is_some());
-                            Ok::<DQuat, String>(unit)
+                            Ok::<DQuat, Error>(unit)
                         })
                         .map_err(bad)?;
                     if renormalised > 0 {
@@ -318,14 +318,14 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
                     let n_targets =
                         target.mesh().and_then(|m| m.primitives().next()).map_or(0, |p| p.morph_targets().len());
                     if n_targets == 0 {
-                        return Err(bad("animates morph weights of a node without morph targets".into()));
+                        return Err(bad(Error::new("animates morph weights of a node without morph targets")));
                     }
                     if raw.len() != times.len() * per_key * n_targets {
-                        return Err(bad(format!(
+                        return Err(bad(Error::new(format!(
                             "has {} weight values for {} keys of {n_targets} targets",
                             raw.len(),
                             times.len()
-                        )));
+                        ))));
                     }
                     let targets = (0..n_targets)
                         .map(|t| {
@@ -412,13 +412,13 @@ fn precheck_value(json: &[u8]) -> Result<()> {
 /// exactly as stored, so rounding in the file shows up the same way in every viewer; one whose
 /// length is off by more than 1e-3 is normalised and its length returned (the caller warns);
 /// zero or non-finite ones are refused.
-fn near_unit(q: DQuat) -> std::result::Result<(DQuat, Option<f64>), String> {
+fn near_unit(q: DQuat) -> Result<(DQuat, Option<f64>)> {
     let len = q.length();
     if !q.is_finite() || !len.is_finite() {
-        return Err(format!("{:?} is not finite", q.to_array()));
+        return Err(Error::new(format!("{:?} is not finite", q.to_array())));
     }
     if len < 1e-6 {
-        return Err(format!("{:?} has length {len}, not a rotation", q.to_array()));
+        return Err(Error::new(format!("{:?} has length {len}, not a rotation", q.to_array())));
     }
     Ok(if (len - 1.0).abs() <= 1e-3 { (q, None) } else { (q / len, Some(len)) })
 }
@@ -428,7 +428,7 @@ fn vec3_track(
     raw: Vec<DVec3>,
     interpolation: Interpolation,
     per_key: usize,
-) -> std::result::Result<Track<DVec3>, String> {
+) -> Result<Track<DVec3>> {
     split_keys(times, raw, interpolation, per_key)
 }
 
@@ -438,17 +438,17 @@ fn split_keys<T: crate::track::Animatable>(
     raw: Vec<T>,
     interpolation: Interpolation,
     per_key: usize,
-) -> std::result::Result<Track<T>, String> {
+) -> Result<Track<T>> {
     if raw.len() != times.len() * per_key {
-        return Err(format!(
+        return Err(Error::new(format!(
             "has {} output values for {} input times (expected {})",
             raw.len(),
             times.len(),
             times.len() * per_key
-        ));
+        )));
     }
     if per_key == 3 && times.len() < 2 {
-        return Err("CUBICSPLINE needs at least two keys".into());
+        return Err(Error::new("CUBICSPLINE needs at least two keys"));
     }
     let (values, tangents) = if per_key == 3 {
         (raw.chunks(3).map(|c| c[1]).collect(), raw.chunks(3).map(|c| (c[0], c[2])).collect())
@@ -680,6 +680,6 @@ fn read_primitive(
         material: None,
         texcoords: [None, None],
     };
-    mesh.validate().map_err(Error::new)?;
+    mesh.validate()?;
     Ok(mesh)
 }

@@ -6,7 +6,7 @@ use glam::DVec3;
 
 use super::Channel;
 use super::lexer::{Lexer, Token};
-use crate::error::Error;
+use crate::error::{Error, ErrorKind};
 
 /// One `ROOT`, `JOINT` or `End Site` block, in file (depth-first) order.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,11 +39,11 @@ fn err(line: usize, message: impl Into<String>) -> Error {
 }
 
 /// A BVH number: anything Rust's `f64` parser takes (`1e-3`, `+2`, `.5`), but finite.
-fn number(tok: &str, what: impl FnOnce() -> String) -> Result<f64, String> {
+fn number(tok: &str, line: usize, what: impl FnOnce() -> String) -> Result<f64, Error> {
     match tok.parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
-        Ok(_) => Err(format!("{}: '{tok}' is not a finite number", what())),
-        Err(_) => Err(format!("{}: expected a number, found '{tok}'", what())),
+        Ok(_) => Err(err(line, format!("{}: '{tok}' is not a finite number", what()))),
+        Err(_) => Err(err(line, format!("{}: expected a number, found '{tok}'", what())).kind(ErrorKind::Syntax)),
     }
 }
 
@@ -109,7 +109,7 @@ pub(super) fn parse(text: &str) -> Result<RawBvh, Error> {
                 let value = lx
                     .next_token()
                     .ok_or_else(|| err(lx.last_line(), format!("unexpected end of file in {}", what())))?;
-                *slot = number(value.text, what).map_err(|m| err(value.line, m))?;
+                *slot = number(value.text, value.line, what)?;
             }
             node.offset = DVec3::from_array(offset);
             open.has_offset = true;
@@ -217,7 +217,7 @@ pub(super) fn parse(text: &str) -> Result<RawBvh, Error> {
         }
     };
     let (time_tok, _) = labelled_value(&mut lx, &["Frame", "Time"], "Frame Time:")?;
-    let frame_time = number(time_tok.text, || "Frame Time".to_string()).map_err(|m| err(time_tok.line, m))?;
+    let frame_time = number(time_tok.text, time_tok.line, || "Frame Time".to_string())?;
     if frame_time <= 0.0 {
         return Err(err(
             time_tok.line,
@@ -267,7 +267,7 @@ pub(super) fn parse(text: &str) -> Result<RawBvh, Error> {
             ));
         }
         for (k, w) in split_words(line_text).enumerate() {
-            let v = number(w, || format!("frame {frame}, value {}", k + 1)).map_err(|m| err(line, m))?;
+            let v = number(w, line, || format!("frame {frame}, value {}", k + 1))?;
             values.push(v);
         }
         frame_lines.push(line);
