@@ -58,8 +58,18 @@ impl fmt::Display for ErrorKind {
 }
 
 /// The error beneath an [`Error`] (an `io::Error`, a `serde_json::Error`), shared so that
-/// the error stays `Clone`.
-pub type Source = Arc<dyn std::error::Error + Send + Sync + 'static>;
+/// the error stays `Clone`. It derefs to the error itself, so that
+/// [`std::error::Error::source`] gives the `io::Error` (downcastable), not a wrapper.
+#[derive(Debug, Clone)]
+pub struct Source(Arc<dyn std::error::Error + Send + Sync + 'static>);
+
+impl std::ops::Deref for Source {
+    type Target = dyn std::error::Error + Send + Sync + 'static;
+
+    fn deref(&self) -> &Self::Target {
+        &*self.0
+    }
+}
 
 /// Bad input to `anim`: a file that cannot be read or parsed, a field with an impossible
 /// value, a clip that does not fit its rig. Displayed as `file:line: field: message` with
@@ -119,7 +129,7 @@ impl Error {
 
     /// Sets the underlying error.
     pub fn with_source(mut self, source: impl std::error::Error + Send + Sync + 'static) -> Self {
-        self.source = Some(Arc::new(source));
+        self.source = Some(Source(Arc::new(source)));
         self
     }
 
@@ -241,7 +251,7 @@ mod tests {
         let e = Error::io(missing, io);
         assert_eq!(e.kind, ErrorKind::Io);
         let source = e.source().expect("the io error is the source");
-        assert!(source.downcast_ref::<std::io::Error>().is_some() || source.to_string().contains("No such file"));
+        assert_eq!(source.downcast_ref::<std::io::Error>().map(|e| e.kind()), Some(std::io::ErrorKind::NotFound));
         assert!(e.to_string().starts_with("/nonexistent/clip.json: cannot read the file: "), "{e}");
 
         let de = &mut serde_json::Deserializer::from_str("{\n \"a\": [1,\n 2 x");

@@ -96,8 +96,12 @@ impl JointKind {
                     local.translation += *t;
                 }
                 (kind, value) => {
-                    return Err(crate::Error::new(format!("a {} joint cannot take a {} value", kind.name(), value.name()))
-                        .kind(crate::ErrorKind::Mismatch));
+                    return Err(crate::Error::new(format!(
+                        "a {} joint cannot take a {} value",
+                        kind.name(),
+                        value.name()
+                    ))
+                    .kind(crate::ErrorKind::Mismatch));
                 }
             }
         }

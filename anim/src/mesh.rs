@@ -117,10 +117,16 @@ impl SkinnedMesh {
             }
         }
         if let Some((i, t)) = self.indices.iter().enumerate().find(|(_, t)| t.iter().any(|&v| v as usize >= n)) {
-            return Err(crate::Error::new(format!("triangle {i} refers to vertex {:?}, but there are only {n} vertices", t)));
+            return Err(crate::Error::new(format!(
+                "triangle {i} refers to vertex {:?}, but there are only {n} vertices",
+                t
+            )));
         }
         if self.influences.vertex_count() != n {
-            return Err(crate::Error::new(format!("has influences for {} vertices but {n} vertices", self.influences.vertex_count())));
+            return Err(crate::Error::new(format!(
+                "has influences for {} vertices but {n} vertices",
+                self.influences.vertex_count()
+            )));
         }
         if self.joints.len() != self.inverse_bind.len() {
             return Err(crate::Error::new(format!(

@@ -152,11 +152,11 @@ impl CameraPlan {
     }
 
     /// The camera for the pose whose world matrices (forward kinematics) are `world`.
-    pub fn camera(&self, world: &[DAffine3]) -> Result<Camera, String> {
+    pub fn camera(&self, world: &[DAffine3]) -> Result<Camera, anim::Error> {
         match self {
             CameraPlan::Fixed(c) => Ok(*c),
             CameraPlan::Node { camera, fov_y_deg, depth_of_field, subject } => {
-                let v = camera.view(world).map_err(|e| e.to_string())?;
+                let v = camera.view(world)?;
                 let (eye, forward) = (v.eye.as_vec3(), v.forward.as_vec3());
                 let focus = (*subject - eye).dot(forward).max(1e-3);
                 Ok(Camera {

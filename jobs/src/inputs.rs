@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use sha2::{Digest, Sha256};
 
-use crate::error::JobError;
+use crate::error::{ErrorKind, JobError, Problem};
 use crate::spec::{ClipSpec, EnvironmentSpec, JobSpec, KeyframesClipSpec};
 
 /// Resolves `p` (a path a job file names) against `base` (the job file's folder) unless it
@@ -46,9 +46,8 @@ pub fn referenced_files(spec: &JobSpec, base_dir: &Path) -> Result<Vec<Reference
     let is_gltf = rig_path.extension().is_some_and(|e| e.eq_ignore_ascii_case("gltf"));
     let mut gltf_files = Vec::new();
     if is_gltf && rig_path.is_file() {
-        let text = std::fs::read_to_string(&rig_path)
-            .map_err(|e| JobError::input(format!("{}: cannot read the glTF: {e}", rig_path.display())))?;
-        gltf_files = gltf_uris(&text).map_err(|e| JobError::input(format!("{}: {e}", rig_path.display())))?;
+        let text = std::fs::read_to_string(&rig_path).map_err(|e| JobError::unreadable(&rig_path, "the glTF", e))?;
+        gltf_files = gltf_uris(&text).map_err(|e| e.in_file(&rig_path))?;
     }
     let rig_dir = Path::new(&spec.rig.path).parent().unwrap_or(Path::new(""));
     for (field, uri) in gltf_files {
@@ -79,13 +78,13 @@ fn clip_files(clip: &ClipSpec, field: &str, add: &mut impl FnMut(&str, String)) 
 /// with the field naming each. A URI that is absolute or climbs out of the glTF's folder is
 /// refused here: a job must be a self-contained folder (the service relies on it). Stops at
 /// the first problem; [`gltf_uri_list`] gives them all.
-pub fn gltf_uris(json: &str) -> Result<Vec<(String, String)>, String> {
+pub fn gltf_uris(json: &str) -> Result<Vec<(String, String)>, Problem> {
     let (uris, problems) = gltf_uri_list(json)?;
     match problems.first() {
-        Some(p) if p.reason == NOT_UTF8 => Err(format!("{}: '{}' {}", p.field, p.uri, p.reason)),
-        Some(p) => Err(format!(
-            "{}: '{}' leaves the glTF's folder (absolute paths, drive letters and '..' are refused)",
-            p.field, p.uri
+        Some(p) if p.reason == NOT_UTF8 => Err(Problem::field(&p.field, format!("'{}' {}", p.uri, p.reason))),
+        Some(p) => Err(Problem::field(
+            &p.field,
+            format!("'{}' leaves the glTF's folder (absolute paths, drive letters and '..' are refused)", p.uri),
         )),
         None => Ok(uris),
     }
@@ -111,8 +110,9 @@ const NOT_UTF8: &str = "is not valid UTF-8 once decoded";
 /// are URI references, RFC 3986 2.1), with the field naming each; and every URI that
 /// cannot be used, each with its reason, so a caller can report all of them at once.
 /// `Err` only when the document is not JSON.
-pub fn gltf_uri_list(json: &str) -> Result<GltfUris, String> {
-    let doc: serde_json::Value = serde_json::from_str(json).map_err(|e| format!("not valid glTF JSON: {e}"))?;
+pub fn gltf_uri_list(json: &str) -> Result<GltfUris, Problem> {
+    let doc: serde_json::Value = serde_json::from_str(json)
+        .map_err(|e| Problem::new(format!("not valid glTF JSON: {e}")).kind(ErrorKind::Syntax).with_source(e))?;
     let (mut out, mut problems) = (Vec::new(), Vec::new());
     for kind in ["buffers", "images"] {
         let Some(items) = doc.get(kind).and_then(|v| v.as_array()) else { continue };
@@ -207,8 +207,11 @@ pub fn content_hash(spec: &JobSpec, base_dir: &Path) -> Result<String, JobError>
     h.update((spec_json.len() as u64).to_le_bytes());
     h.update(&spec_json);
     for f in referenced_files(spec, base_dir)? {
-        let bytes = std::fs::read(&f.path)
-            .map_err(|e| JobError::input(format!("{}: cannot read {} ({}): {e}", f.field, f.name, f.path.display())))?;
+        let bytes = std::fs::read(&f.path).map_err(|e| {
+            Problem::field(&f.field, format!("cannot read {} ({}): {e}", f.name, f.path.display()))
+                .kind(ErrorKind::Io)
+                .with_source(e)
+        })?;
         h.update(f.name.as_bytes());
         h.update([0]);
         h.update((bytes.len() as u64).to_le_bytes());
@@ -245,9 +248,10 @@ mod tests {
         for bad in ["../../etc/passwd", "/etc/passwd", "C:/x.bin", "a/../../b.bin", "file:///etc/passwd"] {
             let doc = format!(r#"{{"buffers":[{{"uri":"{bad}"}}]}}"#);
             let err = gltf_uris(&doc).unwrap_err();
-            assert!(err.contains("buffers[0].uri") && err.contains("leaves"), "{bad}: {err}");
+            assert!(err.field.to_string() == "buffers[0].uri" && err.message.contains("leaves"), "{bad}: {err}");
         }
-        assert!(gltf_uris("{").unwrap_err().contains("not valid glTF JSON"));
+        let err = gltf_uris("{").unwrap_err();
+        assert!(err.kind == ErrorKind::Syntax && err.message.contains("not valid glTF JSON"), "{err}");
     }
 
     #[test]

@@ -25,7 +25,7 @@ pub mod spec;
 pub mod validate_job;
 
 pub use cancel::CancelToken;
-pub use error::JobError;
+pub use error::{InputError, JobError, Problem};
 pub use frames::FrameSet;
 pub use inputs::{ReferencedFile, content_hash, referenced_files};
 pub use load::{LoadedJob, load_job};

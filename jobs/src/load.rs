@@ -6,10 +6,10 @@ use std::path::{Path, PathBuf};
 use anim::clip::keyframes::{KeyframeClip, KeyframeClipDesc};
 use anim::{Clip, Rig};
 
-use crate::error::JobError;
+use crate::error::{ErrorKind, FieldPath, JobError, Problem};
 use crate::frames::FrameSet;
 use crate::inputs::resolve;
-use crate::spec::{ClipSpec, JobSpec, KeyframesClipSpec, parse_spec};
+use crate::spec::{BvhClipSpec, ClipSpec, JobSpec, KeyframesClipSpec, parse_spec};
 
 /// A job ready to run: its spec, the rig, the bound clip, and where things are.
 #[derive(Debug, Clone)]
@@ -39,8 +39,7 @@ pub struct LoadedJob {
 
 /// Reads, validates and loads a job file.
 pub fn load_job(path: &Path) -> Result<LoadedJob, JobError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| JobError::input(format!("{}: cannot read the job file: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| JobError::unreadable(path, "the job file", e))?;
     let base = path.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf);
     let base = if base.as_os_str().is_empty() { PathBuf::from(".") } else { base };
     let (spec, frames) = parse_spec(&text, &path.display().to_string())?;
@@ -54,26 +53,29 @@ pub fn load_spec(
     spec_path: Option<PathBuf>,
     base_dir: PathBuf,
 ) -> Result<LoadedJob, JobError> {
-    let origin = spec_path.as_ref().map_or("job".to_string(), |p| p.display().to_string());
+    // Problems in the job document name it (or `job` for a spec without a file); problems
+    // inside a file it names (the rig, a clip file) keep that file.
+    let origin = spec_path.clone().unwrap_or_else(|| PathBuf::from("job"));
     let rig_path = resolve(&base_dir, &spec.rig.path);
     if !rig_path.is_file() {
-        return Err(JobError::input(format!("{origin}: rig.path: no such file: {}", rig_path.display())));
+        let message = format!("no such file: {}", rig_path.display());
+        return Err(Problem::not_found("rig.path", message).in_file(&origin).into());
     }
     let mut rig = anim::load_rig(&rig_path)?;
-    let clip = bind_job_clip(&spec.clip, &mut rig, &base_dir, spec.fps)
-        .map_err(|e| JobError::input(format!("{origin}: {e}")))?;
-    let environment = crate::scene::load_environment(&spec.render.environment, &base_dir)
-        .map_err(|e| JobError::input(format!("{origin}: {e}")))?;
+    let clip = bind_job_clip(&spec.clip, &mut rig, &base_dir, spec.fps).map_err(|e| e.in_file(&origin))?;
+    let environment =
+        crate::scene::load_environment(&spec.render.environment, &base_dir).map_err(|e| e.in_file(&origin))?;
     let assets = crate::scene::SceneAssets::new(&rig, &spec.render);
     let content_hash =
-        crate::inputs::content_hash(&spec, &base_dir).map_err(|e| JobError::input(format!("{origin}: {e}")))?;
+        crate::inputs::content_hash(&spec, &base_dir).map_err(|e| e.map_problems(|p| p.in_file(&origin)))?;
     Ok(LoadedJob { spec, spec_path, base_dir, rig_path, rig, clip, frames, environment, assets, content_hash })
 }
 
-/// The one clip-binding path of `render` and `pose`: binds the spec's clip to the rig, adds
-/// what retargeting reports (undriven joints, implausible proportions) to the rig's warnings,
-/// and puts an IK clip's warm starts on the grid of `fps` (the job's rate).
-pub fn bind_job_clip(spec: &ClipSpec, rig: &mut Rig, base: &Path, fps: f64) -> Result<Clip, String> {
+/// The one clip-binding path of `render`, `validate` and `pose`: binds the spec's clip to the
+/// rig, adds what retargeting reports (undriven joints, implausible proportions) to the rig's
+/// warnings, and puts an IK clip's warm starts on the grid of `fps` (the job's rate). Errors
+/// name the clip's field (`clip.channels[0].joint`) or the clip file.
+pub fn bind_job_clip(spec: &ClipSpec, rig: &mut Rig, base: &Path, fps: f64) -> Result<Clip, Problem> {
     let mut clip = bind_clip(spec, rig, base)?;
     let retargeted = match &clip {
         Clip::Retargeted(r) => Some(r.report()),
@@ -92,6 +94,32 @@ pub fn bind_job_clip(spec: &ClipSpec, rig: &mut Rig, base: &Path, fps: f64) -> R
     Ok(clip)
 }
 
+/// The clip spec of a clip file, by its extension: a JSON keyframe clip (`.json`) or BVH
+/// motion (`.bvh`, retargeted with joints matched by structure and name), the clip `kinetrace
+/// pose --clip` binds. The error is about the field `clip`.
+pub fn clip_file_spec(path: &Path) -> Result<ClipSpec, Problem> {
+    if !path.is_file() {
+        return Err(Problem::not_found("clip", format!("no such file: {}", path.display())));
+    }
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let path_text = path.to_string_lossy().into_owned();
+    match ext.as_deref() {
+        Some("json") => Ok(ClipSpec::Keyframes(KeyframesClipSpec { path: Some(path_text), ..Default::default() })),
+        Some("bvh") => Ok(ClipSpec::Bvh(BvhClipSpec { path: path_text, ..Default::default() })),
+        _ => Err(Problem::field(
+            "clip",
+            format!("{}: clip files are JSON keyframe clips (.json) or BVH motion (.bvh)", path.display()),
+        )
+        .kind(ErrorKind::Unsupported)),
+    }
+}
+
+/// The clip spec of the rig's own motion: its first embedded animation, or the rest pose
+/// when it has none (what `kinetrace pose --rig` shows without a clip).
+pub fn own_clip_spec(rig: &Rig) -> ClipSpec {
+    if rig.animations.is_empty() { ClipSpec::Rest(Default::default()) } else { ClipSpec::Embedded(Default::default()) }
+}
+
 /// The rig nodes that are joints of a skin (glTF rigs; `None` for the others, whose every
 /// node is a joint), for retargeting.
 fn skin_joints(rig: &Rig) -> Option<Vec<bool>> {
@@ -108,57 +136,63 @@ fn skin_joints(rig: &Rig) -> Option<Vec<bool>> {
 }
 
 /// Turns the spec's clip into a clip bound to the rig (see [`bind_job_clip`]).
-pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, String> {
+pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, Problem> {
     match spec {
         ClipSpec::Rest(_) => Ok(Clip::Rest),
         ClipSpec::Embedded(e) => match &e.animation {
-            Some(a) => rig
-                .animation(&a.selector())
-                .map(|c| c.clip.clone())
-                .map_err(|e| format!("clip.animation: {}", e.message)),
-            None if rig.animations.is_empty() => Err(format!(
-                "clip: rig '{}' has no animation of its own; name a clip (kind \"keyframes\") or use kind \"rest\"",
-                rig.name
+            Some(a) => rig.animation(&a.selector()).map(|c| c.clip.clone()).map_err(|e| e.under("clip.animation")),
+            None if rig.animations.is_empty() => Err(Problem::not_found(
+                "clip",
+                format!(
+                    "rig '{}' has no animation of its own; name a clip (kind \"keyframes\") or use kind \"rest\"",
+                    rig.name
+                ),
             )),
             None => Ok(rig.default_clip()),
         },
         ClipSpec::Keyframes(KeyframesClipSpec { path: Some(p), looped, .. }) => {
             let file = resolve(base, p);
-            let mut desc = read_keyframe_file(&file).map_err(|e| e.to_string())?;
+            let mut desc = read_keyframe_file(&file)?;
             if let Some(l) = looped {
                 desc.looped = *l;
             }
-            KeyframeClip::bind(&desc, &rig.skeleton).map(Clip::Keyframes).map_err(|e| e.in_file(&file).to_string())
+            KeyframeClip::bind(&desc, &rig.skeleton).map(Clip::Keyframes).map_err(|e| e.in_file(&file))
         }
         ClipSpec::Keyframes(KeyframesClipSpec { channels: Some(channels), looped, .. }) => {
             let desc = KeyframeClipDesc { looped: looped.unwrap_or(false), channels: channels.clone() };
-            KeyframeClip::bind(&desc, &rig.skeleton).map(Clip::Keyframes).map_err(|e| e.under("clip").to_string())
+            KeyframeClip::bind(&desc, &rig.skeleton).map(Clip::Keyframes).map_err(|e| e.under("clip"))
         }
-        ClipSpec::Keyframes(_) => Err("clip: a keyframes clip needs a `path` or inline `channels`".into()),
+        ClipSpec::Keyframes(_) => {
+            Err(Problem::field("clip", "a keyframes clip needs a `path` or inline `channels`").kind(ErrorKind::Shape))
+        }
         ClipSpec::Bvh(b) => {
             let file = resolve(base, &b.path);
-            let bvh = anim::mocap::load_bvh(&file, &b.options()).map_err(|e| e.to_string())?;
+            let bvh = anim::mocap::load_bvh(&file, &b.options())?;
             let options =
                 anim::retarget::RetargetOptions { joint_map: b.joint_map.clone(), rig_joints: skin_joints(rig) };
             anim::retarget::RetargetedClip::new(&bvh.skeleton, &bvh.clip, &rig.skeleton, &options)
                 .map(|(c, _)| Clip::Retargeted(Box::new(c)))
-                .map_err(|e| e.under("clip").to_string())
+                .map_err(|e| e.under("clip"))
         }
         ClipSpec::Ik(ik) => {
             let base_clip = match ik.base.as_deref() {
                 None => Clip::Rest,
                 Some(ClipSpec::Ik(_)) => {
-                    return Err("clip.base: an ik clip cannot be the base of another ik clip".into());
+                    return Err(Problem::field("clip.base", "an ik clip cannot be the base of another ik clip"));
                 }
-                // The base's errors name `clip.base...` rather than `clip...`.
-                Some(b) => bind_clip(b, rig, base).map_err(|e| match e.strip_prefix("clip") {
-                    Some(rest) => format!("clip.base{rest}"),
-                    None => e,
+                // The base's errors name `clip.base...` rather than `clip...` (errors inside
+                // a clip file name that file and their own path, and stay as they are).
+                Some(b) => bind_clip(b, rig, base).map_err(|mut e| {
+                    let clip = FieldPath::root().key("clip");
+                    if e.field.starts_with(&clip) {
+                        e.field = e.field.replace_prefix(1, &clip.key("base"));
+                    }
+                    e
                 })?,
             };
             anim::clip::IkClip::bind(&ik.desc(), base_clip, &rig.skeleton)
                 .map(|c| Clip::Ik(Box::new(c)))
-                .map_err(|e| e.under("clip").to_string())
+                .map_err(|e| e.under("clip"))
         }
     }
 }

@@ -22,6 +22,7 @@ use std::time::{Duration, Instant};
 use raytracer::{Camera, Scene, SceneAccel, SceneSlice, UpdateHint};
 
 use crate::camera::CameraPlan;
+use crate::error::JobError;
 use crate::evaluate::{EvalTimings, Evaluator};
 use crate::spec::MotionBlurSpec;
 
@@ -78,11 +79,12 @@ impl<'a> MotionSlices<'a> {
     /// `build` (the frame's scene recipe, without check masks) and updates its BVH.
     pub fn prepare(
         &mut self,
+        frame: i64,
         time: f64,
         camera: &CameraPlan,
         hint: &UpdateHint,
         mut build: impl FnMut(&Evaluator) -> Scene,
-    ) -> Result<SliceTimings, String> {
+    ) -> Result<SliceTimings, JobError> {
         let mut timings = SliceTimings::default();
         self.cameras.clear();
         for (k, &dt) in self.offsets.iter().enumerate() {
@@ -91,9 +93,17 @@ impl<'a> MotionSlices<'a> {
             timings.eval.fk += et.fk;
             timings.eval.skin += et.skin;
             let t0 = Instant::now();
-            self.cameras.push(camera.camera(&self.eval.world).map_err(|e| format!("motion slice {k}: {e}"))?);
+            self.cameras.push(camera.camera(&self.eval.world).map_err(|source| JobError::Camera {
+                frame,
+                slice: Some(k),
+                source,
+            })?);
             self.scenes[k] = build(&self.eval);
-            self.accels[k].update(&self.scenes[k], hint).map_err(|e| format!("motion slice {k}: {e}"))?;
+            self.accels[k].update(&self.scenes[k], hint).map_err(|source| JobError::Render {
+                frame,
+                slice: Some(k),
+                source,
+            })?;
             timings.bvh += t0.elapsed();
         }
         Ok(timings)

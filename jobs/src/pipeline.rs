@@ -24,7 +24,7 @@ use raytracer::{Compression, ExrOptions, PixelType, RenderSettings, SceneAccel, 
 use crate::camera::CameraPlan;
 use crate::cancel::CancelToken;
 use crate::checks::{CheckBaseline, run_checks_with_masks};
-use crate::error::JobError;
+use crate::error::{ErrorKind, FieldPath, InputError, JobError, Problem};
 use crate::evaluate::Evaluator;
 use crate::frame_record::{FileDigest, FrameRecord};
 use crate::frames::FrameSet;
@@ -78,6 +78,32 @@ pub fn skinning_of(spec: SkinningSpec) -> Skinning {
     }
 }
 
+/// Each rig mesh's skinning method from the job's `skinning_by_mesh` (`None`: the job's
+/// `skinning`), the one reading of it that `render`, `validate` and `pose --job` share. Every
+/// name that is not one of the rig's meshes is a problem.
+pub fn mesh_skinning(job: &LoadedJob) -> Result<Vec<Option<Skinning>>, InputError> {
+    let by_mesh = &job.spec.skinning_by_mesh;
+    let names: Vec<&str> = job.rig.meshes.iter().map(|m| m.name.as_str()).collect();
+    let problems = by_mesh
+        .keys()
+        .filter(|name| !names.contains(&name.as_str()))
+        .map(|name| {
+            let p = Problem::not_found(
+                FieldPath::root().key("skinning_by_mesh").key(name.as_str()),
+                format!("the rig has no mesh named '{name}' (it has: {})", names.join(", ")),
+            );
+            match &job.spec_path {
+                Some(file) => p.in_file(file),
+                None => p,
+            }
+        })
+        .collect();
+    match InputError::new(problems) {
+        Some(e) => Err(e),
+        None => Ok(job.rig.meshes.iter().map(|m| by_mesh.get(&m.name).map(|s| skinning_of(*s))).collect()),
+    }
+}
+
 /// The output folder a run will write to.
 pub fn output_dir(job: &LoadedJob, opts: &RunOptions) -> PathBuf {
     opts.out_dir.clone().unwrap_or_else(|| resolve(&job.base_dir, &job.spec.output.dir))
@@ -89,14 +115,15 @@ pub fn frames_to_run(job: &LoadedJob, opts: &RunOptions) -> Result<FrameSet, Job
     let outside: Vec<i64> = frames.frames().iter().copied().filter(|f| !job.frames.frames().contains(f)).collect();
     if !outside.is_empty() {
         let shown: Vec<String> = outside.iter().take(8).map(i64::to_string).collect();
-        return Err(JobError::input(format!(
-            "frames {}: {} not in the job's frame range {} ({}{})",
+        let message = format!(
+            "{}: {} not in the job's frame range {} ({}{})",
             frames.spec(),
             if outside.len() == 1 { "frame is" } else { "frames are" },
             job.frames.spec(),
             shown.join(", "),
             if outside.len() > 8 { ", ..." } else { "" }
-        )));
+        );
+        return Err(Problem::field("frames", message).kind(ErrorKind::Mismatch).into());
     }
     Ok(frames.clone())
 }
@@ -115,12 +142,12 @@ pub fn report_path(job: &LoadedJob, opts: &RunOptions, frames: &FrameSet) -> Pat
 pub fn run_job(job: &LoadedJob, opts: &RunOptions, progress: &dyn Progress) -> Result<Report, JobError> {
     let threads = opts.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     if threads == 0 || threads > 1024 {
-        return Err(JobError::input(format!("threads: must be between 1 and 1024, got {threads}")));
+        return Err(JobError::field("threads", format!("must be between 1 and 1024, got {threads}")));
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| JobError::Render { frame: 0, message: format!("cannot start {threads} worker threads: {e}") })?;
+        .map_err(|source| JobError::Threads { threads, source })?;
     pool.install(|| run_in_pool(job, opts, threads, progress))
 }
 
@@ -142,17 +169,7 @@ fn run_in_pool(
         .map_err(|e| JobError::Output { path: out_dir.clone(), message: e.to_string() })?;
     let skinning = skinning_of(spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
-    for name in spec.skinning_by_mesh.keys() {
-        if !job.rig.meshes.iter().any(|m| &m.name == name) {
-            let names: Vec<&str> = job.rig.meshes.iter().map(|m| m.name.as_str()).collect();
-            return Err(JobError::input(format!(
-                "skinning_by_mesh: the rig has no mesh named '{name}' (it has: {})",
-                names.join(", ")
-            )));
-        }
-    }
-    eval.mesh_skinning =
-        job.rig.meshes.iter().map(|m| spec.skinning_by_mesh.get(&m.name).map(|s| skinning_of(*s))).collect();
+    eval.mesh_skinning = mesh_skinning(job)?;
 
     // Framing, ground and static meshes over all of the spec's frames (cached per job), so
     // any subset renders identically and a one-frame task costs about one frame.
@@ -164,9 +181,10 @@ fn run_in_pool(
     // The report's camera: the first frame's (a glTF camera may move; frames report theirs).
     let first = frames.frames().first().or(job.frames.frames().first()).copied().unwrap_or(0);
     eval.evaluate(first as f64 / spec.fps, false);
-    let first_camera = camera_plan.camera(&eval.world).map_err(|message| JobError::Render { frame: first, message })?;
+    let first_camera =
+        camera_plan.camera(&eval.world).map_err(|source| JobError::Camera { frame: first, slice: None, source })?;
     let mut motion = MotionSlices::new(r.motion_blur.as_ref(), spec.fps, &eval);
-    crate::scene::check_material_overrides(&job.rig, r).map_err(JobError::input)?;
+    crate::scene::check_material_overrides(&job.rig, r)?;
     let lights = plan_lights(r);
     let ground_height = Some(bounds.min.y);
     let baseline = CheckBaseline::with_skinning(&job.rig, &eval.mesh_skinning, skinning);
@@ -342,22 +360,20 @@ fn render_frame(
         mesh.is_static = is_static;
     }
     let hint = UpdateHint { previous_trace_ms: bvh.previous_trace_ms, ..Default::default() };
-    let bvh_update = bvh.accel.update(&scene, &hint).map_err(|e| JobError::Render { frame, message: e.to_string() })?;
+    let bvh_update =
+        bvh.accel.update(&scene, &hint).map_err(|source| JobError::Render { frame, slice: None, source })?;
     let accel = &bvh.accel;
-    let camera = camera_plan.camera(&eval.world).map_err(|message| JobError::Render { frame, message })?;
+    let camera = camera_plan.camera(&eval.world).map_err(|source| JobError::Camera { frame, slice: None, source })?;
     // Motion blur: the slices' poses, scenes and BVHs (the checks stay on the frame's pose).
     let slice_times = match motion.as_mut() {
         None => Default::default(),
-        Some(m) => m
-            .prepare(time, camera_plan, &hint, |slice_eval| {
-                let mut s =
-                    build_scene(&job.rig, &job.assets, slice_eval, r, ground_height, lights, &job.environment, &[]);
-                for (mesh, &is_static) in s.meshes.iter_mut().zip(&bvh.static_meshes) {
-                    mesh.is_static = is_static;
-                }
-                s
-            })
-            .map_err(|message| JobError::Render { frame, message })?,
+        Some(m) => m.prepare(frame, time, camera_plan, &hint, |slice_eval| {
+            let mut s = build_scene(&job.rig, &job.assets, slice_eval, r, ground_height, lights, &job.environment, &[]);
+            for (mesh, &is_static) in s.meshes.iter_mut().zip(&bvh.static_meshes) {
+                mesh.is_static = is_static;
+            }
+            s
+        })?,
     };
     let t1 = Instant::now();
     let settings =
@@ -370,7 +386,7 @@ fn render_frame(
     }
     .map_err(|e| match e {
         raytracer::RenderError::Stopped => JobError::Cancelled { done: 0 },
-        e => JobError::Render { frame, message: e.to_string() },
+        source => JobError::Render { frame, slice: None, source },
     })?;
     let t2 = Instant::now();
     bvh.previous_trace_ms = Some(ms(t2 - t1));

@@ -5,7 +5,11 @@
 //! Two forms: a rig with an optional clip file ([`PoseRequest`]), or a whole job
 //! ([`PoseJobRequest`]), whose clip is evaluated whatever its kind (keyframes, embedded, BVH
 //! retargeted with its `joint_map`, IK, IK layered on another clip) with the job's fps and
-//! skinning. Both bind clips through [`crate::load::bind_clip`], the path `render` uses.
+//! skinning. Both turn what they are given into a [`ClipSpec`] and bind it through
+//! [`crate::load::bind_job_clip`], the path `render` uses; there is no other.
+//!
+//! Errors about the request name its fields (`rig`, `clip`, `animation`, `times`, `fps`); the
+//! CLI words them as its flags.
 
 use std::path::PathBuf;
 
@@ -14,11 +18,11 @@ use anim::skinning::Skinning;
 use anim::transform::rotation_of;
 use serde::Serialize;
 
-use crate::error::JobError;
+use crate::error::{ErrorKind, FieldPath, JobError, Problem};
 use crate::evaluate::Evaluator;
 use crate::frames::FrameSet;
-use crate::load::{bind_job_clip, load_job};
-use crate::spec::{BvhClipSpec, ClipSpec, EmbeddedClipSpec, KeyframesClipSpec};
+use crate::load::{bind_job_clip, clip_file_spec, load_job, own_clip_spec};
+use crate::spec::{AnimationRef, ClipSpec, EmbeddedClipSpec};
 
 /// When to sample.
 #[derive(Debug, Clone)]
@@ -115,49 +119,23 @@ pub struct MeshOut {
 /// Evaluates the request.
 pub fn pose(req: &PoseRequest) -> Result<PoseOutput, JobError> {
     if !req.rig.is_file() {
-        return Err(JobError::input(format!("--rig: no such file: {}", req.rig.display())));
+        return Err(Problem::not_found("rig", format!("no such file: {}", req.rig.display())).into());
     }
     let mut rig = anim::load_rig(&req.rig)?;
     let spec = match (&req.clip, &req.animation) {
-        (Some(_), Some(_)) => return Err(JobError::input("give either --clip or --animation, not both")),
-        (Some(path), None) => {
-            if !path.is_file() {
-                return Err(JobError::input(format!("--clip: no such file: {}", path.display())));
-            }
-            let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-            let path_text = path.to_string_lossy().into_owned();
-            match ext.as_deref() {
-                Some("json") => {
-                    Some(ClipSpec::Keyframes(KeyframesClipSpec { path: Some(path_text), ..Default::default() }))
-                }
-                Some("bvh") => Some(ClipSpec::Bvh(BvhClipSpec { path: path_text, ..Default::default() })),
-                _ => {
-                    return Err(JobError::input(format!(
-                        "--clip {}: clip files are JSON keyframe clips (.json) or BVH motion (.bvh)",
-                        path.display()
-                    )));
-                }
-            }
+        (Some(_), Some(_)) => {
+            return Err(JobError::field("animation", "give either a clip file or an animation of the rig, not both"));
         }
-        (None, Some(a)) => {
-            rig.animation(a).map_err(|e| JobError::input(format!("--animation: {}", e.message)))?;
-            Some(ClipSpec::Embedded(EmbeddedClipSpec { animation: Some(crate::spec::AnimationRef::Name(a.clone())) }))
-        }
-        (None, None) => None,
+        (Some(path), None) => clip_file_spec(path)?,
+        (None, Some(a)) => ClipSpec::Embedded(EmbeddedClipSpec { animation: Some(AnimationRef::Name(a.clone())) }),
+        (None, None) => own_clip_spec(&rig),
     };
     let fps_given = match &req.times {
         PoseTimes::Frames { fps, .. } => *fps,
         PoseTimes::Times(_) => None,
     };
-    let clip = match &spec {
-        // A rig's own clip, as `render` takes it for `{"kind": "embedded"}` (or the rest pose).
-        None => rig.default_clip(),
-        Some(spec) => {
-            let ik_rate = fps_given.unwrap_or(24.0);
-            bind_job_clip(spec, &mut rig, std::path::Path::new("."), ik_rate)
-                .map_err(|e| JobError::input(format!("--clip: {e}")))?
-        }
-    };
+    let ik_rate = fps_given.unwrap_or(24.0);
+    let clip = bind_job_clip(&spec, &mut rig, std::path::Path::new("."), ik_rate).map_err(request_field)?;
     let warnings = rig.warnings.clone();
     let samples: Vec<(f64, Option<i64>)> = match &req.times {
         PoseTimes::Times(ts) => times_of(ts)?,
@@ -169,7 +147,7 @@ pub fn pose(req: &PoseRequest) -> Result<PoseOutput, JobError> {
                 (None, _) => 24.0,
             };
             if !(fps.is_finite() && fps > 0.0) {
-                return Err(JobError::input(format!("--fps must be > 0, got {fps}")));
+                return Err(JobError::field("fps", format!("must be > 0, got {fps}")));
             }
             frames.frames().iter().map(|&f| (f as f64 / fps, Some(f))).collect()
         }
@@ -190,7 +168,9 @@ pub fn pose_job(req: &PoseJobRequest) -> Result<PoseOutput, JobError> {
         None => job.frames.frames().iter().map(|&f| (f as f64 / fps, Some(f))).collect(),
         Some(PoseTimes::Times(ts)) => times_of(ts)?,
         Some(PoseTimes::Frames { fps: Some(_), .. }) => {
-            return Err(JobError::input("--fps cannot be combined with --job: frames are at the job's fps"));
+            return Err(Problem::field("fps", "cannot be combined with a job: frames are at the job's fps")
+                .kind(ErrorKind::Mismatch)
+                .into());
         }
         Some(PoseTimes::Frames { frames, fps: None }) => {
             frames.frames().iter().map(|&f| (f as f64 / fps, Some(f))).collect()
@@ -198,22 +178,20 @@ pub fn pose_job(req: &PoseJobRequest) -> Result<PoseOutput, JobError> {
     };
     let skinning = crate::pipeline::skinning_of(job.spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
-    for name in job.spec.skinning_by_mesh.keys() {
-        if !job.rig.meshes.iter().any(|m| &m.name == name) {
-            return Err(JobError::input(format!(
-                "{}: skinning_by_mesh: the rig has no mesh named '{name}'",
-                req.job.display()
-            )));
-        }
-    }
-    eval.mesh_skinning = job
-        .rig
-        .meshes
-        .iter()
-        .map(|m| job.spec.skinning_by_mesh.get(&m.name).map(|s| crate::pipeline::skinning_of(*s)))
-        .collect();
+    eval.mesh_skinning = crate::pipeline::mesh_skinning(&job)?;
     let out = evaluate_samples(&mut eval, &samples, req.vertices, false);
     Ok(PoseOutput { samples: out, warnings: job.rig.warnings.clone() })
+}
+
+/// A clip-binding problem named by the request's field: the job field `clip.animation` is
+/// the request's `animation`; `clip...` is the request's `clip` (problems inside a clip file
+/// name that file and stay as they are).
+fn request_field(mut e: Problem) -> Problem {
+    let animation = FieldPath::root().key("clip").key("animation");
+    if e.field.starts_with(&animation) {
+        e.field = e.field.replace_prefix(2, &FieldPath::root().key("animation"));
+    }
+    e
 }
 
 /// Forward kinematics and skinning of the pose already in `eval.pose` (what
@@ -233,7 +211,7 @@ fn pose_and_skin(eval: &mut Evaluator, vertices: bool) {
 
 fn times_of(ts: &[f64]) -> Result<Vec<(f64, Option<i64>)>, JobError> {
     if let Some(t) = ts.iter().find(|t| !t.is_finite()) {
-        return Err(JobError::input(format!("--times: {t} is not a finite number of seconds")));
+        return Err(JobError::field("times", format!("{t} is not a finite number of seconds")));
     }
     Ok(ts.iter().map(|&t| (t, None)).collect())
 }

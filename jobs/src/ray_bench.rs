@@ -145,7 +145,7 @@ pub fn bench_rays(mesh: &Path, rays: &Path, threads: usize) -> Result<RaysResult
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| JobError::Render { frame: 0, message: format!("cannot start {threads} worker threads: {e}") })?;
+        .map_err(|source| JobError::Threads { threads, source })?;
     pool.install(|| {
         let accel =
             SceneAccel::build(&scene).map_err(|e| JobError::input(format!("mesh file {}: {e}", mesh.display())))?;

@@ -5,6 +5,7 @@ use glam::Vec3;
 use raytracer::{Environment, FaceChannel, GroundPlane, Light, Material, Scene, TriangleMesh};
 
 use crate::checks::FaceMasks;
+use crate::error::{ErrorKind, FieldPath, InputError, Problem};
 use crate::evaluate::Evaluator;
 use crate::spec::{EnvironmentSpec, LightSpec, MaterialSpec, RenderSpec};
 
@@ -46,18 +47,23 @@ pub fn plan_lights(spec: &RenderSpec) -> Vec<Light> {
 /// `base`). Called once per job at load time; each frame's scene gets a cheap clone (the
 /// texels are shared). Errors name the field and the file:
 /// `render.environment.path: cannot read 'sky.exr': ...`.
-pub fn load_environment(spec: &EnvironmentSpec, base: &std::path::Path) -> Result<Environment, String> {
+pub fn load_environment(spec: &EnvironmentSpec, base: &std::path::Path) -> Result<Environment, Problem> {
     match spec {
         EnvironmentSpec::Constant(c) => Ok(Environment::Constant(Vec3::from(*c))),
         EnvironmentSpec::Map(m) => {
             let file = crate::inputs::resolve(base, &m.path);
-            let cannot = |why: String| format!("render.environment.path: cannot read '{}': {why}", file.display());
+            let cannot = |why: &str| {
+                Problem::field("render.environment.path", format!("cannot read '{}': {why}", file.display()))
+            };
             if !file.is_file() {
-                return Err(cannot("no such file".into()));
+                return Err(cannot("no such file").kind(ErrorKind::NotFound));
             }
-            let mut map = raytracer::EnvironmentMap::load_exr(&file).map_err(|e| match e {
-                raytracer::RenderError::InvalidEnvironmentMap { reason, .. } => cannot(reason),
-                other => cannot(other.to_string()),
+            let mut map = raytracer::EnvironmentMap::load_exr(&file).map_err(|e| {
+                let why = match &e {
+                    raytracer::RenderError::InvalidEnvironmentMap { reason, .. } => reason.clone(),
+                    other => other.to_string(),
+                };
+                cannot(&why).with_source(e)
             })?;
             map.intensity = m.intensity;
             map.rotation_deg = m.rotation_deg;
@@ -159,18 +165,22 @@ pub fn material_for(name: &str, own: Material, overrides: &[MaterialSpec]) -> Ma
     }
 }
 
-/// Checks that every material override naming a mesh names one of the rig's meshes.
-pub fn check_material_overrides(rig: &Rig, spec: &RenderSpec) -> Result<(), String> {
-    for (i, o) in spec.materials.iter().enumerate() {
-        if let Some(name) = o.mesh()
-            && !rig.meshes.iter().any(|m| m.name == name)
-        {
-            let mut names: Vec<&str> = rig.meshes.iter().map(|m| m.name.as_str()).collect();
-            names.dedup();
-            return Err(format!("render.materials[{i}].mesh: the rig has no mesh '{name}' (it has {names:?})"));
-        }
-    }
-    Ok(())
+/// Checks that every material override naming a mesh names one of the rig's meshes; every
+/// override that does not is a problem.
+pub fn check_material_overrides(rig: &Rig, spec: &RenderSpec) -> Result<(), InputError> {
+    let mut names: Vec<&str> = rig.meshes.iter().map(|m| m.name.as_str()).collect();
+    names.dedup();
+    let problems = spec
+        .materials
+        .iter()
+        .enumerate()
+        .filter_map(|(i, o)| o.mesh().filter(|name| !names.contains(name)).map(|name| (i, name)))
+        .map(|(i, name)| {
+            let field = FieldPath::root().key("render").key("materials").index(i).key("mesh");
+            Problem::not_found(field, format!("the rig has no mesh '{name}' (it has {names:?})"))
+        })
+        .collect();
+    InputError::new(problems).map_or(Ok(()), Err)
 }
 
 /// The parts of every frame's scene that depend only on the rig and the job's render

@@ -18,11 +18,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::checks::ik_check;
 use crate::checks::{CheckBaseline, CheckResult, FaceMasks, run_checks_with_masks};
-use crate::error::JobError;
+use crate::error::{ErrorKind, JobError, Problem};
 use crate::evaluate::Evaluator;
 use crate::frames::FrameSet;
 use crate::load::LoadedJob;
-use crate::pipeline::{frame_stem, skinning_of};
+use crate::pipeline::{frame_stem, mesh_skinning, skinning_of};
 use crate::report::IkGoalReport;
 
 /// One frame's checks.
@@ -89,20 +89,16 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
     let spec = &job.spec;
     let frames = opts.frames.clone().unwrap_or_else(|| job.frames.clone());
     if let Some(f) = frames.frames().iter().find(|f| !job.frames.frames().contains(f)) {
-        return Err(JobError::input(format!(
-            "--frames: frame {f} is not one of the job's frames ({})",
-            job.frames.spec()
-        )));
+        return Err(Problem::field(
+            "frames",
+            format!("frame {f} is not one of the job's frames ({})", job.frames.spec()),
+        )
+        .kind(ErrorKind::Mismatch)
+        .into());
     }
     let skinning = skinning_of(spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
-    for name in spec.skinning_by_mesh.keys() {
-        if !job.rig.meshes.iter().any(|m| &m.name == name) {
-            return Err(JobError::input(format!("skinning_by_mesh: the rig has no mesh named '{name}'")));
-        }
-    }
-    eval.mesh_skinning =
-        job.rig.meshes.iter().map(|m| spec.skinning_by_mesh.get(&m.name).map(|s| skinning_of(*s))).collect();
+    eval.mesh_skinning = mesh_skinning(job)?;
     let baseline = CheckBaseline::with_skinning(&job.rig, &eval.mesh_skinning, skinning);
     let mut warnings = job.rig.warnings.clone();
     warnings.extend(baseline.notes(&job.rig));

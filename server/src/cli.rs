@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
+use jobs::error::{FieldPath, Segment};
 use jobs::pose_query::{PoseJobRequest, PoseRequest, PoseTimes, pose, pose_job};
 use jobs::{FrameSet, JobError, RunOptions, load_job, run_job};
 
@@ -248,12 +249,38 @@ pub(crate) enum BenchCommand {
     },
 }
 
-/// Maps an error to the documented exit code.
+/// Maps an error to the documented exit code: bad input 2, any other failure 1 (a run whose
+/// checks failed is not an error; it exits 3 from [`run`]).
 pub(crate) fn exit_code_of(e: &anyhow::Error) -> u8 {
     match e.downcast_ref::<JobError>() {
         Some(j) if j.is_input() => 2,
         _ => 1,
     }
+}
+
+/// The error in words, one line per problem: this is where the CLI turns the libraries'
+/// errors into sentences. A problem with an option (a one-key field and no file, such as
+/// `threads` or `rig`) is named by its flag: `--threads: must be between 1 and 1024, got 0`.
+/// Anything else is one sentence (anyhow's context first).
+pub(crate) fn error_lines(e: &anyhow::Error) -> Vec<String> {
+    match e.downcast_ref::<JobError>() {
+        // Only when the JobError is the error itself, not under an anyhow context.
+        Some(j) if j.is_input() && e.chain().count() == 1 => {
+            j.problems().iter().map(|p| as_flag(p).to_string()).collect()
+        }
+        _ => vec![e.to_string()],
+    }
+}
+
+/// `p` with an option's field written as the option's flag (`volume_claim` -> `--volume-claim`).
+fn as_flag(p: &jobs::Problem) -> jobs::Problem {
+    let mut p = p.clone();
+    if p.file.is_none()
+        && let [Segment::Key(k)] = p.field.segments()
+    {
+        p.field = FieldPath::root().key(format!("--{}", k.replace('_', "-")));
+    }
+    p
 }
 
 pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
@@ -268,8 +295,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             }
             let signals = crate::signals::StopSignals::install()?;
             let opts = RunOptions { frames, out_dir: out, threads, force, cancel: Some(signals.token()) };
-            let frames =
-                jobs::pipeline::frames_to_run(&loaded, &opts).map_err(|e| JobError::input(format!("--{e}")))?;
+            let frames = jobs::pipeline::frames_to_run(&loaded, &opts)?;
             let report_path = jobs::pipeline::report_path(&loaded, &opts, &frames);
             let progress = CliProgress::new();
             let result = run_job(&loaded, &opts, &progress);

@@ -1,7 +1,8 @@
 //! The `kinetrace` command line: a thin front over the `jobs` crate.
 //!
 //! Exit codes: 0 success; 2 bad input or usage; 3 the run finished but a check failed;
-//! 1 any other failure. Errors go to stderr as one sentence each.
+//! 1 any other failure. Errors go to stderr as one sentence each: every problem of bad input
+//! on its own line (`cli::error_lines` words them).
 
 mod cli;
 mod farm;
@@ -30,7 +31,9 @@ fn main() -> ExitCode {
     match cli::run(cli) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e}");
+            for line in cli::error_lines(&e) {
+                eprintln!("error: {line}");
+            }
             ExitCode::from(cli::exit_code_of(&e))
         }
     }

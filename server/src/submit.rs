@@ -10,7 +10,8 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
-use jobs::JobError;
+use jobs::error::ErrorKind;
+use jobs::{InputError, JobError};
 
 use crate::serve::references::{escape_reason, gltf_references, job_references, normalize};
 
@@ -104,28 +105,28 @@ impl Client {
 /// The files to upload: (name the job uses, file on disk). Errors name the field.
 fn collect_files(job: &Path, spec: &jobs::JobSpec) -> Result<Vec<(String, PathBuf)>> {
     let base = job.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let origin = job.display();
     let mut files: Vec<(String, PathBuf)> = Vec::new();
-    let mut queue: Vec<(String, String)> = job_references(spec).into_iter().map(|r| (r.field, r.path)).collect();
-    while let Some((field, path)) = queue.pop() {
-        if let Some(why) = escape_reason(&path) {
-            return Err(JobError::input(format!(
-                "{origin}: {field}: '{path}' {why}; the service takes only files in the job's folder or below it"
-            ))
-            .into());
+    let mut queue = job_references(spec);
+    while let Some(reference) = queue.pop() {
+        let path = &reference.path;
+        if let Some(why) = escape_reason(path) {
+            let message = format!("'{path}' {why}; the service takes only files in the job's folder or below it");
+            return Err(JobError::from(reference.problem(job, ErrorKind::InvalidValue, message)).into());
         }
-        let name = normalize(&path);
+        let name = normalize(path);
         if files.iter().any(|(n, _)| *n == name) {
             continue;
         }
         let file = base.join(&name);
         if !file.is_file() {
-            return Err(JobError::input(format!("{origin}: {field}: no such file: {}", file.display())).into());
+            let message = format!("no such file: {}", file.display());
+            return Err(JobError::from(reference.problem(job, ErrorKind::NotFound, message)).into());
         }
         if name.to_ascii_lowercase().ends_with(".gltf") {
             let text = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
-            let refs = gltf_references(&name, &text).map_err(|e| JobError::input(e.join("; ")))?;
-            queue.extend(refs.into_iter().map(|r| (r.field, r.path)));
+            let refs = gltf_references(&name, &text)
+                .map_err(|problems| JobError::from(InputError::new(problems).expect("an Err lists a problem")))?;
+            queue.extend(refs);
         }
         files.push((name, file));
     }
@@ -155,8 +156,7 @@ fn multipart(parts: &[(String, String, Vec<u8>)]) -> (String, Vec<u8>) {
 }
 
 pub(crate) fn submit(args: SubmitArgs) -> Result<ExitCode> {
-    let text = std::fs::read_to_string(&args.job)
-        .map_err(|e| JobError::input(format!("{}: cannot read the job file: {e}", args.job.display())))?;
+    let text = std::fs::read_to_string(&args.job).map_err(|e| JobError::unreadable(&args.job, "the job file", e))?;
     let (spec, _) = jobs::spec::parse_spec(&text, &args.job.display().to_string())?;
     let files = collect_files(&args.job, &spec)?;
     let mut parts = vec![(

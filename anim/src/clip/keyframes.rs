@@ -175,8 +175,8 @@ impl KeyframeClip {
                         }
                     }
                     let tangents = if smooth { catmull_rom_tangents(&times, &values) } else { Vec::new() };
-                    let track = Track::new(times.clone(), values, tangents, interpolation)
-                        .map_err(|e| e.under(at("keys")))?;
+                    let track =
+                        Track::new(times.clone(), values, tangents, interpolation).map_err(|e| e.under(at("keys")))?;
                     if property == Property::Angle {
                         Channel::Angle(joint, track)
                     } else {
@@ -251,8 +251,7 @@ impl KeyframeClip {
                     };
                     Channel::Rotation(
                         joint,
-                        Track::new(times.clone(), values, tangents, interpolation)
-                            .map_err(|e| e.under(at("keys")))?,
+                        Track::new(times.clone(), values, tangents, interpolation).map_err(|e| e.under(at("keys")))?,
                     )
                 }
             };

@@ -190,7 +190,9 @@ pub fn bind_goals(desc: &IkDesc, skeleton: &Skeleton) -> Result<(Vec<Goal>, Laye
     for (gi, g) in desc.goals.iter().enumerate() {
         let at = |f: &str| format!("goals[{gi}].{f}");
         let find = |name: &str, field: &str| {
-            skeleton.find(name).ok_or_else(|| Error::not_found(at(field), format!("the rig has no joint named '{name}'")))
+            skeleton
+                .find(name)
+                .ok_or_else(|| Error::not_found(at(field), format!("the rig has no joint named '{name}'")))
         };
         let effector = find(&g.effector, "effector")?;
         let root = find(&g.root, "root")?;

@@ -269,6 +269,7 @@ mod tests {
         assert!(
             two_bone::bones(&chain)
                 .unwrap_err()
+                .message
                 .contains("exactly two rotating joints above the effector, this chain has 3")
         );
         let (_, chain) = arm(true);

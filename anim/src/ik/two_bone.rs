@@ -39,8 +39,10 @@ pub fn bones(chain: &Chain) -> Result<(usize, usize), crate::Error> {
         match chain.kind(i) {
             JointKind::Fixed => {}
             JointKind::Prismatic { .. } => {
-                return Err(crate::Error::new("the two_bone solver cannot move prismatic joints; use ccd, fabrik or dls")
-                    .kind(crate::ErrorKind::Mismatch));
+                return Err(crate::Error::new(
+                    "the two_bone solver cannot move prismatic joints; use ccd, fabrik or dls",
+                )
+                .kind(crate::ErrorKind::Mismatch));
             }
             _ if i + 1 < n => movable.push(i),
             _ => {} // the effector's own rotation (orientation goals)

@@ -24,10 +24,15 @@ impl MocapClip {
     /// `frames.len()` must be a multiple of `joint_count`; `frame_time` > 0.
     pub fn new(joint_count: usize, frame_time: f64, frames: Vec<Transform>) -> Result<MocapClip, crate::Error> {
         if !(frame_time > 0.0 && frame_time.is_finite()) {
-            return Err(crate::Error::new(format!("frame time must be a positive number of seconds, got {frame_time}")));
+            return Err(crate::Error::new(format!(
+                "frame time must be a positive number of seconds, got {frame_time}"
+            )));
         }
         if joint_count == 0 || !frames.len().is_multiple_of(joint_count) || frames.is_empty() {
-            return Err(crate::Error::new(format!("{} transforms do not make whole frames of {joint_count} joints", frames.len())));
+            return Err(crate::Error::new(format!(
+                "{} transforms do not make whole frames of {joint_count} joints",
+                frames.len()
+            )));
         }
         Ok(MocapClip { joint_count, frame_time, frames })
     }

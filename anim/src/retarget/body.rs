@@ -314,7 +314,9 @@ pub fn label(skeleton: &Skeleton, counted: Option<&[bool]>) -> Result<Body, NotH
                 spine.push(e);
                 site = t.end_site(&e);
             }
-            None => return Err(NotHumanoid("the spine never branches into the neck and two arms (chest not found)".into())),
+            None => {
+                return Err(NotHumanoid("the spine never branches into the neck and two arms (chest not found)".into()));
+            }
         }
     };
     let chest = t.carrier(site, &chest_edges);

@@ -179,24 +179,25 @@ fn index_script(job: &FarmJob) -> Result<String, JobError> {
 /// The Job as YAML.
 pub fn export(job: &FarmJob, opts: &K8sOptions) -> Result<String, JobError> {
     if opts.image.trim().is_empty() {
-        return Err(JobError::input("--image: the k8s engine needs the container image that holds kinetrace"));
+        return Err(JobError::field("image", "the k8s engine needs the container image that holds kinetrace"));
     }
     if opts.parallelism == Some(0) {
-        return Err(JobError::input("--parallelism must be at least 1"));
+        return Err(JobError::field("parallelism", "must be at least 1"));
     }
     let (volumes, mounts) = match (&opts.claim, &opts.mount) {
         (Some(claim), Some(mount)) => {
             if !is_dns_label(claim) && !claim.split('.').all(is_dns_label) {
-                return Err(JobError::input(format!("--volume-claim: {claim:?} is not a Kubernetes object name")));
+                return Err(JobError::field("volume_claim", format!("{claim:?} is not a Kubernetes object name")));
             }
             if !mount.starts_with('/') {
-                return Err(JobError::input(format!("--mount must be an absolute path in the pod, got {mount}")));
+                return Err(JobError::field("mount", format!("must be an absolute path in the pod, got {mount}")));
             }
-            for (what, p) in [("the job file", job.job_file_str()), ("--output-dir", job.out_dir_str())] {
+            for (what, p) in [("the job file", job.job_file_str()), ("the output folder", job.out_dir_str())] {
                 if !std::path::Path::new(p).starts_with(mount) {
-                    return Err(JobError::input(format!(
-                        "{what} {p} is not under --mount {mount}: the pods would not see it"
-                    )));
+                    return Err(JobError::field(
+                        "mount",
+                        format!("{what} {p} is not under {mount}: the pods would not see it"),
+                    ));
                 }
             }
             (
@@ -205,8 +206,10 @@ pub fn export(job: &FarmJob, opts: &K8sOptions) -> Result<String, JobError> {
             )
         }
         (None, None) => (vec![], vec![]),
-        (Some(_), None) => return Err(JobError::input("--volume-claim needs --mount (where the pods see it)")),
-        (None, Some(_)) => return Err(JobError::input("--mount needs --volume-claim (the volume to mount)")),
+        (Some(_), None) => {
+            return Err(JobError::field("volume_claim", "needs a mount too (where the pods see the volume)"));
+        }
+        (None, Some(_)) => return Err(JobError::field("mount", "needs a volume claim too (the volume to mount)")),
     };
     let chunks = job.chunks().len();
     let labels = || -> std::collections::BTreeMap<&'static str, String> {
@@ -298,12 +301,12 @@ mod tests {
         o.claim = Some("render-data".into());
         o.mount = Some("/farm/out".into());
         let e = export(&job("1-4", 2), &o).unwrap_err().to_string();
-        assert!(e.contains("not under --mount"), "{e}");
+        assert!(e.starts_with("mount: the job file ") && e.contains("is not under /farm/out"), "{e}");
         o.mount = Some("/farm".into());
         let y = export(&job("1-4", 2), &o).unwrap();
         assert!(y.contains("claimName: render-data"));
         o.image = String::new();
-        assert!(export(&job("1-4", 2), &o).unwrap_err().to_string().contains("--image"));
+        assert_eq!(export(&job("1-4", 2), &o).unwrap_err().problems()[0].field.to_string(), "image");
     }
 
     #[test]

@@ -22,7 +22,7 @@ pub mod k8s;
 pub mod openjd;
 pub mod slurm;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 pub use chunks::{Chunk, compact_spec, contiguous_spec, plan_chunks};
 
@@ -63,7 +63,8 @@ pub enum FarmTarget {
 }
 
 impl FarmJob {
-    /// Checks what every export relies on; errors name the option.
+    /// Checks what every export relies on; errors name the option's field (`chunk`,
+    /// `threads`, `kinetrace`, `output_dir`), which the CLI words as its flag.
     pub fn validate(&self) -> Result<(), JobError> {
         if self.name.is_empty() || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c)) {
             return Err(JobError::input(format!(
@@ -72,23 +73,28 @@ impl FarmJob {
             )));
         }
         if self.chunk_size == 0 {
-            return Err(JobError::input("--chunk must be at least 1 frame"));
+            return Err(JobError::field("chunk", "must be at least 1 frame"));
         }
         if self.threads == Some(0) {
-            return Err(JobError::input("--threads must be at least 1"));
+            return Err(JobError::field("threads", "must be at least 1"));
         }
         if self.kinetrace.trim().is_empty() {
-            return Err(JobError::input("--kinetrace must name the kinetrace executable"));
+            return Err(JobError::field("kinetrace", "must name the kinetrace executable"));
         }
-        for (what, p) in [("the job file", &self.job_file), ("--output-dir", &self.out_dir)] {
-            let s = utf8(p, what)?;
+        // The job file is the command's argument, not an option: its problems have no field.
+        for (field, p) in [(None, &self.job_file), (Some("output_dir"), &self.out_dir)] {
+            let problem = |message: String| match field {
+                Some(f) => JobError::field(f, message),
+                None => JobError::input(format!("the job file {message}")),
+            };
+            let s = p.to_str().ok_or_else(|| problem(format!("{}: is not valid UTF-8", p.display())))?;
             if !p.is_absolute() {
-                return Err(JobError::input(format!(
-                    "{what} must be an absolute path on the farm (a task does not start in this folder), got {s}"
+                return Err(problem(format!(
+                    "must be an absolute path on the farm (a task does not start in this folder), got {s}"
                 )));
             }
             if s.chars().any(char::is_control) {
-                return Err(JobError::input(format!("{what}: the path {s:?} holds a control character")));
+                return Err(problem(format!("the path {s:?} holds a control character")));
             }
         }
         Ok(())
@@ -137,10 +143,6 @@ impl FarmJob {
             self.chunk_size
         )
     }
-}
-
-fn utf8<'a>(p: &'a Path, what: &str) -> Result<&'a str, JobError> {
-    p.to_str().ok_or_else(|| JobError::input(format!("{what}: the path {} is not valid UTF-8", p.display())))
 }
 
 /// Writes the job for `target`: the text of the file to hand to the farm.
@@ -192,14 +194,15 @@ mod tests {
     #[test]
     fn validation_names_the_option() {
         let mut j = job("1-10", 0);
-        assert!(j.validate().unwrap_err().to_string().contains("--chunk"));
+        let field = |j: &FarmJob| j.validate().unwrap_err().problems()[0].field.to_string();
+        assert_eq!(field(&j), "chunk");
         j.chunk_size = 3;
         j.out_dir = "relative/out".into();
         let e = j.validate().unwrap_err().to_string();
-        assert!(e.contains("--output-dir") && e.contains("absolute"), "{e}");
+        assert!(e.starts_with("output_dir: ") && e.contains("absolute"), "{e}");
         j.out_dir = "/out".into();
         j.threads = Some(0);
-        assert!(j.validate().unwrap_err().to_string().contains("--threads"));
+        assert_eq!(j.validate().unwrap_err().to_string(), "threads: must be at least 1", "no CLI flag in the library");
         j.threads = None;
         j.job_file = "/a\nb.json".into();
         assert!(j.validate().unwrap_err().to_string().contains("control character"));

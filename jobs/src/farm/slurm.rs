@@ -34,14 +34,15 @@ fn slurm_job_name(name: &str) -> String {
 pub fn export(job: &FarmJob, opts: &SlurmOptions) -> Result<String, JobError> {
     let out = job.out_dir_str();
     if out.contains('%') {
-        return Err(JobError::input(format!(
-            "--output-dir: Slurm expands '%' in log paths, so the output folder {out} cannot be used with the slurm engine"
-        )));
+        return Err(JobError::field(
+            "output_dir",
+            format!("Slurm expands '%' in log paths, so the output folder {out} cannot be used with the slurm engine"),
+        ));
     }
     if let Some(p) = &opts.partition
         && !plain_for_sbatch_line(p)
     {
-        return Err(JobError::input(format!("--partition: {p:?} is not a Slurm partition name")));
+        return Err(JobError::field("partition", format!("{p:?} is not a Slurm partition name")));
     }
     let chunks = job.chunks();
     let name = slurm_job_name(&job.name);
@@ -167,7 +168,7 @@ mod tests {
         j.out_dir = "/farm/out/100%".into();
         assert!(export(&j, &SlurmOptions::default()).unwrap_err().to_string().contains("'%'"));
         let e = export(&job("1-4", 2), &SlurmOptions { partition: Some("a b".into()) }).unwrap_err();
-        assert!(e.to_string().contains("--partition"));
+        assert_eq!(e.problems()[0].field.to_string(), "partition");
     }
 
     #[test]

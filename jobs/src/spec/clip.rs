@@ -1,7 +1,10 @@
 //! The `clip` of a job: what drives the rig over time.
 
+use anim::error::FieldPath;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
+
+use super::inner_path;
 
 /// An animation of the rig's own file, by name or by index.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -200,29 +203,24 @@ impl IkClipSpec {
     }
 }
 
-/// Marks the start and end of an inner field path inside a custom serde message; the job
-/// parser joins it to the outer path (`clip` + `channels[0]` = `clip.channels[0]`).
-pub const PATH_MARK: char = '\u{1f}';
-
-/// Deserializes one variant's struct from `value`, keeping the path of a wrong field.
-pub fn variant_from_value<T: serde::de::DeserializeOwned, E: serde::de::Error>(
+/// Deserializes one variant's struct from `value`, keeping the path of a wrong field (in the
+/// message, see `inner_path`).
+pub(super) fn variant_from_value<T: serde::de::DeserializeOwned, E: serde::de::Error>(
     value: serde_json::Value,
 ) -> Result<T, E> {
     serde_path_to_error::deserialize(value).map_err(|e| {
-        let path = e.path().to_string();
+        let outer = FieldPath::from(e.path());
         let msg = e.into_inner().to_string();
         // A nested clip (an ik clip's `base`) has already marked its inner path: join them.
-        let (path, msg) = match msg.strip_prefix(PATH_MARK).and_then(|m| m.split_once(PATH_MARK)) {
-            Some((inner, rest)) if !(path == "." || path.is_empty()) => (format!("{path}.{inner}"), rest.to_string()),
-            Some((inner, rest)) => (inner.to_string(), rest.to_string()),
-            None => (path, msg),
-        };
-        if path == "." || path.is_empty() {
-            E::custom(msg)
-        } else {
-            E::custom(format!("{PATH_MARK}{path}{PATH_MARK}{msg}"))
-        }
+        let (inner, msg) = inner_path::split(&msg);
+        let path = inner.under(&outer);
+        if path.is_empty() { E::custom(msg) } else { E::custom(inner_path::mark(&path, msg)) }
     })
+}
+
+/// A custom serde error about the variant's own field `field`.
+pub(super) fn field_error<E: serde::de::Error>(field: &str, message: &str) -> E {
+    E::custom(inner_path::mark(&FieldPath::root().key(field), message))
 }
 
 impl<'de> Deserialize<'de> for ClipSpec {
@@ -235,7 +233,7 @@ impl<'de> Deserialize<'de> for ClipSpec {
         let kind = match obj.remove("kind") {
             Some(serde_json::Value::String(k)) => k,
             Some(other) => {
-                return Err(D::Error::custom(format!("{PATH_MARK}kind{PATH_MARK}must be a string, got {other}")));
+                return Err(field_error("kind", &format!("must be a string, got {other}")));
             }
             None => return Err(D::Error::custom("missing field `kind`")),
         };
@@ -245,9 +243,10 @@ impl<'de> Deserialize<'de> for ClipSpec {
             "rest" => variant_from_value(value).map(ClipSpec::Rest),
             "ik" => variant_from_value(value).map(ClipSpec::Ik),
             "bvh" => variant_from_value(value).map(ClipSpec::Bvh),
-            other => Err(D::Error::custom(format!(
-                "{PATH_MARK}kind{PATH_MARK}unknown kind `{other}`, expected one of `embedded`, `keyframes`, `rest`, `ik`, `bvh`"
-            ))),
+            other => Err(field_error(
+                "kind",
+                &format!("unknown kind `{other}`, expected one of `embedded`, `keyframes`, `rest`, `ik`, `bvh`"),
+            )),
         }
     }
 }

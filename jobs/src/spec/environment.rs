@@ -9,7 +9,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use super::{PATH_MARK, variant_from_value};
+use super::clip::{field_error, variant_from_value};
 
 /// The sky: a constant linear RGB radiance, or an environment map.
 #[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
@@ -69,12 +69,8 @@ impl<'de> Deserialize<'de> for EnvironmentSpec {
             Value::Array(_) => variant_from_value(value).map(EnvironmentSpec::Constant),
             Value::Object(obj) => match obj.get("type") {
                 Some(Value::String(t)) if t == "map" => variant_from_value(value).map(EnvironmentSpec::Map),
-                Some(Value::String(t)) => {
-                    Err(D::Error::custom(format!("{PATH_MARK}type{PATH_MARK}unknown type `{t}`, expected `map`")))
-                }
-                Some(other) => {
-                    Err(D::Error::custom(format!("{PATH_MARK}type{PATH_MARK}must be a string, got {other}")))
-                }
+                Some(Value::String(t)) => Err(field_error("type", &format!("unknown type `{t}`, expected `map`"))),
+                Some(other) => Err(field_error("type", &format!("must be a string, got {other}"))),
                 None => Err(D::Error::custom(
                     "missing field `type` (an environment map is {\"type\": \"map\", \"path\": ...})",
                 )),
@@ -90,9 +86,14 @@ impl<'de> Deserialize<'de> for EnvironmentSpec {
 mod tests {
     use super::*;
 
-    fn parse(json: &str) -> Result<EnvironmentSpec, String> {
+    /// Parses as `parse_spec` does: the wrong field's path (from `inner_path`), then the message.
+    fn parse(json: &str) -> Result<EnvironmentSpec, (String, String)> {
         let de = &mut serde_json::Deserializer::from_str(json);
-        serde_path_to_error::deserialize(de).map_err(|e| e.into_inner().to_string())
+        serde_path_to_error::deserialize(de).map_err(|e| {
+            let message = e.into_inner().to_string();
+            let (path, message) = super::super::inner_path::split(&message);
+            (path.to_string(), message.to_string())
+        })
     }
 
     #[test]
@@ -109,15 +110,15 @@ mod tests {
 
     #[test]
     fn errors_name_the_inner_field() {
-        let err = parse(r#"{"type": "map", "path": "sky.exr", "intensity": "bright"}"#).unwrap_err();
-        assert!(err.starts_with(&format!("{PATH_MARK}intensity{PATH_MARK}invalid type")), "{err:?}");
-        let err = parse(r#"{"type": "map", "path": "sky.exr", "blur": 1}"#).unwrap_err();
+        let (path, err) = parse(r#"{"type": "map", "path": "sky.exr", "intensity": "bright"}"#).unwrap_err();
+        assert!(path == "intensity" && err.starts_with("invalid type"), "{path}: {err:?}");
+        let (_, err) = parse(r#"{"type": "map", "path": "sky.exr", "blur": 1}"#).unwrap_err();
         assert!(err.contains("unknown field `blur`"), "{err:?}");
-        let err = parse(r#"{"type": "hdri", "path": "sky.exr"}"#).unwrap_err();
-        assert!(err.contains("type") && err.contains("unknown type `hdri`"), "{err:?}");
-        assert!(parse(r#"{"path": "sky.exr"}"#).unwrap_err().contains("missing field `type`"));
-        assert!(parse(r#"{"type": "map"}"#).unwrap_err().contains("missing field `path`"));
-        assert!(parse("[1, 2]").unwrap_err().contains("invalid length 2"));
-        assert!(parse("\"sky.exr\"").unwrap_err().contains("must be a constant radiance"));
+        let (path, err) = parse(r#"{"type": "hdri", "path": "sky.exr"}"#).unwrap_err();
+        assert!(path == "type" && err.contains("unknown type `hdri`"), "{path}: {err:?}");
+        assert!(parse(r#"{"path": "sky.exr"}"#).unwrap_err().1.contains("missing field `type`"));
+        assert!(parse(r#"{"type": "map"}"#).unwrap_err().1.contains("missing field `path`"));
+        assert!(parse("[1, 2]").unwrap_err().1.contains("invalid length 2"));
+        assert!(parse("\"sky.exr\"").unwrap_err().1.contains("must be a constant radiance"));
     }
 }

@@ -9,13 +9,14 @@
 
 mod clip;
 mod environment;
+mod inner_path;
 mod render;
 mod validate;
 
 pub use clip::*;
 pub use environment::*;
 pub use render::*;
-pub use validate::{FieldError, parse_spec, parse_spec_all};
+pub use validate::parse_spec;
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};

@@ -1,57 +1,46 @@
-//! Value checks of a parsed job spec, each naming the field's path.
+//! Value checks of a parsed job spec, each naming the field's path, and the parser that
+//! runs serde and then these checks.
 
+use std::path::Path;
+
+use super::inner_path;
 use super::*;
-use crate::error::JobError;
+use crate::error::{ErrorKind, FieldPath, InputError, Problem};
 use crate::frames::FrameSet;
 
-/// A value that is wrong, with the path of its field.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct FieldError {
-    /// Dotted path of the field, with indices (`render.lights[0].radius`).
-    pub field: String,
-    /// What is wrong with the value, for people (`must be > 0, got -1`).
-    pub message: String,
+fn fail<T>(field: impl Into<FieldPath>, message: impl Into<String>) -> Result<T, Problem> {
+    Err(Problem::field(field, message))
 }
 
-impl std::fmt::Display for FieldError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}: {}", self.field, self.message)
-    }
-}
-
-fn fail<T>(field: impl Into<String>, message: impl Into<String>) -> Result<T, FieldError> {
-    Err(FieldError { field: field.into(), message: message.into() })
-}
-
-fn finite3(v: &[f32; 3], field: &str) -> Result<(), FieldError> {
+fn finite3(v: &[f32; 3], field: &str) -> Result<(), Problem> {
     if v.iter().all(|x| x.is_finite()) { Ok(()) } else { fail(field, "must be finite numbers") }
 }
 
-fn nonzero3(v: &[f32; 3], field: &str) -> Result<(), FieldError> {
+fn nonzero3(v: &[f32; 3], field: &str) -> Result<(), Problem> {
     finite3(v, field)?;
     if v.iter().map(|x| x * x).sum::<f32>() > 1e-20 { Ok(()) } else { fail(field, "must not be the zero vector") }
 }
 
-fn non_negative3(v: &[f32; 3], field: &str) -> Result<(), FieldError> {
+fn non_negative3(v: &[f32; 3], field: &str) -> Result<(), Problem> {
     finite3(v, field)?;
     if v.iter().all(|x| *x >= 0.0) { Ok(()) } else { fail(field, "must be >= 0 in every channel") }
 }
 
-fn in_range<T: PartialOrd + std::fmt::Display + Copy>(v: T, lo: T, hi: T, field: &str) -> Result<(), FieldError> {
+fn in_range<T: PartialOrd + std::fmt::Display + Copy>(v: T, lo: T, hi: T, field: &str) -> Result<(), Problem> {
     if v >= lo && v <= hi { Ok(()) } else { fail(field, format!("must be between {lo} and {hi}, got {v}")) }
 }
 
-/// Gathers every problem of a spec, so that one answer can list them all (the REST API's
-/// 422 does; the CLI prints the first).
+/// Gathers every problem of a spec, so that one answer lists them all (the CLI prints each
+/// on its line, the REST API's 422 sends each as a JSON object).
 #[derive(Default)]
-struct Problems(Vec<FieldError>);
+struct Problems(Vec<Problem>);
 
 impl Problems {
-    fn fail(&mut self, field: impl Into<String>, message: impl Into<String>) {
-        self.0.push(FieldError { field: field.into(), message: message.into() });
+    fn fail(&mut self, field: impl Into<FieldPath>, message: impl Into<String>) {
+        self.0.push(Problem::field(field, message));
     }
 
-    fn check(&mut self, r: Result<(), FieldError>) {
+    fn check(&mut self, r: Result<(), Problem>) {
         if let Err(e) = r {
             self.0.push(e);
         }
@@ -59,14 +48,8 @@ impl Problems {
 }
 
 impl JobSpec {
-    /// Checks every value that serde cannot; the first problem is returned.
-    pub fn validate(&self) -> Result<FrameSet, FieldError> {
-        self.validate_all().map_err(|mut all| all.swap_remove(0))
-    }
-
-    /// Checks every value that serde cannot and returns every problem, in field order
-    /// (never an empty list).
-    pub fn validate_all(&self) -> Result<FrameSet, Vec<FieldError>> {
+    /// Checks every value that serde cannot and returns every problem, in field order.
+    pub fn validate(&self) -> Result<FrameSet, InputError> {
         let mut p = Problems::default();
         if self.version != 1 {
             p.fail("version", format!("must be 1, got {}", self.version));
@@ -273,55 +256,37 @@ impl JobSpec {
         if !(o.exposure.is_finite() && o.exposure > 0.0) {
             p.fail("output.exposure", format!("must be > 0, got {}", o.exposure));
         }
-        match frames {
-            Some(frames) if p.0.is_empty() => Ok(frames),
-            _ => Err(p.0),
+        match (frames, InputError::new(p.0)) {
+            (Some(frames), None) => Ok(frames),
+            (_, Some(problems)) => Err(problems),
+            (None, None) => unreachable!("a frame range that does not parse is a problem"),
         }
     }
 }
 
-/// Parses a job document; errors name the field (`render.spp: ...`).
-pub fn parse_spec(text: &str, origin: &str) -> Result<(JobSpec, FrameSet), JobError> {
+/// Parses a job document and checks its values. Every problem names `origin` (the job file,
+/// or `job` for a document sent to the service) and the field
+/// (`job.json: render.spp: must be between 1 and 65536, got 0`). A wrong shape (an unknown
+/// field, a wrong type, bad JSON) stops serde at its first problem, so that one is alone;
+/// the value checks all run and every problem is returned.
+pub fn parse_spec(text: &str, origin: &str) -> Result<(JobSpec, FrameSet), InputError> {
+    let origin = Path::new(origin);
     let de = &mut serde_json::Deserializer::from_str(text);
     let spec: JobSpec = serde_path_to_error::deserialize(de).map_err(|e| {
-        let path = e.path().to_string();
+        let outer = FieldPath::from(e.path());
         let inner = e.into_inner();
-        let msg = inner.to_string();
-        let msg = msg.rfind(" at line ").map_or(msg.clone(), |i| msg[..i].to_string());
+        let text = anim::error::clean_serde_message(&inner.to_string());
         // A variant deserialized by hand (see `spec::ClipSpec`) carries its inner path.
-        let (path, msg) = match msg.strip_prefix(PATH_MARK).and_then(|m| m.split_once(PATH_MARK)) {
-            Some((inner_path, m)) if path == "." || path.is_empty() => (inner_path.to_string(), m.to_string()),
-            Some((inner_path, m)) if inner_path.starts_with('[') => (format!("{path}{inner_path}"), m.to_string()),
-            Some((inner_path, m)) => (format!("{path}.{inner_path}"), m.to_string()),
-            None => (path, msg),
-        };
-        if inner.is_syntax() || inner.is_eof() {
-            JobError::input(format!("{origin}:{}: not valid JSON: {msg}", inner.line()))
-        } else if path == "." || path.is_empty() {
-            JobError::input(format!("{origin}: {msg}"))
+        let (inner_field, msg) = inner_path::split(&text);
+        let problem = if inner.is_syntax() || inner.is_eof() {
+            Problem::new(format!("not valid JSON: {msg}")).kind(ErrorKind::Syntax).at_line(inner.line())
         } else {
-            JobError::input(format!("{origin}: {path}: {msg}"))
-        }
+            Problem::field(inner_field.under(&outer), msg).kind(ErrorKind::Shape)
+        };
+        InputError::from(problem.in_file(origin).with_source(inner))
     })?;
-    let frames = spec.validate().map_err(|e| JobError::input(format!("{origin}: {e}")))?;
+    let frames = spec.validate().map_err(|e| e.map(|p| p.in_file(origin)))?;
     Ok((spec, frames))
-}
-
-/// Parses a job document and checks its values, returning every problem, each worded as the
-/// CLI words it (`job.json: render.spp: must be between 1 and 65536, got 0`). A wrong shape
-/// (an unknown field, a wrong type, bad JSON) stops serde at its first problem, so that one is
-/// alone; the value checks all run.
-pub fn parse_spec_all(text: &str, origin: &str) -> Result<(JobSpec, FrameSet), Vec<String>> {
-    match serde_json::from_str::<JobSpec>(text) {
-        Err(shape) => Err(vec![match parse_spec(text, origin) {
-            Err(e) => e.to_string(),
-            Ok(_) => format!("{origin}: {shape}"),
-        }]),
-        Ok(spec) => match spec.validate_all() {
-            Ok(frames) => Ok((spec, frames)),
-            Err(all) => Err(all.iter().map(|e| format!("{origin}: {e}")).collect()),
-        },
-    }
 }
 
 #[cfg(test)]
@@ -332,29 +297,53 @@ mod tests {
 
     #[test]
     fn a_good_spec_has_no_problems() {
-        let (spec, frames) = parse_spec_all(GOOD, "job.json").unwrap();
+        let (spec, frames) = parse_spec(GOOD, "job.json").unwrap();
         assert_eq!(spec.name, "t");
         assert_eq!(frames.len(), 3);
     }
 
     #[test]
-    fn every_wrong_value_is_listed_in_field_order_and_the_first_is_what_validate_says() {
+    fn every_wrong_value_is_listed_in_field_order_with_its_path() {
         let text = r#"{"version": 2, "name": "t", "rig": {"path": "r.json"}, "frames": "5-1",
-            "render": {"width": 0, "spp": 0}, "output": {"exposure": -1}}"#;
-        let errors = parse_spec_all(text, "job.json").unwrap_err();
-        let fields: Vec<&str> = errors.iter().map(|e| e.split(": ").nth(1).unwrap()).collect();
-        assert_eq!(fields, ["version", "frames", "render.width", "render.spp", "output.exposure"], "{errors:?}");
-        assert!(errors[2].ends_with("render.width: must be between 1 and 16384, got 0"), "{}", errors[2]);
-        let spec: JobSpec = serde_json::from_str(text).unwrap();
-        assert_eq!(format!("job.json: {}", spec.validate().unwrap_err()), errors[0]);
-        assert_eq!(spec.validate_all().unwrap_err().len(), errors.len());
+            "render": {"width": 0, "spp": 0, "lights": [{"type": "point", "position": [0, 1, 0],
+            "intensity": [1, -1, 1]}]}, "output": {"exposure": -1}}"#;
+        let errors = parse_spec(text, "job.json").unwrap_err();
+        let fields: Vec<String> = errors.problems().iter().map(|p| p.field.to_string()).collect();
+        assert_eq!(
+            fields,
+            ["version", "frames", "render.width", "render.spp", "render.lights[0].intensity", "output.exposure"],
+            "{errors}"
+        );
+        let light = &errors.problems()[4];
+        assert_eq!(light.field.segments()[2], anim::error::Segment::Index(0));
+        assert_eq!((light.kind, light.file.as_deref()), (ErrorKind::InvalidValue, Some(Path::new("job.json"))));
+        assert_eq!(light.message, "must be >= 0 in every channel");
+        assert_eq!(errors.problems()[2].to_string(), "job.json: render.width: must be between 1 and 16384, got 0");
+        assert_eq!(errors.to_string().lines().count(), 6, "one line per problem: {errors}");
     }
 
     #[test]
-    fn a_shape_error_is_reported_alone_with_its_field() {
+    fn a_shape_error_is_reported_alone_with_its_field_and_source() {
         let text = r#"{"version": 1, "name": "t", "rig": {"path": "r.json"}, "frames": "1", "render": {"spp": "x"}}"#;
-        let errors = parse_spec_all(text, "job.json").unwrap_err();
-        assert_eq!(errors.len(), 1);
-        assert!(errors[0].starts_with("job.json: render.spp: "), "{}", errors[0]);
+        let errors = parse_spec(text, "job.json").unwrap_err();
+        assert_eq!(errors.problems().len(), 1);
+        let p = &errors.problems()[0];
+        assert_eq!((p.kind, p.field.to_string()), (ErrorKind::Shape, "render.spp".to_string()));
+        assert!(p.to_string().starts_with("job.json: render.spp: invalid type"), "{p}");
+        let source = std::error::Error::source(p).expect("serde's error is the source");
+        assert!(source.to_string().contains("line 1"), "{source}");
+    }
+
+    #[test]
+    fn a_wrong_field_inside_a_nested_clip_keeps_its_whole_path() {
+        let text = r#"{"version": 1, "name": "t", "rig": {"path": "r.json"}, "frames": "1",
+            "clip": {"kind": "ik", "goals": [], "base": {"kind": "keyframes",
+            "channels": [{"joint": "knee", "keys": [{"time": "zero", "value": 1}]}]}}}"#;
+        let errors = parse_spec(text, "job.json").unwrap_err();
+        let p = &errors.problems()[0];
+        assert_eq!(p.field.to_string(), "clip.base.channels[0].keys[0].time", "{p}");
+        assert!(!p.message.contains('\u{1f}'), "no mark reaches the user: {p:?}");
+        let errors = parse_spec(&text.replace(r#""kind": "keyframes""#, r#""kind": 3"#), "job.json").unwrap_err();
+        assert_eq!(errors.problems()[0].to_string(), "job.json: clip.base.kind: must be a string, got 3");
     }
 }

@@ -16,29 +16,71 @@ use super::upload;
 use super::views::{CachedView, JobView};
 use super::worker::job_dir;
 
-/// An error answer: `{"error": "...", "errors": ["...", ...]}`; `errors` lists every problem
-/// of a refused submission, each worded as `kinetrace render` words it.
+/// An error answer: `{"error": "...", "errors": ["...", ...], "problems": [{...}, ...]}`.
+/// A refused submission (422) lists every problem twice: in `errors` each worded as
+/// `kinetrace render` words it, in `problems` with its parts apart (kind, file, line, field,
+/// message) for programs.
 #[derive(Debug, Serialize, ToSchema)]
 pub(crate) struct ApiError {
     #[serde(skip)]
     pub(crate) status: StatusCode,
+    /// One sentence for people.
     pub(crate) error: String,
+    /// Every problem of a refused submission, as the CLI prints it.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub(crate) errors: Vec<String>,
+    /// Every problem of a refused submission, in the order of `errors`, with its parts.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub(crate) problems: Vec<ApiProblem>,
+}
+
+/// One problem of a refused submission.
+#[derive(Debug, Serialize, ToSchema)]
+pub(crate) struct ApiProblem {
+    /// What kind of problem: `io`, `syntax`, `shape` (wrong type, unknown or missing field),
+    /// `invalid_value`, `not_found`, `unsupported`, `mismatch`.
+    pub(crate) kind: &'static str,
+    /// The file, as the job names it (`job` for the job document itself).
+    pub(crate) file: Option<String>,
+    /// 1-based line in `file`, for syntax errors.
+    pub(crate) line: Option<usize>,
+    /// The field's path, `render.lights[0].radius`; absent when the problem is not about one
+    /// field.
+    pub(crate) field: Option<String>,
+    /// The same path as segments: object keys (strings) and array indices (integers).
+    #[schema(value_type = Vec<Object>)]
+    pub(crate) path: Vec<jobs::error::Segment>,
+    /// What is wrong, without the file and field.
+    pub(crate) message: String,
+}
+
+impl From<&jobs::Problem> for ApiProblem {
+    fn from(p: &jobs::Problem) -> Self {
+        ApiProblem {
+            kind: p.kind.as_str(),
+            file: p.file.as_ref().map(|f| f.display().to_string()),
+            line: p.line,
+            field: (!p.field.is_empty()).then(|| p.field.to_string()),
+            path: p.field.segments().to_vec(),
+            message: p.message.clone(),
+        }
+    }
 }
 
 impl ApiError {
     pub(crate) fn new(status: StatusCode, error: impl Into<String>) -> ApiError {
-        ApiError { status, error: error.into(), errors: Vec::new() }
+        ApiError { status, error: error.into(), errors: Vec::new(), problems: Vec::new() }
     }
 
     /// 422: the submission is wrong; every problem is listed.
-    pub(crate) fn invalid(errors: Vec<String>) -> ApiError {
+    pub(crate) fn invalid(problems: Vec<jobs::Problem>) -> ApiError {
+        let errors: Vec<String> = problems.iter().map(ToString::to_string).collect();
         let error = match errors.len() {
             1 => format!("the job was refused: {}", errors[0]),
             n => format!("the job was refused: {n} problems"),
         };
-        ApiError { status: StatusCode::UNPROCESSABLE_ENTITY, error, errors }
+        let problems = problems.iter().map(ApiProblem::from).collect();
+        ApiError { status: StatusCode::UNPROCESSABLE_ENTITY, error, errors, problems }
     }
 
     pub(crate) fn internal(e: impl std::fmt::Display) -> ApiError {
@@ -161,7 +203,10 @@ pub(crate) async fn submit(
     }
     let priority = params.priority.unwrap_or(50);
     if !(0..=100).contains(&priority) {
-        return Err(ApiError::invalid(vec![format!("priority: must be between 0 and 100, got {priority}")]));
+        return Err(ApiError::invalid(vec![jobs::Problem::field(
+            "priority",
+            format!("must be between 0 and 100, got {priority}"),
+        )]));
     }
     let active = app.store.active_jobs()?;
     if active >= app.config.limits.max_queued_jobs {
@@ -374,7 +419,10 @@ pub(crate) async fn priority(
     Json(body): Json<PriorityBody>,
 ) -> ApiResult<Response> {
     if !(0..=100).contains(&body.priority) {
-        return Err(ApiError::invalid(vec![format!("priority: must be between 0 and 100, got {}", body.priority)]));
+        return Err(ApiError::invalid(vec![jobs::Problem::field(
+            "priority",
+            format!("must be between 0 and 100, got {}", body.priority),
+        )]));
     }
     if !app.store.set_priority(&id, body.priority)? {
         return Err(ApiError::not_found(&id));

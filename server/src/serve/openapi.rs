@@ -14,7 +14,7 @@ use super::{api, events};
         events::job_events, events::all_events, api::healthz, api::metrics
     ),
     components(schemas(
-        super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, api::PriorityBody,
+        super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, api::ApiProblem, api::PriorityBody,
         super::store::FrameCounts, super::store::FrameRow
     )),
     modifiers(&BearerToken),

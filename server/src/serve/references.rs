@@ -6,19 +6,37 @@
 //! pipeline reads and hashes exactly those files); this module words them for uploads and
 //! keeps every problem, so a refused submission lists all of them.
 
-use jobs::JobSpec;
-pub(crate) use jobs::inputs::escape_reason;
+use std::path::Path;
 
-/// A file named by the job: the field that names it and the path it gives.
+use jobs::error::ErrorKind;
+pub(crate) use jobs::inputs::escape_reason;
+use jobs::{JobSpec, Problem};
+
+/// A file named by the job: the document and field that name it and the path it gives.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub(crate) struct Reference {
+    /// The document that names the file: `None` for the job document, else a .gltf's path.
+    pub(crate) file: Option<String>,
+    /// The field naming it in that document (`clip.path`, `buffers[0].uri`).
     pub(crate) field: String,
     pub(crate) path: String,
 }
 
+impl Reference {
+    /// A problem with this reference, in the document that makes it (`job` standing for the
+    /// job document).
+    pub(crate) fn problem(&self, job: &Path, kind: ErrorKind, message: String) -> Problem {
+        let file = self.file.as_deref().map_or(job, Path::new);
+        Problem::field(self.field.as_str(), message).kind(kind).in_file(file)
+    }
+}
+
 /// Every file the job document itself names (rig, clip files, environment map).
 pub(crate) fn job_references(spec: &JobSpec) -> Vec<Reference> {
-    jobs::inputs::spec_file_fields(spec).into_iter().map(|(field, path)| Reference { field, path }).collect()
+    jobs::inputs::spec_file_fields(spec)
+        .into_iter()
+        .map(|(field, path)| Reference { file: None, field, path })
+        .collect()
 }
 
 /// `path` without `.` components and duplicate slashes (`./a//b` -> `a/b`), the key an upload
@@ -32,22 +50,33 @@ pub(crate) fn normalize(path: &str) -> String {
 /// skipped. Errors name the field and what is wrong (every one of them): a URI that leaves
 /// the glTF's folder, a URI with a scheme (the service fetches nothing), or a document that
 /// is not JSON.
-pub(crate) fn gltf_references(gltf_path: &str, text: &[u8]) -> Result<Vec<Reference>, Vec<String>> {
-    let text = std::str::from_utf8(text)
-        .map_err(|e| vec![format!("{gltf_path}: not a valid glTF (JSON) document: not UTF-8: {e}")])?;
+pub(crate) fn gltf_references(gltf_path: &str, text: &[u8]) -> Result<Vec<Reference>, Vec<Problem>> {
+    let file = Path::new(gltf_path);
+    let text = std::str::from_utf8(text).map_err(|e| {
+        vec![
+            Problem::new(format!("not a valid glTF (JSON) document: not UTF-8: {e}"))
+                .kind(ErrorKind::Syntax)
+                .in_file(file)
+                .with_source(e),
+        ]
+    })?;
     let (uris, problems) = jobs::inputs::gltf_uri_list(text)
-        .map_err(|e| vec![format!("{gltf_path}: not a valid glTF (JSON) document: {e}")])?;
+        .map_err(|e| vec![e.context("not a valid glTF (JSON) document").in_file(file)])?;
     if !problems.is_empty() {
         return Err(problems
             .into_iter()
-            .map(|p| format!("{gltf_path}: {}: '{}' {}; it must name a file of the upload", p.field, p.uri, p.reason))
+            .map(|p| {
+                Problem::field(p.field.as_str(), format!("'{}' {}; it must name a file of the upload", p.uri, p.reason))
+                    .in_file(file)
+            })
             .collect());
     }
     let folder = gltf_path.rfind('/').map_or("", |i| &gltf_path[..=i]);
     Ok(uris
         .into_iter()
         .map(|(field, uri)| Reference {
-            field: format!("{gltf_path}: {field}"),
+            file: Some(gltf_path.to_string()),
+            field,
             path: normalize(&format!("{folder}{uri}")),
         })
         .collect())
@@ -75,13 +104,15 @@ mod tests {
         let refs = gltf_references("rigs/hero.gltf", doc).unwrap();
         let paths: Vec<&str> = refs.iter().map(|r| r.path.as_str()).collect();
         assert_eq!(paths, ["rigs/mesh a.bin", "rigs/tex/skin.png"]);
-        assert_eq!(refs[0].field, "rigs/hero.gltf: buffers[0].uri");
+        assert_eq!((refs[0].file.as_deref(), refs[0].field.as_str()), (Some("rigs/hero.gltf"), "buffers[0].uri"));
         // Every problem is listed. `..` is refused even when it stays inside the upload: the
         // pipeline reads a glTF's resources from its own folder or below (jobs::inputs).
         let bad = br#"{"buffers": [{"uri": "../../etc/passwd"}, {"uri": "../x.bin"}],
                        "images": [{"uri": "/etc/shadow"}, {"uri": "https://x/y.png"}]}"#;
         let errors = gltf_references("rigs/hero.gltf", bad).unwrap_err();
         assert_eq!(errors.len(), 4, "{errors:?}");
+        assert_eq!(errors[2].field.to_string(), "images[0].uri");
+        let errors: Vec<String> = errors.iter().map(ToString::to_string).collect();
         assert!(
             errors[0].starts_with("rigs/hero.gltf: buffers[0].uri: '../../etc/passwd' leaves its folder"),
             "{}",

@@ -5,6 +5,7 @@
 //! and the per-job work limit. Then the rig and clip are loaded as `kinetrace render` would.
 
 use std::collections::BTreeMap;
+use std::path::Path;
 use std::sync::Arc;
 
 use axum::extract::multipart::{Field, Multipart, MultipartError};
@@ -14,6 +15,11 @@ use super::App;
 use super::api::ApiError;
 use super::blobs::Staged;
 use super::references::{escape_reason, gltf_references, job_references, normalize};
+use jobs::Problem;
+use jobs::error::ErrorKind;
+
+/// How problems name the job document (its path on the server is the service's business).
+const JOB: &str = "job";
 use super::worker::{JOB_FILE, job_dir, materialize, strip_dir};
 
 /// Largest job document (the JSON itself; files have the body limit).
@@ -44,7 +50,14 @@ async fn read_text(mut field: Field<'_>) -> Result<String, ApiError> {
             return Err(ApiError::new(StatusCode::PAYLOAD_TOO_LARGE, "the part 'job' is larger than 4 MiB"));
         }
     }
-    String::from_utf8(buf).map_err(|_| ApiError::invalid(vec!["job: the job document is not UTF-8 text".into()]))
+    String::from_utf8(buf).map_err(|e| {
+        ApiError::invalid(vec![
+            Problem::new("the job document is not UTF-8 text")
+                .kind(ErrorKind::Syntax)
+                .in_file(Path::new(JOB))
+                .with_source(e),
+        ])
+    })
 }
 
 /// Reads the form: the job document and every file, each hashed into a staging file.
@@ -59,7 +72,7 @@ pub(crate) async fn read_form(
         let name = field.name().unwrap_or("").to_string();
         if name == "job" {
             if job.is_some() {
-                problems.push("the form has two parts named 'job'".to_string());
+                problems.push(Problem::new("the form has two parts named 'job'").kind(ErrorKind::Shape));
             }
             job = Some(read_text(field).await?);
             continue;
@@ -70,15 +83,16 @@ pub(crate) async fn read_form(
         }
         let staged = app.blobs.stage(w).map_err(ApiError::internal)?;
         if let Some(why) = escape_reason(&name) {
-            problems
-                .push(format!("form part '{name}': the name {why}; name each file by the relative path the job uses"));
+            problems.push(Problem::new(format!(
+                "form part '{name}': the name {why}; name each file by the relative path the job uses"
+            )));
             continue;
         }
         let key = normalize(&name);
         if key == JOB_FILE {
-            problems.push(format!("form part '{name}': this name is reserved"));
+            problems.push(Problem::new(format!("form part '{name}': this name is reserved")));
         } else if files.iter().any(|(k, _)| *k == key) {
-            problems.push(format!("form part '{name}': sent twice"));
+            problems.push(Problem::new(format!("form part '{name}': sent twice")));
         } else {
             files.push((key, staged));
         }
@@ -93,27 +107,29 @@ pub(crate) async fn read_form(
 pub(crate) fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>) -> Result<Checked, ApiError> {
     let Some(spec_text) = job else {
         return Err(ApiError::invalid(vec![
-            "the form has no part named 'job' (the job document, e.g. `-F job=@walk.job.json`)".into(),
+            Problem::new("the form has no part named 'job' (the job document, e.g. `-F job=@walk.job.json`)")
+                .kind(ErrorKind::Shape),
         ]));
     };
     let mut problems = Vec::new();
-    let parsed = jobs::spec::parse_spec_all(&spec_text, "job");
+    let parsed = jobs::spec::parse_spec(&spec_text, JOB);
     let uploaded: BTreeMap<&str, &Staged> = files.iter().map(|(k, s)| (k.as_str(), s)).collect();
     let mut wanted = Vec::new();
     match &parsed {
-        Err(errors) => problems.extend(errors.iter().cloned()),
+        Err(errors) => problems.extend(errors.problems().iter().cloned()),
         Ok((spec, frames)) => {
-            wanted.extend(job_references(spec).into_iter().map(|r| (format!("job: {}", r.field), r.path)));
+            wanted.extend(job_references(spec));
             let r = &spec.render;
             let steps = r.motion_blur.as_ref().map_or(1, |m| m.steps.max(1)) as u64;
             let samples = (r.width as u64) * (r.height as u64) * (r.spp as u64) * (frames.len() as u64) * steps;
             if samples > app.config.limits.max_job_samples {
-                problems.push(format!(
-                    "job: render.width x render.height x render.spp x frames{} is {samples} samples, over this server's \
+                let message = format!(
+                    "render.width x render.height x render.spp x frames{} is {samples} samples, over this server's \
                      limit of {} per job (--max-job-samples); lower the resolution, the samples or the frame count",
                     if steps > 1 { " x motion_blur.steps" } else { "" },
                     app.config.limits.max_job_samples
-                ));
+                );
+                problems.push(Problem::new(message).in_file(Path::new(JOB)));
             }
         }
     }
@@ -121,18 +137,21 @@ pub(crate) fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>
         if path.to_ascii_lowercase().ends_with(".gltf") {
             match std::fs::read(&staged.path) {
                 Ok(text) => match gltf_references(path, &text) {
-                    Ok(refs) => wanted.extend(refs.into_iter().map(|r| (r.field, r.path))),
+                    Ok(refs) => wanted.extend(refs),
                     Err(errors) => problems.extend(errors),
                 },
                 Err(e) => return Err(ApiError::internal(e)),
             }
         }
     }
-    for (field, path) in &wanted {
+    for r in &wanted {
+        let path = &r.path;
         if let Some(why) = escape_reason(path) {
-            problems.push(format!("{field}: '{path}' {why}; a job can only use files uploaded with it"));
+            let message = format!("'{path}' {why}; a job can only use files uploaded with it");
+            problems.push(r.problem(Path::new(JOB), ErrorKind::InvalidValue, message));
         } else if !uploaded.contains_key(normalize(path).as_str()) {
-            problems.push(format!("{field}: '{path}' was not uploaded (add a form part named '{path}')"));
+            let message = format!("'{path}' was not uploaded (add a form part named '{path}')");
+            problems.push(r.problem(Path::new(JOB), ErrorKind::NotFound, message));
         }
     }
     match parsed {
@@ -141,6 +160,17 @@ pub(crate) fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>
         }
         _ => Err(ApiError::invalid(problems)),
     }
+}
+
+/// `p` naming files as the upload does: the job document as `job`, the others by their
+/// relative path (the service's folders are its own business).
+fn as_uploaded(mut p: Problem, spec_path: &Path) -> Problem {
+    let folder = spec_path.parent().unwrap_or(Path::new(""));
+    p.file = p
+        .file
+        .map(|f| if f == spec_path { JOB.into() } else { f.strip_prefix(folder).map_or(f.clone(), Path::to_path_buf) });
+    p.message = strip_dir(&p.message, spec_path);
+    p
 }
 
 /// A stored submission: the job document, its uploads (relative path -> sha256), its frames.
@@ -170,7 +200,11 @@ pub(crate) fn store_and_load(app: &App, id: &str, checked: Checked) -> Result<St
     let spec_path = materialize(&app.blobs, &app.config.data, &row).map_err(ApiError::internal)?;
     if let Err(e) = jobs::load_job(&spec_path) {
         let _ = std::fs::remove_dir_all(job_dir(&app.config.data, id));
-        return Err(ApiError::invalid(vec![strip_dir(&e.to_string(), &spec_path)]));
+        let problems = match e.problems() {
+            [] => vec![Problem::new(strip_dir(&e.to_string(), &spec_path))],
+            all => all.iter().map(|p| as_uploaded(p.clone(), &spec_path)).collect(),
+        };
+        return Err(ApiError::invalid(problems));
     }
     Ok((row.spec, files, checked.frames))
 }

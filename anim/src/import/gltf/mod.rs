@@ -60,32 +60,35 @@ pub(crate) fn check_accessor(acc: &gltf::Accessor, expect: &Expect, buffers: &[g
         return fail("has count 0".into());
     }
     let elem = acc.size();
-    let in_bounds =
-        |view: &gltf::buffer::View, offset: usize, count: usize, elem: usize| -> Result<()> {
-            let stride = view.stride().unwrap_or(elem);
-            if stride < elem {
-                return Err(Error::new(format!(
-                    "buffer view {} has stride {stride}, smaller than the element size {elem}",
-                    view.index()
-                )));
-            }
-            let end = offset
-                .checked_add(stride.checked_mul(count - 1).ok_or_else(|| Error::new("size overflows"))?)
-                .and_then(|x| x.checked_add(elem))
-                .ok_or_else(|| Error::new("size overflows"))?;
-            if end > view.length() {
-                return Err(Error::new(format!("needs {end} bytes but buffer view {} has {}", view.index(), view.length())));
-            }
-            let buf_len = buffers.get(view.buffer().index()).map_or(0, |b| b.len());
-            if view.offset().checked_add(view.length()).is_none_or(|e| e > buf_len) {
-                return Err(Error::new(format!(
-                    "buffer view {} runs past the end of buffer {} ({buf_len} bytes)",
-                    view.index(),
-                    view.buffer().index()
-                )));
-            }
-            Ok(())
-        };
+    let in_bounds = |view: &gltf::buffer::View, offset: usize, count: usize, elem: usize| -> Result<()> {
+        let stride = view.stride().unwrap_or(elem);
+        if stride < elem {
+            return Err(Error::new(format!(
+                "buffer view {} has stride {stride}, smaller than the element size {elem}",
+                view.index()
+            )));
+        }
+        let end = offset
+            .checked_add(stride.checked_mul(count - 1).ok_or_else(|| Error::new("size overflows"))?)
+            .and_then(|x| x.checked_add(elem))
+            .ok_or_else(|| Error::new("size overflows"))?;
+        if end > view.length() {
+            return Err(Error::new(format!(
+                "needs {end} bytes but buffer view {} has {}",
+                view.index(),
+                view.length()
+            )));
+        }
+        let buf_len = buffers.get(view.buffer().index()).map_or(0, |b| b.len());
+        if view.offset().checked_add(view.length()).is_none_or(|e| e > buf_len) {
+            return Err(Error::new(format!(
+                "buffer view {} runs past the end of buffer {} ({buf_len} bytes)",
+                view.index(),
+                view.buffer().index()
+            )));
+        }
+        Ok(())
+    };
     match (acc.view(), acc.sparse()) {
         (Some(view), _) => in_bounds(&view, acc.offset(), acc.count(), elem).or_else(|e| fail(e.message))?,
         (None, None) => return fail("has no buffer view and no sparse data".into()),
@@ -300,7 +303,8 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
                     let mut renormalised = 0;
                     let track = track
                         .map_values(|k, q| {
-                            let (unit, off) = near_unit(q).map_err(|e| Error::new(format!("rotation key {k} {}", e.message)))?;
+                            let (unit, off) =
+                                near_unit(q).map_err(|e| Error::new(format!("rotation key {k} {}", e.message)))?;
                             renormalised += usize::from(off.is_some());
                             Ok::<DQuat, Error>(unit)
                         })
@@ -423,12 +427,7 @@ fn near_unit(q: DQuat) -> Result<(DQuat, Option<f64>)> {
     Ok(if (len - 1.0).abs() <= 1e-3 { (q, None) } else { (q / len, Some(len)) })
 }
 
-fn vec3_track(
-    times: &[f64],
-    raw: Vec<DVec3>,
-    interpolation: Interpolation,
-    per_key: usize,
-) -> Result<Track<DVec3>> {
+fn vec3_track(times: &[f64], raw: Vec<DVec3>, interpolation: Interpolation, per_key: usize) -> Result<Track<DVec3>> {
     split_keys(times, raw, interpolation, per_key)
 }
 
