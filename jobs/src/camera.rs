@@ -16,7 +16,7 @@ use anim::camera::RigCamera;
 use glam::{DAffine3, Vec3};
 use raytracer::{Camera, DepthOfField};
 
-use crate::error::JobError;
+use crate::error::{ErrorKind, JobError, Problem};
 use crate::report::{CameraReport, DepthOfFieldReport};
 use crate::spec::{CameraSpec, DepthOfFieldSpec};
 
@@ -112,19 +112,19 @@ impl CameraPlan {
         let CameraSpec::Gltf { name, .. } = spec else {
             // Look-at and automatic cameras are fixed: `plan_camera` places them.
             let fixed = plan_camera(spec, bounds, aspect)
-                .ok_or_else(|| JobError::input("render.camera: this kind of camera cannot be placed"))?;
+                .ok_or_else(|| JobError::field("render.camera", "this kind of camera cannot be placed"))?;
             let focus = (fixed.to - fixed.from).length();
             let camera = Camera { depth_of_field: dof.map(|d| lens(&d, focus)), ..fixed };
             return Ok((CameraPlan::Fixed(camera), Vec::new()));
         };
         if rig.source != anim::RigSource::Gltf {
-            return Err(JobError::input(format!(
-                "render.camera.name: a gltf camera needs a .gltf or .glb rig, but rig '{}' is a {:?} rig without \
-                 cameras",
+            let message = format!(
+                "a gltf camera needs a .gltf or .glb rig, but rig '{}' is a {:?} rig without cameras",
                 rig.name, rig.source
-            )));
+            );
+            return Err(Problem::field("render.camera.name", message).kind(ErrorKind::Mismatch).into());
         }
-        let input = |e: anim::Error| JobError::input(format!("render.camera.name: {e}"));
+        let input = |e: anim::Error| JobError::from(e.under("render.camera.name"));
         let camera = rig.camera(name).map_err(input)?;
         let (fov_y_deg, file_aspect) = camera.perspective().map_err(input)?;
         let mut warnings = Vec::new();

@@ -103,8 +103,7 @@ impl FrameRecord {
 /// The records of job `name` in `out_dir` (any hash), sorted by frame.
 pub fn records_in(out_dir: &Path, name: &str) -> Result<Vec<(PathBuf, FrameRecord)>, JobError> {
     let prefix = format!("{name}.");
-    let entries = std::fs::read_dir(out_dir)
-        .map_err(|e| JobError::input(format!("{}: cannot list the output folder: {e}", out_dir.display())))?;
+    let entries = std::fs::read_dir(out_dir).map_err(|e| JobError::unreadable(out_dir, "the output folder", e))?;
     let mut out = Vec::new();
     for entry in entries.flatten() {
         let file = entry.file_name().to_string_lossy().into_owned();

@@ -37,6 +37,9 @@ pub struct LoadedJob {
     pub content_hash: String,
 }
 
+/// How problems name a job document that has no file (an inline job, a spec given in memory).
+pub const UNNAMED_JOB: &str = "job";
+
 /// Reads, validates and loads a job file.
 pub fn load_job(path: &Path) -> Result<LoadedJob, JobError> {
     let text = std::fs::read_to_string(path).map_err(|e| JobError::unreadable(path, "the job file", e))?;
@@ -55,7 +58,7 @@ pub fn load_spec(
 ) -> Result<LoadedJob, JobError> {
     // Problems in the job document name it (or `job` for a spec without a file); problems
     // inside a file it names (the rig, a clip file) keep that file.
-    let origin = spec_path.clone().unwrap_or_else(|| PathBuf::from("job"));
+    let origin = spec_path.clone().unwrap_or_else(|| PathBuf::from(UNNAMED_JOB));
     let rig_path = resolve(&base_dir, &spec.rig.path);
     if !rig_path.is_file() {
         let message = format!("no such file: {}", rig_path.display());

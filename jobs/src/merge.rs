@@ -95,8 +95,7 @@ pub fn merge_reports(out_dir: &Path, name: Option<&str>) -> Result<Report, JobEr
 /// The kinetrace reports in `out_dir` (`*.report.json`, `*.report.<a>-<b>.json`) with their
 /// modification times.
 fn reports_in(out_dir: &Path) -> Result<Vec<(PathBuf, SystemTime, Report)>, JobError> {
-    let entries = std::fs::read_dir(out_dir)
-        .map_err(|e| JobError::input(format!("{}: cannot list the output folder: {e}", out_dir.display())))?;
+    let entries = std::fs::read_dir(out_dir).map_err(|e| JobError::unreadable(out_dir, "the output folder", e))?;
     let mut out = Vec::new();
     for entry in entries.flatten() {
         let file = entry.file_name().to_string_lossy().into_owned();

@@ -15,6 +15,7 @@ use anim::{Clip, skinning::Skinning};
 use raytracer::{Environment, Material, Scene, SceneAccel, TriangleMesh, glam::Vec3};
 
 use crate::JobError;
+use crate::error::{ErrorKind, Problem};
 use crate::evaluate::Evaluator;
 
 type Result<T> = std::result::Result<T, JobError>;
@@ -75,14 +76,10 @@ fn cpu_seconds() -> Option<f64> {
 
 /// Reads a ray file, checking its size, finiteness and unit directions.
 pub fn read_rays(path: &Path) -> Result<Vec<[f32; 6]>> {
-    let bytes =
-        std::fs::read(path).map_err(|e| JobError::input(format!("cannot read ray file {}: {e}", path.display())))?;
+    let bytes = std::fs::read(path).map_err(|e| JobError::unreadable(path, "the ray file", e))?;
     if bytes.len() % 24 != 0 {
-        return Err(JobError::input(format!(
-            "ray file {}: {} bytes is not a multiple of 24 (6 little-endian f32 per ray)",
-            path.display(),
-            bytes.len()
-        )));
+        let message = format!("{} bytes is not a multiple of 24 (6 little-endian f32 per ray)", bytes.len());
+        return Err(Problem::new(message).kind(ErrorKind::Shape).in_file(path).into());
     }
     let mut rays = Vec::with_capacity(bytes.len() / 24);
     for (i, chunk) in bytes.chunks_exact(24).enumerate() {
@@ -92,10 +89,8 @@ pub fn read_rays(path: &Path) -> Result<Vec<[f32; 6]>> {
         }
         let len = Vec3::new(r[3], r[4], r[5]).length();
         if !r.iter().all(|v| v.is_finite()) || (len - 1.0).abs() > UNIT_TOLERANCE {
-            return Err(JobError::input(format!(
-                "ray file {}: ray {i} is {r:?}; origins must be finite and directions of unit length",
-                path.display()
-            )));
+            let message = format!("ray {i} is {r:?}; origins must be finite and directions of unit length");
+            return Err(Problem::new(message).in_file(path).into());
         }
         rays.push(r);
     }
@@ -104,9 +99,9 @@ pub fn read_rays(path: &Path) -> Result<Vec<[f32; 6]>> {
 
 /// The triangles of a mesh file in bind pose, world space, one scene mesh per primitive.
 pub fn load_scene(path: &Path) -> Result<Scene> {
-    let rig = anim::load_rig(path).map_err(|e| JobError::input(format!("mesh file {}: {e}", path.display())))?;
+    let rig = anim::load_rig(path)?;
     if rig.meshes.is_empty() {
-        return Err(JobError::input(format!("mesh file {} has no meshes", path.display())));
+        return Err(Problem::new("the mesh file has no meshes").in_file(path).into());
     }
     let clip = Clip::Rest;
     let mut eval = Evaluator::new(&rig, &clip, Skinning::Lbs);
@@ -138,7 +133,7 @@ pub fn load_scene(path: &Path) -> Result<Scene> {
 /// Runs the benchmark on `threads` worker threads.
 pub fn bench_rays(mesh: &Path, rays: &Path, threads: usize) -> Result<RaysResult> {
     if threads == 0 || threads > 1024 {
-        return Err(JobError::input(format!("threads: must be between 1 and 1024, got {threads}")));
+        return Err(JobError::field("threads", format!("must be between 1 and 1024, got {threads}")));
     }
     let scene = load_scene(mesh)?;
     let rays = read_rays(rays)?;
@@ -147,8 +142,7 @@ pub fn bench_rays(mesh: &Path, rays: &Path, threads: usize) -> Result<RaysResult
         .build()
         .map_err(|source| JobError::Threads { threads, source })?;
     pool.install(|| {
-        let accel =
-            SceneAccel::build(&scene).map_err(|e| JobError::input(format!("mesh file {}: {e}", mesh.display())))?;
+        let accel = SceneAccel::build(&scene).map_err(|e| Problem::new(e.to_string()).in_file(mesh).with_source(e))?;
         let (start, cpu_start) = (Instant::now(), cpu_seconds());
         let ts = accel.closest_hits(&rays);
         let seconds = start.elapsed().as_secs_f64();

@@ -298,10 +298,11 @@ impl Report {
 
     /// Reads a report of any format version.
     pub fn read(path: &Path) -> Result<Report, JobError> {
-        let bytes = std::fs::read(path)
-            .map_err(|e| JobError::input(format!("{}: cannot read the report: {e}", path.display())))?;
-        serde_json::from_slice(&bytes)
-            .map_err(|e| JobError::input(format!("{}: not a kinetrace report: {e}", path.display())))
+        let bytes = std::fs::read(path).map_err(|e| JobError::unreadable(path, "the report", e))?;
+        serde_json::from_slice(&bytes).map_err(|e| {
+            let message = format!("not a kinetrace report: {e}");
+            crate::error::Problem::new(message).kind(crate::error::ErrorKind::Shape).in_file(path).with_source(e).into()
+        })
     }
 }
 

@@ -234,15 +234,18 @@ pub fn rasterize_masks(
 
 /// Writes an 8-bit RGB PNG atomically.
 pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<(), JobError> {
-    let bytes = png_bytes(width, height, rgb).map_err(|e| JobError::Output { path: path.to_path_buf(), message: e })?;
+    let bytes = png_bytes(width, height, rgb)
+        .map_err(|e| JobError::Output { path: path.to_path_buf(), message: e.to_string() })?;
     crate::report::write_atomic(path, &bytes)
 }
 
 /// An 8-bit RGB image encoded as PNG.
-pub fn png_bytes(width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<Vec<u8>, String> {
+pub fn png_bytes(width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<Vec<u8>, image::ImageError> {
+    use image::error::{ImageError, ParameterError, ParameterErrorKind};
     let flat: Vec<u8> = rgb.iter().flatten().copied().collect();
-    let img = image::RgbImage::from_raw(width, height, flat).ok_or("image size does not match its pixels")?;
+    let img = image::RgbImage::from_raw(width, height, flat)
+        .ok_or_else(|| ImageError::Parameter(ParameterError::from_kind(ParameterErrorKind::DimensionMismatch)))?;
     let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png).map_err(|e| e.to_string())?;
+    img.write_to(&mut out, image::ImageFormat::Png)?;
     Ok(out.into_inner())
 }

@@ -103,7 +103,7 @@ impl EnvironmentMap {
             return Err(map_error(&name, format!("{texels} pixels is more than the {MAX_TEXELS} supported")));
         }
         let image = exr::prelude::read_all_flat_layers_from_file(path).map_err(|e| map_error(&name, e.to_string()))?;
-        let (layer, [r, g, b]) = find_rgb(&image).map_err(|reason| map_error(&name, reason))?;
+        let (layer, [r, g, b]) = find_rgb(&image, &name)?;
         let (w, h) = (layer.size.0, layer.size.1);
         let channel = |i: usize| layer.channel_data.list[i].sample_data.values_as_f32();
         let texels: Vec<[f32; 3]> = channel(r).zip(channel(g)).zip(channel(b)).map(|((r, g), b)| [r, g, b]).collect();
@@ -205,7 +205,8 @@ fn uv_to_dir(uv: Vec2) -> (Vec3, f32) {
 type FlatLayer = exr::image::Layer<exr::image::AnyChannels<exr::image::FlatSamples>>;
 
 /// The layer of `image` to use and the indices of its R, G and B channels.
-fn find_rgb(image: &exr::image::FlatImage) -> Result<(&FlatLayer, [usize; 3]), String> {
+fn find_rgb<'a>(image: &'a exr::image::FlatImage, name: &str) -> Result<(&'a FlatLayer, [usize; 3]), RenderError> {
+    let bad = |reason: String| map_error(name, reason);
     let mut found: Vec<(&FlatLayer, String, [usize; 3])> = Vec::new();
     let mut all_names: Vec<String> = Vec::new();
     for layer in &image.layer_data {
@@ -224,21 +225,21 @@ fn find_rgb(image: &exr::image::FlatImage) -> Result<(&FlatLayer, [usize; 3]), S
     }
     let pick = found.iter().position(|f| f.1.is_empty()).or(if found.len() == 1 { Some(0) } else { None });
     let Some(i) = pick else {
-        return Err(if found.is_empty() {
+        return Err(bad(if found.is_empty() {
             format!("has no R, G and B channels (channels: {})", all_names.join(", "))
         } else {
             let layers: Vec<&str> = found.iter().map(|f| f.1.trim_end_matches('.')).collect();
             format!("has several RGB layers ({}) and no plain R, G, B; keep one", layers.join(", "))
-        });
+        }));
     };
     let (layer, _, rgb) = found.swap_remove(i);
     for &c in &rgb {
         let ch = &layer.channel_data.list[c];
         if ch.sampling.0 != 1 || ch.sampling.1 != 1 {
-            return Err(format!(
+            return Err(bad(format!(
                 "channel {} is subsampled ({} x {}), which is not supported",
                 ch.name, ch.sampling.0, ch.sampling.1
-            ));
+            )));
         }
     }
     Ok((layer, rgb))

@@ -31,9 +31,7 @@ use crate::{
 pub(crate) fn validate_materials(materials: &[Material], textures: &[Texture]) -> Result<(), RenderError> {
     for (index, m) in materials.iter().enumerate() {
         match m {
-            Material::Pbr(p) => {
-                validate_pbr(p, textures).map_err(|reason| RenderError::InvalidMaterial { index, reason })?
-            }
+            Material::Pbr(p) => validate_pbr(p, textures, index)?,
             Material::Diffuse { albedo } => {
                 if !albedo.is_finite() || albedo.min_element() < 0.0 || albedo.max_element() > 1.0 {
                     return Err(RenderError::InvalidMaterial {
@@ -81,20 +79,22 @@ pub(crate) fn check_texcoords(scene: &crate::Scene) -> Result<(), RenderError> {
     Ok(())
 }
 
-fn validate_pbr(p: &PbrMaterial, textures: &[Texture]) -> Result<(), String> {
+/// Checks material `index`, a PBR material.
+fn validate_pbr(p: &PbrMaterial, textures: &[Texture], index: usize) -> Result<(), RenderError> {
+    let invalid = |reason: String| RenderError::InvalidMaterial { index, reason };
     if !p.base_color.is_finite() || p.base_color.min_element() < 0.0 || p.base_color.max_element() > 1.0 {
-        return Err(format!("base_color must be in [0, 1], got {}", p.base_color));
+        return Err(invalid(format!("base_color must be in [0, 1], got {}", p.base_color)));
     }
     for (name, v) in [("metallic", p.metallic), ("roughness", p.roughness)] {
         if !(0.0..=1.0).contains(&v) {
-            return Err(format!("{name} must be in [0, 1], got {v}"));
+            return Err(invalid(format!("{name} must be in [0, 1], got {v}")));
         }
     }
     if !p.emission.is_finite() || p.emission.min_element() < 0.0 {
-        return Err(format!("emission must be finite and non-negative, got {}", p.emission));
+        return Err(invalid(format!("emission must be finite and non-negative, got {}", p.emission)));
     }
     if !p.normal_scale.is_finite() {
-        return Err(format!("normal_scale must be finite, got {}", p.normal_scale));
+        return Err(invalid(format!("normal_scale must be finite, got {}", p.normal_scale)));
     }
     for (name, t) in [
         ("base_color_texture", p.base_color_texture),
@@ -104,10 +104,14 @@ fn validate_pbr(p: &PbrMaterial, textures: &[Texture]) -> Result<(), String> {
     ] {
         let Some(t) = t else { continue };
         if t.texture as usize >= textures.len() {
-            return Err(format!("{name} refers to texture {}, but the scene has {}", t.texture, textures.len()));
+            return Err(invalid(format!(
+                "{name} refers to texture {}, but the scene has {}",
+                t.texture,
+                textures.len()
+            )));
         }
         if t.texcoord > 1 {
-            return Err(format!("{name} uses texture coordinate set {}; only 0 and 1 exist", t.texcoord));
+            return Err(invalid(format!("{name} uses texture coordinate set {}; only 0 and 1 exist", t.texcoord)));
         }
     }
     Ok(())

@@ -154,8 +154,8 @@ pub(crate) struct DiffArgs {
 
 /// `kinetrace diff A.exr B.exr [--out DIR] [--tolerant ...]`: prints the comparison as JSON.
 pub(crate) fn diff(a: &Path, b: &Path, out: Option<&Path>, args: &DiffArgs) -> Result<ExitCode> {
-    let golden = FrameImage::read(a).map_err(JobError::input)?;
-    let new = FrameImage::read(b).map_err(JobError::input)?;
+    let golden = FrameImage::read(a).map_err(JobError::from)?;
+    let new = FrameImage::read(b).map_err(JobError::from)?;
     let d = ImageTolerances::default();
     let tol = ImageTolerances {
         mode: if args.tolerant { CompareMode::Tolerant } else { CompareMode::Exact },

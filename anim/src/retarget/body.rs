@@ -315,7 +315,9 @@ pub fn label(skeleton: &Skeleton, counted: Option<&[bool]>) -> Result<Body, NotH
                 site = t.end_site(&e);
             }
             None => {
-                return Err(NotHumanoid("the spine never branches into the neck and two arms (chest not found)".into()));
+                return Err(NotHumanoid(
+                    "the spine never branches into the neck and two arms (chest not found)".into(),
+                ));
             }
         }
     };

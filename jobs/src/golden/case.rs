@@ -25,9 +25,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::JobError;
+use crate::error::{ErrorKind, FieldPath, InputError, JobError, Problem};
 use crate::frames::FrameSet;
-use crate::load::{LoadedJob, load_job, load_spec};
+use crate::load::{LoadedJob, UNNAMED_JOB, load_job, load_spec};
 use crate::spec::parse_spec;
 
 /// The case file's name inside a case folder.
@@ -175,17 +175,13 @@ impl GoldenCase {
     /// Loads `dir/case.json` and its job; `only` narrows the frames (it must be a subset).
     pub fn load(dir: &Path, only: Option<&FrameSet>) -> Result<GoldenCase, JobError> {
         let path = dir.join(CASE_FILE);
-        let origin = path.display().to_string();
-        let text =
-            std::fs::read_to_string(&path).map_err(|e| JobError::input(format!("{origin}: cannot read: {e}")))?;
+        let text = std::fs::read_to_string(&path).map_err(|e| JobError::unreadable(&path, "the case", e))?;
         let de = &mut serde_json::Deserializer::from_str(&text);
-        let file: CaseFile = serde_path_to_error::deserialize(de).map_err(|e| {
-            let field = e.path().to_string();
-            let msg = e.into_inner().to_string();
-            JobError::input(if field == "." { format!("{origin}: {msg}") } else { format!("{origin}: {field}: {msg}") })
-        })?;
+        let file: CaseFile = serde_path_to_error::deserialize(de).map_err(|e| Problem::json(Some(&path), e))?;
+        // Every wrong value of the case file is listed, as for a job.
+        let mut problems = Vec::new();
         if file.version != 1 {
-            return Err(JobError::input(format!("{origin}: version: must be 1, got {}", file.version)));
+            problems.push(Problem::field("version", format!("must be 1, got {}", file.version)));
         }
         let t = &file.compare;
         for (field, v) in [
@@ -198,7 +194,8 @@ impl GoldenCase {
             ("id_percent", t.id_percent),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(JobError::input(format!("{origin}: compare.{field}: must be a number >= 0, got {v}")));
+                let field = FieldPath::root().key("compare").key(field);
+                problems.push(Problem::field(field, format!("must be a number >= 0, got {v}")));
             }
         }
         let m = &file.metrics;
@@ -209,35 +206,45 @@ impl GoldenCase {
             ("joint_limit", m.joint_limit),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(JobError::input(format!("{origin}: metrics.{field}: must be a number >= 0, got {v}")));
+                let field = FieldPath::root().key("metrics").key(field);
+                problems.push(Problem::field(field, format!("must be a number >= 0, got {v}")));
             }
+        }
+        if let Some(e) = InputError::new(problems) {
+            return Err(e.map(|p| p.in_file(&path)).into());
         }
         let job = match &file.job {
             JobRef::Path(p) => load_job(&crate::inputs::resolve(dir, p))?,
             JobRef::Inline(v) => {
-                let (spec, frames) = parse_spec(&v.to_string(), &format!("{origin}: job"))?;
-                load_spec(spec, frames, None, dir.to_path_buf())?
+                // Problems of the inline job document (named `job` while it is parsed and
+                // loaded) are the case file's, under its field `job`; problems inside the
+                // files it names keep those files.
+                let inline = |mut p: Problem| {
+                    if p.file.as_deref() == Some(Path::new(UNNAMED_JOB)) {
+                        p.file = Some(path.clone());
+                        p.field = std::mem::take(&mut p.field).under(&FieldPath::root().key("job"));
+                    }
+                    p
+                };
+                let (spec, frames) = parse_spec(&v.to_string(), UNNAMED_JOB).map_err(|e| e.map(inline))?;
+                load_spec(spec, frames, None, dir.to_path_buf()).map_err(|e| e.map_problems(inline))?
             }
         };
         let mut frames = match &file.frames {
             None => job.frames.clone(),
-            Some(f) => FrameSet::parse(f).map_err(|e| JobError::input(format!("{origin}: frames: {e}")))?,
+            Some(f) => FrameSet::parse(f).map_err(|e| Problem::field("frames", e.0).in_file(&path))?,
         };
         if let Some(extra) = frames.frames().iter().find(|f| !job.frames.frames().contains(f)) {
-            return Err(JobError::input(format!(
-                "{origin}: frames: frame {extra} is not one of the job's frames ({})",
-                job.frames.spec()
-            )));
+            let message = format!("frame {extra} is not one of the job's frames ({})", job.frames.spec());
+            return Err(Problem::field("frames", message).kind(ErrorKind::Mismatch).in_file(&path).into());
         }
         if let Some(only) = only {
             let picked: Vec<i64> = frames.frames().iter().copied().filter(|f| only.frames().contains(f)).collect();
             if picked.is_empty() {
-                return Err(JobError::input(format!(
-                    "--frames {}: none of the case's frames ({}) in {}",
-                    only.spec(),
-                    frames.spec(),
-                    dir.display()
-                )));
+                // `only` is the caller's option `frames`, not the case file's field.
+                let message =
+                    format!("{}: none of the case's frames ({}) in {}", only.spec(), frames.spec(), dir.display());
+                return Err(Problem::field("frames", message).kind(ErrorKind::Mismatch).into());
             }
             let spec = picked.iter().map(i64::to_string).collect::<Vec<_>>().join(",");
             frames = FrameSet::parse(&spec).expect("a list of distinct frames parses");
@@ -274,12 +281,17 @@ pub fn find_cases(paths: &[PathBuf]) -> Result<Vec<PathBuf>, JobError> {
             out.push(p.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf));
             continue;
         }
-        let entries = std::fs::read_dir(p)
-            .map_err(|e| JobError::input(format!("{}: not a golden case or a folder of cases: {e}", p.display())))?;
+        let entries = std::fs::read_dir(p).map_err(|e| {
+            Problem::new(format!("not a golden case or a folder of cases: {e}"))
+                .kind(ErrorKind::Io)
+                .in_file(p)
+                .with_source(e)
+        })?;
         let mut found: Vec<PathBuf> =
             entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|d| d.join(CASE_FILE).is_file()).collect();
         if found.is_empty() {
-            return Err(JobError::input(format!("{}: no {CASE_FILE} in it or in its sub-folders", p.display())));
+            let message = format!("no {CASE_FILE} in it or in its sub-folders");
+            return Err(Problem::new(message).kind(ErrorKind::NotFound).in_file(p).into());
         }
         found.sort();
         out.extend(found);

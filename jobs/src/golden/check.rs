@@ -14,7 +14,7 @@ use super::metrics::{FrameMetrics, compare_metrics};
 use super::pictures;
 use super::report::{CaseErrorKind, CaseResult, FrameImages, FrameResult};
 use crate::checks::CheckResult;
-use crate::error::JobError;
+use crate::error::{ErrorKind, JobError, Problem};
 use crate::frames::FrameSet;
 use crate::pipeline::{NoProgress, RunOptions, frame_stem, run_job};
 use crate::report::IkGoalReport;
@@ -116,10 +116,16 @@ pub fn resolve_mode(mut tol: ImageTolerances, golden: Option<&MetricsFile>) -> I
 }
 
 /// Reads a case's `metrics.json`.
-pub fn read_metrics(path: &Path) -> Result<MetricsFile, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{}: no approved metrics ({e}); run `kinetrace bless` on the case", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("{}: not a metrics file: {e}", path.display()))
+pub fn read_metrics(path: &Path) -> Result<MetricsFile, Problem> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        Problem::new(format!("no approved metrics ({e}); run `kinetrace bless` on the case"))
+            .kind(ErrorKind::Io)
+            .in_file(path)
+            .with_source(e)
+    })?;
+    serde_json::from_str(&text).map_err(|e| {
+        Problem::new(format!("not a metrics file: {e}")).kind(ErrorKind::Shape).in_file(path).with_source(e)
+    })
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), JobError> {
@@ -182,7 +188,7 @@ pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
             images: FrameImages::default(),
         };
         match &golden_metrics {
-            Err(e) => fr.metrics_error = Some(e.clone()),
+            Err(e) => fr.metrics_error = Some(e.to_string()),
             Ok(g) => match g.frames.iter().find(|f| f.frame == nf.frame) {
                 None => {
                     fr.metrics_error = Some(format!(
@@ -196,13 +202,13 @@ pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
                 }
             },
         }
-        let mut pics: Vec<(&str, Result<Vec<u8>, String>)> = Vec::new();
+        let mut pics: Vec<(&str, Option<Vec<u8>>)> = Vec::new();
         if let Some(exr) = &nf.exr {
             let golden_path = case.golden_frame(nf.frame);
             match (FrameImage::read(&golden_path), FrameImage::read(exr)) {
                 (Err(e), _) => {
                     fr.image_error = Some(if golden_path.exists() {
-                        e
+                        e.to_string()
                     } else {
                         format!("{}: no approved frame; run `kinetrace bless` on the case", golden_path.display())
                     })
@@ -211,10 +217,10 @@ pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
                 (Ok(g), Ok(n)) => {
                     let (cmp, map) = compare_frames(&g, &n, &tolerances);
                     if !cmp.passed || !fr.metrics.is_empty() || fr.metrics_error.is_some() {
-                        pics.push(("new", pictures::beauty(&n).png()));
+                        pics.push(("new", pictures::beauty(&n).png().ok()));
                         if (g.width, g.height) == (n.width, n.height) {
-                            pics.push(("golden", pictures::beauty(&g).png()));
-                            pics.push(("diff", pictures::difference(&g, &n).png()));
+                            pics.push(("golden", pictures::beauty(&g).png().ok()));
+                            pics.push(("diff", pictures::difference(&g, &n).png().ok()));
                             let map = map.unwrap_or_else(|| {
                                 super::flip::flip_map(
                                     &g.srgb(),
@@ -224,10 +230,10 @@ pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
                                     super::flip::PIXELS_PER_DEGREE,
                                 )
                             });
-                            pics.push(("flip", pictures::flip_heat(&map, n.width, n.height).png()));
+                            pics.push(("flip", pictures::flip_heat(&map, n.width, n.height).png().ok()));
                         }
                         if let Some(m) = pictures::masks_over(&n, threshold) {
-                            pics.push(("masks", m.png()));
+                            pics.push(("masks", m.png().ok()));
                         }
                     }
                     fr.image = Some(cmp);
@@ -241,10 +247,11 @@ pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
         if !fr.passed
             && let Some(m) = &nf.masks_png
         {
-            pics.push(("masks", std::fs::read(m).map_err(|e| e.to_string())));
+            pics.push(("masks", std::fs::read(m).ok()));
         }
         for (kind, bytes) in pics {
-            let Ok(bytes) = bytes else { continue };
+            // A picture that cannot be made is left out of the HTML report; the verdict stands.
+            let Some(bytes) = bytes else { continue };
             let rel = format!("{}/{stem}.{kind}.png", case.name);
             if write_file(&opts.report_dir.join(&rel), &bytes).is_ok() {
                 let slot = match kind {

@@ -5,6 +5,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use crate::error::{ErrorKind, Problem};
+
 /// One frame's channels, each `width * height` samples in scanline order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameImage {
@@ -18,14 +20,15 @@ pub struct FrameImage {
 
 impl FrameImage {
     /// Reads the first layer of an EXR file; the error names the file.
-    pub fn read(path: &Path) -> Result<FrameImage, String> {
+    pub fn read(path: &Path) -> Result<FrameImage, Problem> {
         use exr::prelude::*;
         if !path.is_file() {
-            return Err(format!("{}: no such file", path.display()));
+            return Err(Problem::new("no such file").kind(ErrorKind::NotFound).in_file(path));
         }
-        let image =
-            read_all_flat_layers_from_file(path).map_err(|e| format!("{}: not a readable EXR: {e}", path.display()))?;
-        let layer = image.layer_data.first().ok_or_else(|| format!("{}: the EXR has no layer", path.display()))?;
+        let image = read_all_flat_layers_from_file(path).map_err(|e| {
+            Problem::new(format!("not a readable EXR: {e}")).kind(ErrorKind::Syntax).in_file(path).with_source(e)
+        })?;
+        let layer = image.layer_data.first().ok_or_else(|| Problem::new("the EXR has no layer").in_file(path))?;
         let mut channels = BTreeMap::new();
         for ch in &layer.channel_data.list {
             let values: Vec<f64> = match &ch.sample_data {
@@ -77,8 +80,8 @@ mod tests {
     fn missing_and_broken_files_are_named() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("nope.exr");
-        assert!(FrameImage::read(&p).unwrap_err().contains("nope.exr: no such file"));
+        assert!(FrameImage::read(&p).unwrap_err().to_string().contains("nope.exr: no such file"));
         std::fs::write(&p, b"not an exr").unwrap();
-        assert!(FrameImage::read(&p).unwrap_err().contains("not a readable EXR"));
+        assert!(FrameImage::read(&p).unwrap_err().to_string().contains("not a readable EXR"));
     }
 }

@@ -20,7 +20,7 @@ pub struct Picture {
 
 impl Picture {
     /// The picture encoded as a PNG file.
-    pub fn png(&self) -> Result<Vec<u8>, String> {
+    pub fn png(&self) -> Result<Vec<u8>, image::ImageError> {
         crate::validate_job::png_bytes(self.width, self.height, &self.rgb)
     }
 }

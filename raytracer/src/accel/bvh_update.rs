@@ -56,7 +56,7 @@ use std::time::Instant;
 use obvhs::triangle::Triangle;
 
 use super::wide_bvh::WideBvh;
-use crate::Scene;
+use crate::{RenderError, Scene};
 
 /// Measured relative increase of incoherent trace time per unit of SAH-ratio increase of a
 /// refitted tree: the least-squares slope through the origin of the bench's points with
@@ -196,7 +196,12 @@ impl BvhLayers {
 
     /// Brings both layers to `tris` (every triangle of `scene`, by slot). `Err` names a size
     /// limit of the BVH encoding; the layers are then empty.
-    pub(crate) fn update(&mut self, scene: &Scene, tris: &[Triangle], hint: &UpdateHint) -> Result<BvhUpdate, String> {
+    pub(crate) fn update(
+        &mut self,
+        scene: &Scene,
+        tris: &[Triangle],
+        hint: &UpdateHint,
+    ) -> Result<BvhUpdate, RenderError> {
         let result = self.update_inner(scene, tris, hint);
         if result.is_err() {
             *self = BvhLayers { static_builds: self.static_builds, ..BvhLayers::default() };
@@ -204,7 +209,7 @@ impl BvhLayers {
         result
     }
 
-    fn update_inner(&mut self, scene: &Scene, tris: &[Triangle], hint: &UpdateHint) -> Result<BvhUpdate, String> {
+    fn update_inner(&mut self, scene: &Scene, tris: &[Triangle], hint: &UpdateHint) -> Result<BvhUpdate, RenderError> {
         let start = Instant::now();
         let same_topology = self.topology.len() == scene.meshes.len()
             && self

@@ -209,7 +209,7 @@ impl SceneAccel {
                 channel_names.push(c.name.clone());
             }
         }
-        let update = self.layers.update(scene, &tris, hint).map_err(RenderError::scene)?;
+        let update = self.layers.update(scene, &tris, hint)?;
         let prims: Vec<PrimInfo> = infos;
         let face_values = channel_names
             .iter()

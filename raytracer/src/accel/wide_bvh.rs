@@ -39,6 +39,7 @@
 
 use std::time::Duration;
 
+use crate::RenderError;
 use glam::Vec3A;
 use obvhs::{BvhBuildParams, bvh2::builder::build_bvh2_from_tris, triangle::Triangle};
 
@@ -128,7 +129,7 @@ pub(crate) fn leaf_packs(child: u32) -> (usize, usize) {
 impl WideBvh {
     /// Builds the tree over `tris` (non-empty); lanes store `slots[i]` as the id of `tris[i]`
     /// (ids must be below `u32::MAX`). `Err` names a size limit.
-    pub(crate) fn build(tris: &[Triangle], slots: &[u32]) -> Result<WideBvh, String> {
+    pub(crate) fn build(tris: &[Triangle], slots: &[u32]) -> Result<WideBvh, RenderError> {
         assert_eq!(tris.len(), slots.len(), "one slot per triangle");
         let params = BvhBuildParams { max_prims_per_leaf: MAX_PRIMS_PER_LEAF, ..BvhBuildParams::medium_build() };
         let bvh2 = build_bvh2_from_tris(tris, params, &mut Duration::default());
@@ -173,7 +174,7 @@ impl WideBvh {
                 } else {
                     let index = nodes.len();
                     if index as u32 >= LEAF_BIT {
-                        return Err("too many BVH nodes".into());
+                        return Err(RenderError::scene("too many BVH nodes"));
                     }
                     nodes.push(Node8::EMPTY);
                     work.push((k, index, depth + 1));
@@ -210,14 +211,14 @@ fn leaf_ref(
     slots: &[u32],
     packs: &mut Vec<TriPack>,
     pack_prims: &mut Vec<[u32; PACK]>,
-) -> Result<u32, String> {
+) -> Result<u32, RenderError> {
     let first = packs.len();
     let count = ids.len().div_ceil(PACK);
     if count == 0 || count > MAX_LEAF_PACKS {
-        return Err(format!("BVH leaf with {} triangles", ids.len()));
+        return Err(RenderError::scene(format!("BVH leaf with {} triangles", ids.len())));
     }
     if first + count >= 1 << PACK_INDEX_BITS {
-        return Err("too many triangles for the BVH leaf encoding".into());
+        return Err(RenderError::scene("too many triangles for the BVH leaf encoding"));
     }
     for chunk in ids.chunks(PACK) {
         let mut p = TriPack::EMPTY;

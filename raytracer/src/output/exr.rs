@@ -150,8 +150,7 @@ fn encode_exr(film: &Film, options: &ExrOptions) -> Result<Vec<u8>, EncodeError>
     let mut cursor = Cursor::new(Vec::new());
     image.write().non_parallel().to_buffered(&mut cursor).map_err(EncodeError::Exr)?;
     let mut bytes = cursor.into_inner();
-    canonicalise_header(&mut bytes)
-        .map_err(|reason| EncodeError::Render(RenderError::InvalidFilm { reason: format!("internal: {reason}") }))?;
+    canonicalise_header(&mut bytes).map_err(EncodeError::Render)?;
     Ok(bytes)
 }
 
@@ -181,23 +180,25 @@ fn text_attribute(key: &str, value: &str) -> Result<(Text, Text), RenderError> {
 /// permutes attributes without changing the header's length, so the offset table and chunk
 /// offsets that follow stay valid. (OpenEXR's own library also writes attributes in name
 /// order, from a `std::map`.)
-fn canonicalise_header(bytes: &mut [u8]) -> Result<(), String> {
+fn canonicalise_header(bytes: &mut [u8]) -> Result<(), RenderError> {
+    // The bytes come from the `exr` crate: a malformed header is this crate's bug.
+    let corrupt = |reason: &str| RenderError::InvalidFilm { reason: format!("internal: {reason}") };
     if bytes.len() < 8 || bytes[..4] != [0x76, 0x2f, 0x31, 0x01] {
-        return Err("not an exr file".into());
+        return Err(corrupt("not an exr file"));
     }
     let flags = u32::from_le_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]);
     if flags & (1 << 12) != 0 || flags & (1 << 11) != 0 {
-        return Err("multi-part or deep file".into());
+        return Err(corrupt("multi-part or deep file"));
     }
     let start = 8;
     let mut pos = start;
     let mut attrs: Vec<(usize, usize)> = Vec::new(); // (start, end) of each attribute
-    let cstr_end = |from: usize| -> Result<usize, String> {
-        bytes[from..].iter().position(|&b| b == 0).map(|i| from + i).ok_or("unterminated string".into())
+    let cstr_end = |from: usize| -> Result<usize, RenderError> {
+        bytes[from..].iter().position(|&b| b == 0).map(|i| from + i).ok_or_else(|| corrupt("unterminated string"))
     };
     loop {
         if pos >= bytes.len() {
-            return Err("truncated header".into());
+            return Err(corrupt("truncated header"));
         }
         if bytes[pos] == 0 {
             break; // End of header.
@@ -205,12 +206,12 @@ fn canonicalise_header(bytes: &mut [u8]) -> Result<(), String> {
         let name_end = cstr_end(pos)?;
         let type_end = cstr_end(name_end + 1)?;
         let size_at = type_end + 1;
-        let size_bytes = bytes.get(size_at..size_at + 4).ok_or("truncated attribute size")?;
+        let size_bytes = bytes.get(size_at..size_at + 4).ok_or_else(|| corrupt("truncated attribute size"))?;
         let size = i32::from_le_bytes([size_bytes[0], size_bytes[1], size_bytes[2], size_bytes[3]]);
-        let size = usize::try_from(size).map_err(|_| "negative attribute size")?;
+        let size = usize::try_from(size).map_err(|_| corrupt("negative attribute size"))?;
         let end = size_at + 4 + size;
         if end > bytes.len() {
-            return Err("truncated attribute value".into());
+            return Err(corrupt("truncated attribute value"));
         }
         attrs.push((pos, end));
         pos = end;
