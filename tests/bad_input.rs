@@ -97,6 +97,33 @@ fn field_errors_name_the_field_path() {
 }
 
 #[test]
+fn every_wrong_value_is_printed_on_its_own_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let job = job_with(dir.path(), |j| {
+        j["render"]["spp"] = 0.into();
+        j["render"]["lights"][0]["direction"] = serde_json::json!([0, 0, 0]);
+    });
+    let (code, err) = render_err(&job);
+    assert_eq!(code, 2, "{err}");
+    let lines: Vec<&str> = err.trim().lines().collect();
+    assert_eq!(lines.len(), 2, "two problems, two lines: {err}");
+    assert!(lines[0].ends_with("job.json: render.spp: must be between 1 and 65536, got 0"), "{err}");
+    assert!(lines[1].ends_with("job.json: render.lights[0].direction: must not be the zero vector"), "{err}");
+}
+
+#[test]
+fn pose_names_the_flag_of_a_wrong_option() {
+    let rig = repo().join("examples/leg_walk/leg.rig.json");
+    let rig = rig.to_str().unwrap();
+    let o = run(&["pose", "--rig", rig, "--animation", "nope", "--times", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--animation: rig 'leg' has no animation 'nope'"), "{}", stderr(&o));
+    let o = run(&["pose", "--rig", rig, "--clip", "/nonexistent.clip.json", "--times", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--clip: no such file: /nonexistent.clip.json"), "{}", stderr(&o));
+}
+
+#[test]
 fn missing_files_are_named() {
     let dir = tempfile::tempdir().unwrap();
     let (code, err) = render_err(&dir.path().join("nope.json"));

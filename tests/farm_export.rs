@@ -461,7 +461,10 @@ fn bad_exports_are_refused_with_exit_code_2() {
         (&["--engine", "k8s", job, "--chunk", "2"], "--image"),
         (&["--engine", "slurm", job, "--chunk", "2", "--image", "x"], "--image is only for the k8s engine"),
         (&["--engine", "openjd", "/no/such/job.json", "--chunk", "2"], "/no/such/job.json"),
-        (&["--engine", "k8s", job, "--chunk", "2", "--image", "x", "--volume-claim", "data"], "--mount"),
+        (
+            &["--engine", "k8s", job, "--chunk", "2", "--image", "x", "--volume-claim", "data"],
+            "--volume-claim: needs a mount",
+        ),
     ];
     for (args, expect) in cases {
         let mut all = vec!["farm", "export"];

@@ -123,7 +123,7 @@ fn a_changed_job_renders_again_and_frames_outside_the_job_are_refused() {
     let o = render(&job, &["--frames", "5-9"]);
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
-    assert!(e.contains("--frames 5-9") && e.contains("1-6") && e.contains("7, 8, 9"), "{e}");
+    assert!(e.contains("--frames: 5-9") && e.contains("1-6") && e.contains("7, 8, 9"), "{e}");
 }
 
 #[test]

@@ -260,8 +260,42 @@ fn malformed_oversized_invalid_and_path_escaping_submissions_are_refused_with_ev
     let cli = run(&["render", bad_path.to_str().unwrap(), "--out", tmp.path().join("o").to_str().unwrap()]);
     assert_eq!(cli.status.code(), Some(2));
     let cli_msg = stderr(&cli);
-    let first = e[0].strip_prefix("job: ").unwrap();
-    assert!(cli_msg.contains(first), "the CLI says {cli_msg:?}, the service {first:?}");
+    for (i, service) in e.iter().enumerate() {
+        let line = cli_msg.lines().nth(i).unwrap_or_default();
+        let said = service.strip_prefix("job: ").unwrap();
+        assert!(line.ends_with(said), "the CLI's line {i} is {line:?}, the service says {said:?}");
+    }
+    // Each problem also comes with its parts, in the same order.
+    let problems = v["problems"].as_array().unwrap();
+    assert_eq!(problems.len(), 3, "{v}");
+    assert_eq!(
+        problems[0],
+        serde_json::json!({"kind": "invalid_value", "file": "job", "line": null, "field": "fps", "path": ["fps"],
+                           "message": "must be > 0 and at most 10000, got -1"})
+    );
+    assert_eq!(problems[1]["field"], "render.width");
+    assert_eq!(problems[1]["path"], serde_json::json!(["render", "width"]));
+    assert_eq!(problems[2]["message"], "must be between 1 and 65536, got 0");
+    // A wrong shape: its kind, and an index in the path.
+    let mut shape: serde_json::Value = serde_json::from_slice(&parts[0].1).unwrap();
+    shape["clip"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "knee", "keys": [{"time": "zero", "value": 1}]}]});
+    let (s, v) = server.submit(&with("job", serde_json::to_vec(&shape).unwrap()), &[]);
+    assert_eq!(s, 422, "{v}");
+    let p = &v["problems"][0];
+    assert_eq!(
+        (p["kind"].as_str(), p["field"].as_str()),
+        (Some("shape"), Some("clip.channels[0].keys[0].time")),
+        "{v}"
+    );
+    assert_eq!(p["path"], serde_json::json!(["clip", "channels", 0, "keys", 0, "time"]));
+    // Bad JSON: the line.
+    let (s, v) = server.submit(&with("job", b"{\n  \"version\": 1,\n  oops\n}".to_vec()), &[]);
+    assert_eq!(s, 422, "{v}");
+    assert_eq!(
+        (v["problems"][0]["kind"].as_str(), v["problems"][0]["line"].as_u64()),
+        (Some("syntax"), Some(3)),
+        "{v}"
+    );
 
     // A file the job names that was not sent is named.
     let (s, v) = server.submit(&parts[..2], &[]);
@@ -269,6 +303,10 @@ fn malformed_oversized_invalid_and_path_escaping_submissions_are_refused_with_ev
     assert_eq!(
         errors(&v),
         ["job: clip.path: 'walk.clip.json' was not uploaded (add a form part named 'walk.clip.json')"]
+    );
+    assert_eq!(
+        (v["problems"][0]["kind"].as_str(), v["problems"][0]["field"].as_str()),
+        (Some("not_found"), Some("clip.path"))
     );
 
     // Paths that leave the upload: in the job, as a part name, and inside a .gltf.

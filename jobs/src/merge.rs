@@ -10,7 +10,7 @@
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
-use crate::error::JobError;
+use crate::error::{ErrorKind, JobError, Problem};
 use crate::frame_record::{FrameRecord, records_in};
 use crate::frames::FrameSet;
 use crate::pipeline::frame_stem;
@@ -26,25 +26,20 @@ pub fn merge_reports(out_dir: &Path, name: Option<&str>) -> Result<Report, JobEr
     let name = match (name, names.as_slice()) {
         (Some(n), _) if names.contains(&n) => n.to_string(),
         (Some(n), _) => {
-            return Err(JobError::input(format!(
-                "{}: no report of job '{n}' here (jobs with reports: {})",
-                out_dir.display(),
+            let message = format!(
+                "no report of job '{n}' here (jobs with reports: {})",
                 if names.is_empty() { "none".into() } else { names.join(", ") }
-            )));
+            );
+            return Err(Problem::not_found("job", message).in_file(out_dir).into());
         }
         (None, [only]) => only.to_string(),
         (None, []) => {
-            return Err(JobError::input(format!(
-                "{}: no kinetrace report here (<name>.report*.json); is this a render's output folder?",
-                out_dir.display()
-            )));
+            let message = "no kinetrace report here (<name>.report*.json); is this a render's output folder?";
+            return Err(Problem::new(message).kind(ErrorKind::NotFound).in_file(out_dir).into());
         }
         (None, many) => {
-            return Err(JobError::input(format!(
-                "{}: reports of several jobs ({}); name one with --job",
-                out_dir.display(),
-                many.join(", ")
-            )));
+            let message = format!("reports of several jobs ({}); name the job to merge", many.join(", "));
+            return Err(Problem::new(message).in_file(out_dir).into());
         }
     };
     let mut ours: Vec<(PathBuf, SystemTime, Report)> = reports.into_iter().filter(|(_, _, r)| r.job == name).collect();
@@ -53,7 +48,7 @@ pub fn merge_reports(out_dir: &Path, name: Option<&str>) -> Result<Report, JobEr
     let mut merged = newest.clone();
     let hash = merged.job_hash.clone();
     let expected = FrameSet::parse(&merged.job_frames).map_err(|e| {
-        JobError::input(format!("{}: job_frames '{}' of the newest report: {e}", out_dir.display(), merged.job_frames))
+        Problem::field("job_frames", format!("'{}' of the newest report: {e}", merged.job_frames)).in_file(out_dir)
     })?;
 
     for (path, _, r) in &ours {

@@ -252,10 +252,19 @@ pub(crate) enum BenchCommand {
 /// Maps an error to the documented exit code: bad input 2, any other failure 1 (a run whose
 /// checks failed is not an error; it exits 3 from [`run`]).
 pub(crate) fn exit_code_of(e: &anyhow::Error) -> u8 {
-    match e.downcast_ref::<JobError>() {
-        Some(j) if j.is_input() => 2,
-        _ => 1,
+    if input_problems(e).is_some() { 2 } else { 1 }
+}
+
+/// The problems of bad input, when `e` is bad input (a `JobError::Input`, an `InputError` or
+/// one `Problem`, however it reached anyhow), not under an anyhow context.
+fn input_problems(e: &anyhow::Error) -> Option<Vec<jobs::Problem>> {
+    if let Some(j) = e.downcast_ref::<JobError>() {
+        return j.is_input().then(|| j.problems().to_vec());
     }
+    if let Some(i) = e.downcast_ref::<jobs::InputError>() {
+        return Some(i.problems().to_vec());
+    }
+    e.downcast_ref::<jobs::Problem>().map(|p| vec![p.clone()])
 }
 
 /// The error in words, one line per problem: this is where the CLI turns the libraries'
@@ -263,10 +272,10 @@ pub(crate) fn exit_code_of(e: &anyhow::Error) -> u8 {
 /// `threads` or `rig`) is named by its flag: `--threads: must be between 1 and 1024, got 0`.
 /// Anything else is one sentence (anyhow's context first).
 pub(crate) fn error_lines(e: &anyhow::Error) -> Vec<String> {
-    match e.downcast_ref::<JobError>() {
-        // Only when the JobError is the error itself, not under an anyhow context.
-        Some(j) if j.is_input() && e.chain().count() == 1 => {
-            j.problems().iter().map(|p| as_flag(p).to_string()).collect()
+    match input_problems(e) {
+        // Only when the problems are the error itself, not under an anyhow context.
+        Some(problems) if e.to_string() == problems.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n") => {
+            problems.iter().map(|p| as_flag(p).to_string()).collect()
         }
         _ => vec![e.to_string()],
     }

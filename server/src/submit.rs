@@ -157,7 +157,7 @@ fn multipart(parts: &[(String, String, Vec<u8>)]) -> (String, Vec<u8>) {
 
 pub(crate) fn submit(args: SubmitArgs) -> Result<ExitCode> {
     let text = std::fs::read_to_string(&args.job).map_err(|e| JobError::unreadable(&args.job, "the job file", e))?;
-    let (spec, _) = jobs::spec::parse_spec(&text, &args.job.display().to_string())?;
+    let (spec, _) = jobs::spec::parse_spec(&text, &args.job.display().to_string()).map_err(JobError::from)?;
     let files = collect_files(&args.job, &spec)?;
     let mut parts = vec![(
         "job".to_string(),
