@@ -112,9 +112,10 @@ pub enum JobError {
         frame: i64,
         /// The motion-blur slice, when the failure was in one.
         slice: Option<usize>,
-        /// Why the camera cannot be placed.
+        /// Why the camera cannot be placed (boxed: the variant would make every `JobError`
+        /// large).
         #[source]
-        source: anim::Error,
+        source: Box<anim::Error>,
     },
     /// The worker threads of a run could not be started.
     #[error("cannot start {threads} worker threads: {source}")]

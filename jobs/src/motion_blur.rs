@@ -96,7 +96,7 @@ impl<'a> MotionSlices<'a> {
             self.cameras.push(camera.camera(&self.eval.world).map_err(|source| JobError::Camera {
                 frame,
                 slice: Some(k),
-                source,
+                source: Box::new(source),
             })?);
             self.scenes[k] = build(&self.eval);
             self.accels[k].update(&self.scenes[k], hint).map_err(|source| JobError::Render {

@@ -181,8 +181,11 @@ fn run_in_pool(
     // The report's camera: the first frame's (a glTF camera may move; frames report theirs).
     let first = frames.frames().first().or(job.frames.frames().first()).copied().unwrap_or(0);
     eval.evaluate(first as f64 / spec.fps, false);
-    let first_camera =
-        camera_plan.camera(&eval.world).map_err(|source| JobError::Camera { frame: first, slice: None, source })?;
+    let first_camera = camera_plan.camera(&eval.world).map_err(|source| JobError::Camera {
+        frame: first,
+        slice: None,
+        source: Box::new(source),
+    })?;
     let mut motion = MotionSlices::new(r.motion_blur.as_ref(), spec.fps, &eval);
     crate::scene::check_material_overrides(&job.rig, r)?;
     let lights = plan_lights(r);
@@ -363,7 +366,11 @@ fn render_frame(
     let bvh_update =
         bvh.accel.update(&scene, &hint).map_err(|source| JobError::Render { frame, slice: None, source })?;
     let accel = &bvh.accel;
-    let camera = camera_plan.camera(&eval.world).map_err(|source| JobError::Camera { frame, slice: None, source })?;
+    let camera = camera_plan.camera(&eval.world).map_err(|source| JobError::Camera {
+        frame,
+        slice: None,
+        source: Box::new(source),
+    })?;
     // Motion blur: the slices' poses, scenes and BVHs (the checks stay on the frame's pose).
     let slice_times = match motion.as_mut() {
         None => Default::default(),
