@@ -85,13 +85,14 @@ pub enum JobError {
     /// The job, a file it names, or an option is wrong: every problem found.
     #[error(transparent)]
     Input(#[from] InputError),
-    /// Writing output failed (disk full, no permission, ...).
-    #[error("cannot write {}: {message}", path.display())]
+    /// Writing output failed (disk full, no permission, an encoder's error, ...).
+    #[error("cannot write {}: {source}", path.display())]
     Output {
         /// The file or folder that could not be written.
         path: PathBuf,
-        /// What the operating system or encoder said.
-        message: String,
+        /// What the operating system or the encoder said.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// The renderer refused the scene or failed on a frame.
     #[error("rendering frame {frame} failed: {}{source}", SliceLabel(*slice))]
@@ -152,6 +153,11 @@ impl JobError {
         Problem::new(format!("cannot read {what}: {err}")).kind(ErrorKind::Io).in_file(file).with_source(err).into()
     }
 
+    /// Writing `path` failed with `source`.
+    pub fn output(path: impl Into<PathBuf>, source: impl std::error::Error + Send + Sync + 'static) -> Self {
+        JobError::Output { path: path.into(), source: Box::new(source) }
+    }
+
     /// Whether this is the user's input (exit code 2) rather than a failure (1).
     pub fn is_input(&self) -> bool {
         matches!(self, JobError::Input(_))
@@ -205,11 +211,15 @@ mod tests {
     }
 
     #[test]
-    fn a_render_error_stays_the_source() {
+    fn render_and_output_failures_keep_their_source() {
         let e = JobError::Render { frame: 3, slice: None, source: raytracer::RenderError::Stopped };
         assert_eq!(e.to_string(), "rendering frame 3 failed: rendering was stopped");
         assert!(e.source().unwrap().downcast_ref::<raytracer::RenderError>().is_some());
         assert!(!e.is_input() && e.problems().is_empty());
+        let e = JobError::output("/out/a.exr", std::io::Error::from(std::io::ErrorKind::StorageFull));
+        assert!(e.to_string().starts_with("cannot write /out/a.exr: "), "{e}");
+        let io = e.source().unwrap().downcast_ref::<std::io::Error>().unwrap();
+        assert_eq!(io.kind(), std::io::ErrorKind::StorageFull);
     }
 
     #[test]

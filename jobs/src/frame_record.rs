@@ -57,7 +57,7 @@ impl FileDigest {
     /// Digests `out_dir/name` as it is on disk now.
     pub fn of(out_dir: &Path, name: &str) -> Result<FileDigest, JobError> {
         let path = out_dir.join(name);
-        let bytes = std::fs::read(&path).map_err(|e| JobError::Output { path, message: e.to_string() })?;
+        let bytes = std::fs::read(&path).map_err(|e| JobError::output(path, e))?;
         Ok(FileDigest { name: name.to_string(), bytes: bytes.len() as u64, sha256: sha256_hex(&bytes) })
     }
 

@@ -165,8 +165,7 @@ fn run_in_pool(
     let spec = &job.spec;
     let frames = frames_to_run(job, opts)?;
     let out_dir = output_dir(job, opts);
-    std::fs::create_dir_all(&out_dir)
-        .map_err(|e| JobError::Output { path: out_dir.clone(), message: e.to_string() })?;
+    std::fs::create_dir_all(&out_dir).map_err(|e| JobError::output(out_dir.clone(), e))?;
     let skinning = skinning_of(spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
     eval.mesh_skinning = mesh_skinning(job)?;
@@ -410,8 +409,7 @@ fn render_frame(
         ("kinetrace/version".into(), env!("CARGO_PKG_VERSION").to_string()),
     ];
     let exr_path = out_dir.join(&exr_name);
-    raytracer::write_exr(&exr_path, &film, &opts)
-        .map_err(|e| JobError::Output { path: exr_path.clone(), message: e.to_string() })?;
+    raytracer::write_exr(&exr_path, &film, &opts).map_err(|e| JobError::output(exr_path.clone(), e))?;
     // The preview is the clean beauty image; the check overlay is its own image, written
     // where a check failed (or always / never, as `output.check_overlay` says).
     let failed = checks.iter().any(|c| !c.passed);
@@ -420,9 +418,7 @@ fn render_frame(
             let p = out_dir.join(&name);
             let volume_threshold = spec.checks.max_local_volume_change.unwrap_or(0.1) as f32;
             let opts = raytracer::PreviewOptions { exposure: spec.output.exposure, overlay, volume_threshold };
-            raytracer::write_png_preview(&p, &film, &opts)
-                .map_err(|e| JobError::Output { path: p.clone(), message: e.to_string() })
-                .map(|()| name)
+            raytracer::write_png_preview(&p, &film, &opts).map_err(|e| JobError::output(p.clone(), e)).map(|()| name)
         };
         let overlay = match spec.output.check_overlay {
             crate::spec::OverlaySpec::Always => true,

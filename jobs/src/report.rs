@@ -311,8 +311,7 @@ impl Report {
 /// with the EXR and PNG output; two processes writing into one folder never share a
 /// temporary name).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), JobError> {
-    raytracer::write_file_atomically(path, bytes)
-        .map_err(|e| JobError::Output { path: path.to_path_buf(), message: e.to_string() })
+    raytracer::write_file_atomically(path, bytes).map_err(|e| JobError::output(path.to_path_buf(), e))
 }
 
 #[cfg(test)]

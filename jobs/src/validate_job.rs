@@ -103,7 +103,7 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
     let mut warnings = job.rig.warnings.clone();
     warnings.extend(baseline.notes(&job.rig));
     if let Some(dir) = &opts.out_dir {
-        std::fs::create_dir_all(dir).map_err(|e| JobError::Output { path: dir.clone(), message: e.to_string() })?;
+        std::fs::create_dir_all(dir).map_err(|e| JobError::output(dir.clone(), e))?;
     }
     // The mask images' framing: the clip's bounds over the job's frames (like the renders).
     let view = if opts.mask_images && opts.out_dir.is_some() {
@@ -234,8 +234,7 @@ pub fn rasterize_masks(
 
 /// Writes an 8-bit RGB PNG atomically.
 pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<(), JobError> {
-    let bytes = png_bytes(width, height, rgb)
-        .map_err(|e| JobError::Output { path: path.to_path_buf(), message: e.to_string() })?;
+    let bytes = png_bytes(width, height, rgb).map_err(|e| JobError::output(path.to_path_buf(), e))?;
     crate::report::write_atomic(path, &bytes)
 }
 

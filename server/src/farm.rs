@@ -154,7 +154,7 @@ fn write_file(file: &Path, text: &str, executable: bool) -> Result<()> {
     if executable {
         use std::os::unix::fs::PermissionsExt;
         std::fs::set_permissions(file, std::fs::Permissions::from_mode(0o755))
-            .map_err(|e| JobError::Output { path: file.to_path_buf(), message: e.to_string() })?;
+            .map_err(|e| JobError::output(file.to_path_buf(), e))?;
     }
     Ok(())
 }

@@ -59,8 +59,7 @@ impl BlessPlan {
     pub fn apply(&self) -> Result<(), JobError> {
         for w in self.changes() {
             if let Some(parent) = w.path.parent() {
-                std::fs::create_dir_all(parent)
-                    .map_err(|e| JobError::Output { path: parent.to_path_buf(), message: e.to_string() })?;
+                std::fs::create_dir_all(parent).map_err(|e| JobError::output(parent.to_path_buf(), e))?;
             }
             crate::report::write_atomic(&w.path, &w.bytes)?;
         }
@@ -79,15 +78,13 @@ fn change_of(path: &Path, bytes: &[u8]) -> Change {
 /// Renders (or validates) the case into a temporary folder and plans the golden files.
 pub fn plan_bless(dir: &Path, frames: Option<&FrameSet>, threads: Option<usize>) -> Result<BlessPlan, JobError> {
     let case = GoldenCase::load(dir, frames)?;
-    let work =
-        tempfile::tempdir().map_err(|e| JobError::Output { path: std::env::temp_dir(), message: e.to_string() })?;
+    let work = tempfile::tempdir().map_err(|e| JobError::output(std::env::temp_dir(), e))?;
     let new = produce(&case, work.path(), None, threads)?;
     let mut writes = Vec::new();
     if case.file.images {
         for nf in &new {
             let exr = nf.exr.as_ref().expect("a render has its EXR");
-            let bytes =
-                std::fs::read(exr).map_err(|e| JobError::Output { path: exr.clone(), message: e.to_string() })?;
+            let bytes = std::fs::read(exr).map_err(|e| JobError::output(exr.clone(), e))?;
             let path = case.golden_frame(nf.frame);
             let change = change_of(&path, &bytes);
             let mut notes = Vec::new();

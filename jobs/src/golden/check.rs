@@ -165,7 +165,7 @@ pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
     let case_dir = opts.report_dir.join(&case.name);
     let work = case_dir.join("render");
     if let Err(e) = std::fs::create_dir_all(&work) {
-        return fail(result, JobError::Output { path: work, message: e.to_string() });
+        return fail(result, JobError::output(work, e));
     }
     let new = match produce(&case, &work, opts.rendered.as_deref(), opts.threads) {
         Ok(n) => n,
