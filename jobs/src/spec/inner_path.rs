@@ -5,9 +5,9 @@
 //! (`serde::de::Error::custom`), so the path of the wrong field inside the variant cannot
 //! travel as a value. It travels inside the message instead: [`mark`] writes the path's
 //! segments as a JSON array between two U+001F marks in front of the message, and [`split`]
-//! reads them back. These two functions are the only code that knows the encoding; the job
-//! parser (`parse_spec`) calls `split` once on serde's final error, so no marked message
-//! reaches a user.
+//! reads them back. These two functions are the only code that knows the encoding:
+//! `variant_from_value` splits a nested variant's path to join it to its own, and the job
+//! parser (`parse_spec`) splits serde's final error once, so no marked message reaches a user.
 
 use anim::error::FieldPath;
 

@@ -10,17 +10,18 @@ use std::sync::Arc;
 
 use axum::extract::multipart::{Field, Multipart, MultipartError};
 use axum::http::StatusCode;
+use jobs::Problem;
+use jobs::error::ErrorKind;
 
 use super::App;
 use super::api::ApiError;
 use super::blobs::Staged;
 use super::references::{escape_reason, gltf_references, job_references, normalize};
-use jobs::Problem;
-use jobs::error::ErrorKind;
-
-/// How problems name the job document (its path on the server is the service's business).
-const JOB: &str = "job";
 use super::worker::{JOB_FILE, job_dir, materialize, strip_dir};
+
+/// How problems name the job document (its path on the server is the service's business),
+/// as `jobs` names a job document without a file.
+const JOB: &str = jobs::load::UNNAMED_JOB;
 
 /// Largest job document (the JSON itself; files have the body limit).
 const MAX_JOB_DOCUMENT: usize = 4 << 20;
