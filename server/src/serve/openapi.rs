@@ -60,4 +60,16 @@ mod tests {
         }
         assert!(doc["components"]["schemas"].get("JobView").is_some());
     }
+
+    #[test]
+    fn a_refused_submission_documents_each_problem_s_parts() {
+        let doc: serde_json::Value = serde_json::from_str(&super::document()).unwrap();
+        let schemas = &doc["components"]["schemas"];
+        let error = &schemas["ApiError"]["properties"];
+        assert!(error["errors"].is_object() && error["problems"].is_object(), "{error}");
+        let problem = &schemas["ApiProblem"]["properties"];
+        for field in ["kind", "file", "line", "field", "path", "message"] {
+            assert!(problem[field].is_object(), "ApiProblem lacks {field}: {problem}");
+        }
+    }
 }
