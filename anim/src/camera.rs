@@ -87,7 +87,8 @@ impl RigCamera {
                 Ok((deg, aspect_ratio))
             }
             Projection::Orthographic => {
-                Err(Error::new(format!("camera '{label}' is orthographic; only perspective cameras are supported")))
+                Err(Error::new(format!("camera '{label}' is orthographic; only perspective cameras are supported"))
+                    .kind(crate::ErrorKind::Unsupported))
             }
             Projection::Missing => {
                 Err(Error::new(format!("camera '{label}' has no object for the projection its `type` names")))

@@ -29,7 +29,9 @@ impl RigSource {
             Some("gltf" | "glb") => Ok(RigSource::Gltf),
             Some("bvh") => Ok(RigSource::Bvh),
             Some("json") => Ok(RigSource::Json),
-            _ => Err(Error::new("unknown rig format: expected a .gltf, .glb, .bvh or .json file").in_file(path)),
+            _ => Err(Error::new("unknown rig format: expected a .gltf, .glb, .bvh or .json file")
+                .kind(crate::ErrorKind::Unsupported)
+                .in_file(path)),
         }
     }
 }

@@ -421,8 +421,8 @@ fn explicit_pairs(source: &Skeleton, rig: &Skeleton, map: &BTreeMap<String, Stri
     let mut used = HashMap::new();
     for (from, to) in map {
         let field = format!("joint_map.{from}");
-        let s = source.find(from).ok_or_else(|| Error::field(&field, format!("the clip has no joint '{from}'")))?;
-        let r = rig.find(to).ok_or_else(|| Error::field(&field, format!("the rig has no joint '{to}'")))?;
+        let s = source.find(from).ok_or_else(|| Error::not_found(&field, format!("the clip has no joint '{from}'")))?;
+        let r = rig.find(to).ok_or_else(|| Error::not_found(&field, format!("the rig has no joint '{to}'")))?;
         if let Some(other) = used.insert(r, from) {
             return Err(Error::field(field, format!("rig joint '{to}' is already driven by clip joint '{other}'")));
         }

@@ -34,16 +34,17 @@ pub(super) struct RawBvh {
     pub frame_lines: Vec<usize>,
 }
 
+/// A problem with the file's text at `line`: a syntax error unless the caller says otherwise.
 fn err(line: usize, message: impl Into<String>) -> Error {
-    Error::new(message).at_line(line)
+    Error::new(message).kind(ErrorKind::Syntax).at_line(line)
 }
 
 /// A BVH number: anything Rust's `f64` parser takes (`1e-3`, `+2`, `.5`), but finite.
 fn number(tok: &str, line: usize, what: impl FnOnce() -> String) -> Result<f64, Error> {
     match tok.parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
-        Ok(_) => Err(err(line, format!("{}: '{tok}' is not a finite number", what()))),
-        Err(_) => Err(err(line, format!("{}: expected a number, found '{tok}'", what())).kind(ErrorKind::Syntax)),
+        Ok(_) => Err(err(line, format!("{}: '{tok}' is not a finite number", what())).kind(ErrorKind::InvalidValue)),
+        Err(_) => Err(err(line, format!("{}: expected a number, found '{tok}'", what()))),
     }
 }
 

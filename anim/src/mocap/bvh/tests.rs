@@ -314,6 +314,14 @@ fn bad_numbers() {
 }
 
 #[test]
+fn errors_say_their_kind() {
+    let kind = |text: &str| parse_bvh(text, &BvhOptions::default()).unwrap_err().kind;
+    assert_eq!(kind(""), crate::ErrorKind::Syntax);
+    assert_eq!(kind(&TWO_JOINTS.replace("4 5 6 10", "4 5 abc 10")), crate::ErrorKind::Syntax);
+    assert_eq!(kind(&TWO_JOINTS.replace("4 5 6 10", "4 5 nan 10")), crate::ErrorKind::InvalidValue);
+}
+
+#[test]
 fn missing_braces() {
     // Missing '{' after a JOINT.
     let text = TWO_JOINTS.replacen("  {\n    OFFSET 0 10 0", "    OFFSET 0 10 0", 1);
