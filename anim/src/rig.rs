@@ -29,7 +29,9 @@ impl RigSource {
             Some("gltf" | "glb") => Ok(RigSource::Gltf),
             Some("bvh") => Ok(RigSource::Bvh),
             Some("json") => Ok(RigSource::Json),
-            _ => Err(Error::new("unknown rig format: expected a .gltf, .glb, .bvh or .json file").in_file(path)),
+            _ => Err(Error::new("unknown rig format: expected a .gltf, .glb, .bvh or .json file")
+                .kind(crate::ErrorKind::Unsupported)
+                .in_file(path)),
         }
     }
 }
@@ -80,7 +82,8 @@ impl Rig {
             "rig '{}' has no animation '{selector}' (it has {})",
             self.name,
             if names.is_empty() { "none".to_string() } else { names.join(", ") }
-        )))
+        ))
+        .kind(crate::ErrorKind::NotFound))
     }
 
     /// The clip to use when none is named: the first embedded one, or the rest pose.
@@ -102,6 +105,7 @@ impl Rig {
             "rig '{}' has no camera '{name}' (it has {})",
             self.name,
             if names.is_empty() { "none".to_string() } else { names.join(", ") }
-        )))
+        ))
+        .kind(crate::ErrorKind::NotFound))
     }
 }

@@ -57,7 +57,7 @@ impl FileDigest {
     /// Digests `out_dir/name` as it is on disk now.
     pub fn of(out_dir: &Path, name: &str) -> Result<FileDigest, JobError> {
         let path = out_dir.join(name);
-        let bytes = std::fs::read(&path).map_err(|e| JobError::Output { path, message: e.to_string() })?;
+        let bytes = std::fs::read(&path).map_err(|e| JobError::output(path, e))?;
         Ok(FileDigest { name: name.to_string(), bytes: bytes.len() as u64, sha256: sha256_hex(&bytes) })
     }
 
@@ -103,8 +103,7 @@ impl FrameRecord {
 /// The records of job `name` in `out_dir` (any hash), sorted by frame.
 pub fn records_in(out_dir: &Path, name: &str) -> Result<Vec<(PathBuf, FrameRecord)>, JobError> {
     let prefix = format!("{name}.");
-    let entries = std::fs::read_dir(out_dir)
-        .map_err(|e| JobError::input(format!("{}: cannot list the output folder: {e}", out_dir.display())))?;
+    let entries = std::fs::read_dir(out_dir).map_err(|e| JobError::unreadable(out_dir, "the output folder", e))?;
     let mut out = Vec::new();
     for entry in entries.flatten() {
         let file = entry.file_name().to_string_lossy().into_owned();

@@ -24,7 +24,7 @@ use raytracer::{ExrOptions, RenderSettings, SceneAccel, UpdateHint};
 use crate::camera::CameraPlan;
 use crate::cancel::CancelToken;
 use crate::checks::{CheckBaseline, run_checks_with_masks};
-use crate::error::JobError;
+use crate::error::{ErrorKind, FieldPath, InputError, JobError, Problem};
 use crate::evaluate::Evaluator;
 use crate::frame_record::{FileDigest, FrameRecord};
 use crate::frames::FrameSet;
@@ -69,6 +69,32 @@ pub trait Progress: Sync {
 pub struct NoProgress;
 impl Progress for NoProgress {}
 
+/// Each rig mesh's skinning method from the job's `skinning_by_mesh` (`None`: the job's
+/// `skinning`), the one reading of it that `render`, `validate` and `pose --job` share. Every
+/// name that is not one of the rig's meshes is a problem.
+pub fn mesh_skinning(job: &LoadedJob) -> Result<Vec<Option<Skinning>>, InputError> {
+    let by_mesh = &job.spec.skinning_by_mesh;
+    let names: Vec<&str> = job.rig.meshes.iter().map(|m| m.name.as_str()).collect();
+    let problems = by_mesh
+        .keys()
+        .filter(|name| !names.contains(&name.as_str()))
+        .map(|name| {
+            let p = Problem::not_found(
+                FieldPath::root().key("skinning_by_mesh").key(name.as_str()),
+                format!("the rig has no mesh named '{name}' (it has: {})", names.join(", ")),
+            );
+            match &job.spec_path {
+                Some(file) => p.in_file(file),
+                None => p,
+            }
+        })
+        .collect();
+    match InputError::new(problems) {
+        Some(e) => Err(e),
+        None => Ok(job.rig.meshes.iter().map(|m| by_mesh.get(&m.name).map(|s| Skinning::from(*s))).collect()),
+    }
+}
+
 /// The output folder a run will write to.
 pub fn output_dir(job: &LoadedJob, opts: &RunOptions) -> PathBuf {
     opts.out_dir.clone().unwrap_or_else(|| resolve(&job.base_dir, &job.spec.output.dir))
@@ -80,14 +106,15 @@ pub fn frames_to_run(job: &LoadedJob, opts: &RunOptions) -> Result<FrameSet, Job
     let outside: Vec<i64> = frames.frames().iter().copied().filter(|f| !job.frames.frames().contains(f)).collect();
     if !outside.is_empty() {
         let shown: Vec<String> = outside.iter().take(8).map(i64::to_string).collect();
-        return Err(JobError::input(format!(
-            "frames {}: {} not in the job's frame range {} ({}{})",
+        let message = format!(
+            "{}: {} not in the job's frame range {} ({}{})",
             frames.spec(),
             if outside.len() == 1 { "frame is" } else { "frames are" },
             job.frames.spec(),
             shown.join(", "),
             if outside.len() > 8 { ", ..." } else { "" }
-        )));
+        );
+        return Err(Problem::field("frames", message).kind(ErrorKind::Mismatch).into());
     }
     Ok(frames.clone())
 }
@@ -123,21 +150,10 @@ fn run_in_pool(
     let spec = &job.spec;
     let frames = frames_to_run(job, opts)?;
     let out_dir = output_dir(job, opts);
-    std::fs::create_dir_all(&out_dir)
-        .map_err(|e| JobError::Output { path: out_dir.clone(), message: e.to_string() })?;
+    std::fs::create_dir_all(&out_dir).map_err(|e| JobError::output(out_dir.clone(), e))?;
     let skinning = Skinning::from(spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
-    for name in spec.skinning_by_mesh.keys() {
-        if !job.rig.meshes.iter().any(|m| &m.name == name) {
-            let names: Vec<&str> = job.rig.meshes.iter().map(|m| m.name.as_str()).collect();
-            return Err(JobError::input(format!(
-                "skinning_by_mesh: the rig has no mesh named '{name}' (it has: {})",
-                names.join(", ")
-            )));
-        }
-    }
-    eval.mesh_skinning =
-        job.rig.meshes.iter().map(|m| spec.skinning_by_mesh.get(&m.name).map(|&s| Skinning::from(s))).collect();
+    eval.mesh_skinning = mesh_skinning(job)?;
 
     // Framing, ground and static meshes over all of the spec's frames (cached per job), so
     // any subset renders identically and a one-frame task costs about one frame.
@@ -149,9 +165,13 @@ fn run_in_pool(
     // The report's camera: the first frame's (a glTF camera may move; frames report theirs).
     let first = frames.frames().first().or(job.frames.frames().first()).copied().unwrap_or(0);
     eval.evaluate(first as f64 / spec.fps, false);
-    let first_camera = camera_plan.camera(&eval.world).map_err(|message| JobError::Render { frame: first, message })?;
+    let first_camera = camera_plan.camera(&eval.world).map_err(|source| JobError::Camera {
+        frame: first,
+        slice: None,
+        source: Box::new(source),
+    })?;
     let mut motion = MotionSlices::new(r.motion_blur.as_ref(), spec.fps, &eval);
-    crate::scene::check_material_overrides(&job.rig, r).map_err(JobError::input)?;
+    crate::scene::check_material_overrides(&job.rig, r)?;
     let lights = plan_lights(r);
     let ground_height = Some(bounds.min.y);
     let baseline = CheckBaseline::with_skinning(&job.rig, &eval.mesh_skinning, skinning);
@@ -318,22 +338,24 @@ fn render_frame(
         mesh.is_static = is_static;
     }
     let hint = UpdateHint { previous_trace_ms: bvh.previous_trace_ms, ..Default::default() };
-    let bvh_update = bvh.accel.update(&scene, &hint).map_err(|e| JobError::Render { frame, message: e.to_string() })?;
+    let bvh_update =
+        bvh.accel.update(&scene, &hint).map_err(|source| JobError::Render { frame, slice: None, source })?;
     let accel = &bvh.accel;
-    let camera = camera_plan.camera(&eval.world).map_err(|message| JobError::Render { frame, message })?;
+    let camera = camera_plan.camera(&eval.world).map_err(|source| JobError::Camera {
+        frame,
+        slice: None,
+        source: Box::new(source),
+    })?;
     // Motion blur: the slices' poses, scenes and BVHs (the checks stay on the frame's pose).
     let slice_times = match motion.as_mut() {
         None => Default::default(),
-        Some(m) => m
-            .prepare(time, camera_plan, &hint, |slice_eval| {
-                let mut s =
-                    build_scene(&job.rig, &job.assets, slice_eval, r, ground_height, lights, &job.environment, &[]);
-                for (mesh, &is_static) in s.meshes.iter_mut().zip(&bvh.static_meshes) {
-                    mesh.is_static = is_static;
-                }
-                s
-            })
-            .map_err(|message| JobError::Render { frame, message })?,
+        Some(m) => m.prepare(frame, time, camera_plan, &hint, |slice_eval| {
+            let mut s = build_scene(&job.rig, &job.assets, slice_eval, r, ground_height, lights, &job.environment, &[]);
+            for (mesh, &is_static) in s.meshes.iter_mut().zip(&bvh.static_meshes) {
+                mesh.is_static = is_static;
+            }
+            s
+        })?,
     };
     let t1 = Instant::now();
     let settings =
@@ -346,7 +368,7 @@ fn render_frame(
     }
     .map_err(|e| match e {
         raytracer::RenderError::Stopped => JobError::Cancelled { done: 0 },
-        e => JobError::Render { frame, message: e.to_string() },
+        source => JobError::Render { frame, slice: None, source },
     })?;
     let t2 = Instant::now();
     bvh.previous_trace_ms = Some(ms(t2 - t1));
@@ -363,8 +385,7 @@ fn render_frame(
         ("kinetrace/version".into(), env!("CARGO_PKG_VERSION").to_string()),
     ];
     let exr_path = out_dir.join(&exr_name);
-    raytracer::write_exr(&exr_path, &film, &opts)
-        .map_err(|e| JobError::Output { path: exr_path.clone(), message: e.to_string() })?;
+    raytracer::write_exr(&exr_path, &film, &opts).map_err(|e| JobError::output(exr_path.clone(), e))?;
     // The preview is the clean beauty image; the check overlay is its own image, written
     // where a check failed (or always / never, as `output.check_overlay` says).
     let failed = checks.iter().any(|c| !c.passed);
@@ -373,9 +394,7 @@ fn render_frame(
             let p = out_dir.join(&name);
             let volume_threshold = spec.checks.max_local_volume_change.unwrap_or(0.1) as f32;
             let opts = raytracer::PreviewOptions { exposure: spec.output.exposure, overlay, volume_threshold };
-            raytracer::write_png_preview(&p, &film, &opts)
-                .map_err(|e| JobError::Output { path: p.clone(), message: e.to_string() })
-                .map(|()| name)
+            raytracer::write_png_preview(&p, &film, &opts).map_err(|e| JobError::output(p.clone(), e)).map(|()| name)
         };
         let overlay = match spec.output.check_overlay {
             crate::spec::OverlaySpec::Always => true,

@@ -1,4 +1,4 @@
-//! Worker thread counts: the one check every `--threads` goes through (render, serve, bench,
+//! Worker thread counts: the one check every thread count goes through (render, serve, bench,
 //! farm export), and the rayon pool a checked count sizes.
 
 use crate::error::JobError;
@@ -11,22 +11,20 @@ pub fn all_cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
-/// Checks a `--threads` value: 1 to [`MAX_THREADS`]. The error names the option.
+/// Checks a thread count: 1 to [`MAX_THREADS`]. The error names the field `threads` (the
+/// command line words it as its `--threads` option).
 pub fn check_threads(threads: usize) -> Result<usize, JobError> {
     if (1..=MAX_THREADS).contains(&threads) {
         Ok(threads)
     } else {
-        Err(JobError::input(format!("--threads: must be between 1 and {MAX_THREADS}, got {threads}")))
+        Err(JobError::field("threads", format!("must be between 1 and {MAX_THREADS}, got {threads}")))
     }
 }
 
 /// A pool of `threads` worker threads, the count checked first.
 pub fn worker_pool(threads: usize) -> Result<rayon::ThreadPool, JobError> {
     let threads = check_threads(threads)?;
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| JobError::Render { frame: 0, message: format!("cannot start {threads} worker threads: {e}") })
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|source| JobError::Threads { threads, source })
 }
 
 #[cfg(test)]
@@ -34,12 +32,12 @@ mod tests {
     use super::*;
 
     #[test]
-    fn thread_counts_from_1_to_the_maximum_pass_and_others_name_the_option() {
+    fn thread_counts_from_1_to_the_maximum_pass_and_others_name_the_field() {
         assert_eq!(check_threads(1).unwrap(), 1);
         assert_eq!(check_threads(MAX_THREADS).unwrap(), MAX_THREADS);
         for bad in [0, MAX_THREADS + 1] {
             let e = check_threads(bad).unwrap_err().to_string();
-            assert!(e.contains(&format!("--threads: must be between 1 and 1024, got {bad}")), "{e}");
+            assert_eq!(e, format!("threads: must be between 1 and 1024, got {bad}"), "no CLI flag in the library");
         }
         assert!(worker_pool(0).is_err());
         assert_eq!(worker_pool(2).unwrap().current_num_threads(), 2);

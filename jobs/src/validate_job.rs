@@ -19,11 +19,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::checks::ik_check;
 use crate::checks::{CheckBaseline, CheckResult, FaceMasks, run_checks_with_masks};
-use crate::error::JobError;
+use crate::error::{ErrorKind, JobError, Problem};
 use crate::evaluate::Evaluator;
 use crate::frames::FrameSet;
 use crate::load::LoadedJob;
-use crate::pipeline::frame_stem;
+use crate::pipeline::{frame_stem, mesh_skinning};
 use crate::report::IkGoalReport;
 
 /// One frame's checks.
@@ -90,25 +90,21 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
     let spec = &job.spec;
     let frames = opts.frames.clone().unwrap_or_else(|| job.frames.clone());
     if let Some(f) = frames.frames().iter().find(|f| !job.frames.frames().contains(f)) {
-        return Err(JobError::input(format!(
-            "--frames: frame {f} is not one of the job's frames ({})",
-            job.frames.spec()
-        )));
+        return Err(Problem::field(
+            "frames",
+            format!("frame {f} is not one of the job's frames ({})", job.frames.spec()),
+        )
+        .kind(ErrorKind::Mismatch)
+        .into());
     }
     let skinning = Skinning::from(spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
-    for name in spec.skinning_by_mesh.keys() {
-        if !job.rig.meshes.iter().any(|m| &m.name == name) {
-            return Err(JobError::input(format!("skinning_by_mesh: the rig has no mesh named '{name}'")));
-        }
-    }
-    eval.mesh_skinning =
-        job.rig.meshes.iter().map(|m| spec.skinning_by_mesh.get(&m.name).map(|&s| Skinning::from(s))).collect();
+    eval.mesh_skinning = mesh_skinning(job)?;
     let baseline = CheckBaseline::with_skinning(&job.rig, &eval.mesh_skinning, skinning);
     let mut warnings = job.rig.warnings.clone();
     warnings.extend(baseline.notes(&job.rig));
     if let Some(dir) = &opts.out_dir {
-        std::fs::create_dir_all(dir).map_err(|e| JobError::Output { path: dir.clone(), message: e.to_string() })?;
+        std::fs::create_dir_all(dir).map_err(|e| JobError::output(dir.clone(), e))?;
     }
     // The mask images' framing: the clip's bounds over the job's frames (like the renders).
     let view = if opts.mask_images && opts.out_dir.is_some() {
@@ -239,15 +235,17 @@ pub fn rasterize_masks(
 
 /// Writes an 8-bit RGB PNG atomically.
 pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<(), JobError> {
-    let bytes = png_bytes(width, height, rgb).map_err(|e| JobError::Output { path: path.to_path_buf(), message: e })?;
+    let bytes = png_bytes(width, height, rgb).map_err(|e| JobError::output(path.to_path_buf(), e))?;
     crate::report::write_atomic(path, &bytes)
 }
 
 /// An 8-bit RGB image encoded as PNG.
-pub fn png_bytes(width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<Vec<u8>, String> {
+pub fn png_bytes(width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<Vec<u8>, image::ImageError> {
+    use image::error::{ImageError, ParameterError, ParameterErrorKind};
     let flat: Vec<u8> = rgb.iter().flatten().copied().collect();
-    let img = image::RgbImage::from_raw(width, height, flat).ok_or("image size does not match its pixels")?;
+    let img = image::RgbImage::from_raw(width, height, flat)
+        .ok_or_else(|| ImageError::Parameter(ParameterError::from_kind(ParameterErrorKind::DimensionMismatch)))?;
     let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png).map_err(|e| e.to_string())?;
+    img.write_to(&mut out, image::ImageFormat::Png)?;
     Ok(out.into_inner())
 }

@@ -269,10 +269,11 @@ mod tests {
         assert!(
             two_bone::bones(&chain)
                 .unwrap_err()
+                .message
                 .contains("exactly two rotating joints above the effector, this chain has 3")
         );
         let (_, chain) = arm(true);
-        assert!(two_bone::bones(&chain).unwrap_err().contains("prismatic"));
+        assert!(two_bone::bones(&chain).unwrap_err().message.contains("prismatic"));
     }
 
     #[test]

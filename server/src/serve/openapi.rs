@@ -14,7 +14,7 @@ use super::{api, events};
         events::job_events, events::all_events, api::healthz, api::metrics
     ),
     components(schemas(
-        super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, api::PriorityBody,
+        super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, api::ApiProblem, api::PriorityBody,
         super::store::FrameCounts, super::store::FrameRow
     )),
     modifiers(&BearerToken),
@@ -59,5 +59,17 @@ mod tests {
             assert!(doc["paths"].get(p).is_some(), "missing {p}");
         }
         assert!(doc["components"]["schemas"].get("JobView").is_some());
+    }
+
+    #[test]
+    fn a_refused_submission_documents_each_problem_s_parts() {
+        let doc: serde_json::Value = serde_json::from_str(&super::document()).unwrap();
+        let schemas = &doc["components"]["schemas"];
+        let error = &schemas["ApiError"]["properties"];
+        assert!(error["errors"].is_object() && error["problems"].is_object(), "{error}");
+        let problem = &schemas["ApiProblem"]["properties"];
+        for field in ["kind", "file", "line", "field", "path", "message"] {
+            assert!(problem[field].is_object(), "ApiProblem lacks {field}: {problem}");
+        }
     }
 }
