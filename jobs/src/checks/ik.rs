@@ -26,7 +26,7 @@ pub fn ik_check(clip: &anim::Clip, eval: &Evaluator) -> Option<CheckResult> {
     }
     let passed = failed.is_empty();
     Some(CheckResult {
-        check: "ik".into(),
+        check: super::CheckName::Ik,
         passed,
         message: if passed {
             "every IK goal reached its target within the allowed residual".into()

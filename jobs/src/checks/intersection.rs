@@ -3,14 +3,13 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use super::details::{IntersectionDetail, JointPairDetail, MeshFaces};
+use super::{CheckBaseline, CheckName, CheckResult, FaceMasks, mesh_label, worst_first};
+use crate::evaluate::Evaluator;
+use crate::spec::ChecksSpec;
 use anim::SkinnedMesh;
 use anim::deform::intersect::faces_of;
 use anim::deform::{MeshBvh, below_ground};
-use serde_json::json;
-
-use super::{CheckBaseline, CheckResult, FaceMasks, mesh_label, worst_first};
-use crate::evaluate::Evaluator;
-use crate::spec::ChecksSpec;
 
 /// Names of the joints that dominate the vertices of `faces`.
 fn joints_near(eval: &Evaluator, mesh: &SkinnedMesh, faces: &[u32]) -> Vec<String> {
@@ -48,7 +47,7 @@ pub(super) fn check(
                       severity: f64,
                       faces: Vec<(usize, Vec<u32>)>,
                       joints: Vec<String>,
-                      joint_pairs: Option<serde_json::Value>,
+                      joint_pairs: Vec<JointPairDetail>,
                       judge: Judge| {
         let fails = match judge {
             Judge::Limit(max) => length.is_none() || max.is_none_or(|max| severity.is_nan() || severity > max),
@@ -70,15 +69,17 @@ pub(super) fn check(
         } else {
             below.push((severity, line))
         }
-        let faces: Vec<serde_json::Value> =
-            faces.into_iter().map(|(m, f)| json!({"mesh": mesh_label(&meshes[m]), "faces": f})).collect();
-        details.push(json!({
-            "subject": subject, "pairs": pairs, "curve_length": length, "severity": severity, "failed": fails,
-            "faces": faces, "joints": joints,
-        }));
-        if let (Some(g), Some(d)) = (joint_pairs, details.last_mut()) {
-            d["joint_pairs"] = g;
-        }
+        let faces = faces.into_iter().map(|(m, faces)| MeshFaces { mesh: mesh_label(&meshes[m]), faces }).collect();
+        details.push(IntersectionDetail {
+            subject: subject.clone(),
+            pairs,
+            curve_length: length,
+            severity,
+            failed: fails,
+            faces,
+            joints,
+            joint_pairs,
+        });
         subjects.push(subject);
         values.push(severity);
     };
@@ -115,10 +116,14 @@ pub(super) fn check(
                 let name = |j: u32| {
                     eval.rig.skeleton.joints().get(j as usize).map_or("(none)".to_string(), |j| j.name.clone())
                 };
-                kind.groups.push(json!({
-                    "joints": [name(key.0), name(key.1)], "hops": joint_hops(&eval.rig.skeleton, key.0, key.1),
-                    "fold": fold, "pairs": pairs.len(), "curve_length": now, "rest_curve_length": rest,
-                }));
+                kind.groups.push(JointPairDetail {
+                    joints: [name(key.0), name(key.1)],
+                    hops: joint_hops(&eval.rig.skeleton, key.0, key.1),
+                    fold,
+                    pairs: pairs.len(),
+                    curve_length: now,
+                    rest_curve_length: rest,
+                });
                 // Shown: the pairs the rest pose does not have (all of them where it had none).
                 kind.pairs.extend(pairs.into_iter().filter(|p| rest == 0.0 || !b.rest_pairs.contains(p)));
             }
@@ -136,16 +141,7 @@ pub(super) fn check(
                 let joints = joints_near(eval, &meshes[i], &faces);
                 let subject = format!("{} {}", mesh_label(&meshes[i]), kind.label);
                 let n = kind.pairs.len();
-                report(
-                    subject,
-                    n,
-                    Some(kind.length),
-                    kind.length / size,
-                    vec![(i, faces)],
-                    joints,
-                    Some(json!(kind.groups)),
-                    judge,
-                );
+                report(subject, n, Some(kind.length), kind.length / size, vec![(i, faces)], joints, kind.groups, judge);
             }
         }
         for a in 0..bvhs.len() {
@@ -181,7 +177,7 @@ pub(super) fn check(
                     length / size,
                     vec![(a, fa), (c, fc)],
                     joints,
-                    None,
+                    Vec::new(),
                     Judge::Limit(limit),
                 );
             }
@@ -205,7 +201,7 @@ pub(super) fn check(
                 depth / size,
                 vec![(i, faces)],
                 joints,
-                None,
+                Vec::new(),
                 Judge::Limit(limit),
             );
         }
@@ -232,9 +228,7 @@ pub(super) fn check(
             worst_first(unjudged, "; ")
         ));
     }
-    let mut r = CheckResult::new("intersection", passed, message, subjects, values);
-    r.details = json!(details);
-    r
+    CheckResult::new(CheckName::Intersection, passed, message, subjects, values).with_details(&details)
 }
 
 /// Edges between joints `a` and `b` in the skeleton tree (`None` when either is not a joint
@@ -274,7 +268,7 @@ struct SelfCrossing {
     limit: Option<f64>,
     length: f64,
     pairs: Vec<(u32, u32)>,
-    groups: Vec<serde_json::Value>,
+    groups: Vec<JointPairDetail>,
 }
 
 impl SelfCrossing {

@@ -25,5 +25,5 @@ pub(super) fn check(spec: &ChecksSpec, eval: &Evaluator) -> CheckResult {
         let parts: Vec<String> = subjects.iter().zip(&values).map(|(s, v)| format!("{s} by {v:.2}")).collect();
         format!("joints beyond their limits (degrees, or rig units for sliders): {}", parts.join(", "))
     };
-    CheckResult::new("joint_limits", passed, message, subjects, values)
+    CheckResult::new(super::CheckName::JointLimits, passed, message, subjects, values)
 }

@@ -1,9 +1,9 @@
 //! `local_volume` and `cross_section`: per joint region, see [`anim::deform::local`].
 
 use anim::skinning::skinning_matrices_f64;
-use serde_json::json;
 
-use super::{CheckBaseline, CheckResult, FaceMasks, mesh_label, worst_first};
+use super::details::{CrossSectionDetail, LocalVolumeDetail};
+use super::{CheckBaseline, CheckName, CheckResult, FaceMasks, mesh_label, worst_first};
 use crate::evaluate::Evaluator;
 use crate::spec::ChecksSpec;
 
@@ -56,10 +56,14 @@ pub(super) fn check(
                         },
                     ));
                 }
-                vdet.push(json!({
-                    "joint": joint, "mesh": mesh_label(mesh), "ratio": ratio, "along_bone": t,
-                    "region_ratio": m.volume_ratio, "faces": region.faces.len(),
-                }));
+                vdet.push(LocalVolumeDetail {
+                    joint: joint.clone(),
+                    mesh: mesh_label(mesh),
+                    ratio,
+                    along_bone: t,
+                    region_ratio: m.volume_ratio,
+                    faces: region.faces.len(),
+                });
                 vs.push(subject.clone());
                 vv.push(ratio);
             }
@@ -76,7 +80,7 @@ pub(super) fn check(
                         ),
                     ));
                 }
-                cdet.push(json!({"joint": joint, "mesh": mesh_label(mesh), "ratio": ratio, "along_bone": t}));
+                cdet.push(CrossSectionDetail { joint: joint.clone(), mesh: mesh_label(mesh), ratio, along_bone: t });
                 cs.push(subject);
                 cv.push(ratio);
             }
@@ -90,9 +94,7 @@ pub(super) fn check(
         } else {
             format!("joint regions changed volume by more than {:.1}%: {}", max * 100.0, worst_first(vfail, ", "))
         };
-        let mut r = CheckResult::new("local_volume", passed, message, vs, vv);
-        r.details = json!(vdet);
-        out.push(r);
+        out.push(CheckResult::new(CheckName::LocalVolume, passed, message, vs, vv).with_details(&vdet));
     }
     if let Some(min) = spec.min_cross_section_ratio.filter(|_| !cs.is_empty()) {
         let passed = cfail.is_empty();
@@ -101,9 +103,7 @@ pub(super) fn check(
         } else {
             format!("bones pinched below {:.0}% of their rest radius: {}", min * 100.0, worst_first(cfail, ", "))
         };
-        let mut r = CheckResult::new("cross_section", passed, message, cs, cv);
-        r.details = json!(cdet);
-        out.push(r);
+        out.push(CheckResult::new(CheckName::CrossSection, passed, message, cs, cv).with_details(&cdet));
     }
     out
 }

@@ -15,6 +15,7 @@
 //! (`check.intersection`, `check.volume`).
 
 mod baseline;
+pub mod details;
 mod ik;
 mod intersection;
 mod joint_limits;
@@ -24,6 +25,7 @@ mod tests;
 mod volume;
 
 pub use baseline::{CheckBaseline, MeshBaseline};
+pub use details::CheckName;
 pub use ik::ik_check;
 pub use local::SLAB_ALLOWANCE;
 
@@ -36,8 +38,8 @@ use anim::SkinnedMesh;
 /// One check's verdict on one frame.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct CheckResult {
-    /// `joint_limits`, `volume`, `local_volume`, `cross_section`, `intersection`.
-    pub check: String,
+    /// Which check.
+    pub check: CheckName,
     /// The frame is within the check's limit.
     pub passed: bool,
     /// One sentence a person can act on.
@@ -48,14 +50,32 @@ pub struct CheckResult {
     /// The measured values (per subject, same order).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub values: Vec<f64>,
-    /// Check-specific detail (per-mesh closedness, intersecting faces, nearby joints, ...).
+    /// Check-specific detail (per-mesh closedness, intersecting faces, nearby joints, ...),
+    /// written from the check's types in [`details`] and read back with
+    /// [`CheckResult::details_as`].
     #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
     pub details: serde_json::Value,
 }
 
 impl CheckResult {
-    fn new(check: &str, passed: bool, message: String, subjects: Vec<String>, values: Vec<f64>) -> Self {
-        CheckResult { check: check.into(), passed, message, subjects, values, details: serde_json::Value::Null }
+    fn new(check: CheckName, passed: bool, message: String, subjects: Vec<String>, values: Vec<f64>) -> Self {
+        CheckResult { check, passed, message, subjects, values, details: serde_json::Value::Null }
+    }
+
+    /// Attaches the check's typed details.
+    fn with_details<T: Serialize>(mut self, details: &[T]) -> Self {
+        // Serialising plain structs of numbers, strings and lists cannot fail.
+        self.details = serde_json::to_value(details).unwrap_or(serde_json::Value::Null);
+        self
+    }
+
+    /// The details read back as the check's type (e.g. [`details::IntersectionDetail`]);
+    /// empty when there are none.
+    pub fn details_as<T: serde::de::DeserializeOwned>(&self) -> Result<Vec<T>, serde_json::Error> {
+        if self.details.is_null() {
+            return Ok(Vec::new());
+        }
+        serde_json::from_value(self.details.clone())
     }
 }
 

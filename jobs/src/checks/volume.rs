@@ -1,10 +1,9 @@
 //! `volume`: each mesh's enclosed volume (of its closed parts) against the rest pose.
 
-use anim::skinning::skinning_matrices_f64;
-use serde_json::json;
-
-use super::{CheckBaseline, CheckResult, mesh_label, worst_first};
+use super::details::VolumeDetail;
+use super::{CheckBaseline, CheckName, CheckResult, mesh_label, worst_first};
 use crate::evaluate::Evaluator;
+use anim::skinning::skinning_matrices_f64;
 
 pub(super) fn check(max_change: f64, baseline: &CheckBaseline, eval: &Evaluator) -> Option<CheckResult> {
     let mut subjects = Vec::new();
@@ -26,11 +25,17 @@ pub(super) fn check(max_change: f64, baseline: &CheckBaseline, eval: &Evaluator)
             let severity = if ratio.is_finite() { (ratio - 1.0).abs() } else { f64::INFINITY };
             failed.push((severity, format!("{name} at {:.1}% of its rest volume", ratio * 100.0)));
         }
-        details.push(json!({
-            "mesh": name, "ratio": ratio, "volume": now, "rest_volume": b.rest_volume, "expected_volume": expected,
-            "closed": b.parts.open == 0, "closed_parts": b.parts.closed.len(), "open_parts": b.parts.open,
-            "boundary_edges": b.parts.boundary_edges,
-        }));
+        details.push(VolumeDetail {
+            mesh: name.clone(),
+            ratio,
+            volume: now,
+            rest_volume: b.rest_volume,
+            expected_volume: expected,
+            closed: b.parts.open == 0,
+            closed_parts: b.parts.closed.len(),
+            open_parts: b.parts.open,
+            boundary_edges: b.parts.boundary_edges,
+        });
         subjects.push(name);
         values.push(ratio);
     }
@@ -43,7 +48,5 @@ pub(super) fn check(max_change: f64, baseline: &CheckBaseline, eval: &Evaluator)
     } else {
         format!("volume changed by more than {:.1}%: {}", max_change * 100.0, worst_first(failed, ", "))
     };
-    let mut r = CheckResult::new("volume", passed, message, subjects, values);
-    r.details = json!(details);
-    Some(r)
+    Some(CheckResult::new(CheckName::Volume, passed, message, subjects, values).with_details(&details))
 }

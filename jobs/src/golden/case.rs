@@ -146,10 +146,11 @@ pub struct CaseFile {
     /// Metric tolerances that differ from the defaults.
     #[serde(default)]
     pub metrics: MetricTolerances,
-    /// Names of checks the case exists to show failing; `check` fails a frame where one of
-    /// them passes. Default none.
+    /// Checks the case exists to show failing (by their report names; a name that is no
+    /// check is refused with its path); `check` fails a frame where one of them passes.
+    /// Default none.
     #[serde(default)]
-    pub expect_failing: Vec<String>,
+    pub expect_failing: Vec<crate::checks::CheckName>,
 }
 
 fn yes() -> bool {
@@ -297,4 +298,18 @@ pub fn find_cases(paths: &[PathBuf]) -> Result<Vec<PathBuf>, JobError> {
         out.extend(found);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn expect_failing_refuses_a_name_that_is_no_check_with_its_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let case = r#"{"version": 1, "job": "job.json", "expect_failing": ["local_volume", "local_volumes"]}"#;
+        std::fs::write(dir.path().join(CASE_FILE), case).unwrap();
+        let e = GoldenCase::load(dir.path(), None).unwrap_err().to_string();
+        assert!(e.contains("case.json") && e.contains("expect_failing[1]") && e.contains("local_volumes"), "{e}");
+    }
 }

@@ -87,7 +87,7 @@ fn frame_section(x: &mut String, report_dir: &Path, case: &CaseResult, f: &Frame
                 x,
                 "<tr class=\"{}\"><td>{}</td><td>{}</td><td>{}</td></tr>",
                 if c.passed { "pass" } else { "fail" },
-                escape(&c.check),
+                escape(c.check.as_str()),
                 escape(&c.message),
                 values.join(", ")
             );

@@ -56,7 +56,7 @@ fn cases_of(case: &CaseResult) -> Vec<TestCase> {
                 out: where_,
             });
         }
-        let mut checks: BTreeSet<String> = f.checks.iter().map(|c| c.check.clone()).collect();
+        let mut checks: BTreeSet<String> = f.checks.iter().map(|c| c.check.to_string()).collect();
         checks.extend(f.metrics.iter().map(|m| m.check.clone()));
         for check in checks {
             let lines: Vec<String> = f.metrics.iter().filter(|m| m.check == check).map(|m| m.message.clone()).collect();

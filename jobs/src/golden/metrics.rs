@@ -20,7 +20,8 @@ use std::collections::{BTreeMap, BTreeSet};
 use serde::{Deserialize, Serialize};
 
 use super::case::MetricTolerances;
-use crate::checks::CheckResult;
+use crate::checks::details::IntersectionDetail;
+use crate::checks::{CheckName, CheckResult};
 use crate::report::IkGoalReport;
 
 /// One check's metrics on one frame.
@@ -84,20 +85,16 @@ impl FrameMetrics {
             for (s, v) in c.subjects.iter().zip(&c.values) {
                 m.values.insert(s.clone(), v.is_finite().then_some(*v));
             }
-            // Face sets: details `[{subject, faces: [{mesh, faces: [..]}]}]` (intersection).
-            if let Some(list) = c.details.as_array() {
-                for d in list {
-                    let (Some(subject), Some(groups)) = (d["subject"].as_str(), d["faces"].as_array()) else {
-                        continue;
-                    };
-                    for g in groups {
-                        let (Some(mesh), Some(faces)) = (g["mesh"].as_str(), g["faces"].as_array()) else { continue };
-                        let set = m.faces.entry(format!("{subject}/{mesh}")).or_default();
-                        set.extend(faces.iter().filter_map(|f| f.as_u64()).map(|f| f as u32));
+            // Face sets of the intersection check's subjects. These are this run's own
+            // results, so their details have the check's type.
+            if c.check == CheckName::Intersection {
+                for d in c.details_as::<IntersectionDetail>().unwrap_or_default() {
+                    for g in d.faces {
+                        m.faces.entry(format!("{}/{}", d.subject, g.mesh)).or_default().extend(g.faces);
                     }
                 }
             }
-            out.checks.insert(c.check.clone(), m);
+            out.checks.insert(c.check.to_string(), m);
         }
         for g in ik {
             out.ik.insert(g.goal.clone(), IkMetric { residual: g.residual, reached: g.reached });
@@ -143,7 +140,7 @@ pub fn compare_metrics(
     golden: &FrameMetrics,
     new: &FrameMetrics,
     tol: &MetricTolerances,
-    expect_failing: &[String],
+    expect_failing: &[CheckName],
 ) -> Vec<MetricFinding> {
     let mut out = Vec::new();
     for (name, g) in &golden.checks {
@@ -245,7 +242,7 @@ pub fn compare_metrics(
     for name in new.checks.keys().filter(|k| !golden.checks.contains_key(*k)) {
         out.push(finding(name, None, None, None, format!("check {name} is new (not in golden): bless to approve it")));
     }
-    for name in expect_failing {
+    for name in expect_failing.iter().map(|c| c.as_str()) {
         if new.checks.get(name).is_some_and(|c| c.passed) {
             out.push(finding(
                 name,
@@ -296,7 +293,7 @@ mod tests {
 
     fn result(check: &str, passed: bool, subjects: &[&str], values: &[f64]) -> CheckResult {
         CheckResult {
-            check: check.into(),
+            check: CheckName::parse(check).unwrap(),
             passed,
             message: String::new(),
             subjects: subjects.iter().map(|s| s.to_string()).collect(),
@@ -349,11 +346,23 @@ mod tests {
     #[test]
     fn new_intersections_faces_limits_and_verdicts_fail() {
         let tol = MetricTolerances::default();
+        let self_faces = |faces: Vec<u32>| {
+            json!([IntersectionDetail {
+                subject: "body#0 self".into(),
+                pairs: 2,
+                curve_length: Some(0.1),
+                severity: 0.01,
+                failed: true,
+                faces: vec![crate::checks::details::MeshFaces { mesh: "body#0".into(), faces }],
+                joints: Vec::new(),
+                joint_pairs: Vec::new(),
+            }])
+        };
         let mut gi = result("intersection", false, &["body#0 self"], &[2.0]);
-        gi.details = json!([{"subject": "body#0 self", "pairs": 2, "faces": [{"mesh": "body#0", "faces": [1, 2]}]}]);
+        gi.details = self_faces(vec![1, 2]);
         let g = metrics(&[gi, result("joint_limits", true, &[], &[])]);
         let mut ni = result("intersection", false, &["body#0 self", "body#0 x arm#0"], &[2.0, 5.0]);
-        ni.details = json!([{"subject": "body#0 self", "pairs": 2, "faces": [{"mesh": "body#0", "faces": [1, 2, 9]}]}]);
+        ni.details = self_faces(vec![1, 2, 9]);
         let n = metrics(&[ni, result("joint_limits", false, &["knee"], &[3.0])]);
         let f = compare_metrics(&g, &n, &tol, &[]);
         let text: Vec<&str> = f.iter().map(|f| f.message.as_str()).collect();
@@ -377,11 +386,11 @@ mod tests {
         };
         let g = FrameMetrics::new(1, &[result("local_volume", false, &["wrist"], &[0.5])], &[goal(1e-6, true)]);
         let n = FrameMetrics::new(1, &[result("local_volume", false, &["wrist"], &[0.5])], &[goal(0.2, false)]);
-        let f = compare_metrics(&g, &n, &tol, &["local_volume".into()]);
+        let f = compare_metrics(&g, &n, &tol, &[CheckName::LocalVolume]);
         assert_eq!(f.len(), 1, "{f:#?}");
         assert!(f[0].message.contains("IK goal foot is no longer reached"));
         let fixed = FrameMetrics::new(1, &[result("local_volume", true, &["wrist"], &[0.99])], &[goal(1e-6, true)]);
-        let f = compare_metrics(&g, &fixed, &tol, &["local_volume".into()]);
+        let f = compare_metrics(&g, &fixed, &tol, &[CheckName::LocalVolume]);
         assert!(f.iter().any(|f| f.message.contains("expects it to fail")), "{f:#?}");
     }
 }

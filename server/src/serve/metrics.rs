@@ -90,7 +90,7 @@ impl Metrics {
             self.stage_seconds.get_or_create(&StageLabel { stage: stage.into() }).observe(ms / 1000.0);
         }
         for c in f.checks.iter().filter(|c| !c.passed) {
-            self.checks_failed.get_or_create(&CheckLabel { check: c.check.clone() }).inc();
+            self.checks_failed.get_or_create(&CheckLabel { check: c.check.to_string() }).inc();
         }
     }
 
