@@ -1,5 +1,6 @@
-//! A bounding volume hierarchy over triangle boxes, rebuilt every frame, and its
-//! self-overlap and tree-tree overlap traversals: the broad phase of the intersection check.
+//! A bounding volume hierarchy over triangle boxes, and its self-overlap and tree-tree
+//! overlap traversals: the broad phase of the intersection check. A job builds each mesh's
+//! tree once, over the rest pose, and refits it every frame ([`Bvh::refit`]).
 //!
 //! Build: the linear BVH of Lauterbach, Garland, Sengupta, Luebke & Manocha, "Fast BVH
 //! Construction on GPUs" (Eurographics 2009): sort the boxes by the 30-bit Morton code of
@@ -7,8 +8,10 @@
 //! (found by binary search, as in Karras, "Maximizing Parallelism in the Construction of
 //! BVHs, Octrees, and k-d Trees", HPG 2012); ranges of equal codes split in the middle.
 //! The sort is the only `O(n log n)` step and runs on rayon, and large ranges build their two
-//! halves on rayon as separate node lists that are then spliced; building from scratch each
-//! frame keeps the tree tight however far the limbs move, unlike refitting a rest-pose tree.
+//! halves on rayon as separate node lists that are then spliced. Refitting keeps the shape
+//! and recomputes the boxes bottom up in `O(n)`; for skinned meshes the rest pose's shape
+//! stays good (patches of the surface stay compact as joints turn), and the sort, a rebuild's
+//! main cost, is paid once per job.
 //! We write this instead of using obvhs because the check needs a tree-against-itself
 //! traversal (obvhs 0.4 offers box queries, which would visit every pair from both sides).
 //!
@@ -121,6 +124,41 @@ impl Bvh {
         bvh
     }
 
+    /// Builds a tree over every primitive, non-finite boxes included (placed at the
+    /// corner of the finite centres' bounds), for [`Bvh::refit`]: the tree of a mesh's rest
+    /// pose, whose boxes are replaced each frame.
+    pub fn build_refittable(boxes: Vec<Aabb>) -> Bvh {
+        let centre = |b: &Aabb| (b.min + b.max) * 0.5;
+        let finite = |b: &Aabb| b.min.is_finite() && b.max.is_finite();
+        let lo = boxes.iter().filter(|b| finite(b)).map(centre).fold(Vec3::INFINITY, Vec3::min);
+        let lo = if lo.is_finite() { lo } else { Vec3::ZERO };
+        let placed: Vec<Aabb> = boxes.iter().map(|b| if finite(b) { *b } else { Aabb { min: lo, max: lo } }).collect();
+        let mut bvh = Bvh::build(placed);
+        bvh.refit(boxes);
+        bvh
+    }
+
+    /// Replaces the primitives' boxes (same count, same order) and recomputes every node's
+    /// box, keeping the tree's shape: `O(n)` instead of a rebuild's sort. Pairs found are
+    /// the same whatever the shape (every overlapping pair is visited once); a shape built for
+    /// other positions only makes the traversal visit more nodes. Primitives left out when
+    /// the tree was built stay out.
+    pub fn refit(&mut self, boxes: Vec<Aabb>) {
+        assert_eq!(boxes.len(), self.boxes.len(), "refit with a different number of boxes");
+        self.boxes = boxes;
+        // Children always come after their parent (both build orders push them later), so
+        // one backward sweep sees the children's new boxes before the parent's.
+        for n in (0..self.nodes.len()).rev() {
+            let node = self.nodes[n];
+            let aabb = if node.count > 0 {
+                self.leaf(&node).iter().fold(Aabb::EMPTY, |a, &p| a.union(&self.boxes[p as usize]))
+            } else {
+                self.nodes[node.first as usize].aabb.union(&self.nodes[node.first as usize + 1].aabb)
+            };
+            self.nodes[n].aabb = aabb;
+        }
+    }
+
     /// Builds the subtree over `prims[lo..hi]` as its own node list, root first and child
     /// pointers relative to that list. Ranges of at least [`PARALLEL_CUTOFF`] primitives
     /// build their halves on two threads and splice them: the layout
@@ -190,6 +228,11 @@ impl Bvh {
         Self::build_into(nodes, left + 1, prims, boxes, split, hi, codes);
         let aabb = nodes[left].aabb.union(&nodes[left + 1].aabb);
         nodes[node] = Node { aabb, first: left as u32, count: 0, size: (hi - lo) as u32 };
+    }
+
+    /// Number of primitives (boxes) the tree was built over, left-out ones included.
+    pub fn len(&self) -> usize {
+        self.boxes.len()
     }
 
     /// Whether the tree has no nodes (built over no boxes).

@@ -63,6 +63,39 @@ fn boxes(tris: &[([Vec3; 3], Plane)]) -> Vec<Aabb> {
         .collect()
 }
 
+/// A BVH over a mesh's triangles in one pose (the rest pose), kept for the whole job and
+/// refit to each frame's positions by [`MeshBvh::refit`]: the tree's shape is computed once
+/// (the Morton sort and the splits), a frame only recomputes its boxes, bottom up.
+///
+/// Refitting finds the same pairs as rebuilding (the traversal visits every overlapping box
+/// pair whatever the shape); a shape made for another pose can only cost more node visits.
+/// Skinned meshes keep their surface patches compact as joints turn, so the rest pose's tree
+/// stays good: on the issue-16 tube bent 150 degrees, the refit rest tree's self traversal
+/// is faster than that of a tree rebuilt on the bent pose (see `anim/benches/deform.rs`).
+#[derive(Debug, Clone)]
+pub struct RestTree {
+    bvh: Bvh,
+}
+
+impl RestTree {
+    /// The tree over `indices` at `positions` (every triangle, degenerate ones included: they
+    /// may open up in another pose).
+    pub fn new(positions: &[Vec3], indices: &[[u32; 3]]) -> RestTree {
+        let boxes: Vec<Aabb> = indices.par_iter().map(|t| Aabb::of_triangle(&triangle(positions, t))).collect();
+        RestTree { bvh: Bvh::build_refittable(boxes) }
+    }
+
+    /// Number of triangles the tree was built over.
+    pub fn len(&self) -> usize {
+        self.bvh.len()
+    }
+
+    /// Whether the tree was built over no triangles.
+    pub fn is_empty(&self) -> bool {
+        self.bvh.len() == 0
+    }
+}
+
 /// A mesh's triangles with their BVH, built once per frame and used for the self test and
 /// against every other mesh.
 pub struct MeshBvh<'a> {
@@ -78,14 +111,32 @@ pub struct MeshBvh<'a> {
 impl<'a> MeshBvh<'a> {
     /// Builds the BVH and the per-triangle planes over `indices` (on rayon).
     pub fn new(positions: &'a [Vec3], indices: &'a [[u32; 3]]) -> MeshBvh<'a> {
-        let tris: Vec<([Vec3; 3], Plane)> = indices
+        let tris = Self::triangles(positions, indices);
+        MeshBvh { positions, indices, bvh: Bvh::build(boxes(&tris)), tris }
+    }
+
+    /// Like [`MeshBvh::new`], with the BVH's shape taken from `tree` (the mesh's rest pose)
+    /// and only its boxes recomputed: the per-frame path of a job. The pairs found are the
+    /// same as [`MeshBvh::new`]'s. A tree over another number of triangles (not this mesh's)
+    /// is not used: the BVH is then built from scratch.
+    pub fn refit(tree: &RestTree, positions: &'a [Vec3], indices: &'a [[u32; 3]]) -> MeshBvh<'a> {
+        if tree.len() != indices.len() {
+            return MeshBvh::new(positions, indices);
+        }
+        let tris = Self::triangles(positions, indices);
+        let mut bvh = tree.bvh.clone();
+        bvh.refit(boxes(&tris));
+        MeshBvh { positions, indices, bvh, tris }
+    }
+
+    fn triangles(positions: &[Vec3], indices: &[[u32; 3]]) -> Vec<([Vec3; 3], Plane)> {
+        indices
             .par_iter()
             .map(|t| {
                 let p = triangle(positions, t);
                 (p, Plane::new(&p))
             })
-            .collect();
-        MeshBvh { positions, indices, bvh: Bvh::build(boxes(&tris)), tris }
+            .collect()
     }
 
     #[inline]
@@ -205,6 +256,8 @@ mod tests {
         let tube_spec = Tube { length: 2.0, radius: 0.25, rings: 12, segments: 14 };
         let (p, t) = tube(&tube_spec);
         let welded = Welding::new(&p).triangles(&t);
+        let rest = RestTree::new(&p, &t);
+        assert_eq!(rest.len(), t.len());
         let mut seed = 0x9e37_79b9_7f4a_7c15u64;
         let mut rand = move || {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -220,6 +273,9 @@ mod tests {
             let want = brute_force(&q, &t, &welded);
             let got = self_intersections(&q, &t, &welded);
             assert_eq!(got, want, "pose {k}: twist {twist}, pivot {pivot}, bend {bend}");
+            // The rest pose's tree refit to this pose finds the same pairs.
+            let refit = MeshBvh::refit(&rest, &q, &t).self_intersections(&welded);
+            assert_eq!(refit, want, "refit, pose {k}");
             hit += !want.is_empty() as usize;
         }
         // The reference must have found intersections in some poses, or the test says little.
@@ -241,6 +297,12 @@ mod tests {
         let qi = [[0, 1, 2], [0, 2, 3]];
         let hits = mesh_intersections((&p, &t), (&q, &qi));
         assert!(!hits.is_empty());
+        // Refit trees (built in other poses) against each other: the same pairs.
+        let (tube_rest, square_rest) = (RestTree::new(&p, &t), RestTree::new(&q.map(|v| v * 3.0), &qi));
+        let refit = MeshBvh::refit(&tube_rest, &p, &t).intersections_with(&MeshBvh::refit(&square_rest, &q, &qi));
+        assert_eq!(refit, hits);
+        // A tree of another mesh is not used for this one.
+        assert_eq!(MeshBvh::refit(&square_rest, &p, &t).intersections_with(&MeshBvh::new(&q, &qi)), hits);
         assert_eq!(faces_of(&hits, true), vec![0, 1]);
         // The square moved beyond the tube's end: nothing.
         let far: Vec<Vec3> = q.iter().map(|v| *v + Vec3::new(5.0, 0.0, 0.0)).collect();

@@ -17,6 +17,6 @@ pub mod testmesh;
 pub mod tritri;
 pub mod volume;
 
-pub use intersect::{MeshBvh, Welding, below_ground, mesh_intersections, self_intersections};
+pub use intersect::{MeshBvh, RestTree, Welding, below_ground, mesh_intersections, self_intersections};
 pub use local::{LocalRegions, RegionMeasure};
 pub use volume::{Parts, boundary_edge_count, signed_volume, signed_volume_of};

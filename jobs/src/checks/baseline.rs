@@ -2,7 +2,7 @@
 
 use std::collections::{BTreeSet, HashMap, HashSet};
 
-use anim::deform::{LocalRegions, MeshBvh, Parts, Welding};
+use anim::deform::{LocalRegions, MeshBvh, Parts, RestTree, Welding};
 use anim::skinning::{SkinnedVertices, Skinning, skin};
 use anim::{Pose, Rig, forward_kinematics};
 use glam::DAffine3;
@@ -34,6 +34,8 @@ pub struct MeshBaseline {
     pub rest_joint_pair_length: HashMap<(u32, u32), f64>,
     /// Pairs of joints `(a, b)`, `a < b`, whose regions touch on the skin (share a vertex).
     pub touching_joints: HashSet<(u32, u32)>,
+    /// The rest pose's BVH over the triangles, refit to each frame by the intersection check.
+    pub rest_tree: RestTree,
 }
 
 impl MeshBaseline {
@@ -128,6 +130,7 @@ impl CheckBaseline {
                 face_joint,
                 rest_joint_pair_length: HashMap::new(),
                 touching_joints: HashSet::new(),
+                rest_tree: RestTree::new(&sk.positions, &m.indices),
             };
             b.touching_joints = touching_joints(&b.welded, &b.face_joint);
             let mut by_joints: HashMap<(u32, u32), Vec<(u32, u32)>> = HashMap::new();

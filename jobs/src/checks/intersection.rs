@@ -32,8 +32,17 @@ pub(super) fn check(
     masks: &mut [FaceMasks],
 ) -> CheckResult {
     let meshes = &eval.rig.meshes;
-    let bvhs: Vec<MeshBvh> =
-        meshes.iter().zip(&eval.skinned).map(|(m, s)| MeshBvh::new(&s.positions, &m.indices)).collect();
+    // The rest pose's trees refit to this frame (built from scratch for a mesh the baseline
+    // does not have).
+    let bvhs: Vec<MeshBvh> = meshes
+        .iter()
+        .zip(&eval.skinned)
+        .enumerate()
+        .map(|(i, (m, s))| match baseline.meshes.get(i) {
+            Some(b) => MeshBvh::refit(&b.rest_tree, &s.positions, &m.indices),
+            None => MeshBvh::new(&s.positions, &m.indices),
+        })
+        .collect();
     let (mut subjects, mut values, mut details, mut failed) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut below = Vec::new();
     let mut unjudged = Vec::new();
