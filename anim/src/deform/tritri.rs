@@ -67,43 +67,6 @@ pub fn orient(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> i8 {
     (v > 0.0) as i8 - (v < 0.0) as i8
 }
 
-/// [`orient`] for points already in `f64` (converted from `f32`, so exactly), evaluated
-/// with `a` as the base point: `orient3d(a, b, p, q) = -orient3d(b, p, q, a)` (a cyclic shift
-/// of four points is an odd permutation), and `orient3d(b, p, q, a) = det[b - a; p - a; q - a]
-/// = u . ((p - a) x (q - a))`, `u = b - a`. Expanded along the row `u`, each term is a
-/// coordinate times a 2x2 minor, the structure Shewchuk's bound covers (whatever the row);
-/// the filter and the fallback to `robust::orient3d(b, p, q, a)` give the exact sign as
-/// [`orient`] does. The edge tests call it for one segment `ab` against the three edges of
-/// a triangle, so the caller converts each vertex once.
-#[inline]
-fn orient64(a: DVec3, b: DVec3, p: DVec3, q: DVec3) -> i8 {
-    let (u, e, f) = (b - a, p - a, q - a);
-    let (m1, m2) = (e.y * f.z, e.z * f.y);
-    let (m3, m4) = (e.z * f.x, e.x * f.z);
-    let (m5, m6) = (e.x * f.y, e.y * f.x);
-    let det = u.x * (m1 - m2) + u.y * (m3 - m4) + u.z * (m5 - m6);
-    let perm =
-        u.x.abs() * (m1.abs() + m2.abs()) + u.y.abs() * (m3.abs() + m4.abs()) + u.z.abs() * (m5.abs() + m6.abs());
-    let bound = (7.0 + 56.0 * f64::EPSILON) * f64::EPSILON * perm;
-    if det > bound {
-        return -1;
-    }
-    if det < -bound {
-        return 1;
-    }
-    let d = |v: DVec3| Coord3D { x: v.x, y: v.y, z: v.z };
-    let v = orient3d(d(b), d(p), d(q), d(a));
-    (v < 0.0) as i8 - (v > 0.0) as i8
-}
-
-/// A triangle's corners in `f64` (exact copies of the `f32` corners).
-type Tri64 = [DVec3; 3];
-
-#[inline]
-fn to64(t: &Tri) -> Tri64 {
-    [t[0].as_dvec3(), t[1].as_dvec3(), t[2].as_dvec3()]
-}
-
 /// The plane of a triangle, for fast exact side tests of many points against it.
 ///
 /// `side(x)` is the sign of `n . (x - p)`, `n = (q - p) x (r - p)`, evaluated in `f64` and
@@ -213,10 +176,9 @@ fn segment_triangle_2d(a: Vec3, b: Vec3, t: &Tri) -> bool {
 }
 
 /// Closed segment `ab` meets closed triangle `t`; `sa`, `sb` are `orient(t, a)`, `orient(t, b)`.
-/// `a64`, `b64`, `t64` are the same points in `f64`.
 #[inline]
-fn segment_triangle_with(a: Vec3, b: Vec3, sa: i8, sb: i8, t: &Tri, a64: DVec3, b64: DVec3, t64: &Tri64) -> bool {
-    segment_triangle_by(a, b, sa, sb, t, |m| orient64(a64, b64, t64[m], t64[(m + 1) % 3]))
+fn segment_triangle_with(a: Vec3, b: Vec3, sa: i8, sb: i8, t: &Tri) -> bool {
+    segment_triangle_by(a, b, sa, sb, t, |m| orient(a, b, t[m], t[(m + 1) % 3]))
 }
 
 /// [`segment_triangle_with`] with the orientations `orient(a, b, t[m], t[m + 1])` given by
@@ -260,7 +222,7 @@ fn wedges_overlap(v: Vec3, a: Vec3, b: Vec3, w: Vec3, c: Vec3, d: Vec3, ax: usiz
 
 /// Closed segment `ab` meets closed triangle `t` (with its plane `pl`).
 pub fn segment_triangle(a: Vec3, b: Vec3, t: &Tri, pl: &Plane) -> bool {
-    segment_triangle_with(a, b, pl.side(a), pl.side(b), t, a.as_dvec3(), b.as_dvec3(), &to64(t))
+    segment_triangle_with(a, b, pl.side(a), pl.side(b), t)
 }
 
 /// Closed triangles `t1` and `t2` meet. Both must be non-degenerate.
@@ -290,12 +252,11 @@ pub fn triangles_intersect_with(t1: &Tri, pl1: &Plane, t2: &Tri, pl2: &Plane) ->
             || point_in_triangle_2d(p1[0], p2)
             || point_in_triangle_2d(p2[0], p1);
     }
-    let (u, w) = (to64(t1), to64(t2));
     // memo[e][f]: orient(t1[e], t1[e + 1], t2[f], t2[f + 1]); 2 = not yet computed.
     let mut memo = [[2i8; 3]; 3];
     let mut edge_pair = |e: usize, f: usize| -> i8 {
         if memo[e][f] == 2 {
-            memo[e][f] = orient64(u[e], u[(e + 1) % 3], w[f], w[(f + 1) % 3]);
+            memo[e][f] = orient(t1[e], t1[(e + 1) % 3], t2[f], t2[(f + 1) % 3]);
         }
         memo[e][f]
     };
@@ -347,19 +308,7 @@ pub fn adjacent_pair_intersects_with(
                 // beyond `v` iff the wedges do.
                 return wedges_overlap(t1[i], a, b, t2[j], c, d, drop_axis(t1));
             }
-            if sa * sb > 0 {
-                // `ab` misses `t2`; often `cd` misses `t1` by the plane test alone too.
-                let (sc, sd) = (pl1.side(c), pl1.side(d));
-                return (sc * sd <= 0)
-                    && segment_triangle_with(c, d, sc, sd, t1, c.as_dvec3(), d.as_dvec3(), &to64(t1));
-            }
-            let (u, w) = (to64(t1), to64(t2));
-            let (a64, b64) = (u[(i + 1) % 3], u[(i + 2) % 3]);
-            let (c64, d64) = (w[(j + 1) % 3], w[(j + 2) % 3]);
-            segment_triangle_with(a, b, sa, sb, t2, a64, b64, &w) || {
-                let (sc, sd) = (pl1.side(c), pl1.side(d));
-                segment_triangle_with(c, d, sc, sd, t1, c64, d64, &u)
-            }
+            segment_triangle_with(a, b, sa, sb, t2) || segment_triangle(c, d, t1, pl1)
         }
         2 => {
             let i = s1.iter().position(|s| !*s).unwrap_or(0);
@@ -443,10 +392,8 @@ mod tests {
             let v = orient3d(c3(a), c3(b), c3(c), c3(d));
             let exact = (v > 0.0) as i8 - (v < 0.0) as i8;
             assert_eq!(orient(a, b, c, d), exact, "{a} {b} {c} {d}");
-            let (a64, b64, c64, d64) = (a.as_dvec3(), b.as_dvec3(), c.as_dvec3(), d.as_dvec3());
-            assert_eq!(orient64(a64, b64, c64, d64), exact, "base a: {a} {b} {c} {d}");
-            // The four points in any even order have the same orientation.
-            assert_eq!(orient64(c64, d64, a64, b64), exact, "swapped pairs: {a} {b} {c} {d}");
+            // The four points in an even order have the same orientation (the edge tests rely on it).
+            assert_eq!(orient(c, d, a, b), exact, "swapped pairs: {a} {b} {c} {d}");
         }
     }
 
