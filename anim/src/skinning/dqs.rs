@@ -23,7 +23,7 @@
 //! * **Normals**: `n' = c_0 (P^-1 n) c_0*` (the inverse transpose of `Q P` is `Q P^-1`, `P`
 //!   symmetric), renormalised. Without scale `P = I` and normals are just rotated.
 
-use glam::{DAffine3, DMat3, DQuat, Mat3A, Vec3A, Vec4};
+use glam::{BVec3A, DAffine3, DMat3, DQuat, Mat3A, Vec3A, Vec3Swizzles, Vec4};
 
 /// One joint's skinning transform as a dual quaternion (`x, y, z, w` order) plus the stretch
 /// applied before it (identity for rigid joints).
@@ -90,7 +90,10 @@ impl JointDq {
     }
 }
 
-/// The DLB-blended transform of one vertex, ready to apply.
+/// The DLB-blended transform of one vertex, ready to apply. The blend is kept unnormalised
+/// (`b = sum_i w_i q_i`): both parts of the normalised `c = b / |b_0|` enter the transform
+/// bilinearly, so the division by `|b_0|^2` is folded into the rotation matrix and the
+/// translation (see [`Blended::rigid`]) and no square root is taken.
 #[derive(Debug, Clone, Copy)]
 pub struct Blended {
     real: Vec4,
@@ -98,10 +101,55 @@ pub struct Blended {
     stretch: Option<Mat3A>,
 }
 
+/// Which pairs of joints have quaternions in opposite hemispheres (`q_j . q_p < 0`): the
+/// antipodal alignment of [`blend_aligned`] for every pivot `p`, computed once per frame
+/// (`J^2` dot products for `J` joints) instead of once per influence of every vertex. Bit
+/// `j` of row `p` is set when influence `j` is negated against pivot `p`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Antipodes {
+    words: usize,
+    bits: Vec<u64>,
+}
+
+impl Antipodes {
+    /// The table of a palette.
+    pub fn new(palette: &[JointDq]) -> Antipodes {
+        let words = palette.len().div_ceil(64);
+        let mut bits = vec![0u64; words * palette.len()];
+        for (p, pivot) in palette.iter().enumerate() {
+            for (j, joint) in palette.iter().enumerate() {
+                // The same expression as the per-vertex test, so the same answer.
+                if joint.real.dot(pivot.real) < 0.0 {
+                    bits[p * words + j / 64] |= 1 << (j % 64);
+                }
+            }
+        }
+        Antipodes { words, bits }
+    }
+
+    #[inline]
+    fn flipped(&self, pivot: usize, j: usize) -> bool {
+        (self.bits[pivot * self.words + j / 64] >> (j % 64)) & 1 != 0
+    }
+}
+
 /// Blends the influences `(slot, weight)` of one vertex; the pivot is the heaviest one.
 /// `with_stretch` blends the stretches too (only needed when some joint is not rigid).
 #[inline]
 pub fn blend(palette: &[JointDq], slots: &[u16], weights: &[f32], with_stretch: bool) -> Blended {
+    blend_aligned(palette, None, slots, weights, with_stretch)
+}
+
+/// [`blend`], with the antipodal alignment looked up in `antipodes` (the palette's table)
+/// when given, computed per influence otherwise: the same result either way.
+#[inline]
+pub fn blend_aligned(
+    palette: &[JointDq],
+    antipodes: Option<&Antipodes>,
+    slots: &[u16],
+    weights: &[f32],
+    with_stretch: bool,
+) -> Blended {
     let mut pivot = 0;
     for i in 1..weights.len() {
         if weights[i] > weights[pivot] {
@@ -117,49 +165,93 @@ pub fn blend(palette: &[JointDq], slots: &[u16], weights: &[f32], with_stretch: 
     let mut stretch = Mat3A::ZERO;
     for (&s, &w) in slots.iter().zip(weights) {
         let j = &palette[s as usize];
-        let ws = if j.real.dot(q_pivot) < 0.0 { -w } else { w };
+        let flip = match antipodes {
+            Some(a) => a.flipped(pivot_slot as usize, s as usize),
+            None => j.real.dot(q_pivot) < 0.0,
+        };
+        let ws = if flip { -w } else { w };
         real += j.real * ws;
         dual += j.dual * ws;
         if with_stretch {
             stretch += j.stretch * w;
         }
     }
-    // With every quaternion aligned to the pivot, real . q_pivot >= w_pivot > 0, so the norm
-    // is never zero for positive weights.
-    let norm = real.length();
-    let inv = if norm > 0.0 { 1.0 / norm } else { 0.0 };
-    Blended { real: real * inv, dual: dual * inv, stretch: with_stretch.then_some(stretch) }
+    Blended { real, dual, stretch: with_stretch.then_some(stretch) }
 }
 
+/// `n.normalize_or_zero()` without a branch: `n / |n|`, or zero when `1 / |n|` is not a
+/// finite positive number.
 #[inline]
-fn rotate(q: Vec4, v: Vec3A) -> Vec3A {
-    let u = Vec3A::new(q.x, q.y, q.z);
-    let t = u.cross(v) * 2.0;
-    v + t * q.w + u.cross(t)
+fn unit(n: Vec3A) -> Vec3A {
+    let inv = n.length_recip();
+    Vec3A::select(BVec3A::splat(inv.is_finite() && inv > 0.0), n * inv, Vec3A::ZERO)
 }
 
 impl Blended {
+    /// The blended rigid transform `x -> R x + t` as `R = M / N`, `t = u / N`: returns
+    /// `(M, u, 1 / N)`.
+    ///
+    /// With `b_0 = (v_0, w_0)`, `b_e = (v_e, w_e)` and `N = |b_0|^2`, the normalised
+    /// `c = b / sqrt(N)` gives `c_0 x c_0* = (b_0 x b_0*) / N`: `M` is the rotation matrix of
+    /// the unnormalised quaternion (`w^2 + x^2 - y^2 - z^2`, `2 (x y + w z)`, ...), and
+    /// `u = 2 (w_0 v_e - w_e v_0 + v_0 x v_e)`, the paper's Algorithm 1 translation times `N`.
+    /// Dividing last lets the one division run alongside building `M`. With every
+    /// quaternion aligned to the pivot, `b_0 . q_pivot >= w_pivot > 0`, so `N > 0` for
+    /// positive weights; a vertex without weight (`N = 0`) stays where it is.
+    #[inline]
+    fn rigid(&self) -> (Mat3A, Vec3A, f32) {
+        let q = self.real;
+        let n = q.length_squared();
+        if n <= 0.0 {
+            return (Mat3A::IDENTITY, Vec3A::ZERO, 1.0);
+        }
+        let inv = 1.0 / n;
+        // M = (w^2 - |v|^2) I + 2 v v^T + 2 w [v]x, column k = c e_k + 2 v_k v + 2 w (v x e_k).
+        let (v, w) = (Vec3A::from_vec4(q), q.w);
+        let (v2, w2) = (v + v, w + w);
+        let c = w * w - v.length_squared();
+        let m = Mat3A::from_cols(
+            v * v2.x + Vec3A::new(0.0, 1.0, -1.0) * v.xzy() * w2 + Vec3A::new(c, 0.0, 0.0),
+            v * v2.y + Vec3A::new(-1.0, 0.0, 1.0) * v.zyx() * w2 + Vec3A::new(0.0, c, 0.0),
+            v * v2.z + Vec3A::new(1.0, -1.0, 0.0) * v.yxz() * w2 + Vec3A::new(0.0, 0.0, c),
+        );
+        let ve = Vec3A::from_vec4(self.dual);
+        let u = (ve * w - v * self.dual.w + v.cross(ve)) * 2.0;
+        (m, u, inv)
+    }
+
+    /// The transformed point and normal (unit length, zero if degenerate): the stretch (when
+    /// blended), then the blended rigid transform; normals by `R P^-1`.
+    ///
+    /// Without a stretch the normal is only rotated, which keeps its length: the input normal
+    /// is normalised before the rotation, not the rotated one after it, so the square root and
+    /// division do not wait for the blend (they overlap it). `R` is a rotation to `f32`
+    /// rounding, so the result is unit length to about `1e-7`.
+    #[inline]
+    pub fn transform(&self, p: Vec3A, n: Vec3A, with_normal: bool) -> (Vec3A, Vec3A) {
+        let (m, u, inv) = self.rigid();
+        match &self.stretch {
+            Some(s) => {
+                let n = if with_normal { m.mul_vec3a(s.inverse().mul_vec3a(n)).normalize_or_zero() } else { n };
+                ((m.mul_vec3a(s.mul_vec3a(p)) + u) * inv, n)
+            }
+            None => {
+                let n = if with_normal { m.mul_vec3a(unit(n)) * inv } else { Vec3A::ZERO };
+                ((m.mul_vec3a(p) + u) * inv, n)
+            }
+        }
+    }
+
     /// The transformed point: stretch (when blended), then the blended rigid transform.
     #[inline]
     pub fn point(&self, p: Vec3A) -> Vec3A {
-        let p = match &self.stretch {
-            Some(s) => s.mul_vec3a(p),
-            None => p,
-        };
-        let v0 = Vec3A::new(self.real.x, self.real.y, self.real.z);
-        let ve = Vec3A::new(self.dual.x, self.dual.y, self.dual.z);
-        let t = (ve * self.real.w - v0 * self.dual.w + v0.cross(ve)) * 2.0;
-        rotate(self.real, p) + t
+        self.transform(p, Vec3A::ZERO, false).0
     }
 
     /// The transformed normal, unit length (zero if degenerate).
     #[inline]
     pub fn normal(&self, n: Vec3A) -> Vec3A {
-        let n = match &self.stretch {
-            Some(s) => s.inverse().mul_vec3a(n),
-            None => n,
-        };
-        rotate(self.real, n).normalize_or_zero()
+        self.transform(Vec3A::ZERO, n, true).1
     }
 }
 

@@ -23,7 +23,7 @@ use glam::{Affine3A, DAffine3, Mat3A, Vec3, Vec3A};
 use rayon::prelude::*;
 
 use crate::mesh::SkinnedMesh;
-use dqs::JointDq;
+use dqs::{Antipodes, JointDq};
 
 /// Vertices per parallel work item.
 pub const CHUNK: usize = 2048;
@@ -76,8 +76,9 @@ pub fn skinning_matrices(mesh: &SkinnedMesh, world: &[DAffine3]) -> Vec<Affine3A
 /// The per-joint data one method needs.
 enum Palette {
     Matrices(Vec<Affine3A>),
-    /// Dual quaternions; the flag says whether any joint has scale or shear.
-    Dual(Vec<JointDq>, bool),
+    /// Dual quaternions; the flag says whether any joint has scale or shear; the antipodal
+    /// alignment table when it is cheaper than the per-influence test.
+    Dual(Vec<JointDq>, bool, Option<Antipodes>),
 }
 
 /// Stretch entries closer to the identity than this are treated as rigid (f32 noise).
@@ -110,7 +111,9 @@ pub fn skin(
                 })
                 .collect();
             let scaled = dq.iter().any(|j| !j.is_rigid(RIGID_TOLERANCE));
-            Palette::Dual(dq, scaled)
+            // `J^2` dot products once, against one per influence of every vertex.
+            let table = (dq.len() * dq.len() <= mesh.influences.joint.len()).then(|| Antipodes::new(&dq));
+            Palette::Dual(dq, scaled, table)
         }
     };
     let n = mesh.positions.len();
@@ -145,10 +148,10 @@ pub fn skin(
                 let n = if has_normals { m.matrix3.mul_vec3a(nrm).normalize_or_zero() } else { Vec3A::ZERO };
                 (Vec3::from(m.transform_point3a(p)), Vec3::from(n))
             }
-            Palette::Dual(dq, scaled) => {
-                let bl = dqs::blend(dq, slots, weights, *scaled);
-                let n = if has_normals { bl.normal(nrm) } else { Vec3A::ZERO };
-                (Vec3::from(bl.point(p)), Vec3::from(n))
+            Palette::Dual(dq, scaled, table) => {
+                let (p, n) =
+                    dqs::blend_aligned(dq, table.as_ref(), slots, weights, *scaled).transform(p, nrm, has_normals);
+                (Vec3::from(p), Vec3::from(n))
             }
         }
     };
