@@ -2,14 +2,15 @@
 //! volume, local volume (closed slabs) and cross-sections, self-intersection with its curve
 //! length. Two subjects: a tube on a chain of 8 joints, every joint bent 25° and twisted 17°,
 //! and the issue-16 subject, a two-bone tube bent 150° under LBS (the elbow folds into
-//! itself). Goal (issue 16): all checks of a frame in about 20 ms.
+//! itself). Goal (issue 16): all checks of a frame in about 20 ms. The self-intersection
+//! benchmarks take the job's per-frame path: the rest pose's BVH, built once, refit.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DQuat;
 use kinetrace_anim::Skeleton;
 use kinetrace_anim::deform::bvh::{Aabb, Bvh};
 use kinetrace_anim::deform::testmesh::{Tube, two_bone_pose, two_bone_tube};
-use kinetrace_anim::deform::{LocalRegions, MeshBvh, Parts, Welding};
+use kinetrace_anim::deform::{LocalRegions, MeshBvh, Parts, RestTree, Welding};
 use kinetrace_anim::joint::JointKind;
 use kinetrace_anim::skeleton::Joint;
 use kinetrace_anim::skinning::{SkinnedVertices, Skinning, skin, skinning_matrices_f64};
@@ -36,6 +37,7 @@ fn bench(c: &mut Criterion) {
     let parts = Parts::new(&welded);
     let rest = parts.closed_volume(&mesh.positions, &mesh.indices);
     let regions = LocalRegions::new(&mesh, &skeleton);
+    let tree = RestTree::new(&mesh.positions, &mesh.indices);
     // A frame: every joint bent 25 degrees and twisted 17.
     let world = common::chain_pose(25f64.to_radians(), 17f64.to_radians());
     let mut out = SkinnedVertices::default();
@@ -51,17 +53,27 @@ fn bench(c: &mut Criterion) {
     let boxes: Vec<Aabb> =
         mesh.indices.iter().map(|t| Aabb::of_triangle(&t.map(|v| out.positions[v as usize]))).collect();
     group.bench_function("bvh_build", |b| b.iter(|| pool.install(|| Bvh::build(boxes.clone()))));
+    let rest_boxes: Vec<Aabb> =
+        mesh.indices.iter().map(|t| Aabb::of_triangle(&t.map(|v| mesh.positions[v as usize]))).collect();
+    let rest_bvh = Bvh::build_refittable(rest_boxes);
+    group.bench_function("bvh_refit", |b| {
+        b.iter(|| {
+            let mut bvh = rest_bvh.clone();
+            bvh.refit(boxes.clone());
+            bvh
+        })
+    });
     let bvh = Bvh::build(boxes.clone());
     group.bench_function("broad_phase_box_pairs", |b| b.iter(|| pool.install(|| bvh.self_pairs(&|_, _| false))));
     group.bench_function("self_intersection", |b| {
-        b.iter(|| pool.install(|| MeshBvh::new(&out.positions, &mesh.indices).self_intersections(&welded)))
+        b.iter(|| pool.install(|| MeshBvh::refit(&tree, &out.positions, &mesh.indices).self_intersections(&welded)))
     });
     group.bench_function("all_checks", |b| {
         b.iter(|| {
             pool.install(|| {
                 let v = parts.closed_volume(&out.positions, &mesh.indices) / rest;
                 let l = regions.measure(&out.positions, &mesh.indices, &palette);
-                let x = MeshBvh::new(&out.positions, &mesh.indices).self_intersections(&welded);
+                let x = MeshBvh::refit(&tree, &out.positions, &mesh.indices).self_intersections(&welded);
                 (v, l.len(), x.len())
             })
         })
@@ -80,6 +92,8 @@ fn bent_tube(c: &mut Criterion) {
     let parts = Parts::new(&welded);
     let rest = parts.closed_volume(&mesh.positions, &mesh.indices);
     let regions = LocalRegions::new(&mesh, &skeleton);
+    // Once per job: the rest pose's tree, refit every frame.
+    let tree = RestTree::new(&mesh.positions, &mesh.indices);
     let world = two_bone_pose(&t, DQuat::from_rotation_z(150f64.to_radians()));
     let mut out = SkinnedVertices::default();
     skin(&mesh, &world, Skinning::Lbs, &[], &mut out);
@@ -91,7 +105,7 @@ fn bent_tube(c: &mut Criterion) {
     group.bench_function("self_intersection_and_curve_length", |b| {
         b.iter(|| {
             pool.install(|| {
-                let bvh = MeshBvh::new(&out.positions, &mesh.indices);
+                let bvh = MeshBvh::refit(&tree, &out.positions, &mesh.indices);
                 let pairs = bvh.self_intersections(&welded);
                 bvh.curve_length(&bvh, &pairs)
             })
@@ -102,7 +116,7 @@ fn bent_tube(c: &mut Criterion) {
             pool.install(|| {
                 let v = parts.closed_volume(&out.positions, &mesh.indices) / rest;
                 let l = regions.measure(&out.positions, &mesh.indices, &palette);
-                let bvh = MeshBvh::new(&out.positions, &mesh.indices);
+                let bvh = MeshBvh::refit(&tree, &out.positions, &mesh.indices);
                 let pairs = bvh.self_intersections(&welded);
                 (v, l.len(), bvh.curve_length(&bvh, &pairs))
             })

@@ -305,6 +305,59 @@ mod tests {
     }
 
     #[test]
+    fn table_alignment_and_deferred_division_match_the_f64_blend() {
+        // Joints with rotations all around (some beyond 180 degrees from others, and some
+        // stored negated), blended with four influences: the table's alignment gives the
+        // per-influence test's result bit for bit, and the transform matches a normalised
+        // dual quaternion blend evaluated in f64.
+        let mut seed = 99u64;
+        let mut r = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 40) as f64 / (1u64 << 24) as f64
+        };
+        let palette: Vec<JointDq> = (0..70)
+            .map(|k| {
+                let axis = DVec3::new(r() - 0.5, r() - 0.5, r() - 0.5).normalize();
+                let m = DAffine3::from_rotation_translation(
+                    DQuat::from_axis_angle(axis, r() * 6.0),
+                    DVec3::new(r(), r(), r()) * 2.0,
+                );
+                let j = dq(m);
+                if k % 3 == 0 { JointDq { real: -j.real, dual: -j.dual, ..j } } else { j }
+            })
+            .collect();
+        let table = Antipodes::new(&palette);
+        for _ in 0..500 {
+            let slots: Vec<u16> = (0..4).map(|_| (r() * 70.0) as u16 % 70).collect();
+            let raw: Vec<f32> = (0..4).map(|_| r() as f32 + 0.01).collect();
+            let sum: f32 = raw.iter().sum();
+            let weights: Vec<f32> = raw.iter().map(|w| w / sum).collect();
+            let (p, n) = (Vec3A::new(0.3, -1.2, 0.8), Vec3A::new(0.0, 0.6, 0.8));
+            let with = blend_aligned(&palette, Some(&table), &slots, &weights, false).transform(p, n, true);
+            let without = blend(&palette, &slots, &weights, false).transform(p, n, true);
+            assert_eq!(with, without);
+            // The reference: align to the heaviest, blend in f64, normalise, apply.
+            let pivot = (0..4).fold(0, |b, i| if weights[i] > weights[b] { i } else { b });
+            let q = |v: Vec4| DQuat::from_xyzw(v.x as f64, v.y as f64, v.z as f64, v.w as f64);
+            let (mut real, mut dual) = (DQuat::from_xyzw(0.0, 0.0, 0.0, 0.0), DQuat::from_xyzw(0.0, 0.0, 0.0, 0.0));
+            for (&s, &w) in slots.iter().zip(&weights) {
+                let j = &palette[s as usize];
+                let sign = if j.real.dot(palette[slots[pivot] as usize].real) < 0.0 { -1.0 } else { 1.0 };
+                real = real + q(j.real) * (w as f64 * sign);
+                dual = dual + q(j.dual) * (w as f64 * sign);
+            }
+            let len = real.length();
+            let (real, dual) = (real * (1.0 / len), dual * (1.0 / len));
+            let t = (dual * 2.0) * real.conjugate();
+            let want_p = real * p.as_dvec3() + DVec3::new(t.x, t.y, t.z);
+            let want_n = real * n.as_dvec3();
+            assert!((with.0.as_dvec3() - want_p).length() < 1e-5, "{} vs {want_p}", with.0);
+            assert!((with.1.as_dvec3() - want_n).length() < 1e-5, "{} vs {want_n}", with.1);
+            assert!((with.1.length() - 1.0).abs() < 1e-6);
+        }
+    }
+
+    #[test]
     fn half_blend_of_two_rotations_is_the_halfway_rotation() {
         // Joints rotating 0 and 90 degrees about z through the origin: DLB gives 45 degrees
         // and keeps the radius (LBS would shrink it to cos 45).
