@@ -96,7 +96,7 @@ impl RestTree {
     }
 }
 
-/// A mesh's triangles with their BVH, built once per frame and used for the self test and
+/// A mesh's triangles with their BVH for one frame (built, or a [`RestTree`] refit), used for the self test and
 /// against every other mesh.
 pub struct MeshBvh<'a> {
     /// The triangles' vertex positions (this frame's skinned positions).
