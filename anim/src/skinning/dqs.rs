@@ -343,8 +343,8 @@ mod tests {
             for (&s, &w) in slots.iter().zip(&weights) {
                 let j = &palette[s as usize];
                 let sign = if j.real.dot(palette[slots[pivot] as usize].real) < 0.0 { -1.0 } else { 1.0 };
-                real = real + q(j.real) * (w as f64 * sign);
-                dual = dual + q(j.dual) * (w as f64 * sign);
+                real += q(j.real) * (w as f64 * sign);
+                dual += q(j.dual) * (w as f64 * sign);
             }
             let len = real.length();
             let (real, dual) = (real * (1.0 / len), dual * (1.0 / len));
