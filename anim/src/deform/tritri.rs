@@ -63,8 +63,71 @@ pub fn orient(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> i8 {
     if det < -bound {
         return -1;
     }
+    if let Some(sign) = orient_fixed([a, b, c, d]) {
+        return sign;
+    }
     let v = orient3d(c3(a), c3(b), c3(c), c3(d));
     (v > 0.0) as i8 - (v < 0.0) as i8
+}
+
+/// Bits of the fixed-point grid of [`orient_fixed`]: coordinates below `2^40` grid steps.
+const FIXED_BITS: u32 = 40;
+
+/// The exact sign of [`orient`]'s determinant in integer arithmetic, when the twelve `f32`
+/// coordinates fit one fixed-point grid: the case the `f64` filter cannot decide is mostly an
+/// exactly degenerate one (points of a flat, unmoved part of a mesh exactly coplanar or
+/// collinear), where Shewchuk's adaptive stages run to the end, while this takes a few
+/// integer products.
+///
+/// Every finite `f32` is `m 2^k` with an integer `|m| < 2^24`. On the grid `2^kmin` of the
+/// smallest `k` each coordinate is the integer `m 2^(k - kmin)`, exactly; when all of them
+/// are below `2^40` (the coordinates span at most about 16 binades beyond `f32`'s 24 bits),
+/// the differences are below `2^41`, each of the three products of three below `2^124`, and
+/// the determinant, below `2^126`, is exact in `i128`. Its sign is the sign of the real
+/// determinant (the grid scale `2^(3 kmin)` is positive). `None` when the coordinates do not
+/// fit (or one is not finite): then the adaptive predicate decides.
+fn orient_fixed(p: [Vec3; 4]) -> Option<i8> {
+    // (m, k) with the trailing zero bits of m moved into k; zero is (0, i32::MAX).
+    let parts = |x: f32| -> Option<(i64, i32)> {
+        let bits = x.to_bits();
+        let exp = ((bits >> 23) & 0xff) as i32;
+        let frac = (bits & 0x7f_ffff) as i64;
+        if exp == 0xff {
+            return None;
+        }
+        let (m, k) = if exp == 0 { (frac, -149) } else { (frac | 0x80_0000, exp - 150) };
+        if m == 0 {
+            return Some((0, i32::MAX));
+        }
+        let tz = m.trailing_zeros();
+        let m = m >> tz;
+        Some((if bits >> 31 == 1 { -m } else { m }, k + tz as i32))
+    };
+    let mut c = [(0i64, 0i32); 12];
+    for (i, v) in p.iter().enumerate() {
+        for (j, x) in v.to_array().into_iter().enumerate() {
+            c[3 * i + j] = parts(x)?;
+        }
+    }
+    let kmin = c.iter().filter(|(m, _)| *m != 0).map(|(_, k)| *k).min().unwrap_or(0);
+    let mut q = [0i64; 12];
+    for (qi, &(m, k)) in q.iter_mut().zip(&c) {
+        if m == 0 {
+            continue;
+        }
+        // Integer m 2^(k - kmin), below 2^FIXED_BITS.
+        let shift = (k - kmin) as u32;
+        if shift + (64 - m.unsigned_abs().leading_zeros()) > FIXED_BITS {
+            return None;
+        }
+        *qi = m << shift;
+    }
+    let d = |i: usize, j: usize| (q[3 * i + j] - q[9 + j]) as i128;
+    let (ad, bd, cd) = ([d(0, 0), d(0, 1), d(0, 2)], [d(1, 0), d(1, 1), d(1, 2)], [d(2, 0), d(2, 1), d(2, 2)]);
+    let det = ad[0] * (bd[1] * cd[2] - bd[2] * cd[1])
+        + bd[0] * (cd[1] * ad[2] - cd[2] * ad[1])
+        + cd[0] * (ad[1] * bd[2] - ad[2] * bd[1]);
+    Some(det.signum() as i8)
 }
 
 /// The plane of a triangle, for fast exact side tests of many points against it.
@@ -395,6 +458,42 @@ mod tests {
             // The four points in an even order have the same orientation (the edge tests rely on it).
             assert_eq!(orient(c, d, a, b), exact, "swapped pairs: {a} {b} {c} {d}");
         }
+    }
+
+    #[test]
+    fn fixed_point_orientation_is_exact_on_degenerate_grids() {
+        // Points of a coarse grid (exactly coplanar and collinear sets abound) and of a
+        // sheared grid, against the adaptive predicate; and coordinates too far apart for the
+        // grid fall back (None).
+        let mut seed = 4242u64;
+        let mut r = move |n: u64| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 33) % n
+        };
+        let mut degenerate = 0;
+        for k in 0..20000 {
+            let scale = [1.0f32, 0.37, 1e-3, 250.0][k % 4];
+            let mut g = || {
+                let v = Vec3::new(r(5) as f32, r(5) as f32, (r(3) as f32) * 0.5) * scale;
+                if k % 8 < 4 { v } else { v + Vec3::new(0.0, 0.0, v.x * 0.25) }
+            };
+            let (a, b, c, d) = (g(), g(), g(), g());
+            let v = orient3d(c3(a), c3(b), c3(c), c3(d));
+            let exact = (v > 0.0) as i8 - (v < 0.0) as i8;
+            assert_eq!(orient_fixed([a, b, c, d]), Some(exact), "{a} {b} {c} {d}");
+            assert_eq!(orient(a, b, c, d), exact);
+            degenerate += (exact == 0) as usize;
+        }
+        assert!(degenerate > 1000, "only {degenerate} degenerate cases");
+        let tiny = Vec3::new(1e-30, 0.0, 0.0);
+        assert_eq!(orient_fixed([tiny, Vec3::X, Vec3::Y, Vec3::Z]), None);
+        assert_eq!(orient_fixed([Vec3::splat(f32::NAN), Vec3::X, Vec3::Y, Vec3::Z]), None);
+        // Subnormal and negative coordinates on one grid.
+        let s = f32::from_bits(3);
+        let (a, b, c, d) = (Vec3::new(-s, 0.0, 0.0), Vec3::new(0.0, s, 0.0), Vec3::new(0.0, 0.0, -s), Vec3::ZERO);
+        let v = orient3d(c3(a), c3(b), c3(c), c3(d));
+        assert_eq!(orient_fixed([a, b, c, d]), Some((v > 0.0) as i8 - (v < 0.0) as i8));
+        assert_ne!(orient_fixed([a, b, c, d]), Some(0));
     }
 
     #[test]
