@@ -79,48 +79,47 @@ const FIXED_BITS: u32 = 40;
 /// collinear), where Shewchuk's adaptive stages run to the end, while this takes a few
 /// integer products.
 ///
-/// Every finite `f32` is `m 2^k` with an integer `|m| < 2^24`. On the grid `2^kmin` of the
+/// Every normal `f32` is `m 2^k` with an integer `|m| < 2^24`. On the grid `2^kmin` of the
 /// smallest `k` each coordinate is the integer `m 2^(k - kmin)`, exactly; when all of them
-/// are below `2^40` (the coordinates span at most about 16 binades beyond `f32`'s 24 bits),
-/// the differences are below `2^41`, each of the three products of three below `2^124`, and
-/// the determinant, below `2^126`, is exact in `i128`. Its sign is the sign of the real
-/// determinant (the grid scale `2^(3 kmin)` is positive). `None` when the coordinates do not
-/// fit (or one is not finite): then the adaptive predicate decides.
+/// are below `2^40` (at most 40 binades from the lowest set bit of any coordinate to the top
+/// bit of the largest), the differences are below `2^41`, each of the three products of three
+/// below `2^124`, and the determinant, below `2^126`, is exact in `i128`. Its sign is the
+/// sign of the real determinant (the grid scale `2^(3 kmin)` is positive). `None` when the
+/// coordinates do not fit, or one is subnormal or not finite: then the adaptive predicate
+/// decides.
 fn orient_fixed(p: [Vec3; 4]) -> Option<i8> {
-    // (m, k) with the trailing zero bits of m moved into k; zero is (0, i32::MAX).
-    let parts = |x: f32| -> Option<(i64, i32)> {
+    // Per coordinate: odd m and its k (trailing zero bits moved into k), and the grid range:
+    // `kmin` the smallest k, `top` the largest `k + bit length of m` (exponent + 1).
+    let (mut m, mut k) = ([0i64; 12], [0i32; 12]);
+    let (mut kmin, mut top) = (i32::MAX, i32::MIN);
+    for (i, x) in p.iter().flat_map(|v| v.to_array()).enumerate() {
         let bits = x.to_bits();
-        let exp = ((bits >> 23) & 0xff) as i32;
-        let frac = (bits & 0x7f_ffff) as i64;
-        if exp == 0xff {
-            return None;
-        }
-        let (m, k) = if exp == 0 { (frac, -149) } else { (frac | 0x80_0000, exp - 150) };
-        if m == 0 {
-            return Some((0, i32::MAX));
-        }
-        let tz = m.trailing_zeros();
-        let m = m >> tz;
-        Some((if bits >> 31 == 1 { -m } else { m }, k + tz as i32))
-    };
-    let mut c = [(0i64, 0i32); 12];
-    for (i, v) in p.iter().enumerate() {
-        for (j, x) in v.to_array().into_iter().enumerate() {
-            c[3 * i + j] = parts(x)?;
-        }
-    }
-    let kmin = c.iter().filter(|(m, _)| *m != 0).map(|(_, k)| *k).min().unwrap_or(0);
-    let mut q = [0i64; 12];
-    for (qi, &(m, k)) in q.iter_mut().zip(&c) {
-        if m == 0 {
+        let mag = bits & 0x7fff_ffff;
+        if mag == 0 {
             continue;
         }
-        // Integer m 2^(k - kmin), below 2^FIXED_BITS.
-        let shift = (k - kmin) as u32;
-        if shift + (64 - m.unsigned_abs().leading_zeros()) > FIXED_BITS {
+        let exp = (mag >> 23) as i32;
+        if exp == 0 || exp == 0xff {
+            // Subnormal or not finite: left to the adaptive predicate.
             return None;
         }
-        *qi = m << shift;
+        let full = ((mag & 0x7f_ffff) | 0x80_0000) as i64;
+        let tz = full.trailing_zeros();
+        let odd = full >> tz;
+        m[i] = if bits >> 31 == 1 { -odd } else { odd };
+        k[i] = exp - 150 + tz as i32;
+        kmin = kmin.min(k[i]);
+        top = top.max(exp - 126);
+    }
+    if top.saturating_sub(kmin) > FIXED_BITS as i32 {
+        return None;
+    }
+    // Integers m 2^(k - kmin), below 2^FIXED_BITS.
+    let mut q = [0i64; 12];
+    for i in 0..12 {
+        if m[i] != 0 {
+            q[i] = m[i] << (k[i] - kmin);
+        }
     }
     let d = |i: usize, j: usize| (q[3 * i + j] - q[9 + j]) as i128;
     let (ad, bd, cd) = ([d(0, 0), d(0, 1), d(0, 2)], [d(1, 0), d(1, 1), d(1, 2)], [d(2, 0), d(2, 1), d(2, 2)]);
@@ -488,9 +487,14 @@ mod tests {
         let tiny = Vec3::new(1e-30, 0.0, 0.0);
         assert_eq!(orient_fixed([tiny, Vec3::X, Vec3::Y, Vec3::Z]), None);
         assert_eq!(orient_fixed([Vec3::splat(f32::NAN), Vec3::X, Vec3::Y, Vec3::Z]), None);
-        // Subnormal and negative coordinates on one grid.
+        // Subnormal coordinates are left to the adaptive predicate; negative ones and zeros
+        // share the grid.
         let s = f32::from_bits(3);
         let (a, b, c, d) = (Vec3::new(-s, 0.0, 0.0), Vec3::new(0.0, s, 0.0), Vec3::new(0.0, 0.0, -s), Vec3::ZERO);
+        assert_eq!(orient_fixed([a, b, c, d]), None);
+        let v = orient3d(c3(a), c3(b), c3(c), c3(d));
+        assert_eq!(orient(a, b, c, d), (v > 0.0) as i8 - (v < 0.0) as i8);
+        let (a, b, c) = (Vec3::new(-3.0, 0.0, 0.0), Vec3::new(0.0, 0.5, 0.0), Vec3::new(0.0, 0.0, -0.25));
         let v = orient3d(c3(a), c3(b), c3(c), c3(d));
         assert_eq!(orient_fixed([a, b, c, d]), Some((v > 0.0) as i8 - (v < 0.0) as i8));
         assert_ne!(orient_fixed([a, b, c, d]), Some(0));
