@@ -63,8 +63,70 @@ pub fn orient(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> i8 {
     if det < -bound {
         return -1;
     }
+    if let Some(sign) = orient_fixed([a, b, c, d]) {
+        return sign;
+    }
     let v = orient3d(c3(a), c3(b), c3(c), c3(d));
     (v > 0.0) as i8 - (v < 0.0) as i8
+}
+
+/// Bits of the fixed-point grid of [`orient_fixed`]: coordinates below `2^40` grid steps.
+const FIXED_BITS: u32 = 40;
+
+/// The exact sign of [`orient`]'s determinant in integer arithmetic, when the twelve `f32`
+/// coordinates fit one fixed-point grid: the case the `f64` filter cannot decide is mostly an
+/// exactly degenerate one (points of a flat, unmoved part of a mesh exactly coplanar or
+/// collinear), where Shewchuk's adaptive stages run to the end, while this takes a few
+/// integer products.
+///
+/// Every normal `f32` is `m 2^k` with an integer `|m| < 2^24`. On the grid `2^kmin` of the
+/// smallest `k` each coordinate is the integer `m 2^(k - kmin)`, exactly; when all of them
+/// are below `2^40` (at most 40 binades from the lowest set bit of any coordinate to the top
+/// bit of the largest), the differences are below `2^41`, each of the three products of three
+/// below `2^124`, and the determinant, below `2^126`, is exact in `i128`. Its sign is the
+/// sign of the real determinant (the grid scale `2^(3 kmin)` is positive). `None` when the
+/// coordinates do not fit, or one is subnormal or not finite: then the adaptive predicate
+/// decides.
+fn orient_fixed(p: [Vec3; 4]) -> Option<i8> {
+    // Per coordinate: odd m and its k (trailing zero bits moved into k), and the grid range:
+    // `kmin` the smallest k, `top` the largest `k + bit length of m` (exponent + 1).
+    let (mut m, mut k) = ([0i64; 12], [0i32; 12]);
+    let (mut kmin, mut top) = (i32::MAX, i32::MIN);
+    for (i, x) in p.iter().flat_map(|v| v.to_array()).enumerate() {
+        let bits = x.to_bits();
+        let mag = bits & 0x7fff_ffff;
+        if mag == 0 {
+            continue;
+        }
+        let exp = (mag >> 23) as i32;
+        if exp == 0 || exp == 0xff {
+            // Subnormal or not finite: left to the adaptive predicate.
+            return None;
+        }
+        let full = ((mag & 0x7f_ffff) | 0x80_0000) as i64;
+        let tz = full.trailing_zeros();
+        let odd = full >> tz;
+        m[i] = if bits >> 31 == 1 { -odd } else { odd };
+        k[i] = exp - 150 + tz as i32;
+        kmin = kmin.min(k[i]);
+        top = top.max(exp - 126);
+    }
+    if top.saturating_sub(kmin) > FIXED_BITS as i32 {
+        return None;
+    }
+    // Integers m 2^(k - kmin), below 2^FIXED_BITS.
+    let mut q = [0i64; 12];
+    for i in 0..12 {
+        if m[i] != 0 {
+            q[i] = m[i] << (k[i] - kmin);
+        }
+    }
+    let d = |i: usize, j: usize| (q[3 * i + j] - q[9 + j]) as i128;
+    let (ad, bd, cd) = ([d(0, 0), d(0, 1), d(0, 2)], [d(1, 0), d(1, 1), d(1, 2)], [d(2, 0), d(2, 1), d(2, 2)]);
+    let det = ad[0] * (bd[1] * cd[2] - bd[2] * cd[1])
+        + bd[0] * (cd[1] * ad[2] - cd[2] * ad[1])
+        + cd[0] * (ad[1] * bd[2] - ad[2] * bd[1]);
+    Some(det.signum() as i8)
 }
 
 /// The plane of a triangle, for fast exact side tests of many points against it.
@@ -176,7 +238,15 @@ fn segment_triangle_2d(a: Vec3, b: Vec3, t: &Tri) -> bool {
 }
 
 /// Closed segment `ab` meets closed triangle `t`; `sa`, `sb` are `orient(t, a)`, `orient(t, b)`.
+#[inline]
 fn segment_triangle_with(a: Vec3, b: Vec3, sa: i8, sb: i8, t: &Tri) -> bool {
+    segment_triangle_by(a, b, sa, sb, t, |m| orient(a, b, t[m], t[(m + 1) % 3]))
+}
+
+/// [`segment_triangle_with`] with the orientations `orient(a, b, t[m], t[m + 1])` given by
+/// `orient_edge(m)` (so that a caller can share them between edge tests).
+#[inline]
+fn segment_triangle_by(a: Vec3, b: Vec3, sa: i8, sb: i8, t: &Tri, mut orient_edge: impl FnMut(usize) -> i8) -> bool {
     if sa == 0 && sb == 0 {
         return segment_triangle_2d(a, b, t);
     }
@@ -184,12 +254,12 @@ fn segment_triangle_with(a: Vec3, b: Vec3, sa: i8, sb: i8, t: &Tri) -> bool {
         return false;
     }
     // The line misses the triangle as soon as two of the three signs are opposite.
-    let s0 = orient(a, b, t[0], t[1]);
-    let s1 = orient(a, b, t[1], t[2]);
+    let s0 = orient_edge(0);
+    let s1 = orient_edge(1);
     if s0 * s1 < 0 {
         return false;
     }
-    let s2 = orient(a, b, t[2], t[0]);
+    let s2 = orient_edge(2);
     !(s0 * s2 < 0 || s1 * s2 < 0)
 }
 
@@ -223,12 +293,17 @@ pub fn triangles_intersect(t1: &Tri, t2: &Tri) -> bool {
 }
 
 /// [`triangles_intersect`] with the triangles' planes given.
+///
+/// In the general case the edge tests need `orient(e, f)` for an edge `e` of `t1` against an
+/// edge `f` of `t2` (edge `ab` of `t1` against triangle `t2`) and `orient(f, e)` (edge of
+/// `t2` against `t1`): the same determinant up to an even permutation of its four points, so
+/// the same sign. The nine signs are computed at most once each, when first needed.
 pub fn triangles_intersect_with(t1: &Tri, pl1: &Plane, t2: &Tri, pl2: &Plane) -> bool {
-    let d1 = t1.map(|p| pl2.side(p));
+    let d1 = [pl2.side(t1[0]), pl2.side(t1[1]), pl2.side(t1[2])];
     if d1[0] == d1[1] && d1[1] == d1[2] && d1[0] != 0 {
         return false;
     }
-    let d2 = t2.map(|p| pl1.side(p));
+    let d2 = [pl1.side(t2[0]), pl1.side(t2[1]), pl1.side(t2[2])];
     if d2[0] == d2[1] && d2[1] == d2[2] && d2[0] != 0 {
         return false;
     }
@@ -239,9 +314,18 @@ pub fn triangles_intersect_with(t1: &Tri, pl1: &Plane, t2: &Tri, pl2: &Plane) ->
             || point_in_triangle_2d(p1[0], p2)
             || point_in_triangle_2d(p2[0], p1);
     }
+    // memo[e][f]: orient(t1[e], t1[e + 1], t2[f], t2[f + 1]); 2 = not yet computed.
+    let mut memo = [[2i8; 3]; 3];
+    let mut edge_pair = |e: usize, f: usize| -> i8 {
+        if memo[e][f] == 2 {
+            memo[e][f] = orient(t1[e], t1[(e + 1) % 3], t2[f], t2[(f + 1) % 3]);
+        }
+        memo[e][f]
+    };
     (0..3).any(|i| {
         let k = (i + 1) % 3;
-        segment_triangle_with(t1[i], t1[k], d1[i], d1[k], t2) || segment_triangle_with(t2[i], t2[k], d2[i], d2[k], t1)
+        segment_triangle_by(t1[i], t1[k], d1[i], d1[k], t2, |f| edge_pair(i, f))
+            || segment_triangle_by(t2[i], t2[k], d2[i], d2[k], t1, |e| edge_pair(e, i))
     })
 }
 
@@ -370,7 +454,50 @@ mod tests {
             let v = orient3d(c3(a), c3(b), c3(c), c3(d));
             let exact = (v > 0.0) as i8 - (v < 0.0) as i8;
             assert_eq!(orient(a, b, c, d), exact, "{a} {b} {c} {d}");
+            // The four points in an even order have the same orientation (the edge tests rely on it).
+            assert_eq!(orient(c, d, a, b), exact, "swapped pairs: {a} {b} {c} {d}");
         }
+    }
+
+    #[test]
+    fn fixed_point_orientation_is_exact_on_degenerate_grids() {
+        // Points of a coarse grid (exactly coplanar and collinear sets abound) and of a
+        // sheared grid, against the adaptive predicate; and coordinates too far apart for the
+        // grid fall back (None).
+        let mut seed = 4242u64;
+        let mut r = move |n: u64| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 33) % n
+        };
+        let mut degenerate = 0;
+        for k in 0..20000 {
+            let scale = [1.0f32, 0.37, 1e-3, 250.0][k % 4];
+            let mut g = || {
+                let v = Vec3::new(r(5) as f32, r(5) as f32, (r(3) as f32) * 0.5) * scale;
+                if k % 8 < 4 { v } else { v + Vec3::new(0.0, 0.0, v.x * 0.25) }
+            };
+            let (a, b, c, d) = (g(), g(), g(), g());
+            let v = orient3d(c3(a), c3(b), c3(c), c3(d));
+            let exact = (v > 0.0) as i8 - (v < 0.0) as i8;
+            assert_eq!(orient_fixed([a, b, c, d]), Some(exact), "{a} {b} {c} {d}");
+            assert_eq!(orient(a, b, c, d), exact);
+            degenerate += (exact == 0) as usize;
+        }
+        assert!(degenerate > 1000, "only {degenerate} degenerate cases");
+        let tiny = Vec3::new(1e-30, 0.0, 0.0);
+        assert_eq!(orient_fixed([tiny, Vec3::X, Vec3::Y, Vec3::Z]), None);
+        assert_eq!(orient_fixed([Vec3::splat(f32::NAN), Vec3::X, Vec3::Y, Vec3::Z]), None);
+        // Subnormal coordinates are left to the adaptive predicate; negative ones and zeros
+        // share the grid.
+        let s = f32::from_bits(3);
+        let (a, b, c, d) = (Vec3::new(-s, 0.0, 0.0), Vec3::new(0.0, s, 0.0), Vec3::new(0.0, 0.0, -s), Vec3::ZERO);
+        assert_eq!(orient_fixed([a, b, c, d]), None);
+        let v = orient3d(c3(a), c3(b), c3(c), c3(d));
+        assert_eq!(orient(a, b, c, d), (v > 0.0) as i8 - (v < 0.0) as i8);
+        let (a, b, c) = (Vec3::new(-3.0, 0.0, 0.0), Vec3::new(0.0, 0.5, 0.0), Vec3::new(0.0, 0.0, -0.25));
+        let v = orient3d(c3(a), c3(b), c3(c), c3(d));
+        assert_eq!(orient_fixed([a, b, c, d]), Some((v > 0.0) as i8 - (v < 0.0) as i8));
+        assert_ne!(orient_fixed([a, b, c, d]), Some(0));
     }
 
     #[test]
