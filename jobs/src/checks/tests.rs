@@ -22,6 +22,16 @@ fn tube_rig() -> (Rig, Tube) {
     (rig, t)
 }
 
+/// An evaluator of the tube rig posed by `rotation` at the elbow, skinned by `method`.
+fn posed<'a>(rig: &'a Rig, t: &Tube, method: Skinning, rotation: DQuat) -> Evaluator<'a> {
+    let mut eval = Evaluator::new(rig, &Clip::Rest, method);
+    eval.world = two_bone_pose(t, rotation);
+    let mut out = SkinnedVertices::default();
+    skin(&rig.meshes[0], &eval.world, method, &[], &mut out);
+    eval.skinned = vec![out];
+    eval
+}
+
 fn check<'a>(results: &'a [CheckResult], name: &str) -> &'a CheckResult {
     results.iter().find(|r| r.check == name).unwrap_or_else(|| panic!("no {name} result in {results:?}"))
 }
@@ -29,7 +39,6 @@ fn check<'a>(results: &'a [CheckResult], name: &str) -> &'a CheckResult {
 #[test]
 fn twist_and_bend_fail_with_named_joints_and_masks() {
     let (rig, t) = tube_rig();
-    let clip = Clip::Rest;
     // Folds judged too, so the 150 degree bend's fold fails the intersection check itself.
     let spec = ChecksSpec { joint_limits: false, max_fold_length: Some(0.02), ..Default::default() };
     for (method, rotation, fails) in [
@@ -39,11 +48,7 @@ fn twist_and_bend_fail_with_named_joints_and_masks() {
     ] {
         let baseline = CheckBaseline::with_skinning(&rig, &[], method);
         assert!(baseline.notes(&rig).is_empty(), "{:?}", baseline.notes(&rig));
-        let mut eval = Evaluator::new(&rig, &clip, method);
-        eval.world = two_bone_pose(&t, rotation);
-        let mut out = SkinnedVertices::default();
-        skin(&rig.meshes[0], &eval.world, method, &[], &mut out);
-        eval.skinned = vec![out];
+        let eval = posed(&rig, &t, method, rotation);
         let (results, masks) = run_checks_with_masks(&spec, &baseline, &eval);
         let failed: Vec<&CheckResult> = results.iter().filter(|r| !r.passed).collect();
         assert_eq!(!failed.is_empty(), fails, "{method:?} {rotation:?}: {results:#?}");
@@ -71,11 +76,7 @@ fn a_failed_cross_section_is_tinted_in_the_overlay() {
     let (rig, t) = tube_rig();
     let spec = ChecksSpec { joint_limits: false, intersections: false, ..Default::default() };
     let baseline = CheckBaseline::with_skinning(&rig, &[], Skinning::Lbs);
-    let mut eval = Evaluator::new(&rig, &Clip::Rest, Skinning::Lbs);
-    eval.world = two_bone_pose(&t, DQuat::from_rotation_x(170f64.to_radians()));
-    let mut out = SkinnedVertices::default();
-    skin(&rig.meshes[0], &eval.world, Skinning::Lbs, &[], &mut out);
-    eval.skinned = vec![out];
+    let eval = posed(&rig, &t, Skinning::Lbs, DQuat::from_rotation_x(170f64.to_radians()));
     let (results, _) = run_checks_with_masks(&spec, &baseline, &eval);
     let pinch = check(&results, "cross_section");
     assert!(!pinch.passed, "{pinch:?}");
@@ -184,11 +185,7 @@ fn folds_are_reported_and_collisions_fail() {
     let (rig, t) = tube_rig();
     let spec = ChecksSpec { joint_limits: false, ..Default::default() };
     let baseline = CheckBaseline::with_skinning(&rig, &[], Skinning::Lbs);
-    let mut eval = Evaluator::new(&rig, &Clip::Rest, Skinning::Lbs);
-    eval.world = two_bone_pose(&t, DQuat::from_rotation_z(150f64.to_radians()));
-    let mut out = SkinnedVertices::default();
-    skin(&rig.meshes[0], &eval.world, Skinning::Lbs, &[], &mut out);
-    eval.skinned = vec![out];
+    let eval = posed(&rig, &t, Skinning::Lbs, DQuat::from_rotation_z(150f64.to_radians()));
     let (results, masks) = run_checks_with_masks(&spec, &baseline, &eval);
     let x = check(&results, "intersection");
     assert!(
