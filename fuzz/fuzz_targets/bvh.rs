@@ -2,7 +2,7 @@
 //! a clip or an error, never a panic, a hang or unbounded memory.
 #![no_main]
 
-use kinetrace_anim::clip::Pose;
+use kinetrace_anim::Pose;
 use kinetrace_anim::mocap::{BvhOptions, RootPosition, parse_bvh};
 use libfuzzer_sys::fuzz_target;
 

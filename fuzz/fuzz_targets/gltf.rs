@@ -9,7 +9,7 @@ use kinetrace_anim::{Pose, forward_kinematics};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(rig) = kinetrace_anim::gltf_rig::load_gltf_bytes(data, None, Path::new("fuzz.glb")) else { return };
+    let Ok(rig) = kinetrace_anim::import::gltf::load_gltf_bytes(data, None, Path::new("fuzz.glb")) else { return };
     let mut pose = Pose::rest(&rig.skeleton);
     let mut world = Vec::new();
     let mut out = SkinnedVertices::default();

@@ -5,6 +5,6 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(text) = std::str::from_utf8(data) {
-        let _ = kinetrace_jobs::load::parse_spec(text, "fuzz");
+        let _ = kinetrace_jobs::spec::parse_spec(text, "fuzz");
     }
 });
