@@ -119,6 +119,12 @@ impl CameraRays {
         (self.forward + ndc_x * self.right + ndc_y * self.up).normalize()
     }
 
+    /// True when rays start on a lens disk (depth of field), so [`Self::ray`] reads its lens
+    /// sample; a pinhole ignores it.
+    pub(crate) fn has_lens(&self) -> bool {
+        self.lens.is_some()
+    }
+
     /// The camera ray (origin, unit direction) through `raster` for the lens sample `u` in
     /// `[0, 1)^2` (ignored by a pinhole).
     pub(crate) fn ray(&self, raster: Vec2, u: Vec2) -> (Vec3, Vec3) {

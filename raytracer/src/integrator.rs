@@ -80,7 +80,7 @@ pub(crate) fn trace_path(
     dir: Vec3,
     max_depth: u32,
     strategy: RectStrategy,
-    sampler: &mut PixelSampler,
+    sampler: &mut PixelSampler<'_>,
 ) -> PathSample {
     let mut l = Vec3::ZERO;
     let mut beta = Vec3::ONE;
@@ -224,7 +224,13 @@ pub(crate) fn trace_path(
 
         // Continue the path along a BSDF sample.
         let u_bsdf = sampler.next_2d();
-        let u_rr = sampler.next_1d();
+        // The roulette's dimension is always reserved, and drawn only where it is read.
+        let u_rr = if depth >= RR_START_DEPTH {
+            sampler.next_1d()
+        } else {
+            sampler.skip(1);
+            0.0
+        };
         let Some(bs) = bsdf.sample(u_bsdf) else { break };
         beta *= bs.weight;
         if depth >= RR_START_DEPTH {

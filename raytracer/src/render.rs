@@ -32,7 +32,7 @@ use crate::{
     Camera, Film, RenderError, RenderSettings, RenderStats, Scene, SceneAccel,
     camera::CameraRays,
     integrator::{PrimaryHit, RectStrategy, primary_hit, trace_path},
-    sampler::PixelSampler,
+    sampler::FrameSampler,
     tracer::SceneTracer,
 };
 
@@ -93,6 +93,9 @@ struct Views<'a> {
     tracer: SceneTracer<'a>,
     cam: CameraRays,
     beauty: Vec<(SceneTracer<'a>, CameraRays)>,
+    sampler: FrameSampler,
+    /// Some beauty camera has a lens (depth of field).
+    lens: bool,
 }
 
 /// One pixel's results.
@@ -144,7 +147,9 @@ fn render_slices(
             Ok((SceneTracer::new(s.scene, s.accel).map_err(at)?, cam))
         })
         .collect::<Result<Vec<_>, RenderError>>()?;
-    let views = Views { tracer, cam, beauty };
+    let sampler = FrameSampler::new(settings.seed, settings.frame, settings.width, settings.height, settings.spp);
+    let lens = beauty.iter().any(|(_, c)| c.has_lens());
+    let views = Views { tracer, cam, beauty, sampler, lens };
 
     let tiles_x = settings.width.div_ceil(TILE);
     let tiles_y = settings.height.div_ceil(TILE);
@@ -224,7 +229,7 @@ fn render_pixel(
     y: u32,
     stats: &mut RenderStats,
 ) -> PixelOut {
-    let mut sampler = PixelSampler::new(settings.seed, settings.frame, x, y);
+    let mut sampler = views.sampler.pixel(x, y);
     // f64 accumulation in sample order: deterministic and free of f32 round-off build-up at
     // high sample counts.
     let mut sum = DVec3::ZERO;
@@ -235,10 +240,22 @@ fn render_pixel(
         // Box filter: a uniform position inside the pixel.
         let jitter = sampler.next_2d();
         let raster = Vec2::new(x as f32 + jitter.x, y as f32 + jitter.y);
-        let lens = sampler.next_2d();
-        let u_time = sampler.next_1d();
+        // Dimensions nothing reads are passed over (which leaves every later one where it
+        // was), not computed: a pinhole has no lens sample, one slice no time sample.
+        let lens = if views.lens {
+            sampler.next_2d()
+        } else {
+            sampler.skip(2);
+            Vec2::ZERO
+        };
         let n = views.beauty.len();
-        let (tracer, cam) = &views.beauty[((u_time * n as f32) as usize).min(n - 1)];
+        let slice = if n > 1 {
+            ((sampler.next_1d() * n as f32) as usize).min(n - 1)
+        } else {
+            sampler.skip(1);
+            0
+        };
+        let (tracer, cam) = &views.beauty[slice];
         let (origin, dir) = cam.ray(raster, lens);
         let s = trace_path(tracer, origin, dir, settings.max_depth, strategy, &mut sampler);
         stats.total_rays += s.rays;

@@ -2,9 +2,10 @@
 
 use crate::RenderError;
 
-/// Largest `spp` for which every sample gets its own Sobol point: `sobol_burley` supports
-/// sample indices below 2^16. Beyond it the sampler falls back to hashed random numbers,
-/// which is still correct (unbiased, deterministic) but converges more slowly.
+/// Largest `spp` for which every sample gets its own Sobol point: the sampler gives a pixel's
+/// samples at most 16 bits of its 32-bit index (see `sampler`). Beyond it the sampler falls
+/// back to hashed random numbers, which is still correct (unbiased, deterministic) but
+/// converges more slowly.
 pub const SOBOL_MAX_SAMPLES: u32 = 1 << 16;
 
 /// How one frame is rendered.
