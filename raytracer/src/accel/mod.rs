@@ -36,6 +36,7 @@ use wide_bvh::is_live;
 mod batch;
 pub mod bvh_update;
 pub(crate) mod wide_bvh;
+mod wide_collapse;
 pub(crate) mod wide_traverse;
 
 /// Marks a triangle without vertex normals in [`PrimInfo::normals`].

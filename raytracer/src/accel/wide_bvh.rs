@@ -13,13 +13,12 @@
 //! 8 children, and leaves hold triangles four at a time in SoA form for an SSE Möller-Trumbore
 //! test.
 //!
-//! Build: obvhs' PLOC (Meister & Bittner 2018) + reinsertion (Meister et al. 2021) + SAH leaf
-//! collapse gives a good binary tree; each inner node of the wide tree then takes the children
-//! of the binary node and repeatedly replaces the inner child with the largest surface area by
-//! its two children until there are 8 or only leaves remain (the greedy "open the largest
-//! node" collapse of Wald, Benthin & Boulos 2008 "Getting Rid of Packets"). The collapse is
-//! serial and deterministic, and the binary build is thread-count independent (see `accel`),
-//! so the wide tree is too.
+//! Build: obvhs' PLOC (Meister & Bittner 2018) + reinsertion (Meister et al. 2021) gives a
+//! good binary tree with one triangle per leaf; `wide_collapse` then decides by dynamic
+//! programming which binary nodes become wide nodes and which subtrees become leaves of up
+//! to four packs, minimising the SAH cost below (Ylitie et al. 2017). The collapse is
+//! serial and deterministic, and the binary build is thread-count independent (see
+//! `accel`), so the wide tree is too.
 //!
 //! Refit ([`WideBvh::refit`]): for a mesh that deformed but kept its triangles, the packs are
 //! rewritten from the new vertices and every child box is recomputed bottom-up (a child node
@@ -39,6 +38,7 @@
 
 use std::time::Duration;
 
+use super::wide_collapse::Collapse;
 use crate::RenderError;
 use glam::Vec3A;
 use obvhs::{BvhBuildParams, bvh2::builder::build_bvh2_from_tris, triangle::Triangle};
@@ -56,14 +56,16 @@ const MAX_LEAF_PACKS: usize = 8;
 /// Reference stored in unused child lanes (their boxes are empty, so they are never entered).
 pub(crate) const EMPTY_CHILD: u32 = u32::MAX;
 
-/// Largest triangle count per binary leaf asked of obvhs' leaf collapse.
-const MAX_PRIMS_PER_LEAF: u32 = PACK as u32;
-
 /// SAH cost of entering an inner child's box (one 8-box node test) ...
-const C_NODE: f32 = 1.0;
-/// ... and of testing one 4-triangle pack: both are one SIMD pass over a few cache lines,
-/// and measured traversal time per visit is of the same order, so they weigh the same.
-const C_PACK: f32 = 1.0;
+pub(crate) const C_NODE: f32 = 1.0;
+/// ... and of testing one 4-triangle pack. Chosen by measurement, as the weight that makes
+/// the SAH-optimal collapse (`wide_collapse`) fastest: `tests/peers/embree`'s rays on the
+/// 81,920-triangle icosphere, one thread, best of 5 each, in Mrays/s (incoherent / camera):
+/// 0.2: 3.60 / 5.07, 0.3: 3.75 / 5.21, 0.4: 3.71 / 5.26, **0.5: 3.75 / 5.15**, 0.7: 3.54 /
+/// 5.12, 1.0: 3.38 / 5.13, 3.0: 3.28 / 4.99; the greedy collapse before it: 3.16-3.30 /
+/// 4.88-4.96. A pack test (one SSE Möller-Trumbore over 3 cache lines) costs about half a
+/// node test (6 AVX FMAs, the hit-child sort and the stack, over 4 lines).
+pub(crate) const C_PACK: f32 = 0.5;
 
 /// One node: the boxes of up to 8 children, SoA. `bounds[2 * axis]` holds the lower and
 /// `bounds[2 * axis + 1]` the upper bound of every child along `axis`. Empty lanes have the
@@ -131,53 +133,38 @@ impl WideBvh {
     /// (ids must be below `u32::MAX`). `Err` names a size limit.
     pub(crate) fn build(tris: &[Triangle], slots: &[u32]) -> Result<WideBvh, RenderError> {
         assert_eq!(tris.len(), slots.len(), "one slot per triangle");
-        let params = BvhBuildParams { max_prims_per_leaf: MAX_PRIMS_PER_LEAF, ..BvhBuildParams::medium_build() };
+        let params = BvhBuildParams { max_prims_per_leaf: 1, ..BvhBuildParams::medium_build() };
         let bvh2 = build_bvh2_from_tris(tris, params, &mut Duration::default());
+        let plan = Collapse::solve(&bvh2);
         let b2 = &bvh2.nodes;
         let mut nodes = vec![Node8::EMPTY];
         let mut packs: Vec<TriPack> = Vec::with_capacity(tris.len().div_ceil(PACK) + 16);
         let mut pack_prims: Vec<[u32; PACK]> = Vec::with_capacity(packs.capacity());
-        // Work list of (binary node, wide node to fill, depth).
+        let mut ids = Vec::new();
+        // Work list of (binary node, wide node to fill, depth); a child node always gets a
+        // larger index than its parent (the refit relies on it).
         let mut work = vec![(0usize, 0usize, 1usize)];
         let mut max_depth = 1;
         while let Some((src, dst, depth)) = work.pop() {
             max_depth = max_depth.max(depth);
-            // Children of the new wide node: open the largest inner child until 8 (a root
-            // that is itself a leaf becomes the single child of the root).
-            let mut kids: Vec<usize> = if b2[src].prim_count > 0 {
-                vec![src]
-            } else {
-                vec![b2[src].first_index as usize, b2[src].first_index as usize + 1]
-            };
-            while kids.len() < WIDTH {
-                let best = kids
-                    .iter()
-                    .enumerate()
-                    .filter(|&(_, &k)| b2[k].prim_count == 0)
-                    .max_by(|a, b| b2[*a.1].aabb.half_area().total_cmp(&b2[*b.1].aabb.half_area()))
-                    .map(|(i, _)| i);
-                let Some(i) = best else { break };
-                let k = kids.swap_remove(i);
-                kids.push(b2[k].first_index as usize);
-                kids.push(b2[k].first_index as usize + 1);
-            }
             let mut node = Node8::EMPTY;
-            for (lane, &k) in kids.iter().enumerate() {
-                let n = &b2[k];
+            for (lane, kid) in plan.children(src).into_iter().enumerate() {
+                let n = &b2[kid.node];
                 for axis in 0..3 {
                     node.bounds[2 * axis][lane] = n.aabb.min[axis];
                     node.bounds[2 * axis + 1][lane] = n.aabb.max[axis];
                 }
-                node.children[lane] = if n.prim_count > 0 {
-                    let ids = &bvh2.primitive_indices[n.first_index as usize..(n.first_index + n.prim_count) as usize];
-                    leaf_ref(ids, tris, slots, &mut packs, &mut pack_prims)?
+                node.children[lane] = if kid.leaf {
+                    ids.clear();
+                    plan.triangles(kid.node, &mut ids);
+                    leaf_ref(&ids, tris, slots, &mut packs, &mut pack_prims)?
                 } else {
                     let index = nodes.len();
                     if index as u32 >= LEAF_BIT {
                         return Err(RenderError::scene("too many BVH nodes"));
                     }
                     nodes.push(Node8::EMPTY);
-                    work.push((k, index, depth + 1));
+                    work.push((kid.node, index, depth + 1));
                     index as u32
                 };
             }
