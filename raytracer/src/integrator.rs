@@ -38,6 +38,7 @@
 use glam::Vec3;
 
 use crate::{
+    accel::frustum::PixelLeaves,
     camera::CameraRays,
     geometry::make_ray,
     material::{Bsdf, albedo},
@@ -73,7 +74,8 @@ pub(crate) struct PathSample {
     pub(crate) rays: u64,
 }
 
-/// Traces one path starting with the camera ray through `raster` origin/direction.
+/// Traces one path starting with the camera ray through `raster` origin/direction; the
+/// camera ray tests only `camera_leaves` when given (gathered for a frustum that holds it).
 pub(crate) fn trace_path(
     tracer: &SceneTracer<'_>,
     origin: Vec3,
@@ -81,6 +83,7 @@ pub(crate) fn trace_path(
     max_depth: u32,
     strategy: RectStrategy,
     sampler: &mut PixelSampler<'_>,
+    camera_leaves: Option<&PixelLeaves>,
 ) -> PathSample {
     let mut l = Vec3::ZERO;
     let mut beta = Vec3::ONE;
@@ -92,7 +95,7 @@ pub(crate) fn trace_path(
     let mut depth = 0u32; // Segments traced so far.
 
     loop {
-        let hit = tracer.closest(ray);
+        let hit = if depth == 0 { tracer.closest_among(ray, camera_leaves) } else { tracer.closest(ray) };
         rays += 1;
         depth += 1;
         if depth == 1 {

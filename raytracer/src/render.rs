@@ -30,6 +30,7 @@ use rayon::prelude::*;
 
 use crate::{
     Camera, Film, RenderError, RenderSettings, RenderStats, Scene, SceneAccel,
+    accel::frustum::{Frustum, PixelLeaves},
     camera::CameraRays,
     integrator::{PrimaryHit, RectStrategy, primary_hit, trace_path},
     sampler::FrameSampler,
@@ -96,6 +97,10 @@ struct Views<'a> {
     sampler: FrameSampler,
     /// Some beauty camera has a lens (depth of field).
     lens: bool,
+    /// Camera rays may be traced against their pixel's frustum leaves (`accel::frustum`):
+    /// one pinhole view, so all of a pixel's camera rays share one frustum, and enough
+    /// samples to repay collecting them (about the cost of one traced ray).
+    frustum: bool,
 }
 
 /// One pixel's results.
@@ -149,7 +154,8 @@ fn render_slices(
         .collect::<Result<Vec<_>, RenderError>>()?;
     let sampler = FrameSampler::new(settings.seed, settings.frame, settings.width, settings.height, settings.spp);
     let lens = beauty.iter().any(|(_, c)| c.has_lens());
-    let views = Views { tracer, cam, beauty, sampler, lens };
+    let frustum = !lens && beauty.len() == 1 && settings.spp >= 4;
+    let views = Views { tracer, cam, beauty, sampler, lens, frustum };
 
     let tiles_x = settings.width.div_ceil(TILE);
     let tiles_y = settings.height.div_ceil(TILE);
@@ -213,9 +219,10 @@ fn render_tile(views: &Views<'_>, settings: &RenderSettings, strategy: RectStrat
     let y1 = (y0 + TILE).min(settings.height);
     let mut stats = RenderStats::default();
     let mut pixels = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+    let mut leaves = PixelLeaves::default();
     for y in y0..y1 {
         for x in x0..x1 {
-            pixels.push(render_pixel(views, settings, strategy, x, y, &mut stats));
+            pixels.push(render_pixel(views, settings, strategy, x, y, &mut leaves, &mut stats));
         }
     }
     TileOut { x0, y0, w: x1 - x0, pixels, stats }
@@ -227,9 +234,15 @@ fn render_pixel(
     strategy: RectStrategy,
     x: u32,
     y: u32,
+    leaves: &mut PixelLeaves,
     stats: &mut RenderStats,
 ) -> PixelOut {
     let mut sampler = views.sampler.pixel(x, y);
+    // With one pinhole view, the pixel's camera rays test only the leaves of its frustum.
+    let camera_leaves = views.frustum
+        && Frustum::pixel(views.beauty[0].1.origin(), x, y, |r| views.beauty[0].1.direction(r))
+            .is_some_and(|f| views.beauty[0].0.gather_pixel_leaves(&f, leaves));
+    let camera_leaves = camera_leaves.then_some(&*leaves);
     // f64 accumulation in sample order: deterministic and free of f32 round-off build-up at
     // high sample counts.
     let mut sum = DVec3::ZERO;
@@ -257,7 +270,7 @@ fn render_pixel(
         };
         let (tracer, cam) = &views.beauty[slice];
         let (origin, dir) = cam.ray(raster, lens);
-        let s = trace_path(tracer, origin, dir, settings.max_depth, strategy, &mut sampler);
+        let s = trace_path(tracer, origin, dir, settings.max_depth, strategy, &mut sampler, camera_leaves);
         stats.total_rays += s.rays;
         hits += u32::from(s.hit);
         if s.radiance.is_finite() {

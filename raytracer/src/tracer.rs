@@ -7,6 +7,7 @@ use obvhs::ray::Ray;
 
 use crate::{
     GroundPlane, Material, RenderError, Scene, SceneAccel,
+    accel::frustum::{Frustum, PixelLeaves},
     emitters::Emitters,
     envmap::EnvironmentLight,
     geometry::{make_ray, offset_ray_origin},
@@ -100,6 +101,18 @@ impl<'a> SceneTracer<'a> {
 
     /// The first thing `ray` hits, if any.
     pub(crate) fn closest(&self, ray: Ray) -> Option<Hit> {
+        self.closest_among(ray, None)
+    }
+
+    /// Collects the mesh leaves that the camera rays inside `frustum` may hit (see
+    /// `accel::frustum`); false when there are too many to be worth it.
+    pub(crate) fn gather_pixel_leaves(&self, frustum: &Frustum, leaves: &mut PixelLeaves) -> bool {
+        leaves.gather(self.accel, frustum)
+    }
+
+    /// [`Self::closest`], testing only the mesh leaves `leaves` (gathered for a frustum that
+    /// holds `ray`) when given: the same hit either way.
+    pub(crate) fn closest_among(&self, ray: Ray, leaves: Option<&PixelLeaves>) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         let mut tmax = ray.tmax;
         // The analytic primitives go first so the BVH traversal starts with a short ray.
@@ -114,7 +127,11 @@ impl<'a> SceneTracer<'a> {
                 best = Some(Hit::Light { t, index, front });
             }
         }
-        if let Some(h) = self.accel.intersect(Ray { tmax, ..ray }) {
+        let mesh_hit = match leaves {
+            Some(l) => l.intersect(self.accel, Ray { tmax, ..ray }),
+            None => self.accel.intersect(Ray { tmax, ..ray }),
+        };
+        if let Some(h) = mesh_hit {
             let s = self.accel.surface(&ray, h);
             let d = Vec3::from(ray.direction);
             // Two-sided: face the geometric normal toward the ray, then put the shading

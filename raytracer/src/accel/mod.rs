@@ -35,6 +35,7 @@ use wide_bvh::is_live;
 
 mod batch;
 pub mod bvh_update;
+pub(crate) mod frustum;
 pub(crate) mod wide_bvh;
 mod wide_collapse;
 pub(crate) mod wide_traverse;

@@ -45,7 +45,7 @@ const ROBUST_EXIT: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f
 /// A ray prepared for the box tests.
 #[derive(Debug, Clone, Copy)]
 #[repr(C, align(16))]
-struct RayPre {
+pub(super) struct RayPre {
     o: [f32; 3],
     d: [f32; 3],
     inv: [f32; 3],
@@ -57,7 +57,7 @@ struct RayPre {
 
 impl RayPre {
     #[inline(always)]
-    fn new(ray: &Ray) -> Self {
+    pub(super) fn new(ray: &Ray) -> Self {
         let o = ray.origin.to_array();
         let d = ray.direction.to_array();
         let inv = d.map(|c| {
@@ -303,6 +303,23 @@ fn node_portable(node: &Node8, r: &RayPre, tmax: f32) -> (u32, [f32; WIDTH]) {
     (mask, tn_out)
 }
 
+/// Entry distance of `r` into the box `[lo, hi]` when it enters it before `tmax`: one lane
+/// of [`node_portable`] (the same conservative slab test, for `frustum`'s leaf boxes).
+#[inline(always)]
+pub(super) fn box_entry(lo: glam::Vec3A, hi: glam::Vec3A, r: &RayPre, tmax: f32) -> Option<f32> {
+    let bounds = [lo.x, hi.x, lo.y, hi.y, lo.z, hi.z];
+    let mut tn = r.tmin;
+    let mut tf = f32::INFINITY;
+    for axis in 0..3 {
+        let near = bounds[r.near[axis]] * r.inv[axis] - r.o_inv[axis];
+        let far = bounds[r.far(axis)] * r.inv[axis] - r.o_inv[axis];
+        tn = if near > tn { near } else { tn };
+        tf = if far < tf { far } else { tf };
+    }
+    let tf = (tf * ROBUST_EXIT).min(tmax);
+    (tn <= tf).then_some(tn)
+}
+
 /// Hit mask and entry distances of the 8 children with AVX2 + FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
@@ -340,7 +357,7 @@ unsafe fn node_avx2(node: &Node8, r: &RayPre, tmax: f32) -> (u32, [f32; WIDTH]) 
 /// `v = (r . e1) / det`, `w = 1 - u - v`, all non-negative (sign bits clear), and
 /// `t = (ng . c) / det`.
 #[inline(always)]
-fn leaf_test(p: &TriPack, prims: &[u32; PACK], r: &RayPre, tmax: f32) -> Option<(f32, usize)> {
+pub(super) fn leaf_test(p: &TriPack, prims: &[u32; PACK], r: &RayPre, tmax: f32) -> Option<(f32, usize)> {
     #[cfg(target_arch = "x86_64")]
     {
         leaf_sse(p, prims, r, tmax)

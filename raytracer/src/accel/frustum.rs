@@ -1,0 +1,185 @@
+//! Camera rays of one pixel, traced against the leaves of that pixel's frustum.
+//!
+//! Through a pinhole, every camera ray of pixel `(x, y)` starts at the eye and passes through
+//! the pixel's square on the image plane, so it lies in the pyramid (frustum) bounded by the
+//! four planes through the eye and the square's edges. A pixel takes 16 to 1024 samples, and
+//! on screen a triangle usually covers a pixel or more, so the frustum touches few leaves.
+//! The tree is therefore walked once per pixel with the frustum (Reshetov, Soupikov & Hurley
+//! 2005, "Multi-Level Ray Tracing Algorithm", and the frustum traversal of Wald et al.'s
+//! packet tracers), collecting the leaves whose boxes it may touch, and each camera ray then
+//! tests only those leaves (a slab test of each leaf's box, then its packs). Measured on the
+//! Mitsuba reference scene of `tests/peers/mitsuba` (256x256, 32 spp, one thread, two runs
+//! each): camera rays alone (`max_depth` 1) 348-352 -> 289-297 ms, the whole frame
+//! (`max_depth` 4) 1209-1253 -> 1170-1172 ms, byte-identical EXRs. It applies to one
+//! pinhole view (no depth of field, no motion-blur slices) and 4 spp or more.
+//!
+//! Same hits: a ray's closest hit is the smallest `(t, slot)` over the triangles it hits, and
+//! every triangle it hits is in a leaf whose box the frustum touches (the box test below only
+//! drops boxes wholly outside one plane, and the square is grown by [`MARGIN`] pixels so that
+//! rounding in the rays' directions cannot leave a ray outside it). The leaves are tested with
+//! the traversal's own box and triangle tests, so the result is bit-identical to
+//! [`WideBvh::closest_within`]: `frustum::tests` checks it ray by ray.
+//!
+//! A frustum that touches more than [`MAX_PACKS`] packs (a pixel that sees a dense or
+//! grazing part of a mesh) is not worth it: the pixel's rays are traced one by one as usual.
+
+use glam::{Vec2, Vec3, Vec3A};
+use obvhs::ray::Ray;
+
+use super::{
+    SceneAccel, TriangleHit,
+    wide_bvh::{EMPTY_CHILD, LEAF_BIT, WIDTH, WideBvh, leaf_packs},
+    wide_traverse::{RayPre, box_entry, leaf_test},
+};
+
+/// Pixels by which the frustum's square is grown on each side.
+const MARGIN: f32 = 1.0 / 64.0;
+/// Most packs a frustum may collect before the pixel falls back to single-ray traversal.
+pub(crate) const MAX_PACKS: usize = 24;
+
+/// A pyramid from `origin` bounded by four planes through it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Frustum {
+    origin: Vec3,
+    /// Inward normals: a point `p` is inside when `n . (p - origin) >= 0` for all four.
+    normals: [Vec3; 4],
+}
+
+impl Frustum {
+    /// The frustum of the rays from `origin` through the image-plane square whose corners
+    /// have the (not necessarily unit) directions `corners`, in order around the square.
+    pub(crate) fn new(origin: Vec3, corners: [Vec3; 4]) -> Option<Frustum> {
+        let centre = corners.iter().copied().sum::<Vec3>();
+        let mut normals = [Vec3::ZERO; 4];
+        for (i, n) in normals.iter_mut().enumerate() {
+            let c = corners[i].cross(corners[(i + 1) % 4]);
+            *n = if c.dot(centre) < 0.0 { -c } else { c };
+            if !n.is_finite() || *n == Vec3::ZERO {
+                return None;
+            }
+        }
+        Some(Frustum { origin, normals })
+    }
+
+    /// The frustum of pixel `(x, y)`'s camera rays, for a camera whose ray through raster
+    /// point `r` has the direction `direction(r)` (affine in `r` up to normalisation).
+    pub(crate) fn pixel(origin: Vec3, x: u32, y: u32, direction: impl Fn(Vec2) -> Vec3) -> Option<Frustum> {
+        let (x0, y0) = (x as f32 - MARGIN, y as f32 - MARGIN);
+        let (x1, y1) = (x as f32 + 1.0 + MARGIN, y as f32 + 1.0 + MARGIN);
+        Frustum::new(
+            origin,
+            [Vec2::new(x0, y0), Vec2::new(x1, y0), Vec2::new(x1, y1), Vec2::new(x0, y1)].map(direction),
+        )
+    }
+
+    /// False only when the box `[lo, hi]` lies wholly outside one of the planes (its corner
+    /// farthest along the plane's normal is behind it, by more than rounding could explain).
+    #[inline]
+    fn may_touch(&self, lo: Vec3, hi: Vec3) -> bool {
+        self.normals.iter().all(|n| {
+            let far = Vec3::select(n.cmpge(Vec3::ZERO), hi, lo) - self.origin;
+            let d = n.dot(far);
+            // Relative slack for the rounding of `far` and the dot product.
+            d >= -1e-5 * n.abs().dot(far.abs())
+        })
+    }
+}
+
+/// One leaf a frustum touches: its box and its reference.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    lo: Vec3A,
+    hi: Vec3A,
+    leaf: u32,
+    /// Which tree of the [`SceneAccel`]: 0 static, 1 dynamic.
+    layer: u8,
+}
+
+/// The leaves of both layers that one pixel's frustum touches.
+#[derive(Debug, Default)]
+pub(crate) struct PixelLeaves {
+    candidates: Vec<Candidate>,
+    packs: usize,
+}
+
+impl PixelLeaves {
+    /// Collects the leaves `frustum` touches into `self` (cleared first). False when they hold
+    /// more than [`MAX_PACKS`] packs: then `self` must not be used for this pixel.
+    pub(crate) fn gather(&mut self, accel: &SceneAccel, frustum: &Frustum) -> bool {
+        self.candidates.clear();
+        self.packs = 0;
+        let layers = [accel.layers.static_bvh.as_ref(), accel.layers.dynamic_bvh()];
+        for (layer, bvh) in layers.into_iter().enumerate() {
+            if let Some(bvh) = bvh
+                && !self.gather_tree(bvh, layer as u8, frustum)
+            {
+                return false;
+            }
+        }
+        // Nearest boxes first, so that rays find their hit early and cull the rest by box.
+        let o = Vec3A::from(frustum.origin);
+        self.candidates.sort_by(|a, b| {
+            let da = (a.lo.max(o.min(a.hi)) - o).length_squared();
+            let db = (b.lo.max(o.min(b.hi)) - o).length_squared();
+            da.total_cmp(&db)
+        });
+        true
+    }
+
+    fn gather_tree(&mut self, bvh: &WideBvh, layer: u8, frustum: &Frustum) -> bool {
+        let mut stack = vec![0u32];
+        while let Some(n) = stack.pop() {
+            let node = &bvh.nodes[n as usize];
+            for lane in 0..WIDTH {
+                let child = node.children[lane];
+                if child == EMPTY_CHILD {
+                    continue;
+                }
+                let b = &node.bounds;
+                let lo = Vec3::new(b[0][lane], b[2][lane], b[4][lane]);
+                let hi = Vec3::new(b[1][lane], b[3][lane], b[5][lane]);
+                if !frustum.may_touch(lo, hi) {
+                    continue;
+                }
+                if child & LEAF_BIT == 0 {
+                    stack.push(child);
+                    continue;
+                }
+                self.packs += leaf_packs(child).1;
+                if self.packs > MAX_PACKS {
+                    return false;
+                }
+                self.candidates.push(Candidate { lo: lo.into(), hi: hi.into(), leaf: child, layer });
+            }
+        }
+        true
+    }
+
+    /// Closest hit of `ray` among the gathered leaves: equal to [`SceneAccel::intersect`] of
+    /// `ray` when `ray` starts at the frustum's origin and lies inside it.
+    pub(crate) fn intersect(&self, accel: &SceneAccel, ray: Ray) -> Option<TriangleHit> {
+        let r = RayPre::new(&ray);
+        let (mut best_t, mut best_prim) = (ray.tmax, u32::MAX);
+        let layers = [accel.layers.static_bvh.as_ref(), accel.layers.dynamic_bvh()];
+        for c in &self.candidates {
+            if box_entry(c.lo, c.hi, &r, best_t).is_none() {
+                continue;
+            }
+            let Some(bvh) = layers[c.layer as usize] else { continue };
+            let (first, count) = leaf_packs(c.leaf);
+            for (pack, prims) in bvh.packs[first..first + count].iter().zip(&bvh.pack_prims[first..]) {
+                if let Some((t, lane)) = leaf_test(pack, prims, &r, best_t) {
+                    let prim = prims[lane];
+                    if t < best_t || prim < best_prim {
+                        best_t = t;
+                        best_prim = prim;
+                    }
+                }
+            }
+        }
+        (best_prim != u32::MAX).then_some(TriangleHit { t: best_t, slot: best_prim })
+    }
+}
+
+#[cfg(test)]
+mod tests;
