@@ -24,3 +24,29 @@ peer_kinetrace() {
         KINETRACE_BIN="${CARGO_TARGET_DIR:-$root/target}/release/kinetrace"
     fi
 }
+
+# peer_mitsuba_llvm VARIANT: for an llvm_* Mitsuba variant, point Dr.Jit at a libLLVM 19
+# (DRJIT_LIBLLVM_PATH), installing Debian's libllvm19 (apt-get, as root or through sudo) when
+# there is none. The PyPI wheel ships no libLLVM; Dr.Jit 1.x aborted inside the older system
+# libLLVM 14/15 of Debian 12. Does nothing for other variants or when DRJIT_LIBLLVM_PATH is set.
+peer_mitsuba_llvm() {
+    if [[ "$1" != llvm_* || -n "${DRJIT_LIBLLVM_PATH:-}" ]]; then
+        return
+    fi
+    find_llvm() {
+        for f in /usr/lib/*-linux-gnu/libLLVM-19.so /usr/lib/llvm-19/lib/libLLVM.so; do
+            if [ -e "$f" ]; then echo "$f"; return; fi
+        done
+    }
+    local lib sudo=""
+    lib="$(find_llvm)"
+    if [ -z "$lib" ]; then
+        [ "$(id -u)" -eq 0 ] || sudo="sudo"
+        echo "installing libllvm19 for Mitsuba's $1 (apt-get)" >&2
+        $sudo apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq libllvm19 >/dev/null
+        lib="$(find_llvm)"
+    fi
+    [ -n "$lib" ] || { echo "no libLLVM 19 found after installing libllvm19" >&2; exit 1; }
+    export DRJIT_LIBLLVM_PATH="$lib"
+}

@@ -31,7 +31,7 @@ def main():
     ap.add_argument("--cycles-ref-spp", type=int, default=4096)
     ap.add_argument("--ref-spp", type=int, default=4096)
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--variant", default="scalar_rgb")
+    ap.add_argument("--variant", default="llvm_ad_rgb")
     a = ap.parse_args()
 
     ref = mts.reference(a.work, a.ref_spp, a.threads, a.variant)
