@@ -91,9 +91,10 @@ const fn sobol1_directions() -> [u32; 32] {
     v
 }
 
-/// Sobol dimension 1 of every byte value at each byte position of the index: the point of an
-/// index is the XOR of its four bytes' entries (4 KB, stays in L1).
-const SOBOL1_BYTES: [[u32; 256]; 4] = {
+/// Sobol dimension 1 of every byte value at each byte position of the index, bit-reversed
+/// (the form the Owen scramble takes): the point of an index is the XOR of its four bytes'
+/// entries (4 KB, stays in L1).
+const SOBOL1_REV_BYTES: [[u32; 256]; 4] = {
     let v = sobol1_directions();
     let mut t = [[0u32; 256]; 4];
     let mut byte = 0;
@@ -108,7 +109,7 @@ const SOBOL1_BYTES: [[u32; 256]; 4] = {
                 }
                 bit += 1;
             }
-            t[byte][b] = x;
+            t[byte][b] = x.reverse_bits();
             b += 1;
         }
         byte += 1;
@@ -116,14 +117,14 @@ const SOBOL1_BYTES: [[u32; 256]; 4] = {
     t
 };
 
-/// Sobol dimension 1 of `index` as a 32-bit fixed-point fraction.
+/// Sobol dimension 1 of `index` as a bit-reversed 32-bit fixed-point fraction.
 #[inline(always)]
-fn sobol1(index: u32) -> u32 {
+fn sobol1_rev(index: u32) -> u32 {
     let b = index.to_le_bytes();
-    SOBOL1_BYTES[0][b[0] as usize]
-        ^ SOBOL1_BYTES[1][b[1] as usize]
-        ^ SOBOL1_BYTES[2][b[2] as usize]
-        ^ SOBOL1_BYTES[3][b[3] as usize]
+    SOBOL1_REV_BYTES[0][b[0] as usize]
+        ^ SOBOL1_REV_BYTES[1][b[1] as usize]
+        ^ SOBOL1_REV_BYTES[2][b[2] as usize]
+        ^ SOBOL1_REV_BYTES[3][b[3] as usize]
 }
 
 /// `(x, y)` interleaved bit by bit, `x` in the even bits (pbrt-v4 `EncodeMorton2`).
@@ -272,7 +273,7 @@ impl PixelSampler<'_> {
         let keys = self.frame.keys(d);
         let i = self.sample_index(d, keys.permutation);
         let x = owen_scramble_rev(i, keys.scramble_x);
-        let y = owen_scramble_rev(sobol1(i).reverse_bits(), keys.scramble_y);
+        let y = owen_scramble_rev(sobol1_rev(i), keys.scramble_y);
         Vec2::new(u32_to_f32_norm(x.reverse_bits()), u32_to_f32_norm(y.reverse_bits()))
     }
 

@@ -3,21 +3,43 @@
 //! Each warp maps stratified Sobol points to stratified points of the target domain; see
 //! pbrt-v4 §A.5 ("Sampling Multidimensional Functions").
 
-use std::f32::consts::{FRAC_1_PI, FRAC_PI_2, FRAC_PI_4, PI};
+use std::f32::consts::{FRAC_1_PI, FRAC_PI_4, PI};
 
 use glam::{Vec2, Vec3};
 
 /// Shirley & Chiu 1997, "A Low Distortion Map Between Disk and Square": maps the square to
 /// the unit disk with low area distortion, preserving stratification (pbrt-v4 §A.5.1,
 /// `SampleUniformDiskConcentric`).
+///
+/// Both wedges need the cosine and sine of `a = pi/4 * ratio` with `|ratio| <= 1` only (the
+/// second wedge's angle is `pi/2 - a`, whose cosine and sine are `sin a` and `cos a`), so they
+/// come from [`sin_cos_quarter`] rather than a general `sin_cos`: `perf` put libm's `sincosf`
+/// at 2 % of a frame of the Mitsuba reference scene.
 pub(crate) fn concentric_disk(u: Vec2) -> Vec2 {
     let o = 2.0 * u - Vec2::ONE;
     if o.x == 0.0 && o.y == 0.0 {
         return Vec2::ZERO;
     }
-    let (r, theta) =
-        if o.x.abs() > o.y.abs() { (o.x, FRAC_PI_4 * (o.y / o.x)) } else { (o.y, FRAC_PI_2 - FRAC_PI_4 * (o.x / o.y)) };
-    r * Vec2::new(theta.cos(), theta.sin())
+    if o.x.abs() > o.y.abs() {
+        let (s, c) = sin_cos_quarter(FRAC_PI_4 * (o.y / o.x));
+        o.x * Vec2::new(c, s)
+    } else {
+        let (s, c) = sin_cos_quarter(FRAC_PI_4 * (o.x / o.y));
+        o.y * Vec2::new(s, c)
+    }
+}
+
+/// `(sin a, cos a)` for `|a| <= pi/4`, by their Taylor polynomials to degree 9 and 10 (in
+/// Horner form, plain f32 arithmetic, so the same bits on every CPU): the first omitted terms
+/// are below `(pi/4)^11 / 11! = 1.7e-9` and `(pi/4)^12 / 12! = 1.1e-10`, so the error is the
+/// f32 rounding of the evaluation, a few units in the last place (the tests bound it by 3e-7).
+#[inline]
+pub(crate) fn sin_cos_quarter(a: f32) -> (f32, f32) {
+    let a2 = a * a;
+    let sin = a * (1.0 + a2 * (-1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0 + a2 * (1.0 / 362_880.0)))));
+    let cos =
+        1.0 + a2 * (-0.5 + a2 * (1.0 / 24.0 + a2 * (-1.0 / 720.0 + a2 * (1.0 / 40_320.0 + a2 * (-1.0 / 3_628_800.0)))));
+    (sin, cos)
 }
 
 /// Cosine-weighted direction on the hemisphere around +z, by Malley's method: project a

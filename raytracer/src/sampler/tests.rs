@@ -53,11 +53,12 @@ fn sobol_dimension_one_is_the_pascal_matrix_sequence() {
     // The first points of Sobol's second dimension in index order (not Gray-code order).
     let expect = [0.0, 0.5, 0.75, 0.25, 0.625, 0.125, 0.375, 0.875];
     for (i, &e) in expect.iter().enumerate() {
-        assert_eq!(f64::from(sobol1(i as u32)) / 2f64.powi(32), e, "index {i}");
+        assert_eq!(f64::from(sobol1_rev(i as u32).reverse_bits()) / 2f64.powi(32), e, "index {i}");
     }
     // A block of 2^m consecutive indices is a (0, m, 2)-net with dimension 0.
-    let pts: Vec<Vec2> =
-        (64u32..128).map(|i| Vec2::new(u32_to_f32_norm(i.reverse_bits()), u32_to_f32_norm(sobol1(i)))).collect();
+    let pts: Vec<Vec2> = (64u32..128)
+        .map(|i| Vec2::new(u32_to_f32_norm(i.reverse_bits()), u32_to_f32_norm(sobol1_rev(i).reverse_bits())))
+        .collect();
     assert!(is_net(&pts));
 }
 

@@ -36,3 +36,22 @@ fn power_heuristic_sums_to_one() {
     assert_eq!(power_heuristic(f32::INFINITY, 1.0), 1.0);
     assert_eq!(power_heuristic(0.0, 0.0), 0.0);
 }
+
+#[test]
+fn quarter_sin_cos_matches_f64_and_the_disk_stays_a_disk() {
+    for i in -1000..=1000 {
+        let a = std::f32::consts::FRAC_PI_4 * i as f32 / 1000.0;
+        let (s, c) = sin_cos_quarter(a);
+        let (s64, c64) = f64::from(a).sin_cos();
+        assert!((f64::from(s) - s64).abs() < 3e-7 && (f64::from(c) - c64).abs() < 3e-7, "{a}: {s} {c}");
+    }
+    // Every point of the square lands in the unit disk, the square's edge on its edge.
+    for u in grid(64).chain([Vec2::new(0.0, 0.3), Vec2::new(1.0, 1.0), Vec2::new(0.5, 0.0)]) {
+        let d = concentric_disk(u);
+        assert!(d.length() <= 1.0 + 1e-6, "{u} -> {d}");
+        let o = 2.0 * u - Vec2::ONE;
+        if o.x.abs().max(o.y.abs()) == 1.0 {
+            assert!((d.length() - 1.0).abs() < 1e-6, "{u} -> {d}");
+        }
+    }
+}
