@@ -58,13 +58,14 @@ pub(crate) const EMPTY_CHILD: u32 = u32::MAX;
 
 /// SAH cost of entering an inner child's box (one 8-box node test) ...
 pub(crate) const C_NODE: f32 = 1.0;
-/// ... and of testing one 4-triangle pack. Chosen by measurement, as the weight that makes
-/// the SAH-optimal collapse (`wide_collapse`) fastest: `tests/peers/embree`'s rays on the
-/// 81,920-triangle icosphere, one thread, best of 5 each, in Mrays/s (incoherent / camera):
-/// 0.2: 3.60 / 5.07, 0.3: 3.75 / 5.21, 0.4: 3.71 / 5.26, **0.5: 3.75 / 5.15**, 0.7: 3.54 /
-/// 5.12, 1.0: 3.38 / 5.13, 3.0: 3.28 / 4.99; the greedy collapse before it: 3.16-3.30 /
-/// 4.88-4.96. A pack test (one SSE Möller-Trumbore over 3 cache lines) costs about half a
-/// node test (6 AVX FMAs, the hit-child sort and the stack, over 4 lines).
+/// ... and of testing one 4-triangle pack: about half a node test (one SSE Möller-Trumbore
+/// over 3 cache lines, against 6 AVX FMAs, the hit-child sort and the stack over 4), inside
+/// the flat optimum of the SAH-optimal collapse (`wide_collapse`) below 0.5. Measured with
+/// `tests/peers/embree`'s rays on the 81,920-triangle icosphere, one thread, paired runs
+/// (A B A B ..., median of 7; single best-of-5 runs drifted by 10 % on this VM), rate over
+/// the greedy collapse this replaced, incoherent / camera rays: 0.3: +8.9 % / +6.2 %, 0.5:
+/// +7.4 % / +4.7 %, 1.0: +4.6 % / +3.3 %, 2.0: +4.3 % / +3.3 %; 0.1 and 0.2 were within 3 %
+/// of 0.5, and the Mitsuba reference frame the same within 1 %.
 pub(crate) const C_PACK: f32 = 0.5;
 
 /// One node: the boxes of up to 8 children, SoA. `bounds[2 * axis]` holds the lower and
