@@ -58,8 +58,13 @@ pub(crate) fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
 }
 
 /// An obvhs ray from `origin` along unit `dir`, over `(0, tmax]`.
+///
+/// Built field by field, not with `Ray::new`: that computes `inv_direction` (three
+/// divisions), which only obvhs' own box tests read. Ours (`accel::wide_traverse`) invert the
+/// direction themselves, with their own clamping, so the field stays NaN, and anything that
+/// read it would fail loudly. `perf` put `Ray::new` at 6 % of the path loop.
 pub(crate) fn make_ray(origin: Vec3, dir: Vec3, tmax: f32) -> Ray {
-    Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax)
+    Ray { origin: Vec3A::from(origin), direction: Vec3A::from(dir), inv_direction: Vec3A::NAN, tmin: 0.0, tmax }
 }
 
 #[cfg(test)]
