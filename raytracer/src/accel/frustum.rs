@@ -100,6 +100,8 @@ struct Candidate {
 pub(crate) struct PixelLeaves {
     candidates: Vec<Candidate>,
     packs: usize,
+    /// Traversal stack of [`PixelLeaves::gather`], kept to reuse its allocation.
+    stack: Vec<u32>,
 }
 
 impl PixelLeaves {
@@ -118,7 +120,7 @@ impl PixelLeaves {
         }
         // Nearest boxes first, so that rays find their hit early and cull the rest by box.
         let o = Vec3A::from(frustum.origin);
-        self.candidates.sort_by(|a, b| {
+        self.candidates.sort_unstable_by(|a, b| {
             let da = (a.lo.max(o.min(a.hi)) - o).length_squared();
             let db = (b.lo.max(o.min(b.hi)) - o).length_squared();
             da.total_cmp(&db)
@@ -127,7 +129,9 @@ impl PixelLeaves {
     }
 
     fn gather_tree(&mut self, bvh: &WideBvh, layer: u8, frustum: &Frustum) -> bool {
-        let mut stack = vec![0u32];
+        let Self { candidates, packs, stack } = self;
+        stack.clear();
+        stack.push(0u32);
         while let Some(n) = stack.pop() {
             let node = &bvh.nodes[n as usize];
             for lane in 0..WIDTH {
@@ -145,11 +149,11 @@ impl PixelLeaves {
                     stack.push(child);
                     continue;
                 }
-                self.packs += leaf_packs(child).1;
-                if self.packs > MAX_PACKS {
+                *packs += leaf_packs(child).1;
+                if *packs > MAX_PACKS {
                     return false;
                 }
-                self.candidates.push(Candidate { lo: lo.into(), hi: hi.into(), leaf: child, layer });
+                candidates.push(Candidate { lo: lo.into(), hi: hi.into(), leaf: child, layer });
             }
         }
         true
