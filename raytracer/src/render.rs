@@ -239,10 +239,11 @@ fn render_pixel(
 ) -> PixelOut {
     let mut sampler = views.sampler.pixel(x, y);
     // With one pinhole view, the pixel's camera rays test only the leaves of its frustum.
-    let camera_leaves = views.frustum
-        && Frustum::pixel(views.beauty[0].1.origin(), x, y, |r| views.beauty[0].1.direction(r))
-            .is_some_and(|f| views.beauty[0].0.gather_pixel_leaves(&f, leaves));
-    let camera_leaves = camera_leaves.then_some(&*leaves);
+    let (view_tracer, view_cam) = &views.beauty[0];
+    let gathered = views.frustum
+        && Frustum::pixel(view_cam.origin(), x, y, |r| view_cam.direction(r))
+            .is_some_and(|f| view_tracer.gather_pixel_leaves(&f, leaves));
+    let camera_leaves = gathered.then_some(&*leaves);
     // f64 accumulation in sample order: deterministic and free of f32 round-off build-up at
     // high sample counts.
     let mut sum = DVec3::ZERO;
