@@ -174,6 +174,10 @@ pub(crate) enum Command {
     },
     /// Run the REST job service (see README "Running the service").
     Serve {
+        /// `gc`: collect finished jobs by hand (what the running service does every
+        /// --gc-interval), or with --dry-run list what would go.
+        #[command(subcommand)]
+        action: Option<ServeAction>,
         /// Address to listen on (port 0: any free port; the line `listening on` says which).
         #[arg(long, default_value = "127.0.0.1:8080")]
         addr: std::net::SocketAddr,
@@ -211,6 +215,34 @@ pub(crate) enum Command {
         /// slurm: the partition to submit to (default: the cluster's default).
         #[arg(long)]
         slurm_partition: Option<String>,
+        /// A host name the service answers to besides localhost, 127.0.0.1 and [::1] (and the
+        /// --addr IP); repeatable; '*' for any (behind a proxy that checks it).
+        #[arg(long = "allowed-host")]
+        allowed_hosts: Vec<String>,
+        /// Most connections open at once; beyond it new ones get 503.
+        #[arg(long, default_value_t = 512)]
+        max_connections: usize,
+        /// Seconds a client may take to send a request's head (and may stay idle between
+        /// requests); then the connection is closed.
+        #[arg(long, default_value_t = 30.0)]
+        header_timeout: f64,
+        /// Requests per second one client address may make (bursts of twice that); beyond it
+        /// 429 with Retry-After. 0: no limit.
+        #[arg(long, default_value_t = 100)]
+        rate_limit: u32,
+        /// Threads answering HTTP; the other cores render (default: a quarter of the cores,
+        /// at least 1).
+        #[arg(long)]
+        http_threads: Option<usize>,
+        #[command(flatten)]
+        lifecycle: LifecycleArgs,
+        /// Below this many MiB free on the data folder's file system, submissions get 507 and
+        /// no new job starts.
+        #[arg(long, default_value_t = 512)]
+        min_free_mb: u64,
+        /// Seconds between two runs of the collector (retention, --max-disk, unreferenced files).
+        #[arg(long, default_value_t = 60.0)]
+        gc_interval: f64,
     },
     /// Submit a job with its files to a `kinetrace serve` and print the job id.
     Submit {
@@ -262,7 +294,8 @@ pub(crate) enum BenchCommand {
 /// Maps an error to the documented exit code: bad input 2, any other failure 1 (a run whose
 /// checks failed is not an error; it exits 3 from [`run`]).
 pub(crate) fn exit_code_of(e: &anyhow::Error) -> u8 {
-    if input_problems(e).is_some() { 2 } else { 1 }
+    let bad_address = e.downcast_ref::<crate::serve::BindError>().is_some();
+    if input_problems(e).is_some() || bad_address { 2 } else { 1 }
 }
 
 /// The problems of bad input, when `e` is bad input (a `JobError::Input`, an `InputError` or
@@ -421,7 +454,12 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             crate::golden::validate(&job, frames.as_deref(), out, !no_masks)
         }
         Command::Farm { what } => crate::farm::run(what),
+        Command::Serve { action: Some(ServeAction::Gc { data, lifecycle, dry_run }), .. } => {
+            crate::serve::gc_command(&data, lifecycle.retention()?, lifecycle.max_disk_bytes()?, dry_run)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Serve {
+            action: None,
             addr,
             data,
             workers,
@@ -434,6 +472,14 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             executor,
             slurm_chunk,
             slurm_partition,
+            allowed_hosts,
+            max_connections,
+            header_timeout,
+            rate_limit,
+            http_threads,
+            lifecycle,
+            min_free_mb,
+            gc_interval,
         } => {
             let cores = jobs::threads::all_cores();
             let config = crate::serve::Config {
@@ -447,6 +493,11 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
                     max_body_bytes: max_upload_mb.saturating_mul(1 << 20),
                     max_job_samples,
                     max_queued_jobs: max_queued,
+                    rate_per_client: rate_limit,
+                    connections: crate::serve::listener::ConnectionLimits {
+                        max_connections,
+                        header_read_timeout: seconds("--header-timeout", header_timeout)?,
+                    },
                 },
                 executor: match executor {
                     ServeExecutor::Local => crate::serve::executor::ExecutorConfig::Local,
@@ -458,6 +509,14 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
                             poll: std::time::Duration::from_millis(500),
                         })
                     }
+                },
+                allowed_hosts,
+                http_threads: http_threads.unwrap_or_else(|| (cores / 4).max(1)),
+                lifecycle: crate::serve::Lifecycle {
+                    retention: lifecycle.retention()?,
+                    max_disk_bytes: lifecycle.max_disk_bytes()?,
+                    min_free_bytes: min_free_mb.saturating_mul(1 << 20),
+                    gc_interval: seconds("--gc-interval", gc_interval)?,
                 },
             };
             crate::serve::serve(config)?;
@@ -478,6 +537,74 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             println!("{}", jobs::json_schema());
             Ok(ExitCode::SUCCESS)
         }
+    }
+}
+
+/// What `kinetrace serve` may do besides serving.
+#[derive(Debug, clap::Subcommand)]
+pub(crate) enum ServeAction {
+    /// Delete finished jobs past --retention, then the oldest finished ones while the data
+    /// folder is over --max-disk, and files no job references. Queued and running jobs stay.
+    Gc {
+        /// The service's data folder.
+        #[arg(long, default_value = "kinetrace-data")]
+        data: PathBuf,
+        #[command(flatten)]
+        lifecycle: LifecycleArgs,
+        /// Print what would be deleted, delete nothing.
+        #[arg(long)]
+        dry_run: bool,
+    },
+}
+
+/// How long the service keeps finished jobs, and how much disk it may use.
+#[derive(Debug, Clone, clap::Args)]
+pub(crate) struct LifecycleArgs {
+    /// Delete finished jobs (completed, failed, canceled) this many days after they finished.
+    #[arg(long)]
+    pub(crate) retention: Option<f64>,
+    /// Keep the data folder under this many GB (10^9 bytes), deleting the oldest finished jobs.
+    #[arg(long)]
+    pub(crate) max_disk: Option<f64>,
+}
+
+impl LifecycleArgs {
+    fn retention(&self) -> Result<Option<std::time::Duration>> {
+        self.retention
+            .map(|d| {
+                if d.is_finite() && d >= 0.0 {
+                    Ok(std::time::Duration::from_secs_f64(d * 86_400.0))
+                } else {
+                    Err(usage("--retention", format!("must be a number of days, 0 or more, got {d}")))
+                }
+            })
+            .transpose()
+    }
+
+    fn max_disk_bytes(&self) -> Result<Option<u64>> {
+        self.max_disk
+            .map(|g| {
+                if g.is_finite() && g > 0.0 {
+                    Ok((g * 1e9) as u64)
+                } else {
+                    Err(usage("--max-disk", format!("must be a positive number of GB, got {g}")))
+                }
+            })
+            .transpose()
+    }
+}
+
+/// A bad flag value: a problem naming the flag (exit code 2).
+fn usage(flag: &str, message: String) -> anyhow::Error {
+    jobs::Problem::field(flag.trim_start_matches("--").replace('-', "_"), message).into()
+}
+
+/// Seconds from a flag, checked.
+fn seconds(flag: &str, s: f64) -> Result<std::time::Duration> {
+    if s.is_finite() && s > 0.0 && s < 1e9 {
+        Ok(std::time::Duration::from_secs_f64(s))
+    } else {
+        Err(usage(flag, format!("must be a positive number of seconds, got {s}")))
     }
 }
 

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 use super::App;
-use super::store::{FrameRow, JOB_STATES, JobRow, NewJob, StoreError};
+use super::store::{FrameRow, Inserted, JOB_STATES, JobRow, NewJob, StoreError};
 use super::upload;
 use super::views::{CachedView, JobView};
 use super::worker::job_dir;
@@ -48,11 +48,51 @@ pub(crate) struct ApiProblem {
     /// field.
     pub(crate) field: Option<String>,
     /// The same path as segments: object keys (strings) and array indices (integers).
-    #[schema(value_type = Vec<Object>)]
+    #[schema(value_type = Vec<PathSegment>)]
     pub(crate) path: Vec<jobs::error::Segment>,
     /// What is wrong, without the file and field.
     pub(crate) message: String,
 }
+
+/// One segment of a problem's field path (for the OpenAPI document: `jobs::error::Segment`
+/// serialises as this).
+#[derive(ToSchema)]
+#[allow(dead_code)]
+#[serde(untagged)]
+pub(crate) enum PathSegment {
+    /// An object key.
+    Key(String),
+    /// An array index.
+    Index(u64),
+}
+
+/// A job's state (for the OpenAPI document).
+#[derive(ToSchema)]
+#[allow(dead_code)]
+#[serde(rename_all = "lowercase")]
+pub(crate) enum JobStateName {
+    Queued,
+    Running,
+    Completed,
+    Failed,
+    Canceled,
+}
+
+/// A frame's state (for the OpenAPI document).
+#[derive(ToSchema)]
+#[allow(dead_code)]
+#[serde(rename_all = "lowercase")]
+pub(crate) enum FrameStateName {
+    Queued,
+    Running,
+    Done,
+    Failed,
+    Canceled,
+}
+
+/// The job states as the OpenAPI document lists them, in [`JOB_STATES`]'s order.
+#[cfg(test)]
+pub(crate) const JOB_STATE_NAMES: [&str; 5] = JOB_STATES;
 
 impl From<&jobs::Problem> for ApiProblem {
     fn from(p: &jobs::Problem) -> Self {
@@ -83,13 +123,38 @@ impl ApiError {
         ApiError { status: StatusCode::UNPROCESSABLE_ENTITY, error, errors, problems }
     }
 
+    /// 500, or 507 when the cause is a full disk. The message names paths relative to the
+    /// data folder (where the server keeps its files is its own business).
     pub(crate) fn internal(e: impl std::fmt::Display) -> ApiError {
-        tracing::error!("internal error: {e}");
-        ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, format!("internal error: {e}"))
+        let text = e.to_string();
+        tracing::error!("internal error: {text}");
+        let text = match DATA_FOLDER.get() {
+            Some(d) => text.replace(&format!("{}/", d.display()), "").replace(&d.display().to_string(), "."),
+            None => text,
+        };
+        if text.contains("No space left on device") || text.contains("database or disk is full") {
+            return ApiError::new(
+                StatusCode::INSUFFICIENT_STORAGE,
+                format!("the server's disk is full; try again later ({text})"),
+            );
+        }
+        ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, format!("internal error: {text}"))
     }
 
-    fn not_found(id: &str) -> ApiError {
+    pub(crate) fn not_found(id: &str) -> ApiError {
         ApiError::new(StatusCode::NOT_FOUND, format!("no job with id '{id}'"))
+    }
+
+    /// 404 for a job named in the path (the path's id is in the request).
+    pub(crate) fn not_found_job() -> ApiError {
+        ApiError::new(StatusCode::NOT_FOUND, "no job with this id")
+    }
+
+    /// A 503 or 507 with `Retry-After`.
+    fn retry_later(status: StatusCode, error: String, seconds: u32) -> Response {
+        let mut r = ApiError::new(status, error).into_response();
+        r.headers_mut().insert(header::RETRY_AFTER, header::HeaderValue::from(seconds));
+        r
     }
 }
 
@@ -105,7 +170,22 @@ impl IntoResponse for ApiError {
     }
 }
 
-type ApiResult<T> = Result<T, ApiError>;
+pub(crate) type ApiResult<T> = Result<T, ApiError>;
+
+/// The data folder, for [`ApiError::internal`] to strip from messages.
+pub(crate) static DATA_FOLDER: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
+
+impl App {
+    /// Runs a store call on the blocking pool: SQLite waits for the disk (fsync) and for the
+    /// writer's lock, which must not hold up the async threads.
+    pub(crate) async fn db<T: Send + 'static>(
+        &self,
+        f: impl FnOnce(&super::store::Store) -> super::store::Result<T> + Send + 'static,
+    ) -> ApiResult<T> {
+        let store = self.store.clone();
+        tokio::task::spawn_blocking(move || f(&store)).await.map_err(ApiError::internal)?.map_err(ApiError::from)
+    }
+}
 
 #[derive(Debug, Serialize, ToSchema)]
 pub(crate) struct JobList {
@@ -144,14 +224,16 @@ fn view_response(status: StatusCode, v: &CachedView) -> Response {
     r
 }
 
-fn job_or_404(app: &App, id: &str) -> ApiResult<JobRow> {
-    app.store.job(id)?.ok_or_else(|| ApiError::not_found(id))
+async fn job_or_404(app: &App, id: &str) -> ApiResult<JobRow> {
+    let key = id.to_string();
+    app.db(move |s| s.job(&key)).await?.ok_or_else(|| ApiError::not_found(id))
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
 pub(crate) struct SubmitParams {
     /// 0 to 100 (default 50).
+    #[param(minimum = 0, maximum = 100)]
     pub(crate) priority: Option<i64>,
 }
 
@@ -187,7 +269,14 @@ pub(crate) async fn submit(
     form: Multipart,
 ) -> ApiResult<Response> {
     if app.stopping() {
-        return Err(ApiError::new(StatusCode::SERVICE_UNAVAILABLE, "the server is shutting down; submit again later"));
+        return Ok(ApiError::retry_later(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "the server is shutting down; submit again later".into(),
+            30,
+        ));
+    }
+    if let Some(why) = app.disk.problem() {
+        return Ok(ApiError::retry_later(StatusCode::INSUFFICIENT_STORAGE, format!("{why}; submit again later"), 300));
     }
     let key = match headers.get("idempotency-key").map(|v| v.to_str()) {
         None => None,
@@ -196,11 +285,6 @@ pub(crate) async fn submit(
             return Err(ApiError::new(StatusCode::BAD_REQUEST, "Idempotency-Key must be 1 to 256 visible characters"));
         }
     };
-    if let Some(k) = &key
-        && let Some(existing) = app.store.job_by_idempotency_key(k)?
-    {
-        return Ok(view_response(StatusCode::OK, &*view(&app, &existing.id).await?));
-    }
     let priority = params.priority.unwrap_or(50);
     if !(0..=100).contains(&priority) {
         return Err(ApiError::invalid(vec![jobs::Problem::field(
@@ -208,17 +292,21 @@ pub(crate) async fn submit(
             format!("must be between 0 and 100, got {priority}"),
         )]));
     }
-    let active = app.store.active_jobs()?;
-    if active >= app.config.limits.max_queued_jobs {
-        let mut r = ApiError::new(
-            StatusCode::TOO_MANY_REQUESTS,
-            format!("the queue is full ({active} jobs queued or running, --max-queued); submit again later"),
-        )
-        .into_response();
-        r.headers_mut().insert(header::RETRY_AFTER, header::HeaderValue::from_static("30"));
+    let max_active = app.config.limits.max_queued_jobs;
+    if let Some(r) = queue_full(app.db(|s| s.active_jobs()).await?, max_active) {
         return Ok(r);
     }
     let (job, files) = upload::read_form(&app, form).await?;
+    let request_sha256 = request_fingerprint(job.as_deref(), &files);
+    // A retried submission (same key, same content) gets its job back without being checked
+    // again; the same key with other content is refused, as Stripe's API does.
+    if let Some(k) = key.clone() {
+        let existing = app.db(move |s| s.job_by_idempotency_key(&k)).await?;
+        if let Some(existing) = existing {
+            return idempotent_answer(&app, &existing.id, existing.request_sha256.as_deref() == Some(&request_sha256))
+                .await;
+        }
+    }
     let id = uuid::Uuid::new_v4().to_string();
     let a = app.clone();
     let id2 = id.clone();
@@ -230,27 +318,50 @@ pub(crate) async fn submit(
     })
     .await
     .map_err(ApiError::internal)??;
-    let inserted = app.store.insert_job(&NewJob {
-        id: &id,
-        name: &name,
-        priority,
-        spec: &spec,
-        files: &files,
-        idempotency_key: key.as_deref(),
-        frames: &frames,
-    });
-    if let Err(e) = inserted {
-        // Two submissions with one key at once: the other one won.
-        let _ = std::fs::remove_dir_all(job_dir(&app.config.data, &id));
-        if let Some(k) = &key
-            && let Some(existing) = app.store.job_by_idempotency_key(k)?
-        {
-            return Ok(view_response(StatusCode::OK, &*view(&app, &existing.id).await?));
+    let (id2, name2, key2, sha2) = (id.clone(), name.clone(), key.clone(), request_sha256.clone());
+    let inserted = app
+        .db(move |s| {
+            s.insert_job(
+                &NewJob {
+                    id: &id2,
+                    name: &name2,
+                    priority,
+                    spec: &spec,
+                    files: &files,
+                    idempotency_key: key2.as_deref(),
+                    request_sha256: &sha2,
+                    frames: &frames,
+                },
+                max_active,
+            )
+        })
+        .await;
+    let inserted = match inserted {
+        Ok(Inserted::Queued) => Ok(()),
+        Ok(other) => Err(other),
+        Err(e) => {
+            let _ = tokio::fs::remove_dir_all(job_dir(&app.config.data, &id)).await;
+            return Err(e);
         }
-        return Err(e.into());
+    };
+    if let Err(refused) = inserted {
+        let _ = tokio::fs::remove_dir_all(job_dir(&app.config.data, &id)).await;
+        return match refused {
+            Inserted::QueueFull { active } => Ok(queue_full(active, max_active).expect("the queue is full")),
+            // Two submissions with one key at once: the other one won.
+            Inserted::KeyTaken { id, same_request } => idempotent_answer(&app, &id, same_request).await,
+            Inserted::Queued => unreachable!("handled above"),
+        };
     }
     app.pool.notify();
-    tracing::info!("job {id} ({name}): queued, {} frame(s)", frames.len());
+    let frames_n = app
+        .db({
+            let id = id.clone();
+            move |s| s.frame_counts(&id)
+        })
+        .await?
+        .total;
+    tracing::info!("job {id} ({name}): queued, {frames_n} frame(s)");
     let mut r = view_response(StatusCode::CREATED, &*view(&app, &id).await?);
     if let Ok(loc) = header::HeaderValue::from_str(&format!("/v1/jobs/{id}")) {
         r.headers_mut().insert(header::LOCATION, loc);
@@ -258,10 +369,53 @@ pub(crate) async fn submit(
     Ok(r)
 }
 
+/// 429 with `Retry-After` when `active` jobs fill the queue.
+fn queue_full(active: i64, max_active: i64) -> Option<Response> {
+    (active >= max_active).then(|| {
+        let mut r = ApiError::new(
+            StatusCode::TOO_MANY_REQUESTS,
+            format!("the queue is full ({active} jobs queued or running, --max-queued); submit again later"),
+        )
+        .into_response();
+        r.headers_mut().insert(header::RETRY_AFTER, header::HeaderValue::from_static("30"));
+        r
+    })
+}
+
+/// The answer to a submission whose Idempotency-Key job `id` already has.
+async fn idempotent_answer(app: &Arc<App>, id: &str, same_request: bool) -> ApiResult<Response> {
+    if !same_request {
+        return Err(ApiError::invalid(vec![jobs::Problem::field(
+            "Idempotency-Key",
+            format!("was used for job {id}, submitted with a different job document or files; use a new key"),
+        )]));
+    }
+    Ok(view_response(StatusCode::OK, &*view(app, id).await?))
+}
+
+/// sha256 over a submission: the job document and each file's name and content hash.
+fn request_fingerprint(job: Option<&str>, files: &[(String, super::blobs::Staged)]) -> String {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    h.update(b"kinetrace submission v1\0");
+    let job = job.unwrap_or("");
+    h.update((job.len() as u64).to_le_bytes());
+    h.update(job.as_bytes());
+    let mut names: Vec<(&str, &str)> = files.iter().map(|(k, s)| (k.as_str(), s.sha256.as_str())).collect();
+    names.sort();
+    for (name, sha) in names {
+        h.update(name.as_bytes());
+        h.update([0]);
+        h.update(sha.as_bytes());
+    }
+    super::blobs::hex(&h.finalize())
+}
+
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
 pub(crate) struct ListParams {
     /// Only jobs in this state.
+    #[param(value_type = Option<JobStateName>)]
     pub(crate) state: Option<String>,
     /// Page size, 1 to 500 (default 50).
     pub(crate) limit: Option<i64>,
@@ -283,7 +437,8 @@ pub(crate) async fn list(State(app): State<Arc<App>>, Query(p): Query<ListParams
     }
     let limit = p.limit.unwrap_or(50).clamp(1, 500);
     let offset = p.offset.unwrap_or(0).max(0);
-    let (rows, total) = app.store.jobs(p.state.as_deref(), limit, offset)?;
+    let state = p.state.clone();
+    let (rows, total) = app.db(move |s| s.jobs(state.as_deref(), limit, offset)).await?;
     let ids: Vec<String> = rows.into_iter().map(|j| j.id).collect();
     let jobs = app.views.get_many(&app.store, &ids).await?.iter().map(|v| v.view.clone()).collect();
     Ok(Json(JobList { jobs, total, limit, offset }))
@@ -321,6 +476,7 @@ pub(crate) async fn show(
 #[into_params(parameter_in = Query)]
 pub(crate) struct FramesParams {
     /// Only frames in this state (queued, running, done, failed, canceled).
+    #[param(value_type = Option<FrameStateName>)]
     pub(crate) state: Option<String>,
     /// Only done frames whose checks all passed (`true`) or not (`false`).
     pub(crate) passed: Option<bool>,
@@ -369,11 +525,17 @@ pub(crate) async fn frames(
     responses((status = 202, body = JobView), (status = 404, body = ApiError), (status = 409, description = "already finished", body = ApiError)),
     security(("bearer" = [])))]
 pub(crate) async fn cancel(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
-    match app.store.request_cancel(&id)?.as_deref() {
+    let key = id.clone();
+    match app.db(move |s| s.request_cancel(&key)).await?.as_deref() {
         None => Err(ApiError::not_found(&id)),
         Some("queued") => Ok(view_response(StatusCode::ACCEPTED, &*view(&app, &id).await?)),
         Some("running") => {
-            app.pool.cancel(&id);
+            if !app.pool.cancel(&id) {
+                // Running in the database, but no worker has it (its end could not be
+                // recorded, e.g. on a full disk): nothing would stop it, so end it here.
+                let key = id.clone();
+                app.db(move |s| s.finish_job(&key, "canceled", Some(1), Some("canceled by request"), None)).await?;
+            }
             Ok(view_response(StatusCode::ACCEPTED, &*view(&app, &id).await?))
         }
         Some(state) => Err(ApiError::new(
@@ -391,7 +553,8 @@ pub(crate) async fn retry(State(app): State<Arc<App>>, Path(id): Path<String>) -
     if app.stopping() {
         return Err(ApiError::new(StatusCode::SERVICE_UNAVAILABLE, "the server is shutting down"));
     }
-    match app.store.retry(&id)?.as_deref() {
+    let key = id.clone();
+    match app.db(move |s| s.retry(&key)).await?.as_deref() {
         None => Err(ApiError::not_found(&id)),
         Some("failed" | "canceled") => {
             app.pool.notify();
@@ -407,6 +570,7 @@ pub(crate) async fn retry(State(app): State<Arc<App>>, Path(id): Path<String>) -
 #[derive(Debug, Deserialize, ToSchema)]
 pub(crate) struct PriorityBody {
     /// 0 to 100.
+    #[schema(minimum = 0, maximum = 100)]
     pub(crate) priority: i64,
 }
 
@@ -424,7 +588,8 @@ pub(crate) async fn priority(
             format!("must be between 0 and 100, got {}", body.priority),
         )]));
     }
-    if !app.store.set_priority(&id, body.priority)? {
+    let (key, priority) = (id.clone(), body.priority);
+    if !app.db(move |s| s.set_priority(&key, priority)).await? {
         return Err(ApiError::not_found(&id));
     }
     Ok(view_response(StatusCode::OK, &*view(&app, &id).await?))
@@ -437,9 +602,12 @@ pub(crate) struct FrameParams {
     pub(crate) format: Option<String>,
 }
 
+/// A file as the answer, streamed from disk (an EXR can be hundreds of MB).
 async fn send_file(path: std::path::PathBuf, content_type: &'static str, name: &str) -> ApiResult<Response> {
-    let bytes = tokio::fs::read(&path).await.map_err(ApiError::internal)?;
-    let mut r = Response::new(Body::from(bytes));
+    let file = tokio::fs::File::open(&path).await.map_err(ApiError::internal)?;
+    let len = file.metadata().await.map_err(ApiError::internal)?.len();
+    let mut r = Response::new(Body::from_stream(tokio_util::io::ReaderStream::new(file)));
+    r.headers_mut().insert(header::CONTENT_LENGTH, header::HeaderValue::from(len));
     let h = r.headers_mut();
     h.insert(header::CONTENT_TYPE, header::HeaderValue::from_static(content_type));
     if let Ok(v) = header::HeaderValue::from_str(&format!("inline; filename=\"{name}\"")) {
@@ -459,8 +627,9 @@ pub(crate) async fn frame(
     Path((id, frame)): Path<(String, i64)>,
     Query(p): Query<FrameParams>,
 ) -> ApiResult<Response> {
-    let job = job_or_404(&app, &id)?;
-    let Some(row) = app.store.frame(&id, frame)? else {
+    let job = job_or_404(&app, &id).await?;
+    let key = id.clone();
+    let Some(row) = app.db(move |s| s.frame(&key, frame)).await? else {
         return Err(ApiError::new(StatusCode::NOT_FOUND, format!("job '{id}' has no frame {frame}")));
     };
     if row.state != "done" {
@@ -485,7 +654,7 @@ pub(crate) async fn frame(
     responses((status = 200, description = "report.json", body = String, content_type = "application/json"), (status = 404, body = ApiError)),
     security(("bearer" = [])))]
 pub(crate) async fn report(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
-    let job = job_or_404(&app, &id)?;
+    let job = job_or_404(&app, &id).await?;
     let path = job_dir(&app.config.data, &id).join("out").join(jobs::report::report_file_name(&job.name, None));
     if !path.is_file() {
         return Err(ApiError::new(
@@ -496,19 +665,38 @@ pub(crate) async fn report(State(app): State<Arc<App>>, Path(id): Path<String>) 
     send_file(path, "application/json", "report.json").await
 }
 
-/// Liveness: 200 while the server runs (no token needed).
-#[utoipa::path(get, path = "/healthz", tag = "service", responses((status = 200, description = "ok")))]
-pub(crate) async fn healthz(State(app): State<Arc<App>>) -> Response {
-    let body = serde_json::json!({ "status": if app.stopping() { "stopping" } else { "ok" },
-                                   "version": env!("CARGO_PKG_VERSION") });
-    Json(body).into_response()
+/// The service's health (no token needed).
+#[derive(Debug, Serialize, ToSchema)]
+pub(crate) struct Health {
+    /// `ok`; `degraded` while it cannot take work (a nearly full disk: see `problems`);
+    /// `stopping` after SIGTERM.
+    pub(crate) status: &'static str,
+    /// Why it is degraded.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub(crate) problems: Vec<String>,
+    pub(crate) version: &'static str,
+}
+
+/// Liveness: 200 while the server runs, with `degraded` and the reason while it cannot take
+/// work (no token needed).
+#[utoipa::path(get, path = "/healthz", tag = "service", responses((status = 200, body = Health)))]
+pub(crate) async fn healthz(State(app): State<Arc<App>>) -> Json<Health> {
+    let problems: Vec<String> = app.disk.problem().into_iter().collect();
+    let status = if app.stopping() {
+        "stopping"
+    } else if problems.is_empty() {
+        "ok"
+    } else {
+        "degraded"
+    };
+    Json(Health { status, problems, version: env!("CARGO_PKG_VERSION") })
 }
 
 /// Prometheus metrics (OpenMetrics text).
 #[utoipa::path(get, path = "/metrics", tag = "service", responses((status = 200, description = "metrics", body = String, content_type = "application/openmetrics-text")),
     security(("bearer" = [])))]
 pub(crate) async fn metrics(State(app): State<Arc<App>>) -> ApiResult<Response> {
-    let by_state = app.store.count_by_state()?;
+    let by_state = app.db(|s| s.count_by_state()).await?;
     for s in JOB_STATES {
         let n = by_state.get(s).copied().unwrap_or(0);
         app.metrics.jobs.get_or_create(&super::metrics::StateLabel { state: s.into() }).set(n);

@@ -87,6 +87,14 @@ impl Blobs {
         Ok(Blobs { root, tmp })
     }
 
+    /// The store of a data folder another process may be using: its temporary files are
+    /// left alone (they may be uploads in progress).
+    pub(crate) fn open_existing(data: &Path) -> std::io::Result<Blobs> {
+        let root = data.join("blobs");
+        std::fs::create_dir_all(&root)?;
+        Ok(Blobs { root, tmp: data.join("tmp") })
+    }
+
     pub(crate) fn path_of(&self, sha256: &str) -> PathBuf {
         self.root.join(&sha256[..2]).join(sha256)
     }
@@ -110,7 +118,11 @@ impl Blobs {
     /// Moves a staged file into the store (or drops it when that content is there already).
     pub(crate) fn commit(&self, staged: Staged) -> std::io::Result<String> {
         let dest = self.path_of(&staged.sha256);
-        if !dest.is_file() {
+        if dest.is_file() {
+            // Kept, not written again: touch it so the collector's sweep, which spares young
+            // blobs, cannot take it before the job that now uses it is recorded.
+            let _ = File::options().append(true).open(&dest).and_then(|f| f.set_modified(std::time::SystemTime::now()));
+        } else {
             std::fs::create_dir_all(dest.parent().expect("blob paths have a folder"))?;
             std::fs::rename(&staged.path, &dest)?;
             sync_dir(dest.parent().expect("blob paths have a folder"));
@@ -131,21 +143,63 @@ impl Blobs {
                 File::open(&tmp)?.sync_all()?;
             }
             std::fs::rename(&tmp, &dest)?;
+            sync_dir(dest.parent().expect("blob paths have a folder"));
         }
         Ok(sha)
     }
 
     /// Puts blob `sha256` at `dest` (a hard link; a copy across file systems).
+    /// A file already at `dest` is kept only when it is the blob itself (the same inode), so a
+    /// file changed or left half-copied there is replaced; a copy is written to a temporary
+    /// name, synced and renamed, like every other file of the store.
     pub(crate) fn materialize(&self, sha256: &str, dest: &Path) -> std::io::Result<()> {
-        if let Some(dir) = dest.parent() {
-            std::fs::create_dir_all(dir)?;
+        use std::os::unix::fs::MetadataExt;
+        let dir = dest.parent().expect("materialized files have a folder");
+        std::fs::create_dir_all(dir)?;
+        let src = self.path_of(sha256);
+        if let (Ok(a), Ok(b)) = (std::fs::metadata(&src), std::fs::symlink_metadata(dest))
+            && (a.dev(), a.ino()) == (b.dev(), b.ino())
+        {
+            return Ok(());
         }
         let _ = std::fs::remove_file(dest);
-        let src = self.path_of(sha256);
         if std::fs::hard_link(&src, dest).is_err() {
-            std::fs::copy(&src, dest)?;
+            let tmp = dir.join(format!(".copy-{}", uuid::Uuid::new_v4()));
+            std::fs::copy(&src, &tmp)?;
+            File::open(&tmp)?.sync_all()?;
+            std::fs::rename(&tmp, dest)?;
+            sync_dir(dir);
         }
         Ok(())
+    }
+
+    /// Removes blob `sha256`; returns the bytes it held, `None` when it was not there.
+    pub(crate) fn remove(&self, sha256: &str) -> Option<u64> {
+        use std::os::unix::fs::MetadataExt;
+        if !is_sha256(sha256) {
+            return None;
+        }
+        let path = self.path_of(sha256);
+        let m = std::fs::metadata(&path).ok()?;
+        std::fs::remove_file(&path).ok()?;
+        // A hard link elsewhere (a job's output folder) keeps the bytes until it goes too.
+        Some(if m.nlink() <= 1 { m.blocks() * 512 } else { 0 })
+    }
+
+    /// Every blob with its modification time.
+    pub(crate) fn list(&self) -> Vec<(String, std::time::SystemTime)> {
+        let mut out = Vec::new();
+        for d in std::fs::read_dir(&self.root).into_iter().flatten().flatten() {
+            for f in std::fs::read_dir(d.path()).into_iter().flatten().flatten() {
+                let name = f.file_name().to_string_lossy().into_owned();
+                if is_sha256(&name)
+                    && let Ok(t) = f.metadata().and_then(|m| m.modified())
+                {
+                    out.push((name, t));
+                }
+            }
+        }
+        out
     }
 
     /// How many blobs the store holds.

@@ -15,6 +15,26 @@ pub(crate) struct Limits {
     pub(crate) max_job_samples: u64,
     /// Most jobs queued or running at once (`--max-queued`).
     pub(crate) max_queued_jobs: i64,
+    /// Requests per second one client (peer address) may make, with bursts of twice that
+    /// (`--rate-limit`; 0: no limit).
+    pub(crate) rate_per_client: u32,
+    /// Connections, and the time a request head may take (`--max-connections`, `--header-timeout`).
+    pub(crate) connections: super::listener::ConnectionLimits,
+}
+
+/// How long finished jobs and their files are kept, and how much disk the service may use.
+#[derive(Debug, Clone)]
+pub(crate) struct Lifecycle {
+    /// Finished jobs older than this are deleted (`--retention DAYS`).
+    pub(crate) retention: Option<std::time::Duration>,
+    /// Past this many bytes in the data folder, finished jobs are deleted oldest first
+    /// (`--max-disk GB`).
+    pub(crate) max_disk_bytes: Option<u64>,
+    /// Below this many free bytes on the data folder's file system, submissions are refused
+    /// (507) and workers take no job (`--min-free-mb`).
+    pub(crate) min_free_bytes: u64,
+    /// How often the collector runs.
+    pub(crate) gc_interval: std::time::Duration,
 }
 
 #[derive(Debug, Clone)]
@@ -30,6 +50,11 @@ pub(crate) struct Config {
     pub(crate) limits: Limits,
     /// Where jobs render: the local worker pool (default) or Slurm.
     pub(crate) executor: super::executor::ExecutorConfig,
+    /// Host names the server answers to besides the loopback names (`--allowed-host`).
+    pub(crate) allowed_hosts: Vec<String>,
+    /// Threads answering HTTP (`--http-threads`); the rest of the machine renders.
+    pub(crate) http_threads: usize,
+    pub(crate) lifecycle: Lifecycle,
 }
 
 /// The bearer token: `--token-file` (its first line), else `KINETRACE_TOKEN`, else none.
@@ -62,6 +87,12 @@ impl Config {
             bail!("--workers must be between 1 and 64, got {}", self.workers);
         }
         jobs::threads::check_threads(self.threads_per_job)?;
+        if self.http_threads == 0 || self.http_threads > 64 {
+            bail!("--http-threads must be between 1 and 64, got {}", self.http_threads);
+        }
+        if self.limits.connections.max_connections == 0 {
+            bail!("--max-connections must be at least 1");
+        }
         if let super::executor::ExecutorConfig::Slurm(s) = &self.executor
             && s.chunk == 0
         {

@@ -131,7 +131,8 @@ pub(crate) async fn job_events(
     Query(p): Query<EventParams>,
     headers: HeaderMap,
 ) -> Result<Response, ApiError> {
-    if app.store.job(&id)?.is_none() {
+    let key = id.clone();
+    if app.db(move |s| s.job(&key)).await?.is_none() {
         return Err(ApiError::new(StatusCode::NOT_FOUND, format!("no job with id '{id}'")));
     }
     Ok(sse(app, Some(id), resume_point(&headers, &p)))

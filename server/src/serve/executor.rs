@@ -38,6 +38,7 @@ impl Executor {
         store: Arc<Store>,
         blobs: Arc<Blobs>,
         metrics: Arc<Metrics>,
+        disk: Arc<super::lifecycle::DiskGuard>,
         data: PathBuf,
         workers: usize,
         threads_per_job: usize,
@@ -45,7 +46,7 @@ impl Executor {
     ) -> Executor {
         match config {
             ExecutorConfig::Local => {
-                Executor::Local(Pool::start(store, blobs, metrics, data, workers, threads_per_job, render_nice))
+                Executor::Local(Pool::start(store, blobs, metrics, disk, data, workers, threads_per_job, render_nice))
             }
             ExecutorConfig::Slurm(s) => Executor::Slurm(SlurmExecutor::start(store, blobs, metrics, data, s.clone())),
         }

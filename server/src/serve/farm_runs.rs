@@ -94,9 +94,10 @@ mod tests {
                     spec: "{}",
                     files: &files,
                     idempotency_key: None,
+                    request_sha256: "",
                     frames: &[1],
                 };
-                s.insert_job(&j).unwrap();
+                s.insert_job(&j, 100).unwrap();
                 s.claim_next().unwrap().unwrap();
             }
             let v = s.job_version("a").unwrap();
@@ -104,7 +105,7 @@ mod tests {
             assert!(s.job_version("a").unwrap() > v, "the submission is an event");
         }
         let s = Store::open(dir.path()).unwrap();
-        assert_eq!(s.recover(true).unwrap(), 1, "only b, which never reached the farm, is requeued");
+        assert_eq!(s.recover(true).unwrap().requeued, ["b"], "only b, which never reached the farm, is requeued");
         assert_eq!(s.job("a").unwrap().unwrap().state, "running");
         assert_eq!(s.job("b").unwrap().unwrap().state, "queued");
         let runs = s.running_farm_runs().unwrap();
@@ -114,7 +115,7 @@ mod tests {
         assert_eq!(s.farm_run("a").unwrap(), None);
         // The local executor takes everything back.
         s.set_farm_run("a", "slurm", "4243", 1).unwrap();
-        assert_eq!(s.recover(false).unwrap(), 1);
+        assert_eq!(s.recover(false).unwrap().requeued, ["a"]);
         assert_eq!(s.farm_run("a").unwrap(), None);
     }
 }

@@ -11,11 +11,12 @@ use super::{api, events};
     info(title = "kinetrace", description = "Render and validate skeletal animation clips: the job service."),
     paths(
         api::submit, api::list, api::show, api::frames, api::cancel, api::retry, api::priority, api::frame, api::report,
-        events::job_events, events::all_events, api::healthz, api::metrics
+        events::job_events, events::all_events, api::healthz, api::metrics, super::lifecycle::delete
     ),
     components(schemas(
         super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, api::ApiProblem, api::PriorityBody,
-        super::store::FrameCounts, super::store::FrameRow
+        super::store::FrameCounts, super::store::FrameRow, super::lifecycle::Deleted, api::Health,
+        api::JobStateName, api::FrameStateName, api::PathSegment
     )),
     modifiers(&BearerToken),
     tags((name = "jobs"), (name = "events"), (name = "service"))
@@ -59,6 +60,25 @@ mod tests {
             assert!(doc["paths"].get(p).is_some(), "missing {p}");
         }
         assert!(doc["components"]["schemas"].get("JobView").is_some());
+    }
+
+    #[test]
+    fn the_document_gives_the_values_the_server_checks() {
+        let doc: serde_json::Value = serde_json::from_str(&super::document()).unwrap();
+        let schemas = &doc["components"]["schemas"];
+        // A problem's path is keys (strings) and indices (integers), as the server sends it.
+        let segment = serde_json::to_string(&schemas["PathSegment"]).unwrap();
+        assert!(segment.contains("\"string\"") && segment.contains("\"integer\""), "{segment}");
+        assert_eq!(schemas["ApiProblem"]["properties"]["path"]["items"]["$ref"], "#/components/schemas/PathSegment");
+        let states: Vec<&str> =
+            schemas["JobStateName"]["enum"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+        assert_eq!(states, super::api::JOB_STATE_NAMES);
+        let frame_states: Vec<&str> =
+            schemas["FrameStateName"]["enum"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+        assert_eq!(frame_states, super::api::FRAME_STATES);
+        let priority = &schemas["PriorityBody"]["properties"]["priority"];
+        assert_eq!((priority["minimum"].as_i64(), priority["maximum"].as_i64()), (Some(0), Some(100)), "{priority}");
+        assert!(doc["paths"]["/v1/jobs/{id}"].get("delete").is_some());
     }
 
     #[test]

@@ -197,6 +197,7 @@ pub(crate) fn store_and_load(app: &App, id: &str, checked: Checked) -> Result<St
         spec: checked.spec_text,
         files: files.clone(),
         attempts: 0,
+        request_sha256: None,
     };
     let spec_path = materialize(&app.blobs, &app.config.data, &row).map_err(ApiError::internal)?;
     if let Err(e) = jobs::load_job(&spec_path) {

@@ -27,6 +27,7 @@ pub(crate) struct JobView {
     pub(crate) id: String,
     pub(crate) name: String,
     /// queued, running, completed, failed or canceled.
+    #[schema(value_type = super::api::JobStateName)]
     pub(crate) state: String,
     /// 0 to 100; higher runs first, then submission order.
     pub(crate) priority: i64,
@@ -67,28 +68,18 @@ pub(crate) struct FrameSpan {
     /// Frames in the run (a job with a frame step has fewer than `last - first + 1`).
     pub(crate) count: i64,
     /// queued, running, done, failed or canceled.
+    #[schema(value_type = super::api::FrameStateName)]
     pub(crate) state: String,
-}
-
-/// Runs of equal states over frames in order.
-pub(crate) fn spans(frames: &[(i64, String)]) -> Vec<FrameSpan> {
-    let mut out: Vec<FrameSpan> = Vec::new();
-    for (frame, state) in frames {
-        match out.last_mut() {
-            Some(s) if s.state == *state => {
-                s.last = *frame;
-                s.count += 1;
-            }
-            _ => out.push(FrameSpan { first: *frame, last: *frame, count: 1, state: state.clone() }),
-        }
-    }
-    out
 }
 
 /// Builds a job's view from the database.
 pub(crate) fn build(store: &Store, j: JobRow, version: i64) -> Result<JobView, StoreError> {
     let frames = store.frame_counts(&j.id)?;
-    let states = store.frame_states(&j.id)?;
+    let spans = store
+        .frame_state_runs(&j.id)?
+        .into_iter()
+        .map(|(first, last, count, state)| FrameSpan { first, last, count, state })
+        .collect();
     let updated_at = store.event_time(version)?.unwrap_or(j.created_at);
     let farm = store.farm_run(&j.id)?;
     let progress = if frames.total > 0 { frames.done as f64 / frames.total as f64 } else { 0.0 };
@@ -100,7 +91,7 @@ pub(crate) fn build(store: &Store, j: JobRow, version: i64) -> Result<JobView, S
         priority: j.priority,
         progress,
         frames,
-        frame_states: spans(&states),
+        frame_states: spans,
         exit_code: j.exit_code,
         error: j.error,
         created_at: j.created_at,
@@ -185,6 +176,11 @@ impl ViewCache {
         Ok(Some(built))
     }
 
+    /// Drops a deleted job's view.
+    pub(crate) fn forget(&self, id: &str) {
+        self.views.lock().unwrap_or_else(|e| e.into_inner()).remove(id);
+    }
+
     /// Views of a page of jobs (the list endpoint), each from the cache when current.
     pub(crate) async fn get_many(
         &self,
@@ -206,15 +202,6 @@ mod tests {
     use super::*;
     use crate::serve::store::NewJob;
 
-    #[test]
-    fn spans_join_consecutive_frames_of_one_state() {
-        let f = |v: &[(i64, &str)]| v.iter().map(|(n, s)| (*n, s.to_string())).collect::<Vec<_>>();
-        let s = spans(&f(&[(1, "done"), (3, "done"), (5, "running"), (7, "queued"), (9, "queued")]));
-        let got: Vec<(i64, i64, i64, &str)> = s.iter().map(|s| (s.first, s.last, s.count, s.state.as_str())).collect();
-        assert_eq!(got, [(1, 3, 2, "done"), (5, 5, 1, "running"), (7, 9, 2, "queued")]);
-        assert!(spans(&[]).is_empty());
-    }
-
     #[tokio::test]
     async fn the_cached_view_is_rebuilt_when_the_job_changes_and_only_then() {
         let dir = tempfile::tempdir().unwrap();
@@ -227,9 +214,10 @@ mod tests {
             spec: "{}",
             files: &files,
             idempotency_key: None,
+            request_sha256: "",
             frames: &[1, 2, 3],
         };
-        store.insert_job(&new).unwrap();
+        store.insert_job(&new, 100).unwrap();
         let cache = ViewCache::default();
         let v1 = cache.get(&store, "a").await.unwrap().unwrap();
         assert_eq!(v1.view.state, "queued");

@@ -33,14 +33,11 @@ pub(crate) fn materialize(blobs: &Blobs, data: &Path, job: &JobRow) -> std::io::
     let input = job_dir(data, &job.id).join("input");
     std::fs::create_dir_all(&input)?;
     for (rel, sha) in &job.files {
-        let dest = input.join(rel);
-        if !dest.is_file() {
-            blobs.materialize(sha, &dest)?;
-        }
+        blobs.materialize(sha, &input.join(rel))?;
     }
     let spec = input.join(JOB_FILE);
     if std::fs::read_to_string(&spec).ok().as_deref() != Some(job.spec.as_str()) {
-        std::fs::write(&spec, &job.spec)?;
+        jobs::report::write_atomic(&spec, job.spec.as_bytes()).map_err(std::io::Error::other)?;
     }
     Ok(spec)
 }
@@ -49,6 +46,7 @@ pub(crate) struct Shared {
     pub(crate) store: Arc<Store>,
     pub(crate) blobs: Arc<Blobs>,
     pub(crate) metrics: Arc<Metrics>,
+    disk: Arc<super::lifecycle::DiskGuard>,
     pub(crate) data: PathBuf,
     pub(crate) threads_per_job: usize,
     pub(crate) render_nice: i32,
@@ -68,6 +66,7 @@ impl Pool {
         store: Arc<Store>,
         blobs: Arc<Blobs>,
         metrics: Arc<Metrics>,
+        disk: Arc<super::lifecycle::DiskGuard>,
         data: PathBuf,
         workers: usize,
         threads_per_job: usize,
@@ -77,6 +76,7 @@ impl Pool {
             store,
             blobs,
             metrics,
+            disk,
             data,
             threads_per_job,
             render_nice,
@@ -144,6 +144,13 @@ fn worker_loop(s: &Arc<Shared>) {
             return;
         }
         let seen = *s.wake.0.lock().unwrap_or_else(|e| e.into_inner());
+        // A nearly full disk: take no job (the queue waits) until space comes back.
+        if s.disk.check() {
+            let (m, cv) = &s.wake;
+            let guard = m.lock().unwrap_or_else(|e| e.into_inner());
+            let _ = cv.wait_timeout(guard, Duration::from_secs(2));
+            continue;
+        }
         match s.store.claim_next() {
             Ok(Some(job)) => run_one(s, job),
             Ok(None) => {
@@ -200,9 +207,11 @@ pub(crate) fn record_frame(
     let png = f.png.as_deref().and_then(adopt);
     let checks = serde_json::to_value(&f.checks).unwrap_or_default();
     let timings = serde_json::to_value(f.timings_ms).unwrap_or_default();
-    if let Err(e) =
+    let recorded = retry_store(&format!("job {job_id}: recording frame {}", f.frame), RECORD_TRIES, || {
         store.frame_done(job_id, f.frame, f.passed, &checks, &timings, skipped, &exr, png.as_deref(), progress)
-    {
+    });
+    if let Err(e) = recorded {
+        // The frame's record is on disk: the job's next run skips it and records it then.
         tracing::error!("job {job_id}: cannot record frame {}: {e}", f.frame);
     }
     if skipped {
@@ -218,7 +227,9 @@ impl StoreProgress<'_> {
         let total = self.total.load(Ordering::SeqCst);
         let s = self.s;
         record_frame(&s.store, &s.blobs, &s.metrics, self.job_id, &self.out_dir, f, skipped, (done, total));
-        if let Some(&next) = self.frames.iter().find(|&&n| n > f.frame) {
+        // The job's frames are in increasing order: the next one by binary search (a job
+        // may have a million frames).
+        if let Some(&next) = self.frames.get(self.frames.partition_point(|&n| n <= f.frame)) {
             self.current.store(next, Ordering::SeqCst);
             let _ = self.s.store.frame_running(self.job_id, next);
         }
@@ -264,14 +275,71 @@ fn run_one(s: &Arc<Shared>, job: JobRow) {
         job.name,
         error.as_deref().map_or(String::new(), |e| format!(": {e}"))
     );
-    if let Err(e) = s.store.finish_job(&job.id, state, code, error.as_deref(), failed_frame) {
+    // A job whose end is not recorded would stay `running` with no worker on it: keep trying
+    // (a full disk refuses SQLite's writes until space is freed) until it is recorded or the
+    // server stops, in which case the next start requeues it.
+    let what = format!("job {}: recording its end", job.id);
+    let recorded = retry_store(&what, u32::MAX, || {
+        if s.stopping.load(Ordering::SeqCst) && state != "queued" {
+            // Stopping: give it back instead; `recover` at the next start requeues it anyway.
+            return s.store.finish_job(&job.id, "queued", None, None, None);
+        }
+        s.store.finish_job(&job.id, state, code, error.as_deref(), failed_frame)
+    });
+    if let Err(e) = recorded {
         tracing::error!("job {}: cannot record its end: {e}", job.id);
     }
+}
+
+/// Tries of a frame's record before it is left to the next run.
+const RECORD_TRIES: u32 = 5;
+
+/// Runs a store change until it succeeds, up to `tries` times, waiting 0.5 s, 1 s, 2 s, ...
+/// (at most 30 s) between tries.
+fn retry_store<T>(what: &str, tries: u32, mut f: impl FnMut() -> super::store::Result<T>) -> super::store::Result<T> {
+    let mut wait = Duration::from_millis(500);
+    let mut attempt = 1;
+    loop {
+        match f() {
+            Ok(v) => return Ok(v),
+            Err(e) if attempt >= tries => return Err(e),
+            Err(e) => {
+                if attempt == 1 {
+                    tracing::warn!("{what}: {e}; trying again");
+                }
+                std::thread::sleep(wait);
+                wait = (wait * 2).min(Duration::from_secs(30));
+                attempt += 1;
+            }
+        }
+    }
+}
+
+/// Whether `e` comes from a full disk (ENOSPC, or SQLite's "database or disk is full").
+fn is_disk_full(e: &(dyn std::error::Error + 'static)) -> bool {
+    let mut cur = Some(e);
+    while let Some(err) = cur {
+        if let Some(io) = err.downcast_ref::<std::io::Error>()
+            && io.kind() == std::io::ErrorKind::StorageFull
+        {
+            return true;
+        }
+        let text = err.to_string();
+        if text.contains("No space left on device") || text.contains("disk is full") {
+            return true;
+        }
+        cur = err.source();
+    }
+    false
 }
 
 fn run_job(s: &Arc<Shared>, job: &JobRow, token: &CancelToken) -> Outcome {
     let spec_path = match materialize(&s.blobs, &s.data, job) {
         Ok(p) => p,
+        Err(e) if is_disk_full(&e) => {
+            s.disk.full_hit();
+            return ("queued", None, None, None);
+        }
         Err(e) => return ("failed", Some(1), Some(format!("cannot lay out the job's files: {e}")), None),
     };
     let loaded = match jobs::load_job(&spec_path) {
@@ -301,6 +369,13 @@ fn run_job(s: &Arc<Shared>, job: &JobRow, token: &CancelToken) -> Outcome {
             ("completed", Some(3), Some(format!("{n} frame(s) failed their checks")), None)
         }
         Err(JobError::Cancelled { .. }) if s.stopping.load(Ordering::SeqCst) => ("queued", None, None, None),
+        // A full disk is a state of the server, not the job's fault: the job goes back to the
+        // queue (its finished frames stay), and workers wait for space before taking work.
+        Err(e) if is_disk_full(&e) => {
+            tracing::warn!("job {}: the disk is full; the job goes back to the queue", job.id);
+            s.disk.full_hit();
+            ("queued", None, None, None)
+        }
         Err(JobError::Cancelled { .. }) => ("canceled", Some(1), Some("canceled by request".into()), None),
         Err(e) if e.is_input() => ("failed", Some(2), Some(strip_dir(&e.to_string(), &spec_path)), None),
         Err(e) => {

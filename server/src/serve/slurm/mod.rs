@@ -238,14 +238,7 @@ fn prepare(s: &Shared, job: &JobRow) -> Result<Tracked, End> {
     jobs::report::write_atomic(&dir.join("job.sbatch"), script.as_bytes()).map_err(|e| failed(1, e.to_string()))?;
     let chunks: Vec<Vec<i64>> = farm_job.chunks().into_iter().map(|c| c.frames).collect();
     let total = chunks.iter().map(|c| c.len() as i64).sum();
-    let done: HashSet<i64> = s
-        .store
-        .frame_states(&job.id)
-        .map_err(|e| failed(1, e.to_string()))?
-        .into_iter()
-        .filter(|(_, st)| st == "done")
-        .map(|(f, _)| f)
-        .collect();
+    let done: HashSet<i64> = s.store.done_frames(&job.id).map_err(|e| failed(1, e.to_string()))?.into_iter().collect();
     let mut t = Tracked {
         job_id: job.id.clone(),
         name: loaded.spec.name.clone(),

@@ -27,7 +27,10 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use rusqlite::{Connection, params};
 
+mod frame_list;
+
 pub(crate) use schema::{EventRow, FrameCounts, FrameRow, JOB_STATES, JobRow, NewJob};
+pub(crate) use transitions::{CRASH_LIMIT, Inserted};
 
 /// Seconds since the Unix epoch, with milliseconds.
 pub(crate) fn now() -> f64 {
@@ -67,6 +70,11 @@ impl Store {
     /// from memory: no database read.
     pub(crate) fn job_version(&self, id: &str) -> Option<i64> {
         self.versions.lock().unwrap_or_else(|e| e.into_inner()).get(id).copied()
+    }
+
+    /// Forgets a deleted job's version.
+    pub(super) fn forget_version(&self, id: &str) {
+        self.versions.lock().unwrap_or_else(|e| e.into_inner()).remove(id);
     }
 
     pub(super) fn read<T>(&self, f: impl FnOnce(&Connection) -> Result<T>) -> Result<T> {
@@ -135,15 +143,19 @@ mod tests {
     /// Submits job `id` with frames 1 and 2.
     pub(super) fn add(s: &Store, id: &str, priority: i64) {
         let files = BTreeMap::new();
-        s.insert_job(&NewJob {
-            id,
-            name: "j",
-            priority,
-            spec: "{}",
-            files: &files,
-            idempotency_key: None,
-            frames: &[1, 2],
-        })
+        s.insert_job(
+            &NewJob {
+                id,
+                name: "j",
+                priority,
+                spec: "{}",
+                files: &files,
+                idempotency_key: None,
+                request_sha256: "",
+                frames: &[1, 2],
+            },
+            100,
+        )
         .unwrap();
     }
 

@@ -32,6 +32,8 @@ pub(crate) struct JobRow {
     /// Uploaded files: the relative path the job uses -> blob sha256.
     pub(crate) files: BTreeMap<String, String>,
     pub(crate) attempts: i64,
+    /// sha256 over the submission that made the job (see [`NewJob::request_sha256`]).
+    pub(crate) request_sha256: Option<String>,
 }
 
 /// One frame of a job.
@@ -39,6 +41,7 @@ pub(crate) struct JobRow {
 pub(crate) struct FrameRow {
     pub(crate) frame: i64,
     /// queued, running, done, failed or canceled.
+    #[schema(value_type = crate::serve::api::FrameStateName)]
     pub(crate) state: String,
     /// Whether every check passed (once done).
     pub(crate) passed: Option<bool>,
@@ -85,6 +88,9 @@ pub(crate) struct NewJob<'a> {
     pub(crate) spec: &'a str,
     pub(crate) files: &'a BTreeMap<String, String>,
     pub(crate) idempotency_key: Option<&'a str>,
+    /// sha256 over the submission (document and files), to tell a retried submission from a
+    /// different one reusing its key.
+    pub(crate) request_sha256: &'a str,
     pub(crate) frames: &'a [i64],
 }
 
@@ -119,7 +125,7 @@ CREATE TABLE IF NOT EXISTS frames (
     png_sha256 TEXT,
     error TEXT,
     PRIMARY KEY (job_id, frame)
-);
+) WITHOUT ROWID;
 CREATE TABLE IF NOT EXISTS events (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
     job_id TEXT NOT NULL,
@@ -137,9 +143,22 @@ CREATE TABLE IF NOT EXISTS farm_runs (
 );
 "#;
 
+/// Columns added to `jobs` after its first version, each with its definition: added to an
+/// older database when it is opened (SQLite's `ALTER TABLE ADD COLUMN` keeps every row).
+const ADDED_JOB_COLUMNS: [(&str, &str); 5] = [
+    // The frames as runs (frame_list.rs); NULL for jobs stored with a row per frame.
+    ("frame_list", "TEXT"),
+    ("rest_state", "TEXT NOT NULL DEFAULT 'queued'"),
+    ("request_sha256", "TEXT"),
+    // Starts in a row that ended with the server dying, no frame finished in between.
+    ("crashes", "INTEGER NOT NULL DEFAULT 0"),
+    // Whether a frame finished since the job was last claimed.
+    ("progressed", "INTEGER NOT NULL DEFAULT 0"),
+];
+
 /// The columns [`job_of`] reads, in its order.
-pub(super) const JOB_COLUMNS: &str =
-    "id, name, state, priority, created_at, started_at, finished_at, exit_code, error, spec, files, attempts";
+pub(super) const JOB_COLUMNS: &str = "id, name, state, priority, created_at, started_at, finished_at, exit_code, \
+     error, spec, files, attempts, request_sha256";
 
 /// A [`JobRow`] from a row of [`JOB_COLUMNS`].
 pub(super) fn job_of(r: &rusqlite::Row) -> rusqlite::Result<JobRow> {
@@ -157,11 +176,31 @@ pub(super) fn job_of(r: &rusqlite::Row) -> rusqlite::Result<JobRow> {
         spec: r.get(9)?,
         files: serde_json::from_str(&files).unwrap_or_default(),
         attempts: r.get(11)?,
+        request_sha256: r.get(12)?,
     })
 }
 
-/// A [`FrameRow`] from `frame, state, passed, checks, timings, skipped, exr_sha256,
-/// png_sha256, error`.
+/// The columns [`frame_of`] reads, in its order.
+pub(super) const FRAME_COLUMNS: &str = "frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256, error";
+
+impl FrameRow {
+    /// A frame that has no row yet: in the job's rest state, with nothing recorded.
+    pub(super) fn rowless(frame: i64, state: &str) -> FrameRow {
+        FrameRow {
+            frame,
+            state: state.to_string(),
+            passed: None,
+            checks: serde_json::Value::Null,
+            timings_ms: serde_json::Value::Null,
+            skipped: false,
+            exr_sha256: None,
+            png_sha256: None,
+            error: None,
+        }
+    }
+}
+
+/// A [`FrameRow`] from [`FRAME_COLUMNS`].
 pub(super) fn frame_of(r: &rusqlite::Row) -> rusqlite::Result<FrameRow> {
     let json = |i: usize| -> rusqlite::Result<serde_json::Value> {
         let s: Option<String> = r.get(i)?;
@@ -191,6 +230,20 @@ pub(super) fn open_connection(path: &Path) -> Result<Connection> {
     Ok(c)
 }
 
+/// Brings an older database's `jobs` table up to [`ADDED_JOB_COLUMNS`].
+fn add_missing_columns(c: &Connection) -> Result<()> {
+    let have: Vec<String> = c
+        .prepare("SELECT name FROM pragma_table_info('jobs')")?
+        .query_map([], |r| r.get(0))?
+        .collect::<rusqlite::Result<_>>()?;
+    for (name, definition) in ADDED_JOB_COLUMNS {
+        if !have.iter().any(|h| h == name) {
+            c.execute_batch(&format!("ALTER TABLE jobs ADD COLUMN {name} {definition}"))?;
+        }
+    }
+    Ok(())
+}
+
 impl Store {
     /// Opens (or creates) `DATA/kinetrace.sqlite`: one writer, four readers, and the event
     /// counters (the newest event, each job's version) read back from the events.
@@ -198,6 +251,7 @@ impl Store {
         let path = data.join("kinetrace.sqlite");
         let writer = open_connection(&path)?;
         writer.execute_batch(SCHEMA)?;
+        add_missing_columns(&writer)?;
         let readers = (0..4).map(|_| open_connection(&path).map(Mutex::new)).collect::<Result<Vec<_>>>()?;
         let last: i64 = writer.query_row("SELECT COALESCE(MAX(id), 0) FROM events", [], |r| r.get(0))?;
         let versions = writer

@@ -5,13 +5,32 @@
 
 use rusqlite::{Connection, OptionalExtension, params};
 
+use super::frame_list::FrameList;
 use super::schema::{JOB_COLUMNS, job_of};
 use super::{JobRow, NewJob, Result, Store, now};
+
+/// What [`Store::insert_job`] did.
+#[derive(Debug, PartialEq)]
+pub(crate) enum Inserted {
+    Queued,
+    /// The queue limit was reached (this many jobs queued or running).
+    QueueFull {
+        active: i64,
+    },
+    /// The idempotency key belongs to job `id`, made by the same submission or not.
+    KeyTaken {
+        id: String,
+        same_request: bool,
+    },
+}
 
 impl Store {
     /// Sets a job's state and adds its `state` event, with `extra`'s fields beside `state`.
     fn set_state(tx: &Connection, job_id: &str, state: &str, extra: serde_json::Value) -> Result<()> {
-        tx.execute("UPDATE jobs SET state = ?2 WHERE id = ?1", params![job_id, state])?;
+        if tx.execute("UPDATE jobs SET state = ?2 WHERE id = ?1", params![job_id, state])? == 0 {
+            // The job is gone (deleted while its worker stopped): nothing to record.
+            return Ok(());
+        }
         let mut data = serde_json::json!({ "state": state });
         if let (Some(d), serde_json::Value::Object(e)) = (data.as_object_mut(), extra) {
             d.extend(e);
@@ -19,18 +38,45 @@ impl Store {
         Self::event(tx, job_id, "state", data)
     }
 
-    pub(crate) fn insert_job(&self, j: &NewJob) -> Result<()> {
+    /// Adds a job, unless `max_active` jobs are queued or running already or its
+    /// idempotency key is taken: the count and the insert are one transaction, so concurrent
+    /// submissions cannot pass the limit together. The frames are stored as runs, no row each.
+    pub(crate) fn insert_job(&self, j: &NewJob, max_active: i64) -> Result<Inserted> {
         self.write(|tx| {
-            tx.execute(
-                "INSERT INTO jobs (id, name, state, priority, created_at, spec, files, idempotency_key)
-                 VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7)",
-                params![j.id, j.name, j.priority, now(), j.spec, serde_json::to_string(j.files)?, j.idempotency_key],
-            )?;
-            let mut ins = tx.prepare("INSERT INTO frames (job_id, frame, state) VALUES (?1, ?2, 'queued')")?;
-            for f in j.frames {
-                ins.execute(params![j.id, f])?;
+            if let Some(key) = j.idempotency_key {
+                let existing: Option<(String, Option<String>)> = tx
+                    .query_row("SELECT id, request_sha256 FROM jobs WHERE idempotency_key = ?1", [key], |r| {
+                        Ok((r.get(0)?, r.get(1)?))
+                    })
+                    .optional()?;
+                if let Some((id, sha)) = existing {
+                    return Ok(Inserted::KeyTaken { id, same_request: sha.as_deref() == Some(j.request_sha256) });
+                }
             }
-            Self::event(tx, j.id, "state", serde_json::json!({ "state": "queued", "frames": j.frames.len() }))
+            let active: i64 =
+                tx.query_row("SELECT COUNT(*) FROM jobs WHERE state IN ('queued', 'running')", [], |r| r.get(0))?;
+            if active >= max_active {
+                return Ok(Inserted::QueueFull { active });
+            }
+            let frames = FrameList::new(j.frames);
+            tx.execute(
+                "INSERT INTO jobs (id, name, state, priority, created_at, spec, files, idempotency_key, frame_list,
+                                   request_sha256)
+                 VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
+                params![
+                    j.id,
+                    j.name,
+                    j.priority,
+                    now(),
+                    j.spec,
+                    serde_json::to_string(j.files)?,
+                    j.idempotency_key,
+                    serde_json::to_string(&frames)?,
+                    j.request_sha256
+                ],
+            )?;
+            Self::event(tx, j.id, "state", serde_json::json!({ "state": "queued", "frames": j.frames.len() }))?;
+            Ok(Inserted::Queued)
         })
     }
 
@@ -46,8 +92,8 @@ impl Store {
                 .optional()?;
             let Some(id) = id else { return Ok(None) };
             tx.execute(
-                "UPDATE jobs SET started_at = COALESCE(started_at, ?2), attempts = attempts + 1, cancel_requested = 0
-                 WHERE id = ?1",
+                "UPDATE jobs SET started_at = COALESCE(started_at, ?2), attempts = attempts + 1, cancel_requested = 0,
+                 progressed = 0 WHERE id = ?1",
                 params![id, now()],
             )?;
             Self::set_state(tx, &id, "running", serde_json::json!({}))?;
@@ -58,10 +104,16 @@ impl Store {
     /// Marks a frame running, with a `frame_started` event (so the job's version moves).
     pub(crate) fn frame_running(&self, job_id: &str, frame: i64) -> Result<()> {
         self.write(|tx| {
-            let n = tx.execute(
+            let mut n = tx.execute(
                 "UPDATE frames SET state = 'running' WHERE job_id = ?1 AND frame = ?2 AND state = 'queued'",
                 params![job_id, frame],
             )?;
+            if n == 0 && Self::has_rowless_frame(tx, job_id, frame, "queued")? {
+                n = tx.execute(
+                    "INSERT INTO frames (job_id, frame, state) VALUES (?1, ?2, 'running')",
+                    params![job_id, frame],
+                )?;
+            }
             if n > 0 {
                 Self::event(tx, job_id, "frame_started", serde_json::json!({ "frame": frame }))?;
             }
@@ -84,9 +136,14 @@ impl Store {
         progress: (i64, i64),
     ) -> Result<()> {
         self.write(|tx| {
+            if !skipped {
+                tx.execute("UPDATE jobs SET progressed = 1 WHERE id = ?1", [job_id])?;
+            }
             tx.execute(
-                "UPDATE frames SET state = 'done', passed = ?3, checks = ?4, timings = ?5, skipped = ?6,
-                 exr_sha256 = ?7, png_sha256 = ?8, error = NULL WHERE job_id = ?1 AND frame = ?2",
+                "INSERT INTO frames (job_id, frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256)
+                 VALUES (?1, ?2, 'done', ?3, ?4, ?5, ?6, ?7, ?8)
+                 ON CONFLICT (job_id, frame) DO UPDATE SET state = 'done', passed = ?3, checks = ?4, timings = ?5,
+                 skipped = ?6, exr_sha256 = ?7, png_sha256 = ?8, error = NULL",
                 params![
                     job_id,
                     frame,
@@ -137,9 +194,13 @@ impl Store {
             };
             if let Some(f) = failed_frame {
                 tx.execute(
-                    "UPDATE frames SET state = 'failed', error = ?3 WHERE job_id = ?1 AND frame = ?2",
+                    "INSERT INTO frames (job_id, frame, state, error) VALUES (?1, ?2, 'failed', ?3)
+                     ON CONFLICT (job_id, frame) DO UPDATE SET state = 'failed', error = ?3",
                     params![job_id, f, error],
                 )?;
+            }
+            if state == "canceled" {
+                tx.execute("UPDATE jobs SET rest_state = 'canceled' WHERE id = ?1", [job_id])?;
             }
             tx.execute(
                 "UPDATE frames SET state = ?2 WHERE job_id = ?1 AND state IN ('running', 'queued')",
@@ -167,7 +228,7 @@ impl Store {
                         [job_id],
                     )?;
                     tx.execute(
-                        "UPDATE jobs SET finished_at = ?2, exit_code = 1 WHERE id = ?1",
+                        "UPDATE jobs SET finished_at = ?2, exit_code = 1, rest_state = 'canceled' WHERE id = ?1",
                         params![job_id, now()],
                     )?;
                     Self::set_state(tx, job_id, "canceled", serde_json::json!({ "reason": "canceled by request" }))?;
@@ -189,12 +250,18 @@ impl Store {
             let state: Option<String> =
                 tx.query_row("SELECT state FROM jobs WHERE id = ?1", [job_id], |r| r.get(0)).optional()?;
             if matches!(state.as_deref(), Some("failed" | "canceled")) {
-                let n = tx.execute(
+                let rows = tx.execute(
                     "UPDATE frames SET state = 'queued', error = NULL WHERE job_id = ?1 AND state IN ('failed', 'canceled')",
                     [job_id],
-                )?;
+                )? as i64;
+                let rowless = match Self::frame_list(tx, job_id)? {
+                    Some((list, rest)) if rest == "canceled" => list.len() - Self::row_count(tx, job_id)?,
+                    _ => 0,
+                };
+                let n = rows + rowless;
                 tx.execute(
-                    "UPDATE jobs SET exit_code = NULL, error = NULL, finished_at = NULL WHERE id = ?1",
+                    "UPDATE jobs SET exit_code = NULL, error = NULL, finished_at = NULL, rest_state = 'queued', crashes = 0
+                     WHERE id = ?1",
                     [job_id],
                 )?;
                 Self::set_state(tx, job_id, "queued", serde_json::json!({ "retry": true, "frames": n }))?;
@@ -217,22 +284,130 @@ impl Store {
     /// finished frames stay finished (the pipeline verifies and skips them). With
     /// `keep_farm_runs` (the Slurm executor), a running job handed to a farm stays running:
     /// the executor re-attaches to the farm job it recorded instead of submitting again.
-    pub(crate) fn recover(&self, keep_farm_runs: bool) -> Result<usize> {
+    ///
+    /// A job still `running` at a start ended the server abnormally (a stop gives its jobs
+    /// back as `queued`). One that did so [`CRASH_LIMIT`] times in a row, without finishing a
+    /// frame in between, is failed instead of being run again: a job that needs more memory
+    /// than the machine has would otherwise take the server down at every start.
+    pub(crate) fn recover(&self, keep_farm_runs: bool) -> Result<Recovered> {
         self.write(|tx| {
             if !keep_farm_runs {
                 tx.execute("DELETE FROM farm_runs", [])?;
             }
-            let ids: Vec<String> = tx
-                .prepare("SELECT id FROM jobs WHERE state = 'running' AND id NOT IN (SELECT job_id FROM farm_runs)")?
-                .query_map([], |r| r.get(0))?
+            let jobs: Vec<(String, i64, bool)> = tx
+                .prepare(
+                    "SELECT id, crashes, progressed FROM jobs
+                     WHERE state = 'running' AND id NOT IN (SELECT job_id FROM farm_runs)",
+                )?
+                .query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get::<_, i64>(2)? != 0)))?
                 .collect::<rusqlite::Result<_>>()?;
-            for id in &ids {
-                tx.execute("UPDATE frames SET state = 'queued' WHERE job_id = ?1 AND state = 'running'", [id])?;
-                Self::set_state(tx, id, "queued", serde_json::json!({ "reason": "requeued after a restart" }))?;
+            let mut out = Recovered::default();
+            for (id, crashes, progressed) in jobs {
+                let crashes = if progressed { 1 } else { crashes + 1 };
+                tx.execute("UPDATE jobs SET crashes = ?2 WHERE id = ?1", params![id, crashes])?;
+                if crashes >= CRASH_LIMIT {
+                    let error = format!(
+                        "the job crashed the server {crashes} times in a row without finishing a frame (out of memory?); \
+                         it was not run again: lower its resolution, samples or mesh sizes, or retry it"
+                    );
+                    tx.execute(
+                        "UPDATE frames SET state = 'failed', error = ?2 WHERE job_id = ?1 AND state = 'running'",
+                        params![id, error],
+                    )?;
+                    tx.execute(
+                        "UPDATE jobs SET exit_code = 1, error = ?2, finished_at = ?3 WHERE id = ?1",
+                        params![id, error, now()],
+                    )?;
+                    Self::set_state(tx, &id, "failed", serde_json::json!({ "exit_code": 1, "error": error }))?;
+                    out.failed.push(id);
+                } else {
+                    tx.execute("UPDATE frames SET state = 'queued' WHERE job_id = ?1 AND state = 'running'", [&id])?;
+                    Self::set_state(tx, &id, "queued", serde_json::json!({ "reason": "requeued after a restart" }))?;
+                    out.requeued.push(id);
+                }
             }
-            Ok(ids.len())
+            Ok(out)
         })
     }
+
+    /// Removes a job: its row, frames, events and farm run, in one transaction. Returns the
+    /// blobs it referenced (uploads and frame files), for the caller to sweep. The job's
+    /// version is forgotten, so it reads as absent at once.
+    pub(crate) fn delete_job(&self, job_id: &str) -> Result<Vec<String>> {
+        let shas = self.write(|tx| {
+            let files: Option<String> =
+                tx.query_row("SELECT files FROM jobs WHERE id = ?1", [job_id], |r| r.get(0)).optional()?;
+            let mut shas: Vec<String> = files
+                .and_then(|f| serde_json::from_str::<std::collections::BTreeMap<String, String>>(&f).ok())
+                .map(|m| m.into_values().collect())
+                .unwrap_or_default();
+            for column in frame_blob_columns(tx)? {
+                let mut q =
+                    tx.prepare(&format!("SELECT {column} FROM frames WHERE job_id = ?1 AND {column} IS NOT NULL"))?;
+                shas.extend(q.query_map([job_id], |r| r.get::<_, String>(0))?.collect::<rusqlite::Result<Vec<_>>>()?);
+            }
+            tx.execute("DELETE FROM frames WHERE job_id = ?1", [job_id])?;
+            tx.execute("DELETE FROM events WHERE job_id = ?1", [job_id])?;
+            tx.execute("DELETE FROM farm_runs WHERE job_id = ?1", [job_id])?;
+            tx.execute("DELETE FROM jobs WHERE id = ?1", [job_id])?;
+            shas.sort();
+            shas.dedup();
+            Ok(shas)
+        })?;
+        self.forget_version(job_id);
+        Ok(shas)
+    }
+
+    /// A job's frames as runs and its rest state; `None` for a job stored with a row per frame.
+    pub(super) fn frame_list(c: &Connection, job_id: &str) -> Result<Option<(FrameList, String)>> {
+        let row: Option<(Option<String>, String)> = c
+            .query_row("SELECT frame_list, rest_state FROM jobs WHERE id = ?1", [job_id], |r| {
+                Ok((r.get(0)?, r.get(1)?))
+            })
+            .optional()?;
+        Ok(match row {
+            Some((Some(list), rest)) => Some((serde_json::from_str(&list)?, rest)),
+            _ => None,
+        })
+    }
+
+    /// How many frames of the job have a row.
+    pub(super) fn row_count(c: &Connection, job_id: &str) -> Result<i64> {
+        Ok(c.query_row("SELECT COUNT(*) FROM frames WHERE job_id = ?1", [job_id], |r| r.get(0))?)
+    }
+
+    /// Whether `frame` is one of the job's frames, has no row, and the job's rest state is `state`.
+    fn has_rowless_frame(c: &Connection, job_id: &str, frame: i64, state: &str) -> Result<bool> {
+        let Some((list, rest)) = Self::frame_list(c, job_id)? else { return Ok(false) };
+        if rest != state || !list.contains(frame) {
+            return Ok(false);
+        }
+        let row: Option<i64> = c
+            .query_row("SELECT 1 FROM frames WHERE job_id = ?1 AND frame = ?2", params![job_id, frame], |r| r.get(0))
+            .optional()?;
+        Ok(row.is_none())
+    }
+}
+
+/// The columns of `frames` that name a blob (`exr_sha256`, `png_sha256`, ...): every column
+/// whose name ends in `_sha256`, so a new kind of frame file is swept like the others.
+pub(super) fn frame_blob_columns(c: &Connection) -> Result<Vec<String>> {
+    let mut q = c.prepare("SELECT name FROM pragma_table_info('frames')")?;
+    let names = q.query_map([], |r| r.get::<_, String>(0))?.collect::<rusqlite::Result<Vec<_>>>()?;
+    Ok(names.into_iter().filter(|n| n.ends_with("_sha256")).collect())
+}
+
+/// Starts in a row that end with the server dying, with no frame finished between them,
+/// after which a job is failed instead of run again.
+pub(crate) const CRASH_LIMIT: i64 = 2;
+
+/// What [`Store::recover`] did with the jobs a crash left running.
+#[derive(Debug, Default, PartialEq)]
+pub(crate) struct Recovered {
+    /// Put back in the queue.
+    pub(crate) requeued: Vec<String>,
+    /// Failed: they ended the server [`CRASH_LIMIT`] times in a row.
+    pub(crate) failed: Vec<String>,
 }
 
 #[cfg(test)]
@@ -262,7 +437,7 @@ mod tests {
             s.frame_running("a", 2).unwrap();
         }
         let s = Store::open(dir.path()).unwrap();
-        assert_eq!(s.recover(false).unwrap(), 1);
+        assert_eq!(s.recover(false).unwrap().requeued, ["a"]);
         let j = s.job("a").unwrap().unwrap();
         assert_eq!(j.state, "queued");
         let states: Vec<String> =
