@@ -3,7 +3,7 @@
 //! written (temporary name, fsync, rename), so jobs link their inputs to it instead of copying.
 
 use std::fs::File;
-use std::io::{Read, Write};
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use sha2::{Digest, Sha256};
@@ -39,18 +39,21 @@ pub(crate) fn sha256_file(path: &Path) -> std::io::Result<String> {
 }
 
 /// A file being written into the store: bytes go to a temporary file and into the hash.
+/// Written through tokio's file (its writes run on the blocking pool), so an upload does not
+/// hold up the async threads.
 pub(crate) struct BlobWriter {
-    file: File,
+    file: tokio::fs::File,
     path: PathBuf,
     hash: Sha256,
     pub(crate) bytes: u64,
 }
 
 impl BlobWriter {
-    pub(crate) fn write(&mut self, chunk: &[u8]) -> std::io::Result<()> {
+    pub(crate) async fn write(&mut self, chunk: &[u8]) -> std::io::Result<()> {
+        use tokio::io::AsyncWriteExt;
         self.hash.update(chunk);
         self.bytes += chunk.len() as u64;
-        self.file.write_all(chunk)
+        self.file.write_all(chunk).await
     }
 }
 
@@ -103,14 +106,16 @@ impl Blobs {
         is_sha256(sha256) && self.path_of(sha256).is_file()
     }
 
-    pub(crate) fn writer(&self) -> std::io::Result<BlobWriter> {
+    pub(crate) async fn writer(&self) -> std::io::Result<BlobWriter> {
         let path = self.tmp.join(format!("upload-{}", uuid::Uuid::new_v4()));
-        Ok(BlobWriter { file: File::create(&path)?, path, hash: Sha256::new(), bytes: 0 })
+        Ok(BlobWriter { file: tokio::fs::File::create(&path).await?, path, hash: Sha256::new(), bytes: 0 })
     }
 
     /// Flushes a written file to disk and hands it back hashed, still outside the store.
-    pub(crate) fn stage(&self, mut w: BlobWriter) -> std::io::Result<Staged> {
-        w.file.sync_all()?;
+    pub(crate) async fn stage(&self, mut w: BlobWriter) -> std::io::Result<Staged> {
+        use tokio::io::AsyncWriteExt;
+        w.file.flush().await?;
+        w.file.sync_all().await?;
         let path = std::mem::take(&mut w.path);
         Ok(Staged { path, sha256: hex(&std::mem::take(&mut w.hash).finalize()) })
     }
@@ -221,24 +226,24 @@ pub(crate) fn sync_dir(dir: &Path) {
 mod tests {
     use super::*;
 
-    #[test]
-    fn identical_content_is_stored_once_and_refused_uploads_leave_nothing() {
+    #[tokio::test]
+    async fn identical_content_is_stored_once_and_refused_uploads_leave_nothing() {
         let dir = tempfile::tempdir().unwrap();
         let blobs = Blobs::open(dir.path()).unwrap();
         let mut shas = Vec::new();
         for _ in 0..2 {
-            let mut w = blobs.writer().unwrap();
-            w.write(b"hello ").unwrap();
-            w.write(b"world").unwrap();
-            shas.push(blobs.commit(blobs.stage(w).unwrap()).unwrap());
+            let mut w = blobs.writer().await.unwrap();
+            w.write(b"hello ").await.unwrap();
+            w.write(b"world").await.unwrap();
+            shas.push(blobs.commit(blobs.stage(w).await.unwrap()).unwrap());
         }
         assert_eq!(shas[0], shas[1]);
         // sha256("hello world")
         assert_eq!(shas[0], "b94d27b9934d3e08a52e52d7da7dabfac484efe37a5380ee9088f7ace2efcde9");
         assert_eq!(blobs.count(), 1);
-        let mut w = blobs.writer().unwrap();
-        w.write(b"refused").unwrap();
-        drop(blobs.stage(w).unwrap());
+        let mut w = blobs.writer().await.unwrap();
+        w.write(b"refused").await.unwrap();
+        drop(blobs.stage(w).await.unwrap());
         assert_eq!(std::fs::read_dir(dir.path().join("tmp")).unwrap().count(), 0);
         assert_eq!(blobs.count(), 1);
         let out = dir.path().join("x/y.txt");

@@ -63,7 +63,7 @@ impl AllowedHosts {
         {
             return true;
         }
-        self.names.iter().any(|n| *n == h)
+        self.names.contains(&h)
     }
 }
 

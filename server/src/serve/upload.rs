@@ -78,11 +78,11 @@ pub(crate) async fn read_form(
             job = Some(read_text(field).await?);
             continue;
         }
-        let mut w = app.blobs.writer().map_err(ApiError::internal)?;
+        let mut w = app.blobs.writer().await.map_err(ApiError::internal)?;
         while let Some(chunk) = field.chunk().await.map_err(multipart_error)? {
-            w.write(&chunk).map_err(ApiError::internal)?;
+            w.write(&chunk).await.map_err(ApiError::internal)?;
         }
-        let staged = app.blobs.stage(w).map_err(ApiError::internal)?;
+        let staged = app.blobs.stage(w).await.map_err(ApiError::internal)?;
         if let Some(why) = escape_reason(&name) {
             problems.push(Problem::new(format!(
                 "form part '{name}': the name {why}; name each file by the relative path the job uses"

@@ -62,6 +62,7 @@ pub(crate) struct Pool {
 }
 
 impl Pool {
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn start(
         store: Arc<Store>,
         blobs: Arc<Blobs>,

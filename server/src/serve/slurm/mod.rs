@@ -181,7 +181,10 @@ fn executor_loop(s: &Arc<Shared>) {
         let ids: Vec<String> = tracked.keys().cloned().collect();
         for id in ids {
             let t = tracked.get_mut(&id).expect("listed just now");
-            if let Some(end) = poll(s, t) {
+            let polled = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| poll(s, t))).unwrap_or_else(|_| {
+                Some(("failed", Some(1), Some("internal error: following the job on Slurm panicked".into()), None))
+            });
+            if let Some(end) = polled {
                 finish(s, &id, end);
                 tracked.remove(&id);
             }
@@ -207,9 +210,17 @@ fn finish(s: &Shared, job_id: &str, (state, code, error, frame): End) {
     }
 }
 
+/// [`prepare_job`], with a panic turned into the job's failure: one bad job must not stop the
+/// executor's loop (and with it every other job's dispatch).
+fn prepare(s: &Shared, job: &JobRow) -> Result<Tracked, End> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| prepare_job(s, job))).unwrap_or_else(|_| {
+        Err(("failed", Some(1), Some("internal error: preparing the job for Slurm panicked".into()), None))
+    })
+}
+
 /// Lays out the job's files, loads it (to validate it and learn its frames and content
 /// hash), writes its sbatch script, and records the frames already finished on disk.
-fn prepare(s: &Shared, job: &JobRow) -> Result<Tracked, End> {
+fn prepare_job(s: &Shared, job: &JobRow) -> Result<Tracked, End> {
     let failed = |code, msg: String| ("failed", Some(code), Some(msg), None);
     let spec_path = materialize(&s.blobs, &s.data, job)
         .and_then(std::path::absolute)

@@ -459,4 +459,96 @@ mod tests {
         assert_eq!(s.frame_counts("a").unwrap().queued, 2);
         assert_eq!(s.request_cancel("nope").unwrap(), None);
     }
+
+    #[test]
+    fn a_job_that_ends_the_server_twice_without_a_frame_is_failed_and_progress_resets_the_count() {
+        let dir = tempfile::tempdir().unwrap();
+        let crash = |expect_failed: bool, finish_a_frame: bool| {
+            let s = Store::open(dir.path()).unwrap();
+            let r = s.recover(false).unwrap();
+            if expect_failed {
+                assert_eq!(r.failed, ["a"]);
+                return;
+            }
+            let j = s.claim_next().unwrap().unwrap();
+            assert_eq!(j.id, "a");
+            if finish_a_frame {
+                let v = serde_json::json!([]);
+                s.frame_done("a", 1, true, &v, &v, false, "00", None, (1, 2)).unwrap();
+            }
+            // The server dies here: the job stays running.
+        };
+        {
+            let s = Store::open(dir.path()).unwrap();
+            add(&s, "a", 50);
+        }
+        crash(false, true); // died after finishing a frame: progress, so the count is 1
+        crash(false, false); // died again without a frame: 2 in a row
+        crash(true, false);
+        let s = Store::open(dir.path()).unwrap();
+        let j = s.job("a").unwrap().unwrap();
+        assert_eq!(j.state, "failed");
+        assert!(j.error.unwrap().contains("crashed the server 2 times"));
+        // A retry is the user's call, and starts the count again.
+        assert_eq!(s.retry("a").unwrap().as_deref(), Some("failed"));
+        s.claim_next().unwrap().unwrap();
+        drop(s);
+        let s = Store::open(dir.path()).unwrap();
+        assert_eq!(s.recover(false).unwrap().requeued, ["a"]);
+    }
+
+    #[test]
+    fn concurrent_submissions_cannot_pass_the_queue_limit_together() {
+        let (_d, s) = store();
+        let s = std::sync::Arc::new(s);
+        let files = std::collections::BTreeMap::new();
+        let handles: Vec<_> = (0..8)
+            .map(|i| {
+                let (s, files) = (s.clone(), files.clone());
+                std::thread::spawn(move || {
+                    let id = format!("j{i}");
+                    let new = NewJob {
+                        id: &id,
+                        name: "j",
+                        priority: 50,
+                        spec: "{}",
+                        files: &files,
+                        idempotency_key: None,
+                        request_sha256: "",
+                        frames: &[1],
+                    };
+                    s.insert_job(&new, 3).unwrap()
+                })
+            })
+            .collect();
+        let results: Vec<Inserted> = handles.into_iter().map(|h| h.join().unwrap()).collect();
+        assert_eq!(results.iter().filter(|r| **r == Inserted::Queued).count(), 3, "{results:?}");
+        assert_eq!(s.active_jobs().unwrap(), 3);
+    }
+
+    #[test]
+    fn frames_without_rows_follow_cancel_and_retry_and_a_deleted_job_leaves_nothing() {
+        let (_d, s) = store();
+        add(&s, "a", 50);
+        s.claim_next().unwrap().unwrap();
+        s.frame_running("a", 1).unwrap();
+        assert_eq!(s.frame_counts("a").unwrap().running, 1);
+        s.finish_job("a", "canceled", Some(1), Some("canceled by request"), None).unwrap();
+        let c = s.frame_counts("a").unwrap();
+        assert_eq!((c.total, c.canceled), (2, 2), "the rowless frame is canceled with the job");
+        assert_eq!(s.frame("a", 2).unwrap().unwrap().state, "canceled");
+        s.retry("a").unwrap();
+        let c = s.frame_counts("a").unwrap();
+        assert_eq!((c.total, c.queued), (2, 2));
+        let events = s.events_after(Some("a"), 0, 100).unwrap();
+        assert_eq!(events.last().unwrap().data["frames"], 2, "the retry counts both frames");
+        let v = serde_json::json!([]);
+        s.frame_done("a", 1, true, &v, &v, false, &"e".repeat(64), Some(&"p".repeat(64)), (1, 2)).unwrap();
+        let shas = s.delete_job("a").unwrap();
+        assert_eq!(shas, ["e".repeat(64), "p".repeat(64)]);
+        assert!(s.job("a").unwrap().is_none());
+        assert_eq!(s.job_version("a"), None);
+        assert!(s.events_after(Some("a"), 0, 100).unwrap().is_empty());
+        assert!(s.referenced_blobs().unwrap().is_empty());
+    }
 }
