@@ -101,7 +101,7 @@ def job_parts(rng, n):
     job["name"] = f"soak{n}"
     first = rng.randint(1, 10)
     job["frames"] = f"{first}-{first + rng.randint(1, 6)}"
-    w = rng.choice([48, 64, 96, 128])
+    w = rng.choice([48, 64, 96, 128, 192, 256, 320])
     job["render"]["width"], job["render"]["height"] = w, w * 3 // 4
     job["render"]["spp"] = rng.choice([1, 2, 4, 8])
     job["output"]["dir"] = "out"
@@ -204,13 +204,18 @@ def main():
                 stats["canceled"] += server.call("POST", f"/v1/jobs/{jid}/cancel")[0] == 202
             elif action < 0.65 and state in ("failed", "canceled"):
                 stats["retried"] += server.call("POST", f"/v1/jobs/{jid}/retry")[0] == 202
-            elif action < 0.72 and state in ("completed", "failed", "canceled"):
+            elif action < 0.68 and state in ("completed", "failed", "canceled"):
                 if server.call("DELETE", f"/v1/jobs/{jid}")[0] == 200:
                     stats["deleted"] += 1
                     jobs.pop(jid)
             elif state == "completed":
-                s, _ = server.call("GET", f"/v1/jobs/{jid}/frames/{1 + rng.randint(0, 0)}")
-                stats["downloads"] += 1
+                s, b = server.call("GET", f"/v1/jobs/{jid}/frames?limit=1")
+                if s == 200 and json.loads(b)["frames"]:
+                    f = json.loads(b)["frames"][0]
+                    s, exr = server.call("GET", f"/v1/jobs/{jid}/frames/{f['frame']}")
+                    stats["downloads"] += s == 200
+                    if s == 200 and hashlib.sha256(exr).hexdigest() != f["exr_sha256"]:
+                        stats.setdefault("download_mismatches", []).append((jid, f["frame"]))
         time.sleep(rng.uniform(0.05, 0.4))
 
     # Let the queue drain (no new work), then verify.
