@@ -15,6 +15,7 @@ mod golden_check;
 mod golden_html;
 mod golden_tools;
 mod ik_render;
+mod input_memory;
 mod pose_assets;
 mod pose_job;
 mod render_example;

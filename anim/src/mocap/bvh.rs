@@ -226,7 +226,7 @@ fn convert(v: DVec3, up: UpAxis) -> DVec3 {
     }
 }
 
-fn build(raw: parser::RawBvh, options: &BvhOptions) -> Result<BvhFile, Error> {
+fn build(raw: parser::RawBvh<'_>, options: &BvhOptions) -> Result<BvhFile, Error> {
     let nodes = &raw.nodes;
     let up = options.up_axis;
     let scale = options.scale;
@@ -292,38 +292,54 @@ fn build(raw: parser::RawBvh, options: &BvhOptions) -> Result<BvhFile, Error> {
     }
     let skeleton = Skeleton::new(joints)?;
 
-    // Channel value offsets into a frame's values, and converted rotation axes.
+    // Each node's transform where no channel moves it; the nodes the frames rotate and move.
     let axes: Vec<DVec3> = Channel::ALL.iter().map(|c| convert(c.axis(), up)).collect();
-    let mut frames = Vec::with_capacity(raw.frame_count * nodes.len());
-    for f in 0..raw.frame_count {
-        let values = &raw.values[f * raw.channels_per_frame..(f + 1) * raw.channels_per_frame];
+    let still: Vec<Transform> =
+        nodes.iter().map(|n| Transform::from_translation(convert(n.offset * scale, up))).collect();
+    let rotated: Vec<usize> = (0..nodes.len()).filter(|&i| nodes[i].channels.iter().any(|c| c.is_rotation())).collect();
+    let moved: Vec<usize> = (0..nodes.len()).filter(|&i| nodes[i].channels.iter().any(|c| c.is_position())).collect();
+    let mut rotations = Vec::with_capacity(raw.frames_to_reserve() * rotated.len());
+    let mut translations = Vec::with_capacity(raw.frames_to_reserve() * moved.len());
+    raw.frames(|_, line, values| {
         let mut k = 0;
         for node in nodes {
             let mut t = node.offset;
             let mut q = DQuat::IDENTITY;
+            let (mut rotates, mut moves) = (false, false);
             for &ch in &node.channels {
                 let v = values[k];
                 k += 1;
                 if ch.is_position() {
+                    moves = true;
                     let a = ch.axis_index();
                     match options.root_position {
                         RootPosition::Replace => t[a] = v,
                         RootPosition::AddToOffset => t[a] += v,
                     }
                 } else {
+                    rotates = true;
                     q *= DQuat::from_axis_angle(axes[3 + ch.axis_index()], v.to_radians());
                 }
             }
-            let translation = convert(t * scale, up);
-            if !translation.is_finite() {
-                // Only a large `scale` can do this: every value read is finite.
-                return Err(Error::new(format!("the position of '{}' overflows when scaled by {scale}", node.name))
-                    .at_line(raw.frame_lines[f]));
+            if moves {
+                let translation = convert(t * scale, up);
+                if !translation.is_finite() {
+                    // Only a large `scale` can do this: every value read is finite.
+                    return Err(Error::new(format!(
+                        "the position of '{}' overflows when scaled by {scale}",
+                        node.name
+                    ))
+                    .at_line(line));
+                }
+                translations.push(translation);
             }
-            frames.push(Transform { translation, rotation: q, scale: DVec3::ONE });
+            if rotates {
+                rotations.push(q);
+            }
         }
-    }
-    let clip = MocapClip::new(nodes.len(), raw.frame_time, frames)?;
+        Ok(())
+    })?;
+    let clip = MocapClip::from_channels(raw.frame_time, still, rotated, moved, rotations, translations)?;
     let channels = raw.nodes.into_iter().map(|n| n.channels).collect();
     Ok(BvhFile { skeleton, clip, channels, frame_time: raw.frame_time })
 }

@@ -21,17 +21,20 @@ pub(super) struct RawNode {
     pub line: usize,
 }
 
+/// The file's hierarchy and MOTION header; the motion lines stay text until [`RawBvh::frames`]
+/// reads them one by one, so a long clip is never held as a second, parsed copy of itself.
 #[derive(Debug, Clone, PartialEq)]
-pub(super) struct RawBvh {
+pub(super) struct RawBvh<'a> {
     pub nodes: Vec<RawNode>,
     pub frame_count: usize,
     pub frame_time: f64,
     /// Sum of the nodes' channel counts: the number of values on each motion line.
     pub channels_per_frame: usize,
-    /// Frame-major motion values, `frame_count * channels_per_frame` of them.
-    pub values: Vec<f64>,
-    /// Line number of each frame's motion line.
-    pub frame_lines: Vec<usize>,
+    /// The text after `Frame Time:`'s value, and its line number.
+    motion: &'a str,
+    motion_line: usize,
+    /// The line of `Frames:`.
+    frames_line: usize,
 }
 
 /// A problem with the file's text at `line`: a syntax error unless the caller says otherwise.
@@ -58,7 +61,7 @@ struct Open {
     channels: Option<(usize, usize)>,
 }
 
-pub(super) fn parse(text: &str) -> Result<RawBvh, Error> {
+pub(super) fn parse(text: &str) -> Result<RawBvh<'_>, Error> {
     let mut lx = Lexer::new(text);
     let first = lx.next_token().ok_or_else(|| err(1, "empty file: a BVH file starts with HIERARCHY"))?;
     if !first.is("HIERARCHY") {
@@ -226,63 +229,82 @@ pub(super) fn parse(text: &str) -> Result<RawBvh, Error> {
         ));
     }
 
-    let (rest, first_line) = lx.rest();
-    // Never reserve more than the text can hold (two bytes per value at least).
-    let mut values = Vec::with_capacity(frame_count.saturating_mul(channels_per_frame).min(rest.len() / 2 + 1));
-    let mut frame_lines = Vec::new();
-    let mut frames_read = 0usize;
-    for (i, line_text) in rest.split('\n').enumerate() {
-        let line = first_line + i;
-        let mut words = split_words(line_text);
-        if i == 0 {
-            // The rest of the Frame Time line.
-            if let Some(w) = words.next() {
+    let (motion, motion_line) = lx.rest();
+    Ok(RawBvh { nodes, frame_count, frame_time, channels_per_frame, motion, motion_line, frames_line })
+}
+
+impl RawBvh<'_> {
+    /// The frames to reserve room for: `Frames:`, but never more than the text can hold (two
+    /// bytes per value at least), so a lying header cannot make us allocate.
+    pub(super) fn frames_to_reserve(&self) -> usize {
+        self.frame_count.min(self.motion.len() / (2 * self.channels_per_frame).max(1) + 1)
+    }
+
+    /// Reads the motion lines in order: `on_frame(frame index, line, values)` for each, the
+    /// values in one buffer reused from frame to frame. Blank lines are skipped; a line with
+    /// the wrong number of values, a value that is no number, and more or fewer lines than
+    /// `Frames:` declares are errors with their line.
+    pub(super) fn frames(
+        &self,
+        mut on_frame: impl FnMut(usize, usize, &[f64]) -> Result<(), Error>,
+    ) -> Result<(), Error> {
+        let (frame_count, channels_per_frame, frames_line) =
+            (self.frame_count, self.channels_per_frame, self.frames_line);
+        let mut values = Vec::with_capacity(channels_per_frame);
+        let mut frames_read = 0usize;
+        for (i, line_text) in self.motion.split('\n').enumerate() {
+            let line = self.motion_line + i;
+            let mut words = split_words(line_text);
+            if i == 0 {
+                // The rest of the Frame Time line.
+                if let Some(w) = words.next() {
+                    return Err(err(
+                        line,
+                        format!("unexpected '{w}' after the Frame Time value: motion data starts on the next line"),
+                    ));
+                }
+                continue;
+            }
+            if words.next().is_none() {
+                continue; // blank line
+            }
+            if frames_read == frame_count {
                 return Err(err(
                     line,
-                    format!("unexpected '{w}' after the Frame Time value: motion data starts on the next line"),
+                    format!(
+                        "more motion lines than the {frame_count} frame(s) declared by 'Frames:' on line {frames_line} (this is motion line {})",
+                        frame_count + 1
+                    ),
                 ));
             }
-            continue;
+            let frame = frames_read + 1;
+            let got = 1 + words.count();
+            if got != channels_per_frame {
+                let hint = if got < channels_per_frame { " (truncated line?)" } else { "" };
+                return Err(err(
+                    line,
+                    format!(
+                        "frame {frame} of {frame_count} has {got} values, but the hierarchy declares {channels_per_frame} channels{hint}"
+                    ),
+                ));
+            }
+            values.clear();
+            for (k, w) in split_words(line_text).enumerate() {
+                values.push(number(w, line, || format!("frame {frame}, value {}", k + 1))?);
+            }
+            on_frame(frames_read, line, &values)?;
+            frames_read += 1;
         }
-        if words.next().is_none() {
-            continue; // blank line
-        }
-        if frames_read == frame_count {
+        if frames_read < frame_count {
             return Err(err(
-                line,
+                frames_line,
                 format!(
-                    "more motion lines than the {frame_count} frame(s) declared by 'Frames:' on line {frames_line} (this is motion line {})",
-                    frame_count + 1
+                    "'Frames: {frame_count}' declares {frame_count} frame(s), but the file has only {frames_read} motion line(s)"
                 ),
             ));
         }
-        let frame = frames_read + 1;
-        let got = 1 + words.count();
-        if got != channels_per_frame {
-            let hint = if got < channels_per_frame { " (truncated line?)" } else { "" };
-            return Err(err(
-                line,
-                format!(
-                    "frame {frame} of {frame_count} has {got} values, but the hierarchy declares {channels_per_frame} channels{hint}"
-                ),
-            ));
-        }
-        for (k, w) in split_words(line_text).enumerate() {
-            let v = number(w, line, || format!("frame {frame}, value {}", k + 1))?;
-            values.push(v);
-        }
-        frame_lines.push(line);
-        frames_read += 1;
+        Ok(())
     }
-    if frames_read < frame_count {
-        return Err(err(
-            frames_line,
-            format!(
-                "'Frames: {frame_count}' declares {frame_count} frame(s), but the file has only {frames_read} motion line(s)"
-            ),
-        ));
-    }
-    Ok(RawBvh { nodes, frame_count, frame_time, channels_per_frame, values, frame_lines })
 }
 
 fn split_words(line: &str) -> impl Iterator<Item = &str> {
