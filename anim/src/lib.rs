@@ -39,7 +39,7 @@ pub mod rig;
 pub use clip::Clip;
 pub use error::{Error, ErrorKind, FieldPath, Result};
 pub use fk::forward_kinematics;
-pub use import::load_rig;
+pub use import::{load_rig, load_rig_in};
 pub use joint::{JointKind, JointValue};
 pub use mesh::{Influences, SkinnedMesh};
 pub use pose::Pose;

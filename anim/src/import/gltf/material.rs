@@ -3,7 +3,7 @@
 //!
 //! The types are plain data so the crate stays independent of the renderer; the jobs layer
 //! maps them to the renderer's materials. Images (PNG or JPEG, from `data:` URIs, files next to
-//! the `.gltf`, or buffer views of a `.glb`) are decoded once per rig into RGBA8.
+//! the glTF, read through the job's sandbox, or buffer views of a `.glb`) are decoded once per rig into RGBA8.
 //!
 //! What is read per material: `pbrMetallicRoughness.baseColorFactor` (alpha ignored: the
 //! renderer has no transparency), `baseColorTexture`, `metallicFactor`, `roughnessFactor`,
@@ -27,17 +27,18 @@ use gltf::accessor::{DataType, Dimensions};
 
 use super::{Expect, check_accessor};
 use crate::error::{Error, ErrorKind, Result};
+use crate::import::Sandbox;
 use crate::material::{
     MagFilter, MaterialLibrary, MeshMaterial, RigTexture, TextureImage, TextureRef, TextureSampler, WrapMode,
 };
 use crate::mesh::SkinnedMesh;
 
-/// Reads every material of `doc` and decodes the images they use. `base` resolves external
-/// image files.
+/// Reads every material of `doc` and decodes the images they use. External image files are
+/// read through `resources` (the sandbox and the glTF's folder), as buffers are.
 pub(crate) fn load_materials(
     doc: &gltf::Document,
     buffers: &[gltf::buffer::Data],
-    base: Option<&Path>,
+    resources: Option<(&Sandbox, &Path)>,
 ) -> Result<MaterialLibrary> {
     let mut lib = MaterialLibrary::default();
     let mut texture_of: HashMap<usize, usize> = HashMap::new();
@@ -62,7 +63,7 @@ pub(crate) fn load_materials(
                     let image = match image_of.get(&src.index()) {
                         Some(&k) => k,
                         None => {
-                            let img = decode_image(doc, &src, buffers, base)
+                            let img = decode_image(doc, &src, buffers, resources)
                                 .map_err(|e| e.with_note(&format!("used by {}", at(field))))?;
                             lib.images.push(img);
                             image_of.insert(src.index(), lib.images.len() - 1);
@@ -156,7 +157,7 @@ fn decode_image(
     doc: &gltf::Document,
     img: &gltf::Image,
     buffers: &[gltf::buffer::Data],
-    base: Option<&Path>,
+    resources: Option<(&Sandbox, &Path)>,
 ) -> Result<TextureImage> {
     let i = img.index();
     let json = &doc.as_json().images[i];
@@ -182,7 +183,9 @@ fn decode_image(
             (bytes.into(), img.name().map_or_else(|| format!("image {i}"), str::to_string), field("bufferView"))
         }
         gltf::image::Source::Uri { uri, .. } => {
-            let bytes = read_uri(uri, base).map_err(|e| e.under(field("uri")))?;
+            let no_folder = Sandbox::empty();
+            let (sandbox, folder) = resources.unwrap_or((&no_folder, Path::new("")));
+            let bytes = sandbox.read_uri(folder, uri).map_err(|e| e.under(field("uri")))?;
             let shown = if uri.starts_with("data:") { format!("image {i} (data URI)") } else { uri.to_string() };
             (bytes.into(), img.name().map_or(shown, str::to_string), field("uri"))
         }
@@ -196,51 +199,6 @@ fn decode_image(
         return Err(Error::field(from, format!("the image is {width}x{height} texels")));
     }
     Ok(TextureImage { name, width, height, rgba: Arc::from(rgba.into_raw()) })
-}
-
-/// Bytes of a glTF URI: a base64 `data:` URI, or a file relative to `base` (RFC 3986
-/// percent-encoding decoded).
-fn read_uri(uri: &str, base: Option<&Path>) -> Result<Vec<u8>, Error> {
-    if let Some(rest) = uri.strip_prefix("data:") {
-        let (header, payload) = rest.split_once(',').ok_or_else(|| Error::new("is a data URI without a ','"))?;
-        if !header.ends_with(";base64") {
-            return Err(Error::new("is a data URI that is not base64-encoded").kind(ErrorKind::Unsupported));
-        }
-        return base64::decode(payload)
-            .map_err(|e| Error::new(format!("has invalid base64 data: {e}")).kind(ErrorKind::Syntax).with_source(e));
-    }
-    if uri.contains("://") {
-        return Err(Error::new(format!(
-            "'{uri}' is not a relative file path (only data URIs and relative paths are supported)"
-        ))
-        .kind(ErrorKind::Unsupported));
-    }
-    let rel = percent_decode(uri).ok_or_else(|| Error::new(format!("'{uri}' has an invalid %-escape")))?;
-    let base = base.ok_or_else(|| {
-        Error::new(format!("'{uri}' is an external file, but the glTF has no folder to resolve it in"))
-            .kind(ErrorKind::NotFound)
-    })?;
-    let path = base.join(rel);
-    std::fs::read(&path).map_err(|e| {
-        Error::new(format!("cannot read image file {}: {e}", path.display())).kind(ErrorKind::Io).with_source(e)
-    })
-}
-
-fn percent_decode(s: &str) -> Option<String> {
-    let b = s.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'%' {
-            let hex = std::str::from_utf8(b.get(i + 1..i + 3)?).ok()?;
-            out.push(u8::from_str_radix(hex, 16).ok()?);
-            i += 3;
-        } else {
-            out.push(b[i]);
-            i += 1;
-        }
-    }
-    String::from_utf8(out).ok()
 }
 
 const TEXCOORD: Expect = Expect {

@@ -6,6 +6,7 @@
 //! every accessor is validated here, component type, dimensions, count and buffer bounds,
 //! before any reader touches it. Errors name the accessor, mesh, node or animation.
 
+mod buffers;
 pub mod camera;
 pub mod material;
 
@@ -21,6 +22,7 @@ use gltf::mesh::Mode;
 use crate::clip::Clip;
 use crate::clip::gltf_clip::{GltfClip, WeightsChannel};
 use crate::error::{Error, Result};
+use crate::import::Sandbox;
 use crate::joint::JointKind;
 use crate::mesh::{Influences, MorphTarget, SkinnedMesh};
 use crate::rig::{NamedClip, Rig, RigSource};
@@ -157,19 +159,29 @@ const WEIGHTS_OUT: Expect = Expect {
     normalized_ints: Some(true),
 };
 
-/// Loads a .gltf or .glb file as a rig.
+/// Loads a .gltf or .glb file as a rig; its buffers and images may be read only from the
+/// file's own folder (see [`load_gltf_rig_in`]).
 pub fn load_gltf_rig(path: &Path) -> Result<Rig> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    load_gltf_bytes(&bytes, path.parent(), path).map_err(|e| e.in_file(path))
+    let sandbox = Sandbox::of_file(path).map_err(|e| e.in_file(path))?;
+    load_gltf_rig_in(path, &sandbox)
 }
 
-/// Loads a glTF from memory; `base` resolves external buffer URIs, `name` names the rig.
-pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result<Rig> {
+/// Loads a .gltf or .glb file that is inside `sandbox`; its external buffers and images are
+/// read through it, relative to the file's folder, and every byte counts against its budget.
+pub fn load_gltf_rig_in(path: &Path, sandbox: &Sandbox) -> Result<Rig> {
+    let bytes = sandbox.read(path).map_err(|e| e.in_file(path))?;
+    let folder = path.parent().unwrap_or(Path::new("."));
+    load_gltf_bytes(&bytes, Some((sandbox, folder)), path).map_err(|e| e.in_file(path))
+}
+
+/// Loads a glTF (text or binary, told apart by content) from memory. `resources` is where
+/// external URIs may be read: the sandbox and the glTF's folder they are relative to; with
+/// `None` only the GLB's own chunk and `data:` URIs can be used. `name` names the rig.
+pub fn load_gltf_bytes(bytes: &[u8], resources: Option<(&Sandbox, &Path)>, name: &Path) -> Result<Rig> {
     precheck_json(bytes)?;
     let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| Error::new(format!("not a valid glTF file: {e}")))?;
     let doc = gltf.document;
-    let buffers =
-        gltf::import_buffers(&doc, base, gltf.blob).map_err(|e| Error::new(format!("cannot load buffers: {e}")))?;
+    let buffers = buffers::load_buffers(&doc, gltf.blob, resources)?;
     let get = |b: gltf::Buffer| buffers.get(b.index()).map(|d| &d.0[..]);
 
     // Skeleton: the nodes of the default scene (or of every scene), depth first.
@@ -220,7 +232,7 @@ pub fn load_gltf_bytes(bytes: &[u8], base: Option<&Path>, name: &Path) -> Result
 
     // Materials (with their decoded images), then meshes: every primitive of every mesh node
     // in the scene.
-    let materials = material::load_materials(&doc, &buffers, base)?;
+    let materials = material::load_materials(&doc, &buffers, resources)?;
     let mut meshes = Vec::new();
     let mut meshes_of_node: HashMap<usize, Vec<usize>> = HashMap::new();
     for (j, (node, _)) in order.iter().enumerate() {
