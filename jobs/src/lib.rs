@@ -13,6 +13,7 @@ pub mod frames;
 pub mod golden;
 pub mod inputs;
 pub mod load;
+pub mod memory;
 pub mod merge;
 pub mod motion_blur;
 pub mod pipeline;

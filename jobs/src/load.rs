@@ -8,7 +8,7 @@ use anim::{Clip, Rig};
 
 use crate::error::{ErrorKind, FieldPath, JobError, Problem};
 use crate::frames::FrameSet;
-use crate::inputs::resolve;
+use crate::inputs::{Sandbox, resolve};
 use crate::spec::{BvhClipSpec, ClipSpec, JobSpec, KeyframesClipSpec, parse_spec};
 
 /// A job ready to run: its spec, the rig, the bound clip, and where things are.
@@ -40,37 +40,80 @@ pub struct LoadedJob {
 /// How problems name a job document that has no file (an inline job, a spec given in memory).
 pub const UNNAMED_JOB: &str = "job";
 
-/// Reads, validates and loads a job file.
+/// Where a job may read its files (see [`Sandbox`]): its own folder, the asset roots, and
+/// whether its document may name other files by absolute path.
+#[derive(Debug, Clone, Default)]
+pub struct InputPolicy {
+    /// Read-only folders a job may name files in by absolute path (`serve --asset-root`).
+    pub asset_roots: Vec<PathBuf>,
+    /// `true` (the service): nothing outside the job's folder and the roots is read.
+    /// `false` (the CLI, the default): the job document may also name files elsewhere by
+    /// absolute path, as its author's explicit choice; relative paths, symlinks and every
+    /// glTF URI stay confined either way.
+    pub confined: bool,
+}
+
+impl InputPolicy {
+    /// The sandbox of a job in `folder`.
+    pub fn sandbox(&self, folder: &Path) -> Result<Sandbox, Problem> {
+        let sandbox = Sandbox::new(folder, &self.asset_roots)?;
+        Ok(if self.confined { sandbox } else { sandbox.allowing_absolute_paths() })
+    }
+}
+
+/// Reads, validates and loads a job file (as the CLI does: [`InputPolicy::default`]).
 pub fn load_job(path: &Path) -> Result<LoadedJob, JobError> {
+    load_job_with(path, &InputPolicy::default())
+}
+
+/// Reads, validates and loads a job file, reading only what `policy` allows.
+pub fn load_job_with(path: &Path, policy: &InputPolicy) -> Result<LoadedJob, JobError> {
     let text = std::fs::read_to_string(path).map_err(|e| JobError::unreadable(path, "the job file", e))?;
     let base = path.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf);
     let base = if base.as_os_str().is_empty() { PathBuf::from(".") } else { base };
     let (spec, frames) = parse_spec(&text, &path.display().to_string())?;
-    load_spec(spec, frames, Some(path.to_path_buf()), base)
+    load_spec_with(spec, frames, Some(path.to_path_buf()), base, policy)
 }
 
-/// Loads the rig and the clip of an already validated spec.
+/// Loads the rig and the clip of an already validated spec ([`InputPolicy::default`]).
 pub fn load_spec(
     spec: JobSpec,
     frames: FrameSet,
     spec_path: Option<PathBuf>,
     base_dir: PathBuf,
 ) -> Result<LoadedJob, JobError> {
+    load_spec_with(spec, frames, spec_path, base_dir, &InputPolicy::default())
+}
+
+/// Loads the rig and the clip of an already validated spec, reading only what `policy`
+/// allows. Every file the job reads is resolved and checked first
+/// ([`crate::inputs::referenced_files`]), so a file outside the sandbox is refused before
+/// any of it is read; the rig's buffers and images are then read through the sandbox.
+pub fn load_spec_with(
+    spec: JobSpec,
+    frames: FrameSet,
+    spec_path: Option<PathBuf>,
+    base_dir: PathBuf,
+    policy: &InputPolicy,
+) -> Result<LoadedJob, JobError> {
     // Problems in the job document name it (or `job` for a spec without a file); problems
     // inside a file it names (the rig, a clip file) keep that file.
     let origin = spec_path.clone().unwrap_or_else(|| PathBuf::from(UNNAMED_JOB));
+    let sandbox = policy.sandbox(&base_dir).map_err(|e| e.in_file(&origin))?;
+    crate::inputs::referenced_files(&spec, &sandbox).map_err(|e| e.map_problems(|p| p.in_file(&origin)))?;
     let rig_path = resolve(&base_dir, &spec.rig.path);
     if !rig_path.is_file() {
         let message = format!("no such file: {}", rig_path.display());
         return Err(Problem::not_found("rig.path", message).in_file(&origin).into());
     }
-    let mut rig = anim::load_rig(&rig_path)?;
+    let scope = sandbox.scope_for(&rig_path).map_err(|e| e.in_file(&rig_path))?;
+    let mut rig = anim::load_rig_in(&rig_path, &scope)?;
     let clip = bind_job_clip(&spec.clip, &mut rig, &base_dir, spec.fps).map_err(|e| e.in_file(&origin))?;
     let environment =
         crate::scene::load_environment(&spec.render.environment, &base_dir).map_err(|e| e.in_file(&origin))?;
     let assets = crate::scene::SceneAssets::new(&rig, &spec.render);
     let content_hash =
-        crate::inputs::content_hash(&spec, &base_dir).map_err(|e| e.map_problems(|p| p.in_file(&origin)))?;
+        crate::inputs::content_hash(&spec, &sandbox).map_err(|e| e.map_problems(|p| p.in_file(&origin)))?;
     Ok(LoadedJob { spec, spec_path, base_dir, rig_path, rig, clip, frames, environment, assets, content_hash })
 }
 
