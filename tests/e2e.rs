@@ -21,4 +21,5 @@ mod render_example;
 mod run_contract;
 mod serve_api;
 mod serve_crash;
+mod serve_sandbox;
 mod serve_web;

@@ -57,6 +57,10 @@ pub(crate) enum Command {
         /// Render frames again even when their outputs are already there and verify.
         #[arg(long)]
         force: bool,
+        /// Refuse the job when its memory estimate is over this (e.g. 6G, 512M; default:
+        /// half the machine's memory).
+        #[arg(long, value_parser = jobs::memory::parse_size)]
+        max_job_memory: Option<u64>,
     },
     /// Join the reports of a job rendered in chunks (and its frame records) into
     /// `<name>.report.json`; exit 1 naming the frames that are missing.
@@ -166,6 +170,10 @@ pub(crate) enum Command {
         /// Do not write the mask images.
         #[arg(long)]
         no_masks: bool,
+        /// Refuse the job when its memory estimate is over this (e.g. 6G, 512M; default:
+        /// half the machine's memory).
+        #[arg(long, value_parser = jobs::memory::parse_size)]
+        max_job_memory: Option<u64>,
     },
     /// Run jobs on a render farm: write the job for Slurm, Open Job Description, Flamenco or Kubernetes.
     Farm {
@@ -198,6 +206,14 @@ pub(crate) enum Command {
         /// Most jobs queued or running at once.
         #[arg(long, default_value_t = 1000)]
         max_queued: i64,
+        /// Refuse a job whose memory estimate is over this (e.g. 6G; default: half the
+        /// machine's memory), at submission and before it renders.
+        #[arg(long, value_parser = jobs::memory::parse_size)]
+        max_job_memory: Option<u64>,
+        /// A read-only folder (absolute path) jobs may name files in by absolute path, read
+        /// in place instead of uploaded; repeat for several.
+        #[arg(long = "asset-root")]
+        asset_roots: Vec<PathBuf>,
         /// Nice value of the render threads, so the HTTP side stays responsive (0: none).
         #[arg(long, default_value_t = 10)]
         render_nice: i32,
@@ -304,8 +320,9 @@ fn as_flag(p: &jobs::Problem) -> jobs::Problem {
 
 pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Render { job, frames, out, threads, force } => {
+        Command::Render { job, frames, out, threads, force, max_job_memory } => {
             let loaded = load_job(&job)?;
+            check_job_memory(&loaded, max_job_memory)?;
             let frames = frames
                 .map(|f| FrameSet::parse(&f).map_err(|e| JobError::input(format!("--frames: {e}"))))
                 .transpose()?;
@@ -417,8 +434,9 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             let args = crate::golden::DiffArgs { tolerant, fail, fail_percent, hard_fail, flip_mean };
             crate::golden::diff(&a, &b, out.as_deref(), &args)
         }
-        Command::Validate { job, frames, out, no_masks } => {
-            crate::golden::validate(&job, frames.as_deref(), out, !no_masks)
+        Command::Validate { job, frames, out, no_masks, max_job_memory } => {
+            let check = |loaded: &jobs::LoadedJob| check_job_memory(loaded, max_job_memory);
+            crate::golden::validate(&job, frames.as_deref(), out, !no_masks, &check)
         }
         Command::Farm { what } => crate::farm::run(what),
         Command::Serve {
@@ -430,6 +448,8 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             max_upload_mb,
             max_job_samples,
             max_queued,
+            max_job_memory,
+            asset_roots,
             render_nice,
             executor,
             slurm_chunk,
@@ -447,7 +467,9 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
                     max_body_bytes: max_upload_mb.saturating_mul(1 << 20),
                     max_job_samples,
                     max_queued_jobs: max_queued,
+                    max_job_memory: max_job_memory.or_else(jobs::memory::default_limit),
                 },
+                asset_roots,
                 executor: match executor {
                     ServeExecutor::Local => crate::serve::executor::ExecutorConfig::Local,
                     ServeExecutor::Slurm => {
@@ -478,6 +500,14 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             println!("{}", jobs::json_schema());
             Ok(ExitCode::SUCCESS)
         }
+    }
+}
+
+/// `--max-job-memory` (default: half the machine's memory) against the job's estimate.
+fn check_job_memory(loaded: &jobs::LoadedJob, limit: Option<u64>) -> Result<(), JobError> {
+    match limit.or_else(jobs::memory::default_limit) {
+        Some(limit) => jobs::memory::check_memory(loaded, limit).map(|_| ()),
+        None => Ok(()),
     }
 }
 

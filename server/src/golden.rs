@@ -204,9 +204,17 @@ pub(crate) fn diff(a: &Path, b: &Path, out: Option<&Path>, args: &DiffArgs) -> R
     Ok(ExitCode::from(if cmp.passed { 0 } else { 3 }))
 }
 
-/// `kinetrace validate JOB.json [--frames] [--out DIR]`
-pub(crate) fn validate(job: &Path, frames: Option<&str>, out: Option<PathBuf>, masks: bool) -> Result<ExitCode> {
+/// `kinetrace validate JOB.json [--frames] [--out DIR]`; `check` refuses a job before any
+/// work (the memory limit).
+pub(crate) fn validate(
+    job: &Path,
+    frames: Option<&str>,
+    out: Option<PathBuf>,
+    masks: bool,
+    check: &dyn Fn(&jobs::LoadedJob) -> Result<(), JobError>,
+) -> Result<ExitCode> {
     let loaded = load_job(job)?;
+    check(&loaded)?;
     let frames = frames_arg(frames)?;
     let out_dir = out.unwrap_or_else(|| jobs::inputs::resolve(&loaded.base_dir, &loaded.spec.output.dir));
     let opts = ValidateOptions { frames, out_dir: Some(out_dir.clone()), mask_images: masks };

@@ -1,6 +1,7 @@
 //! `kinetrace submit JOB.json --server URL [--wait] [--download DIR]`: the service's client.
 //! It reads the job, finds every file the job uses (rig, clip, environment map, and the
-//! buffers and images a .gltf names), uploads them with the job as one multipart form, and
+//! buffers and images a glTF names; files under the server's asset roots stay where they
+//! are, the server reads them in place), uploads them with the job as one multipart form, and
 //! prints the job id. `--wait` follows the job's events, showing progress as `render` does,
 //! and exits with the job's exit code; `--download` fetches the frames and the report.
 
@@ -86,6 +87,23 @@ impl Client {
         }
     }
 
+    /// The server's asset roots (`GET /v1/config`); none from a server without that route.
+    fn asset_roots(&self) -> Result<Vec<PathBuf>> {
+        match self.request("GET", "/v1/config").call() {
+            Ok(resp) => {
+                let v: serde_json::Value = serde_json::from_reader(resp.into_reader())?;
+                let roots = v["asset_roots"].as_array().map(Vec::as_slice).unwrap_or_default();
+                Ok(roots.iter().filter_map(|r| r.as_str()).map(PathBuf::from).collect())
+            }
+            Err(ureq::Error::Status(404, _)) => Ok(Vec::new()),
+            Err(ureq::Error::Status(code, resp)) => {
+                let text = error_text(code, &resp.into_string().unwrap_or_default());
+                if (400..500).contains(&code) { Err(JobError::input(text).into()) } else { Err(anyhow!(text)) }
+            }
+            Err(ureq::Error::Transport(t)) => Err(anyhow!("cannot reach {}: {t}", self.base)),
+        }
+    }
+
     fn json(&self, method: &str, path: &str) -> Result<serde_json::Value> {
         let resp = self.call(self.request(method, path), None)?;
         Ok(serde_json::from_reader(resp.into_reader())?)
@@ -102,15 +120,31 @@ impl Client {
     }
 }
 
-/// The files to upload: (name the job uses, file on disk). Errors name the field.
-fn collect_files(job: &Path, spec: &jobs::JobSpec) -> Result<Vec<(String, PathBuf)>> {
+/// The files to upload: (name the job uses, file on disk). Files the job document names by
+/// absolute path under one of the server's asset roots (`roots`, as the server reported
+/// them: storage it shares with its users) are read by the server in place and not sent.
+/// Errors name the field.
+fn collect_files(job: &Path, spec: &jobs::JobSpec, roots: &[PathBuf]) -> Result<Vec<(String, PathBuf)>> {
     let base = job.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let under_root = |p: &str| {
+        Path::new(p).is_absolute()
+            && std::fs::canonicalize(p).is_ok_and(|c| roots.iter().any(|r| c.starts_with(r)))
+    };
     let mut files: Vec<(String, PathBuf)> = Vec::new();
     let mut queue = job_references(spec);
     while let Some(reference) = queue.pop() {
         let path = &reference.path;
+        if reference.file.is_none() && under_root(path) {
+            continue;
+        }
         if let Some(why) = escape_reason(path) {
-            let message = format!("'{path}' {why}; the service takes only files in the job's folder or below it");
+            let roots = if roots.is_empty() {
+                String::new()
+            } else {
+                let list: Vec<String> = roots.iter().map(|r| r.display().to_string()).collect();
+                format!(" or under its asset roots ({})", list.join(", "))
+            };
+            let message = format!("'{path}' {why}; the service takes only files in the job's folder or below it{roots}");
             return Err(JobError::from(reference.problem(job, ErrorKind::InvalidValue, message)).into());
         }
         let name = normalize(path);
@@ -122,11 +156,12 @@ fn collect_files(job: &Path, spec: &jobs::JobSpec) -> Result<Vec<(String, PathBu
             let message = format!("no such file: {}", file.display());
             return Err(JobError::from(reference.problem(job, ErrorKind::NotFound, message)).into());
         }
-        if name.to_ascii_lowercase().ends_with(".gltf") {
-            let text = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
-            let refs = gltf_references(&name, &text)
+        // A glTF by content (a GLB, glTF text under any name) brings the files it names.
+        if reference.file.is_none() || name.to_ascii_lowercase().ends_with(".gltf") {
+            let bytes = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+            let refs = gltf_references(&name, &bytes)
                 .map_err(|problems| JobError::from(InputError::new(problems).expect("an Err lists a problem")))?;
-            queue.extend(refs);
+            queue.extend(refs.unwrap_or_default());
         }
         files.push((name, file));
     }
@@ -158,7 +193,9 @@ fn multipart(parts: &[(String, String, Vec<u8>)]) -> (String, Vec<u8>) {
 pub(crate) fn submit(args: SubmitArgs) -> Result<ExitCode> {
     let text = std::fs::read_to_string(&args.job).map_err(|e| JobError::unreadable(&args.job, "the job file", e))?;
     let (spec, _) = jobs::spec::parse_spec(&text, &args.job.display().to_string()).map_err(JobError::from)?;
-    let files = collect_files(&args.job, &spec)?;
+    let client = Client::new(&args.server, args.token.clone())?;
+    let roots = client.asset_roots()?;
+    let files = collect_files(&args.job, &spec, &roots)?;
     let mut parts = vec![(
         "job".to_string(),
         args.job.file_name().map_or("job.json".into(), |n| n.to_string_lossy().into_owned()),
@@ -169,7 +206,6 @@ pub(crate) fn submit(args: SubmitArgs) -> Result<ExitCode> {
         parts.push((name.clone(), name.clone(), bytes));
     }
     let (content_type, body) = multipart(&parts);
-    let client = Client::new(&args.server, args.token.clone())?;
     let mut path = "/v1/jobs".to_string();
     if let Some(p) = args.priority {
         path.push_str(&format!("?priority={p}"));

@@ -15,6 +15,9 @@ pub(crate) struct Limits {
     pub(crate) max_job_samples: u64,
     /// Most jobs queued or running at once (`--max-queued`).
     pub(crate) max_queued_jobs: i64,
+    /// Largest memory estimate of one job, in bytes (`--max-job-memory`; default half the
+    /// machine's memory, `None` where that is unknown).
+    pub(crate) max_job_memory: Option<u64>,
 }
 
 #[derive(Debug, Clone)]
@@ -30,6 +33,8 @@ pub(crate) struct Config {
     pub(crate) limits: Limits,
     /// Where jobs render: the local worker pool (default) or Slurm.
     pub(crate) executor: super::executor::ExecutorConfig,
+    /// Read-only folders jobs may name files in by absolute path (`--asset-root`).
+    pub(crate) asset_roots: Vec<PathBuf>,
 }
 
 /// The bearer token: `--token-file` (its first line), else `KINETRACE_TOKEN`, else none.
@@ -62,6 +67,11 @@ impl Config {
             bail!("--workers must be between 1 and 64, got {}", self.workers);
         }
         jobs::threads::check_threads(self.threads_per_job)?;
+        for root in &self.asset_roots {
+            if !root.is_absolute() || !root.is_dir() {
+                bail!("--asset-root {}: must be an absolute path to a folder", root.display());
+            }
+        }
         if let super::executor::ExecutorConfig::Slurm(s) = &self.executor
             && s.chunk == 0
         {

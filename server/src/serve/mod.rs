@@ -7,7 +7,7 @@
 //! `POST /v1/jobs`, `GET /v1/jobs`, `GET /v1/jobs/{id}` (cached, ETag), `GET
 //! /v1/jobs/{id}/events` (SSE), `POST /v1/jobs/{id}/cancel|retry|priority`, `GET
 //! /v1/jobs/{id}/frames?offset=&limit=` (paged), `GET /v1/jobs/{id}/frames/{n}[?format=png]`,
-//! `GET /v1/jobs/{id}/report`, `GET /v1/events`, `GET /openapi.json`, `GET /metrics`,
+//! `GET /v1/jobs/{id}/report`, `GET /v1/events`, `GET /v1/config`, `GET /openapi.json`, `GET /metrics`,
 //! `GET /healthz`, `GET /` (the web page).
 
 pub(crate) mod api;
@@ -17,9 +17,11 @@ pub(crate) mod config;
 pub(crate) mod events;
 pub(crate) mod executor;
 pub(crate) mod farm_runs;
+pub(crate) mod input_policy;
 pub(crate) mod metrics;
 pub(crate) mod openapi;
 pub(crate) mod references;
+pub(crate) mod server_config;
 pub(crate) mod slurm;
 pub(crate) mod store;
 pub(crate) mod upload;
@@ -72,6 +74,7 @@ pub(crate) fn router(app: Arc<App>) -> Router {
         .route("/v1/jobs/{id}/frames/{frame}", get(api::frame))
         .route("/v1/jobs/{id}/report", get(api::report))
         .route("/v1/events", get(events::all_events))
+        .route("/v1/config", get(server_config::show))
         .route("/openapi.json", get(web::openapi))
         .route("/metrics", get(api::metrics))
         .route("/healthz", get(api::healthz))
@@ -84,6 +87,7 @@ pub(crate) fn router(app: Arc<App>) -> Router {
 /// flight back (they run again at the next start), and exits.
 pub(crate) fn serve(config: Config) -> Result<()> {
     config.check()?;
+    input_policy::install(&config);
     std::fs::create_dir_all(&config.data)
         .with_context(|| format!("{}: cannot create the data folder", config.data.display()))?;
     let store = Arc::new(

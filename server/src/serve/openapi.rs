@@ -11,11 +11,11 @@ use super::{api, events};
     info(title = "kinetrace", description = "Render and validate skeletal animation clips: the job service."),
     paths(
         api::submit, api::list, api::show, api::frames, api::cancel, api::retry, api::priority, api::frame, api::report,
-        events::job_events, events::all_events, api::healthz, api::metrics
+        events::job_events, events::all_events, api::healthz, api::metrics, super::server_config::show
     ),
     components(schemas(
         super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, api::ApiProblem, api::PriorityBody,
-        super::store::FrameCounts, super::store::FrameRow
+        super::store::FrameCounts, super::store::FrameRow, super::server_config::ServerConfig
     )),
     modifiers(&BearerToken),
     tags((name = "jobs"), (name = "events"), (name = "service"))
@@ -55,6 +55,7 @@ mod tests {
             "/v1/jobs/{id}/report",
             "/healthz",
             "/metrics",
+            "/v1/config",
         ] {
             assert!(doc["paths"].get(p).is_some(), "missing {p}");
         }

@@ -1,5 +1,6 @@
 //! The files a job refers to, and the rule that keeps a job inside its own upload: every
-//! path is relative, with no `..`, no root, no drive and no backslash. `kinetrace submit`
+//! path is relative, with no `..`, no root, no drive and no backslash (or, for the job
+//! document's own paths, absolute under one of the server's asset roots). `kinetrace submit`
 //! uses the same list to know what to send, the service to check what it was sent.
 //!
 //! What a job names, what a glTF names and the containment rule are `jobs::inputs`'s (the
@@ -45,23 +46,27 @@ pub(crate) fn normalize(path: &str) -> String {
     path.split('/').filter(|s| !s.is_empty() && *s != ".").collect::<Vec<_>>().join("/")
 }
 
-/// The external files a `.gltf` document names (buffers and images), as paths relative to the
-/// upload root, each with the JSON field that names it (`buffers[0].uri`). Data URIs are
-/// skipped. Errors name the field and what is wrong (every one of them): a URI that leaves
-/// the glTF's folder, a URI with a scheme (the service fetches nothing), or a document that
-/// is not JSON.
-pub(crate) fn gltf_references(gltf_path: &str, text: &[u8]) -> Result<Vec<Reference>, Vec<Problem>> {
+/// The external files a glTF document names (buffers and images), as paths relative to the
+/// upload root, each with the JSON field that names it (`buffers[0].uri`); `None` when
+/// `bytes` is no glTF. Whether it is one is judged by content (a GLB's magic, or JSON with an
+/// `asset`), never by the part's name, so a GLB, or glTF text named `x.glb` or `x.bin`, is
+/// checked like a `.gltf`. Data URIs are skipped. Errors name the field and what is wrong
+/// (every one of them): a URI that leaves the glTF's folder, a URI with a scheme (the service
+/// fetches nothing), a GLB whose chunks cannot be read, JSON that is not a glTF document.
+pub(crate) fn gltf_references(gltf_path: &str, bytes: &[u8]) -> Result<Option<Vec<Reference>>, Vec<Problem>> {
     let file = Path::new(gltf_path);
-    let text = std::str::from_utf8(text).map_err(|e| {
-        vec![
-            Problem::new(format!("not a valid glTF (JSON) document: not UTF-8: {e}"))
-                .kind(ErrorKind::Syntax)
-                .in_file(file)
-                .with_source(e),
-        ]
-    })?;
-    let (uris, problems) = jobs::inputs::gltf_uri_list(text)
-        .map_err(|e| vec![e.context("not a valid glTF (JSON) document").in_file(file)])?;
+    let named_gltf = gltf_path.to_ascii_lowercase().ends_with(".gltf");
+    let found = jobs::inputs::document_uris(bytes).map_err(|e| vec![e.in_file(file)])?;
+    let (uris, problems) = match found {
+        Some(found) => found,
+        // A part named .gltf that is no glTF by content: say so rather than skip it.
+        None if named_gltf => {
+            return Err(vec![
+                Problem::new("not a valid glTF (JSON) document: no `asset` object").kind(ErrorKind::Syntax).in_file(file),
+            ]);
+        }
+        None => return Ok(None),
+    };
     if !problems.is_empty() {
         return Err(problems
             .into_iter()
@@ -72,14 +77,15 @@ pub(crate) fn gltf_references(gltf_path: &str, text: &[u8]) -> Result<Vec<Refere
             .collect());
     }
     let folder = gltf_path.rfind('/').map_or("", |i| &gltf_path[..=i]);
-    Ok(uris
-        .into_iter()
-        .map(|(field, uri)| Reference {
-            file: Some(gltf_path.to_string()),
-            field,
-            path: normalize(&format!("{folder}{uri}")),
-        })
-        .collect())
+    Ok(Some(
+        uris.into_iter()
+            .map(|(field, uri)| Reference {
+                file: Some(gltf_path.to_string()),
+                field,
+                path: normalize(&format!("{folder}{uri}")),
+            })
+            .collect(),
+    ))
 }
 
 #[cfg(test)]
@@ -99,15 +105,15 @@ mod tests {
 
     #[test]
     fn gltf_uris_resolve_against_the_gltf_folder_and_may_not_escape() {
-        let doc = br#"{"buffers": [{"uri": "mesh%20a.bin"}, {"uri": "data:application/octet-stream;base64,AAAA"}],
+        let doc = br#"{"asset": {"version": "2.0"}, "buffers": [{"uri": "mesh%20a.bin"}, {"uri": "data:application/octet-stream;base64,AAAA"}],
                        "images": [{"uri": "tex/skin.png"}]}"#;
-        let refs = gltf_references("rigs/hero.gltf", doc).unwrap();
+        let refs = gltf_references("rigs/hero.gltf", doc).unwrap().unwrap();
         let paths: Vec<&str> = refs.iter().map(|r| r.path.as_str()).collect();
         assert_eq!(paths, ["rigs/mesh a.bin", "rigs/tex/skin.png"]);
         assert_eq!((refs[0].file.as_deref(), refs[0].field.as_str()), (Some("rigs/hero.gltf"), "buffers[0].uri"));
         // Every problem is listed. `..` is refused even when it stays inside the upload: the
         // pipeline reads a glTF's resources from its own folder or below (jobs::inputs).
-        let bad = br#"{"buffers": [{"uri": "../../etc/passwd"}, {"uri": "../x.bin"}],
+        let bad = br#"{"asset": {"version": "2.0"}, "buffers": [{"uri": "../../etc/passwd"}, {"uri": "../x.bin"}],
                        "images": [{"uri": "/etc/shadow"}, {"uri": "https://x/y.png"}]}"#;
         let errors = gltf_references("rigs/hero.gltf", bad).unwrap_err();
         assert_eq!(errors.len(), 4, "{errors:?}");
@@ -122,5 +128,12 @@ mod tests {
         assert!(errors[2].contains("images[0].uri: '/etc/shadow' is an absolute path"), "{}", errors[2]);
         assert!(errors[3].contains("is a URL"), "{}", errors[3]);
         assert!(gltf_references("x.gltf", b"not json").is_err());
+        // By content, not by name: glTF text named .glb or .bin is checked; a clip is not.
+        let hidden = br#"{"asset": {"version": "2.0"}, "buffers": [{"uri": "/etc/passwd"}]}"#;
+        for name in ["x.glb", "x.bin"] {
+            let errors = gltf_references(name, hidden).unwrap_err();
+            assert!(errors[0].to_string().starts_with(&format!("{name}: buffers[0].uri: '/etc/passwd' is an absolute")));
+        }
+        assert_eq!(gltf_references("walk.clip.json", br#"{"channels": []}"#).unwrap(), None);
     }
 }

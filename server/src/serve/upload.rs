@@ -1,8 +1,11 @@
 //! `POST /v1/jobs`: a multipart form with a part `job` (the job document) and one part per
 //! file, named by the relative path the job uses. The whole submission is checked before
 //! anything is accepted, and every problem is listed: the job's values (as the CLI words
-//! them), files it names that were not sent, paths (and .gltf URIs) that leave the upload,
-//! and the per-job work limit. Then the rig and clip are loaded as `kinetrace render` would.
+//! them), files it names that were not sent, paths (and the URIs of every part that is a glTF
+//! by content, whatever its name) that leave the upload, and the per-job work limit. Files
+//! under the server's asset roots may be named by absolute path instead of sent. Then the
+//! job is loaded as `kinetrace render` would, confined to its folder and the roots, and its
+//! memory estimate checked (`super::input_policy`).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -134,21 +137,33 @@ pub(crate) fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>
             }
         }
     }
+    // Every part that is a glTF by its content (a GLB, glTF text under any name) is scanned
+    // for the files it names: the loader would read them.
     for (path, staged) in &files {
-        if path.to_ascii_lowercase().ends_with(".gltf") {
-            match std::fs::read(&staged.path) {
-                Ok(text) => match gltf_references(path, &text) {
-                    Ok(refs) => wanted.extend(refs),
-                    Err(errors) => problems.extend(errors),
-                },
-                Err(e) => return Err(ApiError::internal(e)),
-            }
+        if !might_be_gltf(&staged.path).map_err(ApiError::internal)? && !path.to_ascii_lowercase().ends_with(".gltf") {
+            continue;
+        }
+        let bytes = std::fs::read(&staged.path).map_err(ApiError::internal)?;
+        match gltf_references(path, &bytes) {
+            Ok(refs) => wanted.extend(refs.unwrap_or_default()),
+            Err(errors) => problems.extend(errors),
         }
     }
+    let roots = super::input_policy::asset_roots();
     for r in &wanted {
         let path = &r.path;
+        // The job document may name files under an asset root by absolute path; they are
+        // read in place (the loader confines them to the roots again).
+        if r.file.is_none() && super::input_policy::under_asset_root(path) {
+            continue;
+        }
         if let Some(why) = escape_reason(path) {
-            let message = format!("'{path}' {why}; a job can only use files uploaded with it");
+            let only = if roots.is_empty() || r.file.is_some() {
+                "a job can only use files uploaded with it".to_string()
+            } else {
+                format!("a job can only use files uploaded with it or under the server's asset roots ({})", shown(roots))
+            };
+            let message = format!("'{path}' {why}; {only}");
             problems.push(r.problem(Path::new(JOB), ErrorKind::InvalidValue, message));
         } else if !uploaded.contains_key(normalize(path).as_str()) {
             let message = format!("'{path}' was not uploaded (add a form part named '{path}')");
@@ -161,6 +176,20 @@ pub(crate) fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>
         }
         _ => Err(ApiError::invalid(problems)),
     }
+}
+
+/// Whether the file at `path` starts like a glTF: the GLB magic, or `{` after white space.
+fn might_be_gltf(path: &Path) -> std::io::Result<bool> {
+    use std::io::Read;
+    let mut head = [0u8; 64];
+    let n = std::fs::File::open(path)?.read(&mut head)?;
+    let head = &head[..n];
+    Ok(jobs::inputs::is_glb(head) || head.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{'))
+}
+
+/// The asset roots as a list for a message.
+fn shown(roots: &[std::path::PathBuf]) -> String {
+    roots.iter().map(|r| r.display().to_string()).collect::<Vec<_>>().join(", ")
 }
 
 /// `p` naming files as the upload does: the job document as `job`, the others by their
@@ -199,7 +228,7 @@ pub(crate) fn store_and_load(app: &App, id: &str, checked: Checked) -> Result<St
         attempts: 0,
     };
     let spec_path = materialize(&app.blobs, &app.config.data, &row).map_err(ApiError::internal)?;
-    if let Err(e) = jobs::load_job(&spec_path) {
+    if let Err(e) = super::input_policy::load_checked(&spec_path) {
         let _ = std::fs::remove_dir_all(job_dir(&app.config.data, id));
         let problems = match e.problems() {
             [] => vec![Problem::new(strip_dir(&e.to_string(), &spec_path))],

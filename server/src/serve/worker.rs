@@ -274,7 +274,7 @@ fn run_job(s: &Arc<Shared>, job: &JobRow, token: &CancelToken) -> Outcome {
         Ok(p) => p,
         Err(e) => return ("failed", Some(1), Some(format!("cannot lay out the job's files: {e}")), None),
     };
-    let loaded = match jobs::load_job(&spec_path) {
+    let loaded = match super::input_policy::load_checked(&spec_path) {
         Ok(l) => l,
         Err(e) => return ("failed", Some(2), Some(strip_dir(&e.to_string(), &spec_path)), None),
     };
