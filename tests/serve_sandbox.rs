@@ -31,7 +31,7 @@ fn gltf_json(buffer_uri: &str, image_uri: Option<&str>) -> Vec<u8> {
 /// The same document as a binary glTF: the 12-byte header and one JSON chunk.
 fn glb(json: &[u8]) -> Vec<u8> {
     let mut chunk = json.to_vec();
-    while chunk.len() % 4 != 0 {
+    while !chunk.len().is_multiple_of(4) {
         chunk.push(b' ');
     }
     let mut out = b"glTF".to_vec();
@@ -69,7 +69,10 @@ fn glb_and_disguised_gltf_uris_leaving_the_upload_are_refused_at_submission() {
             let (s, v) = server.submit(&[("job", glb_job.clone()), ("x.glb", bytes)], &[]);
             assert_eq!(s, 422, "{what} with buffer uri {uri}: {v}");
             let e = errors(&v);
-            assert!(e.iter().any(|m| m.starts_with(&format!("x.glb: buffers[0].uri: '{uri}' "))), "{what} {uri}: {e:?}");
+            assert!(
+                e.iter().any(|m| m.starts_with(&format!("x.glb: buffers[0].uri: '{uri}' "))),
+                "{what} {uri}: {e:?}"
+            );
             assert_eq!(v["problems"][0]["field"], "buffers[0].uri", "{v}");
             // Nothing about the target leaks: no size, no existence.
             assert!(!v.to_string().contains("bytes but"), "{v}");
@@ -89,7 +92,10 @@ fn glb_and_disguised_gltf_uris_leaving_the_upload_are_refused_at_submission() {
     let bytes = glb(&gltf_json("data:application/octet-stream;base64,AAAA", Some(&image)));
     let (s, v) = server.submit(&[("job", glb_job.clone()), ("x.glb", bytes)], &[]);
     assert_eq!(s, 422, "{v}");
-    assert!(errors(&v).iter().any(|m| m.starts_with(&format!("x.glb: images[0].uri: '{image}' is an absolute path"))), "{v}");
+    assert!(
+        errors(&v).iter().any(|m| m.starts_with(&format!("x.glb: images[0].uri: '{image}' is an absolute path"))),
+        "{v}"
+    );
 }
 
 #[test]

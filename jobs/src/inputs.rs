@@ -199,7 +199,8 @@ mod tests {
             let doc = format!(r#"{{"buffers":[{{"uri":"{bad}"}}]}}"#);
             let err = gltf_uris(&doc).unwrap_err();
             assert!(
-                err.field.to_string() == "buffers[0].uri" && err.message.contains("only data URIs and files in its own"),
+                err.field.to_string() == "buffers[0].uri"
+                    && err.message.contains("only data URIs and files in its own"),
                 "{bad}: {err}"
             );
         }
@@ -295,5 +296,10 @@ mod tests {
         assert!(err.contains("rig.path") && err.contains("is an absolute path outside the job's folder"), "{err}");
         let open = sandbox.clone().allowing_absolute_paths();
         assert_eq!(referenced_files(&spec2, &open).unwrap().len(), 1);
+        // Under an asset root, by absolute path: in, and its bytes are part of the hash.
+        let root_only = Sandbox::new(dir.path(), &[outside.path().to_path_buf()]).unwrap();
+        let before = content_hash(&spec2, &root_only).unwrap();
+        std::fs::write(outside.path().join("secret.bin"), "changed").unwrap();
+        assert_ne!(content_hash(&spec2, &root_only).unwrap(), before, "a changed library file is a changed job");
     }
 }

@@ -231,12 +231,16 @@ mod tests {
     fn geometry_counts_every_motion_blur_slice() {
         let still = estimate(&example(|_| {}));
         assert!(still.geometry > 0 && still.checks > 0, "{still:?}");
-        let blurred = estimate(&example(|s| {
-            s.render.motion_blur = Some(crate::spec::MotionBlurSpec { shutter: 0.5, steps: 4 })
-        }));
+        let blurred =
+            estimate(&example(|s| s.render.motion_blur = Some(crate::spec::MotionBlurSpec { shutter: 0.5, steps: 4 })));
         assert_eq!(blurred.geometry, still.geometry * 5);
         assert_eq!(blurred.film, still.film);
-        assert_eq!(still.total(), [still.film, still.outputs, still.geometry, still.checks, still.textures, still.rig, still.base].iter().sum::<u64>());
+        assert_eq!(
+            still.total(),
+            [still.film, still.outputs, still.geometry, still.checks, still.textures, still.rig, still.base]
+                .iter()
+                .sum::<u64>()
+        );
     }
 
     #[test]

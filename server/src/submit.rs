@@ -127,8 +127,7 @@ impl Client {
 fn collect_files(job: &Path, spec: &jobs::JobSpec, roots: &[PathBuf]) -> Result<Vec<(String, PathBuf)>> {
     let base = job.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let under_root = |p: &str| {
-        Path::new(p).is_absolute()
-            && std::fs::canonicalize(p).is_ok_and(|c| roots.iter().any(|r| c.starts_with(r)))
+        Path::new(p).is_absolute() && std::fs::canonicalize(p).is_ok_and(|c| roots.iter().any(|r| c.starts_with(r)))
     };
     let mut files: Vec<(String, PathBuf)> = Vec::new();
     let mut queue = job_references(spec);
@@ -144,7 +143,8 @@ fn collect_files(job: &Path, spec: &jobs::JobSpec, roots: &[PathBuf]) -> Result<
                 let list: Vec<String> = roots.iter().map(|r| r.display().to_string()).collect();
                 format!(" or under its asset roots ({})", list.join(", "))
             };
-            let message = format!("'{path}' {why}; the service takes only files in the job's folder or below it{roots}");
+            let message =
+                format!("'{path}' {why}; the service takes only files in the job's folder or below it{roots}");
             return Err(JobError::from(reference.problem(job, ErrorKind::InvalidValue, message)).into());
         }
         let name = normalize(path);

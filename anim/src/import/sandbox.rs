@@ -55,7 +55,13 @@ impl Sandbox {
         for r in roots {
             folders.push(canon(r)?);
         }
-        Ok(Sandbox { folders, has_roots: !roots.is_empty(), absolute_anywhere: false, max_bytes: DEFAULT_MAX_BYTES, read: AtomicU64::new(0) })
+        Ok(Sandbox {
+            folders,
+            has_roots: !roots.is_empty(),
+            absolute_anywhere: false,
+            max_bytes: DEFAULT_MAX_BYTES,
+            read: AtomicU64::new(0),
+        })
     }
 
     /// A sandbox of the folder `file` is in (what loading a rig file on its own may read).
@@ -81,7 +87,13 @@ impl Sandbox {
 
     /// A sandbox with no folder: only `data:` URIs can be read (a glTF loaded from memory).
     pub fn empty() -> Sandbox {
-        Sandbox { folders: Vec::new(), has_roots: false, absolute_anywhere: false, max_bytes: DEFAULT_MAX_BYTES, read: AtomicU64::new(0) }
+        Sandbox {
+            folders: Vec::new(),
+            has_roots: false,
+            absolute_anywhere: false,
+            max_bytes: DEFAULT_MAX_BYTES,
+            read: AtomicU64::new(0),
+        }
     }
 
     /// The job's folder, canonical (`None` for [`empty`](Self::empty)).
@@ -142,7 +154,10 @@ impl Sandbox {
         let why = if absolute {
             format!("'{written}' is an absolute path outside {what}; a job may read only files in {what}")
         } else {
-            format!("'{written}' leads outside {what} (to {}); a job may read only files in {what}", canonical.display())
+            format!(
+                "'{written}' leads outside {what} (to {}); a job may read only files in {what}",
+                canonical.display()
+            )
         };
         Err(Error::new(why))
     }
@@ -203,8 +218,10 @@ impl Sandbox {
             Error::new(format!("'{uri}' {why}; a glTF may read only data URIs and files in its own folder"))
         })?;
         if self.folders.is_empty() {
-            return Err(Error::new(format!("'{uri}' is an external file, but the glTF has no folder to resolve it in"))
-                .kind(ErrorKind::NotFound));
+            return Err(Error::new(format!(
+                "'{uri}' is an external file, but the glTF has no folder to resolve it in"
+            ))
+            .kind(ErrorKind::NotFound));
         }
         self.read(&folder.join(rel)).map_err(|e| e.context(format!("'{uri}'")))
     }

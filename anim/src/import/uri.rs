@@ -196,7 +196,7 @@ mod tests {
         let json = br#"{"asset":{"version":"2.0"},"buffers":[{"uri":"/etc/passwd","byteLength":1}]}"#;
         // The same JSON as a GLB: header, then one JSON chunk padded to 4 bytes.
         let mut chunk = json.to_vec();
-        while chunk.len() % 4 != 0 {
+        while !chunk.len().is_multiple_of(4) {
             chunk.push(b' ');
         }
         let mut glb = b"glTF".to_vec();

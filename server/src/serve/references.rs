@@ -62,7 +62,9 @@ pub(crate) fn gltf_references(gltf_path: &str, bytes: &[u8]) -> Result<Option<Ve
         // A part named .gltf that is no glTF by content: say so rather than skip it.
         None if named_gltf => {
             return Err(vec![
-                Problem::new("not a valid glTF (JSON) document: no `asset` object").kind(ErrorKind::Syntax).in_file(file),
+                Problem::new("not a valid glTF (JSON) document: no `asset` object")
+                    .kind(ErrorKind::Syntax)
+                    .in_file(file),
             ]);
         }
         None => return Ok(None),
@@ -132,7 +134,9 @@ mod tests {
         let hidden = br#"{"asset": {"version": "2.0"}, "buffers": [{"uri": "/etc/passwd"}]}"#;
         for name in ["x.glb", "x.bin"] {
             let errors = gltf_references(name, hidden).unwrap_err();
-            assert!(errors[0].to_string().starts_with(&format!("{name}: buffers[0].uri: '/etc/passwd' is an absolute")));
+            assert!(
+                errors[0].to_string().starts_with(&format!("{name}: buffers[0].uri: '/etc/passwd' is an absolute"))
+            );
         }
         assert_eq!(gltf_references("walk.clip.json", br#"{"channels": []}"#).unwrap(), None);
     }

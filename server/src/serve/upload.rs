@@ -161,7 +161,10 @@ pub(crate) fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>
             let only = if roots.is_empty() || r.file.is_some() {
                 "a job can only use files uploaded with it".to_string()
             } else {
-                format!("a job can only use files uploaded with it or under the server's asset roots ({})", shown(roots))
+                format!(
+                    "a job can only use files uploaded with it or under the server's asset roots ({})",
+                    shown(roots)
+                )
             };
             let message = format!("'{path}' {why}; {only}");
             problems.push(r.problem(Path::new(JOB), ErrorKind::InvalidValue, message));

@@ -24,8 +24,11 @@ pub(crate) fn load_buffers(
         let i = buffer.index();
         let mut data = match buffer.source() {
             gltf::buffer::Source::Bin => blob.take().ok_or_else(|| {
-                Error::field(format!("buffers[{i}]"), "has no uri, but the file has no binary chunk (or it is used twice)")
-                    .kind(ErrorKind::Shape)
+                Error::field(
+                    format!("buffers[{i}]"),
+                    "has no uri, but the file has no binary chunk (or it is used twice)",
+                )
+                .kind(ErrorKind::Shape)
             })?,
             gltf::buffer::Source::Uri(uri) => {
                 sandbox.read_uri(folder, uri).map_err(|e| e.under(format!("buffers[{i}].uri").as_str()))?
@@ -60,7 +63,7 @@ mod tests {
         .to_string()
         .into_bytes();
         let mut chunk = json.clone();
-        while chunk.len() % 4 != 0 {
+        while !chunk.len().is_multiple_of(4) {
             chunk.push(b' ');
         }
         let mut glb = b"glTF".to_vec();

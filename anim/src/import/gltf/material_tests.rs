@@ -218,7 +218,10 @@ fn bad_images_name_the_image_and_its_user() {
     expect_err(&set(&|d| d["images"][0]["uri"] = json!("tex.png")), &["images[0].uri", "no folder"]);
     expect_err(&set(&|d| d["images"][0] = json!({"bufferView": 3})), &["images[0].mimeType", "required"]);
     expect_err(&set(&|d| d["images"][0] = json!({})), &["images[0]", "neither a uri nor a bufferView"]);
-    expect_err(&set(&|d| d["images"][0]["uri"] = json!("http://example.com/a.png")), &["is a URL; a glTF may read only data URIs"]);
+    expect_err(
+        &set(&|d| d["images"][0]["uri"] = json!("http://example.com/a.png")),
+        &["is a URL; a glTF may read only data URIs"],
+    );
     // A buffer view past the end of its buffer.
     expect_err(
         &set(&|d| {

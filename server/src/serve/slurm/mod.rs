@@ -214,7 +214,8 @@ fn prepare(s: &Shared, job: &JobRow) -> Result<Tracked, End> {
     let spec_path = materialize(&s.blobs, &s.data, job)
         .and_then(std::path::absolute)
         .map_err(|e| failed(1, format!("cannot lay out the job's files: {e}")))?;
-    let loaded = super::input_policy::load_checked(&spec_path).map_err(|e| failed(2, strip_dir(&e.to_string(), &spec_path)))?;
+    let loaded =
+        super::input_policy::load_checked(&spec_path).map_err(|e| failed(2, strip_dir(&e.to_string(), &spec_path)))?;
     let dir = std::path::absolute(job_dir(&s.data, &job.id)).map_err(|e| failed(1, e.to_string()))?;
     let out_dir = dir.join("out");
     std::fs::create_dir_all(out_dir.join("logs"))
