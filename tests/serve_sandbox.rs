@@ -232,3 +232,22 @@ fn files_under_an_asset_root_are_read_in_place_and_not_uploaded() {
         assert!(e.contains("job: rig.path: '") && e.contains("asset root"), "{}: {e}", rig.display());
     }
 }
+
+#[test]
+fn the_memory_limit_is_checked_again_before_a_job_renders() {
+    // Accepted under a generous limit, then the server restarts with a smaller one before the
+    // job has finished: the worker refuses it with the same words instead of rendering it.
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    let job = tiny_job(&tmp.path().join("job"), "1-40", 1024, 1024, 1);
+    let mut server = Server::start(&data, &["--max-job-memory", "4G"], None);
+    let (s, v) = server.submit(&tiny_parts(&job), &[]);
+    assert_eq!(s, 201, "{v}");
+    let id = v["id"].as_str().unwrap().to_string();
+    server.kill9();
+    let server = Server::start(&data, &["--max-job-memory", "64M"], None);
+    let j = server.wait_state(&id, "failed", Duration::from_secs(60));
+    assert_eq!(j["exit_code"], 2, "{j}");
+    let error = j["error"].as_str().unwrap();
+    assert!(error.contains("max_job_memory: the job needs an estimated") && error.contains("64.0 MiB"), "{error}");
+}
