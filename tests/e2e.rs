@@ -23,4 +23,5 @@ mod run_contract;
 mod serve_api;
 mod serve_crash;
 mod serve_hardening;
+mod serve_sandbox;
 mod serve_web;

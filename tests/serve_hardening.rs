@@ -428,3 +428,17 @@ fn a_reused_idempotency_key_with_another_job_is_refused() {
     assert!(v["error"].as_str().unwrap().contains("different job document"), "{v}");
     assert_eq!(server.get_json("/v1/jobs")["total"], 1);
 }
+
+#[test]
+fn form_parts_the_job_does_not_use_are_refused_and_leave_nothing_behind() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    let job = tiny_job(&tmp.path().join("job"), "1", 16, 12, 1);
+    let server = Server::start(&data, &[], None);
+    let mut parts = tiny_parts(&job);
+    parts.push(("junk.bin", vec![0u8; 4 << 20]));
+    let (s, v) = server.submit(&parts, &[]);
+    assert_eq!(s, 422, "{v}");
+    assert!(v["error"].as_str().unwrap().contains("form part 'junk.bin' is not a file the job uses"), "{v}");
+    assert_eq!(blob_count(&data), 0, "nothing of the refused upload is kept");
+}

@@ -20,6 +20,9 @@ pub(crate) struct Limits {
     pub(crate) rate_per_client: u32,
     /// Connections, and the time a request head may take (`--max-connections`, `--header-timeout`).
     pub(crate) connections: super::listener::ConnectionLimits,
+    /// Largest memory estimate of one job, in bytes (`--max-job-memory`; default half the
+    /// machine's memory, `None` where that is unknown).
+    pub(crate) max_job_memory: Option<u64>,
 }
 
 /// How long finished jobs and their files are kept, and how much disk the service may use.
@@ -55,6 +58,8 @@ pub(crate) struct Config {
     /// Threads answering HTTP (`--http-threads`); the rest of the machine renders.
     pub(crate) http_threads: usize,
     pub(crate) lifecycle: Lifecycle,
+    /// Read-only folders jobs may name files in by absolute path (`--asset-root`).
+    pub(crate) asset_roots: Vec<PathBuf>,
 }
 
 /// The bearer token: `--token-file` (its first line), else `KINETRACE_TOKEN`, else none.
@@ -92,6 +97,11 @@ impl Config {
         }
         if self.limits.connections.max_connections == 0 {
             bail!("--max-connections must be at least 1");
+        }
+        for root in &self.asset_roots {
+            if !root.is_absolute() || !root.is_dir() {
+                bail!("--asset-root {}: must be an absolute path to a folder", root.display());
+            }
         }
         if let super::executor::ExecutorConfig::Slurm(s) = &self.executor
             && s.chunk == 0

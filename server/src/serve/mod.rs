@@ -7,7 +7,7 @@
 //! `POST /v1/jobs`, `GET /v1/jobs`, `GET /v1/jobs/{id}` (cached, ETag), `GET
 //! /v1/jobs/{id}/events` (SSE), `POST /v1/jobs/{id}/cancel|retry|priority`, `GET
 //! /v1/jobs/{id}/frames?offset=&limit=` (paged), `GET /v1/jobs/{id}/frames/{n}[?format=png]`,
-//! `GET /v1/jobs/{id}/report`, `DELETE /v1/jobs/{id}`, `GET /v1/events`, `GET /openapi.json`,
+//! `GET /v1/jobs/{id}/report`, `DELETE /v1/jobs/{id}`, `GET /v1/events`, `GET /v1/config`, `GET /openapi.json`,
 //! `GET /metrics`, `GET /healthz`, `GET /` (the web page).
 //!
 //! Safe to expose: every request's `Host` (and a changing request's `Origin`) is checked
@@ -24,10 +24,12 @@ pub(crate) mod executor;
 pub(crate) mod farm_runs;
 pub(crate) mod lifecycle;
 pub(crate) mod listener;
+pub(crate) mod input_policy;
 pub(crate) mod metrics;
 pub(crate) mod openapi;
 pub(crate) mod origin;
 pub(crate) mod references;
+pub(crate) mod server_config;
 pub(crate) mod slurm;
 pub(crate) mod store;
 pub(crate) mod upload;
@@ -84,6 +86,7 @@ pub(crate) fn router(app: Arc<App>) -> Router {
         .route("/v1/jobs/{id}/frames/{frame}", get(api::frame))
         .route("/v1/jobs/{id}/report", get(api::report))
         .route("/v1/events", get(events::all_events))
+        .route("/v1/config", get(server_config::show))
         .route("/openapi.json", get(web::openapi))
         .route("/metrics", get(api::metrics))
         .route("/", get(web::index))
@@ -140,6 +143,7 @@ fn with_rate_limit(api: Router<Arc<App>>, per_second: u32) -> Router<Arc<App>> {
 pub(crate) fn serve(config: Config) -> Result<()> {
     config.check()?;
     let listener = listener::bind(config.addr).map_err(|e| BindError { addr: config.addr, source: e })?;
+    input_policy::install(&config);
     std::fs::create_dir_all(&config.data)
         .with_context(|| format!("{}: cannot create the data folder", config.data.display()))?;
     let _ = api::DATA_FOLDER.set(config.data.canonicalize().unwrap_or_else(|_| config.data.clone()));

@@ -11,12 +11,13 @@ use super::{api, events};
     info(title = "kinetrace", description = "Render and validate skeletal animation clips: the job service."),
     paths(
         api::submit, api::list, api::show, api::frames, api::cancel, api::retry, api::priority, api::frame, api::report,
-        events::job_events, events::all_events, api::healthz, api::metrics, super::lifecycle::delete
+        events::job_events, events::all_events, api::healthz, api::metrics, super::lifecycle::delete,
+        super::server_config::show
     ),
     components(schemas(
         super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, api::ApiProblem, api::PriorityBody,
         super::store::FrameCounts, super::store::FrameRow, super::lifecycle::Deleted, api::Health,
-        api::JobStateName, api::FrameStateName, api::PathSegment
+        api::JobStateName, api::FrameStateName, api::PathSegment, super::server_config::ServerConfig
     )),
     modifiers(&BearerToken),
     tags((name = "jobs"), (name = "events"), (name = "service"))
@@ -56,6 +57,7 @@ mod tests {
             "/v1/jobs/{id}/report",
             "/healthz",
             "/metrics",
+            "/v1/config",
         ] {
             assert!(doc["paths"].get(p).is_some(), "missing {p}");
         }
