@@ -21,4 +21,7 @@ mod render_example;
 mod run_contract;
 mod serve_api;
 mod serve_crash;
+mod serve_errors;
+mod serve_outputs;
+mod serve_session;
 mod serve_web;

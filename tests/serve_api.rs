@@ -195,14 +195,16 @@ fn without_the_token_everything_but_healthz_is_refused_and_a_public_address_need
             Err(e) => panic!("{e}"),
         }
     };
-    for path in ["/v1/jobs", "/metrics", "/openapi.json", "/", "/v1/events"] {
+    for path in ["/v1/jobs", "/metrics", "/openapi.json", "/v1/events"] {
         assert_eq!(anonymous(path), 401, "{path}");
     }
+    // The page holds no data: it loads, then asks for the token (tests/serve_session.rs).
     assert_eq!(anonymous("/healthz"), 200);
+    assert_eq!(anonymous("/"), 200);
     let wrong = ureq::get(&format!("{}/v1/jobs", server.url)).set("Authorization", "Bearer wrong-token-wrong-token");
     assert!(matches!(wrong.call(), Err(ureq::Error::Status(401, _))));
     assert_eq!(server.get("/v1/jobs").0, 200);
-    assert_eq!(anonymous(&format!("/v1/jobs?access_token={TOKEN}")), 200);
+    assert_eq!(anonymous(&format!("/v1/jobs?access_token={TOKEN}")), 401, "no token in URLs");
     server.terminate(Duration::from_secs(20));
 
     // No token, not loopback: refused with one line naming the fix.

@@ -1,7 +1,12 @@
 //! End to end: the built-in web page in headless Chromium (driven over WebDriver by
-//! chromedriver). The page loads from the real service, sees a submitted job reach
-//! `completed` through its live events, and shows the job's frame previews and checks; the
-//! screenshot is kept in the target folder (`serve_web.png`) for people to look at.
+//! chromedriver). The page loads from the real service and asks for the token; the login
+//! form sets the session cookie (the token never appears in the address, the page's storage
+//! or a cookie the script can read); the page sees a submitted job reach `completed` through
+//! its live events and shows its previews and checks worst first, a chart per check with a
+//! point per frame (failing frames marked, thresholds drawn), the failed-only filter, and the
+//! frame viewer (opened from a chart point, the overlay toggled, stepped with the arrow
+//! keys). The screenshots are kept in the target folder (`serve_web.png`,
+//! `serve_web_viewer.png`) for people to look at.
 //!
 //! Needs the Debian packages `chromium` and `chromium-driver` (`.ci/run` installs them):
 //! missing under CI the test fails, elsewhere it says SKIPPED and passes.
@@ -65,8 +70,63 @@ fn base64_decode(s: &str) -> Vec<u8> {
     out
 }
 
+struct Session {
+    url: String,
+}
+
+impl Session {
+    fn run(&self, script: &str) -> Value {
+        webdriver("POST", &format!("{}/execute/sync", self.url), Some(json!({ "script": script, "args": [] })))["value"]
+            .clone()
+    }
+
+    /// Polls `script` until `done` holds of its value; panics after `timeout` with `what`.
+    fn wait(&self, script: &str, timeout: Duration, what: &str, done: impl Fn(&Value) -> bool) -> Value {
+        let start = Instant::now();
+        loop {
+            let v = self.run(script);
+            if done(&v) {
+                return v;
+            }
+            assert!(start.elapsed() < timeout, "{what}: {v}");
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+
+    fn element(&self, css: &str) -> String {
+        let v = webdriver("POST", &format!("{}/element", self.url), Some(json!({ "using": "css selector", "value": css })));
+        v["value"].as_object().and_then(|o| o.values().next()).and_then(Value::as_str).expect("an element").to_string()
+    }
+
+    fn click(&self, css: &str) {
+        let e = self.element(css);
+        webdriver("POST", &format!("{}/element/{e}/click", self.url), Some(json!({})));
+    }
+
+    fn type_into(&self, css: &str, text: &str) {
+        let e = self.element(css);
+        webdriver("POST", &format!("{}/element/{e}/value", self.url), Some(json!({ "text": text })));
+    }
+
+    /// Presses and releases one key (a WebDriver key code such as `\u{E014}`, the right arrow).
+    fn key(&self, key: &str) {
+        let actions = json!({ "actions": [{ "type": "key", "id": "keyboard", "actions": [
+            { "type": "keyDown", "value": key }, { "type": "keyUp", "value": key }] }] });
+        webdriver("POST", &format!("{}/actions", self.url), Some(actions));
+    }
+
+    fn screenshot(&self, name: &str) -> image::RgbImage {
+        let shot = webdriver("GET", &format!("{}/screenshot", self.url), None)["value"].as_str().unwrap().to_string();
+        let png = base64_decode(&shot);
+        let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+        std::fs::write(&path, &png).unwrap();
+        eprintln!("screenshot: {}", path.display());
+        image::load_from_memory(&png).expect("the screenshot is a PNG").to_rgb8()
+    }
+}
+
 #[test]
-fn the_web_page_follows_a_job_to_completed_and_shows_its_previews() {
+fn the_web_page_logs_in_follows_a_job_charts_its_checks_and_views_its_frames() {
     let (Some(chromium), Some(chromedriver)) = (which("chromium"), which("chromedriver")) else {
         let msg = "chromium and chromedriver are not installed (apt-get install chromium chromium-driver)";
         if std::env::var_os("CI").is_some() {
@@ -76,7 +136,11 @@ fn the_web_page_follows_a_job_to_completed_and_shows_its_previews() {
         return;
     };
     let tmp = tempfile::tempdir().unwrap();
+    // A volume limit of 0 fails the walking frames, so the page has failures to show.
     let job = tiny_job(&tmp.path().join("job"), "1-3", 96, 72, 4);
+    let mut doc: Value = serde_json::from_slice(&std::fs::read(&job).unwrap()).unwrap();
+    doc["checks"]["max_volume_change"] = 0.0.into();
+    std::fs::write(&job, serde_json::to_vec_pretty(&doc).unwrap()).unwrap();
     let server = Server::start(&tmp.path().join("data"), &[], Some(TOKEN));
     let (s, v) = server.submit(&tiny_parts(&job), &[]);
     assert_eq!(s, 201, "{v}");
@@ -102,39 +166,54 @@ fn the_web_page_follows_a_job_to_completed_and_shows_its_previews() {
         Some(json!({ "capabilities": { "alwaysMatch": { "goog:chromeOptions": {
             "binary": chromium.to_str().unwrap(),
             "args": ["--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
-                     "--window-size=1280,1000", format!("--user-data-dir={}", profile.display())]
+                     "--window-size=1400,1100", format!("--user-data-dir={}", profile.display())]
         }}}})),
     );
     let sid = session["value"]["sessionId"].as_str().expect("a WebDriver session").to_string();
-    let s = format!("{}/session/{sid}", driver.url);
-    webdriver(
-        "POST",
-        &format!("{s}/url"),
-        Some(json!({ "url": format!("{}/?access_token={TOKEN}#job={id}", server.url) })),
-    );
-    assert_eq!(webdriver("GET", &format!("{s}/title"), None)["value"], "kinetrace jobs");
+    let s = Session { url: format!("{}/session/{sid}", driver.url) };
+    webdriver("POST", &format!("{}/url", s.url), Some(json!({ "url": format!("{}/#job={id}", server.url) })));
+    assert_eq!(webdriver("GET", &format!("{}/title", s.url), None)["value"], "kinetrace jobs");
+
+    // The page asks for the token; a wrong one is refused, the right one logs in.
+    let login = "return { login: !document.getElementById('login').hidden, app: !document.getElementById('app').hidden,
+                          error: document.getElementById('login-error').textContent };";
+    s.wait(login, Duration::from_secs(30), "the login form never showed", |v| v["login"] == true);
+    s.type_into("#token", "not-the-token-at-all");
+    s.click("#login-form button");
+    s.wait(login, Duration::from_secs(30), "a wrong token was not refused", |v| v["error"] != "");
+    s.run("document.getElementById('token').value = ''; return null;");
+    s.type_into("#token", TOKEN);
+    s.click("#login-form button");
+    s.wait(login, Duration::from_secs(30), "the right token did not log in", |v| v["app"] == true && v["login"] == false);
 
     // What the page shows, read from its DOM.
     let probe = format!(
         r#"const row = document.querySelector('tr[data-job="{id}"] [data-state]');
-           const imgs = [...document.querySelectorAll('#detail img')];
+           const imgs = [...document.querySelectorAll('#detail .frame img')];
+           const points = (m) => document.querySelectorAll(`svg[data-chart="${{m}}"] circle.point`).length;
            return {{ state: row ? row.dataset.state : null,
-                    detail: (document.querySelector('#detail [data-state]') || {{}}).textContent || null,
+                    detail: (document.querySelector('#detail h2 [data-state]') || {{}}).textContent || null,
                     loaded: imgs.filter(i => i.complete && i.naturalWidth > 0).length,
                     frames: document.querySelectorAll('#detail .frame').length,
-                    checks: [...document.querySelectorAll('#detail .checks li')].map(l => l.textContent),
-                    conn: document.getElementById('conn').textContent }};"#
+                    checks: [...document.querySelectorAll('#detail .frame .checks li')].map(l => l.textContent),
+                    charts: [...document.querySelectorAll('#detail svg[data-chart]')].map(c => c.dataset.chart),
+                    frame_time_points: points('frame_time'), volume_points: points('volume'),
+                    volume_failing: document.querySelectorAll('svg[data-chart="volume"] circle.point.fail').length,
+                    volume_thresholds: document.querySelectorAll('svg[data-chart="volume"] line.threshold').length,
+                    legend: (document.querySelector('#detail .legend') || {{}}).textContent || "",
+                    settings: (document.querySelector('#detail .settings') || {{}}).textContent || "",
+                    conn: document.getElementById('conn').textContent,
+                    href: location.href, cookie: document.cookie, stored: localStorage.length + sessionStorage.length }};"#
     );
     let mut seen = Vec::new();
     let shown = loop {
-        let v = webdriver("POST", &format!("{s}/execute/sync"), Some(json!({ "script": probe, "args": [] })))["value"]
-            .clone();
+        let v = s.run(&probe);
         if let Some(st) = v["state"].as_str()
             && seen.last().map(String::as_str) != Some(st)
         {
             seen.push(st.to_string());
         }
-        if v["state"] == "completed" && v["loaded"] == 3 {
+        if v["state"] == "completed" && v["loaded"] == 3 && v["frame_time_points"] == 3 {
             break v;
         }
         assert!(start.elapsed() < Duration::from_secs(240), "the page never showed the job completed: {v}");
@@ -146,15 +225,69 @@ fn the_web_page_follows_a_job_to_completed_and_shows_its_previews() {
     assert_eq!(shown["conn"], "live", "the page follows the events");
     let checks: Vec<&str> = shown["checks"].as_array().unwrap().iter().map(|c| c.as_str().unwrap()).collect();
     assert!(checks.iter().any(|c| c.starts_with("joint_limits")), "{checks:?}");
+    // Failed checks come first and read worst first: a subject and its value, not the whole message.
+    let volume = checks.iter().find(|c| c.starts_with("volume")).expect("a volume check");
+    assert!(volume.starts_with("volume: ") && volume.len() < 120, "{volume}");
+    // A chart per check, a point per frame; failing frames marked, the thresholds drawn.
+    let charts: Vec<&str> = shown["charts"].as_array().unwrap().iter().map(|c| c.as_str().unwrap()).collect();
+    for c in ["volume", "local_volume", "cross_section", "intersection", "joint_limits", "frame_time"] {
+        assert!(charts.contains(&c), "no {c} chart: {charts:?}");
+    }
+    assert_eq!(shown["volume_points"], 3);
+    let failed = server.get_json(&format!("/v1/jobs/{id}"))["frames"]["checks_failed"].as_i64().unwrap();
+    assert!(failed > 0);
+    assert_eq!(shown["volume_failing"], failed);
+    assert_eq!(shown["volume_thresholds"], 2, "1 - max and 1 + max");
+    assert!(shown["legend"].as_str().unwrap().contains("queued") && shown["legend"].as_str().unwrap().contains("check failed"));
+    assert!(shown["settings"].as_str().unwrap().contains("96 \u{d7} 72, 4 spp"), "{}", shown["settings"]);
+    // The token is nowhere the page's script or address can show it.
+    assert!(!shown["href"].as_str().unwrap().contains(TOKEN), "{}", shown["href"]);
+    assert_eq!(shown["cookie"], "", "the session cookie is HttpOnly");
+    assert_eq!(shown["stored"], 0, "nothing in localStorage or sessionStorage");
 
-    let shot = webdriver("GET", &format!("{s}/screenshot"), None)["value"].as_str().unwrap().to_string();
-    let png = base64_decode(&shot);
-    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("serve_web.png");
-    std::fs::write(&path, &png).unwrap();
-    eprintln!("screenshot: {}", path.display());
-    let img = image::load_from_memory(&png).expect("the screenshot is a PNG").to_rgb8();
+    let img = s.screenshot("serve_web.png");
     assert!(img.width() >= 1000, "{}x{}", img.width(), img.height());
     let colours: std::collections::HashSet<[u8; 3]> = img.pixels().map(|p| p.0).collect();
     assert!(colours.len() > 200, "the screenshot has only {} colours: no rendered previews?", colours.len());
-    webdriver("DELETE", &s, None);
+
+    // Failed only: the filter keeps the frames with a failed check.
+    s.click("#filter-failed");
+    let count = s.wait(
+        "return document.querySelectorAll('#detail .frame').length;",
+        Duration::from_secs(10),
+        "the filter did not apply",
+        |v| v.as_i64() == Some(failed),
+    );
+    assert_eq!(count, failed);
+    s.click("#filter-failed");
+    s.wait("return document.querySelectorAll('#detail .frame').length;", Duration::from_secs(10), "the filter did not clear", |v| {
+        v.as_i64() == Some(3)
+    });
+
+    // The viewer: a click on a chart point opens that frame, with its overlay when it has one.
+    let first_failing = s.run(
+        "const p = document.querySelector('svg[data-chart=\"volume\"] circle.point.fail'); \
+         p.dispatchEvent(new MouseEvent('click', { bubbles: true })); return Number(p.dataset.frame);",
+    );
+    let viewer = "const i = document.getElementById('viewer-img');
+                  return { open: !document.getElementById('viewer').hidden, frame: Number(i.dataset.frame),
+                           format: i.dataset.format, loaded: i.complete && i.naturalWidth > 0,
+                           label: document.getElementById('viewer-label').textContent };";
+    let v = s.wait(viewer, Duration::from_secs(30), "the viewer did not open the frame", |v| {
+        v["open"] == true && v["loaded"] == true && v["frame"] == first_failing
+    });
+    assert_eq!(v["format"], "checks", "a failing frame opens with its overlay: {v}");
+    s.screenshot("serve_web_viewer.png");
+    // The overlay toggles off to the clean preview ("o"), and the arrow keys step.
+    s.key("o");
+    s.wait(viewer, Duration::from_secs(10), "the overlay did not toggle", |v| v["format"] == "png" && v["loaded"] == true);
+    let all_frames: Vec<i64> = server.frame_list(&id).iter().map(|f| f["frame"].as_i64().unwrap()).collect();
+    s.key("\u{E014}");
+    let next = s.wait(viewer, Duration::from_secs(10), "the right arrow did not step", |v| v["frame"] != first_failing);
+    assert!(all_frames.contains(&next["frame"].as_i64().unwrap()), "{next}");
+    s.key("\u{E012}");
+    s.wait(viewer, Duration::from_secs(10), "the left arrow did not step back", |v| v["frame"] == first_failing);
+    s.key("\u{E00C}");
+    s.wait(viewer, Duration::from_secs(10), "Escape did not close the viewer", |v| v["open"] == false);
+    webdriver("DELETE", &s.url, None);
 }

@@ -2,7 +2,8 @@
 //! It reads the job, finds every file the job uses (rig, clip, environment map, and the
 //! buffers and images a .gltf names), uploads them with the job as one multipart form, and
 //! prints the job id. `--wait` follows the job's events, showing progress as `render` does,
-//! and exits with the job's exit code; `--download` fetches the frames and the report.
+//! and exits with the job's exit code; `--download` fetches the frames (EXR, preview, check
+//! overlay) and the report.
 
 use std::io::{BufRead, BufReader, IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -346,6 +347,10 @@ fn download_all(client: &Client, job: &serde_json::Value, dir: &Path) -> Result<
         client.download(&format!("/v1/jobs/{id}/frames/{frame}"), &dir.join(format!("{stem}.exr")))?;
         if f["png_sha256"].is_string() {
             client.download(&format!("/v1/jobs/{id}/frames/{frame}?format=png"), &dir.join(format!("{stem}.png")))?;
+        }
+        if f["checks_png_sha256"].is_string() {
+            let dest = dir.join(format!("{stem}.checks.png"));
+            client.download(&format!("/v1/jobs/{id}/frames/{frame}?format=checks"), &dest)?;
         }
         n += 1;
     }

@@ -12,6 +12,7 @@ use utoipa::{IntoParams, ToSchema};
 
 use super::App;
 use super::store::{FrameRow, JOB_STATES, JobRow, NewJob, StoreError};
+use super::outputs::{FrameFormat, missing_reason};
 use super::upload;
 use super::views::{CachedView, JobView};
 use super::worker::job_dir;
@@ -433,7 +434,10 @@ pub(crate) async fn priority(
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
 pub(crate) struct FrameParams {
-    /// `exr` (default) or `png` (the preview, with the check overlays).
+    /// `exr` (default; every AOV and the validation masks the frame row lists as `masks`),
+    /// `png` (the clean preview) or `checks` (the preview with the failed checks drawn over
+    /// it: the CLI's `<stem>.checks.png`).
+    #[param(pattern = "^(exr|png|checks)$")]
     pub(crate) format: Option<String>,
 }
 
@@ -449,10 +453,14 @@ async fn send_file(path: std::path::PathBuf, content_type: &'static str, name: &
     Ok(r)
 }
 
-/// Download a finished frame: the EXR, or `?format=png` its preview.
+/// Download a finished frame: the EXR, `?format=png` its preview, `?format=checks` its check
+/// overlay (404 naming the reason when the job wrote none for this frame).
 #[utoipa::path(get, path = "/v1/jobs/{id}/frames/{frame}", tag = "jobs",
     params(("id" = String, Path), ("frame" = i64, Path), FrameParams),
-    responses((status = 200, description = "the file", body = [u8], content_type = "image/x-exr"), (status = 404, body = ApiError), (status = 409, description = "not finished yet", body = ApiError)),
+    responses((status = 200, description = "the file", content(([u8] = "image/x-exr"), ([u8] = "image/png"))),
+        (status = 400, description = "not a format", body = ApiError),
+        (status = 404, description = "no such job or frame, or the frame has no such file (the reason says why)", body = ApiError),
+        (status = 409, description = "not finished yet", body = ApiError)),
     security(("bearer" = [])))]
 pub(crate) async fn frame(
     State(app): State<Arc<App>>,
@@ -466,18 +474,18 @@ pub(crate) async fn frame(
     if row.state != "done" {
         return Err(ApiError::new(StatusCode::CONFLICT, format!("frame {frame} is {}, not done", row.state)));
     }
-    let stem = jobs::pipeline::frame_stem(&job.name, frame);
-    let (sha, ct, name) = match p.format.as_deref().unwrap_or("exr") {
-        "exr" => (row.exr_sha256, "image/x-exr", format!("{stem}.exr")),
-        "png" => (row.png_sha256, "image/png", format!("{stem}.png")),
-        other => {
-            return Err(ApiError::new(StatusCode::BAD_REQUEST, format!("format: must be exr or png, got '{other}'")));
-        }
+    let asked = p.format.as_deref().unwrap_or("exr");
+    let Some(format) = FrameFormat::parse(asked) else {
+        return Err(ApiError::new(
+            StatusCode::BAD_REQUEST,
+            format!("format: must be exr, png or checks, got '{asked}'"),
+        ));
     };
-    let Some(sha) = sha.filter(|s| app.blobs.contains(s)) else {
-        return Err(ApiError::new(StatusCode::NOT_FOUND, format!("frame {frame} has no {name} (output.png off?)")));
+    let name = format.file_name(&jobs::pipeline::frame_stem(&job.name, frame));
+    let Some(sha) = format.sha256(&row).filter(|s| app.blobs.contains(s)) else {
+        return Err(ApiError::new(StatusCode::NOT_FOUND, missing_reason(format, &row, &job.spec)));
     };
-    send_file(app.blobs.path_of(&sha), ct, &name).await
+    send_file(app.blobs.path_of(sha), format.content_type(), &name).await
 }
 
 /// The job's report (report.json), as `kinetrace render` writes it.

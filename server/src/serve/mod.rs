@@ -3,12 +3,14 @@
 //! CLI. All state lives in the data folder: the SQLite database ([`store`]) and the
 //! content-addressed files ([`blobs`]), so `kill -9` and a restart lose nothing accepted.
 //!
-//! Routes (all but `/healthz` need the bearer token when one is set):
+//! Routes (all but `/healthz`, `/` and `/v1/session` need the token when one is set: a bearer
+//! header, or the page's session cookie, see [`auth`]):
 //! `POST /v1/jobs`, `GET /v1/jobs`, `GET /v1/jobs/{id}` (cached, ETag), `GET
 //! /v1/jobs/{id}/events` (SSE), `POST /v1/jobs/{id}/cancel|retry|priority`, `GET
-//! /v1/jobs/{id}/frames?offset=&limit=` (paged), `GET /v1/jobs/{id}/frames/{n}[?format=png]`,
-//! `GET /v1/jobs/{id}/report`, `GET /v1/events`, `GET /openapi.json`, `GET /metrics`,
-//! `GET /healthz`, `GET /` (the web page).
+//! /v1/jobs/{id}/frames?offset=&limit=` (paged), `GET /v1/jobs/{id}/frames/{n}[?format=png|checks]`,
+//! `GET /v1/jobs/{id}/report`, `GET /v1/jobs/{id}/spec` (defaults filled in), `GET /v1/events`, `GET /openapi.json`, `GET /metrics`,
+//! `GET /healthz`, `GET|POST|DELETE /v1/session` (the page's login), `GET /` and `/app.js` (the web page).
+//! Every error, axum's own included, is an `ApiError` JSON body ([`responses`]).
 
 pub(crate) mod api;
 pub(crate) mod auth;
@@ -17,9 +19,13 @@ pub(crate) mod config;
 pub(crate) mod events;
 pub(crate) mod executor;
 pub(crate) mod farm_runs;
+pub(crate) mod job_spec;
 pub(crate) mod metrics;
 pub(crate) mod openapi;
+pub(crate) mod outputs;
 pub(crate) mod references;
+pub(crate) mod responses;
+pub(crate) mod session;
 pub(crate) mod slurm;
 pub(crate) mod store;
 pub(crate) mod upload;
@@ -71,12 +77,17 @@ pub(crate) fn router(app: Arc<App>) -> Router {
         .route("/v1/jobs/{id}/frames", get(api::frames))
         .route("/v1/jobs/{id}/frames/{frame}", get(api::frame))
         .route("/v1/jobs/{id}/report", get(api::report))
+        .route("/v1/jobs/{id}/spec", get(job_spec::spec))
         .route("/v1/events", get(events::all_events))
         .route("/openapi.json", get(web::openapi))
         .route("/metrics", get(api::metrics))
         .route("/healthz", get(api::healthz))
+        .route("/v1/session", get(session::state).post(session::login).delete(session::logout))
         .route("/", get(web::index))
+        .route("/app.js", get(web::script))
+        .fallback(responses::no_route)
         .layer(axum::middleware::from_fn_with_state(token, auth::require_token))
+        .layer(axum::middleware::from_fn(responses::finish))
         .with_state(app)
 }
 

@@ -1,23 +1,29 @@
 //! The OpenAPI 3.1 document at `/openapi.json`, generated from the handlers' annotations and
-//! the response types, so it cannot drift from the code.
+//! the response types, so it cannot drift from the code. Every operation also documents the
+//! answers any route can give ([`ErrorResponses`]): 401 where the token is needed, and as
+//! `default` the `ApiError` body every other 4xx and 5xx has (axum's own rejections included,
+//! see `responses`).
 
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
 
-use super::{api, events};
+use utoipa::openapi::{ContentBuilder, Ref, RefOr, ResponseBuilder};
+
+use super::{api, events, session};
 
 #[derive(OpenApi)]
 #[openapi(
     info(title = "kinetrace", description = "Render and validate skeletal animation clips: the job service."),
     paths(
         api::submit, api::list, api::show, api::frames, api::cancel, api::retry, api::priority, api::frame, api::report,
-        events::job_events, events::all_events, api::healthz, api::metrics
+        events::job_events, events::all_events, api::healthz, api::metrics,
+        session::login, session::state, session::logout, super::job_spec::spec
     ),
     components(schemas(
         super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, api::ApiProblem, api::PriorityBody,
-        super::store::FrameCounts, super::store::FrameRow
+        super::store::FrameCounts, super::store::FrameRow, session::LoginBody, session::SessionState
     )),
-    modifiers(&BearerToken),
+    modifiers(&BearerToken, &ErrorResponses),
     tags((name = "jobs"), (name = "events"), (name = "service"))
 )]
 pub(crate) struct ApiDoc;
@@ -31,6 +37,42 @@ impl Modify for BearerToken {
             "bearer",
             SecurityScheme::Http(HttpBuilder::new().scheme(HttpAuthScheme::Bearer).build()),
         );
+    }
+}
+
+struct ErrorResponses;
+
+impl Modify for ErrorResponses {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        let error = |description: &str| {
+            RefOr::T(
+                ResponseBuilder::new()
+                    .description(description)
+                    .content(
+                        "application/json",
+                        ContentBuilder::new().schema(Some(Ref::from_schema_name("ApiError"))).build(),
+                    )
+                    .build(),
+            )
+        };
+        for item in openapi.paths.paths.values_mut() {
+            let operations = [&mut item.get, &mut item.post, &mut item.put, &mut item.delete, &mut item.patch];
+            for op in operations.into_iter().flatten() {
+                let responses = &mut op.responses.responses;
+                if op.security.as_ref().is_some_and(|s| !s.is_empty()) {
+                    responses.entry("401".into()).or_insert_with(|| {
+                        error("no access token, or a wrong one: send `Authorization: Bearer <token>` or the page's session cookie")
+                    });
+                }
+                responses.entry("default".into()).or_insert_with(|| {
+                    error(
+                        "any other error: a request that does not parse (400: form, JSON, path or query; 413; \
+                         415: wrong content type), a wrong method (405), an unknown route (404), a full \
+                         queue or a stopping server (429, 503), an internal error (500); always this body",
+                    )
+                });
+            }
+        }
     }
 }
 
@@ -59,6 +101,29 @@ mod tests {
             assert!(doc["paths"].get(p).is_some(), "missing {p}");
         }
         assert!(doc["components"]["schemas"].get("JobView").is_some());
+        assert!(doc["paths"]["/v1/session"]["post"].is_object());
+    }
+
+    #[test]
+    fn every_operation_documents_its_error_body_and_the_overlay_format() {
+        let doc: serde_json::Value = serde_json::from_str(&super::document()).unwrap();
+        let mut operations = 0;
+        for (path, item) in doc["paths"].as_object().unwrap() {
+            for (method, op) in item.as_object().unwrap() {
+                operations += 1;
+                let default = &op["responses"]["default"]["content"]["application/json"]["schema"]["$ref"];
+                assert_eq!(default, "#/components/schemas/ApiError", "{method} {path}");
+                if op.get("security").is_some() {
+                    assert!(op["responses"]["401"].is_object(), "{method} {path} lacks its 401");
+                }
+            }
+        }
+        assert!(operations >= 16, "{operations}");
+        let frame = &doc["paths"]["/v1/jobs/{id}/frames/{frame}"]["get"];
+        let format = frame["parameters"].as_array().unwrap().iter().find(|p| p["name"] == "format").unwrap();
+        assert!(format["description"].as_str().unwrap().contains("checks"), "{format}");
+        let row = &doc["components"]["schemas"]["FrameRow"]["properties"];
+        assert!(row["checks_png_sha256"].is_object() && row["masks"].is_object(), "{row}");
     }
 
     #[test]

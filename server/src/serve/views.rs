@@ -247,7 +247,7 @@ mod tests {
         assert_eq!(v2.view.state, "running");
         assert_eq!(v2.view.frames.running, 1);
         let v = serde_json::json!([]);
-        store.frame_done("a", 1, true, &v, &v, false, "00", None, (1, 3)).unwrap();
+        store.frame_done("a", 1, true, &v, &v, false, "00", None, None, (1, 3)).unwrap();
         let v3 = cache.get(&store, "a").await.unwrap().unwrap();
         assert_eq!(v3.view.frames.done, 1);
         let states: Vec<(i64, &str)> = v3.view.frame_states.iter().map(|s| (s.first, s.state.as_str())).collect();

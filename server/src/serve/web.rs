@@ -1,8 +1,12 @@
 //! The built-in web page at `/`: static HTML and JavaScript compiled into the binary
 //! (nothing fetched from elsewhere, no build step). It lists the jobs with their state and
-//! live progress (from `/v1/events`) and shows one job's frame previews, with the check
-//! overlays, its per-frame check results and the failed checks' reasons. With a token set,
-//! open it as `/?access_token=TOKEN`; the page sends the token with its own requests.
+//! live progress (from `/v1/events`), and for one job: its settings and warnings, the frame
+//! states with a legend, the running frame's progress and an ETA, a chart of every check
+//! over the frames (thresholds drawn, failing frames marked), the frames filtered (failed
+//! only, by check) with their check results worst first, and a frame viewer (the preview or
+//! the check overlay, arrow keys to step, play at the job's fps). With a token set, it asks
+//! for it once and logs in (`POST /v1/session`: an `HttpOnly` cookie); the token never
+//! appears in a URL.
 
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
@@ -10,13 +14,26 @@ use axum::response::{IntoResponse, Response};
 const INDEX: &str = include_str!("web/index.html");
 const SCRIPT: &str = include_str!("web/app.js");
 
-/// The page with its script inline: one request, so the `?access_token=` of the page's
-/// address is all a browser needs (a separate script request would not carry it).
+/// What the page may load: its own script and styles, images from the service; no other
+/// origin, no framing.
+const CSP: &str = "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data:; \
+                   connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'self'";
+
 pub(crate) async fn index() -> Response {
-    static PAGE: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
-        INDEX.replace("<script src=\"app.js\"></script>", &format!("<script>\n{SCRIPT}</script>"))
-    });
-    ([(header::CONTENT_TYPE, "text/html; charset=utf-8"), (header::CACHE_CONTROL, "no-cache")], PAGE.as_str())
+    (
+        [
+            (header::CONTENT_TYPE, "text/html; charset=utf-8"),
+            (header::CACHE_CONTROL, "no-cache"),
+            (header::CONTENT_SECURITY_POLICY, CSP),
+            (header::X_FRAME_OPTIONS, "DENY"),
+        ],
+        INDEX,
+    )
+        .into_response()
+}
+
+pub(crate) async fn script() -> Response {
+    ([(header::CONTENT_TYPE, "text/javascript; charset=utf-8"), (header::CACHE_CONTROL, "no-cache")], SCRIPT)
         .into_response()
 }
 

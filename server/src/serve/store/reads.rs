@@ -49,7 +49,7 @@ impl Store {
         self.read(|c| {
             let filter = "job_id = ?1 AND (?2 IS NULL OR state = ?2) AND (?3 IS NULL OR passed = ?3)";
             let mut q = c.prepare(&format!(
-                "SELECT frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256, error
+                "SELECT frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256, error, checks_png_sha256
                  FROM frames WHERE {filter} ORDER BY frame LIMIT ?4 OFFSET ?5"
             ))?;
             let passed = passed.map(i64::from);
@@ -81,7 +81,7 @@ impl Store {
     pub(crate) fn frame(&self, job_id: &str, frame: i64) -> Result<Option<FrameRow>> {
         self.read(|c| {
             Ok(c.query_row(
-                "SELECT frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256, error
+                "SELECT frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256, error, checks_png_sha256
                  FROM frames WHERE job_id = ?1 AND frame = ?2",
                 params![job_id, frame],
                 frame_of,
@@ -182,8 +182,8 @@ mod tests {
         })
         .unwrap();
         let v = serde_json::json!([]);
-        s.frame_done("a", 2, true, &v, &v, false, "00", None, (1, 9)).unwrap();
-        s.frame_done("a", 5, false, &v, &v, false, "00", None, (2, 9)).unwrap();
+        s.frame_done("a", 2, true, &v, &v, false, "00", None, None, (1, 9)).unwrap();
+        s.frame_done("a", 5, false, &v, &v, false, "00", None, None, (2, 9)).unwrap();
         let nums = |p: (Vec<FrameRow>, i64)| (p.0.iter().map(|f| f.frame).collect::<Vec<_>>(), p.1);
         assert_eq!(nums(s.frames_page("a", None, None, 4, 0).unwrap()), (vec![1, 2, 3, 4], 9));
         assert_eq!(nums(s.frames_page("a", None, None, 4, 8).unwrap()), (vec![9], 9));

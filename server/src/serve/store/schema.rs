@@ -52,6 +52,11 @@ pub(crate) struct FrameRow {
     pub(crate) skipped: bool,
     pub(crate) exr_sha256: Option<String>,
     pub(crate) png_sha256: Option<String>,
+    /// The check overlay (`?format=checks`, the CLI's `<stem>.checks.png`), when one was written.
+    pub(crate) checks_png_sha256: Option<String>,
+    /// The validation masks the frame's EXR carries as channels (`check.intersection`,
+    /// `check.volume`: per pixel, the check's value on the face it shows).
+    pub(crate) masks: Vec<&'static str>,
     pub(crate) error: Option<String>,
 }
 
@@ -118,6 +123,7 @@ CREATE TABLE IF NOT EXISTS frames (
     exr_sha256 TEXT,
     png_sha256 TEXT,
     error TEXT,
+    checks_png_sha256 TEXT,
     PRIMARY KEY (job_id, frame)
 );
 CREATE TABLE IF NOT EXISTS events (
@@ -161,22 +167,25 @@ pub(super) fn job_of(r: &rusqlite::Row) -> rusqlite::Result<JobRow> {
 }
 
 /// A [`FrameRow`] from `frame, state, passed, checks, timings, skipped, exr_sha256,
-/// png_sha256, error`.
+/// png_sha256, error, checks_png_sha256`.
 pub(super) fn frame_of(r: &rusqlite::Row) -> rusqlite::Result<FrameRow> {
     let json = |i: usize| -> rusqlite::Result<serde_json::Value> {
         let s: Option<String> = r.get(i)?;
         Ok(s.and_then(|s| serde_json::from_str(&s).ok()).unwrap_or(serde_json::Value::Null))
     };
+    let checks = json(3)?;
     Ok(FrameRow {
         frame: r.get(0)?,
         state: r.get(1)?,
         passed: r.get::<_, Option<i64>>(2)?.map(|p| p != 0),
-        checks: json(3)?,
+        masks: crate::serve::outputs::mask_channels(&checks),
+        checks,
         timings_ms: json(4)?,
         skipped: r.get::<_, i64>(5)? != 0,
         exr_sha256: r.get(6)?,
         png_sha256: r.get(7)?,
         error: r.get(8)?,
+        checks_png_sha256: r.get(9)?,
     })
 }
 
@@ -198,6 +207,10 @@ impl Store {
         let path = data.join("kinetrace.sqlite");
         let writer = open_connection(&path)?;
         writer.execute_batch(SCHEMA)?;
+        // Databases made before the overlay was stored lack its column.
+        if writer.prepare("SELECT checks_png_sha256 FROM frames LIMIT 0").is_err() {
+            writer.execute_batch("ALTER TABLE frames ADD COLUMN checks_png_sha256 TEXT")?;
+        }
         let readers = (0..4).map(|_| open_connection(&path).map(Mutex::new)).collect::<Result<Vec<_>>>()?;
         let last: i64 = writer.query_row("SELECT COALESCE(MAX(id), 0) FROM events", [], |r| r.get(0))?;
         let versions = writer

@@ -81,12 +81,14 @@ impl Store {
         skipped: bool,
         exr_sha256: &str,
         png_sha256: Option<&str>,
+        checks_png_sha256: Option<&str>,
         progress: (i64, i64),
     ) -> Result<()> {
         self.write(|tx| {
             tx.execute(
                 "UPDATE frames SET state = 'done', passed = ?3, checks = ?4, timings = ?5, skipped = ?6,
-                 exr_sha256 = ?7, png_sha256 = ?8, error = NULL WHERE job_id = ?1 AND frame = ?2",
+                 exr_sha256 = ?7, png_sha256 = ?8, checks_png_sha256 = ?9, error = NULL
+                 WHERE job_id = ?1 AND frame = ?2",
                 params![
                     job_id,
                     frame,
@@ -95,7 +97,8 @@ impl Store {
                     timings.to_string(),
                     skipped as i64,
                     exr_sha256,
-                    png_sha256
+                    png_sha256,
+                    checks_png_sha256
                 ],
             )?;
             let kind = if skipped { "frame_skipped" } else { "frame_done" };
@@ -258,7 +261,7 @@ mod tests {
             add(&s, "a", 50);
             s.claim_next().unwrap().unwrap();
             let v = serde_json::json!([]);
-            s.frame_done("a", 1, true, &v, &v, false, "00", None, (1, 2)).unwrap();
+            s.frame_done("a", 1, true, &v, &v, false, "00", None, None, (1, 2)).unwrap();
             s.frame_running("a", 2).unwrap();
         }
         let s = Store::open(dir.path()).unwrap();

@@ -1,39 +1,50 @@
-// The kinetrace web page: jobs with live progress, and one job's frames and checks.
-// Plain DOM code, no framework and nothing loaded from elsewhere.
+// The kinetrace web page: the jobs with live progress, and for one job everything a rig TD
+// judges a clip by: settings and warnings, frame states, a chart of every check over the
+// frames, the frames (filtered, check results worst first) and a frame viewer.
+// Plain DOM and SVG code, no framework and nothing loaded from elsewhere. The page never
+// holds the access token: it logs in once (POST /v1/session sets an HttpOnly cookie) and
+// every request, EventSource and image after that carries the cookie.
 "use strict";
 
-const params = new URLSearchParams(location.search);
-const token = params.get("access_token") || localStorage.getItem("kinetrace_token") || "";
-if (params.get("access_token")) localStorage.setItem("kinetrace_token", token);
-
-const jobs = new Map();          // id -> job view
-const framePages = new Map();    // id -> the selected job's first frames (GET /v1/jobs/{id}/frames)
-const PAGE = 60;                 // frames shown per "more" step
+const jobs = new Map();        // id -> job view
+const allFrames = new Map();   // id -> every frame row of the job (for charts, filters, the viewer)
+const specs = new Map();       // id -> the job document with its defaults (GET /v1/jobs/{id}/spec)
+const reports = new Map();     // id -> report.json (settings as run, warnings), once written
+const PAGE = 60;               // frame cards per "show more" step
+const MAX_CHART_FRAMES = 20000; // frames read for charts; beyond this the charts show the first ones
 let shownFrames = PAGE;
 let selected = (location.hash.match(/job=([^&]+)/) || [])[1] || null;
+const filter = { failedOnly: false, check: "" };
 
-function withToken(url) {
-  if (!token) return url;
-  return url + (url.includes("?") ? "&" : "?") + "access_token=" + encodeURIComponent(token);
-}
+class Unauthorized extends Error {}
 
 async function api(path, options = {}) {
-  const headers = Object.assign({}, options.headers || {});
-  if (token) headers["Authorization"] = "Bearer " + token;
-  const r = await fetch(path, Object.assign({}, options, { headers }));
+  const r = await fetch(path, Object.assign({ credentials: "same-origin" }, options));
+  if (r.status === 401) { showLogin(); throw new Unauthorized("log in first"); }
   if (!r.ok) {
     let msg = r.status + " " + r.statusText;
     try { const body = await r.json(); msg = body.error || msg; } catch (e) { /* not JSON */ }
     throw new Error(msg);
   }
-  return r.json();
+  return r.status === 204 ? null : r.json();
 }
 
 function el(tag, attrs = {}, ...children) {
   const e = document.createElement(tag);
   for (const [k, v] of Object.entries(attrs)) {
+    if (v === undefined || v === null || v === false) continue;
     if (k === "class") e.className = v; else if (k.startsWith("on")) e.addEventListener(k.slice(2), v);
     else e.setAttribute(k, v);
+  }
+  for (const c of children) if (c !== null && c !== undefined) e.append(c instanceof Node ? c : document.createTextNode(String(c)));
+  return e;
+}
+
+const SVG = "http://www.w3.org/2000/svg";
+function svg(tag, attrs = {}, ...children) {
+  const e = document.createElementNS(SVG, tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (k.startsWith("on")) e.addEventListener(k.slice(2), v); else e.setAttribute(k, v);
   }
   for (const c of children) e.append(c instanceof Node ? c : document.createTextNode(String(c)));
   return e;
@@ -43,9 +54,57 @@ function stateBadge(state) { return el("span", { class: "state " + state, "data-
 
 function bar(fraction) {
   const b = el("span", { class: "bar" }, el("div"));
-  b.firstChild.style.width = Math.round(fraction * 100) + "%";
+  b.firstChild.style.width = Math.round(Math.max(0, Math.min(1, fraction)) * 100) + "%";
   return b;
 }
+
+function fmt(v, digits = 3) {
+  if (v === null || v === undefined || Number.isNaN(v)) return "\u2013";
+  if (Math.abs(v) >= 1000) return Math.round(v).toString();
+  return Number(v.toPrecision(digits)).toString();
+}
+
+function duration(s) {
+  if (!Number.isFinite(s)) return "\u2013";
+  if (s < 60) return s.toFixed(s < 10 ? 1 : 0) + " s";
+  if (s < 3600) return Math.floor(s / 60) + " min " + Math.round(s % 60) + " s";
+  return Math.floor(s / 3600) + " h " + Math.round((s % 3600) / 60) + " min";
+}
+
+// ---------------------------------------------------------------- login
+
+function showLogin() {
+  document.getElementById("app").hidden = true;
+  document.getElementById("viewer").hidden = true;
+  document.getElementById("login").hidden = false;
+  document.getElementById("logout").hidden = true;
+  document.getElementById("conn").textContent = "not logged in";
+  document.getElementById("token").focus();
+}
+
+document.getElementById("login-form").addEventListener("submit", async (ev) => {
+  ev.preventDefault();
+  const input = document.getElementById("token");
+  const error = document.getElementById("login-error");
+  error.textContent = "";
+  try {
+    await api("/v1/session", { method: "POST", headers: { "Content-Type": "application/json" },
+                               body: JSON.stringify({ token: input.value }) });
+    input.value = "";
+    startApp(true);
+  } catch (e) {
+    error.textContent = e instanceof Unauthorized ? "the access token is wrong" : e.message;
+    document.getElementById("login").hidden = false;
+  }
+});
+
+document.getElementById("logout").addEventListener("click", async () => {
+  await fetch("/v1/session", { method: "DELETE", credentials: "same-origin" });
+  if (events) { events.close(); events = null; }
+  showLogin();
+});
+
+// ---------------------------------------------------------------- the job list
 
 function renderList() {
   const body = document.getElementById("jobs");
@@ -66,13 +125,31 @@ function renderList() {
   }
 }
 
+// Every frame row of a job, page by page (the API's pages are at most 1000).
+async function fetchFrames(id, total) {
+  const out = [];
+  const want = Math.min(total, MAX_CHART_FRAMES);
+  while (out.length < want) {
+    const page = await api("/v1/jobs/" + id + "/frames?limit=1000&offset=" + out.length);
+    if (page.frames.length === 0) break;
+    out.push(...page.frames);
+  }
+  return out;
+}
+
 async function refreshJob(id) {
   try { jobs.set(id, await api("/v1/jobs/" + id)); } catch (e) { return; }
   renderList();
   if (id !== selected) return;
-  // The job view carries counts and state runs; the frames come in pages.
-  try { framePages.set(id, await api("/v1/jobs/" + id + "/frames?limit=" + shownFrames)); } catch (e) { /* keep the last */ }
-  renderDetail(jobs.get(id), framePages.get(id) || { frames: [], total: 0 });
+  const j = jobs.get(id);
+  try {
+    if (!specs.has(id)) specs.set(id, await api("/v1/jobs/" + id + "/spec"));
+  } catch (e) { /* drawn without thresholds */ }
+  if (!reports.has(id) && j.state !== "queued") {
+    try { reports.set(id, await api("/v1/jobs/" + id + "/report")); } catch (e) { /* not written yet */ }
+  }
+  try { allFrames.set(id, await fetchFrames(id, j.frames.total)); } catch (e) { /* keep the last */ }
+  if (id === selected) renderDetail(j, allFrames.get(id) || []);
 }
 
 async function refreshAll() {
@@ -82,19 +159,149 @@ async function refreshAll() {
     renderList();
     if (selected) refreshJob(selected);
   } catch (e) {
-    document.getElementById("conn").textContent = "cannot list jobs: " + e.message;
+    if (!(e instanceof Unauthorized)) document.getElementById("conn").textContent = "cannot list jobs: " + e.message;
   }
 }
 
 function select(id) {
-  if (id !== selected) shownFrames = PAGE;
+  if (id !== selected) { shownFrames = PAGE; filter.failedOnly = false; filter.check = ""; }
   selected = id;
   location.hash = "job=" + id;
   renderList();
   refreshJob(id);
 }
 
-// The frames' states as one strip of runs (the job view's frame_states).
+// ---------------------------------------------------------------- what the checks measured
+
+// Each chart: a name, how to read a frame's value from its check result, the thresholds
+// (from the job's resolved checks), and which check's failure marks a frame.
+function checkOf(f, name) { return (Array.isArray(f.checks) ? f.checks : []).find(c => c.check === name); }
+function values(c) { return c && Array.isArray(c.values) ? c.values.filter(v => v !== null && Number.isFinite(v)) : []; }
+function furthestFromOne(vs) { return vs.length ? vs.reduce((w, v) => Math.abs(v - 1) > Math.abs(w - 1) ? v : w) : null; }
+function isFold(d) { return /folds?$/.test(d.subject || ""); }
+
+function metrics(spec) {
+  const c = (spec && spec.checks) || {};
+  const ikMax = spec && spec.clip && (spec.clip.max_residual ?? (spec.clip.ik && spec.clip.ik.max_residual));
+  const band = (m) => (m === null || m === undefined) ? [] : [1 - m, 1 + m];
+  return [
+    { id: "volume", title: "worst volume ratio (mesh / rest)", check: "volume",
+      value: f => furthestFromOne(values(checkOf(f, "volume"))), thresholds: band(c.max_volume_change) },
+    { id: "local_volume", title: "worst local volume ratio (joint region / rest)", check: "local_volume",
+      value: f => furthestFromOne(values(checkOf(f, "local_volume"))), thresholds: band(c.max_local_volume_change) },
+    { id: "cross_section", title: "smallest cross-section (radius / rest)", check: "cross_section",
+      value: f => { const v = values(checkOf(f, "cross_section")); return v.length ? Math.min(...v) : null; },
+      thresholds: c.min_cross_section_ratio != null ? [c.min_cross_section_ratio] : [] },
+    { id: "intersection", title: "interpenetration severity (crossing / model size)", check: "intersection",
+      value: f => {
+        const i = checkOf(f, "intersection");
+        if (!i) return null;
+        const d = Array.isArray(i.details) ? i.details.filter(x => !isFold(x)) : [];
+        const s = d.length ? d.map(x => x.severity).filter(Number.isFinite) : [];
+        return s.length ? Math.max(...s) : 0;
+      },
+      thresholds: c.max_intersection_length != null ? [c.max_intersection_length] : [] },
+    { id: "folds", title: "folding (crossing within a region / model size)", check: "intersection",
+      value: f => {
+        const i = checkOf(f, "intersection");
+        const d = i && Array.isArray(i.details) ? i.details.filter(isFold).map(x => x.severity).filter(Number.isFinite) : [];
+        return i ? (d.length ? Math.max(...d) : 0) : null;
+      },
+      thresholds: c.max_fold_length != null ? [c.max_fold_length] : [], onlyIfNonZero: true },
+    { id: "joint_limits", title: "joint limits: worst excess (degrees or units)", check: "joint_limits",
+      value: f => { const j = checkOf(f, "joint_limits"); if (!j) return null; const v = values(j); return v.length ? Math.max(...v) : 0; },
+      thresholds: c.joint_limit_tolerance_deg != null ? [c.joint_limit_tolerance_deg] : [] },
+    { id: "ik", title: "IK residual (largest goal distance)", check: "ik",
+      value: f => { const v = values(checkOf(f, "ik")); return v.length ? Math.max(...v) : null; },
+      thresholds: Number.isFinite(ikMax) ? [ikMax] : [] },
+    { id: "frame_time", title: "frame time (ms)", check: null,
+      value: f => f.timings_ms && Number.isFinite(f.timings_ms.total) && !f.skipped ? f.timings_ms.total : null, thresholds: [] },
+  ];
+}
+
+// A check's result in a sentence that reads worst first: the worst few subjects with their
+// values, then how many more; the check's own full message stays in the tooltip.
+function worstFirst(c) {
+  const subj = Array.isArray(c.subjects) ? c.subjects : [];
+  const vals = Array.isArray(c.values) ? c.values : [];
+  let items = subj.map((s, i) => ({ s, v: vals[i] }));
+  let key;
+  switch (c.check) {
+    case "volume": case "local_volume": key = x => -Math.abs((x.v ?? 1) - 1); break;
+    case "cross_section": key = x => (x.v ?? Infinity); break;
+    case "intersection": {
+      const det = Array.isArray(c.details) ? c.details : [];
+      items = det.map(d => ({ s: d.subject + (d.failed ? "" : " (passes)"), v: d.severity, failed: d.failed }));
+      key = x => (x.failed ? -2e9 : 0) - (x.v ?? 0);
+      break;
+    }
+    default: key = x => -(x.v ?? 0);
+  }
+  items.sort((a, b) => key(a) - key(b));
+  if (c.passed || items.length === 0) return c.passed ? "" : c.message;
+  const shown = items.slice(0, 3).map(x => x.s + " " + fmt(x.v));
+  return shown.join(", ") + (items.length > 3 ? ", and " + (items.length - 3) + " more" : "");
+}
+
+// The check rows of a frame: failed checks first, then passed ones.
+function checkList(f, only) {
+  const list = el("ul", { class: "checks" });
+  const checks = (Array.isArray(f.checks) ? f.checks : []).filter(c => !only || c.check === only);
+  checks.sort((a, b) => (a.passed === b.passed ? 0 : a.passed ? 1 : -1));
+  for (const c of checks) {
+    list.append(el("li", { class: c.passed ? "pass" : "fail", title: c.message, "data-check": c.check },
+      c.check, c.passed ? "" : el("span", { class: "worst" }, ": " + worstFirst(c))));
+  }
+  return list;
+}
+
+function frameFailed(f, check) {
+  if (check) { const c = checkOf(f, check); return !!c && !c.passed; }
+  return f.state === "failed" || f.passed === false;
+}
+
+// ---------------------------------------------------------------- charts
+
+function chart(m, frames, onPick) {
+  const pts = frames.map(f => ({ frame: f.frame, v: m.value(f), fail: m.check ? frameFailed(f, m.check) : f.state === "failed" }))
+    .filter(p => p.v !== null && p.v !== undefined && Number.isFinite(p.v));
+  if (pts.length === 0) return null;
+  if (m.onlyIfNonZero && pts.every(p => p.v === 0) && m.thresholds.length === 0) return null;
+  const W = 360, H = 130, L = 44, R = 8, T = 8, B = 18;
+  const xs = frames.map(f => f.frame);
+  let x0 = Math.min(...xs), x1 = Math.max(...xs);
+  if (x0 === x1) { x0 -= 1; x1 += 1; }
+  const vs = pts.map(p => p.v).concat(m.thresholds);
+  let y0 = Math.min(...vs), y1 = Math.max(...vs);
+  if (m.id === "frame_time" || m.id === "intersection" || m.id === "folds" || m.id === "joint_limits" || m.id === "ik") y0 = Math.min(0, y0);
+  if (y0 === y1) { y0 -= Math.abs(y0) * 0.1 || 1; y1 += Math.abs(y1) * 0.1 || 1; }
+  const pad = (y1 - y0) * 0.08; y0 -= pad; y1 += pad;
+  const X = x => L + (x - x0) / (x1 - x0) * (W - L - R);
+  const Y = y => T + (1 - (y - y0) / (y1 - y0)) * (H - T - B);
+  const g = svg("svg", { viewBox: `0 0 ${W} ${H}`, preserveAspectRatio: "none", "data-chart": m.id, role: "img", "aria-label": m.title });
+  g.append(svg("line", { class: "axis", x1: L, y1: H - B, x2: W - R, y2: H - B }), svg("line", { class: "axis", x1: L, y1: T, x2: L, y2: H - B }));
+  g.append(svg("text", { x: L - 4, y: T + 8, "text-anchor": "end" }, fmt(y1 - pad)), svg("text", { x: L - 4, y: H - B, "text-anchor": "end" }, fmt(y0 + pad)));
+  g.append(svg("text", { x: L, y: H - 4 }, "frame " + Math.round(x0)), svg("text", { x: W - R, y: H - 4, "text-anchor": "end" }, Math.round(x1)));
+  for (const t of m.thresholds) {
+    g.append(svg("line", { class: "threshold", x1: L, x2: W - R, y1: Y(t), y2: Y(t), "data-threshold": t },
+      svg("title", {}, "threshold " + fmt(t))));
+    g.append(svg("text", { x: W - R - 2, y: Y(t) - 2, "text-anchor": "end" }, "limit " + fmt(t)));
+  }
+  g.append(svg("polyline", { class: "line", points: pts.map(p => X(p.frame).toFixed(1) + "," + Y(p.v).toFixed(1)).join(" ") }));
+  const r = pts.length > 200 ? 1.6 : 2.6;
+  for (const p of pts) {
+    g.append(svg("circle", { class: "point" + (p.fail ? " fail" : ""), cx: X(p.frame).toFixed(1), cy: Y(p.v).toFixed(1),
+      r: p.fail ? r + 1 : r, "data-frame": p.frame, onclick: () => onPick(p.frame) },
+      svg("title", {}, "frame " + p.frame + ": " + fmt(p.v, 4) + (p.fail ? " (failed)" : ""))));
+  }
+  const failing = pts.filter(p => p.fail).length;
+  return el("div", { class: "chart", "data-metric": m.id },
+    el("div", { class: "title" }, el("span", {}, m.title), el("span", { class: failing ? "error" : "muted" }, failing ? failing + " failing" : "all pass")), g);
+}
+
+// ---------------------------------------------------------------- one job
+
+// Frame states as one strip of runs, and a legend of its colours.
 function stateStrip(j) {
   const strip = el("div", { class: "strip", title: "frame states" });
   for (const s of j.frame_states || []) {
@@ -105,66 +312,279 @@ function stateStrip(j) {
   return strip;
 }
 
-function renderDetail(j, page) {
+function legend() {
+  const item = (cls, text, title) => el("span", { title }, el("span", { class: "swatch state " + cls }), text);
+  return el("div", { class: "legend" },
+    item("queued", "queued", "waiting for a worker"), item("running", "running", "being rendered now"),
+    item("done", "done", "rendered; see its checks"), item("failed", "failed", "the render stopped with an error"),
+    item("canceled", "canceled", "canceled before it was rendered"),
+    el("span", { title: "a done frame one of whose checks failed" }, el("span", { class: "swatch state checks-failed" }),
+      "check failed (points in the charts, card borders)"));
+}
+
+function settingsBlock(j, spec, report) {
+  const dl = el("dl", { class: "settings" });
+  const add = (k, v) => { if (v !== undefined && v !== null && v !== "") dl.append(el("div", {}, el("dt", {}, k), el("dd", {}, v))); };
+  const s = report && report.settings;
+  const r = spec && spec.render;
+  if (spec) add("frames", spec.frames + " at " + spec.fps + " fps");
+  if (r) add("image", r.width + " \u00d7 " + r.height + ", " + r.spp + " spp");
+  add("rig", (report && report.rig) || (spec && spec.rig && spec.rig.path));
+  add("clip", report ? report.clip : spec && spec.clip && (spec.clip.kind || spec.clip.path));
+  add("skinning", s ? s.skinning : spec && spec.skinning);
+  if (s && s.motion_blur) add("motion blur", JSON.stringify(s.motion_blur));
+  if (spec && spec.checks) {
+    const c = spec.checks, pct = v => v == null ? "off" : (v * 100).toFixed(1) + "%";
+    add("volume change", pct(c.max_volume_change));
+    add("local volume change", pct(c.max_local_volume_change));
+    add("min cross-section", c.min_cross_section_ratio == null ? "off" : fmt(c.min_cross_section_ratio));
+    add("intersections", c.intersections ? "on, collisions beyond " + pct(c.max_intersection_length) : "off");
+    add("joint limits", c.joint_limits ? "on, " + c.joint_limit_tolerance_deg + "\u00b0 tolerance" : "off");
+  }
+  if (report && report.camera) add("camera", report.camera.kind || report.camera.mode);
+  return dl;
+}
+
+// The running frame: how long it has run (since the job's last change, the event that
+// started it) against the mean of the frames done so far, and the ETA of the rest.
+function runningBlock(j, frames) {
+  if (j.state !== "running") return null;
+  const running = frames.filter(f => f.state === "running");
+  const times = frames.filter(f => f.state === "done" && !f.skipped && f.timings_ms && f.timings_ms.total).map(f => f.timings_ms.total / 1000);
+  const mean = times.length ? times.reduce((a, b) => a + b, 0) / times.length : null;
+  const left = j.frames.queued + j.frames.running;
+  const box = el("div", { class: "running", "data-running": running.map(f => f.frame).join(",") });
+  for (const f of running) {
+    const since = Math.max(0, Date.now() / 1000 - j.updated_at);
+    const frac = mean ? Math.min(0.99, since / mean) : 0;
+    box.append(el("div", {}, "frame " + f.frame + " rendering ", bar(frac), " ",
+      el("span", { class: "muted" }, duration(since) + (mean ? " of about " + duration(mean) : ""))));
+  }
+  box.append(el("div", { class: "muted", "data-eta": mean ? Math.round(mean * left) : "" },
+    left + " frame(s) to go" + (mean ? " \u00b7 ETA " + duration(mean * left) + " (" + duration(mean) + " a frame so far)" : " \u00b7 ETA after the first frame")));
+  return box;
+}
+
+// A place for the motion report (`<name>.motion.html`), linked when the job view names it.
+function motionLink(j) {
+  const href = j.motion_report || (j.links && j.links.motion);
+  return href ? el("a", { href, "data-link": "motion" }, "motion report") : null;
+}
+
+function renderDetail(j, frames) {
   const d = document.getElementById("detail");
+  const scroll = window.scrollY;
   d.replaceChildren();
-  const head = el("div", {}, el("h2", {}, j.name, " ", stateBadge(j.state)),
+  const spec = specs.get(j.id), report = reports.get(j.id);
+  d.append(el("div", {}, el("h2", {}, j.name, " ", stateBadge(j.state)),
     el("div", { class: "muted" }, j.id + " \u00b7 priority " + j.priority + " \u00b7 " + j.frames.done + " of " + j.frames.total +
-      " frames" + (j.elapsed_seconds != null ? " \u00b7 " + j.elapsed_seconds.toFixed(1) + " s" : "")));
-  d.append(head);
+      " frames" + (j.elapsed_seconds != null ? " \u00b7 " + duration(j.elapsed_seconds) : "") + (j.attempts > 1 ? " \u00b7 attempt " + j.attempts : ""))));
   if (j.error) d.append(el("p", { class: "error" }, j.error));
   const actions = el("p", {});
   if (j.state === "queued" || j.state === "running")
-    actions.append(el("button", { onclick: () => api("/v1/jobs/" + j.id + "/cancel", { method: "POST" }).then(() => refreshJob(j.id)) }, "Cancel"));
+    actions.append(el("button", { onclick: () => api("/v1/jobs/" + j.id + "/cancel", { method: "POST" }).then(() => refreshJob(j.id)) }, "Cancel"), " ");
   if (j.state === "failed" || j.state === "canceled")
-    actions.append(el("button", { onclick: () => api("/v1/jobs/" + j.id + "/retry", { method: "POST" }).then(() => refreshJob(j.id)) }, "Retry"));
-  if (j.frames.done) actions.append(" ", el("a", { href: withToken("/v1/jobs/" + j.id + "/report") }, "report.json"));
+    actions.append(el("button", { onclick: () => api("/v1/jobs/" + j.id + "/retry", { method: "POST" }).then(() => refreshJob(j.id)) }, "Retry"), " ");
+  if (report) actions.append(el("a", { href: "/v1/jobs/" + j.id + "/report" }, "report.json"), " ");
+  actions.append(el("a", { href: "/v1/jobs/" + j.id + "/spec" }, "job settings"), " ");
+  const motion = motionLink(j);
+  if (motion) actions.append(motion);
   d.append(actions);
-  d.append(stateStrip(j));
+
+  d.append(settingsBlock(j, spec, report));
+  const warnings = (report && report.warnings) || [];
+  if (warnings.length) d.append(el("h3", {}, "Warnings"), el("ul", { class: "warnings", "data-warnings": warnings.length }, ...warnings.map(w => el("li", {}, w))));
+
+  d.append(el("h3", {}, "Frames"), stateStrip(j), legend());
+  const run = runningBlock(j, frames);
+  if (run) d.append(run);
+
+  const done = frames.filter(f => f.state === "done");
+  if (done.length) {
+    const charts = el("div", { class: "charts" });
+    for (const m of metrics(spec)) { const c = chart(m, done, openViewer); if (c) charts.append(c); }
+    d.append(el("h3", {}, "Checks over the clip"), charts);
+  }
+
+  // Filters: failed only, by check.
+  const names = [...new Set(frames.flatMap(f => (Array.isArray(f.checks) ? f.checks : []).map(c => c.check)))];
+  const failedBox = el("input", { type: "checkbox", id: "filter-failed", checked: filter.failedOnly ? "" : null,
+    onchange: (e) => { filter.failedOnly = e.target.checked; shownFrames = PAGE; renderDetail(j, frames); } });
+  const checkSel = el("select", { id: "filter-check", onchange: (e) => { filter.check = e.target.value; shownFrames = PAGE; renderDetail(j, frames); } },
+    el("option", { value: "" }, "every check"), ...names.map(n => el("option", { value: n, selected: filter.check === n ? "" : null }, n)));
+  const shown = visibleFrames(frames);
+  d.append(el("h3", {}, "Frames and their checks"),
+    el("div", { class: "filters" }, el("label", {}, failedBox, " failed only"), el("label", {}, "check ", checkSel),
+      el("span", { class: "muted", id: "filter-count" }, shown.length + " of " + frames.length + " frames")));
+
   const grid = el("div", { class: "frames" });
-  for (const f of page.frames) {
-    const failed = (Array.isArray(f.checks) ? f.checks : []).filter(c => !c.passed);
-    const card = el("div", { class: "frame" + (failed.length ? " failed-checks" : ""), "data-frame": f.frame, "data-frame-state": f.state });
+  for (const f of shown.slice(0, shownFrames)) {
+    const failed = frameFailed(f, filter.check);
+    const card = el("div", { class: "frame" + (failed ? " failed-checks" : ""), "data-frame": f.frame, "data-frame-state": f.state,
+      onclick: () => f.state === "done" && openViewer(f.frame) });
     card.append(el("div", { class: "title" }, el("span", {}, "frame " + f.frame),
       el("span", { class: "muted" }, f.state + (f.timings_ms && f.timings_ms.total ? " \u00b7 " + Math.round(f.timings_ms.total) + " ms" : ""))));
-    if (f.state === "done" && f.png_sha256) {
-      card.append(el("a", { href: withToken("/v1/jobs/" + j.id + "/frames/" + f.frame) , title: "download the EXR" },
-        el("img", { src: withToken("/v1/jobs/" + j.id + "/frames/" + f.frame + "?format=png"), alt: "frame " + f.frame })));
-    }
+    if (f.state === "done" && f.png_sha256)
+      card.append(el("img", { src: frameUrl(j.id, f.frame, "png"), alt: "frame " + f.frame, loading: "lazy" }));
     if (f.error) card.append(el("div", { class: "error" }, f.error));
-    const list = el("ul", { class: "checks" });
-    for (const c of Array.isArray(f.checks) ? f.checks : [])
-      list.append(el("li", { class: c.passed ? "pass" : "fail", title: c.message }, c.check + (c.passed ? "" : ": " + c.message)));
-    card.append(list);
+    card.append(checkList(f, filter.check));
     grid.append(card);
   }
   d.append(grid);
-  if (page.total > page.frames.length) {
-    d.append(el("p", {}, el("span", { class: "muted" }, "showing " + page.frames.length + " of " + page.total + " frames "),
-      el("button", { onclick: () => { shownFrames += PAGE; refreshJob(j.id); } }, "Show more")));
+  if (shown.length > shownFrames) {
+    d.append(el("p", {}, el("span", { class: "muted" }, "showing " + shownFrames + " of " + shown.length + " frames "),
+      el("button", { onclick: () => { shownFrames += PAGE; renderDetail(j, frames); } }, "Show more")));
+  }
+  window.scrollTo(0, scroll);
+  if (viewer.open && viewer.job === j.id) renderViewer();
+}
+
+function visibleFrames(frames) {
+  return frames.filter(f => !filter.failedOnly || frameFailed(f, filter.check));
+}
+
+function frameUrl(id, frame, format) {
+  return "/v1/jobs/" + id + "/frames/" + frame + (format === "exr" ? "" : "?format=" + format);
+}
+
+// ---------------------------------------------------------------- the frame viewer
+
+const viewer = { open: false, job: null, frame: null, overlay: true, timer: null };
+
+// The frames the viewer steps through: the done ones the filters show (all done ones when
+// the filters show none of them).
+function viewerFrames() {
+  const frames = (allFrames.get(viewer.job) || []).filter(f => f.state === "done");
+  const shown = visibleFrames(frames);
+  return shown.length ? shown : frames;
+}
+
+function openViewer(frame) {
+  viewer.open = true; viewer.job = selected; viewer.frame = frame;
+  document.getElementById("viewer").hidden = false;
+  renderViewer();
+}
+
+function closeViewer() {
+  stopPlaying();
+  viewer.open = false;
+  document.getElementById("viewer").hidden = true;
+}
+
+function step(delta) {
+  const frames = viewerFrames();
+  if (!frames.length) return;
+  let i = frames.findIndex(f => f.frame === viewer.frame);
+  i = i < 0 ? 0 : (i + delta + frames.length) % frames.length;
+  viewer.frame = frames[i].frame;
+  renderViewer();
+}
+
+function stopPlaying() {
+  if (viewer.timer) { clearInterval(viewer.timer); viewer.timer = null; }
+  document.getElementById("viewer-play").textContent = "Play";
+}
+
+function togglePlay() {
+  if (viewer.timer) { stopPlaying(); return; }
+  const spec = specs.get(viewer.job);
+  const fps = spec && spec.fps > 0 ? spec.fps : 24;
+  viewer.timer = setInterval(() => step(1), 1000 / fps);
+  document.getElementById("viewer-play").textContent = "Pause";
+  document.getElementById("viewer-play").dataset.fps = fps;
+}
+
+function renderViewer() {
+  const frames = allFrames.get(viewer.job) || [];
+  const f = frames.find(x => x.frame === viewer.frame);
+  if (!f) return;
+  const hasOverlay = !!f.checks_png_sha256;
+  const overlay = document.getElementById("viewer-overlay");
+  overlay.disabled = !hasOverlay;
+  overlay.checked = hasOverlay && viewer.overlay;
+  const format = hasOverlay && viewer.overlay ? "checks" : "png";
+  const img = document.getElementById("viewer-img");
+  const src = frameUrl(viewer.job, f.frame, format);
+  if (img.getAttribute("src") !== src) img.setAttribute("src", src);
+  img.dataset.frame = f.frame; img.dataset.format = format;
+  img.alt = "frame " + f.frame + (format === "checks" ? " with the check overlay" : "");
+  const list = viewerFrames(), i = list.findIndex(x => x.frame === f.frame);
+  document.getElementById("viewer-label").textContent = "frame " + f.frame + (i >= 0 ? " (" + (i + 1) + " of " + list.length + ")" : "");
+  document.getElementById("viewer-note").textContent = hasOverlay ? "" : "no overlay: " + (f.passed ? "every check passed" : "the job draws none");
+  document.getElementById("viewer-exr").setAttribute("href", frameUrl(viewer.job, f.frame, "exr"));
+  const info = document.getElementById("viewer-info");
+  const t = f.timings_ms || {};
+  info.replaceChildren(el("h3", {}, "Checks"), checkList(f, ""),
+    el("h3", {}, "Outputs"), el("div", { class: "muted" }, "EXR" + (f.masks && f.masks.length ? " (masks: " + f.masks.join(", ") + ")" : "") +
+      (f.png_sha256 ? ", preview" : "") + (hasOverlay ? ", check overlay" : "")),
+    el("h3", {}, "Time"), el("div", { class: "muted" }, Object.entries(t).map(([k, v]) => k + " " + Math.round(v) + " ms").join(" \u00b7 ")));
+  // Preload the next frame so playing does not wait on the network.
+  if (i >= 0 && list.length > 1) {
+    const n = list[(i + 1) % list.length];
+    new Image().src = frameUrl(viewer.job, n.frame, n.checks_png_sha256 && viewer.overlay ? "checks" : "png");
   }
 }
 
-// Live updates: one stream for every job; each event refreshes its job (batched per frame).
+document.getElementById("viewer-prev").addEventListener("click", () => step(-1));
+document.getElementById("viewer-next").addEventListener("click", () => step(1));
+document.getElementById("viewer-play").addEventListener("click", togglePlay);
+document.getElementById("viewer-close").addEventListener("click", closeViewer);
+document.getElementById("viewer-overlay").addEventListener("change", (e) => { viewer.overlay = e.target.checked; renderViewer(); });
+document.addEventListener("keydown", (e) => {
+  if (!viewer.open) return;
+  if (e.key === "ArrowRight") { step(1); e.preventDefault(); }
+  else if (e.key === "ArrowLeft") { step(-1); e.preventDefault(); }
+  else if (e.key === " ") { togglePlay(); e.preventDefault(); }
+  else if (e.key === "o") { viewer.overlay = !viewer.overlay; renderViewer(); }
+  else if (e.key === "Escape") closeViewer();
+});
+
+// ---------------------------------------------------------------- live updates
+
+// One stream for every job; each event refreshes its job (batched).
 const pending = new Set();
 let flush = null;
+let events = null;
 function follow() {
-  const es = new EventSource(withToken("/v1/events"));
+  if (events) events.close();
+  events = new EventSource("/v1/events");
   const conn = document.getElementById("conn");
-  es.onopen = () => { conn.textContent = "live"; refreshAll(); };
-  es.onerror = () => { conn.textContent = "reconnecting\u2026"; };
+  events.onopen = () => { conn.textContent = "live"; refreshAll(); };
+  events.onerror = () => {
+    conn.textContent = "reconnecting\u2026";
+    // A stream refused for want of a session: find out, and ask for the token.
+    fetch("/v1/session", { credentials: "same-origin" }).then(r => r.json()).then(s => { if (!s.authenticated) { events.close(); showLogin(); } }).catch(() => {});
+  };
   const onEvent = (ev) => {
     try { pending.add(JSON.parse(ev.data).job_id); } catch (e) { return; }
     if (!flush) flush = setTimeout(() => {
       flush = null;
       for (const id of pending) { if (!jobs.has(id)) { refreshAll(); break; } refreshJob(id); }
       pending.clear();
-    }, 150);
+    }, 250);
   };
   for (const kind of ["state", "frame_started", "frame_done", "frame_skipped", "check_failed", "cancel_requested", "priority"])
-    es.addEventListener(kind, onEvent);
+    events.addEventListener(kind, onEvent);
 }
 
-refreshAll();
-follow();
-setInterval(refreshAll, 10000);
+let started = false;
+function startApp(loggedIn) {
+  document.getElementById("login").hidden = true;
+  document.getElementById("app").hidden = false;
+  document.getElementById("logout").hidden = !loggedIn;
+  refreshAll();
+  follow();
+  if (!started) {
+    started = true;
+    setInterval(refreshAll, 10000);
+    // The running frame's progress moves between events.
+    setInterval(() => {
+      const j = selected && jobs.get(selected), old = document.querySelector("#detail .running");
+      if (j && j.state === "running" && old) { const now = runningBlock(j, allFrames.get(selected) || []); if (now) old.replaceWith(now); }
+    }, 1000);
+  }
+}
+
+fetch("/v1/session", { credentials: "same-origin" }).then(r => r.json()).then(s => {
+  if (s.authenticated) startApp(s.token_required); else showLogin();
+}).catch(() => { document.getElementById("conn").textContent = "cannot reach the server"; });

@@ -1,0 +1,93 @@
+//! End to end: a served frame's outputs are the CLI's. The check overlay
+//! (`?format=checks`) is the CLI's `<stem>.checks.png` byte for byte, a frame without one
+//! answers 404 with the reason, the frames page lists the overlay and the validation masks
+//! the EXR carries, and `kinetrace submit --download` brings the overlays with the rest.
+
+use crate::common::{read_exr, run, stderr};
+use crate::server_harness::*;
+
+use std::time::Duration;
+
+/// The tiny job with a volume limit of 0: the leg's volume moves on every walking frame, so
+/// frames fail and get an overlay (a frame that kept its volume exactly would pass and have
+/// none; the test takes either, as long as some frame failed).
+fn failing_job(dir: &std::path::Path) -> std::path::PathBuf {
+    let job = tiny_job(dir, "1-3", 40, 30, 2);
+    let mut doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&job).unwrap()).unwrap();
+    doc["checks"]["max_volume_change"] = 0.0.into();
+    std::fs::write(&job, serde_json::to_vec_pretty(&doc).unwrap()).unwrap();
+    job
+}
+
+#[test]
+fn the_check_overlay_is_served_byte_for_byte_listed_with_the_masks_and_downloaded_by_submit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let job = failing_job(&tmp.path().join("job"));
+    let reference = tmp.path().join("cli");
+    cli_render(&job, &reference);
+    let server = Server::start(&tmp.path().join("data"), &[], Some(TOKEN));
+    let (s, v) = server.submit(&tiny_parts(&job), &[]);
+    assert_eq!(s, 201, "{v}");
+    let id = v["id"].as_str().unwrap().to_string();
+    server.wait_state(&id, "completed", Duration::from_secs(180));
+
+    let mut failed = 0;
+    for f in server.frame_list(&id) {
+        let n = f["frame"].as_i64().unwrap();
+        // The EXR has the masks the row lists (the leg-walk job has intersections and the
+        // local checks on: both).
+        let masks: Vec<&str> = f["masks"].as_array().unwrap().iter().map(|m| m.as_str().unwrap()).collect();
+        assert_eq!(masks, ["check.intersection", "check.volume"], "frame {n}: {f}");
+        let (_, _, channels) = read_exr(&reference.join(format!("tiny.{n:04}.exr")));
+        for m in &masks {
+            assert!(channels.contains_key(*m), "frame {n}: the EXR has no {m}: {:?}", channels.keys());
+        }
+        let cli_overlay = reference.join(format!("tiny.{n:04}.checks.png"));
+        let (status, body) = server.get(&format!("/v1/jobs/{id}/frames/{n}?format=checks"));
+        if f["passed"] == false {
+            failed += 1;
+            assert_eq!(status, 200, "frame {n}: {}", String::from_utf8_lossy(&body));
+            assert!(f["checks_png_sha256"].is_string(), "{f}");
+            assert!(body == std::fs::read(&cli_overlay).unwrap(), "frame {n}: the overlay differs from the CLI's");
+            let (_, clean) = server.get(&format!("/v1/jobs/{id}/frames/{n}?format=png"));
+            assert!(clean != body, "frame {n}: the overlay is the clean preview");
+        } else {
+            assert!(!cli_overlay.exists(), "the CLI drew an overlay on a passing frame {n}");
+            assert_eq!(status, 404, "frame {n}");
+            let e: serde_json::Value = serde_json::from_slice(&body).unwrap();
+            let why = e["error"].as_str().unwrap();
+            assert!(why.contains(&format!("frame {n} has no check overlay")) && why.contains("every check passed"), "{why}");
+        }
+    }
+    assert!(failed > 0, "no frame failed its volume check of 0: the test needs one that does");
+    let (s, body) = server.get(&format!("/v1/jobs/{id}/frames/1?format=tiff"));
+    assert_eq!(s, 400);
+    let e: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(e["error"], "format: must be exr, png or checks, got 'tiff'");
+
+    // `submit --download` brings the overlays with the frames.
+    let token_file = tmp.path().join("token");
+    std::fs::write(&token_file, format!("{TOKEN}\n")).unwrap();
+    let download = tmp.path().join("download");
+    let o = run(&[
+        "submit",
+        job.to_str().unwrap(),
+        "--server",
+        &server.url,
+        "--token-file",
+        token_file.to_str().unwrap(),
+        "--download",
+        download.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(3), "the job's checks fail: {}", stderr(&o));
+    let mut overlays = 0;
+    for entry in std::fs::read_dir(&reference).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        if name.ends_with(".checks.png") {
+            overlays += 1;
+            let got = std::fs::read(download.join(&name)).unwrap_or_else(|e| panic!("{name} not downloaded: {e}"));
+            assert!(got == std::fs::read(reference.join(&name)).unwrap(), "{name} differs");
+        }
+    }
+    assert_eq!(overlays, failed);
+}
