@@ -8,13 +8,15 @@ use crate::server_harness::*;
 
 use std::time::Duration;
 
-/// The tiny job with a volume limit of 0: the leg's volume moves on every walking frame, so
-/// frames fail and get an overlay (a frame that kept its volume exactly would pass and have
-/// none; the test takes either, as long as some frame failed).
+/// The tiny job with volume limits of 0: the leg's volume moves on every walking frame, so
+/// frames fail and get an overlay, painted where the local volume moved (a frame that kept
+/// its volume exactly would pass and have none; the test takes either, as long as some frame
+/// failed).
 fn failing_job(dir: &std::path::Path) -> std::path::PathBuf {
     let job = tiny_job(dir, "1-3", 40, 30, 2);
     let mut doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&job).unwrap()).unwrap();
     doc["checks"]["max_volume_change"] = 0.0.into();
+    doc["checks"]["max_local_volume_change"] = 0.0.into();
     std::fs::write(&job, serde_json::to_vec_pretty(&doc).unwrap()).unwrap();
     job
 }
@@ -24,7 +26,8 @@ fn the_check_overlay_is_served_byte_for_byte_listed_with_the_masks_and_downloade
     let tmp = tempfile::tempdir().unwrap();
     let job = failing_job(&tmp.path().join("job"));
     let reference = tmp.path().join("cli");
-    cli_render(&job, &reference);
+    let o = run(&["render", job.to_str().unwrap(), "--out", reference.to_str().unwrap(), "--threads", "2"]);
+    assert_eq!(o.status.code(), Some(3), "the CLI fails the volume check: {}", stderr(&o));
     let server = Server::start(&tmp.path().join("data"), &[], Some(TOKEN));
     let (s, v) = server.submit(&tiny_parts(&job), &[]);
     assert_eq!(s, 201, "{v}");

@@ -464,9 +464,12 @@ async fn send_file(path: std::path::PathBuf, content_type: &'static str, name: &
     security(("bearer" = [])))]
 pub(crate) async fn frame(
     State(app): State<Arc<App>>,
-    Path((id, frame)): Path<(String, i64)>,
+    Path((id, frame)): Path<(String, String)>,
     Query(p): Query<FrameParams>,
 ) -> ApiResult<Response> {
+    let Ok(frame) = frame.parse::<i64>() else {
+        return Err(ApiError::new(StatusCode::BAD_REQUEST, format!("frame: must be a frame number, got '{frame}'")));
+    };
     let job = job_or_404(&app, &id)?;
     let Some(row) = app.store.frame(&id, frame)? else {
         return Err(ApiError::new(StatusCode::NOT_FOUND, format!("job '{id}' has no frame {frame}")));
