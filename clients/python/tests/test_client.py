@@ -93,7 +93,7 @@ def test_errors_carry_the_server_s_problems(client, server, tmp_path):
     bad = make_job(tmp_path / "bad")
     doc = json.loads(bad.read_text())
     doc["render"]["spp"] = 0
-    doc["render"]["width"] = -1
+    doc["render"]["width"] = 0
     bad.write_text(json.dumps(doc))
     with pytest.raises(ApiError) as e:
         client.submit(bad)

@@ -219,38 +219,56 @@ function metrics(spec) {
   ];
 }
 
-// A check's result in a sentence that reads worst first: the worst few subjects with their
-// values, then how many more; the check's own full message stays in the tooltip.
-function worstFirst(c) {
+// A check's result in a sentence that reads worst first: the subjects beyond the job's limit,
+// worst first, with their values (the first three, then how many more); the check's own
+// full message stays in the tooltip. Without a known limit, the worst subjects.
+function worstFirst(c, spec) {
   const subj = Array.isArray(c.subjects) ? c.subjects : [];
   const vals = Array.isArray(c.values) ? c.values : [];
+  const k = (spec && spec.checks) || {};
   let items = subj.map((s, i) => ({ s, v: vals[i] }));
-  let key;
+  let key, beyond = null, limit = "";
   switch (c.check) {
-    case "volume": case "local_volume": key = x => -Math.abs((x.v ?? 1) - 1); break;
-    case "cross_section": key = x => (x.v ?? Infinity); break;
-    case "intersection": {
-      const det = Array.isArray(c.details) ? c.details : [];
-      items = det.map(d => ({ s: d.subject + (d.failed ? "" : " (passes)"), v: d.severity, failed: d.failed }));
-      key = x => (x.failed ? -2e9 : 0) - (x.v ?? 0);
+    case "volume": case "local_volume": {
+      const max = c.check === "volume" ? k.max_volume_change : k.max_local_volume_change;
+      key = x => -Math.abs((x.v ?? 1) - 1);
+      if (max != null) { beyond = x => x.v == null || Math.abs(x.v - 1) > max; limit = " (limit 1 ± " + fmt(max) + ")"; }
       break;
     }
+    case "cross_section":
+      key = x => (x.v ?? -Infinity);
+      if (k.min_cross_section_ratio != null) { beyond = x => x.v == null || x.v < k.min_cross_section_ratio; limit = " (limit " + fmt(k.min_cross_section_ratio) + ")"; }
+      break;
+    case "intersection": {
+      const det = Array.isArray(c.details) ? c.details : [];
+      items = det.map(d => ({ s: d.subject, v: d.severity, failed: d.failed }));
+      key = x => (x.failed ? -2e9 : 0) - (x.v ?? 0);
+      beyond = x => x.failed;
+      break;
+    }
+    case "joint_limits":
+      key = x => -(x.v ?? 0);
+      if (k.joint_limit_tolerance_deg != null) { beyond = x => (x.v ?? 0) > k.joint_limit_tolerance_deg; limit = " (tolerance " + fmt(k.joint_limit_tolerance_deg) + ")"; }
+      break;
     default: key = x => -(x.v ?? 0);
   }
+  if (c.passed) return "";
   items.sort((a, b) => key(a) - key(b));
-  if (c.passed || items.length === 0) return c.passed ? "" : c.message;
-  const shown = items.slice(0, 3).map(x => x.s + " " + fmt(x.v));
-  return shown.join(", ") + (items.length > 3 ? ", and " + (items.length - 3) + " more" : "");
+  const failing = beyond ? items.filter(beyond) : items;
+  const list = failing.length ? failing : items;
+  if (list.length === 0) return c.message;
+  const shown = list.slice(0, 3).map(x => x.s + " " + fmt(x.v));
+  return shown.join(", ") + (list.length > 3 ? ", and " + (list.length - 3) + " more" : "") + limit;
 }
 
 // The check rows of a frame: failed checks first, then passed ones.
-function checkList(f, only) {
+function checkList(f, only, spec) {
   const list = el("ul", { class: "checks" });
   const checks = (Array.isArray(f.checks) ? f.checks : []).filter(c => !only || c.check === only);
   checks.sort((a, b) => (a.passed === b.passed ? 0 : a.passed ? 1 : -1));
   for (const c of checks) {
     list.append(el("li", { class: c.passed ? "pass" : "fail", title: c.message, "data-check": c.check },
-      c.check, c.passed ? "" : el("span", { class: "worst" }, ": " + worstFirst(c))));
+      c.check, c.passed ? "" : el("span", { class: "worst" }, ": " + worstFirst(c, spec))));
   }
   return list;
 }
@@ -296,7 +314,8 @@ function chart(m, frames, onPick) {
   }
   const failing = pts.filter(p => p.fail).length;
   return el("div", { class: "chart", "data-metric": m.id },
-    el("div", { class: "title" }, el("span", {}, m.title), el("span", { class: failing ? "error" : "muted" }, failing ? failing + " failing" : "all pass")), g);
+    el("div", { class: "title" }, el("span", {}, m.title),
+      el("span", { class: failing ? "error" : "muted" }, m.check === null ? pts.length + " frames" : failing ? failing + " failing" : "all pass")), g);
 }
 
 // ---------------------------------------------------------------- one job
@@ -329,7 +348,7 @@ function settingsBlock(j, spec, report) {
   const r = spec && spec.render;
   if (spec) add("frames", spec.frames + " at " + spec.fps + " fps");
   if (r) add("image", r.width + " \u00d7 " + r.height + ", " + r.spp + " spp");
-  add("rig", (report && report.rig) || (spec && spec.rig && spec.rig.path));
+  add("rig", spec && spec.rig && spec.rig.path);
   add("clip", report ? report.clip : spec && spec.clip && (spec.clip.kind || spec.clip.path));
   add("skinning", s ? s.skinning : spec && spec.skinning);
   if (s && s.motion_blur) add("motion blur", JSON.stringify(s.motion_blur));
@@ -427,7 +446,7 @@ function renderDetail(j, frames) {
     if (f.state === "done" && f.png_sha256)
       card.append(el("img", { src: frameUrl(j.id, f.frame, "png"), alt: "frame " + f.frame, loading: "lazy" }));
     if (f.error) card.append(el("div", { class: "error" }, f.error));
-    card.append(checkList(f, filter.check));
+    card.append(checkList(f, filter.check, spec));
     grid.append(card);
   }
   d.append(grid);
@@ -514,7 +533,7 @@ function renderViewer() {
   document.getElementById("viewer-exr").setAttribute("href", frameUrl(viewer.job, f.frame, "exr"));
   const info = document.getElementById("viewer-info");
   const t = f.timings_ms || {};
-  info.replaceChildren(el("h3", {}, "Checks"), checkList(f, ""),
+  info.replaceChildren(el("h3", {}, "Checks"), checkList(f, "", specs.get(viewer.job)),
     el("h3", {}, "Outputs"), el("div", { class: "muted" }, "EXR" + (f.masks && f.masks.length ? " (masks: " + f.masks.join(", ") + ")" : "") +
       (f.png_sha256 ? ", preview" : "") + (hasOverlay ? ", check overlay" : "")),
     el("h3", {}, "Time"), el("div", { class: "muted" }, Object.entries(t).map(([k, v]) => k + " " + Math.round(v) + " ms").join(" \u00b7 ")));
