@@ -15,6 +15,9 @@ const MAX_CHART_FRAMES = 20000; // frames read for charts; beyond this the chart
 let shownFrames = PAGE;
 let selected = (location.hash.match(/job=([^&]+)/) || [])[1] || null;
 const filter = { failedOnly: false, check: "" };
+// How far one slab of a joint region may move, in multiples of the local volume limit: the
+// server writes jobs::checks::SLAB_ALLOWANCE here when it serves the script.
+const SLAB_ALLOWANCE = Number("__SLAB_ALLOWANCE__");
 
 class Unauthorized extends Error {}
 
@@ -178,6 +181,9 @@ function select(id) {
 function checkOf(f, name) { return (Array.isArray(f.checks) ? f.checks : []).find(c => c.check === name); }
 function values(c) { return c && Array.isArray(c.values) ? c.values.filter(v => v !== null && Number.isFinite(v)) : []; }
 function furthestFromOne(vs) { return vs.length ? vs.reduce((w, v) => Math.abs(v - 1) > Math.abs(w - 1) ? v : w) : null; }
+function regionRatios(c) {
+  return c && Array.isArray(c.details) ? c.details.map(d => d.region_ratio).filter(v => v !== null && Number.isFinite(v)) : [];
+}
 function isFold(d) { return /folds?$/.test(d.subject || ""); }
 
 function metrics(spec) {
@@ -187,8 +193,11 @@ function metrics(spec) {
   return [
     { id: "volume", title: "worst volume ratio (mesh / rest)", check: "volume",
       value: f => furthestFromOne(values(checkOf(f, "volume"))), thresholds: band(c.max_volume_change) },
-    { id: "local_volume", title: "worst local volume ratio (joint region / rest)", check: "local_volume",
-      value: f => furthestFromOne(values(checkOf(f, "local_volume"))), thresholds: band(c.max_local_volume_change) },
+    { id: "local_volume", title: "worst joint region volume (region / rest)", check: "local_volume",
+      value: f => furthestFromOne(regionRatios(checkOf(f, "local_volume"))), thresholds: band(c.max_local_volume_change) },
+    { id: "local_slab", title: "worst slab volume (slab of a region / rest)", check: "local_volume",
+      value: f => furthestFromOne(values(checkOf(f, "local_volume"))),
+      thresholds: band(c.max_local_volume_change == null ? null : c.max_local_volume_change * SLAB_ALLOWANCE) },
     { id: "cross_section", title: "smallest cross-section (radius / rest)", check: "cross_section",
       value: f => { const v = values(checkOf(f, "cross_section")); return v.length ? Math.min(...v) : null; },
       thresholds: c.min_cross_section_ratio != null ? [c.min_cross_section_ratio] : [] },
@@ -229,10 +238,28 @@ function worstFirst(c, spec) {
   let items = subj.map((s, i) => ({ s, v: vals[i] }));
   let key, beyond = null, limit = "";
   switch (c.check) {
-    case "volume": case "local_volume": {
-      const max = c.check === "volume" ? k.max_volume_change : k.max_local_volume_change;
+    case "volume":
       key = x => -Math.abs((x.v ?? 1) - 1);
-      if (max != null) { beyond = x => x.v == null || Math.abs(x.v - 1) > max; limit = " (limit 1 ± " + fmt(max) + ")"; }
+      if (k.max_volume_change != null) {
+        beyond = x => x.v == null || Math.abs(x.v - 1) > k.max_volume_change;
+        limit = " (limit 1 \u00b1 " + fmt(k.max_volume_change) + ")";
+      }
+      break;
+    case "local_volume": {
+      // A region fails beyond the limit, one slab of it only beyond SLAB_ALLOWANCE times it
+      // (jobs::checks::local); `ratio` is the worst slab's when it is worse than the region's.
+      const max = k.max_local_volume_change;
+      if (max == null || !Array.isArray(c.details)) { key = x => -Math.abs((x.v ?? 1) - 1); break; }
+      items = [];
+      for (const d of c.details) {
+        const r = d.region_ratio, sl = d.along_bone != null ? d.ratio : null;
+        if (r == null || !Number.isFinite(r) || Math.abs(r - 1) > max)
+          items.push({ s: d.joint + " region", v: r, sev: r == null ? Infinity : Math.abs(r - 1) / max });
+        if (sl != null && (!Number.isFinite(sl) || Math.abs(sl - 1) > max * SLAB_ALLOWANCE))
+          items.push({ s: d.joint + " slab " + Math.round(d.along_bone * 100) + "% along", v: sl, sev: Math.abs(sl - 1) / (max * SLAB_ALLOWANCE) });
+      }
+      key = x => -(Number.isFinite(x.sev) ? x.sev : 1e300);
+      limit = " (limit 1 \u00b1 " + fmt(max) + ", a slab \u00b1 " + fmt(max * SLAB_ALLOWANCE) + ")";
       break;
     }
     case "cross_section":
