@@ -28,6 +28,9 @@ fn answer(server: &Server, method: &str, path: &str, body: Option<(&str, &[u8])>
     (status, ct, referrer, v)
 }
 
+/// (method, path, body (content type, bytes), status, what the error sentence says).
+type Case<'a> = (&'a str, String, Option<(&'a str, &'a [u8])>, u16, &'a str);
+
 #[test]
 fn every_error_is_an_api_error_body_axum_s_own_rejections_included() {
     let tmp = tempfile::tempdir().unwrap();
@@ -37,13 +40,19 @@ fn every_error_is_an_api_error_body_axum_s_own_rejections_included() {
     assert_eq!(s, 201, "{v}");
     let id = v["id"].as_str().unwrap().to_string();
 
-    let cases: Vec<(&str, String, Option<(&str, &[u8])>, u16, &str)> = vec![
+    let cases: Vec<Case> = vec![
         // A JSON POST where the job form is expected.
         ("POST", "/v1/jobs".into(), Some(("application/json", br#"{"job": 1}"#)), 400, "multipart"),
         // A form whose boundary is not in the body.
         ("POST", "/v1/jobs".into(), Some(("multipart/form-data; boundary=x", b"garbage")), 400, ""),
         // A bad /priority body: wrong type, not JSON, no JSON content type.
-        ("POST", format!("/v1/jobs/{id}/priority"), Some(("application/json", br#"{"priority": "high"}"#)), 422, "priority"),
+        (
+            "POST",
+            format!("/v1/jobs/{id}/priority"),
+            Some(("application/json", br#"{"priority": "high"}"#)),
+            422,
+            "priority",
+        ),
         ("POST", format!("/v1/jobs/{id}/priority"), Some(("application/json", b"{not json")), 400, ""),
         ("POST", format!("/v1/jobs/{id}/priority"), Some(("text/plain", b"50")), 415, "application/json"),
         // A path and a query that do not parse.

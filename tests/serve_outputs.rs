@@ -59,7 +59,10 @@ fn the_check_overlay_is_served_byte_for_byte_listed_with_the_masks_and_downloade
             assert_eq!(status, 404, "frame {n}");
             let e: serde_json::Value = serde_json::from_slice(&body).unwrap();
             let why = e["error"].as_str().unwrap();
-            assert!(why.contains(&format!("frame {n} has no check overlay")) && why.contains("every check passed"), "{why}");
+            assert!(
+                why.contains(&format!("frame {n} has no check overlay")) && why.contains("every check passed"),
+                "{why}"
+            );
         }
     }
     assert!(failed > 0, "no frame failed its volume check of 0: the test needs one that does");

@@ -94,7 +94,8 @@ impl Session {
     }
 
     fn element(&self, css: &str) -> String {
-        let v = webdriver("POST", &format!("{}/element", self.url), Some(json!({ "using": "css selector", "value": css })));
+        let v =
+            webdriver("POST", &format!("{}/element", self.url), Some(json!({ "using": "css selector", "value": css })));
         v["value"].as_object().and_then(|o| o.values().next()).and_then(Value::as_str).expect("an element").to_string()
     }
 
@@ -184,7 +185,9 @@ fn the_web_page_logs_in_follows_a_job_charts_its_checks_and_views_its_frames() {
     s.run("document.getElementById('token').value = ''; return null;");
     s.type_into("#token", TOKEN);
     s.click("#login-form button");
-    s.wait(login, Duration::from_secs(30), "the right token did not log in", |v| v["app"] == true && v["login"] == false);
+    s.wait(login, Duration::from_secs(30), "the right token did not log in", |v| {
+        v["app"] == true && v["login"] == false
+    });
 
     // What the page shows, read from its DOM.
     let probe = format!(
@@ -238,7 +241,10 @@ fn the_web_page_logs_in_follows_a_job_charts_its_checks_and_views_its_frames() {
     assert!(failed > 0);
     assert_eq!(shown["volume_failing"], failed);
     assert_eq!(shown["volume_thresholds"], 2, "1 - max and 1 + max");
-    assert!(shown["legend"].as_str().unwrap().contains("queued") && shown["legend"].as_str().unwrap().contains("check failed"));
+    assert!(
+        shown["legend"].as_str().unwrap().contains("queued")
+            && shown["legend"].as_str().unwrap().contains("check failed")
+    );
     assert!(shown["settings"].as_str().unwrap().contains("96 \u{d7} 72, 4 spp"), "{}", shown["settings"]);
     // The token is nowhere the page's script or address can show it.
     assert!(!shown["href"].as_str().unwrap().contains(TOKEN), "{}", shown["href"]);
@@ -260,9 +266,12 @@ fn the_web_page_logs_in_follows_a_job_charts_its_checks_and_views_its_frames() {
     );
     assert_eq!(count, failed);
     s.click("#filter-failed");
-    s.wait("return document.querySelectorAll('#detail .frame').length;", Duration::from_secs(10), "the filter did not clear", |v| {
-        v.as_i64() == Some(3)
-    });
+    s.wait(
+        "return document.querySelectorAll('#detail .frame').length;",
+        Duration::from_secs(10),
+        "the filter did not clear",
+        |v| v.as_i64() == Some(3),
+    );
 
     // The viewer: a click on a chart point opens that frame, with its overlay when it has one.
     let first_failing = s.run(
@@ -280,7 +289,9 @@ fn the_web_page_logs_in_follows_a_job_charts_its_checks_and_views_its_frames() {
     s.screenshot("serve_web_viewer.png");
     // The overlay toggles off to the clean preview ("o"), and the arrow keys step.
     s.key("o");
-    s.wait(viewer, Duration::from_secs(10), "the overlay did not toggle", |v| v["format"] == "png" && v["loaded"] == true);
+    s.wait(viewer, Duration::from_secs(10), "the overlay did not toggle", |v| {
+        v["format"] == "png" && v["loaded"] == true
+    });
     let all_frames: Vec<i64> = server.frame_list(&id).iter().map(|f| f["frame"].as_i64().unwrap()).collect();
     s.key("\u{E014}");
     let next = s.wait(viewer, Duration::from_secs(10), "the right arrow did not step", |v| v["frame"] != first_failing);

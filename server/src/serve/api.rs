@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 use super::App;
-use super::store::{FrameRow, JOB_STATES, JobRow, NewJob, StoreError};
 use super::outputs::{FrameFormat, missing_reason};
+use super::store::{FrameRow, JOB_STATES, JobRow, NewJob, StoreError};
 use super::upload;
 use super::views::{CachedView, JobView};
 use super::worker::job_dir;

@@ -138,7 +138,10 @@ mod tests {
     #[test]
     fn a_missing_overlay_says_why_in_the_job_s_terms() {
         let passed = missing_reason(FrameFormat::Checks, &row(true), r#"{"output": {}}"#);
-        assert!(passed.contains("every check passed") && passed.starts_with("frame 7 has no check overlay"), "{passed}");
+        assert!(
+            passed.contains("every check passed") && passed.starts_with("frame 7 has no check overlay"),
+            "{passed}"
+        );
         let never = missing_reason(FrameFormat::Checks, &row(false), r#"{"output": {"check_overlay": "never"}}"#);
         assert!(never.contains("'never'"), "{never}");
         let off = missing_reason(FrameFormat::Png, &row(false), r#"{"output": {"png": false}}"#);

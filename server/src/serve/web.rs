@@ -34,11 +34,14 @@ pub(crate) async fn index() -> Response {
 
 /// The script, with the checks' constants it needs written in from the crate that owns them.
 pub(crate) async fn script() -> Response {
-    static TEXT: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
-        SCRIPT.replace("__SLAB_ALLOWANCE__", &jobs::checks::SLAB_ALLOWANCE.to_string())
-    });
+    static TEXT: std::sync::LazyLock<String> =
+        std::sync::LazyLock::new(|| SCRIPT.replace("__SLAB_ALLOWANCE__", &jobs::checks::SLAB_ALLOWANCE.to_string()));
     ([(header::CONTENT_TYPE, "text/javascript; charset=utf-8"), (header::CACHE_CONTROL, "no-cache")], TEXT.as_str())
         .into_response()
+}
+
+pub(crate) async fn openapi() -> Response {
+    ([(header::CONTENT_TYPE, "application/json")], super::openapi::document()).into_response()
 }
 
 #[cfg(test)]
@@ -51,6 +54,3 @@ mod tests {
     }
 }
 
-pub(crate) async fn openapi() -> Response {
-    ([(header::CONTENT_TYPE, "application/json")], super::openapi::document()).into_response()
-}

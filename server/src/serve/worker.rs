@@ -202,7 +202,8 @@ pub(crate) fn record_frame(
     let checks = serde_json::to_value(&f.checks).unwrap_or_default();
     let timings = serde_json::to_value(f.timings_ms).unwrap_or_default();
     let pngs = (png.as_deref(), checks_png.as_deref());
-    if let Err(e) = store.frame_done(job_id, f.frame, f.passed, &checks, &timings, skipped, &exr, pngs.0, pngs.1, progress)
+    if let Err(e) =
+        store.frame_done(job_id, f.frame, f.passed, &checks, &timings, skipped, &exr, pngs.0, pngs.1, progress)
     {
         tracing::error!("job {job_id}: cannot record frame {}: {e}", f.frame);
     }
