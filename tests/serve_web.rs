@@ -36,19 +36,22 @@ impl Drop for Driver {
 }
 
 fn webdriver(method: &str, url: &str, body: Option<Value>) -> Value {
+    try_webdriver(method, url, body).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn try_webdriver(method: &str, url: &str, body: Option<Value>) -> Result<Value, String> {
     let r = ureq::request(method, url).timeout(Duration::from_secs(60));
     let resp = match body {
         Some(b) => r.send_json(b),
         None => r.call(),
     };
-    let resp = match resp {
-        Ok(r) => r,
+    match resp {
+        Ok(r) => Ok(r.into_json().unwrap()),
         Err(ureq::Error::Status(s, r)) => {
-            panic!("WebDriver {method} {url}: {s} {}", r.into_string().unwrap_or_default())
+            Err(format!("WebDriver {method} {url}: {s} {}", r.into_string().unwrap_or_default()))
         }
-        Err(e) => panic!("WebDriver {method} {url}: {e}"),
-    };
-    resp.into_json().unwrap()
+        Err(e) => Err(format!("WebDriver {method} {url}: {e}")),
+    }
 }
 
 /// Standard base64 (RFC 4648), for the WebDriver screenshot.
@@ -99,9 +102,18 @@ impl Session {
         v["value"].as_object().and_then(|o| o.values().next()).and_then(Value::as_str).expect("an element").to_string()
     }
 
+    /// Clicks the element, finding it again when the page redrew it between the two calls
+    /// (the page redraws a job as its frames finish).
     fn click(&self, css: &str) {
-        let e = self.element(css);
-        webdriver("POST", &format!("{}/element/{e}/click", self.url), Some(json!({})));
+        for _ in 0..10 {
+            let e = self.element(css);
+            match try_webdriver("POST", &format!("{}/element/{e}/click", self.url), Some(json!({}))) {
+                Ok(_) => return,
+                Err(why) if why.contains("stale element") => std::thread::sleep(Duration::from_millis(50)),
+                Err(why) => panic!("{why}"),
+            }
+        }
+        panic!("{css} went stale ten times in a row");
     }
 
     fn type_into(&self, css: &str, text: &str) {
@@ -298,7 +310,55 @@ fn the_web_page_logs_in_follows_a_job_charts_its_checks_and_views_its_frames() {
     assert!(all_frames.contains(&next["frame"].as_i64().unwrap()), "{next}");
     s.key("\u{E012}");
     s.wait(viewer, Duration::from_secs(10), "the left arrow did not step back", |v| v["frame"] == first_failing);
+    // Space plays at the job's fps (24) and pauses again.
+    s.key(" ");
+    let playing = "return { fps: document.getElementById('viewer-play').dataset.fps || null,
+                            label: document.getElementById('viewer-play').textContent,
+                            frame: Number(document.getElementById('viewer-img').dataset.frame) };";
+    let p = s.wait(playing, Duration::from_secs(10), "space did not play", |v| v["label"] == "Pause");
+    assert_eq!(p["fps"], "24", "{p}");
+    let first = p["frame"].clone();
+    s.wait(playing, Duration::from_secs(10), "playing did not move", |v| v["frame"] != first);
+    s.key(" ");
+    s.wait(playing, Duration::from_secs(10), "space did not pause", |v| v["label"] == "Play");
     s.key("\u{E00C}");
     s.wait(viewer, Duration::from_secs(10), "Escape did not close the viewer", |v| v["open"] == false);
+
+    // A longer job: the page shows the running frame's progress and an ETA once a frame is
+    // done, and its Cancel button (a POST with the session cookie) cancels it.
+    let long = tiny_job(&tmp.path().join("long"), "1-40", 96, 72, 64);
+    let (st, v) = server.submit(&tiny_parts(&long), &[]);
+    assert_eq!(st, 201, "{v}");
+    let long_id = v["id"].as_str().unwrap().to_string();
+    let row = format!("tr[data-job=\"{long_id}\"]");
+    s.wait(
+        &format!("return !!document.querySelector('{row}');"),
+        Duration::from_secs(30),
+        "the new job is not listed",
+        |v| v == true,
+    );
+    s.click(&row);
+    let running = "const r = document.querySelector('#detail .run-progress');
+                   const e = r && r.querySelector('[data-eta]');
+                   return r ? { frames: r.dataset.running, eta: e.dataset.eta, text: r.textContent } : null;";
+    let r = s.wait(running, Duration::from_secs(120), "no running frame with an ETA", |v| {
+        v["eta"].as_str().is_some_and(|e| e.parse::<f64>().is_ok_and(|e| e > 0.0))
+    });
+    let text = r["text"].as_str().unwrap();
+    assert!(text.contains("rendering") && text.contains("ETA") && text.contains("frame(s) to go"), "{text}");
+    // One script finds and clicks it: the detail is redrawn as frames finish, so an element
+    // found in one WebDriver call may be gone by the next.
+    let clicked = s.run(
+        "const b = [...document.querySelectorAll('#detail button')].find(b => b.textContent === 'Cancel'); \
+                         if (b) b.click(); return !!b;",
+    );
+    assert_eq!(clicked, true, "no Cancel button");
+    server.wait_state(&long_id, "canceled", Duration::from_secs(60));
+    s.wait(
+        &format!("return (document.querySelector('{row} [data-state]') || {{}}).textContent || null;"),
+        Duration::from_secs(30),
+        "the page did not show the job canceled",
+        |v| v == "canceled",
+    );
     webdriver("DELETE", &s.url, None);
 }

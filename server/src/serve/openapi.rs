@@ -20,7 +20,7 @@ use super::{api, events, session};
         session::login, session::state, session::logout, super::job_spec::spec
     ),
     components(schemas(
-        super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, api::ApiProblem, api::PriorityBody,
+        super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, api::ApiProblem, api::PathSegment, api::PriorityBody,
         super::store::FrameCounts, super::store::FrameRow, session::LoginBody, session::SessionState
     )),
     modifiers(&BearerToken, &ErrorResponses),
@@ -136,5 +136,14 @@ mod tests {
         for field in ["kind", "file", "line", "field", "path", "message"] {
             assert!(problem[field].is_object(), "ApiProblem lacks {field}: {problem}");
         }
+        // The path's items are what is sent: strings (keys) or integers (indices).
+        assert_eq!(problem["path"]["items"]["$ref"], "#/components/schemas/PathSegment", "{problem}");
+        let kinds: Vec<&str> = schemas["PathSegment"]["oneOf"]
+            .as_array()
+            .unwrap_or_else(|| panic!("{}", schemas["PathSegment"]))
+            .iter()
+            .map(|s| s["type"].as_str().unwrap())
+            .collect();
+        assert_eq!(kinds, ["string", "integer"]);
     }
 }

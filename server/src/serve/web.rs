@@ -53,4 +53,3 @@ mod tests {
         assert!(text.contains(&format!("Number(\"{}\")", jobs::checks::SLAB_ALLOWANCE)), "the placeholder moved");
     }
 }
-

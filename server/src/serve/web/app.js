@@ -399,7 +399,7 @@ function runningBlock(j, frames) {
   const times = frames.filter(f => f.state === "done" && !f.skipped && f.timings_ms && f.timings_ms.total).map(f => f.timings_ms.total / 1000);
   const mean = times.length ? times.reduce((a, b) => a + b, 0) / times.length : null;
   const left = j.frames.queued + j.frames.running;
-  const box = el("div", { class: "running", "data-running": running.map(f => f.frame).join(",") });
+  const box = el("div", { class: "run-progress", "data-running": running.map(f => f.frame).join(",") });
   for (const f of running) {
     const since = Math.max(0, Date.now() / 1000 - j.updated_at);
     const frac = mean ? Math.min(0.99, since / mean) : 0;
@@ -417,7 +417,21 @@ function motionLink(j) {
   return href ? el("a", { href, "data-link": "motion" }, "motion report") : null;
 }
 
-function renderDetail(j, frames) {
+// The detail is redrawn as frames finish; not while a button is being pressed or the check
+// filter is open (a redraw would swallow the click or close the list): then once after.
+let pointerDown = false, redrawLater = null;
+document.addEventListener("pointerdown", () => { pointerDown = true; });
+document.addEventListener("pointerup", () => { pointerDown = false; setTimeout(flushRedraw, 0); });
+document.addEventListener("focusout", () => setTimeout(flushRedraw, 0));
+function flushRedraw() { if (redrawLater && !busy()) { const [j, f] = redrawLater; redrawLater = null; renderDetail(j, f); } }
+function busy() {
+  const a = document.activeElement;
+  return pointerDown || (a && a.tagName === "SELECT" && document.getElementById("detail").contains(a));
+}
+
+function renderDetail(j, frames, now = false) {
+  if (!now && busy()) { redrawLater = [j, frames]; return; }
+  redrawLater = null;
   const d = document.getElementById("detail");
   const scroll = window.scrollY;
   d.replaceChildren();
@@ -455,8 +469,8 @@ function renderDetail(j, frames) {
   // Filters: failed only, by check.
   const names = [...new Set(frames.flatMap(f => (Array.isArray(f.checks) ? f.checks : []).map(c => c.check)))];
   const failedBox = el("input", { type: "checkbox", id: "filter-failed", checked: filter.failedOnly ? "" : null,
-    onchange: (e) => { filter.failedOnly = e.target.checked; shownFrames = PAGE; renderDetail(j, frames); } });
-  const checkSel = el("select", { id: "filter-check", onchange: (e) => { filter.check = e.target.value; shownFrames = PAGE; renderDetail(j, frames); } },
+    onchange: (e) => { filter.failedOnly = e.target.checked; shownFrames = PAGE; renderDetail(j, frames, true); } });
+  const checkSel = el("select", { id: "filter-check", onchange: (e) => { filter.check = e.target.value; shownFrames = PAGE; renderDetail(j, frames, true); } },
     el("option", { value: "" }, "every check"), ...names.map(n => el("option", { value: n, selected: filter.check === n ? "" : null }, n)));
   const shown = visibleFrames(frames);
   d.append(el("h3", {}, "Frames and their checks"),
@@ -479,7 +493,7 @@ function renderDetail(j, frames) {
   d.append(grid);
   if (shown.length > shownFrames) {
     d.append(el("p", {}, el("span", { class: "muted" }, "showing " + shownFrames + " of " + shown.length + " frames "),
-      el("button", { onclick: () => { shownFrames += PAGE; renderDetail(j, frames); } }, "Show more")));
+      el("button", { onclick: () => { shownFrames += PAGE; renderDetail(j, frames, true); } }, "Show more")));
   }
   window.scrollTo(0, scroll);
   if (viewer.open && viewer.job === j.id) renderViewer();
@@ -625,7 +639,7 @@ function startApp(loggedIn) {
     setInterval(refreshAll, 10000);
     // The running frame's progress moves between events.
     setInterval(() => {
-      const j = selected && jobs.get(selected), old = document.querySelector("#detail .running");
+      const j = selected && jobs.get(selected), old = document.querySelector("#detail .run-progress");
       if (j && j.state === "running" && old) { const now = runningBlock(j, allFrames.get(selected) || []); if (now) old.replaceWith(now); }
     }, 1000);
   }
