@@ -42,7 +42,13 @@ fn every_error_is_an_api_error_body_axum_s_own_rejections_included() {
 
     let cases: Vec<Case> = vec![
         // A JSON POST where the job form is expected.
-        ("POST", "/v1/jobs".into(), Some(("application/json", br#"{"job": 1}"#)), 400, "multipart"),
+        (
+            "POST",
+            "/v1/jobs".into(),
+            Some(("application/json", br#"{"job": 1}"#)),
+            400,
+            "the body must be multipart/form-data (a part `job` and one part per file the job uses), got Content-Type: application/json",
+        ),
         // A form whose boundary is not in the body.
         ("POST", "/v1/jobs".into(), Some(("multipart/form-data; boundary=x", b"garbage")), 400, ""),
         // A bad /priority body: wrong type, not JSON, no JSON content type.
@@ -61,6 +67,7 @@ fn every_error_is_an_api_error_body_axum_s_own_rejections_included() {
         // A wrong method, an unknown route.
         ("DELETE", "/openapi.json".into(), None, 405, "DELETE is not allowed on /openapi.json"),
         ("GET", "/v1/no-such-route".into(), None, 404, "no route GET /v1/no-such-route"),
+        ("PUT", "/v1/jobs".into(), Some(("application/json", b"{}")), 405, "PUT is not allowed on /v1/jobs"),
         ("GET", "/v1/jobs/no-such-job".into(), None, 404, "no job with id 'no-such-job'"),
     ];
     for (method, path, body, status, says) in cases {

@@ -222,7 +222,8 @@ pub(crate) enum Command {
         /// Follow the job, then exit with its exit code (0, 2, 3 or 1, as `render`).
         #[arg(long)]
         wait: bool,
-        /// When the job has finished, download its frames and report here (implies --wait).
+        /// When the job has finished, download its frames (EXR, preview, check overlay) and report
+        /// here (implies --wait).
         #[arg(long)]
         download: Option<PathBuf>,
         /// 0 to 100 (default 50); higher runs first.

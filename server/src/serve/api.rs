@@ -197,8 +197,19 @@ pub(crate) async fn submit(
     State(app): State<Arc<App>>,
     Query(params): Query<SubmitParams>,
     headers: HeaderMap,
-    form: Multipart,
+    form: Result<Multipart, axum::extract::multipart::MultipartRejection>,
 ) -> ApiResult<Response> {
+    let form = form.map_err(|e| {
+        let given = headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).unwrap_or("none");
+        ApiError::new(
+            e.status(),
+            format!(
+                "the body must be multipart/form-data (a part `job` and one part per file the job uses), \
+                 got Content-Type: {given} ({})",
+                e.body_text()
+            ),
+        )
+    })?;
     if app.stopping() {
         return Err(ApiError::new(StatusCode::SERVICE_UNAVAILABLE, "the server is shutting down; submit again later"));
     }

@@ -51,8 +51,10 @@ async fn as_api_error(r: Response, method: &Method, path: &str) -> Response {
     let message = if !text.is_empty() {
         text
     } else if parts.status == StatusCode::METHOD_NOT_ALLOWED {
-        let allowed = parts.headers.get(header::ALLOW).and_then(|v| v.to_str().ok()).unwrap_or("");
-        format!("{method} is not allowed on {path}; allowed: {allowed}")
+        match parts.headers.get(header::ALLOW).and_then(|v| v.to_str().ok()).filter(|a| !a.is_empty()) {
+            Some(allowed) => format!("{method} is not allowed on {path}; allowed: {allowed}"),
+            None => format!("{method} is not allowed on {path}; its methods are listed in /openapi.json"),
+        }
     } else {
         parts.status.canonical_reason().unwrap_or("error").to_string()
     };
