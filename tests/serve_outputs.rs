@@ -1,7 +1,8 @@
 //! End to end: a served frame's outputs are the CLI's. The check overlay
 //! (`?format=checks`) is the CLI's `<stem>.checks.png` byte for byte, a frame without one
 //! answers 404 with the reason, the frames page lists the overlay and the validation masks
-//! the EXR carries, and `kinetrace submit --download` brings the overlays with the rest.
+//! the EXR carries, each mask is served as a matte made from its channel, and `kinetrace
+//! submit --download` brings the overlays with the rest.
 
 use crate::common::{read_exr, run, stderr};
 use crate::server_harness::*;
@@ -41,9 +42,22 @@ fn the_check_overlay_is_served_byte_for_byte_listed_with_the_masks_and_downloade
         // local checks on: both).
         let masks: Vec<&str> = f["masks"].as_array().unwrap().iter().map(|m| m.as_str().unwrap()).collect();
         assert_eq!(masks, ["check.intersection", "check.volume"], "frame {n}: {f}");
-        let (_, _, channels) = read_exr(&reference.join(format!("tiny.{n:04}.exr")));
+        let (w, h, channels) = read_exr(&reference.join(format!("tiny.{n:04}.exr")));
         for m in &masks {
-            assert!(channels.contains_key(*m), "frame {n}: the EXR has no {m}: {:?}", channels.keys());
+            // Each mask is also a matte: 255 exactly where the channel is beyond the check's
+            // limit (flagged; a local volume change over the job's limit of 0).
+            let values = channels.get(*m).unwrap_or_else(|| panic!("frame {n}: the EXR has no {m}"));
+            let (status, body) = server.get(&format!("/v1/jobs/{id}/frames/{n}?format={m}"));
+            assert_eq!(status, 200, "frame {n} {m}: {}", String::from_utf8_lossy(&body));
+            let matte = image::load_from_memory(&body).unwrap().to_luma8();
+            assert_eq!((matte.width() as usize, matte.height() as usize), (w, h));
+            let beyond = |v: f32| if *m == "check.intersection" { v > 0.5 } else { v.abs() > 0.0 };
+            for (i, (p, v)) in matte.pixels().zip(values).enumerate() {
+                assert_eq!(p.0[0], if beyond(*v) { 255 } else { 0 }, "frame {n} {m} pixel {i}: channel {v}");
+            }
+            if *m == "check.volume" {
+                assert!(matte.pixels().any(|p| p.0[0] == 255), "frame {n}: no face beyond a limit of 0");
+            }
         }
         let cli_overlay = reference.join(format!("tiny.{n:04}.checks.png"));
         let (status, body) = server.get(&format!("/v1/jobs/{id}/frames/{n}?format=checks"));
@@ -69,7 +83,7 @@ fn the_check_overlay_is_served_byte_for_byte_listed_with_the_masks_and_downloade
     let (s, body) = server.get(&format!("/v1/jobs/{id}/frames/1?format=tiff"));
     assert_eq!(s, 400);
     let e: serde_json::Value = serde_json::from_slice(&body).unwrap();
-    assert_eq!(e["error"], "format: must be exr, png or checks, got 'tiff'");
+    assert_eq!(e["error"], "format: must be exr, png, checks, check.intersection or check.volume, got 'tiff'");
 
     // `submit --download` brings the overlays with the frames.
     let token_file = tmp.path().join("token");
@@ -96,4 +110,27 @@ fn the_check_overlay_is_served_byte_for_byte_listed_with_the_masks_and_downloade
         }
     }
     assert_eq!(overlays, failed);
+}
+
+#[test]
+fn a_mask_the_job_does_not_fill_is_404_naming_the_check_that_is_off() {
+    let tmp = tempfile::tempdir().unwrap();
+    let job = tiny_job(&tmp.path().join("job"), "1", 24, 18, 1);
+    let mut doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&job).unwrap()).unwrap();
+    doc["checks"]["intersections"] = false.into();
+    std::fs::write(&job, serde_json::to_vec_pretty(&doc).unwrap()).unwrap();
+    let server = Server::start(&tmp.path().join("data"), &[], Some(TOKEN));
+    let (s, v) = server.submit(&tiny_parts(&job), &[]);
+    assert_eq!(s, 201, "{v}");
+    let id = v["id"].as_str().unwrap().to_string();
+    server.wait_state(&id, "completed", Duration::from_secs(120));
+    assert_eq!(server.frame_list(&id)[0]["masks"], serde_json::json!(["check.volume"]));
+    let (s, body) = server.get(&format!("/v1/jobs/{id}/frames/1?format=check.intersection"));
+    assert_eq!(s, 404);
+    let e: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(
+        e["error"],
+        "frame 1 has no check.intersection mask: checks.intersections and checks.ground_height are off for this job"
+    );
+    assert_eq!(server.get(&format!("/v1/jobs/{id}/frames/1?format=check.volume")).0, 200);
 }

@@ -298,6 +298,8 @@ fn the_web_page_logs_in_follows_a_job_charts_its_checks_and_views_its_frames() {
         v["open"] == true && v["loaded"] == true && v["frame"] == first_failing
     });
     assert_eq!(v["format"], "checks", "a failing frame opens with its overlay: {v}");
+    let outputs = s.run("return [...document.querySelectorAll('#viewer-info .outputs a')].map(a => a.dataset.format);");
+    assert_eq!(outputs, json!(["exr", "png", "checks", "check.intersection", "check.volume"]), "the frame's files");
     s.screenshot("serve_web_viewer.png");
     // The overlay toggles off to the clean preview ("o"), and the arrow keys step.
     s.key("o");

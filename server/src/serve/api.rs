@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 use super::App;
-use super::outputs::{FrameFormat, missing_reason};
+use super::outputs::{FrameFormat, mask_matte, missing_mask_reason, missing_reason};
 use super::store::{FrameRow, JOB_STATES, JobRow, NewJob, StoreError};
 use super::upload;
 use super::views::{CachedView, JobView};
@@ -458,9 +458,11 @@ pub(crate) async fn priority(
 #[into_params(parameter_in = Query)]
 pub(crate) struct FrameParams {
     /// `exr` (default; every AOV and the validation masks the frame row lists as `masks`),
-    /// `png` (the clean preview) or `checks` (the preview with the failed checks drawn over
-    /// it: the CLI's `<stem>.checks.png`).
-    #[param(pattern = "^(exr|png|checks)$")]
+    /// `png` (the clean preview), `checks` (the preview with the failed checks drawn over
+    /// it: the CLI's `<stem>.checks.png`), or a mask the row lists, `check.intersection` or
+    /// `check.volume`, as a matte (grey PNG: 255 where the pixel's face is beyond the check's
+    /// limit, 0 elsewhere).
+    #[param(pattern = "^(exr|png|checks|check\\.intersection|check\\.volume)$")]
     pub(crate) format: Option<String>,
 }
 
@@ -477,7 +479,8 @@ async fn send_file(path: std::path::PathBuf, content_type: &'static str, name: &
 }
 
 /// Download a finished frame: the EXR, `?format=png` its preview, `?format=checks` its check
-/// overlay (404 naming the reason when the job wrote none for this frame).
+/// overlay, `?format=check.intersection|check.volume` a mask as a matte (404 naming the reason
+/// when the frame has none).
 #[utoipa::path(get, path = "/v1/jobs/{id}/frames/{frame}", tag = "jobs",
     params(("id" = String, Path), ("frame" = i64, Path), FrameParams),
     responses((status = 200, description = "the file", content(([u8] = "image/x-exr"), ([u8] = "image/png"))),
@@ -504,14 +507,47 @@ pub(crate) async fn frame(
     let Some(format) = FrameFormat::parse(asked) else {
         return Err(ApiError::new(
             StatusCode::BAD_REQUEST,
-            format!("format: must be exr, png or checks, got '{asked}'"),
+            format!("format: must be exr, png, checks, check.intersection or check.volume, got '{asked}'"),
         ));
     };
     let name = format.file_name(&jobs::pipeline::frame_stem(&job.name, frame));
     let Some(sha) = format.sha256(&row).filter(|s| app.blobs.contains(s)) else {
         return Err(ApiError::new(StatusCode::NOT_FOUND, missing_reason(format, &row, &job.spec)));
     };
+    if let FrameFormat::Mask(channel) = format {
+        return mask_response(&app, &job, &row, channel, sha, &name).await;
+    }
     send_file(app.blobs.path_of(sha), format.content_type(), &name).await
+}
+
+/// A mask of the frame's EXR as a matte PNG (see `outputs::mask_matte`), made off the runtime.
+async fn mask_response(
+    app: &App,
+    job: &JobRow,
+    row: &FrameRow,
+    channel: &'static str,
+    exr_sha: &str,
+    name: &str,
+) -> ApiResult<Response> {
+    if !row.masks.contains(&channel) {
+        return Err(ApiError::new(StatusCode::NOT_FOUND, missing_mask_reason(channel, row)));
+    }
+    let limit = jobs::spec::parse_spec(&job.spec, "job")
+        .map(|(spec, _)| spec.checks.max_local_volume_change.unwrap_or(0.1))
+        .map_err(ApiError::internal)?;
+    let exr = app.blobs.path_of(exr_sha);
+    let png = tokio::task::spawn_blocking(move || mask_matte(&exr, channel, limit))
+        .await
+        .map_err(ApiError::internal)?
+        .map_err(ApiError::internal)?;
+    let mut r = Response::new(Body::from(png));
+    let h = r.headers_mut();
+    h.insert(header::CONTENT_TYPE, header::HeaderValue::from_static("image/png"));
+    if let Ok(v) = header::HeaderValue::from_str(&format!("inline; filename=\"{name}\"")) {
+        h.insert(header::CONTENT_DISPOSITION, v);
+    }
+    h.insert(header::CACHE_CONTROL, header::HeaderValue::from_static("private, max-age=31536000, immutable"));
+    Ok(r)
 }
 
 /// The job's report (report.json), as `kinetrace render` writes it.

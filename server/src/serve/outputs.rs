@@ -3,7 +3,10 @@
 //! clean preview `<stem>.png` and the check overlay `<stem>.checks.png`. The masks are EXR
 //! channels the pipeline writes when the checks that fill them are on (`check.intersection`:
 //! 1 on faces an intersection flagged; `check.volume`: the signed local volume change of the
-//! face's region), so a frame's masks follow from which checks it reports.
+//! face's region), so a frame's masks follow from which checks it reports. Each mask is also
+//! served as a matte (`?format=check.intersection`, `?format=check.volume`): an 8-bit grey
+//! PNG, 255 where the mask marks the pixel's face as beyond the check's limit, 0 elsewhere,
+//! made from the EXR's channel ([`mask_matte`]).
 
 use jobs::checks::CheckName;
 
@@ -23,6 +26,8 @@ pub(crate) enum FrameFormat {
     Png,
     /// The preview with the failed checks painted over it.
     Checks,
+    /// A mask channel of the EXR as a matte ([`mask_matte`]).
+    Mask(&'static str),
 }
 
 impl FrameFormat {
@@ -32,6 +37,8 @@ impl FrameFormat {
             "exr" => Some(FrameFormat::Exr),
             "png" => Some(FrameFormat::Png),
             "checks" => Some(FrameFormat::Checks),
+            INTERSECTION_MASK => Some(FrameFormat::Mask(INTERSECTION_MASK)),
+            VOLUME_MASK => Some(FrameFormat::Mask(VOLUME_MASK)),
             _ => None,
         }
     }
@@ -39,7 +46,7 @@ impl FrameFormat {
     pub(crate) fn content_type(self) -> &'static str {
         match self {
             FrameFormat::Exr => "image/x-exr",
-            FrameFormat::Png | FrameFormat::Checks => "image/png",
+            FrameFormat::Png | FrameFormat::Checks | FrameFormat::Mask(_) => "image/png",
         }
     }
 
@@ -49,13 +56,14 @@ impl FrameFormat {
             FrameFormat::Exr => format!("{stem}.exr"),
             FrameFormat::Png => format!("{stem}.png"),
             FrameFormat::Checks => format!("{stem}.checks.png"),
+            FrameFormat::Mask(channel) => format!("{stem}.{channel}.png"),
         }
     }
 
-    /// The stored file's hash, if the frame has this file.
+    /// The stored file's hash, if the frame has this file (a matte: the EXR it is made from).
     pub(crate) fn sha256(self, row: &FrameRow) -> Option<&str> {
         match self {
-            FrameFormat::Exr => row.exr_sha256.as_deref(),
+            FrameFormat::Exr | FrameFormat::Mask(_) => row.exr_sha256.as_deref(),
             FrameFormat::Png => row.png_sha256.as_deref(),
             FrameFormat::Checks => row.checks_png_sha256.as_deref(),
         }
@@ -68,11 +76,13 @@ pub(crate) fn missing_reason(format: FrameFormat, row: &FrameRow, spec: &str) ->
     let doc: serde_json::Value = serde_json::from_str(spec).unwrap_or_default();
     let output = &doc["output"];
     let name = match format {
-        FrameFormat::Exr => "EXR",
+        FrameFormat::Exr | FrameFormat::Mask(_) => "EXR",
         FrameFormat::Png => "preview",
         FrameFormat::Checks => "check overlay",
     };
-    let why = if format != FrameFormat::Exr && output["png"] == serde_json::Value::Bool(false) {
+    let why = if matches!(format, FrameFormat::Png | FrameFormat::Checks)
+        && output["png"] == serde_json::Value::Bool(false)
+    {
         "the job has output.png off".to_string()
     } else if format == FrameFormat::Checks {
         match output["check_overlay"].as_str().unwrap_or("failed") {
@@ -105,6 +115,33 @@ pub(crate) fn mask_channels(checks: &serde_json::Value) -> Vec<&'static str> {
     masks
 }
 
+/// Why a done frame has no mask `channel`: the check that fills it is off for this job.
+pub(crate) fn missing_mask_reason(channel: &str, row: &FrameRow) -> String {
+    let checks = if channel == INTERSECTION_MASK {
+        "checks.intersections and checks.ground_height are"
+    } else {
+        "checks.max_local_volume_change and checks.min_cross_section_ratio are"
+    };
+    format!("frame {} has no {channel} mask: {checks} off for this job", row.frame)
+}
+
+/// The matte of mask `channel` of the EXR at `exr`: a grey PNG, 255 where the pixel's face is
+/// marked beyond the check's limit (`check.intersection`: flagged; `check.volume`: a local
+/// volume change beyond `volume_limit`, or a pinched cross-section, which the pipeline marks
+/// as a full change), 0 elsewhere and where no face was hit. Errors are internal: the EXR is
+/// the pipeline's own.
+pub(crate) fn mask_matte(exr: &std::path::Path, channel: &str, volume_limit: f64) -> Result<Vec<u8>, String> {
+    let image = jobs::golden::image::FrameImage::read(exr).map_err(|e| e.to_string())?;
+    let values = image.channel(channel).ok_or_else(|| format!("the EXR has no channel {channel}"))?;
+    let on = |v: f64| if channel == INTERSECTION_MASK { v > 0.5 } else { v.abs() > volume_limit };
+    let pixels: Vec<u8> = values.iter().map(|&v| if on(v) { 255 } else { 0 }).collect();
+    let (w, h) = (image.width as u32, image.height as u32);
+    let matte = image::GrayImage::from_raw(w, h, pixels).ok_or("the channel does not fill the image")?;
+    let mut png = std::io::Cursor::new(Vec::new());
+    matte.write_to(&mut png, image::ImageFormat::Png).map_err(|e| e.to_string())?;
+    Ok(png.into_inner())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -133,6 +170,13 @@ mod tests {
         assert_eq!(FrameFormat::parse("CHECKS"), None);
         assert_eq!(FrameFormat::Checks.sha256(&row(true)), None);
         assert_eq!(FrameFormat::Png.sha256(&row(true)), Some("p"));
+        let mask = FrameFormat::parse("check.volume").unwrap();
+        assert_eq!(
+            (mask.file_name("fox.0021"), mask.content_type()),
+            ("fox.0021.check.volume.png".into(), "image/png")
+        );
+        assert_eq!(mask.sha256(&row(true)), Some("e"), "a matte is made from the EXR");
+        assert!(missing_mask_reason(INTERSECTION_MASK, &row(true)).contains("checks.intersections"));
     }
 
     #[test]

@@ -554,6 +554,17 @@ function togglePlay() {
   document.getElementById("viewer-play").dataset.fps = fps;
 }
 
+// The frame's files: the EXR, the preview, the overlay, and each mask of the EXR as a matte.
+function outputLinks(id, f) {
+  const links = [["EXR", "exr"]];
+  if (f.png_sha256) links.push(["preview", "png"]);
+  if (f.checks_png_sha256) links.push(["check overlay", "checks"]);
+  for (const m of f.masks || []) links.push([m + " matte", m]);
+  const box = el("div", { class: "outputs" });
+  links.forEach(([label, format], i) => box.append(i ? " \u00b7 " : "", el("a", { href: frameUrl(id, f.frame, format), "data-format": format }, label)));
+  return box;
+}
+
 function renderViewer() {
   const frames = allFrames.get(viewer.job) || [];
   const f = frames.find(x => x.frame === viewer.frame);
@@ -575,8 +586,7 @@ function renderViewer() {
   const info = document.getElementById("viewer-info");
   const t = f.timings_ms || {};
   info.replaceChildren(el("h3", {}, "Checks"), checkList(f, "", specs.get(viewer.job)),
-    el("h3", {}, "Outputs"), el("div", { class: "muted" }, "EXR" + (f.masks && f.masks.length ? " (masks: " + f.masks.join(", ") + ")" : "") +
-      (f.png_sha256 ? ", preview" : "") + (hasOverlay ? ", check overlay" : "")),
+    el("h3", {}, "Outputs"), outputLinks(viewer.job, f),
     el("h3", {}, "Time"), el("div", { class: "muted" }, Object.entries(t).map(([k, v]) => k + " " + Math.round(v) + " ms").join(" \u00b7 ")));
   // Preload the next frame so playing does not wait on the network.
   if (i >= 0 && list.length > 1) {
