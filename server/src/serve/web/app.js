@@ -307,13 +307,15 @@ function frameFailed(f, check) {
 
 // ---------------------------------------------------------------- charts
 
-function chart(m, frames, onPick) {
+// `frames`: the done frames, drawn; `range`: every frame of the job, for the x axis (so the
+// axis stays put while the job runs).
+function chart(m, frames, onPick, range = frames) {
   const pts = frames.map(f => ({ frame: f.frame, v: m.value(f), fail: m.check ? frameFailed(f, m.check) : f.state === "failed" }))
     .filter(p => p.v !== null && p.v !== undefined && Number.isFinite(p.v));
   if (pts.length === 0) return null;
   if (m.onlyIfNonZero && pts.every(p => p.v === 0) && m.thresholds.length === 0) return null;
   const W = 360, H = 130, L = 44, R = 8, T = 8, B = 18;
-  const xs = frames.map(f => f.frame);
+  const xs = range.map(f => f.frame);
   let x0 = Math.min(...xs), x1 = Math.max(...xs);
   if (x0 === x1) { x0 -= 1; x1 += 1; }
   const vs = pts.map(p => p.v).concat(m.thresholds);
@@ -462,7 +464,7 @@ function renderDetail(j, frames, now = false) {
   const done = frames.filter(f => f.state === "done");
   if (done.length) {
     const charts = el("div", { class: "charts" });
-    for (const m of metrics(spec)) { const c = chart(m, done, openViewer); if (c) charts.append(c); }
+    for (const m of metrics(spec)) { const c = chart(m, done, openViewer, frames); if (c) charts.append(c); }
     d.append(el("h3", {}, "Checks over the clip"), charts);
   }
 
