@@ -151,9 +151,25 @@ async function refreshJob(id) {
   if (!reports.has(id) && j.state !== "queued") {
     try { reports.set(id, await api("/v1/jobs/" + id + "/report")); } catch (e) { /* not written yet */ }
   }
-  try { allFrames.set(id, await fetchFrames(id, j.frames.total)); } catch (e) { /* keep the last */ }
+  // The frame rows: again when the job changed, but while it runs at most every
+  // framesInterval (one page of 1000 rows a second of it), with one trailing read, so a long
+  // job's page does not read all its rows at every finished frame.
+  const last = framesFetchedAt.get(id);
+  const wait = last ? last.at + framesInterval(j.frames.total) - Date.now() : 0;
+  if (!last || (last.version !== j.version && (j.state !== "running" || wait <= 0))) {
+    try {
+      allFrames.set(id, await fetchFrames(id, j.frames.total));
+      framesFetchedAt.set(id, { at: Date.now(), version: j.version });
+    } catch (e) { /* keep the last */ }
+  } else if (last.version !== j.version && !trailing.has(id)) {
+    trailing.set(id, setTimeout(() => { trailing.delete(id); refreshJob(id); }, wait));
+  }
   if (id === selected) renderDetail(j, allFrames.get(id) || []);
 }
+
+const framesFetchedAt = new Map(); // id -> { at, version } of the last read of its frame rows
+const trailing = new Map();        // id -> the timer of a read put off by framesInterval
+function framesInterval(total) { return Math.max(1000, total); } // ms: 1 s per 1000 frames, at least 1 s
 
 async function refreshAll() {
   try {
