@@ -1,5 +1,6 @@
 //! The built-in web page at `/`: static HTML and JavaScript compiled into the binary
-//! (nothing fetched from elsewhere, no build step). It lists the jobs with their state and
+//! (nothing fetched from elsewhere, no build step; `web/index.html`, and the script
+//! `/app.js` joined from `web/checks.js`, `web/viewer.js` and `web/app.js`). It lists the jobs with their state and
 //! live progress (from `/v1/events`), and for one job: its settings and warnings, the frame
 //! states with a legend, the running frame's progress and an ETA, a chart of every check
 //! over the frames (thresholds drawn, failing frames marked), the frames filtered (failed
@@ -12,7 +13,8 @@ use axum::http::header;
 use axum::response::{IntoResponse, Response};
 
 const INDEX: &str = include_str!("web/index.html");
-const SCRIPT: &str = include_str!("web/app.js");
+/// The page's script: its three files joined in order, one request (see each file's head).
+const SCRIPT: &str = concat!(include_str!("web/checks.js"), include_str!("web/viewer.js"), include_str!("web/app.js"));
 
 /// What the page may load: its own script and styles, images from the service; no other
 /// origin, no framing.
