@@ -54,7 +54,12 @@ fn the_login_cookie_opens_the_page_s_routes_and_the_token_never_rides_in_a_url()
     for attr in ["HttpOnly", "SameSite=Strict", "Path=/"] {
         assert!(cookie.split("; ").any(|a| a == attr), "{cookie} lacks {attr}");
     }
+    assert!(!cookie.contains("Secure"), "plain HTTP: {cookie}");
     let pair = cookie.split(';').next().unwrap().to_string();
+    // Behind a TLS-terminating proxy the cookie is Secure too.
+    let proxied = ureq::post(&url("/v1/session")).set("X-Forwarded-Proto", "https");
+    let (_, secure, _) = call(proxied, Some(&format!(r#"{{"token": "{TOKEN}"}}"#)));
+    assert!(secure.unwrap().ends_with("; Secure"));
     let value = pair.strip_prefix("kinetrace_session=").expect("named kinetrace_session");
     assert!(value.len() >= 32 && !value.contains(TOKEN), "the cookie is not the token: {value}");
 

@@ -33,9 +33,13 @@ pub(crate) struct SessionState {
     pub(crate) token_required: bool,
 }
 
-fn cookie_header(value: &str, max_age: Option<u32>) -> HeaderValue {
+/// The cookie, `Secure` too when the request came through a TLS-terminating proxy
+/// (`X-Forwarded-Proto: https`; trusting it only narrows where the browser sends the cookie).
+fn cookie_header(value: &str, max_age: Option<u32>, headers: &HeaderMap) -> HeaderValue {
     let age = max_age.map_or(String::new(), |s| format!("; Max-Age={s}"));
-    HeaderValue::from_str(&format!("{SESSION_COOKIE}={value}; HttpOnly; SameSite=Strict; Path=/{age}"))
+    let tls = headers.get("x-forwarded-proto").and_then(|v| v.to_str().ok()) == Some("https");
+    let secure = if tls { "; Secure" } else { "" };
+    HeaderValue::from_str(&format!("{SESSION_COOKIE}={value}; HttpOnly; SameSite=Strict; Path=/{age}{secure}"))
         .expect("a hex value and fixed attributes are a valid header")
 }
 
@@ -44,7 +48,11 @@ fn cookie_header(value: &str, max_age: Option<u32>) -> HeaderValue {
     responses((status = 200, description = "logged in; the session cookie is set", body = SessionState,
             headers(("Set-Cookie" = String, description = "kinetrace_session=...; HttpOnly; SameSite=Strict; Path=/"))),
         (status = 401, description = "the token is wrong", body = ApiError)))]
-pub(crate) async fn login(State(app): State<Arc<App>>, Json(body): Json<LoginBody>) -> Result<Response, ApiError> {
+pub(crate) async fn login(
+    State(app): State<Arc<App>>,
+    headers: HeaderMap,
+    Json(body): Json<LoginBody>,
+) -> Result<Response, ApiError> {
     let Some(token) = app.config.token.as_deref() else {
         return Ok(Json(SessionState { authenticated: true, token_required: false }).into_response());
     };
@@ -52,7 +60,7 @@ pub(crate) async fn login(State(app): State<Arc<App>>, Json(body): Json<LoginBod
         return Err(ApiError::new(StatusCode::UNAUTHORIZED, "the access token is wrong"));
     }
     let mut r = Json(SessionState { authenticated: true, token_required: true }).into_response();
-    r.headers_mut().insert(header::SET_COOKIE, cookie_header(&session_value(token), None));
+    r.headers_mut().insert(header::SET_COOKIE, cookie_header(&session_value(token), None, &headers));
     Ok(r)
 }
 
@@ -68,8 +76,8 @@ pub(crate) async fn state(State(app): State<Arc<App>>, headers: HeaderMap) -> Js
 /// Log out: the session cookie is removed.
 #[utoipa::path(delete, path = "/v1/session", tag = "service",
     responses((status = 204, description = "logged out; the cookie is cleared")))]
-pub(crate) async fn logout() -> Response {
+pub(crate) async fn logout(headers: HeaderMap) -> Response {
     let mut r = StatusCode::NO_CONTENT.into_response();
-    r.headers_mut().insert(header::SET_COOKIE, cookie_header("", Some(0)));
+    r.headers_mut().insert(header::SET_COOKIE, cookie_header("", Some(0), &headers));
     r
 }
