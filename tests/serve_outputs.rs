@@ -80,6 +80,12 @@ fn the_check_overlay_is_served_byte_for_byte_listed_with_the_masks_and_downloade
         }
     }
     assert!(failed > 0, "no frame failed its volume check of 0: the test needs one that does");
+    // The job's settings as the pipeline read them, defaults filled in.
+    let spec = server.get_json(&format!("/v1/jobs/{id}/spec"));
+    assert_eq!(spec["checks"]["max_volume_change"], 0.0);
+    assert_eq!(spec["checks"]["min_cross_section_ratio"], 0.5, "a default: {spec}");
+    assert_eq!((spec["render"]["width"].as_u64(), spec["fps"].as_f64()), (Some(40), Some(24.0)));
+    assert_eq!(server.get("/v1/jobs/no-such-job/spec").0, 404);
     let (s, body) = server.get(&format!("/v1/jobs/{id}/frames/1?format=tiff"));
     assert_eq!(s, 400);
     let e: serde_json::Value = serde_json::from_slice(&body).unwrap();
