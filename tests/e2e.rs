@@ -24,4 +24,7 @@ mod serve_api;
 mod serve_crash;
 mod serve_hardening;
 mod serve_sandbox;
+mod serve_errors;
+mod serve_outputs;
+mod serve_session;
 mod serve_web;

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 use super::App;
+use super::outputs::{FrameFormat, mask_matte, missing_mask_reason, missing_reason};
 use super::store::{FrameRow, Inserted, JOB_STATES, JobRow, NewJob, StoreError};
 use super::upload;
 use super::views::{CachedView, JobView};
@@ -54,15 +55,15 @@ pub(crate) struct ApiProblem {
     pub(crate) message: String,
 }
 
-/// One segment of a problem's field path (for the OpenAPI document: `jobs::error::Segment`
-/// serialises as this).
+/// One segment of a problem's field path, as sent: an object key or an array index. (The
+/// schema of `jobs::error::Segment`'s serialisation; only the OpenAPI document uses it.)
 #[derive(ToSchema)]
 #[allow(dead_code)]
 #[serde(untagged)]
 pub(crate) enum PathSegment {
-    /// An object key.
+    /// An object member.
     Key(String),
-    /// An array index.
+    /// An array element, 0-based.
     Index(u64),
 }
 
@@ -266,8 +267,19 @@ pub(crate) async fn submit(
     State(app): State<Arc<App>>,
     Query(params): Query<SubmitParams>,
     headers: HeaderMap,
-    form: Multipart,
+    form: Result<Multipart, axum::extract::multipart::MultipartRejection>,
 ) -> ApiResult<Response> {
+    let form = form.map_err(|e| {
+        let given = headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok()).unwrap_or("none");
+        ApiError::new(
+            e.status(),
+            format!(
+                "the body must be multipart/form-data (a part `job` and one part per file the job uses), \
+                 got Content-Type: {given} ({})",
+                e.body_text()
+            ),
+        )
+    })?;
     if app.stopping() {
         return Ok(ApiError::retry_later(
             StatusCode::SERVICE_UNAVAILABLE,
@@ -598,7 +610,12 @@ pub(crate) async fn priority(
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
 pub(crate) struct FrameParams {
-    /// `exr` (default) or `png` (the preview, with the check overlays).
+    /// `exr` (default; every AOV and the validation masks the frame row lists as `masks`),
+    /// `png` (the clean preview), `checks` (the preview with the failed checks drawn over
+    /// it: the CLI's `<stem>.checks.png`), or a mask the row lists, `check.intersection` or
+    /// `check.volume`, as a matte (grey PNG: 255 where the pixel's face is beyond the check's
+    /// limit, 0 elsewhere).
+    #[param(pattern = "^(exr|png|checks|check\\.intersection|check\\.volume)$")]
     pub(crate) format: Option<String>,
 }
 
@@ -617,16 +634,24 @@ async fn send_file(path: std::path::PathBuf, content_type: &'static str, name: &
     Ok(r)
 }
 
-/// Download a finished frame: the EXR, or `?format=png` its preview.
+/// Download a finished frame: the EXR, `?format=png` its preview, `?format=checks` its check
+/// overlay, `?format=check.intersection|check.volume` a mask as a matte (404 naming the reason
+/// when the frame has none).
 #[utoipa::path(get, path = "/v1/jobs/{id}/frames/{frame}", tag = "jobs",
     params(("id" = String, Path), ("frame" = i64, Path), FrameParams),
-    responses((status = 200, description = "the file", body = [u8], content_type = "image/x-exr"), (status = 404, body = ApiError), (status = 409, description = "not finished yet", body = ApiError)),
+    responses((status = 200, description = "the file", content(([u8] = "image/x-exr"), ([u8] = "image/png"))),
+        (status = 400, description = "not a format", body = ApiError),
+        (status = 404, description = "no such job or frame, or the frame has no such file (the reason says why)", body = ApiError),
+        (status = 409, description = "not finished yet", body = ApiError)),
     security(("bearer" = [])))]
 pub(crate) async fn frame(
     State(app): State<Arc<App>>,
-    Path((id, frame)): Path<(String, i64)>,
+    Path((id, frame)): Path<(String, String)>,
     Query(p): Query<FrameParams>,
 ) -> ApiResult<Response> {
+    let Ok(frame) = frame.parse::<i64>() else {
+        return Err(ApiError::new(StatusCode::BAD_REQUEST, format!("frame: must be a frame number, got '{frame}'")));
+    };
     let job = job_or_404(&app, &id).await?;
     let key = id.clone();
     let Some(row) = app.db(move |s| s.frame(&key, frame)).await? else {
@@ -635,18 +660,51 @@ pub(crate) async fn frame(
     if row.state != "done" {
         return Err(ApiError::new(StatusCode::CONFLICT, format!("frame {frame} is {}, not done", row.state)));
     }
-    let stem = jobs::pipeline::frame_stem(&job.name, frame);
-    let (sha, ct, name) = match p.format.as_deref().unwrap_or("exr") {
-        "exr" => (row.exr_sha256, "image/x-exr", format!("{stem}.exr")),
-        "png" => (row.png_sha256, "image/png", format!("{stem}.png")),
-        other => {
-            return Err(ApiError::new(StatusCode::BAD_REQUEST, format!("format: must be exr or png, got '{other}'")));
-        }
+    let asked = p.format.as_deref().unwrap_or("exr");
+    let Some(format) = FrameFormat::parse(asked) else {
+        return Err(ApiError::new(
+            StatusCode::BAD_REQUEST,
+            format!("format: must be exr, png, checks, check.intersection or check.volume, got '{asked}'"),
+        ));
     };
-    let Some(sha) = sha.filter(|s| app.blobs.contains(s)) else {
-        return Err(ApiError::new(StatusCode::NOT_FOUND, format!("frame {frame} has no {name} (output.png off?)")));
+    let name = format.file_name(&jobs::pipeline::frame_stem(&job.name, frame));
+    let Some(sha) = format.sha256(&row).filter(|s| app.blobs.contains(s)) else {
+        return Err(ApiError::new(StatusCode::NOT_FOUND, missing_reason(format, &row, &job.spec)));
     };
-    send_file(app.blobs.path_of(&sha), ct, &name).await
+    if let FrameFormat::Mask(channel) = format {
+        return mask_response(&app, &job, &row, channel, sha, &name).await;
+    }
+    send_file(app.blobs.path_of(sha), format.content_type(), &name).await
+}
+
+/// A mask of the frame's EXR as a matte PNG (see `outputs::mask_matte`), made off the runtime.
+async fn mask_response(
+    app: &App,
+    job: &JobRow,
+    row: &FrameRow,
+    channel: &'static str,
+    exr_sha: &str,
+    name: &str,
+) -> ApiResult<Response> {
+    if !row.masks.contains(&channel) {
+        return Err(ApiError::new(StatusCode::NOT_FOUND, missing_mask_reason(channel, row)));
+    }
+    let limit = jobs::spec::parse_spec(&job.spec, "job")
+        .map(|(spec, _)| spec.checks.max_local_volume_change.unwrap_or(0.1))
+        .map_err(ApiError::internal)?;
+    let exr = app.blobs.path_of(exr_sha);
+    let png = tokio::task::spawn_blocking(move || mask_matte(&exr, channel, limit))
+        .await
+        .map_err(ApiError::internal)?
+        .map_err(ApiError::internal)?;
+    let mut r = Response::new(Body::from(png));
+    let h = r.headers_mut();
+    h.insert(header::CONTENT_TYPE, header::HeaderValue::from_static("image/png"));
+    if let Ok(v) = header::HeaderValue::from_str(&format!("inline; filename=\"{name}\"")) {
+        h.insert(header::CONTENT_DISPOSITION, v);
+    }
+    h.insert(header::CACHE_CONTROL, header::HeaderValue::from_static("private, max-age=31536000, immutable"));
+    Ok(r)
 }
 
 /// The job's report (report.json), as `kinetrace render` writes it.

@@ -3,12 +3,14 @@
 //! CLI. All state lives in the data folder: the SQLite database ([`store`]) and the
 //! content-addressed files ([`blobs`]), so `kill -9` and a restart lose nothing accepted.
 //!
-//! Routes (all but `/healthz` need the bearer token when one is set):
+//! Routes (all but `/healthz`, `/` and `/v1/session` need the token when one is set: a bearer
+//! header, or the page's session cookie, see [`auth`]):
 //! `POST /v1/jobs`, `GET /v1/jobs`, `GET /v1/jobs/{id}` (cached, ETag), `GET
 //! /v1/jobs/{id}/events` (SSE), `POST /v1/jobs/{id}/cancel|retry|priority`, `GET
-//! /v1/jobs/{id}/frames?offset=&limit=` (paged), `GET /v1/jobs/{id}/frames/{n}[?format=png]`,
-//! `GET /v1/jobs/{id}/report`, `DELETE /v1/jobs/{id}`, `GET /v1/events`, `GET /v1/config`, `GET /openapi.json`,
-//! `GET /metrics`, `GET /healthz`, `GET /` (the web page).
+//! /v1/jobs/{id}/frames?offset=&limit=` (paged), `GET /v1/jobs/{id}/frames/{n}[?format=png|checks]`,
+//! `GET /v1/jobs/{id}/report`, `GET /v1/jobs/{id}/spec` (defaults filled in), `DELETE /v1/jobs/{id}`, `GET /v1/events`, `GET /v1/config`, `GET /openapi.json`,
+//! `GET /metrics`, `GET /healthz`, `GET|POST|DELETE /v1/session` (the page's login), `GET /` and `/app.js` (the web page).
+//! Every error, axum's own included, is an `ApiError` JSON body ([`responses`]).
 //!
 //! Safe to expose: every request's `Host` (and a changing request's `Origin`) is checked
 //! ([`origin`]), connections are capped and a request head must arrive in time ([`listener`]),
@@ -22,14 +24,18 @@ pub(crate) mod config;
 pub(crate) mod events;
 pub(crate) mod executor;
 pub(crate) mod farm_runs;
+pub(crate) mod input_policy;
+pub(crate) mod job_spec;
 pub(crate) mod lifecycle;
 pub(crate) mod listener;
-pub(crate) mod input_policy;
 pub(crate) mod metrics;
 pub(crate) mod openapi;
 pub(crate) mod origin;
+pub(crate) mod outputs;
 pub(crate) mod references;
+pub(crate) mod responses;
 pub(crate) mod server_config;
+pub(crate) mod session;
 pub(crate) mod slurm;
 pub(crate) mod store;
 pub(crate) mod upload;
@@ -85,18 +91,24 @@ pub(crate) fn router(app: Arc<App>) -> Router {
         .route("/v1/jobs/{id}/frames", get(api::frames))
         .route("/v1/jobs/{id}/frames/{frame}", get(api::frame))
         .route("/v1/jobs/{id}/report", get(api::report))
+        .route("/v1/jobs/{id}/spec", get(job_spec::spec))
         .route("/v1/events", get(events::all_events))
         .route("/v1/config", get(server_config::show))
         .route("/openapi.json", get(web::openapi))
         .route("/metrics", get(api::metrics))
+        .route("/v1/session", get(session::state).post(session::login).delete(session::logout))
         .route("/", get(web::index))
+        .route("/app.js", get(web::script))
         .layer(axum::middleware::from_fn_with_state(token, auth::require_token));
     let api = with_rate_limit(api, app.config.limits.rate_per_client);
     // Health checks are neither rate limited nor authenticated (a load balancer asks often).
+    // Outermost, every error answer (axum's own, the host check's) becomes the API's body.
     Router::new()
         .route("/healthz", get(api::healthz))
         .merge(api)
+        .fallback(responses::no_route)
         .layer(axum::middleware::from_fn_with_state(allowed, origin::check_host_and_origin))
+        .layer(axum::middleware::from_fn(responses::finish))
         .with_state(app)
 }
 

@@ -206,10 +206,12 @@ pub(crate) fn record_frame(
     };
     let exr = adopt(&f.exr).unwrap_or_default();
     let png = f.png.as_deref().and_then(adopt);
+    let checks_png = f.checks_png.as_deref().and_then(adopt);
     let checks = serde_json::to_value(&f.checks).unwrap_or_default();
     let timings = serde_json::to_value(f.timings_ms).unwrap_or_default();
     let recorded = retry_store(&format!("job {job_id}: recording frame {}", f.frame), RECORD_TRIES, || {
-        store.frame_done(job_id, f.frame, f.passed, &checks, &timings, skipped, &exr, png.as_deref(), progress)
+        let pngs = (png.as_deref(), checks_png.as_deref());
+        store.frame_done(job_id, f.frame, f.passed, &checks, &timings, skipped, &exr, pngs.0, pngs.1, progress)
     });
     if let Err(e) = recorded {
         // The frame's record is on disk: the job's next run skips it and records it then.

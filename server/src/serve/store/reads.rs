@@ -297,8 +297,8 @@ mod tests {
         )
         .unwrap();
         let v = serde_json::json!([]);
-        s.frame_done("a", 2, true, &v, &v, false, "00", None, (1, 9)).unwrap();
-        s.frame_done("a", 5, false, &v, &v, false, "00", None, (2, 9)).unwrap();
+        s.frame_done("a", 2, true, &v, &v, false, "00", None, None, (1, 9)).unwrap();
+        s.frame_done("a", 5, false, &v, &v, false, "00", None, None, (2, 9)).unwrap();
         let nums = |p: (Vec<FrameRow>, i64)| (p.0.iter().map(|f| f.frame).collect::<Vec<_>>(), p.1);
         assert_eq!(nums(s.frames_page("a", None, None, 4, 0).unwrap()), (vec![1, 2, 3, 4], 9));
         assert_eq!(nums(s.frames_page("a", None, None, 4, 8).unwrap()), (vec![9], 9));

@@ -133,6 +133,7 @@ impl Store {
         skipped: bool,
         exr_sha256: &str,
         png_sha256: Option<&str>,
+        checks_png_sha256: Option<&str>,
         progress: (i64, i64),
     ) -> Result<()> {
         self.write(|tx| {
@@ -140,10 +141,11 @@ impl Store {
                 tx.execute("UPDATE jobs SET progressed = 1 WHERE id = ?1", [job_id])?;
             }
             tx.execute(
-                "INSERT INTO frames (job_id, frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256)
-                 VALUES (?1, ?2, 'done', ?3, ?4, ?5, ?6, ?7, ?8)
+                "INSERT INTO frames (job_id, frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256,
+                                     checks_png_sha256)
+                 VALUES (?1, ?2, 'done', ?3, ?4, ?5, ?6, ?7, ?8, ?9)
                  ON CONFLICT (job_id, frame) DO UPDATE SET state = 'done', passed = ?3, checks = ?4, timings = ?5,
-                 skipped = ?6, exr_sha256 = ?7, png_sha256 = ?8, error = NULL",
+                 skipped = ?6, exr_sha256 = ?7, png_sha256 = ?8, checks_png_sha256 = ?9, error = NULL",
                 params![
                     job_id,
                     frame,
@@ -152,7 +154,8 @@ impl Store {
                     timings.to_string(),
                     skipped as i64,
                     exr_sha256,
-                    png_sha256
+                    png_sha256,
+                    checks_png_sha256
                 ],
             )?;
             let kind = if skipped { "frame_skipped" } else { "frame_done" };
@@ -433,7 +436,7 @@ mod tests {
             add(&s, "a", 50);
             s.claim_next().unwrap().unwrap();
             let v = serde_json::json!([]);
-            s.frame_done("a", 1, true, &v, &v, false, "00", None, (1, 2)).unwrap();
+            s.frame_done("a", 1, true, &v, &v, false, "00", None, None, (1, 2)).unwrap();
             s.frame_running("a", 2).unwrap();
         }
         let s = Store::open(dir.path()).unwrap();
