@@ -209,12 +209,17 @@ fn finished_jobs_are_collected_by_retention_and_serve_gc_dry_run_only_lists_them
         std::thread::sleep(Duration::from_millis(100));
     }
     assert!(!data.join("jobs").join(&id).exists());
-    let long = tiny_job(&tmp.path().join("long"), "1-6", 64, 48, 8);
+    // A running job outlives many collections (one every 0.2 s) while its frames come in.
+    let long = tiny_job(&tmp.path().join("long"), "1-400", 64, 48, 8);
     let (s, v) = server.submit(&tiny_parts(&long), &[]);
     assert_eq!(s, 201, "{v}");
     let id = v["id"].as_str().unwrap().to_string();
-    let j = server.wait_state(&id, "completed", WAIT);
-    assert_eq!(j["frames"]["done"], 6, "collection left the job alone while it ran: {j}");
+    let first = server.wait_for(&id, WAIT, "rendering", |j| j["frames"]["done"].as_i64().unwrap() >= 1);
+    std::thread::sleep(Duration::from_secs(2));
+    let later = server.get_json(&format!("/v1/jobs/{id}"));
+    assert_eq!(later["state"], "running", "{later}");
+    assert!(later["frames"]["done"].as_i64() > first["frames"]["done"].as_i64(), "{first} {later}");
+    assert_eq!(server.send(server.request("DELETE", &format!("/v1/jobs/{id}")), None).0, 200);
 }
 
 #[test]

@@ -188,11 +188,13 @@ def main():
                     help="seconds between one poller's requests (0: closed loop, as fast as answered)")
     ap.add_argument("--processes", type=int, default=1, help="client processes sharing the clients")
     ap.add_argument("--size", default="640x480", help="frame size of the rendering job, WxH")
+    ap.add_argument("--server-arg", action="append", default=[],
+                    help="a flag for `kinetrace serve` (repeatable), e.g. --server-arg=--rate-limit=0")
     ap.add_argument("--spp", type=int, default=32, help="samples per pixel of the rendering job (small: frames finish often, so the job view changes often)")
     args = ap.parse_args()
 
     data = tempfile.mkdtemp(prefix="kinetrace-load-")
-    server = subprocess.Popen([args.binary, "serve", "--addr", "127.0.0.1:0", "--data", data],
+    server = subprocess.Popen([args.binary, "serve", "--addr", "127.0.0.1:0", "--data", data, *args.server_arg],
                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=dict(os.environ, KINETRACE_LOG="warn"))
     line = server.stdout.readline().decode().strip()
     url = line.rsplit(" ", 1)[-1]
@@ -226,7 +228,8 @@ def main():
             "clients": args.clients, "followers": args.followers, "seconds": round(elapsed, 1),
             "statuses": {str(k): v for k, v in sorted(statuses.items())},
             "requests": len(latencies), "requests_per_s": round(len(latencies) / elapsed, 1),
-            "p50_ms": round(q(0.50), 2), "p99_ms": round(q(0.99), 2), "max_ms": round(latencies[-1] * 1000, 2),
+            "p50_ms": q(0.50) and round(q(0.50), 2), "p99_ms": q(0.99) and round(q(0.99), 2),
+            "max_ms": latencies and round(latencies[-1] * 1000, 2), "server_args": args.server_arg,
             "errors": len(errors), "error_kinds": sorted(set(errors))[:5],
             "events_per_follower": [min(counts), max(counts)] if counts else None,
             "frames_rendered_meanwhile": j["frames"]["done"], "job_state": j["state"],

@@ -187,7 +187,8 @@ pub(super) fn job_of(r: &rusqlite::Row) -> rusqlite::Result<JobRow> {
 }
 
 /// The columns [`frame_of`] reads, in its order.
-pub(super) const FRAME_COLUMNS: &str = "frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256, error, checks_png_sha256";
+pub(super) const FRAME_COLUMNS: &str =
+    "frame, state, passed, checks, timings, skipped, exr_sha256, png_sha256, error, checks_png_sha256";
 
 impl FrameRow {
     /// A frame that has no row yet: in the job's rest state, with nothing recorded.

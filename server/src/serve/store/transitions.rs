@@ -477,7 +477,7 @@ mod tests {
             assert_eq!(j.id, "a");
             if finish_a_frame {
                 let v = serde_json::json!([]);
-                s.frame_done("a", 1, true, &v, &v, false, "00", None, (1, 2)).unwrap();
+                s.frame_done("a", 1, true, &v, &v, false, "00", None, None, (1, 2)).unwrap();
             }
             // The server dies here: the job stays running.
         };
@@ -546,7 +546,7 @@ mod tests {
         let events = s.events_after(Some("a"), 0, 100).unwrap();
         assert_eq!(events.last().unwrap().data["frames"], 2, "the retry counts both frames");
         let v = serde_json::json!([]);
-        s.frame_done("a", 1, true, &v, &v, false, &"e".repeat(64), Some(&"p".repeat(64)), (1, 2)).unwrap();
+        s.frame_done("a", 1, true, &v, &v, false, &"e".repeat(64), Some(&"p".repeat(64)), None, (1, 2)).unwrap();
         let shas = s.delete_job("a").unwrap();
         assert_eq!(shas, ["e".repeat(64), "p".repeat(64)]);
         assert!(s.job("a").unwrap().is_none());
