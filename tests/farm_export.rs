@@ -22,11 +22,26 @@ const FRAME_LIST: [i64; 6] = [1, 3, 5, 7, 9, 11];
 /// A tiny job (16x12 pixels, 1 sample) of the leg walk, in its own folder.
 fn tiny_job(dir: &Path, out: &str) -> PathBuf {
     let ex = repo().join("examples/leg_walk");
+    tiny_job_with_clip(dir, out, serde_json::json!({ "kind": "keyframes", "path": ex.join("walk.clip.json") }))
+}
+
+/// The frames of [`failing_job`] whose joint-limit check fails.
+const FAILING_FRAMES: [i64; 3] = [7, 9, 11];
+
+/// The tiny job with a knee that bends forward past its [-140, 0] degree range from
+/// t = 0.25 s (frame 6 at 24 fps): frames 7, 9 and 11 fail their joint-limit check.
+fn failing_job(dir: &Path, out: &str) -> PathBuf {
+    let keys = serde_json::json!([{"time": 0, "value": -30}, {"time": 0.5, "value": 30}]);
+    tiny_job_with_clip(dir, out, serde_json::json!({"kind": "keyframes", "channels": [{"joint": "knee", "keys": keys}]}))
+}
+
+fn tiny_job_with_clip(dir: &Path, out: &str, clip: Value) -> PathBuf {
+    let ex = repo().join("examples/leg_walk");
     let job = serde_json::json!({
         "version": 1,
         "name": "tiny_walk",
         "rig": { "path": ex.join("leg.rig.json") },
-        "clip": { "kind": "keyframes", "path": ex.join("walk.clip.json") },
+        "clip": clip,
         "frames": FRAMES,
         "render": { "width": 16, "height": 12, "spp": 1, "max_depth": 2, "seed": 3 },
         "output": { "dir": out }
@@ -50,7 +65,11 @@ fn reference() -> &'static Path {
 }
 
 fn exr_bytes(dir: &Path) -> BTreeMap<i64, Vec<u8>> {
-    FRAME_LIST
+    exr_bytes_of(dir, &FRAME_LIST)
+}
+
+fn exr_bytes_of(dir: &Path, frames: &[i64]) -> BTreeMap<i64, Vec<u8>> {
+    frames
         .iter()
         .map(|f| {
             let p = dir.join(format!("tiny_walk.{f:04}.exr"));
@@ -77,8 +96,12 @@ struct Export {
 }
 
 fn export(engine: &str, chunk: &str, extra: &[&str]) -> Export {
+    export_of(tiny_job, engine, chunk, extra)
+}
+
+fn export_of(make_job: fn(&Path, &str) -> PathBuf, engine: &str, chunk: &str, extra: &[&str]) -> Export {
     let dir = tempfile::tempdir().unwrap();
-    let job = tiny_job(dir.path(), "out");
+    let job = make_job(dir.path(), "out");
     let file = dir.path().join(format!("export.{engine}"));
     let mut args = vec!["farm", "export", "--engine", engine, job.to_str().unwrap(), "--chunk", chunk];
     args.extend(["--out", file.to_str().unwrap()]);
@@ -146,8 +169,28 @@ fn slurm_script_is_valid_bash_with_valid_sbatch_lines() {
     // 6 frames in chunks of 4: array tasks 0 and 1.
     assert_eq!(options["array"], "0-1");
     assert_eq!(options["job-name"], "kinetrace-tiny_walk");
-    assert_eq!(options["cpus-per-task"], "1");
-    assert!(options["output"].ends_with("/out/logs/tiny_walk.render.%A_%a.log"), "{}", options["output"]);
+    assert_eq!(options["cpus-per-task"], "1", "--threads 1 asks Slurm for one CPU per task");
+    assert!(!options.contains_key("output"), "a plain `sbatch FILE` may run before OUT/logs exists");
+}
+
+#[test]
+fn a_plain_sbatch_of_the_script_logs_into_a_logs_folder_it_makes() {
+    // Under `sbatch FILE` (no submission half), Slurm starts the task with the array's
+    // variables set, and nothing has made OUT/logs yet.
+    let e = export("slurm", "4", &["--threads", "1"]);
+    assert!(!e.out.exists());
+    let o = Command::new("bash")
+        .arg(&e.file)
+        .env("SLURM_ARRAY_TASK_ID", "1")
+        .env("SLURM_ARRAY_JOB_ID", "77")
+        .env("KINETRACE_LOG", "info")
+        .output()
+        .unwrap();
+    ok(&o, "array task 1");
+    let log = e.out.join("logs/tiny_walk.render.77_1.log");
+    let text = std::fs::read_to_string(&log).unwrap_or_else(|e| panic!("{}: {e}", log.display()));
+    assert!(text.contains("array task 77_1 renders frames 9-11:2"), "{text}");
+    assert!(e.out.join("tiny_walk.0011.exr").is_file());
 }
 
 /// A stand-in `sbatch` that records its arguments and prints a job id, so the submission
@@ -190,6 +233,7 @@ fn slurm_script_submits_the_array_then_the_merge_and_its_tasks_render_the_job() 
     // The merge: after the whole array, whatever its tasks' exit codes.
     assert!(calls[1].contains(&"--dependency=afterany:101"), "{:?}", calls[1]);
     let wrap = calls[1].iter().find_map(|a| a.strip_prefix("--wrap=")).expect("--wrap");
+    assert!(wrap.ends_with(" --frames 1-7:2,9-11:2"), "the merge merges the array's chunks: {wrap}");
     assert!(e.out.join("logs").is_dir(), "the log folder exists before sbatch opens logs in it");
 
     // The array tasks, as Slurm would start them, then the merge command line under sh.
@@ -206,10 +250,54 @@ fn slurm_script_submits_the_array_then_the_merge_and_its_tasks_render_the_job() 
     assert_eq!(o.status.code(), Some(2), "an index past the chunks is bad input: {}", stderr(&o));
     ok(&Command::new("sh").arg("-c").arg(wrap).output().unwrap(), "merge");
     assert_same_frames_and_complete(&e.out);
+
+    // Submitting one chunk again (`--array=1`) merges that chunk's frames.
+    std::fs::remove_file(e.dir.path().join("sbatch.calls")).unwrap();
+    let o = Command::new("bash").arg(&e.file).arg("--array=1").env("PATH", &path).output().unwrap();
+    ok(&o, "submission of chunk 1");
+    let calls = text(&e.dir.path().join("sbatch.calls"));
+    assert!(calls.contains(" --frames 9-11:2\n"), "{calls}");
+    let o = Command::new("bash").arg(&e.file).arg("--array=5").env("PATH", &path).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("task 5 has no chunk"), "{}", stderr(&o));
 }
 
 // ---------------------------------------------------------------------------------------
 // Open Job Description
+
+/// The openjd CLI, or `None` (skipped; under CI a failure).
+fn openjd() -> Option<PathBuf> {
+    peer_tool(
+        &[repo().join("tests/peers/.venv-openjd/bin/openjd"), "openjd".into()],
+        "--help",
+        "the openjd CLI (tests/farm/setup.sh installs it into tests/peers/.venv-openjd)",
+    )
+}
+
+/// `openjd run` of an export with its job file and output folder as the PATH parameters
+/// (plus `extra`), as a submitter passes them.
+fn openjd_run(openjd: &Path, e: &Export, extra: &[&str]) -> Output {
+    Command::new(openjd)
+        .arg("run")
+        .arg(&e.file)
+        .arg("-p")
+        .arg(format!("JobFile={}", e.job.display()))
+        .arg("-p")
+        .arg(format!("OutputDir={}", e.out.display()))
+        .args(extra)
+        .env("KINETRACE_LOG", "warn")
+        .output()
+        .unwrap()
+}
+
+/// The merged report's frames and failed frames.
+fn merged(out: &Path) -> (Vec<i64>, Vec<i64>, Value) {
+    let report: Value = serde_json::from_slice(&std::fs::read(out.join("tiny_walk.report.json")).unwrap()).unwrap();
+    let frames = report["frames"].as_array().unwrap().iter().map(|f| f["frame"].as_i64().unwrap()).collect();
+    let failed =
+        report["summary"]["frames_failed"].as_array().unwrap().iter().map(|f| f.as_i64().unwrap()).collect();
+    (frames, failed, report)
+}
 
 #[test]
 fn openjd_template_passes_openjd_check_and_runs() {
@@ -217,22 +305,89 @@ fn openjd_template_passes_openjd_check_and_runs() {
     let doc: serde_yaml::Value = serde_yaml::from_str(&text(&e.file)).unwrap();
     assert_eq!(doc["specificationVersion"], "jobtemplate-2023-09");
     let params = doc["parameterDefinitions"].as_sequence().unwrap();
-    let default = |n: &str| params.iter().find(|p| p["name"] == n).unwrap()["default"].clone();
-    assert_eq!(default("Frames"), FRAMES);
-    assert_eq!(default("JobFile").as_str().map(PathBuf::from), Some(std::path::absolute(&e.job).unwrap()));
-    let Some(openjd) = peer_tool(
-        &[repo().join("tests/peers/.venv-openjd/bin/openjd"), "openjd".into()],
-        "--help",
-        "the openjd CLI (`python3 -m venv tests/peers/.venv-openjd && tests/peers/.venv-openjd/bin/pip install openjd-cli`)",
-    ) else {
-        return;
-    };
+    let param = |n: &str| params.iter().find(|p| p["name"] == n).unwrap().clone();
+    assert_eq!(param("Frames")["default"], FRAMES);
+    assert_eq!((param("JobFile")["type"].as_str(), param("OutputDir")["type"].as_str()), (Some("PATH"), Some("PATH")));
+    let header = format!("-p JobFile={} -p OutputDir={}", std::path::absolute(&e.job).unwrap().display(), e.out.display());
+    assert!(text(&e.file).contains(&header), "the header says what to pass: {header}");
+    let Some(openjd) = openjd() else { return };
     let o = Command::new(&openjd).arg("check").arg(&e.file).output().unwrap();
     ok(&o, "openjd check");
     assert!(stdout(&o).contains("passes validation checks"), "{}", stdout(&o));
-    // `openjd check` passes templates `openjd run` refuses (absolute PATH defaults): run it.
-    let o = Command::new(&openjd).arg("run").arg(&e.file).env("KINETRACE_LOG", "warn").output().unwrap();
+    let o = openjd_run(&openjd, &e, &[]);
     ok(&o, "openjd run");
+    assert!(stdout(&o).contains("Session ended successfully"), "{}", stdout(&o));
+    assert_same_frames_and_complete(&e.out);
+}
+
+#[test]
+fn openjd_run_of_a_clip_failing_a_check_renders_every_frame_and_the_merge_decides() {
+    let Some(openjd) = openjd() else { return };
+    // Default policy: every Render task succeeds, the Merge exits 3 naming the frames.
+    let e = export_of(failing_job, "openjd", "2", &[]);
+    let o = openjd_run(&openjd, &e, &[]);
+    let log = stdout(&o);
+    assert!(!o.status.success() && log.contains("Session ended with errors"), "{log}");
+    let chunks = log.matches("Frame(CHUNK[INT]) =").count();
+    assert_eq!(chunks, 3, "all three Render tasks ran: {log}");
+    assert_eq!(log.matches("exited with code: 3").count(), 1, "only the Merge exits 3: {log}");
+    assert!(log.contains("checks failed on 3 of 6 frame(s): 7,9,11"), "the Merge names the frames: {log}");
+    let (frames, failed, _) = merged(&e.out);
+    assert_eq!((frames, failed), (FRAME_LIST.to_vec(), FAILING_FRAMES.to_vec()), "every frame rendered and merged");
+
+    // --checks report: the session succeeds; the verdict is in the report.
+    let e = export_of(failing_job, "openjd", "2", &["--checks", "report"]);
+    let o = openjd_run(&openjd, &e, &[]);
+    assert!(o.status.success() && stdout(&o).contains("Session ended successfully"), "{}", stdout(&o));
+    let (frames, failed, report) = merged(&e.out);
+    assert_eq!((frames, failed), (FRAME_LIST.to_vec(), FAILING_FRAMES.to_vec()));
+    assert_eq!(report["summary"]["passed"], false);
+
+    // --checks fail-task: today's behaviour, the first failing chunk ends the session.
+    let e = export_of(failing_job, "openjd", "2", &["--checks", "fail-task"]);
+    let o = openjd_run(&openjd, &e, &[]);
+    assert!(!o.status.success() && stdout(&o).contains("exited with code: 3"), "{}", stdout(&o));
+    assert!(!stdout(&o).contains("checks failed on"), "the Merge did not run: {}", stdout(&o));
+}
+
+#[test]
+fn openjd_run_of_a_frames_subset_merges_those_frames() {
+    let Some(openjd) = openjd() else { return };
+    let e = export("openjd", "2", &[]);
+    let o = openjd_run(&openjd, &e, &["-p", "Frames=3-7:2"]);
+    ok(&o, "openjd run -p Frames=3-7:2");
+    assert!(stdout(&o).contains("Session ended successfully"), "{}", stdout(&o));
+    let (frames, failed, report) = merged(&e.out);
+    assert_eq!((frames, failed), (vec![3, 5, 7], vec![]));
+    assert_eq!(report["frames_requested"], "3-7:2");
+    assert!(!e.out.join("tiny_walk.0001.exr").exists(), "frames outside the subset are not rendered");
+    assert_eq!(exr_bytes_of(&e.out, &[3, 5, 7]), exr_bytes_of(&reference().join("out"), &[3, 5, 7]));
+}
+
+#[test]
+fn openjd_path_parameters_follow_path_mapping_rules() {
+    let Some(openjd) = openjd() else { return };
+    // The submitter's paths are under /mnt/studio; this worker has that storage at the
+    // export's folder.
+    let e = export("openjd", "4", &[]);
+    let rules = serde_json::json!({
+        "version": "pathmapping-1.0",
+        "path_mapping_rules": [{
+            "source_path_format": "POSIX",
+            "source_path": "/mnt/studio",
+            "destination_path": e.dir.path(),
+        }]
+    });
+    let o = Command::new(&openjd)
+        .arg("run")
+        .arg(&e.file)
+        .args(["-p", "JobFile=/mnt/studio/tiny_walk.job.json", "-p", "OutputDir=/mnt/studio/out"])
+        .arg("--path-mapping-rules")
+        .arg(rules.to_string())
+        .env("KINETRACE_LOG", "warn")
+        .output()
+        .unwrap();
+    ok(&o, "openjd run --path-mapping-rules");
     assert!(stdout(&o).contains("Session ended successfully"), "{}", stdout(&o));
     assert_same_frames_and_complete(&e.out);
 }
@@ -274,7 +429,10 @@ fn flamenco_job_type_compiles_and_its_tasks_render_the_job() {
     let args = &other["tasks"][0]["commands"][0]["parameters"]["args"];
     assert_eq!(other["tasks"].as_array().unwrap().len(), 4);
     assert_eq!(args[3], "3");
-    assert_eq!(args.as_array().unwrap()[6..], [Value::from("--threads"), Value::from("2")]);
+    assert_eq!(args.as_array().unwrap()[6..8], [Value::from("--threads"), Value::from("2")]);
+    assert_eq!(args.as_array().unwrap()[8..], [Value::from("--checks"), Value::from("report")]);
+    let merge_args = &other["tasks"][3]["commands"][0]["parameters"]["args"];
+    assert_eq!(merge_args.as_array().unwrap()[4..], [Value::from("--frames"), Value::from("3-5")]);
 
     // Run the default job's tasks as a worker would (exec: no shell), dependencies first.
     for t in tasks {

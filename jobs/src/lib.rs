@@ -12,6 +12,7 @@ pub mod frame_record;
 pub mod frames;
 pub mod golden;
 pub mod inputs;
+pub mod inspect;
 pub mod load;
 pub mod merge;
 pub mod motion_blur;

@@ -4,8 +4,9 @@
 //! The merged report takes its header (settings, camera, warnings) from the newest report of
 //! the job in the folder and its frames from the frame records of that version of the job
 //! (same content hash, files verified), so a frame that a killed chunk finished counts even
-//! though its chunk never wrote a final report. Frames of the job's range without a record
-//! are listed in `summary.frames_missing`.
+//! though its chunk never wrote a final report. Frames of the job's range (or of the
+//! frames asked for: a farm job over part of the range) without a record are listed in
+//! `summary.frames_missing`.
 
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
@@ -18,7 +19,10 @@ use crate::report::{Report, report_file_name};
 
 /// Merges the reports and frame records of job `name` (or of the only job in the folder)
 /// in `out_dir` and writes `<name>.report.json` there. Returns the merged report.
-pub fn merge_reports(out_dir: &Path, name: Option<&str>) -> Result<Report, JobError> {
+///
+/// `frames` are the frames to merge (those a farm job was given, `merge --frames`); `None`:
+/// the job's whole range, as its newest report gives it.
+pub fn merge_reports(out_dir: &Path, name: Option<&str>, frames: Option<&FrameSet>) -> Result<Report, JobError> {
     let reports = reports_in(out_dir)?;
     let mut names: Vec<&str> = reports.iter().map(|(_, _, r)| r.job.as_str()).collect();
     names.sort_unstable();
@@ -47,9 +51,13 @@ pub fn merge_reports(out_dir: &Path, name: Option<&str>) -> Result<Report, JobEr
     let (_, _, newest) = ours.last().expect("at least one report of the job");
     let mut merged = newest.clone();
     let hash = merged.job_hash.clone();
-    let expected = FrameSet::parse(&merged.job_frames).map_err(|e| {
-        Problem::field("job_frames", format!("'{}' of the newest report: {e}", merged.job_frames)).in_file(out_dir)
-    })?;
+    let expected = match frames {
+        Some(f) => f.clone(),
+        None => FrameSet::parse(&merged.job_frames).map_err(|e| {
+            Problem::field("job_frames", format!("'{}' of the newest report: {e}", merged.job_frames))
+                .in_file(out_dir)
+        })?,
+    };
 
     for (path, _, r) in &ours {
         if r.job_hash != hash {
@@ -82,7 +90,10 @@ pub fn merge_reports(out_dir: &Path, name: Option<&str>) -> Result<Report, JobEr
     s.error = None;
     s.interrupted = (!s.frames_missing.is_empty()).then(|| format!("{} frame(s) missing", s.frames_missing.len()));
     s.total_seconds = ours.iter().filter(|(_, _, r)| r.job_hash == hash).map(|(_, _, r)| r.summary.total_seconds).sum();
-    merged.frames_requested = merged.job_frames.clone();
+    merged.frames_requested = match frames {
+        Some(f) => f.spec().to_string(),
+        None => merged.job_frames.clone(),
+    };
     merged.write(&out_dir.join(report_file_name(&name, None)))?;
     Ok(merged)
 }

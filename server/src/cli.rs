@@ -39,6 +39,26 @@ impl From<SkinningArg> for jobs::spec::SkinningSpec {
     }
 }
 
+/// What a run whose checks failed exits with (`render --checks`, `merge --checks`).
+#[derive(Debug, Clone, Copy, Default, ValueEnum)]
+pub(crate) enum ChecksExit {
+    /// Exit 3, naming the frames whose checks failed.
+    #[default]
+    Fail,
+    /// Exit 0: the frames rendered; the verdict is in the report (and on stderr).
+    Report,
+}
+
+impl ChecksExit {
+    /// The exit code of a run whose frames all rendered, `passed` saying whether their checks did.
+    fn exit_code(self, passed: bool) -> ExitCode {
+        match (passed, self) {
+            (true, _) | (false, Self::Report) => ExitCode::SUCCESS,
+            (false, Self::Fail) => ExitCode::from(3),
+        }
+    }
+}
+
 #[derive(Debug, Subcommand)]
 pub(crate) enum Command {
     /// Render a job: an EXR and a PNG preview per frame, and report.json.
@@ -57,15 +77,26 @@ pub(crate) enum Command {
         /// Render frames again even when their outputs are already there and verify.
         #[arg(long)]
         force: bool,
+        /// When checks fail: `fail` exits 3, `report` exits 0 (the verdict stays in the
+        /// report; farm tasks use it so that the merge step decides).
+        #[arg(long, value_enum, default_value = "fail")]
+        checks: ChecksExit,
     },
     /// Join the reports of a job rendered in chunks (and its frame records) into
-    /// `<name>.report.json`; exit 1 naming the frames that are missing.
+    /// `<name>.report.json`; exit 1 naming the frames that are missing, 3 naming the frames
+    /// whose checks failed.
     Merge {
         /// The output folder the chunks rendered into.
         out_dir: PathBuf,
         /// The job's name (needed when the folder holds reports of several jobs).
         #[arg(long)]
         job: Option<String>,
+        /// The frames to merge, those the farm job was given (default: the job's).
+        #[arg(long)]
+        frames: Option<String>,
+        /// When checks fail: `fail` exits 3, `report` exits 0 (the verdict is in the report).
+        #[arg(long, value_enum, default_value = "fail")]
+        checks: ChecksExit,
     },
     /// Print world-space joint transforms (and skinned vertices) of a rig as JSON.
     Pose {
@@ -105,6 +136,16 @@ pub(crate) enum Command {
     },
     /// Print the JSON Schema of job files.
     Schema,
+    /// Show what a rig or clip file holds: animations (durations, keys, interpolations), the
+    /// joint tree with types and limits, skins, meshes, morph targets, materials, cameras,
+    /// and a BVH's frames, frame time and channels.
+    Inspect {
+        /// A .gltf/.glb, .bvh, JSON rig or JSON keyframe clip.
+        file: PathBuf,
+        /// Print the inspection as JSON (its shape is documented in the README).
+        #[arg(long)]
+        json: bool,
+    },
     /// Render golden cases (or take frames already rendered) and compare them with their
     /// approved frames and metrics; writes report.json, junit.xml and index.html.
     Check {
@@ -133,6 +174,10 @@ pub(crate) enum Command {
         /// Overwrite golden files tracked by git that would change from their committed version.
         #[arg(long)]
         yes: bool,
+        /// Bless frames whose checks fail where the case does not expect it, and record
+        /// exactly those checks and frames in case.json's `expect_failing`.
+        #[arg(long)]
+        accept_failing: bool,
         #[arg(long)]
         threads: Option<usize>,
     },
@@ -304,7 +349,7 @@ fn as_flag(p: &jobs::Problem) -> jobs::Problem {
 
 pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Render { job, frames, out, threads, force } => {
+        Command::Render { job, frames, out, threads, force, checks } => {
             let loaded = load_job(&job)?;
             let frames = frames
                 .map(|f| FrameSet::parse(&f).map_err(|e| JobError::input(format!("--frames: {e}"))))
@@ -339,25 +384,28 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
                 crate::paths::shown(report_path.parent().unwrap_or(&report_path)),
                 report.summary.total_seconds
             );
-            if report.summary.passed {
-                Ok(ExitCode::SUCCESS)
-            } else {
+            if !report.summary.passed {
                 for f in report.frames.iter().filter(|f| !f.passed) {
                     for c in f.checks.iter().filter(|c| !c.passed) {
                         eprintln!("frame {}: check {} failed: {}", f.frame, c.check, c.message);
                     }
                 }
                 eprintln!(
-                    "{} of {} frame(s) failed their checks; see {}",
+                    "{} of {} frame(s) failed their checks ({}); see {}{}",
                     failed.len(),
                     report.frames.len(),
-                    crate::paths::shown(&report_path)
+                    FrameSet::describe(failed),
+                    crate::paths::shown(&report_path),
+                    if matches!(checks, ChecksExit::Report) { " (--checks report: exit 0)" } else { "" }
                 );
-                Ok(ExitCode::from(3))
             }
+            Ok(checks.exit_code(report.summary.passed))
         }
-        Command::Merge { out_dir, job } => {
-            let report = jobs::merge_reports(&out_dir, job.as_deref())?;
+        Command::Merge { out_dir, job, frames, checks } => {
+            let frames = frames
+                .map(|f| FrameSet::parse(&f).map_err(|e| JobError::input(format!("--frames: {e}"))))
+                .transpose()?;
+            let report = jobs::merge_reports(&out_dir, job.as_deref(), frames.as_ref())?;
             let s = &report.summary;
             let path = out_dir.join(jobs::report::report_file_name(&report.job, None));
             if !s.frames_missing.is_empty() {
@@ -371,7 +419,17 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
                 return Ok(ExitCode::from(1));
             }
             println!("{}: {} frame(s) merged", crate::paths::shown(&path), s.frames_rendered);
-            Ok(ExitCode::from(if s.passed { 0 } else { 3 }))
+            if !s.passed {
+                eprintln!(
+                    "{}: checks failed on {} of {} frame(s): {}{}",
+                    crate::paths::shown(&path),
+                    s.frames_failed.len(),
+                    s.frames_rendered,
+                    FrameSet::describe(&s.frames_failed),
+                    if matches!(checks, ChecksExit::Report) { " (--checks report: exit 0)" } else { "" }
+                );
+            }
+            Ok(checks.exit_code(s.passed))
         }
         Command::Pose { job, rig, clip, animation, times, frames, fps, vertices, skinning } => {
             let times = match (times, frames) {
@@ -412,7 +470,9 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
         Command::Check { cases, frames, report, rendered, threads } => {
             crate::golden::check(&cases, frames.as_deref(), &report, rendered, threads)
         }
-        Command::Bless { cases, frames, yes, threads } => crate::golden::bless(&cases, frames.as_deref(), yes, threads),
+        Command::Bless { cases, frames, yes, accept_failing, threads } => {
+            crate::golden::bless(&cases, frames.as_deref(), yes, accept_failing, threads)
+        }
         Command::Diff { a, b, out, tolerant, fail, fail_percent, hard_fail, flip_mean } => {
             let args = crate::golden::DiffArgs { tolerant, fail, fail_percent, hard_fail, flip_mean };
             crate::golden::diff(&a, &b, out.as_deref(), &args)
@@ -474,6 +534,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
                 token: crate::serve::config::load_token(token_file.as_deref())?,
             })
         }
+        Command::Inspect { file, json } => crate::inspect::run(&file, json),
         Command::Schema => {
             println!("{}", jobs::json_schema());
             Ok(ExitCode::SUCCESS)

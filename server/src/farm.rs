@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
-use jobs::farm::{FarmJob, FarmTarget, k8s::K8sOptions, slurm::SlurmOptions};
+use jobs::farm::{ChecksPolicy, FarmJob, FarmTarget, k8s::K8sOptions, slurm::SlurmOptions};
 use jobs::{JobError, RunOptions, load_job};
 
 #[derive(Debug, Subcommand)]
@@ -26,6 +26,28 @@ pub(crate) enum Engine {
     Flamenco,
     /// A Kubernetes Indexed Job (the completion index picks the chunk).
     K8s,
+}
+
+/// Which step of the farm job fails when checks fail (`--checks`).
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub(crate) enum FarmChecks {
+    /// Render tasks succeed when their frames rendered; the merge exits 3 naming the frames
+    /// whose checks failed (every frame is rendered, and the farm shows the job failed).
+    Merge,
+    /// Nothing fails on checks; the verdict is in the merged report.
+    Report,
+    /// A render task whose checks fail exits 3 (the farm fails it; most farms then stop the job).
+    FailTask,
+}
+
+impl From<FarmChecks> for ChecksPolicy {
+    fn from(c: FarmChecks) -> Self {
+        match c {
+            FarmChecks::Merge => Self::Merge,
+            FarmChecks::Report => Self::Report,
+            FarmChecks::FailTask => Self::FailTask,
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -53,6 +75,9 @@ pub(crate) struct ExportArgs {
     /// Render threads per task (default: all the cores a task gets).
     #[arg(long)]
     threads: Option<usize>,
+    /// Which step fails when checks fail.
+    #[arg(long, value_enum, default_value = "merge")]
+    checks: FarmChecks,
     /// slurm: the partition to submit to.
     #[arg(long)]
     partition: Option<String>,
@@ -101,6 +126,7 @@ pub(crate) fn run(command: FarmCommand) -> Result<ExitCode> {
         frames: loaded.frames.clone(),
         chunk_size: a.chunk,
         threads: a.threads,
+        checks: a.checks.into(),
     };
     let only = |engine: &str, set: &[(&str, bool)]| -> Result<()> {
         match set.iter().find(|(_, given)| *given) {
@@ -149,7 +175,19 @@ pub(crate) fn run(command: FarmCommand) -> Result<ExitCode> {
 /// Writes through a temporary file and a rename (jobs' one atomic writer), so a farm never
 /// picks up half a job file; scripts are made executable.
 fn write_file(file: &Path, text: &str, executable: bool) -> Result<()> {
-    jobs::report::write_atomic(file, text.as_bytes())?;
+    // A folder that is not there, or not writable, is the user's `--out` (exit 2), with the
+    // operating system's reason.
+    let folder = file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if let Err(e) = std::fs::metadata(folder) {
+        return Err(JobError::field("out", format!("cannot write {}: {}: {e}", file.display(), folder.display())).into());
+    }
+    if let Err(e) = jobs::report::write_atomic(file, text.as_bytes()) {
+        let reason = match &e {
+            JobError::Output { source, .. } => source.to_string(),
+            other => other.to_string(),
+        };
+        return Err(JobError::field("out", format!("cannot write {}: {reason}", file.display())).into());
+    }
     #[cfg(unix)]
     if executable {
         use std::os::unix::fs::PermissionsExt;

@@ -50,14 +50,21 @@ pub(crate) fn check(
         let failed: Vec<_> = c.frames.iter().filter(|f| !f.passed).collect();
         match (&c.error, failed.is_empty()) {
             (Some(e), _) => eprintln!("{}: ERROR: {e}", dir.display()),
-            (None, true) => eprintln!("{}: ok ({} frame(s), {:.1} s)", dir.display(), c.frames.len(), c.seconds),
+            (None, true) => {
+                eprintln!("{}: ok ({} frame(s), {:.1} s)", dir.display(), c.frames.len(), c.seconds);
+                print_expected(&c);
+            }
             (None, false) => {
                 eprintln!("{}: FAILED ({} of {} frame(s))", dir.display(), failed.len(), c.frames.len());
+                for change in &c.job_changes {
+                    eprintln!("  the job differs from the blessed job: {change}");
+                }
                 for f in failed {
                     for line in f.failures() {
                         eprintln!("  frame {}: {line}", f.frame);
                     }
                 }
+                print_expected(&c);
             }
         }
         cases.push(c);
@@ -86,6 +93,19 @@ pub(crate) fn check(
     }))
 }
 
+/// The failures the case expects, as such: `expected failure: intersection on frame(s) 9-10`.
+fn print_expected(c: &jobs::golden::report::CaseResult) {
+    let mut by_check: std::collections::BTreeMap<&str, Vec<i64>> = Default::default();
+    for f in &c.frames {
+        for check in &f.expected_failures {
+            by_check.entry(check).or_default().push(f.frame);
+        }
+    }
+    for (check, frames) in by_check {
+        eprintln!("  expected failure: {check} on frame(s) {} (case.json expect_failing)", FrameSet::describe(&frames));
+    }
+}
+
 /// The bytes git has for `path` in HEAD, or `None` when it is not tracked there (or there
 /// is no git, or no repository).
 fn head_version(path: &Path) -> Option<Vec<u8>> {
@@ -97,13 +117,36 @@ fn head_version(path: &Path) -> Option<Vec<u8>> {
     out.status.success().then_some(out.stdout)
 }
 
-/// `kinetrace bless CASE_OR_DIR... [--frames] [--yes]`
-pub(crate) fn bless(paths: &[PathBuf], frames: Option<&str>, yes: bool, threads: Option<usize>) -> Result<ExitCode> {
+/// `kinetrace bless CASE_OR_DIR... [--frames] [--yes] [--accept-failing]`
+pub(crate) fn bless(
+    paths: &[PathBuf],
+    frames: Option<&str>,
+    yes: bool,
+    accept_failing: bool,
+    threads: Option<usize>,
+) -> Result<ExitCode> {
     let frames = frames_arg(frames)?;
     let dirs = find_cases(paths)?;
     let mut plans = Vec::new();
     for dir in &dirs {
-        plans.push(plan_bless(dir, frames.as_ref(), threads)?);
+        plans.push(plan_bless(dir, frames.as_ref(), threads, accept_failing)?);
+    }
+    // Nothing failing is blessed unseen: checks that fail where the case does not expect it
+    // are refused (nothing is written) unless accepted into case.json.
+    let unexpected: Vec<_> = plans.iter().filter(|p| !p.unexpected_failures.is_empty()).collect();
+    if !unexpected.is_empty() && !accept_failing {
+        for plan in &unexpected {
+            for (frame, checks) in &plan.unexpected_failures {
+                let names: Vec<String> = checks.iter().map(ToString::to_string).collect();
+                eprintln!("{}: frame {frame}: check(s) {} failed", plan.dir.display(), names.join(", "));
+            }
+        }
+        eprintln!(
+            "error: {} case(s) have frames whose checks fail where case.json does not expect it; nothing was written. \
+             Fix the job, or rerun with --accept-failing to record these checks and frames in case.json's expect_failing",
+            unexpected.len()
+        );
+        return Ok(ExitCode::from(2));
     }
     let mut guarded = Vec::new();
     for plan in &plans {
@@ -117,7 +160,12 @@ pub(crate) fn bless(paths: &[PathBuf], frames: Option<&str>, yes: bool, threads:
             for n in &w.notes {
                 eprintln!("    {n}");
             }
-            if w.change == Change::Changed && head_version(&w.path).is_some_and(|head| head != w.bytes) {
+            // --accept-failing asks for case.json's change: only golden files are guarded.
+            let case_file = w.path.file_name().is_some_and(|n| n == jobs::golden::case::CASE_FILE);
+            if w.change == Change::Changed
+                && !case_file
+                && head_version(&w.path).is_some_and(|head| head != w.bytes)
+            {
                 guarded.push(w.path.clone());
             }
         }

@@ -7,6 +7,7 @@
 mod cli;
 mod farm;
 mod golden;
+mod inspect;
 mod paths;
 mod progress;
 mod serve;

@@ -26,7 +26,51 @@ pub struct GltfClip {
     pub(crate) mesh_count: usize,
 }
 
+/// One animated property of a glTF clip, as `kinetrace inspect` lists it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GltfChannelSummary {
+    /// The joint (glTF node) it animates, by skeleton index; `None` for morph weights,
+    /// which drive `meshes`.
+    pub joint: Option<usize>,
+    /// The rig meshes a `weights` channel drives (empty for the other properties).
+    pub meshes: Vec<usize>,
+    /// `translation`, `rotation`, `scale` or `weights` (glTF's `target.path`).
+    pub property: &'static str,
+    /// Keys of the channel (for `weights`: of its first morph target's track).
+    pub keys: usize,
+    /// How values between keys are computed.
+    pub interpolation: crate::track::Interpolation,
+}
+
 impl GltfClip {
+    /// Every animated property, in the order translation, rotation, scale, weights.
+    pub fn channel_summaries(&self) -> Vec<GltfChannelSummary> {
+        fn of<T: crate::track::Animatable>(joint: usize, property: &'static str, t: &Track<T>) -> GltfChannelSummary {
+            GltfChannelSummary {
+                joint: Some(joint),
+                meshes: Vec::new(),
+                property,
+                keys: t.times().len(),
+                interpolation: t.interpolation(),
+            }
+        }
+        let mut out: Vec<GltfChannelSummary> = Vec::new();
+        out.extend(self.translations.iter().map(|(j, t)| of(*j, "translation", t)));
+        out.extend(self.rotations.iter().map(|(j, t)| of(*j, "rotation", t)));
+        out.extend(self.scales.iter().map(|(j, t)| of(*j, "scale", t)));
+        out.extend(self.weights.iter().filter_map(|w| {
+            let t = w.targets.first()?;
+            Some(GltfChannelSummary {
+                joint: None,
+                meshes: w.meshes.clone(),
+                property: "weights",
+                keys: t.times().len(),
+                interpolation: t.interpolation(),
+            })
+        }));
+        out
+    }
+
     /// From the earliest first key to the latest last key over all channels.
     pub fn time_range(&self) -> (f64, f64) {
         let mut range = (f64::INFINITY, f64::NEG_INFINITY);

@@ -169,6 +169,11 @@ impl<T: Animatable> Track<T> {
         Ok(())
     }
 
+    /// How values between keys are computed.
+    pub fn interpolation(&self) -> Interpolation {
+        self.interpolation
+    }
+
     /// Time of the first key, in seconds.
     pub fn start(&self) -> f64 {
         self.times[0]

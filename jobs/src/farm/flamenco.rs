@@ -2,7 +2,8 @@
 //! compiler" script the Manager loads from its `scripts/` folder. The type's settings
 //! default to the exported job; `compileJob` makes one task per chunk (Flamenco's own
 //! `frameChunker`) running `kinetrace render` through the worker's `exec` command, and a
-//! `merge` task that depends on all of them.
+//! `merge` task that depends on all of them, merges the job's `frames` setting and decides
+//! the verdict on failed checks (the `checks` setting, [`super::ChecksPolicy`]).
 //!
 //! Flamenco specifics (its `internal/manager/job_compilers`): the job type's name is the
 //! file name without `.js`; scripts see the globals `author`, `frameChunker`,
@@ -36,6 +37,8 @@ struct Setting {
     default: Value,
     #[serde(skip_serializing_if = "Option::is_none")]
     propargs: Option<Value>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    choices: Option<Vec<&'static str>>,
     visible: &'static str,
     description: &'static str,
 }
@@ -54,17 +57,22 @@ function compileJob(job) {
         if (settings.threads > 0) {
             args.push("--threads", String(settings.threads));
         }
+        if (settings.checks !== "fail-task") {
+            args.push("--checks", "report");
+        }
         const task = author.Task(`render-${chunk}`, "misc");
         task.addCommand(author.Command("exec", { exe: settings.kinetrace, args: args }, frameCount(chunk)));
         job.addTask(task);
         renderTasks.push(task);
     }
-    // The job's report from the chunk reports; fails naming the frames that are missing.
+    // The job's report from the chunk reports of these frames; fails naming the frames that
+    // are missing, and (unless checks is "report") exits 3 when checks failed.
+    const mergeArgs = ["merge", settings.output_dir, "--job", settings.job_name, "--frames", settings.frames];
+    if (settings.checks === "report") {
+        mergeArgs.push("--checks", "report");
+    }
     const merge = author.Task("merge", "misc");
-    merge.addCommand(author.Command("exec", {
-        exe: settings.kinetrace,
-        args: ["merge", settings.output_dir, "--job", settings.job_name],
-    }));
+    merge.addCommand(author.Command("exec", { exe: settings.kinetrace, args: mergeArgs }));
     for (const task of renderTasks) {
         merge.addDependency(task);
     }
@@ -91,6 +99,7 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
                 required: true,
                 default: job.job_file_str().into(),
                 propargs: None,
+                choices: None,
                 visible: "submission",
                 description: "The kinetrace job file",
             },
@@ -101,6 +110,7 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
                 required: true,
                 default: job.out_dir_str().into(),
                 propargs: None,
+                choices: None,
                 visible: "submission",
                 description: "Where the frames, frame records and chunk reports go",
             },
@@ -111,6 +121,7 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
                 required: true,
                 default: contiguous_spec(job.frames.frames()).into(),
                 propargs: None,
+                choices: None,
                 visible: "visible",
                 description: "Frames to render. Examples: '47', '1-30', '3, 5-10, 47-327'",
             },
@@ -121,6 +132,7 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
                 required: true,
                 default: job.chunk_size.into(),
                 propargs: Some(json!({"min": 1})),
+                choices: None,
                 visible: "submission",
                 description: "Frames per render task",
             },
@@ -131,8 +143,25 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
                 required: false,
                 default: job.threads.unwrap_or(0).into(),
                 propargs: Some(json!({"min": 0})),
+                choices: None,
                 visible: "submission",
                 description: "Render threads per task (0: all cores)",
+            },
+            Setting {
+                key: "checks",
+                kind: "string",
+                subtype: None,
+                required: true,
+                default: match job.checks {
+                    super::ChecksPolicy::Merge => "merge",
+                    super::ChecksPolicy::Report => "report",
+                    super::ChecksPolicy::FailTask => "fail-task",
+                }
+                .into(),
+                propargs: None,
+                choices: Some(vec!["merge", "report", "fail-task"]),
+                visible: "submission",
+                description: "Failed checks: 'merge' (render tasks succeed, the merge task fails naming the frames), 'report' (nothing fails, the verdict is in the report), 'fail-task' (the render task fails)",
             },
             Setting {
                 key: "job_name",
@@ -141,6 +170,7 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
                 required: true,
                 default: job.name.clone().into(),
                 propargs: None,
+                choices: None,
                 visible: "hidden",
                 description: "The job's name (its output file prefix), for the merge",
             },
@@ -151,6 +181,7 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
                 required: true,
                 default: job.kinetrace.clone().into(),
                 propargs: None,
+                choices: None,
                 visible: "submission",
                 description: "The kinetrace executable on the workers (a Manager variable such as {kinetrace} works too)",
             },

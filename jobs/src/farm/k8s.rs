@@ -261,11 +261,11 @@ pub fn export(job: &FarmJob, opts: &K8sOptions) -> Result<String, JobError> {
     let yaml = serde_yaml::to_string(&k8s_job)
         .map_err(|e| JobError::input(format!("cannot write the Kubernetes Job: {e}")))?;
     Ok(format!(
-        "# kinetrace farm export for Kubernetes (kinetrace {})\n# {}.\n# kubectl apply -f FILE; once the Job has completed: kinetrace merge {} --job {}\n{yaml}",
+        "# kinetrace farm export for Kubernetes (kinetrace {})\n# {}.\n# Failed checks: {}.\n# kubectl apply -f FILE; once the Job has completed: {}\n{yaml}",
         env!("CARGO_PKG_VERSION"),
         job.summary_line(),
-        sh_quote(job.out_dir_str())?,
-        job.name
+        job.checks.describe(),
+        sh_join(&[vec![job.kinetrace.clone()], job.merge_args(&super::compact_spec(job.frames.frames()))].concat())?
     ))
 }
 

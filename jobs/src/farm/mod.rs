@@ -15,6 +15,10 @@
 //! and verify are skipped (a resubmitted job renders only what is missing), each chunk
 //! writes its own report, `kinetrace merge` joins them, and exit codes say whether a
 //! failure is worth retrying (1) or not (2 bad input, 3 a check failed).
+//!
+//! Failed checks are findings, not task failures ([`ChecksPolicy`]): by default a render
+//! task whose frames rendered exits 0 even when their checks failed, and the merge step,
+//! which sees every frame the farm job was given, decides the job's verdict.
 
 pub mod chunks;
 pub mod flamenco;
@@ -28,6 +32,50 @@ pub use chunks::{Chunk, compact_spec, contiguous_spec, plan_chunks};
 
 use crate::error::JobError;
 use crate::frames::FrameSet;
+
+/// Who turns failed checks into a failure the farm sees (`farm export --checks`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum ChecksPolicy {
+    /// Render tasks succeed when their frames rendered (`render --checks report`); the merge
+    /// step exits 3 naming the frames whose checks failed. The default: every frame is
+    /// rendered, and the farm still shows the job's checks failed.
+    #[default]
+    Merge,
+    /// Render tasks and the merge exit 0; the verdict is only in the merged report.
+    Report,
+    /// A render task whose checks fail exits 3 (the farm fails the task, and most farms then
+    /// stop the job: frames after it are not rendered), and so does the merge.
+    FailTask,
+}
+
+impl ChecksPolicy {
+    /// The `--checks` words of a render task's command line.
+    pub fn render_flags(self) -> &'static [&'static str] {
+        match self {
+            Self::Merge | Self::Report => &["--checks", "report"],
+            Self::FailTask => &[],
+        }
+    }
+
+    /// The `--checks` words of the merge step's command line.
+    pub fn merge_flags(self) -> &'static [&'static str] {
+        match self {
+            Self::Report => &["--checks", "report"],
+            Self::Merge | Self::FailTask => &[],
+        }
+    }
+
+    /// The policy in words, for the exports' headers.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::Merge => {
+                "render tasks succeed when their frames rendered, even if checks failed; the merge exits 3 naming the frames whose checks failed"
+            }
+            Self::Report => "failed checks fail no task; the verdict is in the merged report",
+            Self::FailTask => "a render task whose checks fail exits 3, and so does the merge",
+        }
+    }
+}
 
 /// What every export needs to know about the job, with paths as the farm's workers see
 /// them (absolute: a farm task does not start in the submitter's folder).
@@ -47,6 +95,8 @@ pub struct FarmJob {
     pub chunk_size: usize,
     /// Render threads per task (`--threads`); `None`: all the cores a task gets.
     pub threads: Option<usize>,
+    /// Which step fails when checks fail.
+    pub checks: ChecksPolicy,
 }
 
 /// The farm to write a job for, with the settings only that farm has.
@@ -123,13 +173,18 @@ impl FarmJob {
         if let Some(t) = self.threads {
             args.extend(["--threads".into(), t.to_string()]);
         }
+        args.extend(self.checks.render_flags().iter().map(|w| w.to_string()));
         args
     }
 
-    /// The arguments of the merge step, after the executable (`--job` takes the job's
-    /// name, so jobs sharing an output folder merge apart).
-    pub fn merge_args(&self) -> Vec<String> {
-        vec!["merge".into(), self.out_dir_str().into(), "--job".into(), self.name.clone()]
+    /// The arguments of the merge step over `frames` (the frames the farm job was given),
+    /// after the executable (`--job` takes the job's name, so jobs sharing an output folder
+    /// merge apart).
+    pub fn merge_args(&self, frames: &str) -> Vec<String> {
+        let mut args = vec!["merge".into(), self.out_dir_str().into(), "--job".into(), self.name.clone()];
+        args.extend(["--frames".into(), frames.into()]);
+        args.extend(self.checks.merge_flags().iter().map(|w| w.to_string()));
+        args
     }
 
     /// One line that says what the export holds, for the files' headers.
@@ -182,6 +237,7 @@ pub(crate) mod test_job {
             frames: FrameSet::parse(frames).unwrap(),
             chunk_size: chunk,
             threads: None,
+            checks: ChecksPolicy::default(),
         }
     }
 }
@@ -218,7 +274,18 @@ mod tests {
     fn command_lines_quote_what_needs_it() {
         let j = job("1-10", 4);
         let line = sh_join(&j.render_args("1-4")).unwrap();
-        assert_eq!(line, "render '/farm/jobs/leg walk/leg_walk.job.json' --frames 1-4 --out /farm/out/leg_walk");
+        assert_eq!(
+            line,
+            "render '/farm/jobs/leg walk/leg_walk.job.json' --frames 1-4 --out /farm/out/leg_walk --checks report"
+        );
+        assert_eq!(sh_join(&j.merge_args("1-4")).unwrap(), "merge /farm/out/leg_walk --job leg_walk --frames 1-4");
+        let mut j = j;
+        j.checks = ChecksPolicy::FailTask;
+        assert!(!sh_join(&j.render_args("1-4")).unwrap().contains("--checks"));
+        assert!(!sh_join(&j.merge_args("1-4")).unwrap().contains("--checks"));
+        j.checks = ChecksPolicy::Report;
+        assert!(sh_join(&j.render_args("1-4")).unwrap().ends_with(" --checks report"));
+        assert!(sh_join(&j.merge_args("1-4")).unwrap().ends_with(" --frames 1-4 --checks report"));
         for word in ["it's", "a b", "$HOME", "x\"y", "1-4:2,7"] {
             assert_eq!(shlex::split(&sh_quote(word).unwrap()).unwrap(), [word], "{word}");
         }

@@ -1,13 +1,20 @@
 //! Open Job Description (the template format of AWS Deadline Cloud and the `openjd` CLI,
 //! `specificationVersion: jobtemplate-2023-09`): one template per job with
 //!
-//! * job parameters `JobFile`, `OutputDir`, `Frames`, `ChunkSize` and `Kinetrace`,
-//!   defaulting to the exported job, so a submitter can change them without editing;
+//! * job parameters `JobFile` and `OutputDir`, of type `PATH` so that Deadline Cloud's
+//!   path mapping (and `openjd run --path-mapping-rules`) applies when the workers mount
+//!   storage elsewhere; they have no default (`openjd run` refuses absolute `PATH`
+//!   defaults) and are passed at submission (`-p JobFile=... -p OutputDir=...`, the
+//!   exported job's values are in the file's header);
+//! * job parameters `Frames`, `ChunkSize` and `Kinetrace`, defaulting to the exported job,
+//!   so a submitter can change them without editing;
 //! * a `Render` step whose task parameter `Frame` is a `CHUNK[INT]` over `{{Param.Frames}}`
 //!   (the `TASK_CHUNKING` extension), `NONCONTIGUOUS` so stepped ranges stay one chunk
 //!   (`1-7:2`; a contiguous constraint would cut them into single frames), each task
 //!   running `kinetrace render JOB --frames {{Task.Param.Frame}}`;
-//! * a `Merge` step after it running `kinetrace merge`.
+//! * a `Merge` step after it running `kinetrace merge --frames {{Param.Frames}}`: it merges
+//!   the frames this farm job was given, and decides the verdict on failed checks
+//!   ([`super::ChecksPolicy`]; by default render tasks succeed and the merge exits 3).
 //!
 //! Cancelling notifies first (SIGTERM, then a grace period before SIGKILL), so a cancelled
 //! task stops at a tile boundary and keeps its finished frames. kinetrace prints
@@ -44,7 +51,8 @@ struct ParameterDefinition {
     object_type: Option<&'static str>,
     #[serde(skip_serializing_if = "Option::is_none")]
     data_flow: Option<&'static str>,
-    default: serde_json::Value,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    default: Option<serde_json::Value>,
     #[serde(skip_serializing_if = "Option::is_none")]
     min_value: Option<u64>,
     description: String,
@@ -134,6 +142,11 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
     if let Some(t) = job.threads {
         render_args.extend(["--threads".into(), t.to_string()]);
     }
+    render_args.extend(job.checks.render_flags().iter().map(|w| w.to_string()));
+    let mut merge_args: Vec<String> =
+        vec!["merge".into(), "{{Param.OutputDir}}".into(), "--job".into(), job.name.clone()];
+    merge_args.extend(["--frames".into(), "{{Param.Frames}}".into()]);
+    merge_args.extend(job.checks.merge_flags().iter().map(|w| w.to_string()));
     let template = JobTemplate {
         specification_version: "jobtemplate-2023-09",
         extensions: vec!["TASK_CHUNKING"],
@@ -141,31 +154,35 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
         description: format!("Renders and checks the kinetrace {}.", job.summary_line()),
         parameter_definitions: vec![
             ParameterDefinition {
-                // STRING, not PATH: a PATH parameter's default must be relative to the
-                // template's folder, and the farm's workers need the absolute path.
+                // PATH without a default: a PATH default must be relative to the template's
+                // folder (`openjd run` refuses absolute ones), and the workers need the
+                // absolute path, so it is passed at submission.
                 name: "JobFile",
-                kind: "STRING",
-                object_type: None,
-                data_flow: None,
-                default: job.job_file_str().into(),
+                kind: "PATH",
+                object_type: Some("FILE"),
+                data_flow: Some("IN"),
+                default: None,
                 min_value: None,
-                description: "The kinetrace job file.".into(),
+                description: format!("The kinetrace job file (exported for {}).", job.job_file_str()),
             },
             ParameterDefinition {
                 name: "OutputDir",
-                kind: "STRING",
-                object_type: None,
-                data_flow: None,
-                default: job.out_dir_str().into(),
+                kind: "PATH",
+                object_type: Some("DIRECTORY"),
+                data_flow: Some("OUT"),
+                default: None,
                 min_value: None,
-                description: "Where the frames, frame records and chunk reports go.".into(),
+                description: format!(
+                    "Where the frames, frame records and chunk reports go (exported for {}).",
+                    job.out_dir_str()
+                ),
             },
             ParameterDefinition {
                 name: "Frames",
                 kind: "STRING",
                 object_type: None,
                 data_flow: None,
-                default: frames.clone().into(),
+                default: Some(frames.clone().into()),
                 min_value: None,
                 description: format!("Frames to render (an Open Job Description range; the job's own: {frames})."),
             },
@@ -174,7 +191,7 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
                 kind: "INT",
                 object_type: None,
                 data_flow: None,
-                default: job.chunk_size.into(),
+                default: Some(job.chunk_size.into()),
                 min_value: Some(1),
                 description: "Frames per task.".into(),
             },
@@ -183,7 +200,7 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
                 kind: "STRING",
                 object_type: None,
                 data_flow: None,
-                default: job.kinetrace.clone().into(),
+                default: Some(job.kinetrace.clone().into()),
                 min_value: None,
                 description: "The kinetrace executable on the workers.".into(),
             },
@@ -213,14 +230,14 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
             },
             Step {
                 name: "Merge",
-                description: "Joins the chunk reports into the job's report; fails naming any missing frame.",
+                description: "Joins the chunk reports of the job's Frames into the job's report; fails naming any missing frame, and decides the verdict on failed checks.",
                 dependencies: vec![Dependency { depends_on: "Render" }],
                 parameter_space: None,
                 script: StepScript {
                     actions: Actions {
                         on_run: Action {
                             command: "{{Param.Kinetrace}}",
-                            args: vec!["merge".into(), "{{Param.OutputDir}}".into(), "--job".into(), job.name.clone()],
+                            args: merge_args,
                             cancelation: cancelation(),
                         },
                     },
@@ -230,10 +247,16 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
     };
     let yaml = serde_yaml::to_string(&template)
         .map_err(|e| JobError::input(format!("cannot write the Open Job Description template: {e}")))?;
+    let params = format!(
+        "-p JobFile={} -p OutputDir={}",
+        super::sh_quote(job.job_file_str())?,
+        super::sh_quote(job.out_dir_str())?
+    );
     Ok(format!(
-        "# kinetrace farm export for Open Job Description (kinetrace {})\n# {}.\n# Check: openjd check FILE    Run locally: openjd run FILE    Deadline Cloud: deadline bundle submit\n{yaml}",
+        "# kinetrace farm export for Open Job Description (kinetrace {})\n# {}.\n# Failed checks: {}.\n# Check: openjd check FILE\n# Run locally: openjd run FILE {params}\n# Deadline Cloud: deadline bundle submit, with the same JobFile and OutputDir parameters\n{yaml}",
         env!("CARGO_PKG_VERSION"),
-        job.summary_line()
+        job.summary_line(),
+        job.checks.describe()
     ))
 }
 
@@ -252,14 +275,26 @@ mod tests {
         let param = |n: &str| params.iter().find(|p| p["name"] == n).unwrap().clone();
         assert_eq!(param("Frames")["default"], "1-47:2");
         assert_eq!(param("ChunkSize")["default"], 4);
-        assert_eq!(param("JobFile")["default"], "/farm/jobs/leg walk/leg_walk.job.json");
-        assert_eq!(param("JobFile")["type"], "STRING", "PATH defaults must be relative; workers need absolute paths");
+        for (name, object, flow) in [("JobFile", "FILE", "IN"), ("OutputDir", "DIRECTORY", "OUT")] {
+            let p = param(name);
+            assert_eq!((p["type"].as_str(), p["objectType"].as_str()), (Some("PATH"), Some(object)), "{name}");
+            assert_eq!(p["dataFlow"], flow);
+            assert!(p.get("default").is_none(), "{name}: openjd run refuses absolute PATH defaults");
+        }
+        assert!(y.contains("# Run locally: openjd run FILE -p JobFile='/farm/jobs/leg walk/leg_walk.job.json' -p OutputDir=/farm/out/leg_walk\n"), "{y}");
         let render = &doc["steps"][0];
         let frame = &render["parameterSpace"]["taskParameterDefinitions"][0];
         assert_eq!(frame["type"], "CHUNK[INT]");
         assert_eq!(frame["chunks"]["rangeConstraint"], "NONCONTIGUOUS");
         assert_eq!(render["script"]["actions"]["onRun"]["args"][3], "{{Task.Param.Frame}}");
         assert_eq!(doc["steps"][1]["dependencies"][0]["dependsOn"], "Render");
-        assert_eq!(doc["steps"][1]["script"]["actions"]["onRun"]["args"][0], "merge");
+        let merge: Vec<&str> = doc["steps"][1]["script"]["actions"]["onRun"]["args"]
+            .as_sequence()
+            .unwrap()
+            .iter()
+            .map(|a| a.as_str().unwrap())
+            .collect();
+        assert_eq!(merge, ["merge", "{{Param.OutputDir}}", "--job", "leg_walk", "--frames", "{{Param.Frames}}"]);
+        assert_eq!(render["script"]["actions"]["onRun"]["args"][6..], ["--checks", "report"]);
     }
 }

@@ -20,6 +20,43 @@ pub struct SlurmOptions {
     pub partition: Option<String>,
 }
 
+/// The bash function that turns the submission's `--array` option (Slurm's syntax:
+/// `0-3,5,8-12:2%4`; default: every chunk) into the frames of those chunks, which the merge
+/// then merges: re-running one chunk merges that chunk, not the job's whole range.
+const ARRAY_FRAMES: &str = r#"# The frames of the array tasks an `--array=SPEC` among the arguments submits (default: all).
+array_frames() {
+    local spec="0-$((${#CHUNKS[@]} - 1))" a part lo hi step i frames=()
+    while [ $# -gt 0 ]; do
+        case "$1" in
+            --array=*) spec=${1#--array=} ;;
+            --array|-a) spec=${2:-}; shift ;;
+            -a*) spec=${1#-a} ;;
+        esac
+        shift
+    done
+    spec=${spec%%\%*}
+    IFS=, read -ra a <<<"$spec"
+    for part in "${a[@]}"; do
+        step=1
+        if [[ $part == *:* ]]; then step=${part#*:}; part=${part%%:*}; fi
+        lo=${part%%-*}; hi=${part#*-}
+        if ! [[ $lo =~ ^[0-9]+$ && $hi =~ ^[0-9]+$ && $step =~ ^[1-9][0-9]*$ ]]; then
+            echo "kinetrace: --array: cannot read '$spec' (expected e.g. 0-3,5 or 0-9:2)" >&2
+            return 2
+        fi
+        for ((i = lo; i <= hi; i += step)); do
+            if [ "$i" -ge "${#CHUNKS[@]}" ]; then
+                echo "kinetrace: --array: task $i has no chunk (this job has ${#CHUNKS[@]})" >&2
+                return 2
+            fi
+            frames+=("${CHUNKS[$i]}")
+        done
+    done
+    (IFS=,; echo "${frames[*]}")
+}
+
+"#;
+
 /// Characters a path may hold on an `#SBATCH` line, which sbatch reads without a shell.
 fn plain_for_sbatch_line(s: &str) -> bool {
     s.chars().all(|c| c.is_ascii_alphanumeric() || "/._-+@,=:".contains(c))
@@ -46,8 +83,6 @@ pub fn export(job: &FarmJob, opts: &SlurmOptions) -> Result<String, JobError> {
     }
     let chunks = job.chunks();
     let name = slurm_job_name(&job.name);
-    let log_dir = format!("{out}/logs");
-    let render_log = format!("{log_dir}/{}.render.%A_%a.log", job.name);
 
     let mut s = String::new();
     s.push_str("#!/bin/bash\n");
@@ -61,17 +96,20 @@ pub fn export(job: &FarmJob, opts: &SlurmOptions) -> Result<String, JobError> {
 #
 # Array task i renders chunk i with `kinetrace render --frames CHUNK`. Frames whose files
 # already exist and verify are skipped, so submitting again after a cancel or a failure
-# renders only what is missing. The merge runs once every task has ended and writes the
-# job's report; it exits 1 naming the frames that are missing. Task exit codes: 0 ok,
-# 2 bad input, 3 a check failed (neither is worth retrying), 1 worth retrying,
-# 143 cancelled (finished frames are kept). Logs: OUT/logs/.
+# renders only what is missing. The merge runs once every task has ended, over the frames
+# of the array tasks submitted (all chunks, or those of --array=...), and writes the job's
+# report; it exits 1 naming the frames that are missing. Task exit codes: 0 ok, 2 bad
+# input, 3 a check failed (neither is worth retrying), 1 worth retrying, 143 cancelled
+# (finished frames are kept). Logs: OUT/logs/ (each task makes the folder and appends its
+# output there, so a plain `sbatch THIS_FILE` logs there too).
 ",
     );
+    s.push_str(&format!("# Failed checks: {}.\n", job.checks.describe()));
     s.push_str(&format!("#SBATCH --job-name={name}\n"));
     s.push_str(&format!("#SBATCH --array=0-{}\n", chunks.len() - 1));
-    if plain_for_sbatch_line(&render_log.replace('%', "")) {
-        s.push_str(&format!("#SBATCH --output={render_log}\n"));
-    }
+    // No `#SBATCH --output` into OUT/logs: under a plain `sbatch FILE` that folder may not
+    // exist yet, and Slurm fails a task whose output file it cannot open. The task makes
+    // the folder and appends its own output to the log (below).
     s.push_str("#SBATCH --open-mode=append\n");
     if let Some(t) = job.threads {
         s.push_str(&format!("#SBATCH --cpus-per-task={t}\n"));
@@ -92,15 +130,21 @@ pub fn export(job: &FarmJob, opts: &SlurmOptions) -> Result<String, JobError> {
         s.push_str(&sh_quote(&c.spec)?);
     }
     s.push_str(")\n\n");
+    s.push_str(ARRAY_FRAMES);
 
     // Submission: the array, then the merge after it. `sbatch --wrap` runs its command
-    // with /bin/sh, so the merge line is quoted for a POSIX shell here, once.
+    // with /bin/sh, so the merge line is quoted for a POSIX shell here, once; the frames
+    // (digits, '-', ':' and ',' only) follow it unquoted.
     let mut merge_cmd = vec![job.kinetrace.clone()];
-    merge_cmd.extend(job.merge_args());
+    merge_cmd.extend(job.merge_args("FRAMES"));
+    let frames_at = merge_cmd.iter().position(|w| w == "FRAMES").expect("merge_args names the frames");
+    let merge_after: Vec<String> = merge_cmd.split_off(frames_at + 1);
+    merge_cmd.pop();
     let partition = opts.partition.as_ref().map(|p| format!(" --partition={p}")).unwrap_or_default();
     s.push_str("if [ -z \"${SLURM_ARRAY_TASK_ID:-}\" ]; then\n");
     s.push_str("    command -v sbatch >/dev/null || { echo \"kinetrace: sbatch not found; run this on a Slurm submit host\" >&2; exit 2; }\n");
     s.push_str("    mkdir -p \"$OUT/logs\"\n");
+    s.push_str("    merge_frames=$(array_frames \"$@\") || exit 2\n");
     // The job name holds only letters, digits and `_ - .` (the spec validates it), so it
     // needs no quoting inside the double quotes.
     s.push_str(&format!(
@@ -109,9 +153,10 @@ pub fn export(job: &FarmJob, opts: &SlurmOptions) -> Result<String, JobError> {
     ));
     s.push_str("    array=${array%%;*}\n");
     s.push_str(&format!(
-        "    merge=$(sbatch --parsable --dependency=\"afterany:$array\" --job-name={name}-merge{partition} \\\n        --output=\"$OUT/logs/{}.merge.%j.log\" \\\n        --wrap={})\n",
+        "    merge=$(sbatch --parsable --dependency=\"afterany:$array\" --job-name={name}-merge{partition} \\\n        --output=\"$OUT/logs/{}.merge.%j.log\" \\\n        --wrap={}\"$merge_frames\"{})\n",
         job.name,
-        sh_quote(&format!("exec {}", sh_join(&merge_cmd)?))?
+        sh_quote(&format!("exec {} ", sh_join(&merge_cmd)?))?,
+        if merge_after.is_empty() { String::new() } else { sh_quote(&format!(" {}", sh_join(&merge_after)?))? }
     ));
     s.push_str(&format!(
         "    echo \"kinetrace: submitted render array $array ({} chunk(s)) and merge job ${{merge%%;*}}\"\n",
@@ -126,9 +171,16 @@ pub fn export(job: &FarmJob, opts: &SlurmOptions) -> Result<String, JobError> {
     );
     s.push_str("    exit 2\nfi\n");
     s.push_str("FRAMES=${CHUNKS[$SLURM_ARRAY_TASK_ID]}\n");
+    s.push_str(&format!(
+        "mkdir -p \"$OUT/logs\"\nexec >>\"$OUT/logs/{}.render.${{SLURM_ARRAY_JOB_ID:-local}}_$SLURM_ARRAY_TASK_ID.log\" 2>&1\n",
+        job.name
+    ));
     s.push_str("echo \"kinetrace: array task ${SLURM_ARRAY_JOB_ID:-?}_$SLURM_ARRAY_TASK_ID renders frames $FRAMES on $(hostname)\"\n");
     let threads = job.threads.map(|t| format!(" --threads {t}")).unwrap_or_default();
-    s.push_str(&format!("exec \"$KINETRACE\" render \"$JOB\" --frames \"$FRAMES\" --out \"$OUT\"{threads}\n"));
+    let checks: String = job.checks.render_flags().iter().map(|w| format!(" {w}")).collect();
+    s.push_str(&format!(
+        "exec \"$KINETRACE\" render \"$JOB\" --frames \"$FRAMES\" --out \"$OUT\"{threads}{checks}\n"
+    ));
     Ok(s)
 }
 
@@ -144,10 +196,12 @@ mod tests {
         assert!(s.contains("#SBATCH --array=0-2\n"), "{s}");
         assert!(s.contains("CHUNKS=(1-4 5-8 9-10)\n"), "{s}");
         assert!(s.contains("#SBATCH --job-name=kinetrace-leg_walk\n"));
-        assert!(s.contains("#SBATCH --output=/farm/out/leg_walk/logs/leg_walk.render.%A_%a.log\n"));
+        assert!(!s.contains("#SBATCH --output"), "the logs folder may not exist when sbatch reads the file");
+        assert!(s.contains("mkdir -p \"$OUT/logs\"\nexec >>\"$OUT/logs/leg_walk.render."));
         assert!(s.contains("JOB='/farm/jobs/leg walk/leg_walk.job.json'\n"));
         assert!(s.contains("--dependency=\"afterany:$array\""));
-        assert!(s.contains("exec \"$KINETRACE\" render \"$JOB\" --frames \"$FRAMES\" --out \"$OUT\"\n"));
+        assert!(s.contains("exec \"$KINETRACE\" render \"$JOB\" --frames \"$FRAMES\" --out \"$OUT\" --checks report\n"));
+        assert!(s.contains("merge /farm/out/leg_walk --job leg_walk --frames '\"$merge_frames\")"), "{s}");
         assert!(!s.contains("--cpus-per-task"));
     }
 
@@ -157,7 +211,7 @@ mod tests {
         j.threads = Some(4);
         let s = export(&j, &SlurmOptions { partition: Some("render".into()) }).unwrap();
         assert!(s.contains("#SBATCH --cpus-per-task=4\n#SBATCH --partition=render\n"), "{s}");
-        assert!(s.contains("--frames \"$FRAMES\" --out \"$OUT\" --threads 4\n"));
+        assert!(s.contains("--frames \"$FRAMES\" --out \"$OUT\" --threads 4 --checks report\n"));
         assert!(s.contains("CHUNKS=(1-9:2 11-19:2 "));
         assert!(s.contains("#SBATCH --array=0-4\n"));
     }

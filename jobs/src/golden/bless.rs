@@ -2,11 +2,19 @@
 //! frames and metrics. [`plan_bless`] works out every file it would write and what changes;
 //! the caller decides (the CLI refuses to overwrite git-tracked files that would change
 //! unless told `--yes`) and [`BlessPlan::apply`] writes them.
+//!
+//! Nothing failing is blessed unseen: frames whose checks fail where the case does not
+//! expect it are listed in [`BlessPlan::unexpected_failures`] (the CLI refuses them), and
+//! with `accept_failing` the plan also rewrites `case.json`'s `expect_failing` to exactly
+//! the checks and frames that fail.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use super::case::GoldenCase;
+use super::case::{CASE_FILE, GoldenCase};
+use super::blessed_job::BlessedJob;
+use super::expect_failing::ExpectFailing;
+use crate::checks::CheckName;
 use super::check::{produce, read_metrics};
 use super::compare::compare_frames;
 use super::image::FrameImage;
@@ -45,8 +53,12 @@ pub struct BlessPlan {
     pub case: String,
     /// The case folder.
     pub dir: PathBuf,
-    /// Every file bless would write (approved frames and `metrics.json`), unchanged ones included.
+    /// Every file bless would write (approved frames and `metrics.json`, and `case.json`
+    /// when accepting failures), unchanged ones included.
     pub writes: Vec<PlannedWrite>,
+    /// Per frame, the checks that fail where the case's `expect_failing` does not expect it
+    /// (before any `accept_failing` rewrite).
+    pub unexpected_failures: Vec<(i64, Vec<CheckName>)>,
 }
 
 impl BlessPlan {
@@ -75,12 +87,71 @@ fn change_of(path: &Path, bytes: &[u8]) -> Change {
     }
 }
 
-/// Renders (or validates) the case into a temporary folder and plans the golden files.
-pub fn plan_bless(dir: &Path, frames: Option<&FrameSet>, threads: Option<usize>) -> Result<BlessPlan, JobError> {
+/// `expect_failing` after blessing `new`: the checks that fail now on the blessed frames,
+/// plus what was expected on the case's other frames (`--frames` blessed only some).
+fn accepted(case: &GoldenCase, new: &[super::check::NewFrame]) -> ExpectFailing {
+    let all = case.all_frames();
+    let blessed: BTreeSet<i64> = new.iter().map(|f| f.frame).collect();
+    let mut sets: BTreeMap<CheckName, BTreeSet<i64>> = BTreeMap::new();
+    for (check, frames) in case.file.expect_failing.entries() {
+        let frames = frames.unwrap_or(&all).frames().iter().filter(|f| !blessed.contains(f)).copied();
+        sets.entry(check).or_default().extend(frames);
+    }
+    for nf in new {
+        for c in nf.checks.iter().filter(|c| !c.passed) {
+            sets.entry(c.check).or_default().insert(nf.frame);
+        }
+    }
+    sets.retain(|_, f| !f.is_empty());
+    let every: BTreeSet<i64> = all.frames().iter().copied().collect();
+    ExpectFailing::from_entries(
+        sets.into_iter()
+            .map(|(c, f)| {
+                let frames = (f != every).then(|| {
+                    let list: Vec<i64> = f.into_iter().collect();
+                    FrameSet::parse(&FrameSet::describe(&list)).expect("sorted distinct frames parse")
+                });
+                (c, frames)
+            })
+            .collect(),
+    )
+}
+
+/// Renders (or validates) the case into a temporary folder and plans the golden files;
+/// `accept_failing` also plans `case.json` with `expect_failing` set to what fails now.
+pub fn plan_bless(
+    dir: &Path,
+    frames: Option<&FrameSet>,
+    threads: Option<usize>,
+    accept_failing: bool,
+) -> Result<BlessPlan, JobError> {
     let case = GoldenCase::load(dir, frames)?;
     let work = tempfile::tempdir().map_err(|e| JobError::output(std::env::temp_dir(), e))?;
     let new = produce(&case, work.path(), None, threads)?;
+    let unexpected_failures: Vec<(i64, Vec<CheckName>)> = new
+        .iter()
+        .map(|nf| {
+            let checks = nf
+                .checks
+                .iter()
+                .filter(|c| !c.passed && !case.file.expect_failing.expects(c.check, nf.frame))
+                .map(|c| c.check)
+                .collect::<Vec<_>>();
+            (nf.frame, checks)
+        })
+        .filter(|(_, c)| !c.is_empty())
+        .collect();
     let mut writes = Vec::new();
+    if accept_failing {
+        let expect = accepted(&case, &new);
+        if expect != case.file.expect_failing {
+            let path = case.dir.join(CASE_FILE);
+            let bytes = case.file.to_json_with(expect.clone());
+            let change = change_of(&path, &bytes);
+            let shown = serde_json::to_string(&expect).expect("expect_failing serialises");
+            writes.push(PlannedWrite { path, bytes, change, notes: vec![format!("expect_failing: {shown}")] });
+        }
+    }
     if case.file.images {
         for nf in &new {
             let exr = nf.exr.as_ref().expect("a render has its EXR");
@@ -119,11 +190,12 @@ pub fn plan_bless(dir: &Path, frames: Option<&FrameSet>, threads: Option<usize>)
         job: case.job.spec.name.clone(),
         platform: Some(raytracer::render_platform()),
         kinetrace_version: Some(env!("CARGO_PKG_VERSION").to_string()),
+        blessed_job: Some(BlessedJob::of(&case.job)?),
         frames: by_frame.into_values().collect(),
     };
     let bytes = (serde_json::to_string_pretty(&file).expect("metrics serialise") + "\n").into_bytes();
     let path = case.metrics_path();
     let change = change_of(&path, &bytes);
     writes.push(PlannedWrite { path, bytes, change, notes });
-    Ok(BlessPlan { case: case.name, dir: case.dir, writes })
+    Ok(BlessPlan { case: case.name, dir: case.dir, writes, unexpected_failures })
 }

@@ -15,16 +15,21 @@
 //! }
 //! ```
 //!
+//! (`expect_failing` may also name frames per check: `{"intersection": "9-10"}`, see
+//! [`super::expect_failing`].)
+//!
 //! `job` is a path (relative to the case folder) or an inline job document (its relative
 //! paths then resolve against the case folder). `frames` defaults to the job's own frames.
 //! `images: false` makes a metrics-only case: no path tracing, only `kinetrace validate`'s
 //! pose, skin and checks. `expect_failing` names checks the case exists to show failing
-//! (the candy wrapper under LBS): `check` fails if one of them passes on a frame.
+//! (the candy wrapper under LBS): `check` fails if one of them passes on a frame where it
+//! is expected to fail.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::expect_failing::ExpectFailing;
 use crate::error::{ErrorKind, FieldPath, InputError, JobError, Problem};
 use crate::frames::FrameSet;
 use crate::load::{LoadedJob, UNNAMED_JOB, load_job, load_spec};
@@ -130,31 +135,49 @@ pub struct CaseFile {
     /// Case format version; must be 1.
     pub version: u32,
     /// What the case shows, for people reading the report. Default empty.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "String::is_empty")]
     pub description: String,
     /// The job to render and check.
     pub job: JobRef,
     /// The frames to check (the job spec's range syntax); `None`: the job's own frames.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub frames: Option<String>,
     /// Render and compare images; `false` makes a metrics-only case. Default `true`.
-    #[serde(default = "yes")]
+    #[serde(default = "yes", skip_serializing_if = "is_yes")]
     pub images: bool,
     /// Image tolerances that differ from the defaults.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "is_default")]
     pub compare: ImageTolerances,
     /// Metric tolerances that differ from the defaults.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "is_default")]
     pub metrics: MetricTolerances,
-    /// Checks the case exists to show failing (by their report names; a name that is no
-    /// check is refused with its path); `check` fails a frame where one of them passes.
-    /// Default none.
-    #[serde(default)]
-    pub expect_failing: Vec<crate::checks::CheckName>,
+    /// Checks the case exists to show failing, on every frame (a list of report names) or
+    /// on some (a map from name to frames); a name that is no check is refused with its
+    /// path. `check` fails a frame where one of them passes. Default none.
+    #[serde(default, skip_serializing_if = "ExpectFailing::is_empty")]
+    pub expect_failing: ExpectFailing,
 }
 
 fn yes() -> bool {
     true
+}
+
+fn is_yes(b: &bool) -> bool {
+    *b
+}
+
+fn is_default<T: Default + PartialEq>(t: &T) -> bool {
+    *t == T::default()
+}
+
+impl CaseFile {
+    /// `case.json` as written by `bless --accept-failing`: this case with `expect` as its
+    /// `expect_failing` (fields at their defaults are left out; an inline job's keys come
+    /// out sorted).
+    pub fn to_json_with(&self, expect: ExpectFailing) -> Vec<u8> {
+        let file = CaseFile { expect_failing: expect, ..self.clone() };
+        (serde_json::to_string_pretty(&file).expect("a case file serialises") + "\n").into_bytes()
+    }
 }
 
 /// A loaded case, ready to check or bless.
@@ -261,6 +284,11 @@ impl GoldenCase {
     /// The approved EXR of `frame`.
     pub fn golden_frame(&self, frame: i64) -> PathBuf {
         self.dir.join(FRAMES_DIR).join(format!("{}.exr", crate::pipeline::frame_stem(&self.job.spec.name, frame)))
+    }
+
+    /// Every frame of the case, not narrowed by `--frames`.
+    pub fn all_frames(&self) -> FrameSet {
+        self.file.frames.as_deref().and_then(|f| FrameSet::parse(f).ok()).unwrap_or_else(|| self.job.frames.clone())
     }
 
     /// The case's approved metrics file, `metrics.json`.

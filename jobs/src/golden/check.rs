@@ -6,6 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use super::blessed_job::BlessedJob;
 use super::case::{CompareMode, GoldenCase, ImageTolerances};
 use super::compare::compare_frames;
 use super::image::FrameImage;
@@ -145,6 +146,7 @@ pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
         error_kind: None,
         images: true,
         mode: Default::default(),
+        job_changes: Vec::new(),
         frames: Vec::new(),
         seconds: 0.0,
     };
@@ -173,6 +175,13 @@ pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
     };
     let golden_metrics = read_metrics(&case.metrics_path());
     let tolerances = resolve_mode(case.file.compare, golden_metrics.as_ref().ok());
+    // What differs from the job that was blessed: the likely cause of any difference below.
+    if let Some(blessed) = golden_metrics.as_ref().ok().and_then(|g| g.blessed_job.as_ref()) {
+        match BlessedJob::of(&case.job) {
+            Ok(now) => result.job_changes = blessed.differences(&now),
+            Err(e) => result.job_changes = vec![format!("cannot compare with the blessed job: {e}")],
+        }
+    }
     result.mode = tolerances.mode;
     let threshold = case.job.spec.checks.max_local_volume_change.unwrap_or(0.1);
     for nf in &new {
@@ -185,6 +194,13 @@ pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
             metrics: Vec::new(),
             metrics_error: None,
             checks: nf.checks.clone(),
+            expected_failures: nf
+                .checks
+                .iter()
+                .filter(|c| !c.passed && case.file.expect_failing.expects(c.check, nf.frame))
+                .map(|c| c.check.to_string())
+                .collect(),
+            golden: None,
             images: FrameImages::default(),
         };
         match &golden_metrics {
@@ -198,7 +214,9 @@ pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
                     ))
                 }
                 Some(gm) => {
-                    fr.metrics = compare_metrics(gm, &nf.metrics(), &case.file.metrics, &case.file.expect_failing)
+                    let expected = case.file.expect_failing.checks_at(nf.frame);
+                    fr.metrics = compare_metrics(gm, &nf.metrics(), &case.file.metrics, &expected);
+                    fr.golden = Some(gm.clone());
                 }
             },
         }
@@ -282,6 +300,7 @@ mod mode_tests {
             job: "j".into(),
             platform: Some(platform.into()),
             kinetrace_version: Some(version.into()),
+            blessed_job: None,
             frames: Vec::new(),
         };
         let auto = ImageTolerances::default();

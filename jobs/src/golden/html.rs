@@ -1,7 +1,8 @@
 //! `index.html`: one self-contained page (styles inline, pictures embedded as `data:` URIs,
 //! nothing fetched from anywhere) with a summary table (failed cases first) and, per
 //! failing frame, golden, new, the amplified difference, the FLIP map and the deformation
-//! masks side by side, the AOV comparisons and the check metrics.
+//! masks side by side, the AOV comparisons and the check metrics (golden and new values
+//! side by side). What differs from the job the case was blessed with comes first.
 
 use std::fmt::Write;
 use std::path::Path;
@@ -22,6 +23,14 @@ fn data_uri(report_dir: &Path, rel: &str) -> Option<String> {
     Some(format!("data:image/png;base64,{}", base64::encode(bytes)))
 }
 
+/// `(expected: intersection)` for a case whose checks fail as it expects.
+fn expected_note(c: &CaseResult) -> String {
+    let mut names: Vec<&str> = c.frames.iter().flat_map(|f| f.expected_failures.iter().map(String::as_str)).collect();
+    names.sort_unstable();
+    names.dedup();
+    if names.is_empty() { String::new() } else { format!(" (expected failures: {})", escape(&names.join(", "))) }
+}
+
 fn verdict(passed: bool) -> &'static str {
     if passed { "<span class=\"verdict-pass\">pass</span>" } else { "<span class=\"verdict-fail\">FAIL</span>" }
 }
@@ -35,6 +44,13 @@ fn frame_section(x: &mut String, report_dir: &Path, case: &CaseResult, f: &Frame
         escape(&case.name),
         f.frame
     );
+    if !case.job_changes.is_empty() {
+        x.push_str("<p><b>The job differs from the blessed job:</b></p><ul class=\"job\">");
+        for line in &case.job_changes {
+            let _ = write!(x, "<li><code>{}</code></li>", escape(line));
+        }
+        x.push_str("</ul>");
+    }
     x.push_str("<ul>");
     for line in f.failures() {
         let _ = write!(x, "<li>{}</li>", escape(&line));
@@ -79,22 +95,45 @@ fn frame_section(x: &mut String, report_dir: &Path, case: &CaseResult, f: &Frame
         x.push_str("</table>");
     }
     if !f.checks.is_empty() {
-        x.push_str("<table><tr><th>check</th><th>now</th><th>values</th></tr>");
-        for c in &f.checks {
-            let values: Vec<String> =
-                c.subjects.iter().zip(&c.values).take(12).map(|(s, v)| format!("{}={v:.4}", escape(s))).collect();
-            let _ = write!(
-                x,
-                "<tr class=\"{}\"><td>{}</td><td>{}</td><td>{}</td></tr>",
-                if c.passed { "pass" } else { "fail" },
-                escape(c.check.as_str()),
-                escape(&c.message),
-                values.join(", ")
-            );
-        }
-        x.push_str("</table>");
+        check_table(x, f);
     }
     x.push_str("</div>\n");
+}
+
+/// Values of a check's subjects, `subject=value`, at most 12.
+fn values_text<'a>(values: impl Iterator<Item = (&'a String, Option<f64>)>) -> String {
+    let shown: Vec<String> = values
+        .take(12)
+        .map(|(s, v)| format!("{}={}", escape(s), v.map_or("not finite".into(), |v| format!("{v:.4}"))))
+        .collect();
+    shown.join(", ")
+}
+
+/// The frame's checks: golden verdict and values beside the new ones.
+fn check_table(x: &mut String, f: &FrameResult) {
+    x.push_str(
+        "<table><tr><th>check</th><th>golden</th><th>golden values</th><th>now</th><th>new values</th></tr>",
+    );
+    for c in &f.checks {
+        let name = c.check.as_str();
+        let golden = f.golden.as_ref().and_then(|g| g.checks.get(name));
+        let (golden_verdict, golden_values) = match golden {
+            Some(g) => (verdict(g.passed).to_string(), values_text(g.values.iter().map(|(s, v)| (s, *v)))),
+            None => ("-".to_string(), "not in golden".to_string()),
+        };
+        let new_values = values_text(c.subjects.iter().zip(c.values.iter().map(|v| v.is_finite().then_some(*v))));
+        let expected = if f.expected_failures.iter().any(|e| e == name) { " (expected failure)" } else { "" };
+        let differs = golden.is_none_or(|g| g.passed != c.passed) || f.metrics.iter().any(|m| m.check == name);
+        let _ = write!(
+            x,
+            "<tr class=\"{}\"><td>{}</td><td>{golden_verdict}</td><td>{golden_values}</td><td>{}{expected}: {}</td><td>{new_values}</td></tr>",
+            if differs { "fail" } else { "pass" },
+            escape(name),
+            verdict(c.passed),
+            escape(&c.message),
+        );
+    }
+    x.push_str("</table>");
 }
 
 /// The page for a check report whose pictures are in `report_dir`.
@@ -151,7 +190,7 @@ pub fn index_html(report: &CheckReport, report_dir: &Path) -> String {
             c.frames.len(),
             failed.join(", "),
             flip.map_or("-".into(), |v| format!("{v:.4}")),
-            verdict(c.passed)
+            verdict(c.passed).to_string() + &expected_note(c)
         );
     }
     x.push_str("</table>\n");

@@ -35,8 +35,21 @@ struct TestCase {
     out: Option<String>,
 }
 
+/// A failure's message and text with what differs from the blessed job first: the cause
+/// before the pixel lines it explains.
+fn failure(changes: &[String], lines: &[String]) -> Option<(String, String)> {
+    let first = lines.first()?;
+    if changes.is_empty() {
+        return Some((first.clone(), lines.join("\n")));
+    }
+    let message = format!("the job differs from the blessed job: {}; {first}", changes.join("; "));
+    let text = changes.iter().map(|c| format!("job: {c}")).chain(lines.iter().cloned()).collect::<Vec<_>>();
+    Some((message, text.join("\n")))
+}
+
 fn cases_of(case: &CaseResult) -> Vec<TestCase> {
     let mut out = Vec::new();
+    let changes = &case.job_changes;
     if let Some(e) = &case.error {
         out.push(TestCase { name: "case".into(), failure: None, error: Some(e.clone()), out: None });
         return out;
@@ -51,7 +64,7 @@ fn cases_of(case: &CaseResult) -> Vec<TestCase> {
             let where_ = f.images.diff.as_ref().map(|d| format!("[[ATTACHMENT|{d}]]"));
             out.push(TestCase {
                 name: format!("{frame} image"),
-                failure: (!lines.is_empty()).then(|| (lines[0].clone(), lines.join("\n"))),
+                failure: failure(changes, &lines),
                 error: None,
                 out: where_,
             });
@@ -60,15 +73,17 @@ fn cases_of(case: &CaseResult) -> Vec<TestCase> {
         checks.extend(f.metrics.iter().map(|m| m.check.clone()));
         for check in checks {
             let lines: Vec<String> = f.metrics.iter().filter(|m| m.check == check).map(|m| m.message.clone()).collect();
-            let now = f.checks.iter().find(|c| c.check == check).map(|c| c.message.clone());
+            let mut now = f.checks.iter().find(|c| c.check == check).map(|c| c.message.clone());
+            if f.expected_failures.contains(&check) {
+                now = now.map(|n| format!("expected failure (case.json expect_failing): {n}"));
+            }
             out.push(TestCase {
                 name: format!("{frame} check {check}"),
-                failure: (!lines.is_empty()).then(|| {
-                    let mut text = lines.join("\n");
+                failure: failure(changes, &lines).map(|(m, mut text)| {
                     if let Some(n) = &now {
                         text.push_str(&format!("\nnow: {n}"));
                     }
-                    (lines[0].clone(), text)
+                    (m, text)
                 }),
                 error: None,
                 out: now,
@@ -77,7 +92,7 @@ fn cases_of(case: &CaseResult) -> Vec<TestCase> {
         if let Some(e) = &f.metrics_error {
             out.push(TestCase {
                 name: format!("{frame} metrics"),
-                failure: Some((e.clone(), e.clone())),
+                failure: failure(changes, std::slice::from_ref(e)),
                 error: None,
                 out: None,
             });

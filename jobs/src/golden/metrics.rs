@@ -72,6 +72,10 @@ pub struct MetricsFile {
     /// Version of the kinetrace that blessed the frames; absent in older files.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kinetrace_version: Option<String>,
+    /// The job the frames were blessed with (its canonical spec and each input's sha256);
+    /// absent in older files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub blessed_job: Option<super::blessed_job::BlessedJob>,
     /// The approved metrics of every blessed frame.
     pub frames: Vec<FrameMetrics>,
 }

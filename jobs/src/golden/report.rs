@@ -50,6 +50,13 @@ pub struct FrameResult {
     pub metrics_error: Option<String>,
     /// The frame's check results as they came out now.
     pub checks: Vec<CheckResult>,
+    /// Checks that failed on the frame as the case expects (`case.json` `expect_failing`):
+    /// findings the case exists to show, not regressions.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub expected_failures: Vec<String>,
+    /// The frame's approved metrics (from `metrics.json`), shown beside the new values.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub golden: Option<super::metrics::FrameMetrics>,
     /// The pictures written for the frame.
     pub images: FrameImages,
 }
@@ -100,6 +107,11 @@ pub struct CaseResult {
     pub images: bool,
     /// The comparison mode that was used (`auto` resolved to `exact` or `tolerant`).
     pub mode: CompareMode,
+    /// What differs from the job the case was blessed with (`skinning: lbs -> dqs`,
+    /// `rig Fox.glb changed`), from `metrics.json`'s record; empty when nothing does or the
+    /// case was blessed before jobs were recorded.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub job_changes: Vec<String>,
     /// Every checked frame.
     pub frames: Vec<FrameResult>,
     /// Wall-clock seconds spent on the case.

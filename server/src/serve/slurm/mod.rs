@@ -231,6 +231,8 @@ fn prepare(s: &Shared, job: &JobRow) -> Result<Tracked, End> {
         frames: loaded.frames.clone(),
         chunk_size: s.settings.chunk,
         threads: s.settings.threads,
+        // Tasks succeed when their frames rendered; the verdict comes from the merge below.
+        checks: jobs::farm::ChecksPolicy::Merge,
     };
     let target =
         jobs::farm::FarmTarget::Slurm(jobs::farm::slurm::SlurmOptions { partition: s.settings.partition.clone() });
@@ -337,7 +339,7 @@ fn poll(s: &Shared, t: &mut Tracked) -> Option<End> {
     // Every task has ended: the last frames, the merged report, the outcome.
     collect_frames(s, t, false);
     let ends = commands::scontrol(&t.array);
-    let checks_failed = match jobs::merge_reports(&t.out_dir, Some(&t.name)) {
+    let checks_failed = match jobs::merge_reports(&t.out_dir, Some(&t.name), None) {
         Ok(report) => report.summary.frames_failed.len(),
         Err(e) => {
             tracing::warn!("job {}: no merged report: {e}", t.job_id);
