@@ -83,8 +83,58 @@ fn a_rig_change_that_makes_limbs_intersect_fails_the_intersection_metrics() {
         "{junit}"
     );
     assert!(report.join("torso_arm/torso_arm.0024.masks.png").is_file());
+    // Nothing failing is blessed unseen: bless refuses, naming the frame and the check.
+    let (c, err) = code(&["bless", case.to_str().unwrap()]);
+    assert_eq!(c, 2, "{err}");
+    assert!(err.contains("frame 24: check(s) intersection failed") && err.contains("--accept-failing"), "{err}");
+    assert!(!std::fs::read_to_string(case.join("case.json")).unwrap().contains("expect_failing"));
+    // --accept-failing records exactly that check on that frame (the case has 0, 12, 24).
+    let (c, err) = code(&["bless", case.to_str().unwrap(), "--accept-failing"]);
+    assert_eq!(c, 0, "{err}");
+    let file: Value = serde_json::from_slice(&std::fs::read(case.join("case.json")).unwrap()).unwrap();
+    assert_eq!(file["expect_failing"], serde_json::json!({"intersection": "24"}));
+    let (c, err, r) = check(&case, &report, &[]);
+    assert_eq!(c, 0, "{err}");
+    assert!(err.contains("expected failure: intersection on frame(s) 24"), "listed as such: {err}");
+    assert_eq!(r["cases"][0]["frames"][2]["expected_failures"], serde_json::json!(["intersection"]));
+    let html = std::fs::read_to_string(report.join("index.html")).unwrap();
+    assert!(html.contains("(expected failures: intersection)"), "the summary names them");
+}
+
+#[test]
+fn a_failing_case_names_what_changed_in_its_job_before_the_pixels() {
+    let tmp = tempfile::tempdir().unwrap();
+    let case = case_copy(tmp.path(), "arm_twist_dqs");
+    let report = tmp.path().join("report");
     bless(&case);
-    assert_eq!(check(&case, &report, &[]).0, 0);
+    let metrics: Value = serde_json::from_slice(&std::fs::read(case.join("metrics.json")).unwrap()).unwrap();
+    let blessed = &metrics["blessed_job"];
+    assert_eq!(blessed["spec"]["skinning"], "dqs", "the canonical spec is recorded: {blessed}");
+    let inputs = blessed["inputs"].as_array().unwrap();
+    assert!(inputs.iter().all(|i| i["sha256"].as_str().is_some_and(|h| h.len() == 64)), "{inputs:?}");
+    assert_eq!(inputs[0]["field"], "rig.path");
+    // The job changes: another skinning, and the rig file's bytes (a wider bone).
+    edit_json(&case.join("job.json"), |v| v["skinning"] = "lbs".into());
+    let rig = inputs[0]["name"].as_str().unwrap().to_string();
+    edit_json(&case.join(&rig), |v| v["name"] = "renamed".into());
+    let (c, err, r) = check(&case, &report, &[]);
+    assert_eq!(c, 3, "{err}");
+    let changes: Vec<&str> =
+        r["cases"][0]["job_changes"].as_array().unwrap().iter().map(|c| c.as_str().unwrap()).collect();
+    let file_name = std::path::Path::new(&rig).file_name().unwrap().to_str().unwrap().to_string();
+    assert_eq!(changes, ["skinning: dqs -> lbs".to_string(), format!("rig {file_name} changed")]);
+    // The CLI, the JUnit message and the HTML page put them before the pixel lines.
+    let first = err.find("the job differs from the blessed job: skinning: dqs -> lbs").expect(&err);
+    assert!(err[first..].contains(&format!("the job differs from the blessed job: rig {file_name} changed")));
+    let pixel = err.find("  frame ").expect(&err);
+    assert!(first < pixel, "{err}");
+    let junit = std::fs::read_to_string(report.join("junit.xml")).unwrap();
+    assert!(junit.contains("message=\"the job differs from the blessed job: skinning: dqs -&gt; lbs; rig "), "{junit}");
+    let html = std::fs::read_to_string(report.join("index.html")).unwrap();
+    let job = html.find("The job differs from the blessed job").expect("html names the job change");
+    assert!(html[job..].contains("skinning: dqs -&gt; lbs"));
+    assert!(html.contains("<th>golden values</th><th>now</th><th>new values</th>"), "golden and new side by side");
+    eprintln!("{}", err.lines().take(6).collect::<Vec<_>>().join("\n"));
 }
 
 #[test]
@@ -102,7 +152,9 @@ fn a_volume_ratio_that_drops_fails_and_bless_approves_it() {
     assert!(f.iter().any(|m| m.contains("volume ratio") && m.contains("further from 1 than golden")), "{f:?}");
     assert!(f.iter().any(|m| m.contains("cross-section ratio") && m.contains("below golden")), "{f:?}");
     assert!(findings(&r, 0).is_empty());
-    bless(&case);
+    // LBS fails the volume checks on the twisted frame: approving that is said out loud.
+    let (c, err) = code(&["bless", case.to_str().unwrap(), "--accept-failing"]);
+    assert_eq!(c, 0, "{err}");
     assert_eq!(check(&case, &report, &[]).0, 0);
 }
 
@@ -122,7 +174,8 @@ fn an_ik_goal_no_longer_reached_fails() {
     let f = findings(&r, 12);
     assert!(f.iter().any(|m| m.starts_with("IK goal foot is no longer reached")), "{f:?}");
     assert!(f.iter().any(|m| m == "check ik fails now but passed in golden"), "{f:?}");
-    bless(&case);
+    let (c, err) = code(&["bless", case.to_str().unwrap(), "--accept-failing"]);
+    assert_eq!(c, 0, "{err}");
     assert_eq!(check(&case, &report, &[]).0, 0);
 }
 

@@ -211,7 +211,7 @@ fn without_the_token_everything_but_healthz_is_refused_and_a_public_address_need
         .env_remove("KINETRACE_TOKEN")
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2), "a usage error, not worth retrying");
     let err = stderr(&o);
     assert!(err.contains("refusing to listen on 0.0.0.0") && err.contains("KINETRACE_TOKEN"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");

@@ -295,6 +295,7 @@ mod tests {
             .map(|a| a.as_str().unwrap())
             .collect();
         assert_eq!(merge, ["merge", "{{Param.OutputDir}}", "--job", "leg_walk", "--frames", "{{Param.Frames}}"]);
-        assert_eq!(render["script"]["actions"]["onRun"]["args"][6..], ["--checks", "report"]);
+        let args = &render["script"]["actions"]["onRun"]["args"];
+        assert_eq!((&args[6], &args[7]), (&"--checks".into(), &"report".into()));
     }
 }

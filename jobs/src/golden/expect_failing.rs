@@ -112,8 +112,13 @@ impl<'de> Deserialize<'de> for ExpectFailing {
             }
             fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<ExpectFailing, A::Error> {
                 let mut checks = BTreeMap::new();
-                while let Some(c) = map.next_key::<CheckName>()? {
+                // Keys as text, so that an error in the value carries the key in its path.
+                while let Some(name) = map.next_key::<String>()? {
                     let Frames(f) = map.next_value()?;
+                    let c = CheckName::parse(&name).ok_or_else(|| {
+                        let names: Vec<&str> = CheckName::ALL.iter().map(|c| c.as_str()).collect();
+                        de::Error::custom(format!("{name:?} is no check (checks: {})", names.join(", ")))
+                    })?;
                     if checks.insert(c, f).is_some() {
                         return Err(de::Error::custom(format!("check {c} is named twice")));
                     }

@@ -3,7 +3,7 @@
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::Result;
 
 /// Limits that keep one request or one job from taking the machine down; beyond them a
 /// request gets a 4xx that names the limit and the flag that sets it.
@@ -36,15 +36,20 @@ pub(crate) struct Config {
 pub(crate) fn load_token(token_file: Option<&Path>) -> Result<Option<String>> {
     let token = match token_file {
         Some(f) => {
-            let text =
-                std::fs::read_to_string(f).with_context(|| format!("{}: cannot read the token file", f.display()))?;
+            let text = std::fs::read_to_string(f)
+                .map_err(|e| jobs::JobError::field("token_file", format!("cannot read {}: {e}", f.display())))?;
             Some(text.lines().next().unwrap_or("").trim().to_string())
         }
         None => std::env::var("KINETRACE_TOKEN").ok().map(|t| t.trim().to_string()),
     };
     match token {
-        Some(t) if t.is_empty() => bail!("the access token is empty (KINETRACE_TOKEN or --token-file)"),
-        Some(t) if t.len() < 16 => bail!("the access token is shorter than 16 characters; use a longer random one"),
+        Some(t) if t.is_empty() => {
+            Err(jobs::JobError::input("the access token is empty (KINETRACE_TOKEN or --token-file)").into())
+        }
+        Some(t) if t.len() < 16 => Err(jobs::JobError::input(
+            "the access token is shorter than 16 characters; use a longer random one",
+        )
+        .into()),
         t => Ok(t),
     }
 }
@@ -52,20 +57,22 @@ pub(crate) fn load_token(token_file: Option<&Path>) -> Result<Option<String>> {
 impl Config {
     /// Refuses what is unsafe: listening beyond loopback without a token.
     pub(crate) fn check(&self) -> Result<()> {
+        // Usage errors (exit 2, not worth retrying), worded as before.
         if self.token.is_none() && !self.addr.ip().is_loopback() {
-            bail!(
+            return Err(jobs::JobError::input(format!(
                 "refusing to listen on {} without an access token: set KINETRACE_TOKEN or --token-file, or listen on 127.0.0.1",
                 self.addr
-            );
+            ))
+            .into());
         }
         if self.workers == 0 || self.workers > 64 {
-            bail!("--workers must be between 1 and 64, got {}", self.workers);
+            return Err(jobs::JobError::field("workers", format!("must be between 1 and 64, got {}", self.workers)).into());
         }
         jobs::threads::check_threads(self.threads_per_job)?;
         if let super::executor::ExecutorConfig::Slurm(s) = &self.executor
             && s.chunk == 0
         {
-            bail!("--slurm-chunk must be at least 1 frame");
+            return Err(jobs::JobError::field("slurm_chunk", "must be at least 1 frame").into());
         }
         Ok(())
     }
