@@ -14,6 +14,7 @@ mod farm_export;
 mod golden_check;
 mod golden_html;
 mod golden_tools;
+mod inspect;
 mod ik_render;
 mod pose_assets;
 mod pose_job;

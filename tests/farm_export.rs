@@ -189,7 +189,7 @@ fn a_plain_sbatch_of_the_script_logs_into_a_logs_folder_it_makes() {
     ok(&o, "array task 1");
     let log = e.out.join("logs/tiny_walk.render.77_1.log");
     let text = std::fs::read_to_string(&log).unwrap_or_else(|e| panic!("{}: {e}", log.display()));
-    assert!(text.contains("array task 77_1 renders frames 9-11:2"), "{text}");
+    assert!(text.contains("array task 77_1 renders frames 9,11"), "{text}");
     assert!(e.out.join("tiny_walk.0011.exr").is_file());
 }
 
@@ -233,7 +233,7 @@ fn slurm_script_submits_the_array_then_the_merge_and_its_tasks_render_the_job() 
     // The merge: after the whole array, whatever its tasks' exit codes.
     assert!(calls[1].contains(&"--dependency=afterany:101"), "{:?}", calls[1]);
     let wrap = calls[1].iter().find_map(|a| a.strip_prefix("--wrap=")).expect("--wrap");
-    assert!(wrap.ends_with(" --frames 1-7:2,9-11:2"), "the merge merges the array's chunks: {wrap}");
+    assert!(wrap.ends_with(" --frames 1-7:2,9,11"), "the merge merges the array's chunks: {wrap}");
     assert!(e.out.join("logs").is_dir(), "the log folder exists before sbatch opens logs in it");
 
     // The array tasks, as Slurm would start them, then the merge command line under sh.
@@ -256,7 +256,7 @@ fn slurm_script_submits_the_array_then_the_merge_and_its_tasks_render_the_job() 
     let o = Command::new("bash").arg(&e.file).arg("--array=1").env("PATH", &path).output().unwrap();
     ok(&o, "submission of chunk 1");
     let calls = text(&e.dir.path().join("sbatch.calls"));
-    assert!(calls.contains(" --frames 9-11:2\n"), "{calls}");
+    assert!(calls.contains(" --frames 9,11\n"), "{calls}");
     let o = Command::new("bash").arg(&e.file).arg("--array=5").env("PATH", &path).output().unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("task 5 has no chunk"), "{}", stderr(&o));

@@ -8,6 +8,7 @@ use crate::common::golden;
 
 use common::*;
 use golden::*;
+use serde_json::Value;
 
 #[test]
 fn a_perturbed_frame_fails_with_its_pixel_and_bless_makes_it_pass() {

@@ -13,6 +13,7 @@ pub mod frames;
 pub mod golden;
 pub mod inputs;
 pub mod inspect;
+pub mod job_warnings;
 pub mod load;
 pub mod merge;
 pub mod motion_blur;

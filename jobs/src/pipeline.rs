@@ -178,6 +178,7 @@ fn run_in_pool(
     let mut warnings = job.rig.warnings.clone();
     warnings.extend(baseline.notes(&job.rig));
     warnings.extend(camera_warnings);
+    warnings.extend(crate::job_warnings::job_warnings(job));
 
     let mut report = Report {
         format_version: REPORT_FORMAT_VERSION,

@@ -103,6 +103,7 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
     let baseline = CheckBaseline::with_skinning(&job.rig, &eval.mesh_skinning, skinning);
     let mut warnings = job.rig.warnings.clone();
     warnings.extend(baseline.notes(&job.rig));
+    warnings.extend(crate::job_warnings::job_warnings(job));
     if let Some(dir) = &opts.out_dir {
         std::fs::create_dir_all(dir).map_err(|e| JobError::output(dir.clone(), e))?;
     }

@@ -376,6 +376,9 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
                 }
                 Err(e) => return Err(e.into()),
             };
+            for w in &report.warnings {
+                eprintln!("warning: {w}");
+            }
             let failed = &report.summary.frames_failed;
             tracing::info!(
                 "{} frame(s) done ({} already finished) in {} in {:.1} s",

@@ -259,6 +259,9 @@ pub(crate) fn validate(job: &Path, frames: Option<&str>, out: Option<PathBuf>, m
     let out_dir = out.unwrap_or_else(|| jobs::inputs::resolve(&loaded.base_dir, &loaded.spec.output.dir));
     let opts = ValidateOptions { frames, out_dir: Some(out_dir.clone()), mask_images: masks };
     let report = validate_job(&loaded, &opts)?;
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
     for f in report.frames.iter().filter(|f| !f.passed) {
         for c in f.checks.iter().filter(|c| !c.passed) {
             eprintln!("frame {}: check {} failed: {}", f.frame, c.check, c.message);

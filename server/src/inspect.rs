@@ -28,9 +28,13 @@ fn as_text(i: &Inspection) -> String {
         let _ = writeln!(s, "rig '{}': {} joint(s)", rig.name, rig.joints.len());
         for j in &rig.joints {
             let limits = j.limits.as_ref().map_or(String::new(), |l| {
-                let parts: Vec<String> = l
-                    .iter()
-                    .map(|(k, v)| format!("{k} {}", v.as_f64().map_or(v.to_string(), |v| format!("{v:.4}"))))
+                // Lower bounds before upper ones (the JSON map is sorted by name).
+                const ORDER: [&str; 7] = ["min_deg", "max_deg", "swing_deg", "twist_min_deg", "twist_max_deg", "min", "max"];
+                let mut limits: Vec<_> = l.iter().collect();
+                limits.sort_by_key(|(k, _)| ORDER.iter().position(|o| o == k).unwrap_or(ORDER.len()));
+                let parts: Vec<String> = limits
+                    .into_iter()
+                    .map(|(k, v)| format!("{k} {}", v.as_f64().map_or(v.to_string(), |v| format!("{v:.2}"))))
                     .collect();
                 format!(", limits {}", parts.join(", "))
             });

@@ -6,17 +6,32 @@ use serde::{Deserialize, Serialize};
 
 use super::EnvironmentSpec;
 
+/// The widest and tallest image, in pixels (validation and the JSON Schema share these bounds).
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+/// The most samples per pixel.
+pub const MAX_SPP: u32 = 65536;
+/// The longest path, in bounces.
+pub const MAX_DEPTH: u32 = 1024;
+/// A camera's vertical field of view, degrees.
+pub const FOV_Y_DEG: (f32, f32) = (1.0, 170.0);
+/// The automatic camera's margin.
+pub const AUTO_MARGIN: (f32, f32) = (0.1, 100.0);
+
 /// Image size, sampling, camera, lights.
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct RenderSpec {
     /// Image width in pixels, 1 to 16384. Default 320.
+    #[schemars(range(min = 1, max = MAX_IMAGE_SIDE))]
     pub width: u32,
     /// Image height in pixels, 1 to 16384. Default 240.
+    #[schemars(range(min = 1, max = MAX_IMAGE_SIDE))]
     pub height: u32,
     /// Samples per pixel, 1 to 65536. Default 16.
+    #[schemars(range(min = 1, max = MAX_SPP))]
     pub spp: u32,
     /// Longest path, in bounces, 1 to 1024. Default 5.
+    #[schemars(range(min = 1, max = MAX_DEPTH))]
     pub max_depth: u32,
     /// Seed of the sampler; with the frame number and pixel it fixes every sample. Default 0.
     pub seed: u64,
@@ -163,6 +178,7 @@ pub enum CameraSpec {
         up: [f32; 3],
         /// Vertical field of view in degrees, 1 to 170. Default 35.
         #[serde(default = "default_fov")]
+        #[schemars(range(min = FOV_Y_DEG.0, max = FOV_Y_DEG.1))]
         fov_y_deg: f32,
         /// Thin-lens depth of field; `null` (the default) is a pinhole camera.
         #[serde(default)]
@@ -178,10 +194,12 @@ pub enum CameraSpec {
         direction: [f32; 3],
         /// Vertical field of view in degrees, 1 to 170. Default 35.
         #[serde(default = "default_fov")]
+        #[schemars(range(min = FOV_Y_DEG.0, max = FOV_Y_DEG.1))]
         fov_y_deg: f32,
         /// Factor on the bounding sphere's radius that must fit the view, 0.1 to 100 (above
         /// 1 leaves a border). Default 1.05.
         #[serde(default = "default_margin")]
+        #[schemars(range(min = AUTO_MARGIN.0, max = AUTO_MARGIN.1))]
         margin: f32,
         /// Thin-lens depth of field; `null` (the default) is a pinhole camera.
         #[serde(default)]

@@ -93,10 +93,10 @@ impl JobSpec {
             }
         }
         let r = &self.render;
-        p.check(in_range(r.width, 1, 16384, "render.width"));
-        p.check(in_range(r.height, 1, 16384, "render.height"));
-        p.check(in_range(r.spp, 1, 65536, "render.spp"));
-        p.check(in_range(r.max_depth, 1, 1024, "render.max_depth"));
+        p.check(in_range(r.width, 1, MAX_IMAGE_SIDE, "render.width"));
+        p.check(in_range(r.height, 1, MAX_IMAGE_SIDE, "render.height"));
+        p.check(in_range(r.spp, 1, MAX_SPP, "render.spp"));
+        p.check(in_range(r.max_depth, 1, MAX_DEPTH, "render.max_depth"));
         match &r.camera {
             CameraSpec::LookAt { from, to, up, fov_y_deg, .. } => {
                 p.check(finite3(from, "render.camera.from"));
@@ -111,12 +111,12 @@ impl JobSpec {
                         p.fail("render.camera.up", "must not be parallel to the viewing direction");
                     }
                 }
-                p.check(in_range(*fov_y_deg, 1.0, 170.0, "render.camera.fov_y_deg"));
+                p.check(in_range(*fov_y_deg, FOV_Y_DEG.0, FOV_Y_DEG.1, "render.camera.fov_y_deg"));
             }
             CameraSpec::Auto { direction, fov_y_deg, margin, .. } => {
                 p.check(nonzero3(direction, "render.camera.direction"));
-                p.check(in_range(*fov_y_deg, 1.0, 170.0, "render.camera.fov_y_deg"));
-                p.check(in_range(*margin, 0.1, 100.0, "render.camera.margin"));
+                p.check(in_range(*fov_y_deg, FOV_Y_DEG.0, FOV_Y_DEG.1, "render.camera.fov_y_deg"));
+                p.check(in_range(*margin, AUTO_MARGIN.0, AUTO_MARGIN.1, "render.camera.margin"));
             }
             CameraSpec::Gltf { name, .. } => {
                 if name.trim().is_empty() {
@@ -294,6 +294,46 @@ mod tests {
     use super::*;
 
     const GOOD: &str = r#"{"version": 1, "name": "t", "rig": {"path": "r.json"}, "frames": "1-3"}"#;
+
+    #[test]
+    fn the_schema_bounds_are_the_validated_ranges() {
+        let schema: serde_json::Value = serde_json::from_str(&crate::spec::json_schema()).unwrap();
+        let defs = &schema["$defs"];
+        let render = &defs["RenderSpec"]["properties"];
+        let cameras = defs["CameraSpec"]["oneOf"].as_array().unwrap();
+        let camera = |ty: &str| cameras.iter().find(|v| v["properties"]["type"]["const"] == ty).unwrap().clone();
+        let (look_at, auto) = (camera("look_at"), camera("auto"));
+        // (schema node, JSON path in a job, the range validation enforces)
+        let bounded: [(&serde_json::Value, &str, f64, f64); 6] = [
+            (&render["width"], "render.width", 1.0, f64::from(MAX_IMAGE_SIDE)),
+            (&render["height"], "render.height", 1.0, f64::from(MAX_IMAGE_SIDE)),
+            (&render["spp"], "render.spp", 1.0, f64::from(MAX_SPP)),
+            (&render["max_depth"], "render.max_depth", 1.0, f64::from(MAX_DEPTH)),
+            (&look_at["properties"]["fov_y_deg"], "render.camera.fov_y_deg", 1.0, 170.0),
+            (&auto["properties"]["margin"], "render.camera.margin", 0.1, 100.0),
+        ];
+        for (node, field, lo, hi) in bounded {
+            let (min, max) = (node["minimum"].as_f64(), node["maximum"].as_f64());
+            assert_eq!(min.map(|m| m as f32), Some(lo as f32), "{field}: schema {node}");
+            assert_eq!(max.map(|m| m as f32), Some(hi as f32), "{field}: schema {node}");
+            // Validation agrees at and just past each bound.
+            let job = |v: f64| {
+                let mut j: serde_json::Value = serde_json::from_str(GOOD).unwrap();
+                let camera = if field == "render.camera.margin" { "auto" } else { "look_at" };
+                j["render"] = serde_json::json!({"camera": {"type": camera, "from": [0, 0, 1], "to": [0, 0, 0]}});
+                let key = field.rsplit('.').next().unwrap();
+                let at = if field.starts_with("render.camera") { &mut j["render"]["camera"] } else { &mut j["render"] };
+                at[key] = if node["type"] == "integer" { serde_json::json!(v as i64) } else { serde_json::json!(v) };
+                parse_spec(&j.to_string(), "job.json")
+            };
+            let step = if node["type"] == "integer" { 1.0 } else { 0.01 };
+            assert!(job(lo).is_ok() && job(hi).is_ok(), "{field}: the bounds are valid");
+            for v in [lo - step, hi + step] {
+                let e = job(v).unwrap_err();
+                assert_eq!(e.problems()[0].field.to_string(), field, "{field} = {v}: {e}");
+            }
+        }
+    }
 
     #[test]
     fn a_good_spec_has_no_problems() {
