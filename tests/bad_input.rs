@@ -186,3 +186,54 @@ fn schema_is_json_schema_of_the_job() {
     let required: Vec<&str> = schema["required"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
     assert!(required.contains(&"rig") && required.contains(&"frames"));
 }
+
+#[test]
+fn an_output_folder_that_cannot_be_made_exits_2_naming_the_field_or_flag_with_the_os_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let job = job_with(dir.path(), |j| j["output"]["dir"] = "/proc/nope/out".into());
+    let (code, err) = render_err(&job);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("output.dir: cannot create /proc/nope/out: No such file or directory"), "{err}");
+    let job = job_with(dir.path(), |_| {});
+    let o = run(&["render", job.to_str().unwrap(), "--out", "/proc/nope/out"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--out: cannot create /proc/nope/out: No such file or directory"), "{}", stderr(&o));
+    // farm export --out into a folder that is not there.
+    let o = run(&["farm", "export", "--engine", "openjd", job.to_str().unwrap(), "--chunk", "1", "--out", "/no/such/dir/x.yaml"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--out: cannot write /no/such/dir/x.yaml: /no/such/dir: No such file or directory"), "{}", stderr(&o));
+    // submit --server without a scheme is a usage error, not a failure worth retrying.
+    let o = run(&["submit", job.to_str().unwrap(), "--server", "127.0.0.1:9"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--server: give an http:// URL"), "{}", stderr(&o));
+}
+
+#[test]
+fn frames_past_the_clip_end_and_a_rig_without_a_skin_are_warned_about() {
+    let dir = tempfile::tempdir().unwrap();
+    // The keyframes end at 0.5 s, frame 12 at 24 fps.
+    let job = job_with(dir.path(), |j| {
+        j["frames"] = "11-14".into();
+        j["clip"] = serde_json::json!({"kind": "keyframes", "channels": [{"joint": "knee",
+            "keys": [{"time": 0, "value": -10}, {"time": 0.5, "value": -20}]}]});
+    });
+    let (code, err) = render_err(&job);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("warning: frames: 2 of the job's frames (13-14) are past the clip's end"), "{err}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/leg_walk.report.json")).unwrap()).unwrap();
+    let warnings = report["warnings"].as_array().unwrap();
+    assert!(warnings.iter().any(|w| w.as_str().unwrap().contains("past the clip's end")), "{warnings:?}");
+
+    // One joint: its mesh moves rigidly, so the deformation checks have nothing to judge.
+    let rig = serde_json::json!({"version": 1, "name": "stick", "joints": [
+        {"name": "root", "type": "fixed", "bone": {"direction": [0, 1, 0], "length": 0.5, "radius": 0.05}}]});
+    std::fs::write(dir.path().join("stick.rig.json"), rig.to_string()).unwrap();
+    let job = job_with(dir.path(), |j| {
+        j["rig"]["path"] = "stick.rig.json".into();
+        j["clip"] = serde_json::json!({"kind": "rest"});
+    });
+    let o = run(&["validate", job.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("warning: rig: ") && stderr(&o).contains("has no skin"), "{}", stderr(&o));
+}

@@ -100,6 +100,20 @@ pub fn output_dir(job: &LoadedJob, opts: &RunOptions) -> PathBuf {
     opts.out_dir.clone().unwrap_or_else(|| resolve(&job.base_dir, &job.spec.output.dir))
 }
 
+/// A folder that cannot be created: the user's input (exit 2) when the OS says the path is
+/// wrong (missing parent, not a folder, no permission, read-only), named by the option
+/// (`out`, the CLI's `--out`) or the job's field (`output.dir`) with the OS reason; any
+/// other failure (a full disk) is an output failure worth retrying.
+pub fn output_dir_error(dir: &Path, from_option: bool, e: std::io::Error) -> JobError {
+    use std::io::ErrorKind as K;
+    if matches!(e.kind(), K::NotFound | K::PermissionDenied | K::NotADirectory | K::ReadOnlyFilesystem | K::AlreadyExists)
+    {
+        let field = if from_option { "out" } else { "output.dir" };
+        return JobError::field(field, format!("cannot create {}: {e}", dir.display()));
+    }
+    JobError::output(dir.to_path_buf(), e)
+}
+
 /// The frames a run covers: `opts.frames`, checked against the job's range, or the job's.
 pub fn frames_to_run(job: &LoadedJob, opts: &RunOptions) -> Result<FrameSet, JobError> {
     let Some(frames) = &opts.frames else { return Ok(job.frames.clone()) };
@@ -150,7 +164,7 @@ fn run_in_pool(
     let spec = &job.spec;
     let frames = frames_to_run(job, opts)?;
     let out_dir = output_dir(job, opts);
-    std::fs::create_dir_all(&out_dir).map_err(|e| JobError::output(out_dir.clone(), e))?;
+    std::fs::create_dir_all(&out_dir).map_err(|e| output_dir_error(&out_dir, opts.out_dir.is_some(), e))?;
     let skinning = Skinning::from(spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
     eval.mesh_skinning = mesh_skinning(job)?;

@@ -51,7 +51,11 @@ impl Client {
     fn new(server: &str, token: Option<String>) -> Result<Client> {
         let base = server.trim_end_matches('/').to_string();
         if !base.starts_with("http://") {
-            bail!("--server: give an http:// URL (e.g. http://127.0.0.1:8080), got '{server}'");
+            return Err(jobs::JobError::field(
+                "server",
+                format!("give an http:// URL (e.g. http://127.0.0.1:8080), got '{server}'"),
+            )
+            .into());
         }
         let agent = ureq::AgentBuilder::new().timeout_connect(Duration::from_secs(10)).build();
         Ok(Client { agent, base, token })

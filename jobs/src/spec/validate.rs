@@ -319,8 +319,12 @@ mod tests {
             // Validation agrees at and just past each bound.
             let job = |v: f64| {
                 let mut j: serde_json::Value = serde_json::from_str(GOOD).unwrap();
-                let camera = if field == "render.camera.margin" { "auto" } else { "look_at" };
-                j["render"] = serde_json::json!({"camera": {"type": camera, "from": [0, 0, 1], "to": [0, 0, 0]}});
+                let camera = if field == "render.camera.margin" {
+                    serde_json::json!({"type": "auto"})
+                } else {
+                    serde_json::json!({"type": "look_at", "from": [0, 0, 1], "to": [0, 0, 0]})
+                };
+                j["render"] = serde_json::json!({ "camera": camera });
                 let key = field.rsplit('.').next().unwrap();
                 let at = if field.starts_with("render.camera") { &mut j["render"]["camera"] } else { &mut j["render"] };
                 at[key] = if node["type"] == "integer" { serde_json::json!(v as i64) } else { serde_json::json!(v) };
