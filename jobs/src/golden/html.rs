@@ -49,7 +49,7 @@ fn frame_section(x: &mut String, report_dir: &Path, case: &CaseResult, f: &Frame
         for line in &case.job_changes {
             let _ = write!(x, "<li><code>{}</code></li>", escape(line));
         }
-        x.push_str("</ul>");
+        x.push_str("</ul><p><b>What differs from golden:</b></p>");
     }
     x.push_str("<ul>");
     for line in f.failures() {
@@ -161,7 +161,7 @@ pub fn index_html(report: &CheckReport, report_dir: &Path) -> String {
             report.cases.iter().filter(|c| !c.passed).map(|c| escape(&c.dir.display().to_string())).collect();
         let _ = writeln!(
             x,
-            "<p>If the change is intended, approve it with <code>kinetrace bless {} --yes</code> and commit the golden files.</p>",
+            "<p>If the change is intended, approve it with <code>kinetrace bless {} --yes</code> (add <code>--accept-failing</code> when checks now fail on purpose) and commit the golden files.</p>",
             dirs.join(" ")
         );
     }
