@@ -199,9 +199,23 @@ fn an_output_folder_that_cannot_be_made_exits_2_naming_the_field_or_flag_with_th
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--out: cannot create /proc/nope/out: No such file or directory"), "{}", stderr(&o));
     // farm export --out into a folder that is not there.
-    let o = run(&["farm", "export", "--engine", "openjd", job.to_str().unwrap(), "--chunk", "1", "--out", "/no/such/dir/x.yaml"]);
+    let o = run(&[
+        "farm",
+        "export",
+        "--engine",
+        "openjd",
+        job.to_str().unwrap(),
+        "--chunk",
+        "1",
+        "--out",
+        "/no/such/dir/x.yaml",
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("--out: cannot write /no/such/dir/x.yaml: /no/such/dir: No such file or directory"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--out: cannot write /no/such/dir/x.yaml: /no/such/dir: No such file or directory"),
+        "{}",
+        stderr(&o)
+    );
     // submit --server without a scheme is a usage error, not a failure worth retrying.
     let o = run(&["submit", job.to_str().unwrap(), "--server", "127.0.0.1:9"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));

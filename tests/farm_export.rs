@@ -32,7 +32,11 @@ const FAILING_FRAMES: [i64; 3] = [7, 9, 11];
 /// t = 0.25 s (frame 6 at 24 fps): frames 7, 9 and 11 fail their joint-limit check.
 fn failing_job(dir: &Path, out: &str) -> PathBuf {
     let keys = serde_json::json!([{"time": 0, "value": -30}, {"time": 0.5, "value": 30}]);
-    tiny_job_with_clip(dir, out, serde_json::json!({"kind": "keyframes", "channels": [{"joint": "knee", "keys": keys}]}))
+    tiny_job_with_clip(
+        dir,
+        out,
+        serde_json::json!({"kind": "keyframes", "channels": [{"joint": "knee", "keys": keys}]}),
+    )
 }
 
 fn tiny_job_with_clip(dir: &Path, out: &str, clip: Value) -> PathBuf {
@@ -294,8 +298,7 @@ fn openjd_run(openjd: &Path, e: &Export, extra: &[&str]) -> Output {
 fn merged(out: &Path) -> (Vec<i64>, Vec<i64>, Value) {
     let report: Value = serde_json::from_slice(&std::fs::read(out.join("tiny_walk.report.json")).unwrap()).unwrap();
     let frames = report["frames"].as_array().unwrap().iter().map(|f| f["frame"].as_i64().unwrap()).collect();
-    let failed =
-        report["summary"]["frames_failed"].as_array().unwrap().iter().map(|f| f.as_i64().unwrap()).collect();
+    let failed = report["summary"]["frames_failed"].as_array().unwrap().iter().map(|f| f.as_i64().unwrap()).collect();
     (frames, failed, report)
 }
 
@@ -308,7 +311,8 @@ fn openjd_template_passes_openjd_check_and_runs() {
     let param = |n: &str| params.iter().find(|p| p["name"] == n).unwrap().clone();
     assert_eq!(param("Frames")["default"], FRAMES);
     assert_eq!((param("JobFile")["type"].as_str(), param("OutputDir")["type"].as_str()), (Some("PATH"), Some("PATH")));
-    let header = format!("-p JobFile={} -p OutputDir={}", std::path::absolute(&e.job).unwrap().display(), e.out.display());
+    let header =
+        format!("-p JobFile={} -p OutputDir={}", std::path::absolute(&e.job).unwrap().display(), e.out.display());
     assert!(text(&e.file).contains(&header), "the header says what to pass: {header}");
     let Some(openjd) = openjd() else { return };
     let o = Command::new(&openjd).arg("check").arg(&e.file).output().unwrap();

@@ -81,7 +81,9 @@ fn a_json_rig_and_a_keyframe_clip_are_inspected() {
 
 #[test]
 fn gltf_and_bvh_files_list_animations_skins_and_channels() {
-    let Some(assets) = test_support::assets_with(&["gltf/Fox.glb", "gltf/InterpolationTest.glb", "bvh/cmu_12_01_walk.bvh"]) else {
+    let Some(assets) =
+        test_support::assets_with(&["gltf/Fox.glb", "gltf/InterpolationTest.glb", "bvh/cmu_12_01_walk.bvh"])
+    else {
         return;
     };
     let fox = inspect_json(&assets.join("gltf/Fox.glb"));
@@ -92,7 +94,10 @@ fn gltf_and_bvh_files_list_animations_skins_and_channels() {
     assert!((walk["duration_s"].as_f64().unwrap() - 0.708).abs() < 1e-3, "{walk}");
     assert_eq!(walk["interpolations"], serde_json::json!(["linear"]));
     let skin = &fox["rig"]["skins"][0];
-    assert_eq!((skin["joints"].as_u64(), skin["vertices"].as_u64(), skin["max_influences"].as_u64()), (Some(24), Some(1728), Some(4)));
+    assert_eq!(
+        (skin["joints"].as_u64(), skin["vertices"].as_u64(), skin["max_influences"].as_u64()),
+        (Some(24), Some(1728), Some(4))
+    );
     assert_eq!(fox["rig"]["materials"][0]["name"], "fox_material");
 
     let interp = inspect_json(&assets.join("gltf/InterpolationTest.glb"));

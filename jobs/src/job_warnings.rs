@@ -93,7 +93,10 @@ mod tests {
         });
         let w = job_warnings(&job);
         assert_eq!(w.len(), 1, "{w:?}");
-        assert!(w[0].starts_with("frames: 8 of the job's frames (13-20) are past the clip's end (0.500 s, frame 12.0"), "{w:?}");
+        assert!(
+            w[0].starts_with("frames: 8 of the job's frames (13-20) are past the clip's end (0.500 s, frame 12.0"),
+            "{w:?}"
+        );
         let (_d, job) = example_job(|j| j["frames"] = "1-12".into());
         assert!(job_warnings(&job).is_empty(), "frame 12 is the clip's last key at 24 fps");
     }

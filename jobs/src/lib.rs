@@ -17,6 +17,7 @@ pub mod job_warnings;
 pub mod load;
 pub mod merge;
 pub mod motion_blur;
+pub mod outcome;
 pub mod pipeline;
 pub mod plan;
 pub mod pose_query;

@@ -54,8 +54,7 @@ pub fn merge_reports(out_dir: &Path, name: Option<&str>, frames: Option<&FrameSe
     let expected = match frames {
         Some(f) => f.clone(),
         None => FrameSet::parse(&merged.job_frames).map_err(|e| {
-            Problem::field("job_frames", format!("'{}' of the newest report: {e}", merged.job_frames))
-                .in_file(out_dir)
+            Problem::field("job_frames", format!("'{}' of the newest report: {e}", merged.job_frames)).in_file(out_dir)
         })?,
     };
 

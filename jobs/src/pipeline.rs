@@ -106,8 +106,10 @@ pub fn output_dir(job: &LoadedJob, opts: &RunOptions) -> PathBuf {
 /// other failure (a full disk) is an output failure worth retrying.
 pub fn output_dir_error(dir: &Path, from_option: bool, e: std::io::Error) -> JobError {
     use std::io::ErrorKind as K;
-    if matches!(e.kind(), K::NotFound | K::PermissionDenied | K::NotADirectory | K::ReadOnlyFilesystem | K::AlreadyExists)
-    {
+    if matches!(
+        e.kind(),
+        K::NotFound | K::PermissionDenied | K::NotADirectory | K::ReadOnlyFilesystem | K::AlreadyExists
+    ) {
         let field = if from_option { "out" } else { "output.dir" };
         return JobError::field(field, format!("cannot create {}: {e}", dir.display()));
     }

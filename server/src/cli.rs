@@ -50,12 +50,14 @@ pub(crate) enum ChecksExit {
 }
 
 impl ChecksExit {
-    /// The exit code of a run whose frames all rendered, `passed` saying whether their checks did.
-    fn exit_code(self, passed: bool) -> ExitCode {
-        match (passed, self) {
-            (true, _) | (false, Self::Report) => ExitCode::SUCCESS,
-            (false, Self::Fail) => ExitCode::from(3),
-        }
+    /// The exit code of a run whose frames all rendered, `failed` the frames whose checks
+    /// failed (`jobs::outcome`, the one exit-code model).
+    fn exit_code(self, failed: &[i64]) -> ExitCode {
+        let checks = match self {
+            Self::Fail => jobs::outcome::ChecksExit::Fail,
+            Self::Report => jobs::outcome::ChecksExit::Report,
+        };
+        ExitCode::from(jobs::outcome::Outcome::of_checks(failed).exit_code(checks))
     }
 }
 
@@ -307,7 +309,8 @@ pub(crate) enum BenchCommand {
 /// Maps an error to the documented exit code: bad input 2, any other failure 1 (a run whose
 /// checks failed is not an error; it exits 3 from [`run`]).
 pub(crate) fn exit_code_of(e: &anyhow::Error) -> u8 {
-    if input_problems(e).is_some() { 2 } else { 1 }
+    use jobs::outcome::{ChecksExit, Outcome};
+    if input_problems(e).is_some() { Outcome::BadInput } else { Outcome::Failed }.exit_code(ChecksExit::Fail)
 }
 
 /// The problems of bad input, when `e` is bad input (a `JobError::Input`, an `InputError` or
@@ -402,7 +405,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
                     if matches!(checks, ChecksExit::Report) { " (--checks report: exit 0)" } else { "" }
                 );
             }
-            Ok(checks.exit_code(report.summary.passed))
+            Ok(checks.exit_code(&report.summary.frames_failed))
         }
         Command::Merge { out_dir, job, frames, checks } => {
             let frames = frames
@@ -432,7 +435,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
                     if matches!(checks, ChecksExit::Report) { " (--checks report: exit 0)" } else { "" }
                 );
             }
-            Ok(checks.exit_code(s.passed))
+            Ok(checks.exit_code(&s.frames_failed))
         }
         Command::Pose { job, rig, clip, animation, times, frames, fps, vertices, skinning } => {
             let times = match (times, frames) {

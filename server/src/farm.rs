@@ -179,7 +179,9 @@ fn write_file(file: &Path, text: &str, executable: bool) -> Result<()> {
     // operating system's reason.
     let folder = file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     if let Err(e) = std::fs::metadata(folder) {
-        return Err(JobError::field("out", format!("cannot write {}: {}: {e}", file.display(), folder.display())).into());
+        return Err(
+            JobError::field("out", format!("cannot write {}: {}: {e}", file.display(), folder.display())).into()
+        );
     }
     if let Err(e) = jobs::report::write_atomic(file, text.as_bytes()) {
         let reason = match &e {

@@ -162,10 +162,7 @@ pub(crate) fn bless(
             }
             // --accept-failing asks for case.json's change: only golden files are guarded.
             let case_file = w.path.file_name().is_some_and(|n| n == jobs::golden::case::CASE_FILE);
-            if w.change == Change::Changed
-                && !case_file
-                && head_version(&w.path).is_some_and(|head| head != w.bytes)
-            {
+            if w.change == Change::Changed && !case_file && head_version(&w.path).is_some_and(|head| head != w.bytes) {
                 guarded.push(w.path.clone());
             }
         }

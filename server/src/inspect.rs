@@ -29,7 +29,8 @@ fn as_text(i: &Inspection) -> String {
         for j in &rig.joints {
             let limits = j.limits.as_ref().map_or(String::new(), |l| {
                 // Lower bounds before upper ones (the JSON map is sorted by name).
-                const ORDER: [&str; 7] = ["min_deg", "max_deg", "swing_deg", "twist_min_deg", "twist_max_deg", "min", "max"];
+                const ORDER: [&str; 7] =
+                    ["min_deg", "max_deg", "swing_deg", "twist_min_deg", "twist_max_deg", "min", "max"];
                 let mut limits: Vec<_> = l.iter().collect();
                 limits.sort_by_key(|(k, _)| ORDER.iter().position(|o| o == k).unwrap_or(ORDER.len()));
                 let parts: Vec<String> = limits
@@ -51,7 +52,8 @@ fn as_text(i: &Inspection) -> String {
             );
         }
         for m in &rig.meshes {
-            let morph = if m.morph_targets > 0 { format!(", {} morph target(s)", m.morph_targets) } else { String::new() };
+            let morph =
+                if m.morph_targets > 0 { format!(", {} morph target(s)", m.morph_targets) } else { String::new() };
             let material = m.material.map_or(String::new(), |x| format!(", material {x}"));
             let _ = writeln!(
                 s,
@@ -60,7 +62,8 @@ fn as_text(i: &Inspection) -> String {
             );
         }
         for (n, m) in rig.materials.iter().enumerate() {
-            let textures = if m.textures.is_empty() { String::new() } else { format!(", textures {}", m.textures.join(", ")) };
+            let textures =
+                if m.textures.is_empty() { String::new() } else { format!(", textures {}", m.textures.join(", ")) };
             let _ = writeln!(
                 s,
                 "material {n} {}: base colour {:?}, metallic {}, roughness {}{textures}",
@@ -72,8 +75,13 @@ fn as_text(i: &Inspection) -> String {
         }
         for c in &rig.cameras {
             let fov = c.yfov_deg.map_or(String::new(), |f| format!(", vertical fov {f:.1} deg"));
-            let _ =
-                writeln!(s, "camera {} on node {}: {}{fov}", c.name.as_deref().unwrap_or("(unnamed)"), c.node, c.projection);
+            let _ = writeln!(
+                s,
+                "camera {} on node {}: {}{fov}",
+                c.name.as_deref().unwrap_or("(unnamed)"),
+                c.node,
+                c.projection
+            );
         }
     }
     if i.animations.is_empty() {

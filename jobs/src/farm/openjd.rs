@@ -235,11 +235,7 @@ pub fn export(job: &FarmJob) -> Result<String, JobError> {
                 parameter_space: None,
                 script: StepScript {
                     actions: Actions {
-                        on_run: Action {
-                            command: "{{Param.Kinetrace}}",
-                            args: merge_args,
-                            cancelation: cancelation(),
-                        },
+                        on_run: Action { command: "{{Param.Kinetrace}}", args: merge_args, cancelation: cancelation() },
                     },
                 },
             },

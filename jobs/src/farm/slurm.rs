@@ -178,9 +178,7 @@ pub fn export(job: &FarmJob, opts: &SlurmOptions) -> Result<String, JobError> {
     s.push_str("echo \"kinetrace: array task ${SLURM_ARRAY_JOB_ID:-?}_$SLURM_ARRAY_TASK_ID renders frames $FRAMES on $(hostname)\"\n");
     let threads = job.threads.map(|t| format!(" --threads {t}")).unwrap_or_default();
     let checks: String = job.checks.render_flags().iter().map(|w| format!(" {w}")).collect();
-    s.push_str(&format!(
-        "exec \"$KINETRACE\" render \"$JOB\" --frames \"$FRAMES\" --out \"$OUT\"{threads}{checks}\n"
-    ));
+    s.push_str(&format!("exec \"$KINETRACE\" render \"$JOB\" --frames \"$FRAMES\" --out \"$OUT\"{threads}{checks}\n"));
     Ok(s)
 }
 
@@ -200,7 +198,9 @@ mod tests {
         assert!(s.contains("mkdir -p \"$OUT/logs\"\nexec >>\"$OUT/logs/leg_walk.render."));
         assert!(s.contains("JOB='/farm/jobs/leg walk/leg_walk.job.json'\n"));
         assert!(s.contains("--dependency=\"afterany:$array\""));
-        assert!(s.contains("exec \"$KINETRACE\" render \"$JOB\" --frames \"$FRAMES\" --out \"$OUT\" --checks report\n"));
+        assert!(
+            s.contains("exec \"$KINETRACE\" render \"$JOB\" --frames \"$FRAMES\" --out \"$OUT\" --checks report\n")
+        );
         assert!(s.contains("merge /farm/out/leg_walk --job leg_walk --frames '\"$merge_frames\")"), "{s}");
         assert!(!s.contains("--cpus-per-task"));
     }

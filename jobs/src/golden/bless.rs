@@ -11,14 +11,14 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use super::case::{CASE_FILE, GoldenCase};
 use super::blessed_job::BlessedJob;
-use super::expect_failing::ExpectFailing;
-use crate::checks::CheckName;
+use super::case::{CASE_FILE, GoldenCase};
 use super::check::{produce, read_metrics};
 use super::compare::compare_frames;
+use super::expect_failing::ExpectFailing;
 use super::image::FrameImage;
 use super::metrics::{FrameMetrics, MetricsFile, compare_metrics};
+use crate::checks::CheckName;
 use crate::error::JobError;
 use crate::frames::FrameSet;
 

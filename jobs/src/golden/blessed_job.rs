@@ -133,7 +133,10 @@ mod tests {
     fn differences_name_the_field_and_the_file() {
         let old = BlessedJob {
             spec: json!({"skinning": "lbs", "render": {"spp": 4, "lights": [1, 2]}, "rig": {"path": "models/Fox.glb"}}),
-            inputs: vec![input("rig.path", "models/Fox.glb", "aa"), input("rig.path -> buffers[0].uri", "models/Fox.bin", "bb")],
+            inputs: vec![
+                input("rig.path", "models/Fox.glb", "aa"),
+                input("rig.path -> buffers[0].uri", "models/Fox.bin", "bb"),
+            ],
         };
         let new = BlessedJob {
             spec: json!({"skinning": "dqs", "render": {"spp": 4, "lights": [1, 2, 3]}, "rig": {"path": "models/Fox.glb"}, "fps": 30}),

@@ -111,9 +111,7 @@ fn values_text<'a>(values: impl Iterator<Item = (&'a String, Option<f64>)>) -> S
 
 /// The frame's checks: golden verdict and values beside the new ones.
 fn check_table(x: &mut String, f: &FrameResult) {
-    x.push_str(
-        "<table><tr><th>check</th><th>golden</th><th>golden values</th><th>now</th><th>new values</th></tr>",
-    );
+    x.push_str("<table><tr><th>check</th><th>golden</th><th>golden values</th><th>now</th><th>new values</th></tr>");
     for c in &f.checks {
         let name = c.check.as_str();
         let golden = f.golden.as_ref().and_then(|g| g.checks.get(name));

@@ -278,11 +278,11 @@ pub fn parse_spec(text: &str, origin: &str) -> Result<(JobSpec, FrameSet), Input
         let text = anim::error::clean_serde_message(&inner.to_string());
         // A variant deserialized by hand (see `spec::ClipSpec`) carries its inner path.
         let (inner_field, msg) = inner_path::split(&text);
-        let problem = if inner.is_syntax() || inner.is_eof() {
-            Problem::new(format!("not valid JSON: {msg}")).kind(ErrorKind::Syntax).at_line(inner.line())
-        } else {
-            Problem::field(inner_field.under(&outer), msg).kind(ErrorKind::Shape)
-        };
+        if inner.is_syntax() || inner.is_eof() {
+            let problem = Problem::new(format!("not valid JSON: {msg}")).kind(ErrorKind::Syntax).at_line(inner.line());
+            return InputError::from(problem.in_file(origin).with_source(inner));
+        }
+        let problem = Problem::field(inner_field.under(&outer), msg).kind(ErrorKind::Shape);
         InputError::from(problem.in_file(origin).with_source(inner))
     })?;
     let frames = spec.validate().map_err(|e| e.map(|p| p.in_file(origin)))?;

@@ -46,10 +46,9 @@ pub(crate) fn load_token(token_file: Option<&Path>) -> Result<Option<String>> {
         Some(t) if t.is_empty() => {
             Err(jobs::JobError::input("the access token is empty (KINETRACE_TOKEN or --token-file)").into())
         }
-        Some(t) if t.len() < 16 => Err(jobs::JobError::input(
-            "the access token is shorter than 16 characters; use a longer random one",
-        )
-        .into()),
+        Some(t) if t.len() < 16 => {
+            Err(jobs::JobError::input("the access token is shorter than 16 characters; use a longer random one").into())
+        }
         t => Ok(t),
     }
 }
@@ -66,7 +65,9 @@ impl Config {
             .into());
         }
         if self.workers == 0 || self.workers > 64 {
-            return Err(jobs::JobError::field("workers", format!("must be between 1 and 64, got {}", self.workers)).into());
+            return Err(
+                jobs::JobError::field("workers", format!("must be between 1 and 64, got {}", self.workers)).into()
+            );
         }
         jobs::threads::check_threads(self.threads_per_job)?;
         if let super::executor::ExecutorConfig::Slurm(s) = &self.executor

@@ -31,6 +31,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
 use jobs::frame_record::{FrameRecord, record_file_name};
+use jobs::outcome::{ChecksExit, Outcome};
 use jobs::pipeline::frame_stem;
 
 use super::blobs::Blobs;
@@ -369,15 +370,22 @@ pub(crate) fn outcome(
     chunks: &[Vec<i64>],
     log_tail: impl Fn(usize) -> Option<String>,
 ) -> End {
+    // Exit codes from the one outcome model (`jobs::outcome`), as `render` and `merge` give them.
+    let code = |o: Outcome| Some(i64::from(o.exit_code(ChecksExit::Fail)));
     if missing.is_empty() {
         return match checks_failed {
-            0 => ("completed", Some(0), None, None),
-            n => ("completed", Some(3), Some(format!("{n} frame(s) failed their checks")), None),
+            0 => ("completed", code(Outcome::Passed), None, None),
+            n => (
+                "completed",
+                code(Outcome::ChecksFailed { frames: Vec::new() }),
+                Some(format!("{n} frame(s) failed their checks")),
+                None,
+            ),
         };
     }
     let first_missing = missing.first().copied();
     if cancel_requested {
-        return ("canceled", Some(1), Some("canceled by request".into()), None);
+        return ("canceled", code(Outcome::Failed), Some("canceled by request".into()), None);
     }
     let missing_text = jobs::farm::compact_spec(missing);
     // The task that holds the first missing frame, else any that did not complete.
@@ -396,17 +404,17 @@ pub(crate) fn outcome(
                 (None, None) => format!("ended {}", e.state),
             };
             let log = e.task.and_then(&log_tail).map(|l| format!(": {l}")).unwrap_or_default();
-            let exit = if code == 2 { 2 } else { 1 };
+            let outcome = if code == 2 { Outcome::BadInput } else { Outcome::Failed };
             (
                 "failed",
-                Some(exit),
+                Some(i64::from(outcome.exit_code(ChecksExit::Fail))),
                 Some(format!("Slurm task {task} {how}{log}; frames missing: {missing_text}")),
                 first_missing,
             )
         }
         None => (
             "failed",
-            Some(1),
+            code(Outcome::Failed),
             Some(format!(
                 "Slurm array {array} ended with frames missing: {missing_text} (Slurm no longer says how its tasks ended)"
             )),
