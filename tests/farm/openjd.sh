@@ -40,7 +40,9 @@ write_job "$DIR/walk.job.json" ojd_walk 1-12 32 24 2
 grep -q 'passes validation checks' "$DIR/check.log" || die "openjd check did not pass"
 
 t0=$SECONDS
-"$OPENJD" run "$DIR/walk.template.yaml" --timestamp-format relative > "$DIR/run.log" 2>&1 || {
+# JobFile and OutputDir are PATH parameters without defaults: passed here as a submitter would.
+PARAMS=(-p "JobFile=$DIR/walk.job.json" -p "OutputDir=$DIR/out")
+"$OPENJD" run "$DIR/walk.template.yaml" "${PARAMS[@]}" --timestamp-format relative > "$DIR/run.log" 2>&1 || {
     tail -30 "$DIR/run.log"; die "openjd run failed"; }
 say "openjd run (Render + Merge) took $((SECONDS - t0)) s"
 grep -E 'Frame\(CHUNK\[INT\]\) =|Session ended|Chunks run|openjd_progress: 100' "$DIR/run.log" | sed 's/^/    /' | head -12
@@ -56,7 +58,7 @@ say "OK: $chunks chunks under openjd equal a local render bit for bit; merged re
 
 # A second run of the whole template renders nothing again.
 t0=$SECONDS
-"$OPENJD" run "$DIR/walk.template.yaml" > "$DIR/rerun.log" 2>&1 || { tail -30 "$DIR/rerun.log"; die "second openjd run failed"; }
+"$OPENJD" run "$DIR/walk.template.yaml" "${PARAMS[@]}" > "$DIR/rerun.log" 2>&1 || { tail -30 "$DIR/rerun.log"; die "second openjd run failed"; }
 skipped=$(python3 - "$DIR/out" <<'EOPY'
 import glob, json, sys
 print(sum(len(json.load(open(p))["summary"]["frames_skipped"]) for p in glob.glob(sys.argv[1] + "/ojd_walk.report.*-*.json")))
