@@ -16,6 +16,7 @@ mod golden_html;
 mod golden_tools;
 mod ik_render;
 mod input_memory;
+mod inspect;
 mod pose_assets;
 mod pose_job;
 mod render_example;

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, anyhow};
 use jobs::error::ErrorKind;
 use jobs::{InputError, JobError};
 
@@ -53,7 +53,11 @@ impl Client {
     fn new(server: &str, token: Option<String>) -> Result<Client> {
         let base = server.trim_end_matches('/').to_string();
         if !base.starts_with("http://") {
-            bail!("--server: give an http:// URL (e.g. http://127.0.0.1:8080), got '{server}'");
+            return Err(jobs::JobError::field(
+                "server",
+                format!("give an http:// URL (e.g. http://127.0.0.1:8080), got '{server}'"),
+            )
+            .into());
         }
         let agent = ureq::AgentBuilder::new().timeout_connect(Duration::from_secs(10)).build();
         Ok(Client { agent, base, token })
