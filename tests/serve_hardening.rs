@@ -447,3 +447,20 @@ fn form_parts_the_job_does_not_use_are_refused_and_leave_nothing_behind() {
     assert!(v["error"].as_str().unwrap().contains("form part 'junk.bin' is not a file the job uses"), "{v}");
     assert_eq!(blob_count(&data), 0, "nothing of the refused upload is kept");
 }
+
+#[test]
+fn the_job_view_carries_the_warnings_loading_the_job_gave() {
+    let tmp = tempfile::tempdir().unwrap();
+    let job = tiny_job(&tmp.path().join("job"), "1-60", 16, 12, 1);
+    // The walk clip, not looping: frames past its one second at 24 fps hold its last pose.
+    let clip = job.parent().unwrap().join("walk.clip.json");
+    let text = std::fs::read_to_string(&clip).unwrap().replacen("\"loop\": true", "\"loop\": false", 1);
+    std::fs::write(&clip, text).unwrap();
+    let server = Server::start(&tmp.path().join("data"), &[], None);
+    let (s, v) = server.submit(&tiny_parts(&job), &[]);
+    assert_eq!(s, 201, "{v}");
+    let warnings = v["warnings"].as_array().unwrap();
+    assert!(warnings.iter().any(|w| w.as_str().unwrap().contains("past the clip's end")), "{v}");
+    let id = v["id"].as_str().unwrap();
+    assert_eq!(server.get_json(&format!("/v1/jobs/{id}"))["warnings"], v["warnings"]);
+}

@@ -322,11 +322,11 @@ pub(crate) async fn submit(
     let id = uuid::Uuid::new_v4().to_string();
     let a = app.clone();
     let id2 = id.clone();
-    let (name, spec, files, frames) = tokio::task::spawn_blocking(move || -> ApiResult<_> {
+    let (name, spec, files, frames, warnings) = tokio::task::spawn_blocking(move || -> ApiResult<_> {
         let checked = upload::check(&a, job, files)?;
         let name = checked.name.clone();
-        let (spec, files, frames) = upload::store_and_load(&a, &id2, checked)?;
-        Ok((name, spec, files, frames))
+        let (spec, files, frames, warnings) = upload::store_and_load(&a, &id2, checked)?;
+        Ok((name, spec, files, frames, warnings))
     })
     .await
     .map_err(ApiError::internal)??;
@@ -343,6 +343,7 @@ pub(crate) async fn submit(
                     idempotency_key: key2.as_deref(),
                     request_sha256: &sha2,
                     frames: &frames,
+                    warnings: &warnings,
                 },
                 max_active,
             )

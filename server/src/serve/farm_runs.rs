@@ -95,6 +95,7 @@ mod tests {
                     files: &files,
                     idempotency_key: None,
                     request_sha256: "",
+                    warnings: &[],
                     frames: &[1],
                 };
                 s.insert_job(&j, 100).unwrap();

@@ -223,7 +223,9 @@ fn as_uploaded(mut p: Problem, spec_path: &Path) -> Problem {
 }
 
 /// A stored submission: the job document, its uploads (relative path -> sha256), its frames.
-pub(crate) type Stored = (String, BTreeMap<String, String>, Vec<i64>);
+/// A stored submission: the job document, its uploads (relative path -> sha256), its frames
+/// and the warnings loading it gave (retargeting, frames past the clip's end, no skin).
+pub(crate) type Stored = (String, BTreeMap<String, String>, Vec<i64>, Vec<String>);
 
 /// Stores a checked submission's files, lays out its folder and loads it as the CLI would
 /// (rig, clip, environment). Returns the uploads' hashes. Blocking.
@@ -246,15 +248,22 @@ pub(crate) fn store_and_load(app: &App, id: &str, checked: Checked) -> Result<St
         files: files.clone(),
         attempts: 0,
         request_sha256: None,
+        warnings: Vec::new(),
     };
     let spec_path = materialize(&app.blobs, &app.config.data, &row).map_err(ApiError::internal)?;
-    if let Err(e) = super::input_policy::load_checked(&spec_path) {
-        let _ = std::fs::remove_dir_all(job_dir(&app.config.data, id));
-        let problems = match e.problems() {
-            [] => vec![Problem::new(strip_dir(&e.to_string(), &spec_path))],
-            all => all.iter().map(|p| as_uploaded(p.clone(), &spec_path)).collect(),
-        };
-        return Err(ApiError::invalid(problems));
-    }
-    Ok((row.spec, files, checked.frames))
+    let loaded = match super::input_policy::load_checked(&spec_path) {
+        Ok(l) => l,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(job_dir(&app.config.data, id));
+            let problems = match e.problems() {
+                [] => vec![Problem::new(strip_dir(&e.to_string(), &spec_path))],
+                all => all.iter().map(|p| as_uploaded(p.clone(), &spec_path)).collect(),
+            };
+            return Err(ApiError::invalid(problems));
+        }
+    };
+    let mut warnings = loaded.rig.warnings.clone();
+    warnings.extend(jobs::job_warnings::job_warnings(&loaded));
+    let warnings = warnings.iter().map(|w| strip_dir(w, &spec_path)).collect();
+    Ok((row.spec, files, checked.frames, warnings))
 }

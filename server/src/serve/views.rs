@@ -58,6 +58,10 @@ pub(crate) struct JobView {
     pub(crate) farm: Option<super::farm_runs::FarmRun>,
     /// The job's version: the id of its newest event (it moves with every change).
     pub(crate) version: i64,
+    /// What loading the job warned of: retargeting (joints the clip leaves undriven,
+    /// proportions), frames past the clip's end, a rig without a skin (the deformation checks
+    /// then have nothing to judge). The run's report adds its own (camera, rest pose).
+    pub(crate) warnings: Vec<String>,
 }
 
 /// A run of consecutive frames of a job in one state.
@@ -103,6 +107,7 @@ pub(crate) fn build(store: &Store, j: JobRow, version: i64) -> Result<JobView, S
         files: j.files,
         farm,
         version,
+        warnings: j.warnings,
     })
 }
 
@@ -215,6 +220,7 @@ mod tests {
             files: &files,
             idempotency_key: None,
             request_sha256: "",
+            warnings: &[],
             frames: &[1, 2, 3],
         };
         store.insert_job(&new, 100).unwrap();

@@ -152,6 +152,7 @@ mod tests {
                 files: &files,
                 idempotency_key: None,
                 request_sha256: "",
+                warnings: &[],
                 frames: &[1, 2],
             },
             100,

@@ -291,6 +291,7 @@ mod tests {
                 files: &files,
                 idempotency_key: None,
                 request_sha256: "",
+                warnings: &[],
                 frames: &frames,
             },
             100,

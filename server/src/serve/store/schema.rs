@@ -34,6 +34,8 @@ pub(crate) struct JobRow {
     pub(crate) attempts: i64,
     /// sha256 over the submission that made the job (see [`NewJob::request_sha256`]).
     pub(crate) request_sha256: Option<String>,
+    /// What loading the job warned of.
+    pub(crate) warnings: Vec<String>,
 }
 
 /// One frame of a job.
@@ -97,6 +99,8 @@ pub(crate) struct NewJob<'a> {
     /// different one reusing its key.
     pub(crate) request_sha256: &'a str,
     pub(crate) frames: &'a [i64],
+    /// What loading the job warned of (`JobView::warnings`).
+    pub(crate) warnings: &'a [String],
 }
 
 const SCHEMA: &str = r#"
@@ -151,7 +155,9 @@ CREATE TABLE IF NOT EXISTS farm_runs (
 
 /// Columns added to `jobs` after its first version, each with its definition: added to an
 /// older database when it is opened (SQLite's `ALTER TABLE ADD COLUMN` keeps every row).
-const ADDED_JOB_COLUMNS: [(&str, &str); 5] = [
+const ADDED_JOB_COLUMNS: [(&str, &str); 6] = [
+    // What loading the job warned of, a JSON list of sentences.
+    ("warnings", "TEXT"),
     // The frames as runs (frame_list.rs); NULL for jobs stored with a row per frame.
     ("frame_list", "TEXT"),
     ("rest_state", "TEXT NOT NULL DEFAULT 'queued'"),
@@ -164,7 +170,7 @@ const ADDED_JOB_COLUMNS: [(&str, &str); 5] = [
 
 /// The columns [`job_of`] reads, in its order.
 pub(super) const JOB_COLUMNS: &str = "id, name, state, priority, created_at, started_at, finished_at, exit_code, \
-     error, spec, files, attempts, request_sha256";
+     error, spec, files, attempts, request_sha256, warnings";
 
 /// A [`JobRow`] from a row of [`JOB_COLUMNS`].
 pub(super) fn job_of(r: &rusqlite::Row) -> rusqlite::Result<JobRow> {
@@ -183,6 +189,7 @@ pub(super) fn job_of(r: &rusqlite::Row) -> rusqlite::Result<JobRow> {
         files: serde_json::from_str(&files).unwrap_or_default(),
         attempts: r.get(11)?,
         request_sha256: r.get(12)?,
+        warnings: r.get::<_, Option<String>>(13)?.and_then(|w| serde_json::from_str(&w).ok()).unwrap_or_default(),
     })
 }
 

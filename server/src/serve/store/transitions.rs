@@ -61,8 +61,8 @@ impl Store {
             let frames = FrameList::new(j.frames);
             tx.execute(
                 "INSERT INTO jobs (id, name, state, priority, created_at, spec, files, idempotency_key, frame_list,
-                                   request_sha256)
-                 VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
+                                   request_sha256, warnings)
+                 VALUES (?1, ?2, 'queued', ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
                 params![
                     j.id,
                     j.name,
@@ -72,7 +72,8 @@ impl Store {
                     serde_json::to_string(j.files)?,
                     j.idempotency_key,
                     serde_json::to_string(&frames)?,
-                    j.request_sha256
+                    j.request_sha256,
+                    serde_json::to_string(j.warnings)?
                 ],
             )?;
             Self::event(tx, j.id, "state", serde_json::json!({ "state": "queued", "frames": j.frames.len() }))?;
@@ -518,6 +519,7 @@ mod tests {
                         files: &files,
                         idempotency_key: None,
                         request_sha256: "",
+                        warnings: &[],
                         frames: &[1],
                     };
                     s.insert_job(&new, 3).unwrap()
