@@ -9,7 +9,8 @@
 //!   transforms), [`mesh`], [`material`], [`camera`] (plain data), [`pose`], [`track`] (keyed
 //!   curves and their interpolation), [`fk`], [`skinning`], [`deform`] (volume, regions,
 //!   intersections);
-//! * motion: [`ik`] (solvers and goals), [`mocap`] (BVH motion), [`retarget`], and [`clip`],
+//! * motion: [`ik`] (solvers and goals), [`mocap`] (BVH motion), [`retarget`], [`motion`]
+//!   (motion QA over time: foot slide, floor, pops, jitter), and [`clip`],
 //!   the [`Clip`] of every kind (glTF, keyframes, mocap, IK layered on a base clip, retargeted);
 //! * rigs: [`rig`] (a skeleton plus skinned meshes and its embedded clips) and [`import`]
 //!   (glTF, BVH with a generated capsule skin, the JSON rig), [`load_rig`] choosing by file.
@@ -31,6 +32,7 @@ pub mod transform;
 pub mod clip;
 pub mod ik;
 pub mod mocap;
+pub mod motion;
 pub mod retarget;
 // Rigs and the importers that build them.
 pub mod import;
