@@ -15,6 +15,7 @@ pub mod inputs;
 pub mod load;
 pub mod merge;
 pub mod motion_blur;
+pub mod motion_plot;
 pub mod pipeline;
 pub mod plan;
 pub mod pose_query;

@@ -125,7 +125,7 @@ pub fn own_clip_spec(rig: &Rig) -> ClipSpec {
 
 /// The rig nodes that are joints of a skin (glTF rigs; `None` for the others, whose every
 /// node is a joint), for retargeting.
-fn skin_joints(rig: &Rig) -> Option<Vec<bool>> {
+pub(crate) fn skin_joints(rig: &Rig) -> Option<Vec<bool>> {
     if rig.source != anim::RigSource::Gltf || rig.meshes.is_empty() {
         return None;
     }

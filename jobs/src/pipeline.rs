@@ -23,7 +23,7 @@ use raytracer::{ExrOptions, RenderSettings, SceneAccel, UpdateHint};
 
 use crate::camera::CameraPlan;
 use crate::cancel::CancelToken;
-use crate::checks::{CheckBaseline, run_checks_with_masks};
+use crate::checks::{CheckBaseline, MotionChecks, run_checks_with_masks};
 use crate::error::{ErrorKind, FieldPath, InputError, JobError, Problem};
 use crate::evaluate::Evaluator;
 use crate::frame_record::{FileDigest, FrameRecord};
@@ -159,6 +159,13 @@ fn run_in_pool(
     // any subset renders identically and a one-frame task costs about one frame.
     let (plan, plan_source) = JobPlan::for_job(job, &mut eval, &out_dir)?;
     tracing::debug!(source = ?plan_source, "job plan");
+    // The motion checks judge the clip over time: analysed once over the whole range (cached
+    // like the plan), so every chunk reads the same verdicts.
+    let (motion_checks, motion_source) = MotionChecks::for_job(job, &mut eval, Some(&out_dir))?;
+    let plot = out_dir.join(crate::motion_plot::motion_html_name(&spec.name));
+    if motion_checks.analysis.is_some() && (motion_source == crate::plan::PlanSource::Computed || !plot.exists()) {
+        crate::motion_plot::write_motion_html(&out_dir, &spec.name, &motion_checks, &spec.checks)?;
+    }
     let bounds = plan.bounds();
     let r = &spec.render;
     let (camera_plan, camera_warnings) = CameraPlan::new(&r.camera, &job.rig, &bounds, r.width, r.height)?;
@@ -178,6 +185,7 @@ fn run_in_pool(
     let mut warnings = job.rig.warnings.clone();
     warnings.extend(baseline.notes(&job.rig));
     warnings.extend(camera_warnings);
+    warnings.extend(motion_checks.warnings.iter().cloned());
 
     let mut report = Report {
         format_version: REPORT_FORMAT_VERSION,
@@ -224,6 +232,7 @@ fn run_in_pool(
         lights: &lights,
         ground_height,
         baseline: &baseline,
+        motion: &motion_checks,
         out_dir: &out_dir,
         exr_options: &exr_options,
         cancel: opts.cancel.as_ref(),
@@ -306,6 +315,7 @@ struct FrameContext<'a> {
     lights: &'a [raytracer::Light],
     ground_height: Option<f32>,
     baseline: &'a CheckBaseline,
+    motion: &'a MotionChecks,
     out_dir: &'a Path,
     exr_options: &'a ExrOptions,
     cancel: Option<&'a CancelToken>,
@@ -319,7 +329,8 @@ fn render_frame(
     motion: &mut Option<MotionSlices>,
     bvh: &mut BvhState,
 ) -> Result<FrameReport, JobError> {
-    let FrameContext { job, camera_plan, lights, ground_height, baseline, out_dir, exr_options, cancel } = *ctx;
+    let FrameContext { job, camera_plan, lights, ground_height, baseline, motion: motion_checks, out_dir, exr_options, cancel } =
+        *ctx;
     let spec = &job.spec;
     let r = &spec.render;
     let t_start = Instant::now();
@@ -330,6 +341,7 @@ fn render_frame(
     let tc = Instant::now();
     let (mut checks, masks) = run_checks_with_masks(&spec.checks, baseline, eval);
     checks.extend(crate::checks::ik_check(&job.clip, eval));
+    checks.extend(motion_checks.results(&spec.checks, frame));
     let checks_time = tc.elapsed();
 
     let t0 = Instant::now();

@@ -4,7 +4,8 @@
 //!
 //! It runs the very code the render pipeline runs for these stages ([`Evaluator`],
 //! [`CheckBaseline`], [`run_checks_with_masks`]) and writes `<out>/<name>.validate.json`
-//! (the frames' check results, IK residuals and verdicts) and, per frame, the deformation
+//! (the frames' check results, IK residuals and verdicts; the motion checks' plots in
+//! `<name>.motion.html`) and, per frame, the deformation
 //! masks as an image `<name>.<frame:04>.masks.png`: the skinned meshes seen from the front
 //! (+z, orthographic, framed on the whole clip), flat-shaded grey, intersecting faces red,
 //! joint regions that lost volume blue and gained volume yellow (from half the check's
@@ -18,7 +19,7 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use crate::checks::ik_check;
-use crate::checks::{CheckBaseline, CheckResult, FaceMasks, run_checks_with_masks};
+use crate::checks::{CheckBaseline, CheckResult, FaceMasks, MotionChecks, run_checks_with_masks};
 use crate::error::{ErrorKind, JobError, Problem};
 use crate::evaluate::Evaluator;
 use crate::frames::FrameSet;
@@ -106,6 +107,15 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
     if let Some(dir) = &opts.out_dir {
         std::fs::create_dir_all(dir).map_err(|e| JobError::output(dir.clone(), e))?;
     }
+    // The motion checks over the job's whole range, once (cached beside the report), and
+    // their plots.
+    let (motion, _) = MotionChecks::for_job(job, &mut eval, opts.out_dir.as_deref())?;
+    warnings.extend(motion.warnings.iter().cloned());
+    if let Some(dir) = &opts.out_dir
+        && motion.analysis.is_some()
+    {
+        crate::motion_plot::write_motion_html(dir, &spec.name, &motion, &spec.checks)?;
+    }
     // The mask images' framing: the clip's bounds over the job's frames (like the renders).
     let view = if opts.mask_images && opts.out_dir.is_some() {
         let mut b: Option<(Vec3, Vec3)> = None;
@@ -126,6 +136,7 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
         eval.evaluate(time, true);
         let (mut checks, masks) = run_checks_with_masks(&spec.checks, &baseline, &eval);
         checks.extend(ik_check(&job.clip, &eval));
+        checks.extend(motion.results(&spec.checks, frame));
         let mut masks_name = None;
         if let (Some(dir), Some(view)) = (&opts.out_dir, view) {
             let name = format!("{}.masks.png", frame_stem(&spec.name, frame));

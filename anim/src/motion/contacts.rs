@@ -10,8 +10,10 @@
 //! looser `EXIT_*` values (all fractions of the character's size, per second for speeds;
 //! vertical stillness is what biomechanics tools detect stance by, so a foot sliding
 //! horizontally stays in contact while it slides). Phases shorter than
-//! [`MIN_PHASE_SECONDS`] are dropped. A phase whose smoothed horizontal position travels
-//! farther than the threshold from where it landed is a [`Slide`]. Speeds and travel are
+//! [`MIN_PHASE_SECONDS`] are dropped. A phase whose contact travels horizontally farther
+//! than the threshold is a [`Slide`]; the travel is that of its foot's pivot (of the foot's
+//! points within [`PIVOT_TOLERANCE`] of its lowest, the one that moves least: a heel rising
+//! about a planted toe, or a foot turning on its heel, does not slip). Speeds and travel are
 //! taken relative to the velocity all planted contacts share ([`treadmill`]), zero unless
 //! the clip is an in-place cycle.
 
@@ -33,9 +35,12 @@ pub const ENTER_VERTICAL: f64 = 0.5;
 /// Vertical speed that ends a contact.
 pub const EXIT_VERTICAL: f64 = 1.0;
 /// Horizontal speed to enter contact (sizes per second): a slide slower than this is caught.
-pub const ENTER_HORIZONTAL: f64 = 1.0;
+pub const ENTER_HORIZONTAL: f64 = 0.5;
 /// Horizontal speed that ends a contact (a step, not a slide).
-pub const EXIT_HORIZONTAL: f64 = 2.0;
+pub const EXIT_HORIZONTAL: f64 = 1.0;
+/// A contact is its foot's pivot while no other point of the foot is lower by more than
+/// this (fraction of the size).
+pub const PIVOT_TOLERANCE: f64 = 0.01;
 /// Shortest contact phase counted (seconds).
 pub const MIN_PHASE_SECONDS: f64 = 0.08;
 
@@ -82,15 +87,16 @@ pub struct Slide {
     pub threshold: f64,
 }
 
-/// The contact joints of `skeleton` found by structure (see the module docs); empty when it
-/// has no legs the labeller finds and no low leaves.
-pub fn find_contacts(skeleton: &Skeleton, counted: Option<&[bool]>) -> Vec<usize> {
+/// The contact joints of `skeleton` found by structure (see the module docs), each with the
+/// foot it belongs to (a humanoid's ankle and toe share one); empty when it has no legs the
+/// labeller finds and no low leaves.
+pub fn find_contacts(skeleton: &Skeleton, counted: Option<&[bool]>) -> Vec<(usize, usize)> {
     if let Ok(body) = crate::retarget::label(skeleton, counted) {
         let mut out = Vec::new();
-        for leg in &body.legs {
-            out.push(leg.end);
+        for (foot, leg) in body.legs.iter().enumerate() {
+            out.push((leg.end, foot));
             if let Some(t) = leg.toe.filter(|t| *t != leg.end) {
-                out.push(t);
+                out.push((t, foot));
             }
         }
         return out;
@@ -115,7 +121,7 @@ pub fn find_contacts(skeleton: &Skeleton, counted: Option<&[bool]>) -> Vec<usize
         return Vec::new();
     }
     let band = 0.1 * (hi - lo);
-    (0..n).filter(|&j| counts(j) && !has_child[j] && rest[j].y <= lo + band).collect()
+    (0..n).filter(|&j| counts(j) && !has_child[j] && rest[j].y <= lo + band).enumerate().map(|(k, j)| (j, k)).collect()
 }
 
 /// The horizontal velocity (x, z; rig units per second) that planted contacts share: the
@@ -173,13 +179,42 @@ pub(crate) fn track(
     let n = series.frames();
     let fps = series.fps;
     let min_len = ((MIN_PHASE_SECONDS * fps).ceil() as usize).max(2);
+    let heights: Vec<Vec<f64>> = smoothed
+        .iter()
+        .zip(&subject.sole_offsets)
+        .map(|(p, &sole)| p.iter().map(|q| (q.y - sole - floor) / size).collect())
+        .collect();
     subject
         .contacts
         .iter()
+        .enumerate()
         .zip(smoothed)
-        .zip(&subject.sole_offsets)
-        .map(|((&joint, p), &sole)| {
-            let height: Vec<f64> = p.iter().map(|q| (q.y - sole - floor) / size).collect();
+        .map(|((k, &joint), p)| {
+            let height = &heights[k];
+            let foot = subject.feet.get(k).copied().unwrap_or(k);
+            // Per frame: the foot's pivot, of its points within PIVOT_TOLERANCE of its lowest
+            // the one that moves least (a foot turning on its heel or its ball pivots there),
+            // and the pivot's horizontal step relative to the treadmill.
+            let same_foot: Vec<usize> =
+                (0..heights.len()).filter(|&o| subject.feet.get(o).copied().unwrap_or(o) == foot).collect();
+            let step = |o: usize, f: usize| {
+                let d = smoothed[o][f] - smoothed[o][f - 1] - belt / fps;
+                DVec3::new(d.x, 0.0, d.z)
+            };
+            let pivot_step: Vec<DVec3> = (0..n)
+                .map(|f| {
+                    if f == 0 {
+                        return DVec3::ZERO;
+                    }
+                    let lowest = same_foot.iter().map(|&o| heights[o][f]).fold(f64::INFINITY, f64::min);
+                    same_foot
+                        .iter()
+                        .filter(|&&o| heights[o][f] <= lowest + PIVOT_TOLERANCE)
+                        .map(|&o| step(o, f))
+                        .min_by(|x, y| x.length().total_cmp(&y.length()))
+                        .unwrap_or(DVec3::ZERO)
+                })
+                .collect();
             let mut on = false;
             let flags: Vec<bool> = (0..n)
                 .map(|f| {
@@ -198,14 +233,15 @@ pub(crate) fn track(
                 .into_iter()
                 .filter(|(a, b)| b - a + 1 >= min_len)
                 .map(|(start, end)| {
-                    let travel = (start..=end)
-                        .map(|f| {
-                            let d = p[f] - p[start] - belt * ((f - start) as f64 / fps);
-                            d.x.hypot(d.z)
-                        })
-                        .fold(0.0, f64::max)
-                        / size;
-                    ContactPhase { start, end, travel }
+                    // The foot's travel while this contact is planted: its pivot's steps (a
+                    // heel lifting about a planted toe moves, the foot does not slip).
+                    let mut moved = DVec3::ZERO;
+                    let mut travel: f64 = 0.0;
+                    for step in &pivot_step[start + 1..=end] {
+                        moved += *step;
+                        travel = travel.max(moved.length());
+                    }
+                    ContactPhase { start, end, travel: travel / size }
                 })
                 .collect();
             ContactTrack {

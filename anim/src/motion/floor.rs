@@ -23,7 +23,7 @@ use super::{ContactTrack, MotionSeries, MotionSubject, median, runs};
 /// A contact is vertically still below this smoothed vertical speed (sizes per second).
 pub const STILL_SPEED: f64 = 0.3;
 /// Airborne: the lowest point more than this above the floor (fraction of the size).
-pub const AIRBORNE_HEIGHT: f64 = 0.05;
+pub const AIRBORNE_HEIGHT: f64 = 0.08;
 /// Gravity in sizes per second squared: 9.81 m/s^2 over a 0.9 m leg.
 pub const GRAVITY: f64 = 9.81 / 0.9;
 /// The least downward curvature of a flight, as a fraction of gravity.

@@ -3,7 +3,9 @@
 //! [`SMOOTHING_SECONDS`] is what a cleanup filter would remove; its *energy* on a frame is
 //! the median residual length over the [`WINDOW_SECONDS`] around it, over the character's
 //! size. The median makes it robust: a pop (one or two frames) leaves a large residual on a
-//! few frames and is the pop check's, while noise raises the residual on every frame.
+//! few frames and is the pop check's, while noise raises the residual on every frame. Leaf
+//! joints (BVH End Sites, finger tips) are not judged: they only repeat their parent's
+//! rotation noise, amplified by the bone's length (CMU's thumb tips).
 
 use serde::{Deserialize, Serialize};
 
@@ -13,6 +15,15 @@ use super::{MotionSeries, MotionSubject, PLOTTED_JOINTS, median, runs, savgol};
 pub const SMOOTHING_SECONDS: f64 = 0.1;
 /// The window the residual's median is taken over (seconds).
 pub const WINDOW_SECONDS: f64 = 0.5;
+/// The smoothing window must span at least `2 * 3 + 1` samples (60 fps for 0.1 s): with
+/// fewer, a fast motion's own curvature (a fox's run at 24 fps) is as large as noise, and
+/// the check gives no verdicts ([`jitter_measurable`]).
+pub const MIN_HALF_WINDOW: usize = 3;
+
+/// Whether `fps` samples the motion finely enough to tell noise from motion.
+pub fn jitter_measurable(fps: f64) -> bool {
+    savgol::half_window(fps, SMOOTHING_SECONDS) >= MIN_HALF_WINDOW
+}
 
 /// A jittery stretch of one joint.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -74,7 +85,16 @@ pub(crate) fn find(
     }
     let mut spans = Vec::new();
     let mut scored = Vec::new();
-    for joint in 0..series.joints {
+    if savgol::half_window(series.fps, SMOOTHING_SECONDS) < MIN_HALF_WINDOW {
+        return (Vec::new(), Vec::new());
+    }
+    let mut has_child = vec![false; series.joints];
+    for p in subject.parents.iter().flatten() {
+        if let Some(h) = has_child.get_mut(*p) {
+            *h = true;
+        }
+    }
+    for joint in (0..series.joints).filter(|&j| has_child[j] || subject.parents.is_empty()) {
         let e = energy(series, joint, size);
         let name = subject.names.get(joint).cloned().unwrap_or_default();
         let mut found = false;

@@ -119,6 +119,11 @@ pub struct MotionSubject {
     pub root: usize,
     /// The contact joints (feet and toes; paws).
     pub contacts: Vec<usize>,
+    /// Per contact, the foot it belongs to (an ankle and its toe share one).
+    pub feet: Vec<usize>,
+    /// Each joint's parent (empty: unknown, every joint judged as having children).
+    #[serde(default)]
+    pub parents: Vec<Option<usize>>,
     /// Per contact: its rest height above the rest pose's lowest point (its "sole").
     pub sole_offsets: Vec<f64>,
 }
@@ -127,7 +132,8 @@ impl MotionSubject {
     /// Labels `skeleton`: size and root from the humanoid labeller when it recognises the
     /// body, contacts from [`contacts::find_contacts`] unless `named` gives them. `counted`
     /// marks the joints that matter (a glTF rig's skin joints), `rest_lowest` is the rest
-    /// skin's lowest height (else the lowest rest joint's).
+    /// skin's lowest height (else the lowest rest joint's). Named contacts are feet of their
+    /// own.
     pub fn new(skeleton: &Skeleton, counted: Option<&[bool]>, rest_lowest: Option<f64>, named: &[usize]) -> Self {
         let rest = crate::retarget::body::rest_positions(skeleton);
         let body = crate::retarget::label(skeleton, counted).ok();
@@ -149,7 +155,12 @@ impl MotionSubject {
                 .max_by_key(|&r| (0..skeleton.len()).filter(|&j| descends(skeleton, j, r)).count())
                 .unwrap_or(0),
         };
-        let contacts = if named.is_empty() { contacts::find_contacts(skeleton, counted) } else { named.to_vec() };
+        let found: Vec<(usize, usize)> = if named.is_empty() {
+            contacts::find_contacts(skeleton, counted)
+        } else {
+            named.iter().enumerate().map(|(k, &j)| (j, k)).collect()
+        };
+        let (contacts, feet): (Vec<usize>, Vec<usize>) = found.into_iter().unzip();
         let floor = rest_lowest.unwrap_or(if lo.is_finite() { lo } else { 0.0 });
         let sole_offsets = contacts.iter().map(|&c| (rest[c].y - floor).max(0.0)).collect();
         MotionSubject {
@@ -158,6 +169,8 @@ impl MotionSubject {
             size_source: size_source.into(),
             root,
             contacts,
+            feet,
+            parents: skeleton.joints().iter().map(|j| j.parent).collect(),
             sole_offsets,
         }
     }

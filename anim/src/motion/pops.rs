@@ -1,27 +1,40 @@
-//! Pops: a joint that snaps and (usually) back within a frame or two: a marker swap, a bad
-//! solve, a retarget flip. Per joint, the angular acceleration of its local rotation
-//! (`|w_t - w_{t-1}| * fps`, with `w_t` the rotation vector of `q_t^-1 q_{t+1}` times fps)
-//! and, for the root, the linear acceleration of its position, are compared with what the
-//! same joint does over the rest of the clip: a frame pops where the acceleration exceeds
-//! the joint's median by `k` robust spreads (the MAD scaled to a standard deviation), and
-//! also the absolute floors ([`MIN_ANGULAR`], [`MIN_LINEAR`], and per frame [`MIN_SPIKE_DEG`]
-//! of second difference), so a joint that hardly moves does not pop on rounding. A run of
-//! flagged frames longer than [`MAX_POP_SECONDS`] (at least 3 frames) is fast motion, not a pop.
+//! Pops: a joint that snaps (and usually back) within a frame or two: a marker swap, a bad
+//! solve, a retarget flip, the jump from a calibration pose to the first captured one. Per
+//! joint, its local rotation's angular speed over each frame interval (for the root, also
+//! its position's speed), and the interval's **jump**: how far its speed exceeds the median
+//! speed of the three intervals on each side, per frame time (an angular acceleration:
+//! deg/s^2, sizes/s^2 for the root's position). Smooth motion, however fast, changes speed
+//! gradually, so its jumps are small; a capture's heel strike changes a knee's speed in a
+//! frame but not beyond its neighbours'. An interval pops where the jump exceeds the
+//! joint's median jump over the clip by `k` robust spreads (the MAD scaled to a standard
+//! deviation) and the absolute floors: [`MIN_JUMP_DEG`] per frame (for the root,
+//! [`MIN_JUMP_SIZES`]) so that a joint that hardly moves does not pop on rounding, and
+//! [`MIN_ANGULAR_ACCELERATION`] ([`MIN_LINEAR_ACCELERATION`]) so that at a low frame rate
+//! fast motion does not. A pop is
+//! reported on the frame the interval arrives at (the first captured frame after a
+//! calibration pose is frame 1); a run of flagged intervals longer than [`MAX_POP_SECONDS`]
+//! (at least 3) is fast motion, not a pop.
 
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 use super::{MotionSeries, MotionSubject, PLOTTED_JOINTS, median, runs};
 
-/// Least angular acceleration of a pop (rad/s^2).
-pub const MIN_ANGULAR: f64 = 300.0;
-/// Least root linear acceleration of a pop (sizes/s^2, about 3 g on a human).
-pub const MIN_LINEAR: f64 = 30.0;
-/// Least second difference of a pop on its frame (degrees; for the root, this fraction of a
-/// degree as a fraction of the size: 1.5 degrees ~ 0.026 sizes).
-pub const MIN_SPIKE_DEG: f64 = 1.5;
-/// Longest run of flagged frames that is a pop (seconds; at least 3 frames).
+/// Least jump of a pop: degrees per frame beyond the neighbouring intervals' speed (a snap
+/// that shows; CMU captures' toe joints flick by up to 14 degrees in a frame).
+pub const MIN_JUMP_DEG: f64 = 15.0;
+/// Least jump of the root's position: a fraction of the size per frame.
+pub const MIN_JUMP_SIZES: f64 = 0.02;
+/// Least jump per frame time (deg/s^2), whatever the frame rate: at 24 fps a fast paw
+/// changes speed by 50 degrees in a frame (the sample Fox's walk), so a pop there must
+/// exceed 69 degrees; at 60 fps and above [`MIN_JUMP_DEG`] is the larger.
+pub const MIN_ANGULAR_ACCELERATION: f64 = 40_000.0;
+/// The same for the root's position (sizes/s^2).
+pub const MIN_LINEAR_ACCELERATION: f64 = 60.0;
+/// Longest run of flagged intervals that is a pop (seconds; at least 3 intervals).
 pub const MAX_POP_SECONDS: f64 = 0.05;
+/// Intervals on each side whose median speed a jump is measured from.
+const NEIGHBOURS: usize = 3;
 
 /// One pop.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -36,7 +49,7 @@ pub struct Pop {
     pub start: usize,
     /// Last flagged frame.
     pub end: usize,
-    /// The acceleration there: degrees/s^2, or sizes/s^2 for the root's position.
+    /// The jump there per frame time: degrees/s^2, or sizes/s^2 for the root's position.
     pub acceleration: f64,
     /// The joint's threshold, same unit.
     pub threshold: f64,
@@ -55,7 +68,7 @@ pub struct PopTrack {
     pub linear: bool,
     /// Speed per frame.
     pub speed: Vec<f32>,
-    /// Acceleration per frame (0 on the first and last).
+    /// The jump arriving at each frame, per frame time (0 on the first).
     pub acceleration: Vec<f32>,
     /// The threshold.
     pub threshold: f64,
@@ -64,60 +77,64 @@ pub struct PopTrack {
 struct Signal {
     joint: usize,
     linear: bool,
+    /// Per frame: the mean speed of the intervals on each side (for the plots).
     speed: Vec<f64>,
-    accel: Vec<f64>,
-    /// Per frame, the second difference (degrees, or sizes for the root).
-    spike: Vec<f64>,
+    /// Per frame: the jump of the interval arriving at it, per frame time.
+    jump: Vec<f64>,
+    /// Per frame: that jump per frame (degrees, or sizes for the root).
+    per_frame: Vec<f64>,
+}
+
+/// Per-frame speeds and jumps from the speeds of the `n - 1` intervals.
+fn signal(joint: usize, linear: bool, interval: &[f64], fps: f64) -> Signal {
+    let n = interval.len() + 1;
+    let mut speed = vec![0.0; n];
+    let mut jump = vec![0.0; n];
+    let mut per_frame = vec![0.0; n];
+    let mut around = Vec::with_capacity(2 * NEIGHBOURS);
+    for f in 0..n {
+        let (a, b) = (f.checked_sub(1).map(|i| interval[i]), interval.get(f).copied());
+        speed[f] = match (a, b) {
+            (Some(a), Some(b)) => 0.5 * (a + b),
+            (Some(w), None) | (None, Some(w)) => w,
+            (None, None) => 0.0,
+        };
+    }
+    for (t, &w) in interval.iter().enumerate() {
+        around.clear();
+        let lo = t.saturating_sub(NEIGHBOURS);
+        let hi = (t + NEIGHBOURS).min(interval.len() - 1);
+        around.extend((lo..=hi).filter(|&i| i != t).map(|i| interval[i]));
+        let base = if around.is_empty() { 0.0 } else { median(&mut around) };
+        let j = (w - base).max(0.0);
+        jump[t + 1] = j * fps;
+        per_frame[t + 1] = j / fps;
+    }
+    Signal { joint, linear, speed, jump, per_frame }
 }
 
 fn angular(series: &MotionSeries, joint: usize) -> Signal {
     let n = series.frames();
     let fps = series.fps;
-    let omega: Vec<DVec3> = (0..n.saturating_sub(1))
+    let interval: Vec<f64> = (0..n.saturating_sub(1))
         .map(|t| {
             let mut d = series.rotation(t, joint).inverse() * series.rotation(t + 1, joint);
             if d.w < 0.0 {
                 d = -d;
             }
-            rotation_vector(d) * fps
+            (rotation_vector(d).length() * fps).to_degrees()
         })
         .collect();
-    let mut speed = vec![0.0; n];
-    let mut accel = vec![0.0; n];
-    let mut spike = vec![0.0; n];
-    for t in 0..n {
-        let (a, b) = (t.checked_sub(1).and_then(|i| omega.get(i)), omega.get(t));
-        speed[t] = match (a, b) {
-            (Some(a), Some(b)) => 0.5 * (a.length() + b.length()),
-            (Some(w), None) | (None, Some(w)) => w.length(),
-            (None, None) => 0.0,
-        }
-        .to_degrees();
-        if let (Some(a), Some(b)) = (a, b) {
-            accel[t] = ((*b - *a).length() * fps).to_degrees();
-            spike[t] = accel[t] / (fps * fps);
-        }
-    }
-    Signal { joint, linear: false, speed, accel, spike }
+    signal(joint, false, &interval, fps)
 }
 
 fn linear(series: &MotionSeries, joint: usize, size: f64) -> Signal {
     let n = series.frames();
     let fps = series.fps;
-    let p = series.positions_of(joint);
-    let mut speed = vec![0.0; n];
-    let mut accel = vec![0.0; n];
-    let mut spike = vec![0.0; n];
-    for t in 0..n {
-        speed[t] = super::contacts::velocity(&p, t, fps).length() / size;
-        if t > 0 && t + 1 < n {
-            let d2 = (p[t + 1] - 2.0 * p[t] + p[t - 1]).length() / size;
-            accel[t] = d2 * fps * fps;
-            // On the degrees scale of MIN_SPIKE_DEG (1 degree ~ 1/57 of the size).
-            spike[t] = d2.to_degrees();
-        }
-    }
-    Signal { joint, linear: true, speed, accel, spike }
+    let interval: Vec<f64> = (0..n.saturating_sub(1))
+        .map(|t| (series.position(t + 1, joint) - series.position(t, joint)).length() * fps / size)
+        .collect();
+    signal(joint, true, &interval, fps)
 }
 
 /// The rotation vector (axis times angle, radians) of a unit quaternion with `w >= 0`.
@@ -141,19 +158,20 @@ pub(crate) fn find(series: &MotionSeries, subject: &MotionSubject, k: f64, size:
     let mut pops = Vec::new();
     let mut scored: Vec<(f64, PopTrack)> = Vec::new();
     for s in &signals {
-        let mut inner: Vec<f64> = s.accel[1..n - 1].to_vec();
+        let mut inner: Vec<f64> = s.jump[1..].to_vec();
         let med = median(&mut inner);
         let mut dev: Vec<f64> = inner.iter().map(|a| (a - med).abs()).collect();
         let spread = 1.4826 * median(&mut dev);
-        let floor = if s.linear { MIN_LINEAR } else { MIN_ANGULAR.to_degrees() };
-        let threshold = (med + k * spread).max(floor);
-        let flagged = (0..n).map(|t| s.accel[t] > threshold && s.spike[t] > MIN_SPIKE_DEG);
+        let least = if s.linear { MIN_JUMP_SIZES } else { MIN_JUMP_DEG };
+        let absolute = if s.linear { MIN_LINEAR_ACCELERATION } else { MIN_ANGULAR_ACCELERATION };
+        let threshold = (med + k * spread).max(least * series.fps * series.fps).max(absolute);
+        let flagged = (0..n).map(|t| s.jump[t] > threshold && s.per_frame[t] > least);
         let mut found = false;
         for (a, b) in runs(flagged) {
             if b - a + 1 > max_run {
                 continue;
             }
-            let frame = (a..=b).max_by(|x, y| s.accel[*x].total_cmp(&s.accel[*y])).unwrap_or(a);
+            let frame = (a..=b).max_by(|x, y| s.jump[*x].total_cmp(&s.jump[*y])).unwrap_or(a);
             found = true;
             pops.push(Pop {
                 joint: s.joint,
@@ -161,12 +179,12 @@ pub(crate) fn find(series: &MotionSeries, subject: &MotionSubject, k: f64, size:
                 frame,
                 start: a,
                 end: b,
-                acceleration: s.accel[frame],
+                acceleration: s.jump[frame],
                 threshold,
                 linear: s.linear,
             });
         }
-        let peak = s.accel.iter().copied().fold(0.0, f64::max);
+        let peak = s.jump.iter().copied().fold(0.0, f64::max);
         let score = if found { f64::INFINITY } else { peak / threshold };
         scored.push((
             score,
@@ -175,7 +193,7 @@ pub(crate) fn find(series: &MotionSeries, subject: &MotionSubject, k: f64, size:
                 name: subject.names.get(s.joint).cloned().unwrap_or_default(),
                 linear: s.linear,
                 speed: s.speed.iter().map(|&v| v as f32).collect(),
-                acceleration: s.accel.iter().map(|&v| v as f32).collect(),
+                acceleration: s.jump.iter().map(|&v| v as f32).collect(),
                 threshold,
             },
         ));

@@ -14,6 +14,8 @@ fn subject() -> MotionSubject {
         size_source: "leg length".into(),
         root: 0,
         contacts: vec![1],
+        feet: vec![0],
+        parents: Vec::new(),
         sole_offsets: vec![0.0],
     }
 }
@@ -129,7 +131,8 @@ fn a_one_frame_snap_pops_on_its_frame_and_smooth_motion_does_not() {
     });
     let a = analyse(&s, &subject(), &MotionLimits { foot_slide: None, floor: None, ..limits() });
     assert_eq!(a.pops.len(), 1, "{:?}", a.pops);
-    assert_eq!((a.pops[0].name.as_str(), a.pops[0].frame), ("foot", 120));
+    assert_eq!(a.pops[0].name, "foot");
+    assert!((120..=121).contains(&a.pops[0].frame) && a.pops[0].start == 120, "{:?}", a.pops);
     assert!(a.pops[0].acceleration > a.pops[0].threshold);
     assert_eq!(a.pop_tracks[0].name, "foot", "the popping joint is plotted first");
     let clean = series(200, |f| ([DVec3::Y, DVec3::new(0.0, 0.2, 0.0)], [DQuat::IDENTITY, swing(f)]));

@@ -26,18 +26,33 @@ pub enum CheckName {
     Intersection,
     /// IK goals' residuals.
     Ik,
+    /// Contacts (feet, toes, paws) that slide while planted.
+    FootSlide,
+    /// The skin or a contact below the floor, or the character hovering above it.
+    Floor,
+    /// One-frame snaps of a joint's rotation (or the root's position).
+    Pop,
+    /// High-frequency noise on a joint's motion.
+    Jitter,
 }
 
 impl CheckName {
     /// Every check, in report order.
-    pub const ALL: [CheckName; 6] = [
+    pub const ALL: [CheckName; 10] = [
         CheckName::JointLimits,
         CheckName::Volume,
         CheckName::LocalVolume,
         CheckName::CrossSection,
         CheckName::Intersection,
         CheckName::Ik,
+        CheckName::FootSlide,
+        CheckName::Floor,
+        CheckName::Pop,
+        CheckName::Jitter,
     ];
+
+    /// The motion checks: judged over the job's whole frame range at once, not per frame.
+    pub const MOTION: [CheckName; 4] = [CheckName::FootSlide, CheckName::Floor, CheckName::Pop, CheckName::Jitter];
 
     /// The name as the report writes it.
     pub fn as_str(self) -> &'static str {
@@ -48,6 +63,10 @@ impl CheckName {
             CheckName::CrossSection => "cross_section",
             CheckName::Intersection => "intersection",
             CheckName::Ik => "ik",
+            CheckName::FootSlide => "foot_slide",
+            CheckName::Floor => "floor",
+            CheckName::Pop => "pop",
+            CheckName::Jitter => "jitter",
         }
     }
 
@@ -186,6 +205,93 @@ pub struct JointPairDetail {
     pub curve_length: f64,
     /// The rest pose's curve length between the same joints.
     pub rest_curve_length: f64,
+}
+
+/// `foot_slide`: one contact phase that slid, on every frame of the phase.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FootSlideDetail {
+    /// The contact joint.
+    pub joint: String,
+    /// First frame of the contact phase.
+    pub first_frame: i64,
+    /// Last frame of the contact phase.
+    pub last_frame: i64,
+    /// Horizontal travel over the character's size.
+    pub distance: f64,
+    /// The same in rig units.
+    pub distance_units: f64,
+    /// Mean horizontal speed, sizes per second.
+    pub speed: f64,
+    /// The threshold (fraction of the size).
+    pub threshold: f64,
+}
+
+/// What a [`FloorDetail`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FloorProblem {
+    /// The lowest point is below the floor.
+    BelowFloor,
+    /// Airborne without falling.
+    Hover,
+}
+
+/// `floor`: one stretch below the floor or hovering, on every frame of it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FloorDetail {
+    /// Below the floor or hovering.
+    pub problem: FloorProblem,
+    /// What is lowest (`skin` or a contact joint); `root` for hovering.
+    pub subject: String,
+    /// First frame of the stretch.
+    pub first_frame: i64,
+    /// Last frame of the stretch.
+    pub last_frame: i64,
+    /// The deepest frame (below the floor) or the first (hovering).
+    pub frame: i64,
+    /// Depth below, or mean height above, the floor over the character's size.
+    pub value: f64,
+    /// The floor's height (rig units).
+    pub floor_height: f64,
+    /// Hovering: the root's fitted fall as a fraction of gravity (about 1 in a jump).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fall: Option<f64>,
+}
+
+/// `pop`: one pop, on each of its flagged frames.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PopDetail {
+    /// The joint (for a linear pop, the root whose position jumps).
+    pub joint: String,
+    /// The frame of the largest acceleration.
+    pub frame: i64,
+    /// First flagged frame.
+    pub first_frame: i64,
+    /// Last flagged frame.
+    pub last_frame: i64,
+    /// The acceleration: degrees/s^2, or sizes/s^2 for `linear`.
+    pub acceleration: f64,
+    /// The joint's threshold in the same unit.
+    pub threshold: f64,
+    /// The root's position, not a rotation.
+    pub linear: bool,
+}
+
+/// `jitter`: one joint's jittery stretch, on each of its frames.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JitterDetail {
+    /// The joint.
+    pub joint: String,
+    /// First frame over the threshold.
+    pub first_frame: i64,
+    /// Last frame over the threshold.
+    pub last_frame: i64,
+    /// The frame of the highest energy.
+    pub frame: i64,
+    /// The energy there: median smoothing residual over the size.
+    pub energy: f64,
+    /// The threshold.
+    pub threshold: f64,
 }
 
 /// Non-finite numbers as JSON `null` (how serde_json writes them) and `null` back as NaN,

@@ -8,6 +8,8 @@
 //! * `intersection`: self-intersections (collisions and folds, per pair of joints, beyond
 //!   the rest pose's), mesh-mesh intersections and (optionally) faces below the ground.
 //! * `ik`: IK goals' residuals, when the IK clip sets a limit.
+//! * `motion` (`foot_slide`, `floor`, `pop`, `jitter`): the motion over the job's whole
+//!   range, analysed once ([`MotionChecks`], cached) and read off per frame.
 //!
 //! [`CheckBaseline`] (in `baseline`) holds what they compare against, measured once per job.
 //!
@@ -20,6 +22,7 @@ mod ik;
 mod intersection;
 mod joint_limits;
 mod local;
+mod motion;
 #[cfg(test)]
 mod tests;
 mod volume;
@@ -28,6 +31,7 @@ pub use baseline::{CheckBaseline, MeshBaseline};
 pub use details::CheckName;
 pub use ik::ik_check;
 pub use local::SLAB_ALLOWANCE;
+pub use motion::{MAX_SAMPLES, MotionChecks, any_motion_check};
 
 use serde::{Deserialize, Serialize};
 

@@ -11,6 +11,7 @@
 //! | `intersection` | severity (curve length / model size) | a subject (mesh pair, collisions, folds) or face not in golden appears, or the severity grows by more than 1% |
 //! | `joint_limits` | excess | a joint newly exceeds its limits, or by `metrics.joint_limit` more |
 //! | `ik` (and every IK goal) | residual | it grew by more than `metrics.ik_residual`; a goal no longer reached |
+//! | `foot_slide`, `floor`, `pop`, `jitter` | per joint (or `<subject> below`, `hover`): the finding's size (slide distance, depth or height over the character's size; acceleration over its threshold; jitter energy) | a joint flagged that golden does not flag, or its value grew by more than 5% |
 //!
 //! Whatever the check, a verdict that differs from golden fails (bless to approve a fix),
 //! and so does a check listed in the case's `expect_failing` that passes.
@@ -23,6 +24,11 @@ use super::case::MetricTolerances;
 use crate::checks::details::IntersectionDetail;
 use crate::checks::{CheckName, CheckResult};
 use crate::report::IkGoalReport;
+
+/// Whether `name` is one of the motion checks (judged over the whole range).
+fn is_motion(name: &str) -> bool {
+    CheckName::parse(name).is_some_and(|c| CheckName::MOTION.contains(&c))
+}
 
 /// One check's metrics on one frame.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
@@ -156,7 +162,7 @@ pub fn compare_metrics(
             let nv = n.values.get(subject).copied();
             let worse = match (name.as_str(), gv, nv.flatten()) {
                 (_, _, None) if nv.is_none() => {
-                    if name == "intersection" || name == "joint_limits" {
+                    if name == "intersection" || name == "joint_limits" || is_motion(name) {
                         None // gone: better
                     } else {
                         Some(format!("{subject} is no longer measured"))
@@ -185,6 +191,9 @@ pub fn compare_metrics(
                 ("joint_limits", Some(a), Some(b)) if b > a + tol.joint_limit => {
                     Some(format!("{subject}: beyond its limits by {b:.3}, golden {a:.3}"))
                 }
+                (motion, Some(a), Some(b)) if is_motion(motion) && b > a * 1.05 + 1e-9 => {
+                    Some(format!("{subject}: {b:.4}, more than 5% beyond golden {a:.4}"))
+                }
                 ("ik", Some(a), Some(b)) if b > a + tol.ik_residual => {
                     Some(format!("{subject}: IK residual {b:.3e} over golden {a:.3e} + {}", tol.ik_residual))
                 }
@@ -208,6 +217,13 @@ pub fn compare_metrics(
                         "new intersection: {subject} (crossing along {} of the model's size; golden has none)",
                         nv.map_or("?".into(), |v| format!("{:.2}%", v * 100.0))
                     ),
+                )),
+                motion if is_motion(motion) => out.push(finding(
+                    name,
+                    Some(subject),
+                    None,
+                    *nv,
+                    format!("{subject} newly flagged by {name} ({}; golden does not flag it)", fmt(*nv)),
                 )),
                 "joint_limits" => out.push(finding(
                     name,
@@ -304,6 +320,22 @@ mod tests {
 
     fn metrics(checks: &[CheckResult]) -> FrameMetrics {
         FrameMetrics::new(1, checks, &[])
+    }
+
+    #[test]
+    fn a_motion_finding_that_grows_or_appears_is_worse_and_one_that_goes_is_not() {
+        let tol = MetricTolerances::default();
+        let g = metrics(&[result("pop", false, &["LeftKnee"], &[2.0]), result("jitter", true, &[], &[])]);
+        let same = metrics(&[result("pop", false, &["LeftKnee"], &[2.05]), result("jitter", true, &[], &[])]);
+        assert!(compare_metrics(&g, &same, &tol, &[]).is_empty());
+        let grown = metrics(&[result("pop", false, &["LeftKnee"], &[2.5]), result("jitter", true, &[], &[])]);
+        let f = compare_metrics(&g, &grown, &tol, &[]);
+        assert!(f.len() == 1 && f[0].check == "pop" && f[0].new == Some(2.5), "{f:?}");
+        let other = metrics(&[result("pop", false, &["LeftKnee", "Hips"], &[2.0, 1.5]), result("jitter", true, &[], &[])]);
+        let f = compare_metrics(&g, &other, &tol, &[]);
+        assert!(f.len() == 1 && f[0].subject.as_deref() == Some("Hips"), "{f:?}");
+        let jitter = metrics(&[result("pop", false, &["LeftKnee"], &[2.0]), result("jitter", false, &["Head"], &[0.01])]);
+        assert!(compare_metrics(&g, &jitter, &tol, &[]).iter().any(|f| f.check == "jitter"));
     }
 
     #[test]

@@ -137,12 +137,53 @@ pub struct ChecksSpec {
     /// other) are judged by `max_intersection_length`.
     pub max_fold_length: Option<f64>,
     /// Also fail faces that reach below this ground height (`null`: no ground check).
+    /// The `floor` check takes it as the floor when `floor_height` is not given.
     pub ground_height: Option<f32>,
+    /// Motion check: fail the frames of a contact phase (a foot, toe or paw planted: low,
+    /// vertically still) that travels horizontally farther than this fraction of the
+    /// character's size (its leg length, thigh plus shin, or half its rest height when it
+    /// has no humanoid legs). `null` disables the check. Default 0.25.
+    pub foot_slide: Option<f64>,
+    /// Motion check: fail frames where the skin (or, without one, a contact's sole) is
+    /// below the floor by more than this fraction of the character's size, or where the
+    /// character hovers (airborne longer than `hover_seconds` while its hips do not fall
+    /// ballistically). `null` disables the check. Default 0.1.
+    pub floor: Option<f64>,
+    /// The floor's height for the `floor` check (rig units). Default: `ground_height`, else
+    /// estimated from the clip (the median lowest point where a contact stands still).
+    pub floor_height: Option<f64>,
+    /// How long (seconds, >= 0) the character may be airborne without falling before the
+    /// `floor` check calls it hovering. Default 0.25.
+    pub hover_seconds: f64,
+    /// Motion check: fail frames where a joint's angular acceleration (the root's linear
+    /// one) exceeds its own median over the job's frames by this many robust standard
+    /// deviations (MAD), beyond absolute floors, for at most a few frames. `null` disables
+    /// the check. Default 12.
+    pub pop: Option<f64>,
+    /// Motion check: fail frames where a joint's jitter (the median, over half a second, of
+    /// its position's residual after a 0.1 s Savitzky-Golay smoothing) exceeds this fraction
+    /// of the character's size. `null` disables the check. Default 0.006. Not judged below 60 fps
+    /// (a warning says so): a coarser sampling cannot tell noise from fast motion.
+    pub jitter: Option<f64>,
+    /// The contact joints of `foot_slide` and `floor`, by name. Default: found by structure
+    /// (a humanoid's ankles and toes, else the lowest leaves of the rest pose, four paws on
+    /// a quadruped).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub contacts: Vec<String>,
 }
 
 /// Default of [`ChecksSpec::max_intersection_length`] (see its calibration in the checks
 /// module docs).
 pub const DEFAULT_MAX_INTERSECTION_LENGTH: f64 = 0.02;
+
+/// Default of [`ChecksSpec::foot_slide`].
+pub const DEFAULT_FOOT_SLIDE: f64 = 0.25;
+/// Default of [`ChecksSpec::floor`].
+pub const DEFAULT_FLOOR: f64 = 0.1;
+/// Default of [`ChecksSpec::pop`].
+pub const DEFAULT_POP: f64 = 12.0;
+/// Default of [`ChecksSpec::jitter`].
+pub const DEFAULT_JITTER: f64 = 0.006;
 
 impl Default for ChecksSpec {
     fn default() -> Self {
@@ -156,6 +197,13 @@ impl Default for ChecksSpec {
             max_intersection_length: Some(DEFAULT_MAX_INTERSECTION_LENGTH),
             max_fold_length: None,
             ground_height: None,
+            foot_slide: Some(DEFAULT_FOOT_SLIDE),
+            floor: Some(DEFAULT_FLOOR),
+            floor_height: None,
+            hover_seconds: 0.25,
+            pop: Some(DEFAULT_POP),
+            jitter: Some(DEFAULT_JITTER),
+            contacts: Vec::new(),
         }
     }
 }

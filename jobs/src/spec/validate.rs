@@ -249,6 +249,31 @@ impl JobSpec {
         {
             p.fail("checks.ground_height", format!("must be finite, got {h}"));
         }
+        for (field, v) in [("checks.foot_slide", c.foot_slide), ("checks.floor", c.floor), ("checks.jitter", c.jitter)] {
+            if let Some(v) = v
+                && !(v.is_finite() && v >= 0.0)
+            {
+                p.fail(field, format!("must be >= 0, got {v}"));
+            }
+        }
+        if let Some(v) = c.pop
+            && !(v.is_finite() && v > 0.0)
+        {
+            p.fail("checks.pop", format!("must be > 0, got {v}"));
+        }
+        if let Some(h) = c.floor_height
+            && !h.is_finite()
+        {
+            p.fail("checks.floor_height", format!("must be finite, got {h}"));
+        }
+        if !(c.hover_seconds.is_finite() && (0.0..=3600.0).contains(&c.hover_seconds)) {
+            p.fail("checks.hover_seconds", format!("must be between 0 and 3600, got {}", c.hover_seconds));
+        }
+        for (i, name) in c.contacts.iter().enumerate() {
+            if name.trim().is_empty() {
+                p.fail(&format!("checks.contacts[{i}]"), "must name a joint");
+            }
+        }
         let o = &self.output;
         if o.dir.trim().is_empty() {
             p.fail("output.dir", "must name a folder");

@@ -18,6 +18,7 @@ pub(crate) mod events;
 pub(crate) mod executor;
 pub(crate) mod farm_runs;
 pub(crate) mod metrics;
+pub(crate) mod motion;
 pub(crate) mod openapi;
 pub(crate) mod references;
 pub(crate) mod slurm;
@@ -71,6 +72,7 @@ pub(crate) fn router(app: Arc<App>) -> Router {
         .route("/v1/jobs/{id}/frames", get(api::frames))
         .route("/v1/jobs/{id}/frames/{frame}", get(api::frame))
         .route("/v1/jobs/{id}/report", get(api::report))
+        .route("/v1/jobs/{id}/motion.html", get(motion::motion_html))
         .route("/v1/events", get(events::all_events))
         .route("/openapi.json", get(web::openapi))
         .route("/metrics", get(api::metrics))

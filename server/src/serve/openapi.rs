@@ -4,14 +4,14 @@
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
 
-use super::{api, events};
+use super::{api, events, motion};
 
 #[derive(OpenApi)]
 #[openapi(
     info(title = "kinetrace", description = "Render and validate skeletal animation clips: the job service."),
     paths(
         api::submit, api::list, api::show, api::frames, api::cancel, api::retry, api::priority, api::frame, api::report,
-        events::job_events, events::all_events, api::healthz, api::metrics
+        events::job_events, events::all_events, api::healthz, api::metrics, motion::motion_html
     ),
     components(schemas(
         super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, api::ApiProblem, api::PriorityBody,
@@ -53,6 +53,7 @@ mod tests {
             "/v1/jobs/{id}/frames",
             "/v1/jobs/{id}/frames/{frame}",
             "/v1/jobs/{id}/report",
+            "/v1/jobs/{id}/motion.html",
             "/healthz",
             "/metrics",
         ] {
