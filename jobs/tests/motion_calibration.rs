@@ -114,7 +114,7 @@ fn a_chunk_gets_the_whole_jobs_motion_verdicts_with_and_without_the_cache() {
     }
     assert!(out.path().join("motion.motion.json").is_file());
     let page = std::fs::read_to_string(out.path().join("motion.motion.html")).unwrap();
-    assert!(page.contains("<svg") && page.contains("Hips") && !page.contains("<script"), "a self-contained page");
+    assert!(page.contains("<svg") && page.contains("LeftFoot") && !page.contains("<script"), "a self-contained page");
 }
 
 #[test]

@@ -4,7 +4,9 @@
 //! last, whatever the range's step) and each frame's verdict is read off that one analysis.
 //! A chunk of a farm render therefore gives the same verdicts as one run over everything.
 //! Like the plan, the analysis is cached beside the outputs (`<out>/<name>.motion.json`,
-//! keyed by the job's content hash and frame range), so a one-frame task pays for it once.
+//! keyed by the job's content hash and frame range), so a one-frame task pays for it once;
+//! serde_json's `float_roundtrip` reads every number back to the same bits, so a cached
+//! analysis gives the very verdicts and values of a fresh one.
 //!
 //! Every threshold is a fraction of the character's size ([`MotionSubject::size`]). A check
 //! that needs contacts (`foot_slide`, `floor`) and finds none gives one warning and no
