@@ -121,8 +121,7 @@ fn margins(a: &MotionAnalysis) -> String {
         .iter()
         .map(|t| t.acceleration.iter().map(|&v| v as f64).fold(0.0, f64::max) / t.threshold)
         .fold(0.0, f64::max);
-    let jitter =
-        a.jitter_tracks.iter().flat_map(|t| &t.energy).map(|&v| v as f64).fold(0.0, f64::max);
+    let jitter = a.jitter_tracks.iter().flat_map(|t| &t.energy).map(|&v| v as f64).fold(0.0, f64::max);
     format!(
         "contacts {}, phases {}, max slide {slide:.4}, max depth {depth:.4}, max pop ratio {pop:.2}, max jitter {jitter:.5}",
         a.contacts.len(),
@@ -154,7 +153,14 @@ fn clean_clips_pass_and_the_cmu_12_t_pose_jump_is_a_pop() {
         let lim = if c.label.starts_with("gltf") { MotionLimits { floor: None, ..limits() } } else { limits() };
         let a = analyse(&c.series(&[]), &c.subject, &lim);
         let found = findings(&a);
-        eprintln!("{}: {} frames, size {:.3} ({}); {}", c.label, c.frames, c.subject.size, c.subject.size_source, margins(&a));
+        eprintln!(
+            "{}: {} frames, size {:.3} ({}); {}",
+            c.label,
+            c.frames,
+            c.subject.size,
+            c.subject.size_source,
+            margins(&a)
+        );
         for f in &found {
             eprintln!("    {f:?}");
         }
@@ -164,7 +170,10 @@ fn clean_clips_pass_and_the_cmu_12_t_pose_jump_is_a_pop() {
         // the pop check reports it.
         let found: Vec<_> = if c.label.contains("131_0") {
             assert!(found.iter().any(|f| f.0 == "pop" && f.3.starts_with("RThumb ")), "{}: the thumb flips", c.label);
-            found.into_iter().filter(|f| !(f.0 == "pop" && (f.3.starts_with("RThumb ") || f.3.starts_with("RightWrist ")))).collect()
+            found
+                .into_iter()
+                .filter(|f| !(f.0 == "pop" && (f.3.starts_with("RThumb ") || f.3.starts_with("RightWrist "))))
+                .collect()
         } else {
             found
         };
@@ -227,14 +236,42 @@ fn injected_defects_are_caught_where_they_are_and_nowhere_else() {
         let pop = at(0.5, 0.0);
         // At 24 fps a snap must exceed what fast motion does in a frame (see `pops`).
         let degrees = if fps >= 60.0 { 20.0 } else { 90.0 };
-        detect(c, &format!("pop {degrees} deg"), Defect::Pop { joint: knee, frame: pop, degrees }, (pop, pop), "pop", 2);
+        detect(
+            c,
+            &format!("pop {degrees} deg"),
+            Defect::Pop { joint: knee, frame: pop, degrees },
+            (pop, pop),
+            "pop",
+            2,
+        );
         let (a, b) = (at(0.2, 0.0), at(0.2, 1.0));
-        detect(c, "slide 0.3 sizes in 1 s", Defect::Slide { start: a, end: b, distance: 0.3 * s }, (a, b), "foot_slide", window);
+        detect(
+            c,
+            "slide 0.3 sizes in 1 s",
+            Defect::Slide { start: a, end: b, distance: 0.3 * s },
+            (a, b),
+            "foot_slide",
+            window,
+        );
         let (a, b) = (at(0.6, 0.0), at(0.6, 0.5));
         let ramp = at(0.0, 0.1);
-        detect(c, "sunk 0.15 sizes", Defect::Shift { start: a, end: b, offset: -0.15 * s, ramp }, (a, b), "floor", window);
+        detect(
+            c,
+            "sunk 0.15 sizes",
+            Defect::Shift { start: a, end: b, offset: -0.15 * s, ramp },
+            (a, b),
+            "floor",
+            window,
+        );
         let (a, b) = (at(0.3, 0.0), at(0.3, 1.0));
-        detect(c, "raised 0.25 sizes", Defect::Shift { start: a, end: b, offset: 0.25 * s, ramp }, (a, b), "floor", window);
+        detect(
+            c,
+            "raised 0.25 sizes",
+            Defect::Shift { start: a, end: b, offset: 0.25 * s, ramp },
+            (a, b),
+            "floor",
+            window,
+        );
         let (a, b) = (at(0.4, 0.0), at(0.4, 1.0));
         if !kinetrace_anim::motion::jitter::jitter_measurable(fps) {
             continue;

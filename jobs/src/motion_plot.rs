@@ -88,7 +88,7 @@ impl Chart<'_> {
         self.thresholds.iter().for_each(|t| see(self.y_of(t.0)));
         self.bars.iter().for_each(|b| see(self.y_of(b.1)));
         see(self.y_of(0.0));
-        if !(hi > lo) {
+        if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
             hi = lo + 1.0;
         }
         let pad = 0.05 * (hi - lo);
@@ -178,7 +178,7 @@ impl Chart<'_> {
             TOP + ph / 2.0,
             esc(&self.y_label)
         );
-        let mut lx = LEFT + 260.0;
+        let mut lx = LEFT + 600.0;
         for l in &self.lines {
             let _ = write!(s, r#"<text x="{lx:.1}" y="14" fill="{}">{}</text>"#, l.colour, esc(&l.label));
             lx += 12.0 + 6.5 * l.label.chars().count() as f64;
@@ -275,7 +275,7 @@ fn sections(body: &mut String, a: &MotionAnalysis, first: i64, spec: &ChecksSpec
             })
             .collect();
         let [bx, bz] = a.treadmill;
-        if bx.hypot(bz) > 1e-9 {
+        if bx.hypot(bz) > 0.05 * a.size {
             let _ = write!(
                 body,
                 "<p>Planted contacts share a horizontal velocity of ({bx:.3}, {bz:.3}) rig units/s (x, z): an in-place cycle's treadmill; contacts are judged moving with it.</p>"
@@ -332,11 +332,24 @@ fn sections(body: &mut String, a: &MotionAnalysis, first: i64, spec: &ChecksSpec
             .penetrations
             .iter()
             .map(|p| {
-                format!("{} {:.3} below the floor on frame {} (frames {}-{})", p.subject, p.depth, fr(p.frame), fr(p.start), fr(p.end))
+                format!(
+                    "{} {:.3} below the floor on frame {} (frames {}-{})",
+                    p.subject,
+                    p.depth,
+                    fr(p.frame),
+                    fr(p.start),
+                    fr(p.end)
+                )
             })
             .collect();
         rows.extend(fl.hovers.iter().map(|h| {
-            format!("hovering {:.3} above the floor over frames {}-{} (falls at {:.2} g)", h.height, fr(h.start), fr(h.end), h.fall)
+            format!(
+                "hovering {:.3} above the floor over frames {}-{} (falls at {:.2} g)",
+                h.height,
+                fr(h.start),
+                fr(h.end),
+                h.fall
+            )
         }));
         summary(body, &rows);
         let c = f64s(&fl.clearance);

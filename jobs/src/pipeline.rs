@@ -329,8 +329,17 @@ fn render_frame(
     motion: &mut Option<MotionSlices>,
     bvh: &mut BvhState,
 ) -> Result<FrameReport, JobError> {
-    let FrameContext { job, camera_plan, lights, ground_height, baseline, motion: motion_checks, out_dir, exr_options, cancel } =
-        *ctx;
+    let FrameContext {
+        job,
+        camera_plan,
+        lights,
+        ground_height,
+        baseline,
+        motion: motion_checks,
+        out_dir,
+        exr_options,
+        cancel,
+    } = *ctx;
     let spec = &job.spec;
     let r = &spec.render;
     let t_start = Instant::now();

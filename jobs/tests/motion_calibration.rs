@@ -74,7 +74,11 @@ fn clean_clips_pass_the_motion_checks_with_their_skin() {
         // defect of the captures, reported as pops (anim/tests/motion_qa.rs).
         let found: Vec<_> = found
             .into_iter()
-            .filter(|f| !(file.contains("131_0") && f.0 == CheckName::Pop && (f.2.contains("RThumb ") || f.2.contains("RightWrist "))))
+            .filter(|f| {
+                !(file.contains("131_0")
+                    && f.0 == CheckName::Pop
+                    && (f.2.contains("RThumb ") || f.2.contains("RightWrist ")))
+            })
             .collect();
         if file.contains("12_01") {
             assert!(found.iter().any(|f| f.0 == CheckName::Pop && f.1 == 1), "the T-pose jump is a pop: {found:?}");
@@ -89,13 +93,20 @@ fn clean_clips_pass_the_motion_checks_with_their_skin() {
 #[test]
 fn a_chunk_gets_the_whole_jobs_motion_verdicts_with_and_without_the_cache() {
     let Some(dir) = assets() else { return };
-    let j = job(&dir.join("bvh/cmu_12_01_walk.bvh"), serde_json::json!({ "kind": "embedded" }), "0-240", 120.0, serde_json::json!({}));
-    let motion_of = |r: &kinetrace_jobs::validate_job::ValidateReport| -> Vec<(i64, Vec<kinetrace_jobs::checks::CheckResult>)> {
-        r.frames
-            .iter()
-            .map(|f| (f.frame, f.checks.iter().filter(|c| CheckName::MOTION.contains(&c.check)).cloned().collect()))
-            .collect()
-    };
+    let j = job(
+        &dir.join("bvh/cmu_12_01_walk.bvh"),
+        serde_json::json!({ "kind": "embedded" }),
+        "0-240",
+        120.0,
+        serde_json::json!({}),
+    );
+    let motion_of =
+        |r: &kinetrace_jobs::validate_job::ValidateReport| -> Vec<(i64, Vec<kinetrace_jobs::checks::CheckResult>)> {
+            r.frames
+                .iter()
+                .map(|f| (f.frame, f.checks.iter().filter(|c| CheckName::MOTION.contains(&c.check)).cloned().collect()))
+                .collect()
+        };
     let whole = motion_of(&validate_job(&j, &ValidateOptions::default()).unwrap());
     assert_eq!(whole[1].1.iter().filter(|c| !c.passed).map(|c| c.check).collect::<Vec<_>>(), [CheckName::Pop]);
     let out = tempfile::tempdir().unwrap();

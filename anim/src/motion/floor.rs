@@ -111,8 +111,10 @@ pub(crate) fn estimate(
     size: f64,
 ) -> (f64, FloorSource) {
     let n = series.frames();
-    let still = |f: usize| smoothed.iter().any(|p| super::contacts::velocity(p, f, series.fps).y.abs() / size < STILL_SPEED);
-    let mut at_rest: Vec<f64> = (0..n).filter(|&f| still(f)).map(|f| lowest(series, subject, f).0).filter(|h| h.is_finite()).collect();
+    let still =
+        |f: usize| smoothed.iter().any(|p| super::contacts::velocity(p, f, series.fps).y.abs() / size < STILL_SPEED);
+    let mut at_rest: Vec<f64> =
+        (0..n).filter(|&f| still(f)).map(|f| lowest(series, subject, f).0).filter(|h| h.is_finite()).collect();
     if !at_rest.is_empty() {
         return (median(&mut at_rest), FloorSource::StillContacts);
     }

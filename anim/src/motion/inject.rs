@@ -102,12 +102,14 @@ pub fn sample(
             match *d {
                 Defect::Pop { joint, frame, degrees } if frame == f && joint < skeleton.len() => {
                     let r = &mut pose.local[joint].rotation;
-                    *r = *r * DQuat::from_rotation_x(degrees.to_radians());
+                    *r *= DQuat::from_rotation_x(degrees.to_radians());
                 }
-                Defect::Noise { joint, start, end, degrees } if (start..=end).contains(&f) && joint < skeleton.len() => {
+                Defect::Noise { joint, start, end, degrees }
+                    if (start..=end).contains(&f) && joint < skeleton.len() =>
+                {
                     let axis = DVec3::new(unit(), unit(), unit()).normalize_or(DVec3::X);
                     let r = &mut pose.local[joint].rotation;
-                    *r = *r * DQuat::from_axis_angle(axis, degrees.to_radians() * unit());
+                    *r *= DQuat::from_axis_angle(axis, degrees.to_radians() * unit());
                 }
                 Defect::Slide { start, end, distance } if f >= start => {
                     let s = if end > start { ((f - start) as f64 / (end - start) as f64).min(1.0) } else { 1.0 };

@@ -254,16 +254,10 @@ pub fn analyse(series: &MotionSeries, subject: &MotionSubject, limits: &MotionLi
         None if needs_contacts => floor::estimate(series, subject, &smoothed, size),
         None => (0.0, floor::FloorSource::Given),
     };
-    let belt = if needs_contacts {
-        contacts::treadmill(series, subject, &smoothed, floor_height, size)
-    } else {
-        DVec3::ZERO
-    };
-    let contacts = if needs_contacts {
-        contacts::track(series, subject, &smoothed, floor_height, size, belt)
-    } else {
-        Vec::new()
-    };
+    let belt =
+        if needs_contacts { contacts::treadmill(series, subject, &smoothed, floor_height, size) } else { DVec3::ZERO };
+    let contacts =
+        if needs_contacts { contacts::track(series, subject, &smoothed, floor_height, size, belt) } else { Vec::new() };
     let slides = match limits.foot_slide {
         Some(max) => contacts::slides(&contacts, max, series.fps),
         None => Vec::new(),

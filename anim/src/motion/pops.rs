@@ -92,9 +92,9 @@ fn signal(joint: usize, linear: bool, interval: &[f64], fps: f64) -> Signal {
     let mut jump = vec![0.0; n];
     let mut per_frame = vec![0.0; n];
     let mut around = Vec::with_capacity(2 * NEIGHBOURS);
-    for f in 0..n {
+    for (f, v) in speed.iter_mut().enumerate() {
         let (a, b) = (f.checked_sub(1).map(|i| interval[i]), interval.get(f).copied());
-        speed[f] = match (a, b) {
+        *v = match (a, b) {
             (Some(a), Some(b)) => 0.5 * (a + b),
             (Some(w), None) | (None, Some(w)) => w,
             (None, None) => 0.0,

@@ -65,7 +65,8 @@ mod tests {
 
     #[test]
     fn cubics_pass_unchanged_and_a_spike_is_left_in_the_residual() {
-        let cubic: Vec<DVec3> = (0..40).map(|i| i as f64 * 0.1).map(|t| DVec3::splat(t * t * t - 2.0 * t + 1.0)).collect();
+        let cubic: Vec<DVec3> =
+            (0..40).map(|i| i as f64 * 0.1).map(|t| DVec3::splat(t * t * t - 2.0 * t + 1.0)).collect();
         let s = smooth(&cubic, 4);
         for (a, b) in cubic.iter().zip(&s) {
             assert!((*a - *b).length() < 1e-9);

@@ -174,7 +174,8 @@ fn noise_is_jitter_where_it_is_and_a_single_spike_is_not() {
 
 #[test]
 fn off_checks_find_nothing_and_tiny_series_are_safe() {
-    let off = MotionLimits { foot_slide: None, floor: None, floor_height: None, hover_seconds: 0.2, pop: None, jitter: None };
+    let off =
+        MotionLimits { foot_slide: None, floor: None, floor_height: None, hover_seconds: 0.2, pop: None, jitter: None };
     let s = series(50, |f| ([DVec3::Y, stepping_foot(f, 2.0)], [DQuat::IDENTITY, swing(f)]));
     let a = analyse(&s, &subject(), &off);
     assert!(a.contacts.is_empty() && a.floor.is_none() && a.pops.is_empty() && a.jitter.is_empty());

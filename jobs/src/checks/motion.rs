@@ -112,8 +112,7 @@ impl MotionChecks {
             (Some(a), Some(b)) => (*a, *b),
             _ => (0, -1),
         };
-        let mut out =
-            MotionChecks { first_frame: first, fps: spec.fps, subject, analysis: None, warnings: Vec::new() };
+        let mut out = MotionChecks { first_frame: first, fps: spec.fps, subject, analysis: None, warnings: Vec::new() };
         if !any_motion_check(checks) || last < first {
             return Ok(out);
         }
@@ -164,7 +163,8 @@ impl MotionChecks {
     /// what it needs).
     pub fn results(&self, spec: &ChecksSpec, frame: i64) -> Vec<CheckResult> {
         let Some(a) = &self.analysis else { return Vec::new() };
-        let Some(i) = frame.checked_sub(self.first_frame).and_then(|i| usize::try_from(i).ok()).filter(|i| *i < a.frames)
+        let Some(i) =
+            frame.checked_sub(self.first_frame).and_then(|i| usize::try_from(i).ok()).filter(|i| *i < a.frames)
         else {
             return Vec::new();
         };
@@ -291,7 +291,10 @@ impl MotionChecks {
                     .iter()
                     .map(|d| {
                         let what = if d.linear {
-                            format!("{} position jumps: {:.0} sizes/s^2 (limit {:.0})", d.joint, d.acceleration, d.threshold)
+                            format!(
+                                "{} position jumps: {:.0} sizes/s^2 (limit {:.0})",
+                                d.joint, d.acceleration, d.threshold
+                            )
                         } else {
                             format!("{} pops: {:.0} deg/s^2 (limit {:.0})", d.joint, d.acceleration, d.threshold)
                         };

@@ -331,10 +331,12 @@ mod tests {
         let grown = metrics(&[result("pop", false, &["LeftKnee"], &[2.5]), result("jitter", true, &[], &[])]);
         let f = compare_metrics(&g, &grown, &tol, &[]);
         assert!(f.len() == 1 && f[0].check == "pop" && f[0].new == Some(2.5), "{f:?}");
-        let other = metrics(&[result("pop", false, &["LeftKnee", "Hips"], &[2.0, 1.5]), result("jitter", true, &[], &[])]);
+        let other =
+            metrics(&[result("pop", false, &["LeftKnee", "Hips"], &[2.0, 1.5]), result("jitter", true, &[], &[])]);
         let f = compare_metrics(&g, &other, &tol, &[]);
         assert!(f.len() == 1 && f[0].subject.as_deref() == Some("Hips"), "{f:?}");
-        let jitter = metrics(&[result("pop", false, &["LeftKnee"], &[2.0]), result("jitter", false, &["Head"], &[0.01])]);
+        let jitter =
+            metrics(&[result("pop", false, &["LeftKnee"], &[2.0]), result("jitter", false, &["Head"], &[0.01])]);
         assert!(compare_metrics(&g, &jitter, &tol, &[]).iter().any(|f| f.check == "jitter"));
     }
 

@@ -249,7 +249,8 @@ impl JobSpec {
         {
             p.fail("checks.ground_height", format!("must be finite, got {h}"));
         }
-        for (field, v) in [("checks.foot_slide", c.foot_slide), ("checks.floor", c.floor), ("checks.jitter", c.jitter)] {
+        for (field, v) in [("checks.foot_slide", c.foot_slide), ("checks.floor", c.floor), ("checks.jitter", c.jitter)]
+        {
             if let Some(v) = v
                 && !(v.is_finite() && v >= 0.0)
             {
@@ -271,7 +272,7 @@ impl JobSpec {
         }
         for (i, name) in c.contacts.iter().enumerate() {
             if name.trim().is_empty() {
-                p.fail(&format!("checks.contacts[{i}]"), "must name a joint");
+                p.fail(format!("checks.contacts[{i}]"), "must name a joint");
             }
         }
         let o = &self.output;
