@@ -14,6 +14,7 @@ pub mod golden;
 pub mod inputs;
 pub mod load;
 pub mod merge;
+pub mod motion_analysis;
 pub mod motion_blur;
 pub mod motion_plot;
 pub mod pipeline;

@@ -31,7 +31,7 @@ pub use baseline::{CheckBaseline, MeshBaseline};
 pub use details::CheckName;
 pub use ik::ik_check;
 pub use local::SLAB_ALLOWANCE;
-pub use motion::{MAX_SAMPLES, MotionChecks, any_motion_check};
+pub use motion::{MotionChecks, any_motion_check};
 
 use serde::{Deserialize, Serialize};
 
