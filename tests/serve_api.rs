@@ -81,6 +81,12 @@ fn a_multipart_job_runs_its_events_resume_and_its_frames_equal_the_cli_render() 
     assert_eq!(s, 200);
     let report: serde_json::Value = serde_json::from_slice(&report).unwrap();
     assert_eq!(report["summary"]["frames_rendered"], 4);
+    // The motion checks' plots: the page the run wrote into the job's output folder.
+    let (s, page) = server.get(&format!("/v1/jobs/{id}/motion.html"));
+    assert_eq!(s, 200);
+    let page = String::from_utf8(page).unwrap();
+    assert!(page.contains("<h1>Motion checks: tiny</h1>") && page.contains("<svg") && !page.contains("<script"));
+    assert_eq!(server.get("/v1/jobs/no-such-job/motion.html").0, 404);
     assert_eq!(server.get(&format!("/v1/jobs/{id}/frames/9")).0, 404);
     assert_eq!(server.get("/v1/jobs/no-such-job").0, 404);
 
