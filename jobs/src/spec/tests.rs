@@ -235,3 +235,27 @@ fn the_schema_describes_an_ik_clip_flat_and_closed() {
     assert_eq!(ik["required"], serde_json::json!(["kind", "goals"]));
     assert_eq!(ik["properties"]["goals"]["items"]["$ref"], "#/$defs/GoalDesc");
 }
+
+#[test]
+fn motion_thresholds_are_checked_by_field_and_null_turns_a_check_off() {
+    let job = |checks: &str| {
+        format!(r#"{{"version":1,"name":"m","rig":{{"path":"r.json"}},"frames":"1-2","checks":{checks}}}"#)
+    };
+    let bad = job(r#"{"foot_slide":-1,"floor":-0.5,"pop":0,"hover_seconds":-2,"jitter":-0.1,"contacts":[" "]}"#);
+    let err = parse_spec(&bad, "job").err().map(|e| e.to_string()).unwrap_or_default();
+    for field in [
+        "checks.foot_slide",
+        "checks.floor",
+        "checks.pop",
+        "checks.hover_seconds",
+        "checks.jitter",
+        "checks.contacts[0]",
+    ] {
+        assert!(err.contains(field), "{field} not named: {err}");
+    }
+    let (spec, _) = parse_spec(&job(r#"{"jitter":null,"contacts":["LeftFoot"]}"#), "job").unwrap();
+    let c = &spec.checks;
+    assert!(c.jitter.is_none() && c.contacts == ["LeftFoot"]);
+    assert_eq!((c.foot_slide, c.floor, c.pop), (Some(DEFAULT_FOOT_SLIDE), Some(DEFAULT_FLOOR), Some(DEFAULT_POP)));
+    assert!(json_schema().contains("foot_slide") && json_schema().contains("hover_seconds"));
+}
