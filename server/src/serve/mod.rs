@@ -29,6 +29,7 @@ pub(crate) mod job_spec;
 pub(crate) mod lifecycle;
 pub(crate) mod listener;
 pub(crate) mod metrics;
+pub(crate) mod motion;
 pub(crate) mod openapi;
 pub(crate) mod origin;
 pub(crate) mod outputs;
@@ -92,6 +93,7 @@ pub(crate) fn router(app: Arc<App>) -> Router {
         .route("/v1/jobs/{id}/frames/{frame}", get(api::frame))
         .route("/v1/jobs/{id}/report", get(api::report))
         .route("/v1/jobs/{id}/spec", get(job_spec::spec))
+        .route("/v1/jobs/{id}/motion.html", get(motion::motion_html))
         .route("/v1/events", get(events::all_events))
         .route("/v1/config", get(server_config::show))
         .route("/openapi.json", get(web::openapi))

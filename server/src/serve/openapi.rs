@@ -9,7 +9,7 @@ use utoipa::{Modify, OpenApi};
 
 use utoipa::openapi::{ContentBuilder, Ref, RefOr, ResponseBuilder};
 
-use super::{api, events, session};
+use super::{api, events, motion, session};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -17,7 +17,7 @@ use super::{api, events, session};
     paths(
         api::submit, api::list, api::show, api::frames, api::cancel, api::retry, api::priority, api::frame, api::report,
         events::job_events, events::all_events, api::healthz, api::metrics, super::lifecycle::delete,
-        super::server_config::show, session::login, session::state, session::logout, super::job_spec::spec
+        super::server_config::show, session::login, session::state, session::logout, super::job_spec::spec, motion::motion_html
     ),
     components(schemas(
         super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, api::ApiProblem, api::PriorityBody,
@@ -97,6 +97,7 @@ mod tests {
             "/v1/jobs/{id}/frames",
             "/v1/jobs/{id}/frames/{frame}",
             "/v1/jobs/{id}/report",
+            "/v1/jobs/{id}/motion.html",
             "/healthz",
             "/metrics",
             "/v1/config",
