@@ -62,6 +62,8 @@ pub(crate) struct JobView {
     /// proportions), frames past the clip's end, a rig without a skin (the deformation checks
     /// then have nothing to judge). The run's report adds its own (camera, rest pose).
     pub(crate) warnings: Vec<String>,
+    /// The motion checks' plots (`GET /v1/jobs/{id}/motion.html`), once the job has started.
+    pub(crate) motion_report: Option<String>,
 }
 
 /// A run of consecutive frames of a job in one state.
@@ -88,7 +90,9 @@ pub(crate) fn build(store: &Store, j: JobRow, version: i64) -> Result<JobView, S
     let farm = store.farm_run(&j.id)?;
     let progress = if frames.total > 0 { frames.done as f64 / frames.total as f64 } else { 0.0 };
     let elapsed = j.started_at.map(|s| (j.finished_at.unwrap_or(updated_at) - s).max(0.0));
+    let motion_report = j.started_at.is_some().then(|| format!("/v1/jobs/{}/motion.html", j.id));
     Ok(JobView {
+        motion_report,
         id: j.id,
         name: j.name,
         state: j.state,
