@@ -464,3 +464,26 @@ fn the_job_view_carries_the_warnings_loading_the_job_gave() {
     let id = v["id"].as_str().unwrap();
     assert_eq!(server.get_json(&format!("/v1/jobs/{id}"))["warnings"], v["warnings"]);
 }
+
+#[test]
+fn submit_can_delete_the_job_once_it_has_downloaded_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    let job = tiny_job(&tmp.path().join("job"), "1-2", 16, 12, 1);
+    let server = Server::start(&data, &[], None);
+    let out = tmp.path().join("got");
+    let o = common::run(&[
+        "submit",
+        job.to_str().unwrap(),
+        "--server",
+        &server.url,
+        "--download",
+        out.to_str().unwrap(),
+        "--delete",
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let id = common::stdout(&o).lines().next().unwrap().trim().to_string();
+    assert!(out.join("tiny.0002.exr").is_file(), "the frames were downloaded first");
+    assert_eq!(server.get(&format!("/v1/jobs/{id}")).0, 404, "then the job was deleted");
+    assert_eq!(blob_count(&data), 0);
+}

@@ -330,6 +330,10 @@ pub(crate) enum Command {
         /// A file whose first line is the access token (else KINETRACE_TOKEN).
         #[arg(long)]
         token_file: Option<PathBuf>,
+        /// Once the job has finished (and, with --download, was downloaded), delete it from
+        /// the server (implies --wait).
+        #[arg(long)]
+        delete: bool,
     },
     /// Measure the renderer's speed.
     Bench {
@@ -612,7 +616,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             crate::serve::serve(config)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Submit { job, server, wait, download, priority, idempotency_key, token_file } => {
+        Command::Submit { job, server, wait, download, priority, idempotency_key, token_file, delete } => {
             crate::submit::submit(crate::submit::SubmitArgs {
                 job,
                 server,
@@ -621,6 +625,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
                 priority,
                 idempotency_key,
                 token: crate::serve::config::load_token(token_file.as_deref())?,
+                delete,
             })
         }
         Command::Inspect { file, json } => crate::inspect::run(&file, json),

@@ -25,6 +25,8 @@ pub(crate) struct SubmitArgs {
     pub(crate) priority: Option<u8>,
     pub(crate) idempotency_key: Option<String>,
     pub(crate) token: Option<String>,
+    /// Once the job has finished (and was downloaded), delete it from the server.
+    pub(crate) delete: bool,
 }
 
 struct Client {
@@ -225,12 +227,17 @@ pub(crate) fn submit(args: SubmitArgs) -> Result<ExitCode> {
     println!("{id}");
     std::io::stdout().flush()?;
     tracing::info!("submitted {} ({} file(s)) as job {id}", spec.name, files.len());
-    if !args.wait && args.download.is_none() {
+    if !args.wait && args.download.is_none() && !args.delete {
         return Ok(ExitCode::SUCCESS);
     }
     let job = follow(&client, &id)?;
     if let Some(dir) = &args.download {
         download_all(&client, &job, dir)?;
+    }
+    if args.delete {
+        // The server keeps nothing of the job: its frames, report and files go.
+        let deleted = client.json("DELETE", &format!("/v1/jobs/{id}"))?;
+        tracing::info!("deleted job {id} from the server ({} bytes freed)", deleted["bytes_freed"]);
     }
     let state = job["state"].as_str().unwrap_or("");
     if let Some(e) = job["error"].as_str() {

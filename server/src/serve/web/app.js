@@ -279,6 +279,11 @@ function renderDetail(j, frames, now = false) {
     actions.append(el("button", { onclick: () => api("/v1/jobs/" + j.id + "/cancel", { method: "POST" }).then(() => refreshJob(j.id)) }, "Cancel"), " ");
   if (j.state === "failed" || j.state === "canceled")
     actions.append(el("button", { onclick: () => api("/v1/jobs/" + j.id + "/retry", { method: "POST" }).then(() => refreshJob(j.id)) }, "Retry"), " ");
+  if (j.state !== "queued" && j.state !== "running")
+    actions.append(el("button", { class: "delete", onclick: () => {
+      if (!confirm("Delete job " + j.name + " and its frames from the server?")) return;
+      api("/v1/jobs/" + j.id, { method: "DELETE" }).then(() => { location.hash = ""; location.reload(); });
+    } }, "Delete"), " ");
   if (report) actions.append(el("a", { href: "/v1/jobs/" + j.id + "/report" }, "report.json"), " ");
   actions.append(el("a", { href: "/v1/jobs/" + j.id + "/spec" }, "job settings"), " ");
   const motion = motionLink(j);
