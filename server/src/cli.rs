@@ -265,8 +265,10 @@ pub(crate) enum Command {
         /// in place instead of uploaded; repeat for several.
         #[arg(long = "asset-root")]
         asset_roots: Vec<PathBuf>,
-        /// Nice value of the render threads, so the HTTP side stays responsive (0: none).
-        #[arg(long, default_value_t = 10)]
+        /// Nice value of the render threads (0: the same priority as the HTTP side, which
+        /// --http-threads already bounds; higher keeps HTTP latency lower under load but lets
+        /// busy clients starve the renderer).
+        #[arg(long, default_value_t = 0)]
         render_nice: i32,
         /// Where jobs render: `local` (the worker pool) or `slurm` (an sbatch array per job;
         /// needs sbatch, squeue, scontrol and scancel, and a data folder the nodes share).

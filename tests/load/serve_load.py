@@ -173,7 +173,13 @@ def http_json(host, port, method, path, body=b"", content_type=None):
         s, d = await request(r, w, f"{host}:{port}", method, path, body, content_type)
         w.close()
         return s, json.loads(d) if d else None
-    return asyncio.run(go())
+    # The script's own requests come from the pollers' address: wait out the rate limit.
+    for _ in range(50):
+        s, d = asyncio.run(go())
+        if s != 429:
+            return s, d
+        time.sleep(0.2)
+    return s, d
 
 
 def main():

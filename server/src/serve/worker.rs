@@ -2,8 +2,11 @@
 //! store by priority and submission order and run them through `jobs::run_job`, the very
 //! function `kinetrace render` calls, so a served frame is the CLI's frame bit for bit.
 //!
-//! Render threads run at a higher nice value than the HTTP side, so status requests are
-//! answered promptly while every core renders. A job can be canceled (its token is checked
+//! Render threads run at `--render-nice` (default 0, the HTTP side's priority): the HTTP side
+//! is bounded instead by its thread count (`--http-threads`) and the per-client rate limit.
+//! Measured on the 2-core box with 200 closed-loop pollers and 20 followers on the same machine:
+//! at nice 10 the renderer kept 15 % of its unloaded frame rate (the pollers' own process
+//! outranked it), at nice 0 52 % (`tests/load/serve_load.py`). A job can be canceled (its token is checked
 //! between tiles) and given back at shutdown; the frames it finished stay finished, and the
 //! next run skips them (the pipeline verifies their records).
 
