@@ -18,6 +18,7 @@
 //! disk pauses the service instead of breaking it ([`lifecycle`]).
 
 pub(crate) mod api;
+pub(crate) mod api_error;
 pub(crate) mod auth;
 pub(crate) mod blobs;
 pub(crate) mod config;

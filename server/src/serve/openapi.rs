@@ -20,9 +20,9 @@ use super::{api, events, motion, session};
         super::server_config::show, session::login, session::state, session::logout, super::job_spec::spec, motion::motion_html
     ),
     components(schemas(
-        super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, api::ApiProblem, api::PriorityBody,
+        super::views::JobView, super::views::FrameSpan, super::farm_runs::FarmRun, api::JobList, api::FramePage, api::ApiError, super::api_error::ApiProblem, api::PriorityBody,
         super::store::FrameCounts, super::store::FrameRow, super::lifecycle::Deleted, api::Health,
-        api::JobStateName, api::FrameStateName, api::PathSegment, super::server_config::ServerConfig,
+        api::JobStateName, api::FrameStateName, super::api_error::PathSegment, super::server_config::ServerConfig,
         session::LoginBody, session::SessionState
     )),
     modifiers(&BearerToken, &ErrorResponses),
