@@ -10,16 +10,7 @@ use serde_json::Value;
 
 /// Status, content type, Referrer-Policy and JSON body of a request.
 fn answer(server: &Server, method: &str, path: &str, body: Option<(&str, &[u8])>) -> (u16, String, String, Value) {
-    let r = server.request(method, path);
-    let res = match body {
-        Some((ct, b)) => r.set("Content-Type", ct).send_bytes(b),
-        None => r.call(),
-    };
-    let resp = match res {
-        Ok(r) => r,
-        Err(ureq::Error::Status(_, r)) => r,
-        Err(e) => panic!("{method} {path}: {e}"),
-    };
+    let resp = respond(server.request(method, path), body.map(|(ct, b)| (ct, b.to_vec())));
     let status = resp.status();
     let ct = resp.header("content-type").unwrap_or("").to_string();
     let referrer = resp.header("referrer-policy").unwrap_or("").to_string();

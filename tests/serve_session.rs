@@ -8,15 +8,7 @@ use crate::server_harness::*;
 use std::time::Duration;
 
 fn call(r: ureq::Request, body: Option<&str>) -> (u16, Option<String>, String) {
-    let res = match body {
-        Some(b) => r.set("Content-Type", "application/json").send_string(b),
-        None => r.call(),
-    };
-    let resp = match res {
-        Ok(r) => r,
-        Err(ureq::Error::Status(_, r)) => r,
-        Err(e) => panic!("{e}"),
-    };
+    let resp = respond(r, body.map(|b| ("application/json", b.as_bytes().to_vec())));
     let cookie = resp.header("set-cookie").map(String::from);
     (resp.status(), cookie, resp.into_string().unwrap_or_default())
 }

@@ -83,15 +83,7 @@ impl Server {
 
     /// Status and body of a request (4xx and 5xx are answers, not errors).
     pub(crate) fn send(&self, r: ureq::Request, body: Option<(&str, &[u8])>) -> (u16, Vec<u8>) {
-        let res = match body {
-            Some((ct, b)) => r.set("Content-Type", ct).send_bytes(b),
-            None => r.call(),
-        };
-        let resp = match res {
-            Ok(r) => r,
-            Err(ureq::Error::Status(_, r)) => r,
-            Err(e) => panic!("request failed: {e}"),
-        };
+        let resp = respond(r, body.map(|(ct, b)| (ct, b.to_vec())));
         let status = resp.status();
         let mut bytes = Vec::new();
         resp.into_reader().read_to_end(&mut bytes).unwrap();
@@ -168,6 +160,21 @@ impl Server {
         let resp = r.call().unwrap();
         assert_eq!(resp.header("content-type"), Some("text/event-stream"));
         parse_sse(BufReader::new(resp.into_reader()))
+    }
+}
+
+/// The server's answer to a request, with an optional (content type, body): 4xx and 5xx are
+/// answers, not errors; anything else (no connection) fails the test.
+pub(crate) fn respond(r: ureq::Request, body: Option<(&str, Vec<u8>)>) -> ureq::Response {
+    let what = format!("{} {}", r.method(), r.url());
+    let res = match body {
+        Some((ct, b)) => r.set("Content-Type", ct).send_bytes(&b),
+        None => r.call(),
+    };
+    match res {
+        Ok(r) => r,
+        Err(ureq::Error::Status(_, r)) => r,
+        Err(e) => panic!("{what}: request failed: {e}"),
     }
 }
 
