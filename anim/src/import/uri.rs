@@ -155,6 +155,22 @@ pub fn is_contained(p: &Path) -> bool {
     p.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
 }
 
+/// `json` as a GLB: the header, then one JSON chunk padded to 4 bytes (for tests).
+#[cfg(test)]
+pub(crate) fn glb_of(json: &[u8]) -> Vec<u8> {
+    let mut chunk = json.to_vec();
+    while !chunk.len().is_multiple_of(4) {
+        chunk.push(b' ');
+    }
+    let mut glb = b"glTF".to_vec();
+    glb.extend(2u32.to_le_bytes());
+    glb.extend((12 + 8 + chunk.len() as u32).to_le_bytes());
+    glb.extend((chunk.len() as u32).to_le_bytes());
+    glb.extend(b"JSON");
+    glb.extend(&chunk);
+    glb
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -194,17 +210,7 @@ mod tests {
     #[test]
     fn a_gltf_is_known_by_its_content_not_its_name() {
         let json = br#"{"asset":{"version":"2.0"},"buffers":[{"uri":"/etc/passwd","byteLength":1}]}"#;
-        // The same JSON as a GLB: header, then one JSON chunk padded to 4 bytes.
-        let mut chunk = json.to_vec();
-        while !chunk.len().is_multiple_of(4) {
-            chunk.push(b' ');
-        }
-        let mut glb = b"glTF".to_vec();
-        glb.extend(2u32.to_le_bytes());
-        glb.extend((12 + 8 + chunk.len() as u32).to_le_bytes());
-        glb.extend((chunk.len() as u32).to_le_bytes());
-        glb.extend(b"JSON");
-        glb.extend(&chunk);
+        let glb = glb_of(json);
         for bytes in [&json[..], &glb[..]] {
             let (ok, problems) = document_uris(bytes).unwrap().expect("a glTF");
             assert!(ok.is_empty());

@@ -62,16 +62,7 @@ mod tests {
         })
         .to_string()
         .into_bytes();
-        let mut chunk = json.clone();
-        while !chunk.len().is_multiple_of(4) {
-            chunk.push(b' ');
-        }
-        let mut glb = b"glTF".to_vec();
-        glb.extend(2u32.to_le_bytes());
-        glb.extend((12 + 8 + chunk.len() as u32).to_le_bytes());
-        glb.extend((chunk.len() as u32).to_le_bytes());
-        glb.extend(b"JSON");
-        glb.extend(&chunk);
+        let glb = crate::import::uri::glb_of(&json);
         [json, glb]
     }
 
