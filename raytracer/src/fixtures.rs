@@ -104,3 +104,24 @@ pub fn empty_scene(albedo: f32) -> Scene {
         ..Default::default()
     }
 }
+
+/// The peer comparisons' reference scene (`tests/peers/reference_scene.py`: a diffuse
+/// icosphere(5) of albedo 0.8 on a ground plane of albedo 0.5 under one rect light, black
+/// environment) and its camera; render it at 256x256 with `max_depth` 4 to match. The
+/// sphere is this module's icosphere, not trimesh's: as many triangles, not the same bits.
+pub fn reference_scene() -> (Scene, crate::Camera) {
+    let scene = Scene {
+        meshes: vec![icosphere("sphere", Vec3::ZERO, 1.0, 5, false)],
+        materials: vec![Material::Diffuse { albedo: Vec3::splat(0.8) }],
+        lights: vec![crate::Light::Rect {
+            center: Vec3::new(0.0, 3.0, 0.0),
+            u: Vec3::X,
+            v: Vec3::Z,
+            radiance: Vec3::splat(20.0),
+        }],
+        ground: Some(crate::GroundPlane { height: -1.0, albedo: Vec3::splat(0.5) }),
+        environment: Environment::Constant(Vec3::ZERO),
+        ..Default::default()
+    };
+    (scene, crate::Camera::look_at(Vec3::new(0.0, 0.5, 4.0), Vec3::ZERO, Vec3::Y, 40.0))
+}

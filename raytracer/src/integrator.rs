@@ -38,7 +38,6 @@
 use glam::Vec3;
 
 use crate::{
-    accel::frustum::PixelLeaves,
     camera::CameraRays,
     geometry::make_ray,
     material::{Bsdf, albedo},
@@ -74,16 +73,17 @@ pub(crate) struct PathSample {
     pub(crate) rays: u64,
 }
 
-/// Traces one path starting with the camera ray through `raster` origin/direction; the
-/// camera ray tests only `camera_leaves` when given (gathered for a frustum that holds it).
+/// Traces one path from the camera ray from `origin` along `dir`, whose
+/// closest hit the caller has found already (`first_hit`, the intersect stage: see
+/// `render`); `sampler` stands at this sample's first integrator dimension.
 pub(crate) fn trace_path(
     tracer: &SceneTracer<'_>,
     origin: Vec3,
     dir: Vec3,
+    first_hit: Option<Hit>,
     max_depth: u32,
     strategy: RectStrategy,
     sampler: &mut PixelSampler<'_>,
-    camera_leaves: Option<&PixelLeaves>,
 ) -> PathSample {
     let mut l = Vec3::ZERO;
     let mut beta = Vec3::ONE;
@@ -95,7 +95,7 @@ pub(crate) fn trace_path(
     let mut depth = 0u32; // Segments traced so far.
 
     loop {
-        let hit = if depth == 0 { tracer.closest_among(ray, camera_leaves) } else { tracer.closest(ray) };
+        let hit = if depth == 0 { first_hit } else { tracer.closest(ray) };
         rays += 1;
         depth += 1;
         if depth == 1 {

@@ -46,7 +46,9 @@ pub mod render;
 mod sampler;
 pub mod scene;
 pub mod settings;
+mod simd;
 mod sphere;
+pub mod srgb;
 pub mod texture;
 mod tracer;
 mod warp;
@@ -62,7 +64,7 @@ pub use error::RenderError;
 pub use film::{Film, FilmChannel, RenderStats};
 pub use glam;
 pub use output::{
-    atomic::write_atomically as write_file_atomically,
+    atomic::{copy_atomically as copy_file_atomically, write_atomically as write_file_atomically},
     exr::{Compression, ExrOptions, PixelType, write_exr},
     png::{PreviewOptions, write_png_preview},
 };

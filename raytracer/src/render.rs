@@ -10,7 +10,19 @@
 //! the camera and whether or not motion blur is on (so turning a feature off, or giving it a
 //! degenerate value, leaves every other dimension where it was): 0-1 the position inside
 //! the pixel, 2-3 the lens sample (depth of field, see `camera`), 4 the time slice (motion
-//! blur). The integrator's dimensions start at 5.
+//! blur). The integrator's dimensions start at 5 ([`CAMERA_DIMENSIONS`]).
+//!
+//! # Stages
+//!
+//! A pixel's samples go through the first stages of a wavefront path tracer (pbrt-v4's
+//! `WavefrontPathIntegrator`; Laine, Karras & Aila 2013, "Megakernels Considered Harmful")
+//! `LANES` (8) samples at a time: *generate* draws their camera dimensions and rays,
+//! *intersect* finds their first hits together (one 8-lane packet against the pixel's
+//! frustum leaves, `accel::packet`, where the frustum applies; one by one otherwise), and
+//! *shade* runs each path on from its camera hit in sample order, the rest of the path
+//! traced ray by ray (`integrator`). Every sample reads the same dimensions and every ray
+//! gets the same hit as when each sample was traced start to finish, and the pixel sums its
+//! samples in the same order, so the images are bit-identical to that scalar loop.
 //!
 //! # Motion blur
 //!
@@ -25,20 +37,33 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use glam::{DVec3, Vec2};
+use glam::{DVec3, Vec2, Vec3};
+use obvhs::ray::Ray;
 use rayon::prelude::*;
 
 use crate::{
     Camera, Film, RenderError, RenderSettings, RenderStats, Scene, SceneAccel,
-    accel::frustum::{Frustum, PixelLeaves},
+    accel::{
+        frustum::{Frustum, PixelLeaves},
+        packet::LANES,
+    },
     camera::CameraRays,
+    geometry::make_ray,
     integrator::{PrimaryHit, RectStrategy, primary_hit, trace_path},
-    sampler::FrameSampler,
-    tracer::SceneTracer,
+    sampler::{FrameSampler, PixelSampler},
+    simd::Simd,
+    tracer::{FirstHit, SceneTracer},
 };
 
 /// Tile edge length in pixels.
 const TILE: u32 = 16;
+
+// The generate stage's sampler lanes and the intersect stage's packet lanes are the same samples.
+const _: () = assert!(LANES == crate::sampler::lanes::LANES);
+
+/// Sampler dimensions every camera sample draws before the integrator's (see the module
+/// documentation).
+pub(crate) const CAMERA_DIMENSIONS: u32 = 5;
 
 /// Renders `scene` (whose triangles `accel` was built from) through `camera`.
 ///
@@ -73,7 +98,7 @@ pub fn render_motion(
     slices: &[SceneSlice<'_>],
     settings: &RenderSettings,
 ) -> Result<Film, RenderError> {
-    render_slices(frame, slices, settings, RectStrategy::Mis, None)
+    render_slices(frame, slices, settings, RectStrategy::Mis, None, Simd::detect())
 }
 
 /// [`render_motion`] that gives up as soon as `stop` is raised: the flag is read before each
@@ -86,7 +111,7 @@ pub fn render_motion_until(
     settings: &RenderSettings,
     stop: &AtomicBool,
 ) -> Result<Film, RenderError> {
-    render_slices(frame, slices, settings, RectStrategy::Mis, Some(stop))
+    render_slices(frame, slices, settings, RectStrategy::Mis, Some(stop), Simd::detect())
 }
 
 /// The views a pixel is rendered through: the frame's (AOVs) and the beauty slices'.
@@ -101,6 +126,8 @@ struct Views<'a> {
     /// one pinhole view, so all of a pixel's camera rays share one frustum, and enough
     /// samples to repay collecting them (about the cost of one traced ray).
     frustum: bool,
+    /// Which 8-lane kernels the stages run (`simd`).
+    kernel: Simd,
 }
 
 /// One pixel's results.
@@ -127,16 +154,29 @@ pub(crate) fn render_with_strategy(
     settings: &RenderSettings,
     strategy: RectStrategy,
 ) -> Result<Film, RenderError> {
-    render_slices(SceneSlice { scene, accel, camera }, &[], settings, strategy, None)
+    render_slices(SceneSlice { scene, accel, camera }, &[], settings, strategy, None, Simd::detect())
 }
 
-/// [`render_motion`] with a choice of rect-light strategy.
+/// [`render`] with the stages' 8-lane kernels `kernel` (tests compare them).
+#[cfg(test)]
+pub(crate) fn render_with_kernel(
+    scene: &Scene,
+    accel: &SceneAccel,
+    camera: &Camera,
+    settings: &RenderSettings,
+    kernel: Simd,
+) -> Result<Film, RenderError> {
+    render_slices(SceneSlice { scene, accel, camera }, &[], settings, RectStrategy::Mis, None, kernel)
+}
+
+/// [`render_motion`] with a choice of rect-light strategy and packet kernel.
 fn render_slices(
     frame: SceneSlice<'_>,
     slices: &[SceneSlice<'_>],
     settings: &RenderSettings,
     strategy: RectStrategy,
     stop: Option<&AtomicBool>,
+    kernel: Simd,
 ) -> Result<Film, RenderError> {
     settings.validate()?;
     let accel = frame.accel;
@@ -155,7 +195,7 @@ fn render_slices(
     let sampler = FrameSampler::new(settings.seed, settings.frame, settings.width, settings.height, settings.spp);
     let lens = beauty.iter().any(|(_, c)| c.has_lens());
     let frustum = !lens && beauty.len() == 1 && settings.spp >= 4;
-    let views = Views { tracer, cam, beauty, sampler, lens, frustum };
+    let views = Views { tracer, cam, beauty, sampler, lens, frustum, kernel };
 
     let tiles_x = settings.width.div_ceil(TILE);
     let tiles_y = settings.height.div_ceil(TILE);
@@ -228,6 +268,45 @@ fn render_tile(views: &Views<'_>, settings: &RenderSettings, strategy: RectStrat
     TileOut { x0, y0, w: x1 - x0, pixels, stats }
 }
 
+/// A camera sample's ray and the motion slice it sees.
+#[derive(Debug, Clone, Copy, Default)]
+struct CameraSample {
+    origin: Vec3,
+    dir: Vec3,
+    slice: usize,
+}
+
+impl CameraSample {
+    fn ray(&self) -> Ray {
+        make_ray(self.origin, self.dir, f32::INFINITY)
+    }
+}
+
+/// Draws the camera dimensions that follow the position in the pixel (`jitter`, dimensions
+/// 0 and 1) of the sample `sampler` stands at (see the module documentation) and returns
+/// its camera ray.
+fn camera_sample(views: &Views<'_>, sampler: &mut PixelSampler<'_>, x: u32, y: u32, jitter: Vec2) -> CameraSample {
+    // Box filter: a uniform position inside the pixel.
+    let raster = Vec2::new(x as f32 + jitter.x, y as f32 + jitter.y);
+    // Dimensions nothing reads are passed over (which leaves every later one where it
+    // was), not computed: a pinhole has no lens sample, one slice no time sample.
+    let lens = if views.lens {
+        sampler.next_2d()
+    } else {
+        sampler.skip(2);
+        Vec2::ZERO
+    };
+    let n = views.beauty.len();
+    let slice = if n > 1 {
+        ((sampler.next_1d() * n as f32) as usize).min(n - 1)
+    } else {
+        sampler.skip(1);
+        0
+    };
+    let (origin, dir) = views.beauty[slice].1.ray(raster, lens);
+    CameraSample { origin, dir, slice }
+}
+
 fn render_pixel(
     views: &Views<'_>,
     settings: &RenderSettings,
@@ -243,43 +322,52 @@ fn render_pixel(
     let gathered = views.frustum
         && Frustum::pixel(view_cam.origin(), x, y, |r| view_cam.direction(r))
             .is_some_and(|f| view_tracer.gather_pixel_leaves(&f, leaves));
-    let camera_leaves = gathered.then_some(&*leaves);
     // f64 accumulation in sample order: deterministic and free of f32 round-off build-up at
     // high sample counts.
     let mut sum = DVec3::ZERO;
     let mut finite = 0u32;
     let mut hits = 0u32;
-    for i in 0..settings.spp {
-        sampler.start_sample(i);
-        // Box filter: a uniform position inside the pixel.
-        let jitter = sampler.next_2d();
-        let raster = Vec2::new(x as f32 + jitter.x, y as f32 + jitter.y);
-        // Dimensions nothing reads are passed over (which leaves every later one where it
-        // was), not computed: a pinhole has no lens sample, one slice no time sample.
-        let lens = if views.lens {
-            sampler.next_2d()
-        } else {
+    // The stages of the wavefront, over up to `LANES` samples of the pixel at a time.
+    let mut rays = [CameraSample::default(); LANES];
+    let mut jitters = [Vec2::ZERO; LANES];
+    let mut first_hits = [FirstHit::default(); LANES];
+    let mut start = 0;
+    while start < settings.spp {
+        let n = (settings.spp - start).min(LANES as u32) as usize;
+        // Generate: the camera rays of samples `start..start + n`, their positions in the
+        // pixel (dimensions 0 and 1) drawn for all of them at once.
+        sampler.next_2d_of_samples(0, start, &mut jitters[..n], views.kernel);
+        for (k, r) in rays[..n].iter_mut().enumerate() {
+            sampler.start_sample(start + k as u32);
             sampler.skip(2);
-            Vec2::ZERO
-        };
-        let n = views.beauty.len();
-        let slice = if n > 1 {
-            ((sampler.next_1d() * n as f32) as usize).min(n - 1)
-        } else {
-            sampler.skip(1);
-            0
-        };
-        let (tracer, cam) = &views.beauty[slice];
-        let (origin, dir) = cam.ray(raster, lens);
-        let s = trace_path(tracer, origin, dir, settings.max_depth, strategy, &mut sampler, camera_leaves);
-        stats.total_rays += s.rays;
-        hits += u32::from(s.hit);
-        if s.radiance.is_finite() {
-            sum += s.radiance.as_dvec3();
-            finite += 1;
-        } else {
-            stats.nonfinite_samples += 1;
+            *r = camera_sample(views, &mut sampler, x, y, jitters[k]);
         }
+        // Intersect: all at once against the pixel's frustum leaves, else one by one.
+        if gathered {
+            let batch: [Ray; LANES] = std::array::from_fn(|k| rays[k].ray());
+            view_tracer.first_hits_packet(&batch[..n], leaves, views.kernel, &mut first_hits);
+        } else {
+            for (hit, r) in first_hits.iter_mut().zip(&rays[..n]) {
+                *hit = views.beauty[r.slice].0.first_hit(&r.ray());
+            }
+        }
+        // Shade: each path from its camera hit on, in sample order.
+        for (k, (r, &first)) in rays[..n].iter().zip(&first_hits).enumerate() {
+            sampler.start_sample(start + k as u32);
+            sampler.skip(CAMERA_DIMENSIONS);
+            let tracer = &views.beauty[r.slice].0;
+            let hit = tracer.resolve(&r.ray(), first);
+            let s = trace_path(tracer, r.origin, r.dir, hit, settings.max_depth, strategy, &mut sampler);
+            stats.total_rays += s.rays;
+            hits += u32::from(s.hit);
+            if s.radiance.is_finite() {
+                sum += s.radiance.as_dvec3();
+                finite += 1;
+            } else {
+                stats.nonfinite_samples += 1;
+            }
+        }
+        start += n as u32;
     }
     let mean = if finite > 0 { sum / f64::from(finite) } else { DVec3::ZERO };
     let alpha = f64::from(hits) / f64::from(settings.spp);

@@ -348,5 +348,6 @@ pub(crate) fn mix64(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+pub(crate) mod lanes;
 #[cfg(test)]
 mod tests;

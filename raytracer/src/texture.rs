@@ -99,10 +99,9 @@ fn srgb_table() -> &'static [f32; 256] {
     })
 }
 
-/// The IEC 61966-2-1 sRGB electro-optical transfer function (in f64 so the table is exact
-/// to f32 rounding).
+/// The IEC 61966-2-1 sRGB electro-optical transfer function ([`crate::srgb::decode`]).
 pub fn srgb_to_linear(c: f64) -> f64 {
-    if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
+    crate::srgb::decode(c)
 }
 
 /// Wraps texel index `i` into `[0, n)`.

@@ -2,17 +2,22 @@
 //! rect and sphere lights (which are opaque, one-sided emitters: black from behind or inside,
 //! and they block shadow rays toward other lights).
 
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 use obvhs::ray::Ray;
 
 use crate::{
     GroundPlane, Material, RenderError, Scene, SceneAccel,
-    accel::frustum::{Frustum, PixelLeaves},
+    accel::{
+        TriangleHit,
+        frustum::{Frustum, PixelLeaves},
+        packet::{LANES, RayPacket},
+    },
     emitters::Emitters,
     envmap::EnvironmentLight,
     geometry::{make_ray, offset_ray_origin},
     light::PreparedLight,
     material::{check_texcoords, perturb_normal, resolve, validate_materials},
+    simd::Simd,
     texture::Texture,
 };
 
@@ -35,6 +40,26 @@ pub(crate) enum Hit {
     /// A reflecting surface (mesh triangle or ground).
     Surface(Surface),
     /// Rect light `index`; `front` when the emitting side was hit.
+    Light { t: f32, index: usize, front: bool },
+}
+
+/// What a ray hits first before shading (the intersect stage's result, small enough to keep
+/// for a packet of rays): the closest ground or light hit and, when one is closer, the mesh
+/// triangle.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct FirstHit {
+    analytic: Analytic,
+    mesh: Option<TriangleHit>,
+}
+
+/// The closest analytic primitive a ray hits.
+#[derive(Debug, Clone, Copy, Default)]
+enum Analytic {
+    #[default]
+    None,
+    /// The ground plane at distance `t`.
+    Ground(f32),
+    /// A light, as in [`Hit::Light`].
     Light { t: f32, index: usize, front: bool },
 }
 
@@ -113,63 +138,119 @@ impl<'a> SceneTracer<'a> {
     /// [`Self::closest`], testing only the mesh leaves `leaves` (gathered for a frustum that
     /// holds `ray`) when given: the same hit either way.
     pub(crate) fn closest_among(&self, ray: Ray, leaves: Option<&PixelLeaves>) -> Option<Hit> {
-        let mut best: Option<Hit> = None;
-        let mut tmax = ray.tmax;
-        // The analytic primitives go first so the BVH traversal starts with a short ray.
-        if let Some(t) = self.ground.and_then(|g| ground_t(g.height, &ray, tmax)) {
-            tmax = t;
-            best = Some(self.ground_surface(&ray, t));
-        }
-        for (index, light) in self.lights.iter().enumerate() {
-            let r = Ray { tmax, ..ray };
-            if let Some((t, front)) = light.intersect(&r) {
-                tmax = t;
-                best = Some(Hit::Light { t, index, front });
-            }
-        }
-        let mesh_hit = match leaves {
+        let (analytic, tmax) = self.closest_analytic(&ray);
+        let mesh = match leaves {
             Some(l) => l.intersect(self.accel, Ray { tmax, ..ray }),
             None => self.accel.intersect(Ray { tmax, ..ray }),
         };
-        if let Some(h) = mesh_hit {
-            let s = self.accel.surface(&ray, h);
-            let d = Vec3::from(ray.direction);
-            // Two-sided: face the geometric normal toward the ray, then put the shading
-            // normal on the same side (pbrt-v4 §3.9.4 `FaceForward`).
-            let front = s.ng.dot(d) <= 0.0;
-            let ng = if front { s.ng } else { -s.ng };
-            // Slots always carry a material checked against `materials` in `new`.
-            let own = &self.materials[s.material as usize];
-            let r = resolve(own, self.textures, |set| s.uv[set as usize].map(|t| t.uv));
-            // Normal map: bend the interpolated normal in its tangent frame; a normal bent past
-            // the geometric horizon is not used (the unbent one is, see `material`).
-            let mut shading = s.ns;
-            if let Some(ts) = r.normal_ts
-                && let Some(tex) = s.uv[r.normal_set as usize]
-            {
-                let base = s.ns.unwrap_or(s.ng);
-                if let Some(n) = perturb_normal(base, tex.dpdu, tex.dpdv, ts)
-                    && n.dot(s.ng) * base.dot(s.ng) > 0.0
-                {
-                    shading = Some(n);
-                }
-            }
-            let ns = shading.map_or(ng, |n| if n.dot(ng) < 0.0 { -n } else { n });
-            let two_sided = matches!(own, Material::Pbr(p) if p.double_sided);
-            let emission = if front || two_sided { r.emission } else { Vec3::ZERO };
-            best = Some(Hit::Surface(Surface {
-                t: h.t,
-                p: s.p,
-                ng,
-                ns,
-                material: r.material,
-                emission,
-                mesh: Some(s.mesh),
-                slot: Some(s.slot),
-                joint: s.joint,
-            }));
+        self.resolve(&ray, FirstHit { analytic, mesh })
+    }
+
+    /// What `ray` hits first, not yet shaded: [`Self::resolve`] makes it the [`Hit`] that
+    /// [`Self::closest`] returns.
+    pub(crate) fn first_hit(&self, ray: &Ray) -> FirstHit {
+        let (analytic, tmax) = self.closest_analytic(ray);
+        FirstHit { analytic, mesh: self.accel.intersect(Ray { tmax, ..*ray }) }
+    }
+
+    /// [`Self::first_hit`] of each of `rays` (at most [`LANES`], all inside the frustum
+    /// `leaves` was gathered for) into `out`: the analytic primitives ray by ray, then the
+    /// mesh leaves for all rays at once (`accel::packet`), each ray with its own distance to
+    /// beat. The same hits as one by one, bit for bit.
+    pub(crate) fn first_hits_packet(
+        &self,
+        rays: &[Ray],
+        leaves: &PixelLeaves,
+        kernel: Simd,
+        out: &mut [FirstHit; LANES],
+    ) {
+        let mut shortened = [Ray::new(Vec3A::ZERO, Vec3A::X, 0.0, 0.0); LANES];
+        for (k, ray) in rays.iter().enumerate() {
+            let (analytic, tmax) = self.closest_analytic(ray);
+            out[k].analytic = analytic;
+            shortened[k] = Ray { tmax, ..*ray };
         }
-        best
+        let packet = RayPacket::new(&shortened[..rays.len()]);
+        let mesh = leaves.intersect_packet(self.accel, &packet, kernel);
+        for (o, m) in out.iter_mut().zip(mesh) {
+            o.mesh = m;
+        }
+    }
+
+    /// The hit `first` of `ray` with its surface shaded (the mesh triangle when there is one:
+    /// it was searched only closer than the analytic hit).
+    #[inline]
+    pub(crate) fn resolve(&self, ray: &Ray, first: FirstHit) -> Option<Hit> {
+        if let Some(h) = first.mesh {
+            return Some(self.mesh_surface(ray, h));
+        }
+        match first.analytic {
+            Analytic::None => None,
+            Analytic::Ground(t) => Some(self.ground_surface(ray, t)),
+            Analytic::Light { t, index, front } => Some(Hit::Light { t, index, front }),
+        }
+    }
+
+    /// The closest of the ground and the lights along `ray`, and the distance a mesh hit must
+    /// beat (`ray.tmax`, or that hit's). They go first so the BVH traversal starts with a
+    /// short ray.
+    #[inline]
+    fn closest_analytic(&self, ray: &Ray) -> (Analytic, f32) {
+        let mut best = Analytic::None;
+        let mut tmax = ray.tmax;
+        if let Some(t) = self.ground.and_then(|g| ground_t(g.height, ray, tmax)) {
+            tmax = t;
+            best = Analytic::Ground(t);
+        }
+        for (index, light) in self.lights.iter().enumerate() {
+            let r = Ray { tmax, ..*ray };
+            if let Some((t, front)) = light.intersect(&r) {
+                tmax = t;
+                best = Analytic::Light { t, index, front };
+            }
+        }
+        (best, tmax)
+    }
+
+    /// The shaded surface of mesh hit `h` of `ray`: normals faced toward the ray, material
+    /// and normal map resolved, emission on the emitting side.
+    fn mesh_surface(&self, ray: &Ray, h: TriangleHit) -> Hit {
+        let s = self.accel.surface(ray, h);
+        let d = Vec3::from(ray.direction);
+        // Two-sided: face the geometric normal toward the ray, then put the shading
+        // normal on the same side (pbrt-v4 §3.9.4 `FaceForward`).
+        let front = s.ng.dot(d) <= 0.0;
+        let ng = if front { s.ng } else { -s.ng };
+        // Slots always carry a material checked against `materials` in `new`.
+        let own = &self.materials[s.material as usize];
+        let r = resolve(own, self.textures, |set| s.uv[set as usize].map(|t| t.uv));
+        // Normal map: bend the interpolated normal in its tangent frame; a normal bent past
+        // the geometric horizon is not used (the unbent one is, see `material`).
+        let mut shading = s.ns;
+        if let Some(ts) = r.normal_ts
+            && let Some(tex) = s.uv[r.normal_set as usize]
+        {
+            let base = s.ns.unwrap_or(s.ng);
+            if let Some(n) = perturb_normal(base, tex.dpdu, tex.dpdv, ts)
+                && n.dot(s.ng) * base.dot(s.ng) > 0.0
+            {
+                shading = Some(n);
+            }
+        }
+        let ns = shading.map_or(ng, |n| if n.dot(ng) < 0.0 { -n } else { n });
+        let two_sided = matches!(own, Material::Pbr(p) if p.double_sided);
+        let emission = if front || two_sided { r.emission } else { Vec3::ZERO };
+        Hit::Surface(Surface {
+            t: h.t,
+            p: s.p,
+            ng,
+            ns,
+            material: r.material,
+            emission,
+            mesh: Some(s.mesh),
+            slot: Some(s.slot),
+            joint: s.joint,
+        })
     }
 
     /// True when nothing blocks the segment from `origin` along unit `dir` up to `dist`,

@@ -22,20 +22,27 @@
 //!
 //! A frustum that touches more than [`MAX_PACKS`] packs (a pixel that sees a dense or
 //! grazing part of a mesh) is not worth it: the pixel's rays are traced one by one as usual.
+//! The limit was 24 packs while each camera ray tested the leaves alone; since they are
+//! tested eight rays at a time (`packet`), a pack costs an eighth as much per ray, and 64
+//! measured best (callgrind, `examples/reference_scene`, one thread, `render_tile`: 64 spp at
+//! 64x64 1038.7 M -> 1022.4 M instructions, 16 spp at 128x128 1116.5 M -> 1111.0 M; 128 gave
+//! the same counts, as no frustum of that scene holds more than 64 packs).
 
 use glam::{Vec2, Vec3, Vec3A};
 use obvhs::ray::Ray;
 
 use super::{
     SceneAccel, TriangleHit,
+    packet::{LANES, LeafRef, RayPacket, closest_one, closest_packet},
     wide_bvh::{EMPTY_CHILD, LEAF_BIT, WIDTH, WideBvh, leaf_packs},
-    wide_traverse::{RayPre, box_entry, leaf_test},
+    wide_traverse::RayPre,
 };
+use crate::simd::Simd;
 
 /// Pixels by which the frustum's square is grown on each side.
 const MARGIN: f32 = 1.0 / 64.0;
 /// Most packs a frustum may collect before the pixel falls back to single-ray traversal.
-pub(crate) const MAX_PACKS: usize = 24;
+pub(crate) const MAX_PACKS: usize = 64;
 
 /// A pyramid from `origin` bounded by four planes through it.
 #[derive(Debug, Clone, Copy)]
@@ -162,26 +169,26 @@ impl PixelLeaves {
     /// Closest hit of `ray` among the gathered leaves: equal to [`SceneAccel::intersect`] of
     /// `ray` when `ray` starts at the frustum's origin and lies inside it.
     pub(crate) fn intersect(&self, accel: &SceneAccel, ray: Ray) -> Option<TriangleHit> {
-        let r = RayPre::new(&ray);
-        let (mut best_t, mut best_prim) = (ray.tmax, u32::MAX);
+        closest_one(self.leaf_refs(accel), &RayPre::new(&ray), ray.tmax)
+    }
+
+    /// [`Self::intersect`] of every ray of `packet` (each with its own `tmax`), lane by lane
+    /// the same hits, traced eight at a time where `kernel` allows (see `packet`).
+    pub(crate) fn intersect_packet(
+        &self,
+        accel: &SceneAccel,
+        packet: &RayPacket,
+        kernel: Simd,
+    ) -> [Option<TriangleHit>; LANES] {
+        closest_packet(kernel, self.leaf_refs(accel), packet)
+    }
+
+    /// The gathered leaves, nearest first, with the trees they are in.
+    fn leaf_refs<'a>(&'a self, accel: &'a SceneAccel) -> impl Iterator<Item = LeafRef<'a>> + Clone {
         let layers = [accel.layers.static_bvh.as_ref(), accel.layers.dynamic_bvh()];
-        for c in &self.candidates {
-            if box_entry(c.lo, c.hi, &r, best_t).is_none() {
-                continue;
-            }
-            let Some(bvh) = layers[c.layer as usize] else { continue };
-            let (first, count) = leaf_packs(c.leaf);
-            for (pack, prims) in bvh.packs[first..first + count].iter().zip(&bvh.pack_prims[first..]) {
-                if let Some((t, lane)) = leaf_test(pack, prims, &r, best_t) {
-                    let prim = prims[lane];
-                    if t < best_t || prim < best_prim {
-                        best_t = t;
-                        best_prim = prim;
-                    }
-                }
-            }
-        }
-        (best_prim != u32::MAX).then_some(TriangleHit { t: best_t, slot: best_prim })
+        self.candidates
+            .iter()
+            .filter_map(move |c| Some(LeafRef { lo: c.lo, hi: c.hi, bvh: layers[c.layer as usize]?, leaf: c.leaf }))
     }
 }
 

@@ -36,8 +36,10 @@ use wide_bvh::is_live;
 mod batch;
 pub mod bvh_update;
 pub(crate) mod frustum;
+pub(crate) mod packet;
 pub(crate) mod wide_bvh;
 mod wide_collapse;
+mod wide_layout;
 pub(crate) mod wide_traverse;
 
 /// Marks a triangle without vertex normals in [`PrimInfo::normals`].

@@ -39,14 +39,11 @@
 use std::time::Duration;
 
 use super::wide_collapse::Collapse;
+pub(crate) use super::wide_layout::{C_NODE, C_PACK, PACK, WIDTH};
 use crate::RenderError;
 use glam::Vec3A;
 use obvhs::{BvhBuildParams, bvh2::builder::build_bvh2_from_tris, triangle::Triangle};
 
-/// Children per node.
-pub(crate) const WIDTH: usize = 8;
-/// Triangles per leaf pack.
-pub(crate) const PACK: usize = 4;
 /// Set in a child reference when it names a leaf.
 pub(crate) const LEAF_BIT: u32 = 1 << 31;
 /// Bits of a leaf reference holding its first pack index.
@@ -55,18 +52,6 @@ const PACK_INDEX_BITS: u32 = 28;
 const MAX_LEAF_PACKS: usize = 8;
 /// Reference stored in unused child lanes (their boxes are empty, so they are never entered).
 pub(crate) const EMPTY_CHILD: u32 = u32::MAX;
-
-/// SAH cost of entering an inner child's box (one 8-box node test) ...
-pub(crate) const C_NODE: f32 = 1.0;
-/// ... and of testing one 4-triangle pack: about half a node test (one SSE Möller-Trumbore
-/// over 3 cache lines, against 6 AVX FMAs, the hit-child sort and the stack over 4), inside
-/// the flat optimum of the SAH-optimal collapse (`wide_collapse`) below 0.5. Measured with
-/// `tests/peers/embree`'s rays on the 81,920-triangle icosphere, one thread, paired runs
-/// (A B A B ..., median of 7; single best-of-5 runs drifted by 10 % on this VM), rate over
-/// the greedy collapse this replaced, incoherent / camera rays: 0.3: +8.9 % / +6.2 %, 0.5:
-/// +7.4 % / +4.7 %, 1.0: +4.6 % / +3.3 %, 2.0: +4.3 % / +3.3 %; 0.1 and 0.2 were within 3 %
-/// of 0.5, and the Mitsuba reference frame the same within 1 %.
-pub(crate) const C_PACK: f32 = 0.5;
 
 /// One node: the boxes of up to 8 children, SoA. `bounds[2 * axis]` holds the lower and
 /// `bounds[2 * axis + 1]` the upper bound of every child along `axis`. Empty lanes have the

@@ -25,7 +25,7 @@
 
 use obvhs::bvh2::Bvh2;
 
-use super::wide_bvh::{C_NODE, C_PACK, PACK, WIDTH};
+use super::wide_layout::{C_NODE, C_PACK, PACK, WIDTH};
 
 /// Largest leaf the collapse may make (four packs). Larger leaves would rarely win on SAH,
 /// and this bounds the work of one leaf visit.
@@ -156,7 +156,7 @@ impl<'a> Collapse<'a> {
     }
 
     /// SAH cost of the planned tree: `C_NODE` for the root plus the children's costs over
-    /// the root's area (what [`super::wide_bvh::WideBvh::sah_cost`] measures on the result).
+    /// the root's area (what `WideBvh::sah_cost` measures on the result).
     #[cfg(test)]
     pub(crate) fn sah_cost(&self) -> f32 {
         let root = &self.bvh2.nodes[0];
@@ -183,4 +183,4 @@ fn post_order(bvh2: &Bvh2) -> Vec<usize> {
 }
 
 #[cfg(test)]
-mod tests;
+pub(super) mod tests;

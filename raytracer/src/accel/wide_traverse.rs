@@ -40,17 +40,17 @@ use obvhs::ray::Ray;
 use super::wide_bvh::{LEAF_BIT, Node8, PACK, TriPack, WIDTH, WideBvh, leaf_packs};
 
 /// `1 + 2 gamma(3)` with `gamma(n) = n eps / (1 - n eps)`, eps = 2^-24 (pbrt-v4 §6.8.1).
-const ROBUST_EXIT: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+pub(super) const ROBUST_EXIT: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
 /// A ray prepared for the box tests.
 #[derive(Debug, Clone, Copy)]
 #[repr(C, align(16))]
 pub(super) struct RayPre {
-    o: [f32; 3],
-    d: [f32; 3],
-    inv: [f32; 3],
-    o_inv: [f32; 3],
-    tmin: f32,
+    pub(super) o: [f32; 3],
+    pub(super) d: [f32; 3],
+    pub(super) inv: [f32; 3],
+    pub(super) o_inv: [f32; 3],
+    pub(super) tmin: f32,
 }
 
 impl RayPre {

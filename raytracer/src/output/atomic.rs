@@ -18,10 +18,17 @@ static COUNTER: AtomicU64 = AtomicU64::new(0);
 
 /// Writes `bytes` to `path` atomically (see the module docs).
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), RenderError> {
+    copy_atomically(path, &mut &bytes[..])
+}
+
+/// Writes everything `reader` gives to `path` atomically, streaming (a download of any size
+/// in constant memory).
+pub fn copy_atomically(path: &Path, reader: &mut dyn std::io::Read) -> Result<(), RenderError> {
     let tmp = temp_path(path)?;
     let result = (|| {
         let mut file = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
-        file.write_all(bytes)?;
+        std::io::copy(reader, &mut file)?;
+        file.flush()?;
         file.sync_all()
     })();
     if let Err(e) = result {

@@ -73,8 +73,8 @@ pub fn write_png_preview(path: &Path, film: &Film, options: &PreviewOptions) -> 
         options.overlay.then(|| film.face_channels.iter().find(|c| c.name == name)).flatten().map(|c| &c.values)
     };
     let (intersection, volume) = (channel(INTERSECTION_CHANNEL), channel(VOLUME_CHANNEL));
-    let mut img = RgbImage::new(film.width, film.height);
-    for (i, (px, b)) in img.pixels_mut().zip(&film.beauty).enumerate() {
+    let mut pixels = vec![[0u8; 3]; film.beauty.len()];
+    for (i, (px, b)) in pixels.iter_mut().zip(&film.beauty).enumerate() {
         let c = |v: f32| srgb_encode(aces_narkowicz(exposure * v));
         let mut rgb = [c(b[0]), c(b[1]), c(b[2])];
         if let Some(v) = volume.map(|v| v[i]).filter(|v| *v != 0.0) {
@@ -86,12 +86,23 @@ pub fn write_png_preview(path: &Path, film: &Film, options: &PreviewOptions) -> 
         if intersection.is_some_and(|v| v[i] > 0.0) {
             rgb = blend(rgb, [1.0, 0.05, 0.05], TINT);
         }
-        px.0 = rgb.map(to_u8);
+        *px = rgb.map(to_u8);
     }
-    let mut bytes = Cursor::new(Vec::new());
-    img.write_to(&mut bytes, ImageFormat::Png)
+    let bytes = encode_rgb8(film.width, film.height, &pixels)
         .map_err(|source| RenderError::Png { path: path.to_path_buf(), source })?;
-    write_atomically(path, bytes.get_ref())
+    write_atomically(path, &bytes)
+}
+
+/// An 8-bit RGB image (rows top to bottom) encoded as PNG: kinetrace's one PNG encoder (the
+/// previews here; the check overlays and the golden pictures through `jobs`).
+pub fn encode_rgb8(width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<Vec<u8>, ::image::ImageError> {
+    use ::image::error::{ImageError, ParameterError, ParameterErrorKind};
+    let flat: Vec<u8> = rgb.iter().flatten().copied().collect();
+    let img = RgbImage::from_raw(width, height, flat)
+        .ok_or_else(|| ImageError::Parameter(ParameterError::from_kind(ParameterErrorKind::DimensionMismatch)))?;
+    let mut out = Cursor::new(Vec::new());
+    img.write_to(&mut out, ImageFormat::Png)?;
+    Ok(out.into_inner())
 }
 
 /// `(1 - w) a + w b` per channel.
@@ -107,9 +118,9 @@ pub(crate) fn aces_narkowicz(x: f32) -> f32 {
     if y.is_nan() { 1.0 } else { y.clamp(0.0, 1.0) } // NaN only from inf / inf.
 }
 
-/// IEC 61966-2-1 sRGB encoding of a linear value in [0, 1].
+/// IEC 61966-2-1 sRGB encoding of a linear value in [0, 1] ([`crate::srgb::encode_f32`]).
 pub(crate) fn srgb_encode(c: f32) -> f32 {
-    if c <= 0.003_130_8 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 }
+    crate::srgb::encode_f32(c)
 }
 
 fn to_u8(v: f32) -> u8 {

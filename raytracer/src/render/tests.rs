@@ -340,3 +340,4 @@ fn face_channels_reach_the_film_from_the_centre_hit() {
 mod camera;
 mod lights;
 mod materials;
+mod stages;

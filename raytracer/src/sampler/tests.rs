@@ -1,4 +1,5 @@
 use super::*;
+use crate::simd::Simd;
 
 fn frame(spp: u32) -> FrameSampler {
     FrameSampler::new(7, 3, 256, 192, spp)
@@ -167,4 +168,40 @@ fn past_the_sobol_limits_values_are_hashed_and_uniform() {
     // An image too wide for a 64-bit index falls back too.
     assert!(!FrameSampler::new(0, 0, 1 << 31, 1, 1 << 16).sobol);
     assert!(FrameSampler::new(0, 0, 1 << 24, 1, 1 << 16).sobol);
+}
+
+#[test]
+fn eight_samples_at_once_are_the_samples_one_by_one() {
+    // spp 1 (no sample bits), 13 (not a power of two), 64, 4096 (Sobol limit region) and a
+    // count past the Sobol limits (hashed fallback); cached and uncached dimensions.
+    for spp in [1, 13, 64, 4096, SOBOL_MAX_SAMPLES + 1] {
+        let f = frame(spp);
+        for (x, y) in [(0, 0), (17, 5), (255, 191)] {
+            for dimension in [0, 1, 5, 62, 63, 64, 90] {
+                for (start, len) in [(0, 8), (8, 8), (3, 5), (spp.saturating_sub(8), 8), (0, 1)] {
+                    let mut s = f.pixel(x, y);
+                    let mut got = [Vec2::ZERO; lanes::LANES];
+                    s.next_2d_of_samples(dimension, start, &mut got[..len], Simd::Avx2);
+                    let mut want = [Vec2::ZERO; lanes::LANES];
+                    f.pixel(x, y).next_2d_of_samples(dimension, start, &mut want[..len], Simd::Baseline);
+                    let bits = |v: &[Vec2]| v.iter().map(|p| (p.x.to_bits(), p.y.to_bits())).collect::<Vec<_>>();
+                    assert_eq!(
+                        bits(&got[..len]),
+                        bits(&want[..len]),
+                        "spp {spp} pixel {x},{y} dim {dimension} from {start}"
+                    );
+                    for (k, w) in want[..len].iter().enumerate() {
+                        let mut one = f.pixel(x, y);
+                        one.start_sample(start + k as u32);
+                        one.skip(dimension);
+                        assert_eq!(one.next_2d(), *w);
+                    }
+                    // The sampler stands at the start of sample `start` afterwards.
+                    let mut again = f.pixel(x, y);
+                    again.start_sample(start);
+                    assert_eq!(s.next_1d(), again.next_1d());
+                }
+            }
+        }
+    }
 }

@@ -200,16 +200,19 @@ fn map_lights_a_sphere_from_the_expected_sides() {
     }
 }
 
-/// Noise and time of environment-map NEE + MIS against BSDF sampling alone, on a small
-/// outdoor-like scene (sphere on a ground under a sky map with a small, very bright sun).
-/// A measurement, not a quick check: run it with
-/// `cargo test --release -p kinetrace-raytracer -- --ignored envmap_noise --nocapture`.
+/// Environment-map NEE with MIS against BSDF sampling alone, on a small outdoor-like scene
+/// where light sampling must win: a sphere on a ground under a sky map whose 2 x 2 texel sun
+/// (about 40 degrees up) carries ~97% of the map's power, so BSDF rays rarely find it and
+/// its light arrives as fireflies. The noise of each strategy is measured without a
+/// reference image: two renders with different seeds differ by sqrt(2) times the per-pixel
+/// standard deviation, so `rmse(a, b) / sqrt(2) / mean` is the relative noise. Cheap (24 x 16
+/// pixels, 16 spp, 0.05 s in a debug build). Measured: MIS 0.061, BSDF sampling 6.98 (ratio
+/// 0.009); the assertion asks for a factor 10, so only a real loss of the map's light
+/// sampling (or of its MIS weights) fails it.
 #[test]
-#[ignore = "measurement (~10 s in release): prints RMSE vs a 4096-spp reference and timings"]
-fn envmap_noise_mis_vs_bsdf_sampling() {
+fn envmap_mis_is_far_less_noisy_than_bsdf_sampling_under_a_small_sun() {
     let (w, h) = (128u32, 64u32);
-    // Sky: horizon-to-zenith blue gradient, a dim ground half, a 2 x 2 texel sun at about
-    // 40 degrees elevation carrying ~97% of the map's power.
+    // Sky: horizon-to-zenith blue gradient, a dim ground half, the sun.
     let texels: Vec<[f32; 3]> = (0..w * h)
         .map(|i| {
             let (x, y) = (i % w, i / w);
@@ -225,29 +228,23 @@ fn envmap_noise_mis_vs_bsdf_sampling() {
         })
         .collect();
     let mut scene = empty_scene(0.7);
-    scene.meshes.push(icosphere("ball", Vec3::new(0.0, 1.0, 0.0), 1.0, 4, true));
+    scene.meshes.push(icosphere("ball", Vec3::new(0.0, 1.0, 0.0), 1.0, 2, true));
     scene.ground = Some(GroundPlane { height: 0.0, albedo: Vec3::splat(0.5) });
     scene.environment = Environment::Map(EnvironmentMap::from_texels(w, h, texels).unwrap());
     let accel = SceneAccel::build(&scene).unwrap();
     let camera = Camera::look_at(Vec3::new(0.0, 1.5, 5.0), Vec3::new(0.0, 0.8, 0.0), Vec3::Y, 40.0);
-    let run = |spp, strategy| {
-        let t = std::time::Instant::now();
-        let film = render_with_strategy(&scene, &accel, &camera, &settings(64, 48, spp, 5), strategy).unwrap();
-        let values: Vec<f64> = film.beauty.iter().flat_map(|p| p[..3].iter().map(|&v| f64::from(v))).collect();
-        (values, t.elapsed().as_secs_f64(), film.stats.total_rays)
+    let render_seed = |strategy, seed| {
+        let s = RenderSettings { seed, ..settings(24, 16, 16, 3) };
+        let film = render_with_strategy(&scene, &accel, &camera, &s, strategy).unwrap();
+        film.beauty.iter().flat_map(|p| p[..3].iter().map(|&v| f64::from(v))).collect::<Vec<f64>>()
     };
-    let (reference, t_ref, _) = run(4096, RectStrategy::Mis);
-    let scale = mean(&reference);
-    eprintln!("reference: 4096 spp MIS in {t_ref:.2} s, mean radiance {scale:.4}");
-    let mut errors = Vec::new();
-    for strategy in [RectStrategy::Mis, RectStrategy::NeeOnly, RectStrategy::BsdfOnly] {
-        for spp in [4, 16, 64] {
-            let (img, secs, rays) = run(spp, strategy);
-            let e = rmse(&img, &reference) / scale;
-            eprintln!("{strategy:?} {spp:>3} spp: relative RMSE {e:.4}, {secs:.3} s, {rays} rays");
-            errors.push((strategy, spp, e));
-        }
-    }
-    let at = |s: RectStrategy, spp| errors.iter().find(|e| e.0 == s && e.1 == spp).unwrap().2;
-    assert!(at(RectStrategy::Mis, 16) < 0.5 * at(RectStrategy::BsdfOnly, 16));
+    let noise = |strategy| {
+        let (a, b) = (render_seed(strategy, 1), render_seed(strategy, 2));
+        let scale = 0.5 * (mean(&a) + mean(&b));
+        rmse(&a, &b) / std::f64::consts::SQRT_2 / scale
+    };
+    let (mis, bsdf) = (noise(RectStrategy::Mis), noise(RectStrategy::BsdfOnly));
+    eprintln!("relative noise at 16 spp under a small sun: mis {mis:.4} bsdf {bsdf:.4} (ratio {:.3})", mis / bsdf);
+    assert!(mis.is_finite() && bsdf.is_finite() && mis > 0.0);
+    assert!(mis < 0.1 * bsdf, "mis {mis} bsdf {bsdf}");
 }
