@@ -18,7 +18,7 @@ use kinetrace_anim::{Clip, Pose, forward_kinematics};
 mod common;
 
 fn assets() -> Option<PathBuf> {
-    test_support::assets_with(&["bvh", "gltf"])
+    test_support::require_asset(&["bvh", "gltf"])
 }
 
 fn sampling(c: &mut Criterion, assets: &Path) {

@@ -19,6 +19,10 @@ pub enum RigSource {
     Bvh,
     /// A kinetrace JSON rig (see `import::json_rig`).
     Json,
+    /// An FBX file, binary or ASCII (see `import::fbx`).
+    Fbx,
+    /// A USD stage (`.usd`, `.usda`, `.usdc`, `.usdz`; see `import::usd`).
+    Usd,
 }
 
 impl RigSource {
@@ -29,14 +33,18 @@ impl RigSource {
             Some("gltf" | "glb") => Ok(RigSource::Gltf),
             Some("bvh") => Ok(RigSource::Bvh),
             Some("json") => Ok(RigSource::Json),
-            _ => Err(Error::new("unknown rig format: expected a .gltf, .glb, .bvh or .json file")
-                .kind(crate::ErrorKind::Unsupported)
-                .in_file(path)),
+            Some("fbx") => Ok(RigSource::Fbx),
+            Some("usd" | "usda" | "usdc" | "usdz") => Ok(RigSource::Usd),
+            _ => Err(Error::new(
+                "unknown rig format: expected a .gltf, .glb, .fbx, .bvh, .json or .usd/.usda/.usdc/.usdz file",
+            )
+            .kind(crate::ErrorKind::Unsupported)
+            .in_file(path)),
         }
     }
 }
 
-/// A clip stored in the rig's own file (a glTF animation, a BVH's motion).
+/// A clip stored in the rig's own file (a glTF animation, an FBX animation stack, a BVH's motion).
 #[derive(Debug, Clone)]
 pub struct NamedClip {
     /// The clip's name: a glTF animation's `name` (else `animation_<index>`), a BVH file's stem.

@@ -18,7 +18,7 @@ use anim::mocap::{BvhFile, BvhOptions, RootPosition, load_bvh};
 use glam::{DAffine3, DMat3, DVec3};
 
 fn assets() -> Option<PathBuf> {
-    test_support::assets_with(&["bvh", "reference"])
+    test_support::require_asset(&["bvh", "reference"])
 }
 
 fn load(path: &Path, options: &BvhOptions) -> BvhFile {

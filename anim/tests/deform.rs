@@ -98,18 +98,28 @@ fn intersection_severity_does_not_depend_on_resolution() {
 }
 
 fn assets() -> Option<PathBuf> {
-    test_support::assets_with(&["gltf"])
+    test_support::require_asset(&["gltf"])
 }
 
+/// The shipped models' meshes in their rest poses (LBS and DQS) and bind poses: the expected
+/// self-intersection set of every one is empty. Measured on the 7 sample models (99 meshes,
+/// 2 to 4672 triangles): no pair under either skinning nor in the bind pose, so a change
+/// that makes the detector see a pair here (a lost weld, a bad skin) fails, and the other
+/// tests of this file show the detector does find pairs where there are some. The files'
+/// mesh count is the expected one too, so the test cannot pass by looking at nothing.
+const EXPECTED_MESHES: usize = 99;
+
 #[test]
-fn rest_poses_of_the_shipped_models_report_a_stable_set() {
+fn rest_poses_of_the_shipped_models_do_not_intersect_themselves() {
     let Some(dir) = assets() else { return };
-    let mut checked = 0;
-    for entry in std::fs::read_dir(dir.join("gltf")).unwrap() {
-        let path = entry.unwrap().path();
-        if !matches!(path.extension().and_then(|e| e.to_str()), Some("gltf" | "glb")) {
-            continue;
-        }
+    let mut checked = Vec::new();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir.join("gltf"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| matches!(p.extension().and_then(|e| e.to_str()), Some("gltf" | "glb")))
+        .collect();
+    files.sort();
+    for path in files {
         let rig = kinetrace_anim::load_rig(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let pose = Pose::rest(&rig.skeleton);
         let mut world = Vec::new();
@@ -140,22 +150,16 @@ fn rest_poses_of_the_shipped_models_report_a_stable_set() {
                 let sum: f64 = regions.regions.iter().map(|r| r.rest_volume).sum();
                 let whole = parts.closed_volume(&mesh.positions, &mesh.indices);
                 let gap = (sum - whole).abs() / whole.abs().max(1e-300);
-                eprintln!("{} '{}': regions {sum} vs mesh {whole}, gap {gap:e}", path.display(), mesh.name);
                 assert!(gap <= 1e-9, "{}: {sum} vs {whole}", mesh.name);
                 assert!(regions.cells.exactly_closed().iter().all(|&c| c), "{}: a cell is not closed", mesh.name);
             }
             let bind_pairs = self_intersections(&mesh.positions, &mesh.indices, &welded);
-            eprintln!(
-                "{} '{}': {} triangles, rest pairs lbs {} dqs {}, bind pairs {}",
-                path.file_name().unwrap().to_string_lossy(),
-                mesh.name,
-                mesh.indices.len(),
-                runs[0].len(),
-                runs[2].len(),
-                bind_pairs.len()
-            );
-            checked += 1;
+            let name = format!("{} '{}'", path.file_name().unwrap().to_string_lossy(), mesh.name);
+            assert!(runs[0].is_empty(), "{name}: rest pose under LBS intersects itself: {:?}", runs[0]);
+            assert!(runs[2].is_empty(), "{name}: rest pose under DQS intersects itself: {:?}", runs[2]);
+            assert!(bind_pairs.is_empty(), "{name}: bind pose intersects itself: {bind_pairs:?}");
+            checked.push(name);
         }
     }
-    assert!(checked > 0);
+    assert_eq!(checked.len(), EXPECTED_MESHES, "meshes checked: {checked:?}");
 }

@@ -21,7 +21,7 @@ use glam::{DAffine3, Vec3};
 use serde_json::{Value, json};
 
 fn simple_skin() -> Option<(Vec<u8>, PathBuf)> {
-    let path = test_support::assets_with(&["gltf/SimpleSkin.gltf"])?.join("gltf/SimpleSkin.gltf");
+    let path = test_support::require_asset(&["gltf/SimpleSkin.gltf"])?.join("gltf/SimpleSkin.gltf");
     let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     Some((bytes, path))
 }

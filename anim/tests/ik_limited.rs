@@ -2,7 +2,8 @@
 //! several lengths, with targets taken from random poses *within the limits* (so every target
 //! is reachable by construction), one target a frame, warm-started from the previous frame's
 //! solution as the IK clip does. Every solver but `gradient` must reach every target;
-//! `fabrik` and `dls` within 20 iterations at the 90th percentile. Solves are deterministic.
+//! `fabrik` and `dls` within 20 iterations at the 90th percentile; `gradient` all but the few
+//! that are local minima at a joint limit (measured and bounded below). Solves are deterministic.
 
 use std::f64::consts::PI;
 
@@ -91,17 +92,26 @@ struct Run {
     total: usize,
     iterations: Vec<u32>,
     worst: f64,
+    /// Per target missed: its index, its residual, and its residual after the extra steps.
+    continued: Vec<(usize, f64, f64)>,
 }
 
 /// 40 reachable targets, one a frame, warm-started from the previous solution.
 fn run(solver: Solver, mix: Mix, links: usize, seed: u64) -> Run {
+    run_with(solver, mix, links, seed, solver.default_max_iterations(), 0)
+}
+
+/// [`run`] with an iteration limit of `max_iterations`; a target missed is then solved on
+/// for `extra` more steps from where the solve left it (the warm start of the next target
+/// stays the first solve's), and its residual after them goes into [`Run::continued`].
+fn run_with(solver: Solver, mix: Mix, links: usize, seed: u64, max_iterations: u32, extra: u32) -> Run {
     let s = chain_skeleton(mix, links);
     let path = chain_path(&s, 0, links).unwrap();
     let mut rng = Rng(seed);
     let rest = s.rest_pose();
     let mut previous: Option<Vec<Option<JointValue>>> = None;
-    let mut out = Run { reached: 0, total: 0, iterations: Vec::new(), worst: 0.0 };
-    let params = SolveParams { tolerance: 1e-4, max_iterations: solver.default_max_iterations(), pole: None };
+    let mut out = Run { reached: 0, total: 0, iterations: Vec::new(), worst: 0.0, continued: Vec::new() };
+    let params = SolveParams { tolerance: 1e-4, max_iterations, pole: None };
     for _ in 0..40 {
         let values: Vec<Option<JointValue>> = s.joints().iter().map(|j| random_value(&j.kind, &mut rng)).collect();
         let target = world(&s, &pose_of(&s, &values))[links].translation;
@@ -130,6 +140,11 @@ fn run(solver: Solver, mix: Mix, links: usize, seed: u64) -> Run {
         }
         out.iterations.push(stats.iterations);
         previous = Some(chain.values().to_vec());
+        if stats.residual > params.tolerance && extra > 0 {
+            let more = SolveParams { max_iterations: extra, ..params };
+            let after = solve(solver, &mut chain, target, &more, &mut |_| {});
+            out.continued.push((out.total - 1, stats.residual, after.residual));
+        }
     }
     out
 }
@@ -140,22 +155,18 @@ fn p90(v: &[u32]) -> u32 {
     s[((s.len() as f64 - 1.0) * 0.9).round() as usize]
 }
 
+/// The chains measured: (joint mix, links).
+const CASES: [(Mix, usize); 7] =
+    [(Mix::Pin, 3), (Mix::Pin, 6), (Mix::Ball, 2), (Mix::Ball, 5), (Mix::Ball, 10), (Mix::Mixed, 4), (Mix::Mixed, 8)];
+
 #[test]
 fn every_solver_but_gradient_reaches_every_reachable_target_of_limited_chains() {
     let mut failures = Vec::new();
-    for solver in [Solver::Ccd, Solver::Fabrik, Solver::Dls, Solver::Gradient] {
+    for solver in [Solver::Ccd, Solver::Fabrik, Solver::Dls] {
         let (mut reached, mut total, mut iterations) = (0, 0, Vec::new());
-        for (mix, links) in [
-            (Mix::Pin, 3),
-            (Mix::Pin, 6),
-            (Mix::Ball, 2),
-            (Mix::Ball, 5),
-            (Mix::Ball, 10),
-            (Mix::Mixed, 4),
-            (Mix::Mixed, 8),
-        ] {
+        for (mix, links) in CASES {
             let r = run(solver, mix, links, 17 + links as u64);
-            if r.reached < r.total && solver != Solver::Gradient {
+            if r.reached < r.total {
                 failures.push(format!(
                     "{}: {mix:?} x{links}: reached {}/{}, worst residual {:.4}",
                     solver.name(),
@@ -175,6 +186,45 @@ fn every_solver_but_gradient_reaches_every_reachable_target_of_limited_chains() 
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// `gradient` has no limit fallback (the other solvers retry with DLS from spread starts), so
+/// on limited chains it can stop short of a reachable target: a joint rests on its limit and
+/// the projected gradient vanishes there (a local minimum of the distance within the
+/// limits). What it does reach, measured on the same 280 targets (deterministic):
+///
+/// * its default budget (500 steps) reaches 249/280;
+/// * 10 000 steps reach 277/280; the three it misses (two on the 6-pin chain, residuals
+///   0.715 and 0.008; one on the 8-link mixed chain, 0.427) are local minima, not slowness:
+///   40 000 more steps from where it stopped move the effector less than 1e-4 nearer.
+///
+/// The assertions keep a margin under the measured counts (a change in rounding must not
+/// flip the test, a real regression of the solver must). The job schema's doc of the solver
+/// says the same.
+#[test]
+fn gradient_reaches_every_reachable_target_of_limited_chains_but_limit_bound_local_minima() {
+    let (mut reached_default, mut reached_long, mut total) = (0, 0, 0);
+    let mut stuck = Vec::new();
+    for (mix, links) in CASES {
+        let seed = 17 + links as u64;
+        let by_default = run(Solver::Gradient, mix, links, seed);
+        let long = run_with(Solver::Gradient, mix, links, seed, 10_000, 40_000);
+        reached_default += by_default.reached;
+        reached_long += long.reached;
+        total += long.total;
+        assert!(long.reached >= by_default.reached, "{mix:?} x{links}: more steps lost a target");
+        // A target missed after 10 000 steps is a local minimum: 40 000 more do not get nearer.
+        for (k, before, after) in long.continued {
+            assert!(after > 1e-4 && before - after < 1e-4, "{mix:?} x{links} target {k}: {before} then {after}");
+            stuck.push(format!("{mix:?} x{links} target {k}: residual {before:.4}"));
+        }
+    }
+    println!(
+        "gradient on limited chains: {reached_default}/{total} in 500 steps, {reached_long}/{total} in 10 000; stuck: {stuck:?}"
+    );
+    assert_eq!(total, 280);
+    assert!(reached_default >= 245, "gradient's default budget reached {reached_default}/280 (measured 249)");
+    assert!(reached_long >= 276, "10 000 gradient steps reached {reached_long}/280 (measured 277)");
 }
 
 /// The analytic solver on the limited two-bone chain it is made for: a ball shoulder and a

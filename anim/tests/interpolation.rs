@@ -16,7 +16,7 @@ use gltf::animation::util::ReadOutputs;
 use gltf::animation::{Interpolation, Property};
 
 fn assets() -> Option<PathBuf> {
-    test_support::assets_with(&["gltf/InterpolationTest.glb"])
+    test_support::require_asset(&["gltf/InterpolationTest.glb"])
 }
 
 /// One channel's raw sampler data, as f64 vectors of 3 (T, S) or 4 (R, xyzw) components.

@@ -19,7 +19,7 @@ use anim::{Error, Rig};
 use serde_json::{Value, json};
 
 fn assets() -> Option<PathBuf> {
-    test_support::assets_with(&["gltf", "bvh"])
+    test_support::require_asset(&["gltf", "bvh"])
 }
 
 /// Runs `f`, turning a panic into a test failure that names `case`.

@@ -16,19 +16,14 @@ use kinetrace_anim::motion::{MotionAnalysis, MotionLimits, MotionSeries, MotionS
 use kinetrace_anim::{Clip, Rig, load_rig};
 
 fn assets() -> Option<PathBuf> {
-    let dir = match std::env::var_os("KINETRACE_ASSETS") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets"),
-    };
-    if dir.join("bvh/cmu_131_03.bvh").is_file() && dir.join("gltf/Fox.glb").is_file() {
-        return Some(dir);
-    }
-    let msg = format!("motion QA assets are missing in {} (set KINETRACE_ASSETS)", dir.display());
-    if std::env::var_os("CI").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("{msg}; skipping");
-    None
+    test_support::require_asset(&[
+        "bvh/cmu_12_01_walk.bvh",
+        "bvh/cmu_131_01.bvh",
+        "bvh/cmu_131_03.bvh",
+        "gltf/Fox.glb",
+        "gltf/CesiumMan-embedded-pre2020.gltf",
+        "gltf/RiggedFigure.glb",
+    ])
 }
 
 /// The defaults of the job spec's `checks` (kept equal by `jobs`' own test of them).

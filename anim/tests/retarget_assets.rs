@@ -17,19 +17,12 @@ use kinetrace_anim::retarget::{RetargetOptions, RetargetReport, RetargetedClip};
 use kinetrace_anim::{Skeleton, forward_kinematics};
 
 fn assets() -> Option<PathBuf> {
-    let dir = match std::env::var_os("KINETRACE_ASSETS") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/assets"),
-    };
-    if dir.join("bvh/cmu_131_03.bvh").is_file() && dir.join("gltf/RiggedFigure.glb").is_file() {
-        return Some(dir);
-    }
-    let msg = format!("retargeting assets are missing in {} (set KINETRACE_ASSETS)", dir.display());
-    if std::env::var_os("CI").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("{msg}; skipping");
-    None
+    test_support::require_asset(&[
+        "bvh/cmu_12_01_walk.bvh",
+        "bvh/cmu_131_03.bvh",
+        "gltf/RiggedFigure.glb",
+        "gltf/CesiumMan-embedded-pre2020.gltf",
+    ])
 }
 
 /// The joints measured on one skeleton: hips, chest, and per limb (left arm, right arm, left

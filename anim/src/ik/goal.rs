@@ -36,7 +36,8 @@ use crate::track::{Interpolation, Track, catmull_rom_tangents};
 pub struct IkDesc {
     /// The goals, each solved on every frame: at least one, no two sharing an effector.
     pub goals: Vec<GoalDesc>,
-    /// Default solver of every goal: `two_bone`, `ccd`, `fabrik` (default), `dls`, `gradient`.
+    /// Default solver of every goal: `two_bone`, `ccd`, `fabrik` (default), `dls`, `gradient`
+    /// (a slow baseline that may stop short of a reachable target on a limited chain).
     #[serde(default)]
     pub solver: Option<Solver>,
     /// Default position tolerance, rig units (default 1e-4).

@@ -45,7 +45,9 @@ pub enum Solver {
     Fabrik,
     /// Jacobian damped least squares.
     Dls,
-    /// Gradient descent on the squared distance (baseline).
+    /// Gradient descent on the squared distance (baseline). Slow (hundreds of steps), and
+    /// with no limit fallback: on a chain with joint limits it may stop short of a reachable
+    /// target, at a local minimum where a joint rests on its limit.
     Gradient,
 }
 

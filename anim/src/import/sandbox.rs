@@ -111,6 +111,11 @@ impl Sandbox {
         self.read.load(Ordering::Relaxed)
     }
 
+    /// Bytes the budget still allows (what an importer may let a parser allocate).
+    pub fn remaining_bytes(&self) -> u64 {
+        self.max_bytes.saturating_sub(self.bytes_read())
+    }
+
     /// Whether the canonical path `canonical` is inside one of the folders.
     pub fn contains(&self, canonical: &Path) -> bool {
         self.folders.iter().any(|f| canonical.starts_with(f))
@@ -175,7 +180,7 @@ impl Sandbox {
     }
 
     /// Counts `n` more bytes against the budget, or says that they would exceed it.
-    fn spend(&self, n: u64, what: &str) -> Result<()> {
+    pub(crate) fn spend(&self, n: u64, what: &str) -> Result<()> {
         let before = self.read.fetch_add(n, Ordering::Relaxed);
         if before.saturating_add(n) > self.max_bytes {
             return Err(Error::new(format!(
@@ -186,6 +191,12 @@ impl Sandbox {
             .kind(ErrorKind::InvalidValue));
         }
         Ok(())
+    }
+
+    /// Counts `n` bytes read on this sandbox's behalf by a copy of it (the USD importer's
+    /// resolver reads through a copy it owns), or says that they exceed the budget.
+    pub(crate) fn charge(&self, n: u64, what: &str) -> Result<()> {
+        self.spend(n, what)
     }
 
     /// The bytes of `path`, which must be inside the sandbox (see [`check`](Self::check)).
