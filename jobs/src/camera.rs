@@ -117,9 +117,9 @@ impl CameraPlan {
             let camera = Camera { depth_of_field: dof.map(|d| lens(&d, focus)), ..fixed };
             return Ok((CameraPlan::Fixed(camera), Vec::new()));
         };
-        if rig.source != anim::RigSource::Gltf {
+        if !matches!(rig.source, anim::RigSource::Gltf | anim::RigSource::Fbx | anim::RigSource::Usd) {
             let message = format!(
-                "a gltf camera needs a .gltf or .glb rig, but rig '{}' is a {:?} rig without cameras",
+                "a gltf camera needs a .gltf, .glb, .fbx or USD rig, but rig '{}' is a {:?} rig without cameras",
                 rig.name, rig.source
             );
             return Err(Problem::field("render.camera.name", message).kind(ErrorKind::Mismatch).into());

@@ -11,6 +11,7 @@
 use std::path::{Path, PathBuf};
 
 pub use anim::import::Sandbox;
+pub use anim::import::fbx::{external_texture_files as fbx_texture_files, is_fbx};
 pub use anim::import::uri::{GltfUris, UriProblem, document_uris, escape_reason, gltf_uri_list, is_contained, is_glb};
 use sha2::{Digest, Sha256};
 
@@ -111,6 +112,8 @@ fn clip_files(clip: &ClipSpec, field: &str, add: &mut impl FnMut(&str, String)) 
     match clip {
         ClipSpec::Keyframes(KeyframesClipSpec { path: Some(p), .. }) => add(p, format!("{field}.path")),
         ClipSpec::Bvh(b) => add(&b.path, format!("{field}.path")),
+        ClipSpec::Fbx(f) => add(&f.path, format!("{field}.path")),
+        ClipSpec::Usd(u) => add(&u.path, format!("{field}.path")),
         ClipSpec::Ik(ik) => {
             if let Some(b) = ik.base.as_deref() {
                 clip_files(b, &format!("{field}.base"), add);

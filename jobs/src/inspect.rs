@@ -1,5 +1,5 @@
 //! `kinetrace inspect FILE`: what a rig or clip file holds, without a job. For every format
-//! a job reads (glTF/GLB, BVH, JSON rig, JSON keyframe clip): its animations (durations, key
+//! a job reads (glTF/GLB, FBX, BVH, JSON rig, JSON keyframe clip): its animations (durations, key
 //! counts, interpolations), the joint tree (types, limits), skins (joints, vertices, most
 //! influences per vertex), meshes with their morph targets, materials and cameras, and for
 //! BVH the frame count, frame time and channel layout.
@@ -27,16 +27,19 @@ pub struct Inspection {
     pub format_version: u32,
     /// The file, as given.
     pub file: String,
-    /// `gltf`, `bvh`, `json_rig` or `keyframe_clip`.
+    /// `gltf`, `fbx`, `usd`, `bvh`, `json_rig` or `keyframe_clip`.
     pub kind: &'static str,
     /// The rig (absent for a keyframe clip, which has no skeleton of its own).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rig: Option<RigInfo>,
-    /// The file's animations (a glTF's animations, a BVH's motion, a keyframe clip).
+    /// The file's animations (a glTF's animations, an FBX's stacks, a BVH's motion, a keyframe clip).
     pub animations: Vec<AnimationInfo>,
     /// A BVH file's motion layout.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bvh: Option<BvhInfo>,
+    /// A USD file's stage: encoding, axes, units, time codes and the conversion applied.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub usd: Option<UsdInfo>,
     /// What the importer noticed (ignored features, repaired weights).
     pub warnings: Vec<String>,
 }
@@ -184,6 +187,23 @@ pub struct BvhInfo {
     pub fps: f64,
     /// Channels per joint, in file order (`Xposition`, `Zrotation`, ...); End Sites have none.
     pub channels: Vec<BvhJointChannels>,
+}
+
+/// A USD stage's metadata, as the importer used it (see `anim::import::usd`).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct UsdInfo {
+    /// `usda`, `usdc` or `usdz` (by content).
+    pub encoding: &'static str,
+    /// `Y` or `Z`.
+    pub up_axis: &'static str,
+    /// Metres per stage unit (UsdGeom's fallback 0.01 when the file authors none).
+    pub meters_per_unit: f64,
+    /// Time codes per second.
+    pub time_codes_per_second: f64,
+    /// The time code that is clip time 0.
+    pub start_time_code: f64,
+    /// How the stage was converted into kinetrace's space (Y up, metres), in words.
+    pub conversion: String,
 }
 
 /// One joint's BVH channels.
@@ -389,10 +409,10 @@ fn is_keyframe_clip(path: &Path) -> Result<bool, JobError> {
     Ok(v.get("channels").is_some() && v.get("joints").is_none())
 }
 
-/// Inspects `path`: a `.gltf`/`.glb`, `.bvh`, JSON rig or JSON keyframe clip.
+/// Inspects `path`: a `.gltf`/`.glb`, `.fbx`, `.bvh`, JSON rig, JSON keyframe clip or USD file.
 pub fn inspect(path: &Path) -> Result<Inspection, JobError> {
     let file = path.display().to_string();
-    let source = RigSource::from_path(path)?;
+    let source = if anim::import::usd_content(path).is_some() { RigSource::Usd } else { RigSource::from_path(path)? };
     if source == RigSource::Json && is_keyframe_clip(path)? {
         let desc = crate::load::read_keyframe_file(path)?;
         let name = path.file_stem().map_or("clip".into(), |s| s.to_string_lossy().into_owned());
@@ -403,6 +423,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, JobError> {
             rig: None,
             animations: vec![keyframe_clip_info(name, &desc)],
             bvh: None,
+            usd: None,
             warnings: Vec::new(),
         });
     }
@@ -420,6 +441,19 @@ pub fn inspect(path: &Path) -> Result<Inspection, JobError> {
     } else {
         None
     };
+    let usd = if rig.source == RigSource::Usd {
+        let i = anim::import::usd::stage_info(path)?;
+        Some(UsdInfo {
+            encoding: i.encoding,
+            up_axis: i.up_axis,
+            meters_per_unit: i.meters_per_unit,
+            time_codes_per_second: i.time_codes_per_second,
+            start_time_code: i.start_time_code,
+            conversion: i.conversion,
+        })
+    } else {
+        None
+    };
     Ok(Inspection {
         format_version: INSPECT_FORMAT,
         file,
@@ -427,10 +461,13 @@ pub fn inspect(path: &Path) -> Result<Inspection, JobError> {
             RigSource::Gltf => "gltf",
             RigSource::Bvh => "bvh",
             RigSource::Json => "json_rig",
+            RigSource::Fbx => "fbx",
+            RigSource::Usd => "usd",
         },
         rig: Some(rig_info(&rig)),
         animations: rig.animations.iter().map(|a| animation_info(&a.name, &a.clip, &rig)).collect(),
         bvh,
+        usd,
         warnings: rig.warnings.clone(),
     })
 }
@@ -469,7 +506,7 @@ mod tests {
 
     #[test]
     fn an_unknown_extension_is_refused_naming_the_file() {
-        let e = inspect(Path::new("/tmp/clip.fbx")).unwrap_err().to_string();
-        assert!(e.contains("clip.fbx") && e.contains("unknown rig format"), "{e}");
+        let e = inspect(Path::new("/tmp/clip.mb")).unwrap_err().to_string();
+        assert!(e.contains("clip.mb") && e.contains("unknown rig format"), "{e}");
     }
 }

@@ -9,7 +9,7 @@ use anim::{Clip, Rig};
 use crate::error::{ErrorKind, FieldPath, JobError, Problem};
 use crate::frames::FrameSet;
 use crate::inputs::{Sandbox, resolve};
-use crate::spec::{BvhClipSpec, ClipSpec, JobSpec, KeyframesClipSpec, parse_spec};
+use crate::spec::{BvhClipSpec, ClipSpec, FbxClipSpec, JobSpec, KeyframesClipSpec, parse_spec};
 
 /// A job ready to run: its spec, the rig, the bound clip, and where things are.
 #[derive(Debug, Clone)]
@@ -152,9 +152,16 @@ pub fn clip_file_spec(path: &Path) -> Result<ClipSpec, Problem> {
     match ext.as_deref() {
         Some("json") => Ok(ClipSpec::Keyframes(KeyframesClipSpec { path: Some(path_text), ..Default::default() })),
         Some("bvh") => Ok(ClipSpec::Bvh(BvhClipSpec { path: path_text, ..Default::default() })),
+        Some("fbx") => Ok(ClipSpec::Fbx(FbxClipSpec { path: path_text, ..Default::default() })),
+        Some("usd" | "usda" | "usdc" | "usdz") => {
+            Ok(ClipSpec::Usd(crate::spec::UsdClipSpec { path: path_text, ..Default::default() }))
+        }
         _ => Err(Problem::field(
             "clip",
-            format!("{}: clip files are JSON keyframe clips (.json) or BVH motion (.bvh)", path.display()),
+            format!(
+                "{}: clip files are JSON keyframe clips (.json), BVH motion (.bvh), FBX animation (.fbx) or USD animations (.usd, .usda, .usdc, .usdz)",
+                path.display()
+            ),
         )
         .kind(ErrorKind::Unsupported)),
     }
@@ -166,10 +173,12 @@ pub fn own_clip_spec(rig: &Rig) -> ClipSpec {
     if rig.animations.is_empty() { ClipSpec::Rest(Default::default()) } else { ClipSpec::Embedded(Default::default()) }
 }
 
-/// The rig nodes that are joints of a skin (glTF rigs; `None` for the others, whose every
+/// The rig nodes that are joints of a skin (glTF and FBX rigs; `None` for the others, whose every
 /// node is a joint), for retargeting.
 pub(crate) fn skin_joints(rig: &Rig) -> Option<Vec<bool>> {
-    if rig.source != anim::RigSource::Gltf || rig.meshes.is_empty() {
+    if !matches!(rig.source, anim::RigSource::Gltf | anim::RigSource::Fbx | anim::RigSource::Usd)
+        || rig.meshes.is_empty()
+    {
         return None;
     }
     let mut mask = vec![false; rig.skeleton.len()];
@@ -217,6 +226,30 @@ pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, Proble
             let options =
                 anim::retarget::RetargetOptions { joint_map: b.joint_map.clone(), rig_joints: skin_joints(rig) };
             anim::retarget::RetargetedClip::new(&bvh.skeleton, &bvh.clip, &rig.skeleton, &options)
+                .map(|(c, _)| Clip::Retargeted(Box::new(c)))
+                .map_err(|e| e.under("clip"))
+        }
+        ClipSpec::Fbx(f) => {
+            let file = resolve(base, &f.path);
+            let sandbox = anim::import::Sandbox::of_file(&file).map_err(|e| e.in_file(&file))?;
+            let selector = f.animation.as_ref().map(|a| a.selector());
+            let motion = anim::import::fbx::load_fbx_motion(&file, &sandbox, selector.as_deref())
+                .map_err(|e| e.under("clip.animation"))?;
+            let options =
+                anim::retarget::RetargetOptions { joint_map: f.joint_map.clone(), rig_joints: skin_joints(rig) };
+            anim::retarget::RetargetedClip::new(&motion.skeleton, &motion.clip, &rig.skeleton, &options)
+                .map(|(c, _)| Clip::Retargeted(Box::new(c)))
+                .map_err(|e| e.under("clip"))
+        }
+        ClipSpec::Usd(u) => {
+            let file = resolve(base, &u.path);
+            let sandbox = anim::import::Sandbox::of_file(&file).map_err(|e| e.in_file(&file))?;
+            let selector = u.animation.as_ref().map(|a| a.selector());
+            let motion = anim::import::usd::motion::load_usd_motion(&file, &sandbox, selector.as_deref())
+                .map_err(|e| e.under("clip"))?;
+            let options =
+                anim::retarget::RetargetOptions { joint_map: u.joint_map.clone(), rig_joints: skin_joints(rig) };
+            anim::retarget::RetargetedClip::new(&motion.skeleton, &motion.clip, &rig.skeleton, &options)
                 .map(|(c, _)| Clip::Retargeted(Box::new(c)))
                 .map_err(|e| e.under("clip"))
         }

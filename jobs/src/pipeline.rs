@@ -59,6 +59,8 @@ pub struct RunOptions {
 pub trait Progress: Sync {
     /// The run starts; `_total_frames` frames will be rendered or skipped.
     fn start(&self, _total_frames: usize) {}
+    /// Frame `_frame` starts rendering now (it was not finished by an earlier run).
+    fn frame_started(&self, _frame: i64) {}
     /// A frame was rendered now.
     fn frame_done(&self, _frame: &FrameReport) {}
     /// A frame finished by an earlier run (its record verified); it counts as done.
@@ -273,7 +275,10 @@ fn run_in_pool(
                 Ok(record.report)
             }
             None if opts.cancel.as_ref().is_some_and(CancelToken::is_cancelled) => Err(JobError::Cancelled { done: 0 }),
-            None => render_frame(&ctx, &mut eval, frame, &mut motion, &mut bvh).inspect(|fr| progress.frame_done(fr)),
+            None => {
+                progress.frame_started(frame);
+                render_frame(&ctx, &mut eval, frame, &mut motion, &mut bvh).inspect(|fr| progress.frame_done(fr))
+            }
         };
         match result {
             Ok(fr) => {
@@ -317,6 +322,14 @@ fn describe_clip(c: &ClipSpec) -> String {
             ik.base.as_deref().map_or_else(|| "rest pose".to_string(), describe_clip)
         ),
         ClipSpec::Bvh(b) => format!("bvh {} (retargeted)", b.path),
+        ClipSpec::Fbx(f) => match &f.animation {
+            Some(a) => format!("fbx {} '{}' (retargeted)", f.path, a.selector()),
+            None => format!("fbx {} (retargeted)", f.path),
+        },
+        ClipSpec::Usd(u) => match &u.animation {
+            Some(a) => format!("usd {} '{}' (retargeted)", u.path, a.selector()),
+            None => format!("usd {} (retargeted)", u.path),
+        },
     }
 }
 

@@ -314,6 +314,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), JobError> {
     raytracer::write_file_atomically(path, bytes).map_err(|e| JobError::output(path.to_path_buf(), e))
 }
 
+/// [`write_atomic`] of everything `reader` gives, streamed (a download of any size).
+pub fn copy_atomic(path: &Path, reader: &mut dyn std::io::Read) -> Result<(), JobError> {
+    raytracer::copy_file_atomically(path, reader).map_err(|e| JobError::output(path.to_path_buf(), e))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -251,13 +251,7 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[[u8; 3]]) -> Resul
     crate::report::write_atomic(path, &bytes)
 }
 
-/// An 8-bit RGB image encoded as PNG.
+/// An 8-bit RGB image encoded as PNG (the renderer's encoder).
 pub fn png_bytes(width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<Vec<u8>, image::ImageError> {
-    use image::error::{ImageError, ParameterError, ParameterErrorKind};
-    let flat: Vec<u8> = rgb.iter().flatten().copied().collect();
-    let img = image::RgbImage::from_raw(width, height, flat)
-        .ok_or_else(|| ImageError::Parameter(ParameterError::from_kind(ParameterErrorKind::DimensionMismatch)))?;
-    let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png)?;
-    Ok(out.into_inner())
+    raytracer::output::png::encode_rgb8(width, height, rgb)
 }

@@ -14,7 +14,7 @@ use kinetrace_jobs::pose_query::{PoseRequest, PoseTimes, pose};
 use kinetrace_jobs::spec::parse_spec;
 
 fn assets() -> Option<PathBuf> {
-    test_support::assets_with(&["bvh/cmu_12_01_walk.bvh"])
+    test_support::require_asset(&["bvh/cmu_12_01_walk.bvh"])
 }
 
 fn job(rig: &str, clip: serde_json::Value) -> String {

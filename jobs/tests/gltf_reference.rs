@@ -30,7 +30,7 @@ use serde_json::Value;
 const RELATIVE_TOLERANCE: f64 = 1e-5;
 
 fn assets() -> Option<PathBuf> {
-    test_support::assets_with(&["gltf", "reference"])
+    test_support::require_asset(&["gltf", "reference"])
 }
 
 /// The model file a reference's `"file"` names: its last path component, up to the first space.

@@ -18,7 +18,7 @@ use kinetrace_jobs::spec::parse_spec;
 use kinetrace_jobs::validate_job::{ValidateOptions, validate_job};
 
 fn assets() -> Option<PathBuf> {
-    test_support::assets_with(&["bvh/cmu_12_01_walk.bvh", "bvh/cmu_131_03.bvh", "gltf/Fox.glb"])
+    test_support::require_asset(&["bvh/cmu_12_01_walk.bvh", "bvh/cmu_131_03.bvh", "gltf/Fox.glb"])
 }
 
 fn job(rig: &Path, clip: serde_json::Value, frames: &str, fps: f64, checks: serde_json::Value) -> LoadedJob {

@@ -23,7 +23,7 @@ use jobs::spec::{MaterialSpec, RenderSpec};
 use raytracer::{Camera, Environment, Film, RenderSettings, SceneAccel};
 
 fn assets() -> Option<PathBuf> {
-    test_support::assets_with(&["gltf"])
+    test_support::require_asset(&["gltf"])
 }
 
 const WIDTH: u32 = 48;

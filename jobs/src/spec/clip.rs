@@ -37,7 +37,8 @@ impl AnimationRef {
 #[derive(Debug, Clone, Serialize, JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum ClipSpec {
-    /// An animation stored in the rig file (glTF animation, BVH motion); the first when not named.
+    /// An animation stored in the rig file (glTF animation, FBX animation stack, BVH motion); the
+    /// first when not named.
     Embedded(EmbeddedClipSpec),
     /// Joint-value curves: either a separate clip file (`path`) or the curves inline.
     Keyframes(KeyframesClipSpec),
@@ -47,6 +48,47 @@ pub enum ClipSpec {
     Ik(IkClipSpec),
     /// Motion capture from a BVH file, retargeted onto the rig (see `anim::retarget`).
     Bvh(BvhClipSpec),
+    /// An animation stack of an FBX file, retargeted onto the rig like BVH motion.
+    Fbx(FbxClipSpec),
+    /// A SkelAnimation of a USD file (`.usd`, `.usda`, `.usdc`, `.usdz`), retargeted onto the
+    /// rig like BVH motion.
+    Usd(UsdClipSpec),
+}
+
+/// An FBX animation stack retargeted onto the rig (see `anim::retarget` and
+/// [`BvhClipSpec`], whose joint matching and rest-pose alignment it shares): the FBX's node
+/// tree is the source skeleton, the stack sampled at the file's frame rate its motion.
+/// Mixamo's `mixamorig:` joint names and the other common rig prefixes are understood.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FbxClipSpec {
+    /// The .fbx file, relative to the job file.
+    pub path: String,
+    /// The animation stack, by name or index (default: the first).
+    #[serde(default)]
+    pub animation: Option<AnimationRef>,
+    /// Clip (FBX node) name -> rig joint name; only these pairs are used. Default: matched by
+    /// structure.
+    #[serde(default)]
+    pub joint_map: Option<std::collections::BTreeMap<String, String>>,
+}
+
+/// A USD file's SkelAnimation retargeted onto the rig: the USD file's skeleton and the
+/// animation, sampled at 120 Hz, go through the same retargeting as BVH motion (see
+/// [`BvhClipSpec`] for how joints are matched and rest poses aligned).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct UsdClipSpec {
+    /// The USD file, relative to the job file.
+    pub path: String,
+    /// The SkelAnimation, by prim name or index; default: the one the file's Skeleton binds
+    /// (`skel:animationSource`), else the first.
+    #[serde(default)]
+    pub animation: Option<AnimationRef>,
+    /// Clip (USD joint name, the last element of its path) -> rig joint name; only these
+    /// pairs are used. Default: matched by structure.
+    #[serde(default)]
+    pub joint_map: Option<std::collections::BTreeMap<String, String>>,
 }
 
 /// A BVH clip retargeted onto the rig (see `anim::retarget`).
@@ -256,9 +298,13 @@ impl<'de> Deserialize<'de> for ClipSpec {
             "rest" => variant_from_value(value).map(ClipSpec::Rest),
             "ik" => variant_from_value(value).map(ClipSpec::Ik),
             "bvh" => variant_from_value(value).map(ClipSpec::Bvh),
+            "fbx" => variant_from_value(value).map(ClipSpec::Fbx),
+            "usd" => variant_from_value(value).map(ClipSpec::Usd),
             other => Err(field_error(
                 "kind",
-                &format!("unknown kind `{other}`, expected one of `embedded`, `keyframes`, `rest`, `ik`, `bvh`"),
+                &format!(
+                    "unknown kind `{other}`, expected one of `embedded`, `keyframes`, `rest`, `ik`, `bvh`, `fbx`, `usd`"
+                ),
             )),
         }
     }

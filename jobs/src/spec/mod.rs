@@ -11,6 +11,7 @@ mod clip;
 mod environment;
 mod inner_path;
 mod render;
+mod shape;
 mod validate;
 
 pub use clip::*;
@@ -62,7 +63,7 @@ fn default_fps() -> f64 {
     24.0
 }
 
-/// The rig file: `.gltf`/`.glb` (skins and animations), `.bvh` (skeleton with a generated
+/// The rig file: `.gltf`/`.glb` or `.fbx` (skins and animations), `.bvh` (skeleton with a generated
 /// capsule skin; its motion is the embedded clip) or `.json` (kinetrace's rig description).
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]

@@ -292,25 +292,49 @@ impl JobSpec {
 
 /// Parses a job document and checks its values. Every problem names `origin` (the job file,
 /// or `job` for a document sent to the service) and the field
-/// (`job.json: render.spp: must be between 1 and 65536, got 0`). A wrong shape (an unknown
-/// field, a wrong type, bad JSON) stops serde at its first problem, so that one is alone;
-/// the value checks all run and every problem is returned.
+/// (`job.json: render.spp: must be between 1 and 65536, got 0`). The document's shape is
+/// checked against the job schema first ([`super::shape`]), so every shape problem (an unknown
+/// field, a missing one, a wrong type) comes in one answer; then serde reads it (its first
+/// problem is added when the schema did not see it, as inside a clip variant), then every
+/// value check runs. Bad JSON is one problem with its line.
 pub fn parse_spec(text: &str, origin: &str) -> Result<(JobSpec, FrameSet), InputError> {
     let origin = Path::new(origin);
+    let located = |problems: Vec<Problem>| {
+        InputError::new(problems.into_iter().map(|p| p.in_file(origin)).collect()).expect("at least one problem")
+    };
+    // Bad JSON: serde's error below names its line.
+    let mut problems = serde_json::from_str::<serde_json::Value>(text)
+        .map(|doc| super::shape::shape_problems(&doc))
+        .unwrap_or_default();
     let de = &mut serde_json::Deserializer::from_str(text);
-    let spec: JobSpec = serde_path_to_error::deserialize(de).map_err(|e| {
-        let outer = FieldPath::from(e.path());
-        let inner = e.into_inner();
-        let text = anim::error::clean_serde_message(&inner.to_string());
-        // A variant deserialized by hand (see `spec::ClipSpec`) carries its inner path.
-        let (inner_field, msg) = inner_path::split(&text);
-        if inner.is_syntax() || inner.is_eof() {
-            let problem = Problem::new(format!("not valid JSON: {msg}")).kind(ErrorKind::Syntax).at_line(inner.line());
-            return InputError::from(problem.in_file(origin).with_source(inner));
+    let parsed: Result<JobSpec, _> = serde_path_to_error::deserialize(de);
+    let spec = match parsed {
+        Ok(spec) if problems.is_empty() => spec,
+        // The schema is stricter than serde somewhere: its problems stand.
+        Ok(_) => return Err(located(problems)),
+        Err(e) => {
+            let outer = FieldPath::from(e.path());
+            let inner = e.into_inner();
+            let text = anim::error::clean_serde_message(&inner.to_string());
+            // A variant deserialized by hand (see `spec::ClipSpec`) carries its inner path.
+            let (inner_field, msg) = inner_path::split(&text);
+            if inner.is_syntax() || inner.is_eof() {
+                let problem =
+                    Problem::new(format!("not valid JSON: {msg}")).kind(ErrorKind::Syntax).at_line(inner.line());
+                return Err(InputError::from(problem.in_file(origin).with_source(inner)));
+            }
+            let field = inner_field.under(&outer);
+            // serde's first problem, in its words (with its line) where the schema saw the same
+            // field; unless a schema problem under its field says more.
+            let problem = Problem::field(field.clone(), msg).kind(ErrorKind::Shape).with_source(inner);
+            match problems.iter().position(|p| p.field == field) {
+                Some(i) => problems[i] = problem,
+                None if problems.iter().any(|p| p.field.starts_with(&field)) => {}
+                None => problems.push(problem),
+            }
+            return Err(located(problems));
         }
-        let problem = Problem::field(inner_field.under(&outer), msg).kind(ErrorKind::Shape);
-        InputError::from(problem.in_file(origin).with_source(inner))
-    })?;
+    };
     let frames = spec.validate().map_err(|e| e.map(|p| p.in_file(origin)))?;
     Ok((spec, frames))
 }

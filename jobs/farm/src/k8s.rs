@@ -3,16 +3,17 @@
 //! index to the chunk's frames, so the image needs nothing but kinetrace and a shell.
 //!
 //! Failures use the per-index retry of Kubernetes 1.33 (`backoffLimitPerIndex`): a pod that
-//! exits 1 (worth retrying) is replaced by one with the same index, while exit codes 2
-//! (bad input) and 3 (a check failed) fail their index at once (`podFailurePolicy`
-//! `FailIndex`); pods evicted or preempted (`DisruptionTarget`) do not count as failures.
+//! exits 1 (worth retrying) is replaced by one with the same index, while exit code 2 (bad
+//! input), and 3 (a check failed) under `--checks fail-task` only, fail their index at once
+//! (`podFailurePolicy` `FailIndex`); pods evicted or preempted (`DisruptionTarget`) do not
+//! count as failures. Under the other checks policies a render pod never exits 3.
 //! The frames must reach the pods through shared storage: `--volume-claim` mounts a
 //! PersistentVolumeClaim at `--mount`, and the job file and output folder are paths under it.
 //! Kubernetes has no dependent step; run `kinetrace merge` once the Job has completed.
 
 use serde::Serialize;
 
-use crate::error::JobError;
+use jobs::error::JobError;
 
 use super::{FarmJob, sh_join, sh_quote};
 
@@ -143,6 +144,15 @@ struct ClaimSource {
     claim_name: String,
 }
 
+/// The exit codes that fail a pod's index at once: bad input (2), and a failed check (3) when
+/// checks fail their task; retrying either gives the same result.
+fn fail_index_codes(checks: super::ChecksPolicy) -> Vec<i32> {
+    match checks {
+        super::ChecksPolicy::FailTask => vec![2, 3],
+        _ => vec![2],
+    }
+}
+
 /// A DNS-1123 label from the job name: `leg_walk` gives `kinetrace-leg-walk`.
 pub fn job_object_name(name: &str) -> String {
     let mut s: String = format!("kinetrace-{name}")
@@ -231,7 +241,7 @@ pub fn export(job: &FarmJob, opts: &K8sOptions) -> Result<String, JobError> {
                         on_exit_codes: Some(OnExitCodes {
                             container_name: CONTAINER,
                             operator: "In",
-                            values: vec![2, 3],
+                            values: fail_index_codes(job.checks),
                         }),
                         on_pod_conditions: vec![],
                     },

@@ -21,9 +21,9 @@ use std::collections::{BTreeMap, BTreeSet};
 use serde::{Deserialize, Serialize};
 
 use super::case::MetricTolerances;
-use crate::checks::details::IntersectionDetail;
-use crate::checks::{CheckName, CheckResult};
-use crate::report::IkGoalReport;
+use jobs::checks::details::IntersectionDetail;
+use jobs::checks::{CheckName, CheckResult};
+use jobs::report::IkGoalReport;
 
 /// Whether `name` is one of the motion checks (judged over the whole range).
 fn is_motion(name: &str) -> bool {
@@ -71,7 +71,7 @@ pub struct MetricsFile {
     pub format_version: u32,
     /// The job's `name` the frames were blessed for.
     pub job: String,
-    /// Where the golden frames were rendered (`raytracer::render_platform()`) and by which
+    /// Where the golden frames were rendered (`jobs::render_platform()`) and by which
     /// kinetrace: `auto` comparison is exact only when both match.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub platform: Option<String>,
@@ -391,7 +391,7 @@ mod tests {
                 curve_length: Some(0.1),
                 severity: 0.01,
                 failed: true,
-                faces: vec![crate::checks::details::MeshFaces { mesh: "body#0".into(), faces }],
+                faces: vec![jobs::checks::details::MeshFaces { mesh: "body#0".into(), faces }],
                 joints: Vec::new(),
                 joint_pairs: Vec::new(),
             }])

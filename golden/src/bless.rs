@@ -18,9 +18,9 @@ use super::compare::compare_frames;
 use super::expect_failing::ExpectFailing;
 use super::image::FrameImage;
 use super::metrics::{FrameMetrics, MetricsFile, compare_metrics};
-use crate::checks::CheckName;
-use crate::error::JobError;
-use crate::frames::FrameSet;
+use jobs::checks::CheckName;
+use jobs::error::JobError;
+use jobs::frames::FrameSet;
 
 /// Whether a file would be new, changed or left as it is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,7 +73,7 @@ impl BlessPlan {
             if let Some(parent) = w.path.parent() {
                 std::fs::create_dir_all(parent).map_err(|e| JobError::output(parent.to_path_buf(), e))?;
             }
-            crate::report::write_atomic(&w.path, &w.bytes)?;
+            jobs::report::write_atomic(&w.path, &w.bytes)?;
         }
         Ok(())
     }
@@ -188,7 +188,7 @@ pub fn plan_bless(
     let file = MetricsFile {
         format_version: 1,
         job: case.job.spec.name.clone(),
-        platform: Some(raytracer::render_platform()),
+        platform: Some(jobs::render_platform()),
         kinetrace_version: Some(env!("CARGO_PKG_VERSION").to_string()),
         blessed_job: Some(BlessedJob::of(&case.job)?),
         frames: by_frame.into_values().collect(),

@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use crate::error::{ErrorKind, Problem};
+use jobs::error::{ErrorKind, Problem};
 
 /// One frame's channels, each `width * height` samples in scanline order.
 #[derive(Debug, Clone, PartialEq)]
@@ -57,10 +57,10 @@ impl FrameImage {
     }
 }
 
-/// Linear -> sRGB-encoded, clamped to [0, 1]; NaN becomes 0.
+/// Linear -> sRGB-encoded, clamped to [0, 1]; NaN becomes 0 (the renderer's curve,
+/// `jobs::srgb::encode_clamped`).
 pub fn encode_srgb(linear: f64) -> f32 {
-    let x = if linear.is_nan() { 0.0 } else { linear.clamp(0.0, 1.0) };
-    (if x <= 0.0031308 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 }) as f32
+    jobs::srgb::encode_clamped(linear)
 }
 
 #[cfg(test)]

@@ -22,7 +22,7 @@
 
 use serde::Serialize;
 
-use crate::error::JobError;
+use jobs::error::JobError;
 
 use super::{FarmJob, compact_spec};
 

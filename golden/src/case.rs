@@ -30,10 +30,10 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::expect_failing::ExpectFailing;
-use crate::error::{ErrorKind, FieldPath, InputError, JobError, Problem};
-use crate::frames::FrameSet;
-use crate::load::{LoadedJob, UNNAMED_JOB, load_job, load_spec};
-use crate::spec::parse_spec;
+use jobs::error::{ErrorKind, FieldPath, InputError, JobError, Problem};
+use jobs::frames::FrameSet;
+use jobs::load::{LoadedJob, UNNAMED_JOB, load_job, load_spec};
+use jobs::spec::parse_spec;
 
 /// The case file's name inside a case folder.
 pub const CASE_FILE: &str = "case.json";
@@ -42,11 +42,11 @@ pub const METRICS_FILE: &str = "metrics.json";
 /// The folder of the approved frames inside a case folder.
 pub const FRAMES_DIR: &str = "frames";
 
-/// How frames are compared (see [`crate::golden::compare`] for the rules per channel).
+/// How frames are compared (see [`crate::compare`] for the rules per channel).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum CompareMode {
-    /// Exact where the golden frames were blessed on this platform (`raytracer::render_platform`)
+    /// Exact where the golden frames were blessed on this platform (`jobs::render_platform`)
     /// and kinetrace version, as `metrics.json` records, tolerant elsewhere: the default.
     #[default]
     Auto,
@@ -238,7 +238,7 @@ impl GoldenCase {
             return Err(e.map(|p| p.in_file(&path)).into());
         }
         let job = match &file.job {
-            JobRef::Path(p) => load_job(&crate::inputs::resolve(dir, p))?,
+            JobRef::Path(p) => load_job(&jobs::inputs::resolve(dir, p))?,
             JobRef::Inline(v) => {
                 // Problems of the inline job document (named `job` while it is parsed and
                 // loaded) are the case file's, under its field `job`; problems inside the
@@ -283,7 +283,7 @@ impl GoldenCase {
 
     /// The approved EXR of `frame`.
     pub fn golden_frame(&self, frame: i64) -> PathBuf {
-        self.dir.join(FRAMES_DIR).join(format!("{}.exr", crate::pipeline::frame_stem(&self.job.spec.name, frame)))
+        self.dir.join(FRAMES_DIR).join(format!("{}.exr", jobs::pipeline::frame_stem(&self.job.spec.name, frame)))
     }
 
     /// Every frame of the case, not narrowed by `--frames`.

@@ -14,12 +14,12 @@ use super::metrics::MetricsFile;
 use super::metrics::{FrameMetrics, compare_metrics};
 use super::pictures;
 use super::report::{CaseErrorKind, CaseResult, FrameImages, FrameResult};
-use crate::checks::CheckResult;
-use crate::error::{ErrorKind, JobError, Problem};
-use crate::frames::FrameSet;
-use crate::pipeline::{NoProgress, RunOptions, frame_stem, run_job};
-use crate::report::IkGoalReport;
-use crate::validate_job::{ValidateOptions, validate_job};
+use jobs::checks::CheckResult;
+use jobs::error::{ErrorKind, JobError, Problem};
+use jobs::frames::FrameSet;
+use jobs::pipeline::{NoProgress, RunOptions, frame_stem, run_job};
+use jobs::report::IkGoalReport;
+use jobs::validate_job::{ValidateOptions, validate_job};
 
 /// How `check` runs.
 #[derive(Debug, Clone, Default)]
@@ -108,7 +108,7 @@ pub fn produce(
 pub fn resolve_mode(mut tol: ImageTolerances, golden: Option<&MetricsFile>) -> ImageTolerances {
     if tol.mode == CompareMode::Auto {
         let same = golden.is_some_and(|g| {
-            g.platform.as_deref() == Some(raytracer::render_platform().as_str())
+            g.platform.as_deref() == Some(jobs::render_platform().as_str())
                 && g.kinetrace_version.as_deref() == Some(env!("CARGO_PKG_VERSION"))
         });
         tol.mode = if same { CompareMode::Exact } else { CompareMode::Tolerant };
@@ -130,7 +130,7 @@ pub fn read_metrics(path: &Path) -> Result<MetricsFile, Problem> {
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), JobError> {
-    crate::report::write_atomic(path, bytes)
+    jobs::report::write_atomic(path, bytes)
 }
 
 /// Checks one case folder; every problem ends up in the result, nothing is returned early.
@@ -305,7 +305,7 @@ mod mode_tests {
         };
         let auto = ImageTolerances::default();
         assert_eq!(auto.mode, CompareMode::Auto);
-        let here = raytracer::render_platform();
+        let here = jobs::render_platform();
         let v = env!("CARGO_PKG_VERSION");
         assert_eq!(resolve_mode(auto, Some(&golden(&here, v))).mode, CompareMode::Exact);
         assert_eq!(resolve_mode(auto, Some(&golden("aarch64-macos scalar", v))).mode, CompareMode::Tolerant);

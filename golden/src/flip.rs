@@ -55,10 +55,6 @@ fn white() -> [f64; 3] {
     mul(&RGB_TO_XYZ, [1.0, 1.0, 1.0])
 }
 
-fn srgb_to_linear(c: f64) -> f64 {
-    if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
-}
-
 fn linear_to_ycxcz(rgb: [f64; 3]) -> [f64; 3] {
     let w = white();
     let xyz = mul(&RGB_TO_XYZ, rgb);
@@ -172,7 +168,7 @@ pub fn flip_map(reference: &[[f32; 3]], test: &[[f32; 3]], width: usize, height:
     let (edge, point) = (feature_kernel(ppd, false), feature_kernel(ppd, true));
     // Colour pipeline: filtered, Hunt-adjusted CIELAB per image.
     let prepare = |img: &[[f32; 3]]| {
-        let opp: Vec<[f64; 3]> = img.iter().map(|p| linear_to_ycxcz(p.map(|c| srgb_to_linear(c as f64)))).collect();
+        let opp: Vec<[f64; 3]> = img.iter().map(|p| linear_to_ycxcz(p.map(|c| jobs::srgb::decode(c as f64)))).collect();
         let filtered: Vec<Vec<f64>> = (0..3)
             .map(|c| convolve(&opp.iter().map(|p| p[c]).collect::<Vec<_>>(), width, height, &csf[c], false))
             .collect();

@@ -15,7 +15,7 @@
 use serde::Serialize;
 use serde_json::{Value, json};
 
-use crate::error::JobError;
+use jobs::error::JobError;
 
 use super::{FarmJob, contiguous_spec};
 
