@@ -1,12 +1,12 @@
 //! `kinetrace farm export`: writes a job for a render farm manager (the exports live in
-//! `jobs::farm`; this is the command line around them).
+//! `farm`; this is the command line around them).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
-use jobs::farm::{ChecksPolicy, FarmJob, FarmTarget, k8s::K8sOptions, slurm::SlurmOptions};
+use farm::{ChecksPolicy, FarmJob, FarmTarget, k8s::K8sOptions, slurm::SlurmOptions};
 use jobs::{JobError, RunOptions, load_job};
 
 #[derive(Debug, Subcommand)]
@@ -161,7 +161,7 @@ pub(crate) fn run(command: FarmCommand) -> Result<ExitCode> {
             if matches!(a.engine, Engine::Openjd) { FarmTarget::Openjd } else { FarmTarget::Flamenco }
         }
     };
-    let text = jobs::farm::export(&target, &job)?;
+    let text = farm::export(&target, &job)?;
     match &a.out {
         None => print!("{text}"),
         Some(file) => {

@@ -1,5 +1,5 @@
 //! The golden-image commands: `check`, `bless`, `diff` and `validate`, thin glue over
-//! `jobs::golden` and `jobs::validate_job` (exit codes: 0 all passed, 3 a comparison or
+//! `golden` and `jobs::validate_job` (exit codes: 0 all passed, 3 a comparison or
 //! check failed, 2 bad input, 1 any other failure).
 
 use std::path::{Path, PathBuf};
@@ -7,13 +7,13 @@ use std::process::{Command, ExitCode};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use jobs::golden::bless::{Change, plan_bless};
-use jobs::golden::case::{CompareMode, ImageTolerances, find_cases};
-use jobs::golden::check::{CheckOptions, check_case};
-use jobs::golden::compare::compare_frames;
-use jobs::golden::image::FrameImage;
-use jobs::golden::report::{CaseErrorKind, CheckReport};
-use jobs::golden::{html, junit, pictures};
+use golden::bless::{Change, plan_bless};
+use golden::case::{CompareMode, ImageTolerances, find_cases};
+use golden::check::{CheckOptions, check_case};
+use golden::compare::compare_frames;
+use golden::image::FrameImage;
+use golden::report::{CaseErrorKind, CheckReport};
+use golden::{html, junit, pictures};
 use jobs::validate_job::{ValidateOptions, validate_job, validate_report_name};
 use jobs::{FrameSet, JobError, load_job};
 
@@ -94,7 +94,7 @@ pub(crate) fn check(
 }
 
 /// The failures the case expects, as such: `expected failure: intersection on frame(s) 9-10`.
-fn print_expected(c: &jobs::golden::report::CaseResult) {
+fn print_expected(c: &golden::report::CaseResult) {
     let mut by_check: std::collections::BTreeMap<&str, Vec<i64>> = Default::default();
     for f in &c.frames {
         for check in &f.expected_failures {
@@ -161,7 +161,7 @@ pub(crate) fn bless(
                 eprintln!("    {n}");
             }
             // --accept-failing asks for case.json's change: only golden files are guarded.
-            let case_file = w.path.file_name().is_some_and(|n| n == jobs::golden::case::CASE_FILE);
+            let case_file = w.path.file_name().is_some_and(|n| n == golden::case::CASE_FILE);
             if w.change == Change::Changed && !case_file && head_version(&w.path).is_some_and(|head| head != w.bytes) {
                 guarded.push(w.path.clone());
             }
@@ -231,12 +231,12 @@ pub(crate) fn diff(a: &Path, b: &Path, out: Option<&Path>, args: &DiffArgs) -> R
         if (golden.width, golden.height) == (new.width, new.height) {
             write(&dir.join("diff.png"), &png(pictures::difference(&golden, &new))?)?;
             let map = map.unwrap_or_else(|| {
-                jobs::golden::flip::flip_map(
+                golden::flip::flip_map(
                     &golden.srgb(),
                     &new.srgb(),
                     new.width,
                     new.height,
-                    jobs::golden::flip::PIXELS_PER_DEGREE,
+                    golden::flip::PIXELS_PER_DEGREE,
                 )
             });
             write(&dir.join("flip.png"), &png(pictures::flip_heat(&map, new.width, new.height))?)?;

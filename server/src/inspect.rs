@@ -106,6 +106,14 @@ fn as_text(i: &Inspection) -> String {
             let _ = writeln!(s, "  {}: {}", j.joint, j.channels.join(" "));
         }
     }
+    if let Some(u) = &i.usd {
+        let _ = writeln!(
+            s,
+            "usd: {}, upAxis {}, metersPerUnit {}, {} time codes per second, start time code {}",
+            u.encoding, u.up_axis, u.meters_per_unit, u.time_codes_per_second, u.start_time_code
+        );
+        let _ = writeln!(s, "  converted to Y up, metres: {}", u.conversion);
+    }
     for w in &i.warnings {
         let _ = writeln!(s, "warning: {w}");
     }

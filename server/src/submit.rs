@@ -118,11 +118,7 @@ impl Client {
 
     fn download(&self, path: &str, dest: &Path) -> Result<()> {
         let resp = self.call(self.request("GET", path), None)?;
-        let tmp = dest.with_extension("part");
-        let mut f = std::fs::File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
-        std::io::copy(&mut resp.into_reader(), &mut f)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, dest)?;
+        jobs::report::copy_atomic(dest, &mut resp.into_reader())?;
         Ok(())
     }
 }

@@ -14,11 +14,12 @@ use super::App;
 #[cfg(test)]
 pub(crate) use super::api_error::JOB_STATE_NAMES;
 pub(crate) use super::api_error::{ApiError, ApiResult, DATA_FOLDER, FrameStateName, JobStateName};
+use super::job_end::JobEnd;
+use super::job_files::job_dir;
 use super::outputs::{FrameFormat, mask_matte, missing_mask_reason, missing_reason};
 use super::store::{FrameRow, Inserted, JOB_STATES, JobRow, NewJob};
 use super::upload;
 use super::views::{CachedView, JobView};
-use super::worker::job_dir;
 
 #[derive(Debug, Serialize, ToSchema)]
 pub(crate) struct JobList {
@@ -379,7 +380,7 @@ pub(crate) async fn cancel(State(app): State<Arc<App>>, Path(id): Path<String>) 
                 // Running in the database, but no worker has it (its end could not be
                 // recorded, e.g. on a full disk): nothing would stop it, so end it here.
                 let key = id.clone();
-                app.db(move |s| s.finish_job(&key, "canceled", Some(1), Some("canceled by request"), None)).await?;
+                app.db(move |s| JobEnd::canceled().record(s, &key)).await?;
             }
             Ok(view_response(StatusCode::ACCEPTED, &*view(&app, &id).await?))
         }

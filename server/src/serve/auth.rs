@@ -18,7 +18,7 @@ use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use sha2::{Digest, Sha256};
 
-use super::api::ApiError;
+use super::api_error::ApiError;
 
 /// The name of the session cookie.
 pub(crate) const SESSION_COOKIE: &str = "kinetrace_session";

@@ -22,7 +22,7 @@ use serde::Deserialize;
 use utoipa::IntoParams;
 
 use super::App;
-use super::api::ApiError;
+use super::api_error::ApiError;
 use super::store::EventRow;
 
 #[derive(Debug, Deserialize, IntoParams)]

@@ -10,7 +10,7 @@ use axum::extract::{Path, State};
 use axum::http::StatusCode;
 
 use super::App;
-use super::api::ApiError;
+use super::api_error::ApiError;
 
 /// The job's document with its defaults (the job's schema: `kinetrace schema`).
 #[utoipa::path(get, path = "/v1/jobs/{id}/spec", tag = "jobs", params(("id" = String, Path)),

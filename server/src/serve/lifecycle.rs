@@ -24,10 +24,11 @@ use serde::Serialize;
 use utoipa::ToSchema;
 
 use super::App;
-use super::api::{ApiError, ApiResult};
+use super::api_error::{ApiError, ApiResult};
 use super::blobs::Blobs;
+use super::job_end::JobEnd;
+use super::job_files::job_dir;
 use super::store::Store;
-use super::worker::job_dir;
 
 /// Blobs younger than this are never swept: they may belong to a submission being stored.
 const SWEEP_GRACE: Duration = Duration::from_secs(15 * 60);
@@ -133,7 +134,7 @@ pub(crate) async fn delete(State(app): State<Arc<App>>, UrlPath(id): UrlPath<Str
             // Running in the database, but no worker has it (its end could not be recorded):
             // nothing will stop it, so record the cancel here.
             let id = job.id.clone();
-            app.db(move |s| s.finish_job(&id, "canceled", Some(1), Some("canceled by request"), None)).await?;
+            app.db(move |s| JobEnd::canceled().record(s, &id)).await?;
         }
         let deadline = tokio::time::Instant::now() + STOP_WAIT;
         loop {

@@ -26,6 +26,8 @@ pub(crate) mod events;
 pub(crate) mod executor;
 pub(crate) mod farm_runs;
 pub(crate) mod input_policy;
+pub(crate) mod job_end;
+pub(crate) mod job_files;
 pub(crate) mod job_spec;
 pub(crate) mod lifecycle;
 pub(crate) mod listener;

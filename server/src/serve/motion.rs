@@ -11,8 +11,8 @@ use axum::http::{StatusCode, header};
 use axum::response::Response;
 
 use super::App;
-use super::api::ApiError;
-use super::worker::job_dir;
+use super::api_error::ApiError;
+use super::job_files::job_dir;
 
 /// The motion checks' plots (foot slide, floor, pops, jitter) as a self-contained HTML page.
 #[utoipa::path(get, path = "/v1/jobs/{id}/motion.html", tag = "jobs", params(("id" = String, Path)),

@@ -21,7 +21,7 @@ use axum::http::{Method, StatusCode, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 
-use super::api::ApiError;
+use super::api_error::ApiError;
 
 /// The hosts the server answers to, lower case, without ports.
 #[derive(Debug, Clone)]

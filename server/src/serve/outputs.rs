@@ -131,7 +131,7 @@ pub(crate) fn missing_mask_reason(channel: &str, row: &FrameRow) -> String {
 /// as a full change), 0 elsewhere and where no face was hit. Errors are internal: the EXR is
 /// the pipeline's own.
 pub(crate) fn mask_matte(exr: &std::path::Path, channel: &str, volume_limit: f64) -> Result<Vec<u8>, String> {
-    let image = jobs::golden::image::FrameImage::read(exr).map_err(|e| e.to_string())?;
+    let image = golden::image::FrameImage::read(exr).map_err(|e| e.to_string())?;
     let values = image.channel(channel).ok_or_else(|| format!("the EXR has no channel {channel}"))?;
     let on = |v: f64| if channel == INTERSECTION_MASK { v > 0.5 } else { v.abs() > volume_limit };
     let pixels: Vec<u8> = values.iter().map(|&v| if on(v) { 255 } else { 0 }).collect();

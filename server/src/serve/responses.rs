@@ -17,7 +17,7 @@ use axum::http::{HeaderValue, Method, StatusCode, Uri, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 
-use super::api::ApiError;
+use super::api_error::ApiError;
 
 /// The most of a plain-text error body that is kept as the message.
 const MAX_TEXT: usize = 16 * 1024;

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 use super::App;
-use super::api::ApiError;
+use super::api_error::ApiError;
 use super::auth::{SESSION_COOKIE, authenticated, same, session_value};
 
 /// The login form's body.

@@ -17,10 +17,10 @@ use jobs::Problem;
 use jobs::error::ErrorKind;
 
 use super::App;
-use super::api::ApiError;
+use super::api_error::ApiError;
 use super::blobs::Staged;
+use super::job_files::{JOB_FILE, job_dir, materialize, strip_dir};
 use super::references::{escape_reason, gltf_references, job_references, normalize};
-use super::worker::{JOB_FILE, job_dir, materialize, strip_dir};
 
 /// How problems name the job document (its path on the server is the service's business),
 /// as `jobs` names a job document without a file.
@@ -149,6 +149,20 @@ pub(crate) fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>
             Err(errors) => problems.extend(errors),
         }
     }
+    // An FBX part (by content) may bring its external textures: they are optional to the
+    // loader (a missing one is a warning), so they are not required here, only allowed.
+    let mut optional: Vec<String> = Vec::new();
+    for (path, staged) in &files {
+        if !might_be_fbx(&staged.path).map_err(ApiError::internal)? {
+            continue;
+        }
+        let bytes = std::fs::read(&staged.path).map_err(ApiError::internal)?;
+        let folder = path.rfind('/').map_or("", |i| &path[..=i]);
+        match jobs::inputs::fbx_texture_files(&bytes) {
+            Ok(names) => optional.extend(names.into_iter().map(|n| normalize(&format!("{folder}{n}")))),
+            Err(e) => problems.push(Problem::new(e.message).kind(e.kind).in_file(Path::new(path))),
+        }
+    }
     let roots = super::input_policy::asset_roots();
     for r in &wanted {
         let path = &r.path;
@@ -176,12 +190,13 @@ pub(crate) fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>
     // A part no file of the job names would be stored for good and never read: refused, so a
     // submission cannot park arbitrary data on the server's disk.
     if parsed.is_ok() {
-        let used: std::collections::BTreeSet<String> = wanted.iter().map(|r| normalize(&r.path)).collect();
+        let used: std::collections::BTreeSet<String> =
+            wanted.iter().map(|r| normalize(&r.path)).chain(optional.iter().cloned()).collect();
         for (path, _) in &files {
             if !used.contains(path) {
                 problems.push(
                     Problem::new(format!(
-                        "form part '{path}' is not a file the job uses (not named by the job document or its glTF); \
+                        "form part '{path}' is not a file the job uses (not named by the job document, its glTF or its FBX); \
                          send only the job's files"
                     ))
                     .kind(ErrorKind::InvalidValue),
@@ -195,6 +210,14 @@ pub(crate) fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>
         }
         _ => Err(ApiError::invalid(problems)),
     }
+}
+
+/// Whether the file at `path` starts like an FBX (binary signature or ASCII header).
+fn might_be_fbx(path: &Path) -> std::io::Result<bool> {
+    use std::io::Read;
+    let mut head = [0u8; 256];
+    let n = std::fs::File::open(path)?.read(&mut head)?;
+    Ok(jobs::inputs::is_fbx(&head[..n]))
 }
 
 /// Whether the file at `path` starts like a glTF: the GLB magic, or `{` after white space.

@@ -27,7 +27,7 @@ pub(crate) struct JobView {
     pub(crate) id: String,
     pub(crate) name: String,
     /// queued, running, completed, failed or canceled.
-    #[schema(value_type = super::api::JobStateName)]
+    #[schema(value_type = super::api_error::JobStateName)]
     pub(crate) state: String,
     /// 0 to 100; higher runs first, then submission order.
     pub(crate) priority: i64,
@@ -38,7 +38,8 @@ pub(crate) struct JobView {
     /// (`[{"first": 1, "last": 40, "count": 40, "state": "done"}, ...]`). The frames with
     /// their check results: `GET /v1/jobs/{id}/frames`.
     pub(crate) frame_states: Vec<FrameSpan>,
-    /// The exit code `kinetrace render` would give: 0 ok, 2 bad input, 3 a check failed, 1 other.
+    /// The exit code `kinetrace render` would give (`jobs::outcome`): 0 ok, 2 bad input, 3 a
+    /// check failed, 1 other, 143 canceled (as `render` stopped by SIGTERM).
     pub(crate) exit_code: Option<i64>,
     pub(crate) error: Option<String>,
     /// Unix times in seconds.
@@ -74,7 +75,7 @@ pub(crate) struct FrameSpan {
     /// Frames in the run (a job with a frame step has fewer than `last - first + 1`).
     pub(crate) count: i64,
     /// queued, running, done, failed or canceled.
-    #[schema(value_type = super::api::FrameStateName)]
+    #[schema(value_type = super::api_error::FrameStateName)]
     pub(crate) state: String,
 }
 

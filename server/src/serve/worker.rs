@@ -16,34 +16,15 @@ use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
+use jobs::outcome::Outcome;
 use jobs::report::FrameReport;
-use jobs::{CancelToken, JobError, Progress, RunOptions};
+use jobs::{CancelToken, Progress, RunOptions};
 
 use super::blobs::Blobs;
+use super::job_end::JobEnd;
+use super::job_files::{job_dir, materialize, strip_dir};
 use super::metrics::Metrics;
 use super::store::{JobRow, Store};
-
-/// The name of the job document inside a job's input folder (refused as an upload name).
-pub(crate) const JOB_FILE: &str = ".job.json";
-
-/// Where a job's files live: `DATA/jobs/<id>/input` (its uploads) and `.../out` (frames).
-pub(crate) fn job_dir(data: &Path, id: &str) -> PathBuf {
-    data.join("jobs").join(id)
-}
-
-/// Puts a job's uploads (and its document) in its input folder, linked from the blob store.
-pub(crate) fn materialize(blobs: &Blobs, data: &Path, job: &JobRow) -> std::io::Result<PathBuf> {
-    let input = job_dir(data, &job.id).join("input");
-    std::fs::create_dir_all(&input)?;
-    for (rel, sha) in &job.files {
-        blobs.materialize(sha, &input.join(rel))?;
-    }
-    let spec = input.join(JOB_FILE);
-    if std::fs::read_to_string(&spec).ok().as_deref() != Some(job.spec.as_str()) {
-        jobs::report::write_atomic(&spec, job.spec.as_bytes()).map_err(std::io::Error::other)?;
-    }
-    Ok(spec)
-}
 
 pub(crate) struct Shared {
     pub(crate) store: Arc<Store>,
@@ -172,13 +153,11 @@ fn worker_loop(s: &Arc<Shared>) {
     }
 }
 
-/// Records each frame in the store as the pipeline finishes it.
+/// Records each frame in the store as the pipeline starts and finishes it.
 struct StoreProgress<'a> {
     s: &'a Shared,
     job_id: &'a str,
     out_dir: PathBuf,
-    /// The job's frames in order, to mark the next one running.
-    frames: Vec<i64>,
     done: AtomicI64,
     total: AtomicI64,
     /// The frame being rendered (for a render failure's frame).
@@ -233,22 +212,18 @@ impl StoreProgress<'_> {
         let total = self.total.load(Ordering::SeqCst);
         let s = self.s;
         record_frame(&s.store, &s.blobs, &s.metrics, self.job_id, &self.out_dir, f, skipped, (done, total));
-        // The job's frames are in increasing order: the next one by binary search (a job
-        // may have a million frames).
-        if let Some(&next) = self.frames.get(self.frames.partition_point(|&n| n <= f.frame)) {
-            self.current.store(next, Ordering::SeqCst);
-            let _ = self.s.store.frame_running(self.job_id, next);
-        }
     }
 }
 
 impl Progress for StoreProgress<'_> {
     fn start(&self, total_frames: usize) {
         self.total.store(total_frames as i64, Ordering::SeqCst);
-        if let Some(&first) = self.frames.first() {
-            self.current.store(first, Ordering::SeqCst);
-            let _ = self.s.store.frame_running(self.job_id, first);
-        }
+    }
+
+    /// The frame the pipeline starts is the one `running` (and the one a failure names).
+    fn frame_started(&self, frame: i64) {
+        self.current.store(frame, Ordering::SeqCst);
+        let _ = self.s.store.frame_running(self.job_id, frame);
     }
 
     fn frame_done(&self, f: &FrameReport) {
@@ -260,9 +235,6 @@ impl Progress for StoreProgress<'_> {
     }
 }
 
-/// How a run ended, for the store: (state, exit code, error, the frame that failed).
-type Outcome = (&'static str, Option<i64>, Option<String>, Option<i64>);
-
 fn run_one(s: &Arc<Shared>, job: JobRow) {
     let token = CancelToken::new();
     s.running.lock().unwrap_or_else(|e| e.into_inner()).insert(job.id.clone(), token.clone());
@@ -271,26 +243,26 @@ fn run_one(s: &Arc<Shared>, job: JobRow) {
         token.cancel();
     }
     tracing::info!("job {} ({}): running", job.id, job.name);
-    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_job(s, &job, &token)))
-        .unwrap_or_else(|_| ("failed", Some(1), Some("internal error: the render panicked".into()), None));
+    let end = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_job(s, &job, &token)))
+        .unwrap_or_else(|_| JobEnd::failed("internal error: the render panicked", None));
     s.running.lock().unwrap_or_else(|e| e.into_inner()).remove(&job.id);
-    let (state, code, error, failed_frame) = outcome;
     tracing::info!(
-        "job {} ({}): {state}{}",
+        "job {} ({}): {}{}",
         job.id,
         job.name,
-        error.as_deref().map_or(String::new(), |e| format!(": {e}"))
+        end.state(),
+        end.error().map_or(String::new(), |e| format!(": {e}"))
     );
     // A job whose end is not recorded would stay `running` with no worker on it: keep trying
     // (a full disk refuses SQLite's writes until space is freed) until it is recorded or the
     // server stops, in which case the next start requeues it.
     let what = format!("job {}: recording its end", job.id);
     let recorded = retry_store(&what, u32::MAX, || {
-        if s.stopping.load(Ordering::SeqCst) && state != "queued" {
+        if s.stopping.load(Ordering::SeqCst) {
             // Stopping: give it back instead; `recover` at the next start requeues it anyway.
-            return s.store.finish_job(&job.id, "queued", None, None, None);
+            return JobEnd::Requeued.record(&s.store, &job.id);
         }
-        s.store.finish_job(&job.id, state, code, error.as_deref(), failed_frame)
+        end.record(&s.store, &job.id)
     });
     if let Err(e) = recorded {
         tracing::error!("job {}: cannot record its end: {e}", job.id);
@@ -339,25 +311,24 @@ fn is_disk_full(e: &(dyn std::error::Error + 'static)) -> bool {
     false
 }
 
-fn run_job(s: &Arc<Shared>, job: &JobRow, token: &CancelToken) -> Outcome {
+fn run_job(s: &Arc<Shared>, job: &JobRow, token: &CancelToken) -> JobEnd {
     let spec_path = match materialize(&s.blobs, &s.data, job) {
         Ok(p) => p,
         Err(e) if is_disk_full(&e) => {
             s.disk.full_hit();
-            return ("queued", None, None, None);
+            return JobEnd::Requeued;
         }
-        Err(e) => return ("failed", Some(1), Some(format!("cannot lay out the job's files: {e}")), None),
+        Err(e) => return JobEnd::failed(format!("cannot lay out the job's files: {e}"), None),
     };
     let loaded = match super::input_policy::load_checked(&spec_path) {
         Ok(l) => l,
-        Err(e) => return ("failed", Some(2), Some(strip_dir(&e.to_string(), &spec_path)), None),
+        Err(e) => return JobEnd::bad_input(strip_dir(&e.to_string(), &spec_path)),
     };
     let out_dir = job_dir(&s.data, &job.id).join("out");
     let progress = StoreProgress {
         s,
         job_id: &job.id,
         out_dir: out_dir.clone(),
-        frames: loaded.frames.frames().to_vec(),
         done: AtomicI64::new(0),
         total: AtomicI64::new(0),
         current: AtomicI64::new(i64::MIN),
@@ -368,31 +339,25 @@ fn run_job(s: &Arc<Shared>, job: &JobRow, token: &CancelToken) -> Outcome {
         cancel: Some(token.clone()),
         ..Default::default()
     };
-    match jobs::run_job(&loaded, &opts, &progress) {
-        Ok(report) if report.summary.passed => ("completed", Some(0), None, None),
-        Ok(report) => {
-            let n = report.summary.frames_failed.len();
-            ("completed", Some(3), Some(format!("{n} frame(s) failed their checks")), None)
-        }
-        Err(JobError::Cancelled { .. }) if s.stopping.load(Ordering::SeqCst) => ("queued", None, None, None),
+    let error = match jobs::run_job(&loaded, &opts, &progress) {
+        Ok(report) => return JobEnd::rendered(&report.summary.frames_failed),
+        Err(e) => e,
+    };
+    match Outcome::of_error(&error) {
+        // Stopped by the server's own shutdown: back to the queue, not the client's cancel.
+        Outcome::Stopped { .. } if s.stopping.load(Ordering::SeqCst) => JobEnd::Requeued,
+        Outcome::Stopped { .. } => JobEnd::canceled(),
         // A full disk is a state of the server, not the job's fault: the job goes back to the
         // queue (its finished frames stay), and workers wait for space before taking work.
-        Err(e) if is_disk_full(&e) => {
+        _ if is_disk_full(&error) => {
             tracing::warn!("job {}: the disk is full; the job goes back to the queue", job.id);
             s.disk.full_hit();
-            ("queued", None, None, None)
+            JobEnd::Requeued
         }
-        Err(JobError::Cancelled { .. }) => ("canceled", Some(1), Some("canceled by request".into()), None),
-        Err(e) if e.is_input() => ("failed", Some(2), Some(strip_dir(&e.to_string(), &spec_path)), None),
-        Err(e) => {
+        Outcome::BadInput => JobEnd::bad_input(strip_dir(&error.to_string(), &spec_path)),
+        _ => {
             let frame = progress.current.load(Ordering::SeqCst);
-            ("failed", Some(1), Some(strip_dir(&e.to_string(), &spec_path)), (frame != i64::MIN).then_some(frame))
+            JobEnd::failed(strip_dir(&error.to_string(), &spec_path), (frame != i64::MIN).then_some(frame))
         }
     }
-}
-
-/// Error messages name files as the job does (`leg.rig.json`), not by the server's folders.
-pub(crate) fn strip_dir(message: &str, spec_path: &Path) -> String {
-    let input = spec_path.parent().unwrap_or(Path::new(""));
-    message.replace(&spec_path.display().to_string(), "job").replace(&format!("{}/", input.display()), "")
 }

@@ -6,6 +6,35 @@
 use std::path::Path;
 use std::process::Command;
 
+/// Why a Slurm command did not give what the service needs.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum SlurmError {
+    /// The command could not be started.
+    #[error("cannot run {command}: {source} (is Slurm installed, is it on PATH?)")]
+    NotRunnable {
+        /// `sbatch`, `squeue`, ...
+        command: String,
+        /// Why it could not start.
+        source: std::io::Error,
+    },
+    /// The command ran and exited unsuccessfully.
+    #[error("{command} failed ({status}): {stderr}")]
+    Failed {
+        /// `sbatch`, `squeue`, ...
+        command: String,
+        /// How it exited.
+        status: std::process::ExitStatus,
+        /// What it said on stderr, trimmed.
+        stderr: String,
+    },
+    /// `sbatch --parsable` printed something that is not a job id.
+    #[error("sbatch printed no job id: {stdout:?}")]
+    NoJobId {
+        /// What it printed, trimmed.
+        stdout: String,
+    },
+}
+
 /// What one array task is doing, as Slurm says it (`JobState`), reduced to what the
 /// service acts on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,13 +80,13 @@ pub(crate) struct TaskState {
 }
 
 /// The job id `sbatch --parsable` prints: `12345` or `12345;cluster`.
-pub(crate) fn parse_sbatch(stdout: &str) -> Result<String, String> {
+pub(crate) fn parse_sbatch(stdout: &str) -> Result<String, SlurmError> {
     let line = stdout.lines().map(str::trim).rfind(|l| !l.is_empty()).unwrap_or("");
     let id = line.split(';').next().unwrap_or("").trim();
     if !id.is_empty() && id.bytes().all(|b| b.is_ascii_digit()) {
         Ok(id.to_string())
     } else {
-        Err(format!("sbatch printed no job id: {:?}", stdout.trim()))
+        Err(SlurmError::NoJobId { stdout: stdout.trim().to_string() })
     }
 }
 
@@ -126,19 +155,28 @@ pub(crate) fn parse_scontrol(stdout: &str) -> Vec<TaskState> {
 }
 
 /// Runs a Slurm command; its stdout, or an error with its stderr.
-fn run(cmd: &mut Command) -> Result<String, String> {
-    let name = cmd.get_program().to_string_lossy().into_owned();
-    let out = cmd.output().map_err(|e| format!("cannot run {name}: {e} (is Slurm installed, is it on PATH?)"))?;
+fn run(cmd: &mut Command) -> Result<String, SlurmError> {
+    let command = cmd.get_program().to_string_lossy().into_owned();
+    let out = match cmd.output() {
+        Ok(out) => out,
+        Err(source) => return Err(SlurmError::NotRunnable { command, source }),
+    };
     if out.status.success() {
         Ok(String::from_utf8_lossy(&out.stdout).into_owned())
     } else {
-        Err(format!("{name} failed ({}): {}", out.status, String::from_utf8_lossy(&out.stderr).trim()))
+        let stderr = String::from_utf8_lossy(&out.stderr).trim().to_string();
+        Err(SlurmError::Failed { command, status: out.status, stderr })
     }
 }
 
 /// Submits an array script: `sbatch --parsable --output=LOG --comment=COMMENT [--array=..]
 /// SCRIPT`. Returns the array's job id.
-pub(crate) fn sbatch(script: &Path, log_pattern: &str, comment: &str, array: Option<&str>) -> Result<String, String> {
+pub(crate) fn sbatch(
+    script: &Path,
+    log_pattern: &str,
+    comment: &str,
+    array: Option<&str>,
+) -> Result<String, SlurmError> {
     let mut c = Command::new("sbatch");
     c.arg("--parsable").arg(format!("--output={log_pattern}")).arg(format!("--comment={comment}"));
     if let Some(a) = array {
@@ -149,11 +187,11 @@ pub(crate) fn sbatch(script: &Path, log_pattern: &str, comment: &str, array: Opt
 }
 
 /// The array's tasks still queued or running (none: every task has ended).
-pub(crate) fn squeue(array: &str) -> Result<Vec<TaskState>, String> {
+pub(crate) fn squeue(array: &str) -> Result<Vec<TaskState>, SlurmError> {
     // squeue exits non-zero ("Invalid job id") for a job it has already forgotten.
     match run(Command::new("squeue").args(["-h", "-r", "-j", array, "-o", "%i|%T"])) {
         Ok(s) => Ok(parse_squeue(&s)),
-        Err(e) if e.contains("Invalid job id") => Ok(Vec::new()),
+        Err(SlurmError::Failed { stderr, .. }) if stderr.contains("Invalid job id") => Ok(Vec::new()),
         Err(e) => Err(e),
     }
 }
@@ -165,7 +203,7 @@ pub(crate) fn scontrol(array: &str) -> Vec<TaskState> {
 
 /// The arrays in the queue whose comment is `comment` (to find a submission the service
 /// made but could not record before a crash): `squeue -h -o '%F|%k'`.
-pub(crate) fn find_by_comment(comment: &str) -> Result<Option<String>, String> {
+pub(crate) fn find_by_comment(comment: &str) -> Result<Option<String>, SlurmError> {
     let s = run(Command::new("squeue").args(["-h", "-o", "%F|%k"]))?;
     Ok(parse_comment_lines(&s, comment))
 }
@@ -180,7 +218,7 @@ fn parse_comment_lines(stdout: &str, comment: &str) -> Option<String> {
 
 /// `scancel ARRAY`: Slurm sends the tasks SIGTERM (kinetrace stops at a tile boundary and
 /// keeps its finished frames).
-pub(crate) fn scancel(array: &str) -> Result<(), String> {
+pub(crate) fn scancel(array: &str) -> Result<(), SlurmError> {
     run(Command::new("scancel").arg(array)).map(|_| ())
 }
 

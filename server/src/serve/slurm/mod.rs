@@ -2,7 +2,7 @@
 //! local worker pool. Clients see the same API (states, frame events, cancel, report,
 //! downloads); only where the frames are rendered changes.
 //!
-//! Per job, the executor writes the job's `jobs::farm` Slurm export (the same sbatch array
+//! Per job, the executor writes the job's `farm` Slurm export (the same sbatch array
 //! script `kinetrace farm export --engine slurm` writes: array task i renders chunk i with
 //! `kinetrace render --frames`) into the job's folder and submits it with `sbatch` (the
 //! array only; the service merges the reports itself). It records the array's id in the
@@ -31,13 +31,15 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
 use jobs::frame_record::{FrameRecord, record_file_name};
-use jobs::outcome::{ChecksExit, Outcome};
+use jobs::outcome::Outcome;
 use jobs::pipeline::frame_stem;
 
 use super::blobs::Blobs;
+use super::job_end::JobEnd;
+use super::job_files::{job_dir, materialize, strip_dir};
 use super::metrics::Metrics;
 use super::store::{JobRow, Store};
-use super::worker::{job_dir, materialize, record_frame, strip_dir};
+use super::worker::record_frame;
 use commands::{Phase, TaskState};
 
 /// Settings of the Slurm executor (`kinetrace serve --executor slurm ...`).
@@ -182,9 +184,8 @@ fn executor_loop(s: &Arc<Shared>) {
         let ids: Vec<String> = tracked.keys().cloned().collect();
         for id in ids {
             let t = tracked.get_mut(&id).expect("listed just now");
-            let polled = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| poll(s, t))).unwrap_or_else(|_| {
-                Some(("failed", Some(1), Some("internal error: following the job on Slurm panicked".into()), None))
-            });
+            let polled = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| poll(s, t)))
+                .unwrap_or_else(|_| Some(JobEnd::failed("internal error: following the job on Slurm panicked", None)));
             if let Some(end) = polled {
                 finish(s, &id, end);
                 tracked.remove(&id);
@@ -198,12 +199,9 @@ fn executor_loop(s: &Arc<Shared>) {
     }
 }
 
-/// How a job ended: (state, exit code, error, a frame to mark failed).
-pub(crate) type End = (&'static str, Option<i64>, Option<String>, Option<i64>);
-
-fn finish(s: &Shared, job_id: &str, (state, code, error, frame): End) {
-    tracing::info!("job {job_id}: {state}{}", error.as_deref().map_or(String::new(), |e| format!(": {e}")));
-    if let Err(e) = s.store.finish_job(job_id, state, code, error.as_deref(), frame) {
+fn finish(s: &Shared, job_id: &str, end: JobEnd) {
+    tracing::info!("job {job_id}: {}{}", end.state(), end.error().map_or(String::new(), |e| format!(": {e}")));
+    if let Err(e) = end.record(&s.store, job_id) {
         tracing::error!("job {job_id}: cannot record its end: {e}");
     }
     if let Err(e) = s.store.drop_farm_run(job_id) {
@@ -213,30 +211,29 @@ fn finish(s: &Shared, job_id: &str, (state, code, error, frame): End) {
 
 /// [`prepare_job`], with a panic turned into the job's failure: one bad job must not stop the
 /// executor's loop (and with it every other job's dispatch).
-fn prepare(s: &Shared, job: &JobRow) -> Result<Tracked, End> {
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| prepare_job(s, job))).unwrap_or_else(|_| {
-        Err(("failed", Some(1), Some("internal error: preparing the job for Slurm panicked".into()), None))
-    })
+fn prepare(s: &Shared, job: &JobRow) -> Result<Tracked, JobEnd> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| prepare_job(s, job)))
+        .unwrap_or_else(|_| Err(JobEnd::failed("internal error: preparing the job for Slurm panicked", None)))
 }
 
 /// Lays out the job's files, loads it (to validate it and learn its frames and content
 /// hash), writes its sbatch script, and records the frames already finished on disk.
-fn prepare_job(s: &Shared, job: &JobRow) -> Result<Tracked, End> {
-    let failed = |code, msg: String| ("failed", Some(code), Some(msg), None);
+fn prepare_job(s: &Shared, job: &JobRow) -> Result<Tracked, JobEnd> {
+    let failed = |msg: String| JobEnd::failed(msg, None);
     let spec_path = materialize(&s.blobs, &s.data, job)
         .and_then(std::path::absolute)
-        .map_err(|e| failed(1, format!("cannot lay out the job's files: {e}")))?;
-    let loaded =
-        super::input_policy::load_checked(&spec_path).map_err(|e| failed(2, strip_dir(&e.to_string(), &spec_path)))?;
-    let dir = std::path::absolute(job_dir(&s.data, &job.id)).map_err(|e| failed(1, e.to_string()))?;
+        .map_err(|e| failed(format!("cannot lay out the job's files: {e}")))?;
+    let loaded = super::input_policy::load_checked(&spec_path)
+        .map_err(|e| JobEnd::bad_input(strip_dir(&e.to_string(), &spec_path)))?;
+    let dir = std::path::absolute(job_dir(&s.data, &job.id)).map_err(|e| failed(e.to_string()))?;
     let out_dir = dir.join("out");
     std::fs::create_dir_all(out_dir.join("logs"))
-        .map_err(|e| failed(1, format!("cannot create the job's output folder: {e}")))?;
+        .map_err(|e| failed(format!("cannot create the job's output folder: {e}")))?;
     let kinetrace = std::env::current_exe()
         .ok()
         .and_then(|p| p.to_str().map(String::from))
-        .ok_or_else(|| failed(1, "cannot find the kinetrace executable for the Slurm tasks".into()))?;
-    let farm_job = jobs::farm::FarmJob {
+        .ok_or_else(|| failed("cannot find the kinetrace executable for the Slurm tasks".into()))?;
+    let farm_job = farm::FarmJob {
         name: loaded.spec.name.clone(),
         job_file: spec_path.clone(),
         out_dir: out_dir.clone(),
@@ -245,15 +242,14 @@ fn prepare_job(s: &Shared, job: &JobRow) -> Result<Tracked, End> {
         chunk_size: s.settings.chunk,
         threads: s.settings.threads,
         // Tasks succeed when their frames rendered; the verdict comes from the merge below.
-        checks: jobs::farm::ChecksPolicy::Merge,
+        checks: farm::ChecksPolicy::Merge,
     };
-    let target =
-        jobs::farm::FarmTarget::Slurm(jobs::farm::slurm::SlurmOptions { partition: s.settings.partition.clone() });
-    let script = jobs::farm::export(&target, &farm_job).map_err(|e| failed(2, e.to_string()))?;
-    jobs::report::write_atomic(&dir.join("job.sbatch"), script.as_bytes()).map_err(|e| failed(1, e.to_string()))?;
+    let target = farm::FarmTarget::Slurm(farm::slurm::SlurmOptions { partition: s.settings.partition.clone() });
+    let script = farm::export(&target, &farm_job).map_err(|e| JobEnd::bad_input(e.to_string()))?;
+    jobs::report::write_atomic(&dir.join("job.sbatch"), script.as_bytes()).map_err(|e| failed(e.to_string()))?;
     let chunks: Vec<Vec<i64>> = farm_job.chunks().into_iter().map(|c| c.frames).collect();
     let total = chunks.iter().map(|c| c.len() as i64).sum();
-    let done: HashSet<i64> = s.store.done_frames(&job.id).map_err(|e| failed(1, e.to_string()))?.into_iter().collect();
+    let done: HashSet<i64> = s.store.done_frames(&job.id).map_err(|e| failed(e.to_string()))?.into_iter().collect();
     let mut t = Tracked {
         job_id: job.id.clone(),
         name: loaded.spec.name.clone(),
@@ -271,7 +267,7 @@ fn prepare_job(s: &Shared, job: &JobRow) -> Result<Tracked, End> {
     Ok(t)
 }
 
-fn submit(s: &Shared, job: &JobRow) -> Result<Tracked, End> {
+fn submit(s: &Shared, job: &JobRow) -> Result<Tracked, JobEnd> {
     let mut t = prepare(s, job)?;
     let comment = format!("kinetrace:{}", job.id);
     let dir = t.out_dir.parent().expect("out is inside the job's folder").to_path_buf();
@@ -282,14 +278,14 @@ fn submit(s: &Shared, job: &JobRow) -> Result<Tracked, End> {
         None => {
             let log = format!("{}/logs/{}.render.%A_%a.log", t.out_dir.display(), t.name);
             commands::sbatch(&dir.join("job.sbatch"), &log, &comment, None)
-                .map_err(|e| ("failed", Some(1), Some(format!("cannot submit to Slurm: {e}")), None))?
+                .map_err(|e| JobEnd::failed(format!("cannot submit to Slurm: {e}"), None))?
         }
     };
     tracing::info!("job {} ({}): Slurm array {array}, {} task(s)", job.id, job.name, t.chunks.len());
     if let Err(e) = s.store.set_farm_run(&job.id, "slurm", &array, t.chunks.len() as i64) {
         // Not recorded: cancel it rather than leave an array nobody follows.
         let _ = commands::scancel(&array);
-        return Err(("failed", Some(1), Some(format!("cannot record the Slurm array {array}: {e}")), None));
+        return Err(JobEnd::failed(format!("cannot record the Slurm array {array}: {e}"), None));
     }
     t.array = array;
     Ok(t)
@@ -313,7 +309,7 @@ fn collect_frames(s: &Shared, t: &mut Tracked, skipped: bool) {
 
 /// One look at a job: new frames, a cancel to pass on, the tasks' states. Returns how the
 /// job ended once no task is left.
-fn poll(s: &Shared, t: &mut Tracked) -> Option<End> {
+fn poll(s: &Shared, t: &mut Tracked) -> Option<JobEnd> {
     collect_frames(s, t, false);
     let cancel = s.store.cancel_requested(&t.job_id).unwrap_or(false);
     if cancel && !t.scancel_sent {
@@ -346,15 +342,15 @@ fn poll(s: &Shared, t: &mut Tracked) -> Option<End> {
     collect_frames(s, t, false);
     let ends = commands::scontrol(&t.array);
     let checks_failed = match jobs::merge_reports(&t.out_dir, Some(&t.name), None) {
-        Ok(report) => report.summary.frames_failed.len(),
+        Ok(report) => report.summary.frames_failed,
         Err(e) => {
             tracing::warn!("job {}: no merged report: {e}", t.job_id);
-            0
+            Vec::new()
         }
     };
     let missing = t.missing();
     let log_tail = |task: usize| last_log_line(&t.out_dir.join("logs"), &t.name, &t.array, task);
-    Some(outcome(&t.array, &missing, checks_failed, cancel, &ends, &t.chunks, log_tail))
+    Some(outcome(&t.array, &missing, &checks_failed, cancel, &ends, &t.chunks, log_tail))
 }
 
 /// The last non-empty line of a task's log (`<name>.render.<array>_<task>.log`), which
@@ -369,62 +365,44 @@ fn last_log_line(logs: &Path, name: &str, array: &str, task: usize) -> Option<St
 pub(crate) fn outcome(
     array: &str,
     missing: &[i64],
-    checks_failed: usize,
+    checks_failed: &[i64],
     cancel_requested: bool,
     ends: &[TaskState],
     chunks: &[Vec<i64>],
     log_tail: impl Fn(usize) -> Option<String>,
-) -> End {
-    // Exit codes from the one outcome model (`jobs::outcome`), as `render` and `merge` give them.
-    let code = |o: Outcome| Some(i64::from(o.exit_code(ChecksExit::Fail)));
+) -> JobEnd {
     if missing.is_empty() {
-        return match checks_failed {
-            0 => ("completed", code(Outcome::Passed), None, None),
-            n => (
-                "completed",
-                code(Outcome::ChecksFailed { frames: Vec::new() }),
-                Some(format!("{n} frame(s) failed their checks")),
-                None,
-            ),
-        };
+        return JobEnd::rendered(checks_failed);
     }
     let first_missing = missing.first().copied();
     if cancel_requested {
-        return ("canceled", code(Outcome::Failed), Some("canceled by request".into()), None);
+        return JobEnd::canceled();
     }
-    let missing_text = jobs::farm::compact_spec(missing);
+    let missing_text = farm::compact_spec(missing);
     // The task that holds the first missing frame, else any that did not complete.
     let owner = first_missing.and_then(|f| chunks.iter().position(|c| c.contains(&f)));
     let end = ends
         .iter()
         .find(|e| e.task.is_some() && e.task == owner && e.phase != Phase::Completed)
         .or_else(|| ends.iter().find(|e| matches!(e.phase, Phase::Failed | Phase::Cancelled)));
-    match end {
-        Some(e) => {
-            let task = e.task.map_or(array.to_string(), |i| format!("{array}_{i}"));
-            let code = e.exit_code.unwrap_or(1);
-            let how = match (e.signal, e.exit_code) {
-                (Some(sig), _) => format!("ended {} (signal {sig})", e.state),
-                (None, Some(c)) => format!("ended {} (exit code {c})", e.state),
-                (None, None) => format!("ended {}", e.state),
-            };
-            let log = e.task.and_then(&log_tail).map(|l| format!(": {l}")).unwrap_or_default();
-            let outcome = if code == 2 { Outcome::BadInput } else { Outcome::Failed };
-            (
-                "failed",
-                Some(i64::from(outcome.exit_code(ChecksExit::Fail))),
-                Some(format!("Slurm task {task} {how}{log}; frames missing: {missing_text}")),
-                first_missing,
-            )
-        }
-        None => (
-            "failed",
-            code(Outcome::Failed),
-            Some(format!(
-                "Slurm array {array} ended with frames missing: {missing_text} (Slurm no longer says how its tasks ended)"
-            )),
-            first_missing,
-        ),
+    let Some(e) = end else {
+        let message = format!(
+            "Slurm array {array} ended with frames missing: {missing_text} (Slurm no longer says how its tasks ended)"
+        );
+        return JobEnd::failed(message, first_missing);
+    };
+    let task = e.task.map_or(array.to_string(), |i| format!("{array}_{i}"));
+    let how = match (e.signal, e.exit_code) {
+        (Some(sig), _) => format!("ended {} (signal {sig})", e.state),
+        (None, Some(c)) => format!("ended {} (exit code {c})", e.state),
+        (None, None) => format!("ended {}", e.state),
+    };
+    let log = e.task.and_then(&log_tail).map(|l| format!(": {l}")).unwrap_or_default();
+    let message = format!("Slurm task {task} {how}{log}; frames missing: {missing_text}");
+    // The task's exit code is `render`'s (`jobs::outcome`): 2 is bad input, the rest failures.
+    match e.exit_code {
+        Some(2) => JobEnd::Ran { outcome: Outcome::BadInput, error: Some(message), frame: first_missing },
+        _ => JobEnd::failed(message, first_missing),
     }
 }
 
@@ -440,19 +418,20 @@ mod tests {
     fn every_frame_back_completes_the_job_with_the_checks_exit_code() {
         let chunks = [vec![1, 2], vec![3]];
         let ends = [task(0, "COMPLETED", 0, None), task(1, "COMPLETED", 3, None)];
-        assert_eq!(outcome("7", &[], 0, false, &ends, &chunks, |_| None), ("completed", Some(0), None, None));
-        let (state, code, error, _) = outcome("7", &[], 2, false, &ends, &chunks, |_| None);
-        assert_eq!((state, code), ("completed", Some(3)));
-        assert!(error.unwrap().contains("2 frame(s) failed"));
+        assert_eq!(outcome("7", &[], &[], false, &ends, &chunks, |_| None), JobEnd::rendered(&[]));
+        let end = outcome("7", &[], &[1, 3], false, &ends, &chunks, |_| None);
+        assert_eq!((end.state(), end.exit_code()), ("completed", Some(3)));
+        assert!(end.error().unwrap().contains("2 frame(s) failed"));
         // A cancel that came after the last frame does not undo the job.
-        assert_eq!(outcome("7", &[], 0, true, &ends, &chunks, |_| None).0, "completed");
+        assert_eq!(outcome("7", &[], &[], true, &ends, &chunks, |_| None).state(), "completed");
     }
 
     #[test]
     fn a_cancel_with_frames_missing_is_canceled() {
         let chunks = [vec![1, 2], vec![3, 4]];
         let ends = [task(0, "COMPLETED", 0, None), task(1, "CANCELLED", 0, Some(15))];
-        assert_eq!(outcome("7", &[4], 0, true, &ends, &chunks, |_| None).0, "canceled");
+        let end = outcome("7", &[4], &[], true, &ends, &chunks, |_| None);
+        assert_eq!((end.state(), end.exit_code()), ("canceled", Some(143)));
     }
 
     #[test]
@@ -460,20 +439,22 @@ mod tests {
         let chunks = [vec![1, 2], vec![3, 4], vec![5]];
         let ends = [task(0, "COMPLETED", 0, None), task(1, "FAILED", 2, None), task(2, "COMPLETED", 0, None)];
         let log = |i: usize| (i == 1).then(|| "error: job: rig.path: no such file".to_string());
-        let (state, code, error, frame) = outcome("7", &[3, 4], 0, false, &ends, &chunks, log);
-        assert_eq!((state, code, frame), ("failed", Some(2), Some(3)));
-        let e = error.unwrap();
+        let end = outcome("7", &[3, 4], &[], false, &ends, &chunks, log);
+        assert_eq!((end.state(), end.exit_code()), ("failed", Some(2)));
+        let JobEnd::Ran { frame, .. } = &end else { panic!("{end:?}") };
+        assert_eq!(*frame, Some(3));
+        let e = end.error().unwrap();
         assert!(e.contains("Slurm task 7_1 ended FAILED (exit code 2): error: job: rig.path"), "{e}");
         assert!(e.contains("frames missing: 3-4"), "{e}");
 
         // Exit code 1 (worth retrying) and a node failure are failures with exit code 1.
         let ends = [task(0, "NODE_FAIL", 0, None)];
-        let (state, code, error, _) = outcome("7", &[1], 0, false, &ends, &chunks, |_| None);
-        assert_eq!((state, code), ("failed", Some(1)));
-        assert!(error.unwrap().contains("ended NODE_FAIL"));
+        let end = outcome("7", &[1], &[], false, &ends, &chunks, |_| None);
+        assert_eq!((end.state(), end.exit_code()), ("failed", Some(1)));
+        assert!(end.error().unwrap().contains("ended NODE_FAIL"));
         // Slurm forgot the array (a server down longer than MinJobAge).
-        let (state, _, error, _) = outcome("7", &[5], 0, false, &[], &chunks, |_| None);
-        assert_eq!(state, "failed");
-        assert!(error.unwrap().contains("no longer says"));
+        let end = outcome("7", &[5], &[], false, &[], &chunks, |_| None);
+        assert_eq!(end.state(), "failed");
+        assert!(end.error().unwrap().contains("no longer says"));
     }
 }
