@@ -1,5 +1,5 @@
-//! The crate graph ARCHITECTURE.md draws, enforced: `server -> jobs -> {anim, raytracer}`,
-//! nothing else between the workspace's own crates (dev-dependencies included, so a test
+//! The crate graph ARCHITECTURE.md draws, enforced: `server -> {golden, farm} -> jobs ->
+//! {anim, raytracer}` (and `server -> jobs`), nothing else between the workspace's own crates (dev-dependencies included, so a test
 //! cannot reach around `jobs` either; a test-support crate may be used by any crate's tests).
 //! Test fixtures inside a library (`kinetrace-anim`'s `test-fixtures` feature) are switched on
 //! by dev-dependencies only, so they are never part of what a front end builds.
@@ -10,8 +10,22 @@ use std::process::Command;
 /// Allowed edges between workspace packages (from, to), any dependency kind.
 const ALLOWED: &[(&str, &str)] = &[
     ("kinetrace-server", "kinetrace-jobs"),
+    ("kinetrace-server", "kinetrace-golden"),
+    ("kinetrace-server", "kinetrace-farm"),
+    ("kinetrace-golden", "kinetrace-jobs"),
+    ("kinetrace-farm", "kinetrace-jobs"),
     ("kinetrace-jobs", "kinetrace-anim"),
     ("kinetrace-jobs", "kinetrace-raytracer"),
+];
+
+/// The workspace's library and binary crates: (package, folder).
+const CRATES: &[(&str, &str)] = &[
+    ("kinetrace-anim", "anim"),
+    ("kinetrace-raytracer", "raytracer"),
+    ("kinetrace-jobs", "jobs"),
+    ("kinetrace-farm", "jobs/farm"),
+    ("kinetrace-golden", "golden"),
+    ("kinetrace-server", "server"),
 ];
 
 /// Packages every crate may take as a dev-dependency.
@@ -77,22 +91,25 @@ fn test_fixtures_are_switched_on_by_dev_dependencies_only() {
     assert_eq!(dev_users, ["kinetrace-anim", "kinetrace-jobs"]);
 }
 
+/// Every `.rs` file below `dir`.
+fn rust_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(rust_files(&p));
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push(p);
+        }
+    }
+    out
+}
+
 /// The top-level modules of a crate and which others each one names (`crate::x` in a
 /// non-comment line of any of its files; unit-test files and `mod tests` blocks left out,
 /// since tests may reach anywhere).
 fn module_graph(src: &std::path::Path) -> std::collections::BTreeMap<String, BTreeSet<String>> {
-    fn walk(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
-        for e in std::fs::read_dir(dir).unwrap().flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                walk(&p, out);
-            } else if p.extension().is_some_and(|x| x == "rs") {
-                out.push(p);
-            }
-        }
-    }
-    let mut files = Vec::new();
-    walk(src, &mut files);
+    let files = rust_files(src);
     let mut graph: std::collections::BTreeMap<String, BTreeSet<String>> = Default::default();
     for f in files {
         let name = f.file_name().unwrap().to_string_lossy().to_string();
@@ -167,7 +184,7 @@ fn find_cycle(graph: &std::collections::BTreeMap<String, BTreeSet<String>>) -> O
 #[test]
 fn no_module_cycle_in_any_crate() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    for krate in ["anim", "raytracer", "jobs", "server"] {
+    for &(_, krate) in CRATES {
         let graph = module_graph(&root.join(krate).join("src"));
         assert!(graph.len() > 3, "{krate}: read {} modules", graph.len());
         if let Some(cycle) = find_cycle(&graph) {
@@ -179,4 +196,112 @@ fn no_module_cycle_in_any_crate() {
     g.insert("a".to_string(), BTreeSet::from(["b".to_string()]));
     g.insert("b".to_string(), BTreeSet::from(["a".to_string()]));
     assert_eq!(find_cycle(&g), Some(vec!["a".into(), "b".into(), "a".into()]));
+}
+
+/// Every source file of a crate as a module path (`accel/wide_bvh.rs` is `accel::wide_bvh`,
+/// `accel/mod.rs` is `accel`), and the other modules each one names: `crate::a::b::Item` and
+/// `super::b::Item` resolved to the longest module path they start with. A module naming one
+/// of its ancestors (a child using its parent's types, which `mod.rs` declares) is not an
+/// edge: that is the module tree itself. Tests are left out as in [`module_graph`].
+fn file_graph(src: &std::path::Path) -> std::collections::BTreeMap<String, BTreeSet<String>> {
+    let files = rust_files(src);
+    let module_of = |f: &std::path::Path| -> Vec<String> {
+        let rel = f.strip_prefix(src).unwrap();
+        let mut parts: Vec<String> =
+            rel.iter().map(|c| c.to_string_lossy().trim_end_matches(".rs").to_string()).collect();
+        if matches!(parts.last().map(String::as_str), Some("mod" | "lib" | "main")) {
+            parts.pop();
+        }
+        parts
+    };
+    let modules: BTreeSet<Vec<String>> = files.iter().map(|f| module_of(f)).collect();
+    let mut graph: std::collections::BTreeMap<String, BTreeSet<String>> = Default::default();
+    for f in &files {
+        let name = f.file_name().unwrap().to_string_lossy().to_string();
+        if name == "tests.rs" || name.ends_with("_tests.rs") {
+            continue;
+        }
+        let me = module_of(f);
+        // `super` of this file's module.
+        let parent: Vec<String> = if me.is_empty() { Vec::new() } else { me[..me.len() - 1].to_vec() };
+        let text = std::fs::read_to_string(f).unwrap();
+        let code = text.split("#[cfg(test)]\nmod tests {").next().unwrap();
+        let node = me.join("::");
+        graph.entry(node.clone()).or_default();
+        for line in code.lines().filter(|l| !l.trim_start().starts_with("//")) {
+            for start in ["crate::", "super::"] {
+                for (i, _) in line.match_indices(start) {
+                    // Not the tail of a longer path (`super::super::`, `x::crate::`).
+                    if i >= 2 && &line[i - 2..i] == "::" {
+                        continue;
+                    }
+                    let rest = &line[i..];
+                    let segments: Vec<&str> = rest.split("::").collect();
+                    let mut base = if start == "crate::" { Vec::new() } else { parent.clone() };
+                    let mut idents = segments[1..]
+                        .iter()
+                        .map(|s| s.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect::<String>());
+                    let mut target = base.clone();
+                    for ident in idents.by_ref() {
+                        if ident == "super" {
+                            base.pop();
+                            target = base.clone();
+                            continue;
+                        }
+                        let mut next = target.clone();
+                        next.push(ident.clone());
+                        if ident.is_empty() || !modules.contains(&next) {
+                            break;
+                        }
+                        target = next;
+                    }
+                    let is_ancestor = target.len() <= me.len() && me[..target.len()] == target[..];
+                    if !is_ancestor {
+                        graph.get_mut(&node).unwrap().insert(target.join("::"));
+                    }
+                }
+            }
+        }
+    }
+    graph
+}
+
+/// No two files of a crate use each other, directly or around a loop (a file-level cycle
+/// is two ideas that cannot be read apart): `wide_bvh` and `wide_collapse`, `api` and
+/// `upload` once did.
+#[test]
+fn no_file_cycle_in_any_crate() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    for &(_, krate) in CRATES {
+        let graph = file_graph(&root.join(krate).join("src"));
+        assert!(graph.len() > 3, "{krate}: read {} files", graph.len());
+        if let Some(cycle) = find_cycle(&graph) {
+            panic!("file cycle in {krate}: {}", cycle.join(" -> "));
+        }
+    }
+}
+
+/// ARCHITECTURE.md's module list names every top-level module of every crate (`* \`name\`:`
+/// under the crate's heading), so the map a newcomer reads is complete.
+#[test]
+fn architecture_md_names_every_top_level_module() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let doc = std::fs::read_to_string(root.join("ARCHITECTURE.md")).unwrap();
+    let mut missing = Vec::new();
+    for &(krate, dir) in CRATES {
+        let heading = format!("#### `{krate}`");
+        let section = doc.split(&heading).nth(1).unwrap_or_else(|| panic!("ARCHITECTURE.md has no `{heading}`"));
+        let section = section.split("\n#").next().unwrap();
+        let src = root.join(dir).join("src");
+        let lib = if src.join("lib.rs").is_file() { src.join("lib.rs") } else { src.join("main.rs") };
+        for line in std::fs::read_to_string(lib).unwrap().lines() {
+            let decl = line.trim_start_matches("pub(crate) ").trim_start_matches("pub ");
+            if let Some(name) = decl.strip_prefix("mod ").and_then(|r| r.strip_suffix(';'))
+                && !section.contains(&format!("* `{name}`:"))
+            {
+                missing.push(format!("{krate}::{name}"));
+            }
+        }
+    }
+    assert!(missing.is_empty(), "ARCHITECTURE.md does not list: {missing:?}");
 }

@@ -251,3 +251,53 @@ fn frames_past_the_clip_end_and_a_rig_without_a_skin_are_warned_about() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(stderr(&o).contains("warning: rig: ") && stderr(&o).contains("has no skin"), "{}", stderr(&o));
 }
+
+#[test]
+fn every_shape_problem_of_a_job_file_comes_in_one_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let job = job_with(dir.path(), |j| {
+        j.as_object_mut().unwrap().remove("version");
+        j["render"]["samples"] = 4.into();
+        j["render"]["width"] = "wide".into();
+        j["clip"] = serde_json::json!({"kind": "bvh", "scale": 0.01});
+    });
+    let (code, err) = render_err(&job);
+    assert_eq!(code, 2, "{err}");
+    let lines: Vec<&str> = err.trim().lines().collect();
+    // Each line names the file and the field; none waits for the next run.
+    for expected in [
+        "job.json: missing field `version`",
+        "job.json: render.samples: unknown field `samples`",
+        "job.json: render.width: ",
+        "job.json: clip: missing field `path`",
+    ] {
+        assert!(lines.iter().any(|l| l.contains(expected)), "expected `{expected}` in:\n{err}");
+    }
+    assert_eq!(lines.len(), 4, "one line per problem:\n{err}");
+}
+
+#[test]
+fn rig_joints_that_a_mapped_clip_leaves_undriven_are_warned_about() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = repo().join("golden/mocap_bvh");
+    for f in ["mocap.rig.json", "kick.bvh"] {
+        std::fs::copy(case.join(f), dir.path().join(f)).unwrap();
+    }
+    let mut job: serde_json::Value = serde_json::from_slice(&std::fs::read(case.join("job.json")).unwrap()).unwrap();
+    // The map drives the pelvis and the hip; the knee and the ankle are left out.
+    job["clip"]["joint_map"] = serde_json::json!({"pelvis": "pelvis", "hip": "hip"});
+    job["output"]["dir"] = "out".into();
+    let p = dir.path().join("job.json");
+    std::fs::write(&p, job.to_string()).unwrap();
+    let o = run(&["validate", p.to_str().unwrap()]);
+    let err = stderr(&o);
+    assert!(matches!(o.status.code(), Some(0 | 3)), "{err}");
+    assert!(
+        err.contains("warning: retarget: 2 rig joint(s) not driven by the clip keep their rest pose: knee, ankle"),
+        "{err}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/mocap_bvh.validate.json")).unwrap()).unwrap();
+    let warnings = report["warnings"].to_string();
+    assert!(warnings.contains("not driven by the clip"), "{warnings}");
+}

@@ -125,21 +125,6 @@ fn ok(o: &Output, what: &str) {
     assert!(o.status.success(), "{what} failed ({:?}):\n{}\n{}", o.status.code(), stdout(o), stderr(o));
 }
 
-/// A peer tool, or `None` with a message; under CI a missing tool fails the test.
-fn peer_tool(candidates: &[PathBuf], probe: &str, what: &str) -> Option<PathBuf> {
-    for c in candidates {
-        if Command::new(c).arg(probe).output().is_ok_and(|o| o.status.success()) {
-            return Some(c.clone());
-        }
-    }
-    let msg = format!("{what} not found (tried {candidates:?})");
-    if std::env::var_os("CI").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("SKIPPED: {msg}");
-    None
-}
-
 // ---------------------------------------------------------------------------------------
 // Slurm
 
@@ -271,8 +256,8 @@ fn slurm_script_submits_the_array_then_the_merge_and_its_tasks_render_the_job() 
 
 /// The openjd CLI, or `None` (skipped; under CI a failure).
 fn openjd() -> Option<PathBuf> {
-    peer_tool(
-        &[repo().join("tests/peers/.venv-openjd/bin/openjd"), "openjd".into()],
+    test_support::require_tool(
+        &["tests/peers/.venv-openjd/bin/openjd", "openjd"],
         "--help",
         "the openjd CLI (tests/farm/setup.sh installs it into tests/peers/.venv-openjd)",
     )
@@ -402,8 +387,11 @@ fn openjd_path_parameters_follow_path_mapping_rules() {
 #[test]
 fn flamenco_job_type_compiles_and_its_tasks_render_the_job() {
     let e = export("flamenco", "4", &[]);
-    let Some(node) = peer_tool(&["node".into(), "nodejs".into()], "--version", "node (for the Flamenco job type)")
-    else {
+    let Some(node) = test_support::require_tool(
+        &["node", "nodejs"],
+        "--version",
+        "node (for the Flamenco job type; tests/farm/setup.sh)",
+    ) else {
         return;
     };
     let compile = |settings: &str| {
@@ -585,9 +573,16 @@ fn k8s_indexed_job_has_batch_v1_fields_and_its_pods_render_the_job() {
             assert!(containers.contains(codes["containerName"].as_str().unwrap()));
             assert_eq!(codes["operator"], "In");
             let values: Vec<i64> = codes["values"].as_array().unwrap().iter().map(|v| v.as_i64().unwrap()).collect();
-            assert_eq!(values, [2, 3], "bad input and failed checks are not retried");
+            // The merge decides failed checks (pods exit 0 for them): only bad input fails
+            // an index at once.
+            assert_eq!(values, [2], "bad input is not retried");
         }
     }
+    // With `--checks fail-task` a pod exits 3 for a failed check: not retried either.
+    let strict = export("k8s", "4", &["--image", "registry.example/kinetrace:0.1", "--checks", "fail-task"]);
+    let strict: Value = serde_yaml::from_str(&text(&strict.file)).unwrap();
+    let codes = &strict["spec"]["podFailurePolicy"]["rules"][0]["onExitCodes"]["values"];
+    assert_eq!(codes, &serde_json::json!([2, 3]), "{codes:?}");
     let container = &pod["containers"][0];
     assert_eq!(container["image"], "registry.example/kinetrace:0.1");
     assert_eq!(container["resources"]["requests"]["cpu"], "1");

@@ -1,6 +1,6 @@
 //! End to end: the HTML report of a failing `kinetrace check` is one self-contained page
 //! that opens and renders in a real browser (headless Chromium; Debian `chromium`, which
-//! `.ci/run` installs). Under CI a missing Chromium fails the test; elsewhere it is skipped
+//! `tests/run` installs). Under CI a missing Chromium fails the test; elsewhere it is skipped
 //! with a message. The screenshot is kept in `target/golden_html/screenshot.png`.
 
 use crate::common;
@@ -14,17 +14,11 @@ use common::*;
 use golden::*;
 
 fn chromium() -> Option<PathBuf> {
-    for c in ["chromium", "chromium-browser", "google-chrome"] {
-        if Command::new(c).arg("--version").output().is_ok_and(|o| o.status.success()) {
-            return Some(c.into());
-        }
-    }
-    let msg = "headless Chromium not found (Debian: apt-get install chromium chromium-driver; .ci/run installs it)";
-    if std::env::var_os("CI").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("SKIPPED: {msg}");
-    None
+    test_support::require_tool(
+        &["chromium", "chromium-browser", "google-chrome"],
+        "--version",
+        "headless Chromium (Debian: apt-get install chromium chromium-driver)",
+    )
 }
 
 #[test]

@@ -8,7 +8,7 @@ use crate::common;
 /// A BVH made from the shared CMU clip:
 /// its hierarchy, and its frames repeated until the file is about `megabytes` MB.
 fn long_bvh(dir: &std::path::Path, megabytes: usize) -> Option<std::path::PathBuf> {
-    let assets = test_support::assets_with(&["bvh/cmu_131_01.bvh"])?;
+    let assets = test_support::require_asset(&["bvh/cmu_131_01.bvh"])?;
     let text = std::fs::read_to_string(assets.join("bvh/cmu_131_01.bvh")).unwrap();
     let (head, motion) = text.split_once("MOTION").unwrap();
     let lines: Vec<&str> = motion.trim().lines().collect();

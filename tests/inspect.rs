@@ -82,7 +82,7 @@ fn a_json_rig_and_a_keyframe_clip_are_inspected() {
 #[test]
 fn gltf_and_bvh_files_list_animations_skins_and_channels() {
     let Some(assets) =
-        test_support::assets_with(&["gltf/Fox.glb", "gltf/InterpolationTest.glb", "bvh/cmu_12_01_walk.bvh"])
+        test_support::require_asset(&["gltf/Fox.glb", "gltf/InterpolationTest.glb", "bvh/cmu_12_01_walk.bvh"])
     else {
         return;
     };

@@ -129,13 +129,22 @@ fn a_second_run_is_bit_identical_and_threads_do_not_matter() {
     }
 }
 
+/// The official OpenEXR bindings read back every pixel of every channel as the `exr` crate
+/// does. Both decode the same stored bits (half, float, uint), so the tolerance is zero: a
+/// value differs or it does not (a uint such as the empty id `u32::MAX` is compared after the
+/// same rounding to f32 that `values_as_f32` applies); non-finite values must be the same
+/// non-finite value. A channel or pixel one reader lacks fails the test.
 #[test]
 fn an_independent_reader_agrees() {
     let Some(python) = python_with_openexr() else { return };
     let dir = full_run();
     let path = dir.join("leg_walk.0007.exr");
-    let out =
-        std::process::Command::new(python).arg(repo().join("tests/peers/exr_dump.py")).arg(&path).output().unwrap();
+    let out = std::process::Command::new(python)
+        .arg(repo().join("tests/peers/exr_dump.py"))
+        .arg("--pixels")
+        .arg(&path)
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
     let dump: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(dump["width"], 192);
@@ -143,17 +152,46 @@ fn an_independent_reader_agrees() {
     assert_eq!(dump["attributes"]["kinetrace/job"], "leg_walk");
     assert_eq!(dump["attributes"]["kinetrace/frame"], "7");
     assert_eq!(dump["attributes"]["kinetrace/spp"], "8");
-    let (_, _, ours) = read_exr(&path);
-    assert_eq!(dump["channels"].as_object().unwrap().len(), ours.len());
+    let (w, h, ours) = read_exr(&path);
+    assert_eq!((w, h), (192, 144));
+    let their_names: Vec<&String> = dump["channels"].as_object().unwrap().keys().collect();
+    let our_names: Vec<&String> = ours.keys().collect();
+    assert_eq!(their_names, our_names, "the two readers see different channels");
     for (name, values) in &ours {
-        let theirs = &dump["channels"][name.as_str()];
-        let finite: Vec<f64> = values.iter().filter(|v| v.is_finite()).map(|&v| v as f64).collect();
-        let mean = finite.iter().sum::<f64>() / finite.len().max(1) as f64;
-        let their_mean = theirs["finite_mean"].as_f64().unwrap_or(0.0);
-        assert!((mean - their_mean).abs() <= 1e-9 * mean.abs().max(1.0), "{name}: mean {mean} vs OpenEXR {their_mean}");
-        let has_inf = finite.len() < values.len();
-        assert_eq!(has_inf, theirs["mean"].is_string(), "{name}: both readers see the same non-finite values");
+        let theirs = dump["channels"][name.as_str()]["pixels"]
+            .as_array()
+            .unwrap_or_else(|| panic!("OpenEXR gave no pixels for {name}"));
+        assert_eq!(theirs.len(), w * h, "{name}: OpenEXR read {} values", theirs.len());
+        assert_eq!(values.len(), w * h, "{name}: exr read {} values", values.len());
+        let mut differ = Vec::new();
+        for (i, (ours, theirs)) in values.iter().zip(theirs).enumerate() {
+            let same = match theirs {
+                serde_json::Value::Number(n) => {
+                    let t = n.as_f64().unwrap_or_else(|| panic!("{name} pixel {i}: {n} is not a number")) as f32;
+                    ours.is_finite() && t == *ours
+                }
+                serde_json::Value::String(s) => match s.as_str() {
+                    "inf" => *ours == f32::INFINITY,
+                    "-inf" => *ours == f32::NEG_INFINITY,
+                    "nan" => ours.is_nan(),
+                    other => panic!("{name} pixel {i}: OpenEXR gave {other:?}"),
+                },
+                other => panic!("{name} pixel {i}: OpenEXR gave {other}"),
+            };
+            if !same {
+                differ.push((i % w, i / w, *ours, theirs.clone()));
+            }
+        }
+        assert!(
+            differ.is_empty(),
+            "{name}: {} pixels differ, first (x, y, exr, OpenEXR): {:?}",
+            differ.len(),
+            &differ[..differ.len().min(5)]
+        );
     }
+    // A test that compared nothing would pass: the frame has the leg on it and the sky.
+    let mesh = &ours["id.mesh"];
+    assert!(mesh.contains(&0.0) && mesh.contains(&(u32::MAX as f32)), "frame 7 should show the leg and the background");
     assert_eq!(dump["channels"]["R"]["dtype"], "float16");
     assert_eq!(dump["channels"]["Z"]["dtype"], "float32");
 }

@@ -114,6 +114,9 @@ fn cancel_stops_a_job_within_two_seconds_and_retry_runs_only_the_unfinished_fram
     let done = done_frames(&j);
     assert!((1..60).contains(&done), "{j}");
     assert_eq!(j["frames"]["canceled"].as_i64().unwrap(), 60 - done);
+    // The exit code `render` gives when it is stopped by SIGTERM: one outcome model.
+    assert_eq!(j["exit_code"], 143, "{j}");
+    assert_eq!(j["error"], "canceled by request", "{j}");
     // What was finished stays downloadable; a second cancel is refused.
     let first_done = server.frame_list(&id).iter().find(|f| f["state"] == "done").unwrap()["frame"].as_i64().unwrap();
     assert_eq!(server.get(&format!("/v1/jobs/{id}/frames/{first_done}")).0, 200);

@@ -289,9 +289,7 @@ fn small_disk(dir: &Path, megabytes: u32) -> Option<SmallDisk> {
         .status()
         .is_ok_and(|s| s.success());
     if !ok {
-        let msg = "cannot mount a tmpfs for the full-disk test (it needs root)";
-        assert!(std::env::var_os("CI").is_none_or(|v| v.is_empty()), "{msg} (CI is set: the test must run)");
-        eprintln!("SKIPPED: {msg}");
+        test_support::missing("cannot mount a tmpfs for the full-disk test (it needs root)");
         return None;
     }
     Some(SmallDisk(dir.to_path_buf()))

@@ -8,8 +8,8 @@
 //! keys). The screenshots are kept in the target folder (`serve_web.png`,
 //! `serve_web_viewer.png`) for people to look at.
 //!
-//! Needs the Debian packages `chromium` and `chromium-driver` (`.ci/run` installs them):
-//! missing under CI the test fails, elsewhere it says SKIPPED and passes.
+//! Needs the Debian packages `chromium` and `chromium-driver` (`tests/run` installs them):
+//! missing under CI the test fails, elsewhere it says SKIPPED and passes (`test_support::require_tool`).
 
 use crate::server_harness;
 
@@ -18,10 +18,6 @@ use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
 use server_harness::*;
-
-fn which(name: &str) -> Option<std::path::PathBuf> {
-    std::env::var_os("PATH")?.to_str()?.split(':').map(|d| std::path::Path::new(d).join(name)).find(|p| p.is_file())
-}
 
 struct Driver {
     child: Child,
@@ -140,14 +136,9 @@ impl Session {
 
 #[test]
 fn the_web_page_logs_in_follows_a_job_charts_its_checks_and_views_its_frames() {
-    let (Some(chromium), Some(chromedriver)) = (which("chromium"), which("chromedriver")) else {
-        let msg = "chromium and chromedriver are not installed (apt-get install chromium chromium-driver)";
-        if std::env::var_os("CI").is_some() {
-            panic!("{msg}");
-        }
-        eprintln!("SKIPPED: {msg}");
-        return;
-    };
+    let what = "chromium and chromedriver (Debian: apt-get install chromium chromium-driver)";
+    let Some(chromium) = test_support::require_tool(&["chromium"], "--version", what) else { return };
+    let Some(chromedriver) = test_support::require_tool(&["chromedriver"], "--version", what) else { return };
     let tmp = tempfile::tempdir().unwrap();
     // A volume limit of 0 fails the walking frames, so the page has failures to show.
     let job = tiny_job(&tmp.path().join("job"), "1-3", 96, 72, 4);

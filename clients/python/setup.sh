@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Creates clients/python/.venv with the client installed (editable) and pytest, for
-# `.ci/run` and for anyone working on the client.
+# `tests/run` (the test command, which `.ci/run` calls) and for anyone working on the client.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 if [ ! -x "$here/.venv/bin/python" ]; then

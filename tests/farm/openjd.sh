@@ -5,7 +5,7 @@
 # equal one local render bit for bit, the merged report is complete, the tasks printed
 # openjd_progress lines, and a second run skips every frame.
 #
-# Fails on any error or after FARM_TEST_LIMIT seconds (default 300). Not part of `cargo test`.
+# Fails on any error or after FARM_TEST_LIMIT seconds (default 300). Not part of `cargo test`; tests/run runs it.
 #   bash tests/farm/openjd.sh            (KINETRACE=path to use a built binary)
 set -euo pipefail
 source "$(dirname "$0")/common.sh"

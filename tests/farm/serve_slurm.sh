@@ -14,7 +14,7 @@
 #     to a local render.
 #
 # Installs what it needs (as root), stops the cluster and the server it started on exit, and
-# fails on any error or after FARM_TEST_LIMIT seconds (default 420). Not part of `cargo test`.
+# fails on any error or after FARM_TEST_LIMIT seconds (default 420). Not part of `cargo test`; tests/run runs it.
 #   bash tests/farm/serve_slurm.sh            (KINETRACE=path to use a built binary)
 set -euo pipefail
 source "$(dirname "$0")/common.sh"

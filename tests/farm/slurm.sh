@@ -11,7 +11,7 @@
 #     files keep their mtimes; the chunk reports count them as skipped).
 #
 # Installs what it needs (as root), stops the cluster it started on exit, and fails on any
-# error or after FARM_TEST_LIMIT seconds (default 600). Not part of `cargo test`.
+# error or after FARM_TEST_LIMIT seconds (default 600). Not part of `cargo test`; tests/run runs it.
 #   bash tests/farm/slurm.sh            (KINETRACE=path to use a built binary)
 set -euo pipefail
 source "$(dirname "$0")/common.sh"
