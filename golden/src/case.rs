@@ -32,6 +32,7 @@ use serde::{Deserialize, Serialize};
 use super::expect_failing::ExpectFailing;
 use jobs::error::{ErrorKind, FieldPath, InputError, JobError, Problem};
 use jobs::frames::FrameSet;
+use jobs::layout::FrameFiles;
 use jobs::load::{LoadedJob, UNNAMED_JOB, load_job, load_spec};
 use jobs::spec::parse_spec;
 
@@ -283,7 +284,7 @@ impl GoldenCase {
 
     /// The approved EXR of `frame`.
     pub fn golden_frame(&self, frame: i64) -> PathBuf {
-        self.dir.join(FRAMES_DIR).join(format!("{}.exr", jobs::pipeline::frame_stem(&self.job.spec.name, frame)))
+        self.dir.join(FRAMES_DIR).join(FrameFiles::new(&self.job.spec.name, frame).exr())
     }
 
     /// Every frame of the case, not narrowed by `--frames`.

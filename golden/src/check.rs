@@ -17,7 +17,8 @@ use super::report::{CaseErrorKind, CaseResult, FrameImages, FrameResult};
 use jobs::checks::CheckResult;
 use jobs::error::{ErrorKind, JobError, Problem};
 use jobs::frames::FrameSet;
-use jobs::pipeline::{NoProgress, RunOptions, frame_stem, run_job};
+use jobs::layout::FrameFiles;
+use jobs::pipeline::{NoProgress, RunOptions, run_job};
 use jobs::report::IkGoalReport;
 use jobs::validate_job::{ValidateOptions, validate_job};
 
@@ -95,7 +96,7 @@ pub fn produce(
         .into_iter()
         .map(|f| NewFrame {
             frame: f.frame,
-            exr: rendered.map(|d| d.join(format!("{}.exr", frame_stem(name, f.frame)))),
+            exr: rendered.map(|d| d.join(FrameFiles::new(name, f.frame).exr())),
             checks: f.checks,
             ik: f.ik,
             masks_png: f.masks.map(|m| work.join(m)),
@@ -185,7 +186,8 @@ pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
     result.mode = tolerances.mode;
     let threshold = case.job.spec.checks.max_local_volume_change.unwrap_or(0.1);
     for nf in &new {
-        let stem = frame_stem(&case.job.spec.name, nf.frame);
+        let files = FrameFiles::new(&case.job.spec.name, nf.frame);
+        let stem = files.stem();
         let mut fr = FrameResult {
             frame: nf.frame,
             passed: false,

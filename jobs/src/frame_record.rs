@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::JobError;
 use crate::inputs::sha256_hex;
+use crate::layout::FrameFiles;
 use crate::report::FrameReport;
 
 /// Version of the record format; a record of another version is not trusted (re-rendered).
@@ -48,11 +49,6 @@ pub struct FileDigest {
     pub sha256: String,
 }
 
-/// `<name>.<frame:04>.frame.json`
-pub fn record_file_name(stem: &str) -> String {
-    format!("{stem}.frame.json")
-}
-
 impl FileDigest {
     /// Digests `out_dir/name` as it is on disk now.
     pub fn of(out_dir: &Path, name: &str) -> Result<FileDigest, JobError> {
@@ -75,8 +71,8 @@ impl FileDigest {
 
 impl FrameRecord {
     /// Writes the record atomically beside the frame.
-    pub fn write(&self, out_dir: &Path, stem: &str) -> Result<(), JobError> {
-        let path = out_dir.join(record_file_name(stem));
+    pub fn write(&self, out_dir: &Path, files: &FrameFiles) -> Result<(), JobError> {
+        let path = out_dir.join(files.record());
         let text = serde_json::to_vec_pretty(self).expect("frame records always serialise");
         crate::report::write_atomic(&path, &text)
     }
@@ -89,8 +85,8 @@ impl FrameRecord {
 
     /// The record of `frame` in `out_dir` when it is for this job (same content hash and
     /// frame), was written by this version of kinetrace, and every file it lists is there, whole and unchanged.
-    pub fn verified(out_dir: &Path, stem: &str, job_hash: &str, frame: i64) -> Option<FrameRecord> {
-        let record = Self::read(&out_dir.join(record_file_name(stem)))?;
+    pub fn verified(out_dir: &Path, job_name: &str, job_hash: &str, frame: i64) -> Option<FrameRecord> {
+        let record = Self::read(&out_dir.join(FrameFiles::new(job_name, frame).record()))?;
         (record.job_hash == job_hash
             && record.kinetrace_version == env!("CARGO_PKG_VERSION")
             && record.frame == frame
@@ -102,15 +98,13 @@ impl FrameRecord {
 
 /// The records of job `name` in `out_dir` (any hash), sorted by frame.
 pub fn records_in(out_dir: &Path, name: &str) -> Result<Vec<(PathBuf, FrameRecord)>, JobError> {
-    let prefix = format!("{name}.");
     let entries = std::fs::read_dir(out_dir).map_err(|e| JobError::unreadable(out_dir, "the output folder", e))?;
     let mut out = Vec::new();
     for entry in entries.flatten() {
         let file = entry.file_name().to_string_lossy().into_owned();
-        let Some(middle) = file.strip_prefix(&prefix).and_then(|r| r.strip_suffix(".frame.json")) else { continue };
-        // `<name>.<frame>.frame.json`: the middle is the frame number alone (so that job
-        // `walk` does not pick up `walk.v2.0001.frame.json`).
-        if middle.parse::<i64>().is_err() {
+        // `<name>.<frame>.frame.json` with the frame number alone in the middle, so that job
+        // `walk` does not pick up `walk.v2.0001.frame.json`.
+        if crate::layout::record_frame(name, &file).is_none() {
             continue;
         }
         if let Some(r) = FrameRecord::read(&entry.path()) {

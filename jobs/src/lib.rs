@@ -13,6 +13,7 @@ pub mod frames;
 pub mod inputs;
 pub mod inspect;
 pub mod job_warnings;
+pub mod layout;
 pub mod load;
 pub mod memory;
 pub mod merge;

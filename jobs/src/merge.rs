@@ -14,8 +14,8 @@ use std::time::SystemTime;
 use crate::error::{ErrorKind, JobError, Problem};
 use crate::frame_record::{FrameRecord, records_in};
 use crate::frames::FrameSet;
-use crate::pipeline::frame_stem;
-use crate::report::{Report, report_file_name};
+use crate::layout;
+use crate::report::Report;
 
 /// Merges the reports and frame records of job `name` (or of the only job in the folder)
 /// in `out_dir` and writes `<name>.report.json` there. Returns the merged report.
@@ -74,8 +74,7 @@ pub fn merge_reports(out_dir: &Path, name: Option<&str>, frames: Option<&FrameSe
         if !expected.frames().contains(&record.frame) {
             continue;
         }
-        let stem = frame_stem(&name, record.frame);
-        if let Some(r) = FrameRecord::verified(out_dir, &stem, &hash, record.frame) {
+        if let Some(r) = FrameRecord::verified(out_dir, &name, &hash, record.frame) {
             merged.frames.push(r.report);
         }
     }
@@ -93,7 +92,7 @@ pub fn merge_reports(out_dir: &Path, name: Option<&str>, frames: Option<&FrameSe
         Some(f) => f.spec().to_string(),
         None => merged.job_frames.clone(),
     };
-    merged.write(&out_dir.join(report_file_name(&name, None)))?;
+    merged.write(&out_dir.join(layout::report(&name, None)))?;
     Ok(merged)
 }
 
@@ -104,7 +103,7 @@ fn reports_in(out_dir: &Path) -> Result<Vec<(PathBuf, SystemTime, Report)>, JobE
     let mut out = Vec::new();
     for entry in entries.flatten() {
         let file = entry.file_name().to_string_lossy().into_owned();
-        if !(file.ends_with(".json") && file.contains(".report.")) || file.starts_with('.') {
+        if !layout::is_report(&file) {
             continue;
         }
         let path = entry.path();

@@ -40,7 +40,7 @@ impl MotionChecks {
         eval: &mut Evaluator,
         out_dir: Option<&Path>,
     ) -> Result<(MotionChecks, PlanSource), JobError> {
-        let path = out_dir.map(|d| d.join(format!("{}.motion.json", job.spec.name)));
+        let path = out_dir.map(|d| d.join(crate::layout::motion_json(&job.spec.name)));
         if let Some(m) = path
             .as_ref()
             .and_then(|p| std::fs::read(p).ok())

@@ -19,15 +19,10 @@ use crate::checks::MotionChecks;
 use crate::error::JobError;
 use crate::spec::ChecksSpec;
 
-/// The plot page's file name for job `name`.
-pub fn motion_html_name(name: &str) -> String {
-    format!("{name}.motion.html")
-}
-
 /// Writes the plot page of `motion` to `dir` (atomically).
 pub fn write_motion_html(dir: &Path, job_name: &str, motion: &MotionChecks, spec: &ChecksSpec) -> Result<(), JobError> {
     let page = motion_html(job_name, motion, spec);
-    crate::report::write_atomic(&dir.join(motion_html_name(job_name)), page.as_bytes())
+    crate::report::write_atomic(&dir.join(crate::layout::motion_html(job_name)), page.as_bytes())
 }
 
 /// Most points a line is drawn with; longer series keep each bucket's min and max.

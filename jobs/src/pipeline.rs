@@ -29,12 +29,12 @@ use crate::evaluate::Evaluator;
 use crate::frame_record::{FileDigest, FrameRecord};
 use crate::frames::FrameSet;
 use crate::inputs::resolve;
+use crate::layout::{self, FrameFiles};
 use crate::load::LoadedJob;
 use crate::motion_blur::MotionSlices;
 use crate::plan::JobPlan;
 use crate::report::{
     BvhReport, CameraReport, FrameReport, IkGoalReport, REPORT_FORMAT_VERSION, Report, Settings, StageTimings, Summary,
-    report_file_name,
 };
 use crate::scene::{build_scene, plan_lights};
 use crate::spec::ClipSpec;
@@ -137,12 +137,12 @@ pub fn frames_to_run(job: &LoadedJob, opts: &RunOptions) -> Result<FrameSet, Job
     Ok(frames.clone())
 }
 
-/// Where a run over `frames` writes its report (see [`report_file_name`]).
+/// Where a run over `frames` writes its report (see [`layout::report`]).
 pub fn report_path(job: &LoadedJob, opts: &RunOptions, frames: &FrameSet) -> PathBuf {
     let chunk = (frames.frames() != job.frames.frames())
         .then(|| (frames.frames().first().copied(), frames.frames().last().copied()))
         .and_then(|(a, b)| Some((a?, b?)));
-    output_dir(job, opts).join(report_file_name(&job.spec.name, chunk))
+    output_dir(job, opts).join(layout::report(&job.spec.name, chunk))
 }
 
 /// Runs the job on a pool of `opts.threads` threads and returns the report (also written to
@@ -180,7 +180,7 @@ fn run_in_pool(
     // The motion checks judge the clip over time: analysed once over the whole range (cached
     // like the plan), so every chunk reads the same verdicts.
     let (motion_checks, motion_source) = MotionChecks::for_job(job, &mut eval, Some(&out_dir))?;
-    let plot = out_dir.join(crate::motion_plot::motion_html_name(&spec.name));
+    let plot = out_dir.join(crate::layout::motion_html(&spec.name));
     if motion_checks.analysis.is_some() && (motion_source == crate::plan::PlanSource::Computed || !plot.exists()) {
         crate::motion_plot::write_motion_html(&out_dir, &spec.name, &motion_checks, &spec.checks)?;
     }
@@ -266,8 +266,8 @@ fn run_in_pool(
     };
     progress.start(frames.len());
     for &frame in frames.frames() {
-        let stem = frame_stem(&spec.name, frame);
-        let done = (!opts.force).then(|| FrameRecord::verified(&out_dir, &stem, &job.content_hash, frame)).flatten();
+        let done =
+            (!opts.force).then(|| FrameRecord::verified(&out_dir, &spec.name, &job.content_hash, frame)).flatten();
         let result = match done {
             Some(record) => {
                 report.summary.frames_skipped.push(frame);
@@ -331,11 +331,6 @@ fn describe_clip(c: &ClipSpec) -> String {
             None => format!("usd {} (retargeted)", u.path),
         },
     }
-}
-
-/// `<name>.<frame:04>`
-pub fn frame_stem(name: &str, frame: i64) -> String {
-    format!("{name}.{frame:04}")
 }
 
 /// What every frame of a run shares.
@@ -424,8 +419,8 @@ fn render_frame(
     let t2 = Instant::now();
     bvh.previous_trace_ms = Some(ms(t2 - t1));
 
-    let stem = frame_stem(&spec.name, frame);
-    let exr_name = format!("{stem}.exr");
+    let names = FrameFiles::new(&spec.name, frame);
+    let exr_name = names.exr();
     let mut opts = exr_options.clone();
     opts.attributes = vec![
         ("kinetrace/job".into(), spec.name.clone()),
@@ -452,8 +447,8 @@ fn render_frame(
             crate::spec::OverlaySpec::Failed => failed,
             crate::spec::OverlaySpec::Never => false,
         };
-        let checks_png = overlay.then(|| preview(format!("{stem}.checks.png"), true)).transpose()?;
-        Some((preview(format!("{stem}.png"), false)?, checks_png))
+        let checks_png = overlay.then(|| preview(names.checks_png(), true)).transpose()?;
+        Some((preview(names.png(), false)?, checks_png))
     } else {
         None
     };
@@ -499,7 +494,7 @@ fn render_frame(
         files,
         report,
     };
-    record.write(out_dir, &stem)?;
+    record.write(out_dir, &names)?;
     Ok(record.report)
 }
 

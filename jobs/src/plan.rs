@@ -57,7 +57,7 @@ impl JobPlan {
     /// computed with `eval` over the job's frames and cached (a cache that cannot be written
     /// is only logged: the run does not depend on it).
     pub fn for_job(job: &LoadedJob, eval: &mut Evaluator, out_dir: &Path) -> Result<(JobPlan, PlanSource), JobError> {
-        let path = out_dir.join(format!("{}.plan.json", job.spec.name));
+        let path = out_dir.join(crate::layout::plan(&job.spec.name));
         if let Some(plan) = std::fs::read(&path)
             .ok()
             .and_then(|b| serde_json::from_slice::<CachedPlan>(&b).ok())

@@ -23,8 +23,9 @@ use crate::checks::{CheckBaseline, CheckResult, FaceMasks, MotionChecks, run_che
 use crate::error::{ErrorKind, JobError, Problem};
 use crate::evaluate::Evaluator;
 use crate::frames::FrameSet;
+use crate::layout::{self, FrameFiles};
 use crate::load::LoadedJob;
-use crate::pipeline::{frame_stem, mesh_skinning};
+use crate::pipeline::mesh_skinning;
 use crate::report::IkGoalReport;
 
 /// One frame's checks.
@@ -78,11 +79,6 @@ pub struct ValidateOptions {
     pub out_dir: Option<PathBuf>,
     /// Write the mask images (with `out_dir`).
     pub mask_images: bool,
-}
-
-/// The report's file name for job `name`.
-pub fn validate_report_name(name: &str) -> String {
-    format!("{name}.validate.json")
 }
 
 /// Poses, skins and checks the frames; failed checks are in the report, not an error.
@@ -140,7 +136,7 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
         checks.extend(motion.results(&spec.checks, frame));
         let mut masks_name = None;
         if let (Some(dir), Some(view)) = (&opts.out_dir, view) {
-            let name = format!("{}.masks.png", frame_stem(&spec.name, frame));
+            let name = FrameFiles::new(&spec.name, frame).masks_png();
             let (w, h) = (spec.render.width.clamp(16, 1024), spec.render.height.clamp(16, 1024));
             let rgb = rasterize_masks(&eval, &masks, view, w, h, threshold);
             write_png(&dir.join(&name), w, h, &rgb)?;
@@ -170,7 +166,7 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
     };
     if let Some(dir) = &opts.out_dir {
         let text = serde_json::to_string_pretty(&report).expect("reports always serialise");
-        crate::report::write_atomic(&dir.join(validate_report_name(&spec.name)), text.as_bytes())?;
+        crate::report::write_atomic(&dir.join(layout::validate_report(&spec.name)), text.as_bytes())?;
     }
     Ok(report)
 }

@@ -14,7 +14,7 @@ use golden::compare::compare_frames;
 use golden::image::FrameImage;
 use golden::report::{CaseErrorKind, CheckReport};
 use golden::{html, junit, pictures};
-use jobs::validate_job::{ValidateOptions, validate_job, validate_report_name};
+use jobs::validate_job::{ValidateOptions, validate_job};
 use jobs::{FrameSet, JobError, load_job};
 
 fn frames_arg(frames: Option<&str>) -> Result<Option<FrameSet>> {
@@ -272,7 +272,7 @@ pub(crate) fn validate(
             eprintln!("frame {}: check {} failed: {}", f.frame, c.check, c.message);
         }
     }
-    let path = out_dir.join(validate_report_name(&report.job));
+    let path = out_dir.join(jobs::layout::validate_report(&report.job));
     eprintln!(
         "validated {} frame(s) in {:.2} s, {} failed; report: {}",
         report.frames.len(),

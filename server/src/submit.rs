@@ -386,18 +386,18 @@ fn download_all(client: &Client, job: &serde_json::Value, dir: &Path) -> Result<
     let mut n = 0;
     for f in done_frames(client, id)? {
         let frame = f["frame"].as_i64().unwrap_or(0);
-        let stem = jobs::pipeline::frame_stem(name, frame);
-        client.download(&format!("/v1/jobs/{id}/frames/{frame}"), &dir.join(format!("{stem}.exr")))?;
+        let files = jobs::layout::FrameFiles::new(name, frame);
+        client.download(&format!("/v1/jobs/{id}/frames/{frame}"), &dir.join(files.exr()))?;
         if f["png_sha256"].is_string() {
-            client.download(&format!("/v1/jobs/{id}/frames/{frame}?format=png"), &dir.join(format!("{stem}.png")))?;
+            client.download(&format!("/v1/jobs/{id}/frames/{frame}?format=png"), &dir.join(files.png()))?;
         }
         if f["checks_png_sha256"].is_string() {
-            let dest = dir.join(format!("{stem}.checks.png"));
+            let dest = dir.join(files.checks_png());
             client.download(&format!("/v1/jobs/{id}/frames/{frame}?format=checks"), &dest)?;
         }
         n += 1;
     }
-    let report = jobs::report::report_file_name(name, None);
+    let report = jobs::layout::report(name, None);
     if n > 0 {
         client.download(&format!("/v1/jobs/{id}/report"), &dir.join(&report))?;
     }

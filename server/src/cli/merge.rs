@@ -15,7 +15,7 @@ pub(crate) fn run(args: MergeArgs) -> Result<ExitCode> {
         frames.map(|f| FrameSet::parse(&f).map_err(|e| JobError::input(format!("--frames: {e}")))).transpose()?;
     let report = jobs::merge_reports(&out_dir, job.as_deref(), frames.as_ref())?;
     let s = &report.summary;
-    let path = out_dir.join(jobs::report::report_file_name(&report.job, None));
+    let path = out_dir.join(jobs::layout::report(&report.job, None));
     if !s.frames_missing.is_empty() {
         let missing = FrameSet::describe(&s.frames_missing);
         eprintln!(

@@ -501,7 +501,7 @@ pub(crate) async fn frame(
             format!("format: must be exr, png, checks, check.intersection or check.volume, got '{asked}'"),
         ));
     };
-    let name = format.file_name(&jobs::pipeline::frame_stem(&job.name, frame));
+    let name = format.file_name(&jobs::layout::FrameFiles::new(&job.name, frame));
     let Some(sha) = format.sha256(&row).filter(|s| app.blobs.contains(s)) else {
         return Err(ApiError::new(StatusCode::NOT_FOUND, missing_reason(format, &row, &job.spec)));
     };
@@ -547,7 +547,7 @@ async fn mask_response(
     security(("bearer" = [])))]
 pub(crate) async fn report(State(app): State<Arc<App>>, Path(id): Path<String>) -> ApiResult<Response> {
     let job = job_or_404(&app, &id).await?;
-    let path = job_dir(&app.config.data, &id).join("out").join(jobs::report::report_file_name(&job.name, None));
+    let path = job_dir(&app.config.data, &id).join("out").join(jobs::layout::report(&job.name, None));
     if !path.is_file() {
         return Err(ApiError::new(
             StatusCode::NOT_FOUND,

@@ -21,7 +21,7 @@ use super::job_files::job_dir;
     security(("bearer" = [])))]
 pub(crate) async fn motion_html(State(app): State<Arc<App>>, Path(id): Path<String>) -> Result<Response, ApiError> {
     let job = app.store.job(&id)?.ok_or_else(|| ApiError::new(StatusCode::NOT_FOUND, format!("no job '{id}'")))?;
-    let path = job_dir(&app.config.data, &id).join("out").join(jobs::motion_plot::motion_html_name(&job.name));
+    let path = job_dir(&app.config.data, &id).join("out").join(jobs::layout::motion_html(&job.name));
     let bytes = match tokio::fs::read(&path).await {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {

@@ -9,6 +9,7 @@
 //! made from the EXR's channel ([`mask_matte`]).
 
 use jobs::checks::CheckName;
+use jobs::layout::FrameFiles;
 
 use super::store::FrameRow;
 
@@ -51,12 +52,12 @@ impl FrameFormat {
     }
 
     /// The file's name as `kinetrace render` writes it.
-    pub(crate) fn file_name(self, stem: &str) -> String {
+    pub(crate) fn file_name(self, files: &FrameFiles) -> String {
         match self {
-            FrameFormat::Exr => format!("{stem}.exr"),
-            FrameFormat::Png => format!("{stem}.png"),
-            FrameFormat::Checks => format!("{stem}.checks.png"),
-            FrameFormat::Mask(channel) => format!("{stem}.{channel}.png"),
+            FrameFormat::Exr => files.exr(),
+            FrameFormat::Png => files.png(),
+            FrameFormat::Checks => files.checks_png(),
+            FrameFormat::Mask(channel) => files.channel_png(channel),
         }
     }
 
@@ -165,14 +166,14 @@ mod tests {
 
     #[test]
     fn formats_name_the_cli_s_files() {
-        assert_eq!(FrameFormat::parse("checks").unwrap().file_name("fox.0021"), "fox.0021.checks.png");
+        assert_eq!(FrameFormat::parse("checks").unwrap().file_name(&FrameFiles::new("fox", 21)), "fox.0021.checks.png");
         assert_eq!(FrameFormat::parse("exr").unwrap().content_type(), "image/x-exr");
         assert_eq!(FrameFormat::parse("CHECKS"), None);
         assert_eq!(FrameFormat::Checks.sha256(&row(true)), None);
         assert_eq!(FrameFormat::Png.sha256(&row(true)), Some("p"));
         let mask = FrameFormat::parse("check.volume").unwrap();
         assert_eq!(
-            (mask.file_name("fox.0021"), mask.content_type()),
+            (mask.file_name(&FrameFiles::new("fox", 21)), mask.content_type()),
             ("fox.0021.check.volume.png".into(), "image/png")
         );
         assert_eq!(mask.sha256(&row(true)), Some("e"), "a matte is made from the EXR");

@@ -30,9 +30,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
-use jobs::frame_record::{FrameRecord, record_file_name};
+use jobs::frame_record::FrameRecord;
+use jobs::layout::FrameFiles;
 use jobs::outcome::Outcome;
-use jobs::pipeline::frame_stem;
 
 use super::blobs::Blobs;
 use super::job_end::JobEnd;
@@ -295,11 +295,10 @@ fn submit(s: &Shared, job: &JobRow) -> Result<Tracked, JobEnd> {
 fn collect_frames(s: &Shared, t: &mut Tracked, skipped: bool) {
     let pending: Vec<i64> = t.missing();
     for f in pending {
-        let stem = frame_stem(&t.name, f);
-        if !t.out_dir.join(record_file_name(&stem)).is_file() {
+        if !t.out_dir.join(FrameFiles::new(&t.name, f).record()).is_file() {
             continue;
         }
-        if let Some(rec) = FrameRecord::verified(&t.out_dir, &stem, &t.job_hash, f) {
+        if let Some(rec) = FrameRecord::verified(&t.out_dir, &t.name, &t.job_hash, f) {
             t.done.insert(f);
             let progress = (t.done.len() as i64, t.total);
             record_frame(&s.store, &s.blobs, &s.metrics, &t.job_id, &t.out_dir, &rec.report, skipped, progress);
