@@ -305,3 +305,17 @@ fn architecture_md_names_every_top_level_module() {
     }
     assert!(missing.is_empty(), "ARCHITECTURE.md does not list: {missing:?}");
 }
+
+/// The jobs core is a facade: its modules are private and `lib.rs` re-exports what the
+/// channels use, except the job file's types (`spec`) and the output folder's names
+/// (`layout`), which are the formats themselves. A new `pub mod` is a decision, made here.
+#[test]
+fn the_jobs_core_exposes_only_its_facade() {
+    let lib = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../jobs/src/lib.rs");
+    let public: Vec<String> = std::fs::read_to_string(lib)
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.strip_prefix("pub mod ").and_then(|r| r.strip_suffix(';')).map(str::to_string))
+        .collect();
+    assert_eq!(public, ["layout", "spec"], "public modules of kinetrace-jobs");
+}

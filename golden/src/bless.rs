@@ -18,9 +18,9 @@ use super::compare::compare_frames;
 use super::expect_failing::ExpectFailing;
 use super::image::FrameImage;
 use super::metrics::{FrameMetrics, MetricsFile, compare_metrics};
-use jobs::checks::CheckName;
-use jobs::error::JobError;
-use jobs::frames::FrameSet;
+use jobs::CheckName;
+use jobs::FrameSet;
+use jobs::JobError;
 
 /// Whether a file would be new, changed or left as it is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,7 +73,7 @@ impl BlessPlan {
             if let Some(parent) = w.path.parent() {
                 std::fs::create_dir_all(parent).map_err(|e| JobError::output(parent.to_path_buf(), e))?;
             }
-            jobs::report::write_atomic(&w.path, &w.bytes)?;
+            jobs::write_atomic(&w.path, &w.bytes)?;
         }
         Ok(())
     }
@@ -187,7 +187,7 @@ pub fn plan_bless(
     }
     let file = MetricsFile {
         format_version: 1,
-        job: case.job.spec.name.clone(),
+        job: case.job.spec().name.clone(),
         platform: Some(jobs::render_platform()),
         kinetrace_version: Some(env!("CARGO_PKG_VERSION").to_string()),
         blessed_job: Some(BlessedJob::of(&case.job)?),

@@ -9,9 +9,9 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use jobs::error::JobError;
-use jobs::inputs::{referenced_files, sha256_hex};
-use jobs::load::LoadedJob;
+use jobs::JobError;
+use jobs::LoadedJob;
+use jobs::{referenced_files, sha256_hex};
 
 /// Most differences listed; the rest are counted.
 const MAX_LINES: usize = 24;
@@ -39,11 +39,11 @@ pub struct BlessedJob {
 impl BlessedJob {
     /// The record of `job` as loaded now.
     pub fn of(job: &LoadedJob) -> Result<BlessedJob, JobError> {
-        let spec = serde_json::to_value(&job.spec).expect("job specs always serialise");
+        let spec = serde_json::to_value(job.spec()).expect("job specs always serialise");
         let mut inputs = Vec::new();
         // Golden cases run from the command line: the CLI's input policy.
-        let sandbox = jobs::load::InputPolicy::default().sandbox(&job.base_dir)?;
-        for f in referenced_files(&job.spec, &sandbox)? {
+        let sandbox = jobs::InputPolicy::default().sandbox(job.base_dir())?;
+        for f in referenced_files(job.spec(), &sandbox)? {
             let bytes = std::fs::read(&f.path).map_err(|e| JobError::unreadable(&f.path, "a file of the job", e))?;
             inputs.push(BlessedInput { field: f.field, name: f.name, sha256: sha256_hex(&bytes) });
         }

@@ -30,11 +30,11 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::expect_failing::ExpectFailing;
-use jobs::error::{ErrorKind, FieldPath, InputError, JobError, Problem};
-use jobs::frames::FrameSet;
+use jobs::FrameSet;
 use jobs::layout::FrameFiles;
-use jobs::load::{LoadedJob, UNNAMED_JOB, load_job, load_spec};
 use jobs::spec::parse_spec;
+use jobs::{ErrorKind, FieldPath, InputError, JobError, Problem};
+use jobs::{LoadedJob, UNNAMED_JOB, load_job, load_spec};
 
 /// The case file's name inside a case folder.
 pub const CASE_FILE: &str = "case.json";
@@ -239,7 +239,7 @@ impl GoldenCase {
             return Err(e.map(|p| p.in_file(&path)).into());
         }
         let job = match &file.job {
-            JobRef::Path(p) => load_job(&jobs::inputs::resolve(dir, p))?,
+            JobRef::Path(p) => load_job(&jobs::resolve(dir, p))?,
             JobRef::Inline(v) => {
                 // Problems of the inline job document (named `job` while it is parsed and
                 // loaded) are the case file's, under its field `job`; problems inside the
@@ -251,16 +251,16 @@ impl GoldenCase {
                     }
                     p
                 };
-                let (spec, frames) = parse_spec(&v.to_string(), UNNAMED_JOB).map_err(|e| e.map(inline))?;
-                load_spec(spec, frames, None, dir.to_path_buf()).map_err(|e| e.map_problems(inline))?
+                let (spec, _) = parse_spec(&v.to_string(), UNNAMED_JOB).map_err(|e| e.map(inline))?;
+                load_spec(spec, None, dir.to_path_buf()).map_err(|e| e.map_problems(inline))?
             }
         };
         let mut frames = match &file.frames {
-            None => job.frames.clone(),
+            None => job.frames().clone(),
             Some(f) => FrameSet::parse(f).map_err(|e| Problem::field("frames", e.0).in_file(&path))?,
         };
-        if let Some(extra) = frames.frames().iter().find(|f| !job.frames.frames().contains(f)) {
-            let message = format!("frame {extra} is not one of the job's frames ({})", job.frames.spec());
+        if let Some(extra) = frames.frames().iter().find(|f| !job.frames().frames().contains(f)) {
+            let message = format!("frame {extra} is not one of the job's frames ({})", job.frames().spec());
             return Err(Problem::field("frames", message).kind(ErrorKind::Mismatch).in_file(&path).into());
         }
         if let Some(only) = only {
@@ -284,12 +284,12 @@ impl GoldenCase {
 
     /// The approved EXR of `frame`.
     pub fn golden_frame(&self, frame: i64) -> PathBuf {
-        self.dir.join(FRAMES_DIR).join(FrameFiles::new(&self.job.spec.name, frame).exr())
+        self.dir.join(FRAMES_DIR).join(FrameFiles::new(&self.job.spec().name, frame).exr())
     }
 
     /// Every frame of the case, not narrowed by `--frames`.
     pub fn all_frames(&self) -> FrameSet {
-        self.file.frames.as_deref().and_then(|f| FrameSet::parse(f).ok()).unwrap_or_else(|| self.job.frames.clone())
+        self.file.frames.as_deref().and_then(|f| FrameSet::parse(f).ok()).unwrap_or_else(|| self.job.frames().clone())
     }
 
     /// The case's approved metrics file, `metrics.json`.

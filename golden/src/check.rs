@@ -14,13 +14,13 @@ use super::metrics::MetricsFile;
 use super::metrics::{FrameMetrics, compare_metrics};
 use super::pictures;
 use super::report::{CaseErrorKind, CaseResult, FrameImages, FrameResult};
-use jobs::checks::CheckResult;
-use jobs::error::{ErrorKind, JobError, Problem};
-use jobs::frames::FrameSet;
+use jobs::CheckResult;
+use jobs::FrameSet;
+use jobs::IkGoalReport;
 use jobs::layout::FrameFiles;
-use jobs::pipeline::{NoProgress, RunOptions, run_job};
-use jobs::report::IkGoalReport;
-use jobs::validate_job::{ValidateOptions, validate_job};
+use jobs::{ErrorKind, JobError, Problem};
+use jobs::{NoProgress, RunOptions, run_job};
+use jobs::{ValidateOptions, validate_job};
 
 /// How `check` runs.
 #[derive(Debug, Clone, Default)]
@@ -63,7 +63,7 @@ pub fn produce(
     rendered: Option<&Path>,
     threads: Option<usize>,
 ) -> Result<Vec<NewFrame>, JobError> {
-    let name = &case.job.spec.name;
+    let name = &case.job.spec().name;
     if case.file.images && rendered.is_none() {
         // `force`: a check renders with this binary, never reuses frames in the work folder.
         let opts = RunOptions {
@@ -131,7 +131,7 @@ pub fn read_metrics(path: &Path) -> Result<MetricsFile, Problem> {
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), JobError> {
-    jobs::report::write_atomic(path, bytes)
+    jobs::write_atomic(path, bytes)
 }
 
 /// Checks one case folder; every problem ends up in the result, nothing is returned early.
@@ -184,9 +184,9 @@ pub fn check_case(dir: &Path, opts: &CheckOptions) -> CaseResult {
         }
     }
     result.mode = tolerances.mode;
-    let threshold = case.job.spec.checks.max_local_volume_change.unwrap_or(0.1);
+    let threshold = case.job.spec().checks.max_local_volume_change.unwrap_or(0.1);
     for nf in &new {
-        let files = FrameFiles::new(&case.job.spec.name, nf.frame);
+        let files = FrameFiles::new(&case.job.spec().name, nf.frame);
         let stem = files.stem();
         let mut fr = FrameResult {
             frame: nf.frame,

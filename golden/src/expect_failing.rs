@@ -17,8 +17,8 @@ use std::fmt;
 use serde::de::{self, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use jobs::checks::CheckName;
-use jobs::frames::FrameSet;
+use jobs::CheckName;
+use jobs::FrameSet;
 
 /// The failures a case expects: per check, every frame (`None`) or these frames.
 #[derive(Debug, Clone, Default, PartialEq)]

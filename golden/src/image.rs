@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use jobs::error::{ErrorKind, Problem};
+use jobs::{ErrorKind, Problem};
 
 /// One frame's channels, each `width * height` samples in scanline order.
 #[derive(Debug, Clone, PartialEq)]

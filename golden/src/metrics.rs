@@ -21,9 +21,9 @@ use std::collections::{BTreeMap, BTreeSet};
 use serde::{Deserialize, Serialize};
 
 use super::case::MetricTolerances;
-use jobs::checks::details::IntersectionDetail;
-use jobs::checks::{CheckName, CheckResult};
-use jobs::report::IkGoalReport;
+use jobs::IkGoalReport;
+use jobs::check_details::IntersectionDetail;
+use jobs::{CheckName, CheckResult};
 
 /// Whether `name` is one of the motion checks (judged over the whole range).
 fn is_motion(name: &str) -> bool {
@@ -391,7 +391,7 @@ mod tests {
                 curve_length: Some(0.1),
                 severity: 0.01,
                 failed: true,
-                faces: vec![jobs::checks::details::MeshFaces { mesh: "body#0".into(), faces }],
+                faces: vec![jobs::check_details::MeshFaces { mesh: "body#0".into(), faces }],
                 joints: Vec::new(),
                 joint_pairs: Vec::new(),
             }])

@@ -21,7 +21,7 @@ pub struct Picture {
 impl Picture {
     /// The picture encoded as a PNG file.
     pub fn png(&self) -> Result<Vec<u8>, image::ImageError> {
-        jobs::validate_job::png_bytes(self.width, self.height, &self.rgb)
+        jobs::png_bytes(self.width, self.height, &self.rgb)
     }
 }
 

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use super::case::CompareMode;
 use super::compare::ImageComparison;
 use super::metrics::MetricFinding;
-use jobs::checks::CheckResult;
+use jobs::CheckResult;
 
 /// Images written for a frame, relative to the report folder.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]

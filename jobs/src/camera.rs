@@ -22,7 +22,7 @@ use crate::spec::{CameraSpec, DepthOfFieldSpec};
 
 /// Bounds of the rig over a set of frames, for camera framing and the ground height.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ClipBounds {
+pub(crate) struct ClipBounds {
     /// Smallest corner, world space (rig units).
     pub min: Vec3,
     /// Largest corner, world space (rig units).
@@ -31,13 +31,8 @@ pub struct ClipBounds {
 
 impl ClipBounds {
     /// Centre of the box.
-    pub fn center(&self) -> Vec3 {
+    pub(crate) fn center(&self) -> Vec3 {
         (self.min + self.max) * 0.5
-    }
-
-    /// Radius of the bounding sphere of the box (never zero).
-    pub fn radius(&self) -> f32 {
-        ((self.max - self.min).length() * 0.5).max(1e-3)
     }
 }
 
@@ -45,7 +40,7 @@ impl ClipBounds {
 /// node places on every frame (see [`crate::camera::CameraPlan`], which also adds the depth
 /// of field). Automatic framing puts every corner of the clip's box (scaled by `margin`)
 /// inside the frustum.
-pub fn plan_camera(spec: &CameraSpec, bounds: &ClipBounds, aspect: f32) -> Option<Camera> {
+pub(crate) fn plan_camera(spec: &CameraSpec, bounds: &ClipBounds, aspect: f32) -> Option<Camera> {
     Some(match spec {
         CameraSpec::Gltf { .. } => return None,
         CameraSpec::LookAt { from, to, up, fov_y_deg, .. } => {
@@ -81,7 +76,7 @@ pub fn plan_camera(spec: &CameraSpec, bounds: &ClipBounds, aspect: f32) -> Optio
 
 /// The camera of a job, planned once before the first frame.
 #[derive(Debug, Clone)]
-pub enum CameraPlan {
+pub(crate) enum CameraPlan {
     /// The same camera on every frame.
     Fixed(Camera),
     /// A glTF camera, placed by its node's world transform on each evaluated pose.
@@ -100,7 +95,7 @@ pub enum CameraPlan {
 impl CameraPlan {
     /// Plans the camera of `spec` for `rig`, the clip's `bounds` and a `width x height`
     /// image. Returns the plan and warnings for the report.
-    pub fn new(
+    pub(crate) fn new(
         spec: &CameraSpec,
         rig: &Rig,
         bounds: &ClipBounds,
@@ -147,12 +142,12 @@ impl CameraPlan {
     }
 
     /// Whether the camera can differ from frame to frame.
-    pub fn moves(&self) -> bool {
+    pub(crate) fn moves(&self) -> bool {
         matches!(self, CameraPlan::Node { .. })
     }
 
     /// The camera for the pose whose world matrices (forward kinematics) are `world`.
-    pub fn camera(&self, world: &[DAffine3]) -> Result<Camera, anim::Error> {
+    pub(crate) fn camera(&self, world: &[DAffine3]) -> Result<Camera, anim::Error> {
         match self {
             CameraPlan::Fixed(c) => Ok(*c),
             CameraPlan::Node { camera, fov_y_deg, depth_of_field, subject } => {
@@ -171,7 +166,7 @@ impl CameraPlan {
     }
 
     /// The glTF camera's label, for the report.
-    pub fn gltf_name(&self) -> Option<String> {
+    pub(crate) fn gltf_name(&self) -> Option<String> {
         match self {
             CameraPlan::Fixed(_) => None,
             CameraPlan::Node { camera, .. } => Some(camera.name.clone().unwrap_or_else(|| camera.node.clone())),

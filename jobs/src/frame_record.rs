@@ -18,7 +18,7 @@ use crate::layout::FrameFiles;
 use crate::report::FrameReport;
 
 /// Version of the record format; a record of another version is not trusted (re-rendered).
-pub const FRAME_RECORD_VERSION: u32 = 1;
+pub(crate) const FRAME_RECORD_VERSION: u32 = 1;
 
 /// The record of one finished frame, as written to `<name>.<frame:04>.frame.json`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -74,7 +74,7 @@ impl FrameRecord {
     pub fn write(&self, out_dir: &Path, files: &FrameFiles) -> Result<(), JobError> {
         let path = out_dir.join(files.record());
         let text = serde_json::to_vec_pretty(self).expect("frame records always serialise");
-        crate::report::write_atomic(&path, &text)
+        crate::files::write_atomic(&path, &text)
     }
 
     /// Reads a record; `None` when it is missing or unreadable (the frame is then rendered).
@@ -97,7 +97,7 @@ impl FrameRecord {
 }
 
 /// The records of job `name` in `out_dir` (any hash), sorted by frame.
-pub fn records_in(out_dir: &Path, name: &str) -> Result<Vec<(PathBuf, FrameRecord)>, JobError> {
+pub(crate) fn records_in(out_dir: &Path, name: &str) -> Result<Vec<(PathBuf, FrameRecord)>, JobError> {
     let entries = std::fs::read_dir(out_dir).map_err(|e| JobError::unreadable(out_dir, "the output folder", e))?;
     let mut out = Vec::new();
     for entry in entries.flatten() {

@@ -36,7 +36,7 @@ fn int_prefix(s: &str) -> Option<(i64, &str)> {
 
 /// Upper bound on the frames one spec may name, so a typo like `1-999999999` is refused
 /// instead of allocating gigabytes.
-pub const MAX_FRAMES: usize = 1_000_000;
+pub(crate) const MAX_FRAMES: usize = 1_000_000;
 
 impl FrameSet {
     /// Parses a frame-range string (see the module docs); the error says what is wrong.

@@ -12,7 +12,9 @@ use std::path::{Path, PathBuf};
 
 pub use anim::import::Sandbox;
 pub use anim::import::fbx::{external_texture_files as fbx_texture_files, is_fbx};
-pub use anim::import::uri::{GltfUris, UriProblem, document_uris, escape_reason, gltf_uri_list, is_contained, is_glb};
+#[cfg(test)]
+use anim::import::uri::gltf_uri_list;
+pub use anim::import::uri::{document_uris, escape_reason, is_glb};
 use sha2::{Digest, Sha256};
 
 use crate::error::{ErrorKind, JobError, Problem};
@@ -127,7 +129,8 @@ fn clip_files(clip: &ClipSpec, field: &str, add: &mut impl FnMut(&str, String)) 
 /// field naming each. A URI that is absolute or climbs out of the glTF's folder is refused
 /// here: a job must be a self-contained folder (the service relies on it). Stops at the
 /// first problem; [`gltf_uri_list`] gives them all.
-pub fn gltf_uris(json: &str) -> Result<Vec<(String, String)>, Problem> {
+#[cfg(test)]
+pub(crate) fn gltf_uris(json: &str) -> Result<Vec<(String, String)>, Problem> {
     let (uris, problems) = gltf_uri_list(json.as_bytes())?;
     match problems.first() {
         Some(p) => Err(Problem::field(

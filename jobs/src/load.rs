@@ -11,30 +11,71 @@ use crate::frames::FrameSet;
 use crate::inputs::{Sandbox, resolve};
 use crate::spec::{BvhClipSpec, ClipSpec, FbxClipSpec, JobSpec, KeyframesClipSpec, parse_spec};
 
-/// A job ready to run: its spec, the rig, the bound clip, and where things are.
+/// A job ready to run: its spec, the rig, the bound clip, and where things are. Made only by
+/// [`load_job`] and [`load_spec`], which validate it; read-only afterwards (the accessors
+/// below), so what runs is what was validated.
 #[derive(Debug, Clone)]
 pub struct LoadedJob {
     /// The parsed and validated spec.
-    pub spec: JobSpec,
+    pub(crate) spec: JobSpec,
     /// The job file, when it came from one.
-    pub spec_path: Option<PathBuf>,
+    pub(crate) spec_path: Option<PathBuf>,
     /// Folder that relative paths resolve against.
-    pub base_dir: PathBuf,
+    pub(crate) base_dir: PathBuf,
     /// The rig file, resolved against `base_dir`.
-    pub rig_path: PathBuf,
+    pub(crate) rig_path: PathBuf,
     /// The loaded rig.
-    pub rig: Rig,
+    pub(crate) rig: Rig,
     /// The job's clip, bound to the rig's skeleton.
-    pub clip: Clip,
+    pub(crate) clip: Clip,
     /// The frames the spec names (the framing of the camera uses these, whatever subset runs).
-    pub frames: FrameSet,
+    pub(crate) frames: FrameSet,
     /// `render.environment`, an environment map already read from its file (once per job;
     /// cloning it for a frame's scene shares the texels).
-    pub environment: raytracer::Environment,
+    pub(crate) environment: raytracer::Environment,
     /// Textures, materials and vertex joint ids of the rig's meshes, made once per job.
-    pub assets: crate::scene::SceneAssets,
+    pub(crate) assets: crate::scene::SceneAssets,
     /// sha256 of the spec and every file it reads (see [`crate::inputs::content_hash`]).
-    pub content_hash: String,
+    pub(crate) content_hash: String,
+}
+
+impl LoadedJob {
+    /// The parsed and validated spec.
+    pub fn spec(&self) -> &JobSpec {
+        &self.spec
+    }
+    /// The job's name (`spec().name`), which names its output files (see [`crate::layout`]).
+    pub fn name(&self) -> &str {
+        &self.spec.name
+    }
+    /// The job file, when it came from one.
+    pub fn spec_path(&self) -> Option<&Path> {
+        self.spec_path.as_deref()
+    }
+    /// The folder that relative paths resolve against.
+    pub fn base_dir(&self) -> &Path {
+        &self.base_dir
+    }
+    /// The rig file, resolved against [`LoadedJob::base_dir`].
+    pub fn rig_path(&self) -> &Path {
+        &self.rig_path
+    }
+    /// The loaded rig.
+    pub fn rig(&self) -> &Rig {
+        &self.rig
+    }
+    /// The job's clip, bound to the rig's skeleton.
+    pub fn clip(&self) -> &Clip {
+        &self.clip
+    }
+    /// The frames the spec names.
+    pub fn frames(&self) -> &FrameSet {
+        &self.frames
+    }
+    /// sha256 of the spec and every file it reads (see [`crate::content_hash`]).
+    pub fn content_hash(&self) -> &str {
+        &self.content_hash
+    }
 }
 
 /// How problems name a job document that has no file (an inline job, a spec given in memory).
@@ -71,27 +112,23 @@ pub fn load_job_with(path: &Path, policy: &InputPolicy) -> Result<LoadedJob, Job
     let text = std::fs::read_to_string(path).map_err(|e| JobError::unreadable(path, "the job file", e))?;
     let base = path.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf);
     let base = if base.as_os_str().is_empty() { PathBuf::from(".") } else { base };
-    let (spec, frames) = parse_spec(&text, &path.display().to_string())?;
-    load_spec_with(spec, frames, Some(path.to_path_buf()), base, policy)
+    let (spec, _) = parse_spec(&text, &path.display().to_string())?;
+    load_spec_with(spec, Some(path.to_path_buf()), base, policy)
 }
 
-/// Loads the rig and the clip of an already validated spec ([`InputPolicy::default`]).
-pub fn load_spec(
-    spec: JobSpec,
-    frames: FrameSet,
-    spec_path: Option<PathBuf>,
-    base_dir: PathBuf,
-) -> Result<LoadedJob, JobError> {
-    load_spec_with(spec, frames, spec_path, base_dir, &InputPolicy::default())
+/// Validates a spec (one made in memory, or parsed by [`parse_spec`]) and loads its rig and
+/// clip ([`InputPolicy::default`]).
+pub fn load_spec(spec: JobSpec, spec_path: Option<PathBuf>, base_dir: PathBuf) -> Result<LoadedJob, JobError> {
+    load_spec_with(spec, spec_path, base_dir, &InputPolicy::default())
 }
 
-/// Loads the rig and the clip of an already validated spec, reading only what `policy`
-/// allows. Every file the job reads is resolved and checked first
+/// Validates a spec and loads its rig and clip, reading only what `policy` allows. The spec
+/// is validated here whoever made it (its frames among them), so no caller can hand the
+/// pipeline a spec that `parse_spec` would refuse. Every file the job reads is resolved and checked first
 /// ([`crate::inputs::referenced_files`]), so a file outside the sandbox is refused before
 /// any of it is read; the rig's buffers and images are then read through the sandbox.
-pub fn load_spec_with(
+pub(crate) fn load_spec_with(
     spec: JobSpec,
-    frames: FrameSet,
     spec_path: Option<PathBuf>,
     base_dir: PathBuf,
     policy: &InputPolicy,
@@ -99,6 +136,7 @@ pub fn load_spec_with(
     // Problems in the job document name it (or `job` for a spec without a file); problems
     // inside a file it names (the rig, a clip file) keep that file.
     let origin = spec_path.clone().unwrap_or_else(|| PathBuf::from(UNNAMED_JOB));
+    let frames = spec.validate().map_err(|e| e.map(|p| p.in_file(&origin)))?;
     let sandbox = policy.sandbox(&base_dir).map_err(|e| e.in_file(&origin))?;
     crate::inputs::referenced_files(&spec, &sandbox).map_err(|e| e.map_problems(|p| p.in_file(&origin)))?;
     let rig_path = resolve(&base_dir, &spec.rig.path);
@@ -121,7 +159,7 @@ pub fn load_spec_with(
 /// rig, adds what retargeting reports (undriven joints, implausible proportions) to the rig's
 /// warnings, and puts an IK clip's warm starts on the grid of `fps` (the job's rate). Errors
 /// name the clip's field (`clip.channels[0].joint`) or the clip file.
-pub fn bind_job_clip(spec: &ClipSpec, rig: &mut Rig, base: &Path, fps: f64) -> Result<Clip, Problem> {
+pub(crate) fn bind_job_clip(spec: &ClipSpec, rig: &mut Rig, base: &Path, fps: f64) -> Result<Clip, Problem> {
     let mut clip = bind_clip(spec, rig, base)?;
     let retargeted = match &clip {
         Clip::Retargeted(r) => Some(r.report()),
@@ -143,7 +181,7 @@ pub fn bind_job_clip(spec: &ClipSpec, rig: &mut Rig, base: &Path, fps: f64) -> R
 /// The clip spec of a clip file, by its extension: a JSON keyframe clip (`.json`) or BVH
 /// motion (`.bvh`, retargeted with joints matched by structure and name), the clip `kinetrace
 /// pose --clip` binds. The error is about the field `clip`.
-pub fn clip_file_spec(path: &Path) -> Result<ClipSpec, Problem> {
+pub(crate) fn clip_file_spec(path: &Path) -> Result<ClipSpec, Problem> {
     if !path.is_file() {
         return Err(Problem::not_found("clip", format!("no such file: {}", path.display())));
     }
@@ -169,7 +207,7 @@ pub fn clip_file_spec(path: &Path) -> Result<ClipSpec, Problem> {
 
 /// The clip spec of the rig's own motion: its first embedded animation, or the rest pose
 /// when it has none (what `kinetrace pose --rig` shows without a clip).
-pub fn own_clip_spec(rig: &Rig) -> ClipSpec {
+pub(crate) fn own_clip_spec(rig: &Rig) -> ClipSpec {
     if rig.animations.is_empty() { ClipSpec::Rest(Default::default()) } else { ClipSpec::Embedded(Default::default()) }
 }
 
@@ -191,7 +229,7 @@ pub(crate) fn skin_joints(rig: &Rig) -> Option<Vec<bool>> {
 }
 
 /// Turns the spec's clip into a clip bound to the rig (see [`bind_job_clip`]).
-pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, Problem> {
+pub(crate) fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, Problem> {
     match spec {
         ClipSpec::Rest(_) => Ok(Clip::Rest),
         ClipSpec::Embedded(e) => match &e.animation {
@@ -277,7 +315,7 @@ pub fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip, Proble
 }
 
 /// Reads a keyframe clip file (`*.clip.json`).
-pub fn read_keyframe_file(file: &Path) -> Result<KeyframeClipDesc, anim::Error> {
+pub(crate) fn read_keyframe_file(file: &Path) -> Result<KeyframeClipDesc, anim::Error> {
     let text = std::fs::read_to_string(file).map_err(|e| anim::Error::io(file, e))?;
     let de = &mut serde_json::Deserializer::from_str(&text);
     serde_path_to_error::deserialize(de).map_err(|e| anim::Error::json(Some(file), e))

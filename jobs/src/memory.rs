@@ -29,38 +29,38 @@ use crate::load::LoadedJob;
 
 /// Bytes of one pixel's result as a tile collects it (`raytracer::render::PixelOut`:
 /// beauty `[f32; 4]`, depth, normal, albedo, mesh id, hit slot, joint id).
-pub const PIXEL_RESULT_BYTES: u64 = 60;
+pub(crate) const PIXEL_RESULT_BYTES: u64 = 60;
 
 /// Bytes of one pixel of the film before its face channels: beauty RGBA, depth, normal,
 /// albedo (`f32`s) and the mesh and joint ids (`u32`).
-pub const FILM_PIXEL_BYTES: u64 = 16 + 4 + 12 + 12 + 4 + 4;
+pub(crate) const FILM_PIXEL_BYTES: u64 = 16 + 4 + 12 + 12 + 4 + 4;
 
 /// Face channels every rendered frame carries (`check.intersection`, `check.volume`).
-pub const FACE_CHANNELS: u64 = 2;
+pub(crate) const FACE_CHANNELS: u64 = 2;
 
 /// Bytes a pixel of the written outputs takes while they are encoded: the RGBA8 preview and
 /// the RGBA8 check overlay.
-pub const OUTPUT_PIXEL_BYTES: u64 = 8;
+pub(crate) const OUTPUT_PIXEL_BYTES: u64 = 8;
 
 /// Bytes per triangle of one scene: the world-space triangle (3 x 3 `f32`), its normals and
 /// UVs, joint ids and channels, the binary BVH (about two nodes per triangle) and the 8-wide
 /// tree.
-pub const TRIANGLE_BYTES: u64 = 320;
+pub(crate) const TRIANGLE_BYTES: u64 = 320;
 
 /// Bytes per skinned vertex of one evaluation: position and normal, `f32`, twice (the
 /// skinned vertices and the scene's copy).
-pub const VERTEX_BYTES: u64 = 48;
+pub(crate) const VERTEX_BYTES: u64 = 48;
 
 /// Bytes per triangle of the deformation checks: their own BVH over the skinned mesh and
 /// the per-face masks.
-pub const CHECK_TRIANGLE_BYTES: u64 = 96;
+pub(crate) const CHECK_TRIANGLE_BYTES: u64 = 96;
 
 /// Bytes per environment-map texel: RGB `f32`, its sampling weight, and the 2-D
 /// distribution's function and CDF.
-pub const ENVIRONMENT_TEXEL_BYTES: u64 = 12 + 4 + 8;
+pub(crate) const ENVIRONMENT_TEXEL_BYTES: u64 = 12 + 4 + 8;
 
 /// The program, its thread stacks and the allocator's slack, whatever the job.
-pub const BASE_BYTES: u64 = 64 << 20;
+pub(crate) const BASE_BYTES: u64 = 64 << 20;
 
 /// A job's memory estimate, by part, in bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -98,7 +98,7 @@ fn scenes_per_frame(job: &LoadedJob) -> u64 {
 }
 
 /// The estimate of `job` (see the module docs).
-pub fn estimate(job: &LoadedJob) -> MemoryEstimate {
+pub(crate) fn estimate(job: &LoadedJob) -> MemoryEstimate {
     let r = &job.spec.render;
     let pixels = u64::from(r.width) * u64::from(r.height);
     let film = pixels * (PIXEL_RESULT_BYTES + FILM_PIXEL_BYTES + 4 * FACE_CHANNELS);

@@ -22,7 +22,7 @@ const MOTION_VERSION: u32 = 1;
 
 /// Most joint samples (frames times joints) analysed: about 220 MB of series. Longer jobs
 /// get a warning instead of motion verdicts.
-pub const MAX_SAMPLES: usize = 4_000_000;
+pub(crate) const MAX_SAMPLES: usize = 4_000_000;
 
 #[derive(Serialize, Deserialize)]
 struct CachedMotion {
@@ -61,7 +61,7 @@ impl MotionChecks {
                 motion: motion.clone(),
             };
             let bytes = serde_json::to_vec(&cached).expect("motion analyses always serialise");
-            if let Err(e) = crate::report::write_atomic(&path, &bytes) {
+            if let Err(e) = crate::files::write_atomic(&path, &bytes) {
                 tracing::warn!("cannot cache the motion analysis: {e}");
             }
         }

@@ -28,7 +28,7 @@ use crate::spec::MotionBlurSpec;
 
 /// The slice time offsets from the frame time, in seconds; empty when `spec` asks for no
 /// blur (`steps <= 1` or `shutter == 0`).
-pub fn slice_offsets(spec: &MotionBlurSpec, fps: f64) -> Vec<f64> {
+pub(crate) fn slice_offsets(spec: &MotionBlurSpec, fps: f64) -> Vec<f64> {
     if spec.steps <= 1 || spec.shutter <= 0.0 {
         return Vec::new();
     }
@@ -38,7 +38,7 @@ pub fn slice_offsets(spec: &MotionBlurSpec, fps: f64) -> Vec<f64> {
 }
 
 /// The motion slices of the frame being rendered, with buffers reused across frames.
-pub struct MotionSlices<'a> {
+pub(crate) struct MotionSlices<'a> {
     offsets: Vec<f64>,
     eval: Evaluator<'a>,
     scenes: Vec<Scene>,
@@ -48,7 +48,7 @@ pub struct MotionSlices<'a> {
 
 /// Time spent on the slices of one frame.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct SliceTimings {
+pub(crate) struct SliceTimings {
     /// Sampling, FK and skinning, summed over the slices.
     pub eval: EvalTimings,
     /// Scene assembly and BVH updates of every slice.
@@ -58,7 +58,7 @@ pub struct SliceTimings {
 impl<'a> MotionSlices<'a> {
     /// Slices for `spec`, evaluating with a copy of `eval`'s rig, clip and skinning (so the
     /// frame's own evaluation is left as it is); `None` when there is no blur.
-    pub fn new(spec: Option<&MotionBlurSpec>, fps: f64, eval: &Evaluator<'a>) -> Option<Self> {
+    pub(crate) fn new(spec: Option<&MotionBlurSpec>, fps: f64, eval: &Evaluator<'a>) -> Option<Self> {
         let offsets = slice_offsets(spec?, fps);
         if offsets.is_empty() {
             return None;
@@ -77,7 +77,7 @@ impl<'a> MotionSlices<'a> {
 
     /// Poses the rig at every slice time around `time`, builds each slice's scene with
     /// `build` (the frame's scene recipe, without check masks) and updates its BVH.
-    pub fn prepare(
+    pub(crate) fn prepare(
         &mut self,
         frame: i64,
         time: f64,
@@ -110,7 +110,7 @@ impl<'a> MotionSlices<'a> {
     }
 
     /// The slices prepared last, for `raytracer::render_motion`.
-    pub fn slices(&self) -> Vec<SceneSlice<'_>> {
+    pub(crate) fn slices(&self) -> Vec<SceneSlice<'_>> {
         (self.scenes.iter().zip(&self.accels).zip(&self.cameras))
             .map(|((scene, accel), camera)| SceneSlice { scene, accel, camera })
             .collect()

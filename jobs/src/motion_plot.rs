@@ -20,9 +20,14 @@ use crate::error::JobError;
 use crate::spec::ChecksSpec;
 
 /// Writes the plot page of `motion` to `dir` (atomically).
-pub fn write_motion_html(dir: &Path, job_name: &str, motion: &MotionChecks, spec: &ChecksSpec) -> Result<(), JobError> {
+pub(crate) fn write_motion_html(
+    dir: &Path,
+    job_name: &str,
+    motion: &MotionChecks,
+    spec: &ChecksSpec,
+) -> Result<(), JobError> {
     let page = motion_html(job_name, motion, spec);
-    crate::report::write_atomic(&dir.join(crate::layout::motion_html(job_name)), page.as_bytes())
+    crate::files::write_atomic(&dir.join(crate::layout::motion_html(job_name)), page.as_bytes())
 }
 
 /// Most points a line is drawn with; longer series keep each bucket's min and max.

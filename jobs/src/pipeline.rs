@@ -16,6 +16,7 @@
 //! * a raised [`CancelToken`] stops the run between frames or between tiles of a frame.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use anim::skinning::Skinning;
@@ -47,8 +48,12 @@ pub struct RunOptions {
     pub frames: Option<FrameSet>,
     /// Output folder instead of the spec's `output.dir`.
     pub out_dir: Option<PathBuf>,
-    /// Worker threads (default: all cores).
+    /// Worker threads (default: all cores); a new pool of them is made for the run unless
+    /// `pool` is given.
     pub threads: Option<usize>,
+    /// A thread pool to run on instead of one made per run (a service running job after job
+    /// keeps one); `threads`, when also given, must be its size.
+    pub pool: Option<Arc<rayon::ThreadPool>>,
     /// Render frames again even when their outputs are already there and verify.
     pub force: bool,
     /// Raised from outside to stop the run (between frames, or between tiles of a frame).
@@ -74,7 +79,7 @@ impl Progress for NoProgress {}
 /// Each rig mesh's skinning method from the job's `skinning_by_mesh` (`None`: the job's
 /// `skinning`), the one reading of it that `render`, `validate` and `pose --job` share. Every
 /// name that is not one of the rig's meshes is a problem.
-pub fn mesh_skinning(job: &LoadedJob) -> Result<Vec<Option<Skinning>>, InputError> {
+pub(crate) fn mesh_skinning(job: &LoadedJob) -> Result<Vec<Option<Skinning>>, InputError> {
     let by_mesh = &job.spec.skinning_by_mesh;
     let names: Vec<&str> = job.rig.meshes.iter().map(|m| m.name.as_str()).collect();
     let problems = by_mesh
@@ -106,7 +111,7 @@ pub fn output_dir(job: &LoadedJob, opts: &RunOptions) -> PathBuf {
 /// wrong (missing parent, not a folder, no permission, read-only), named by the option
 /// (`out`, the CLI's `--out`) or the job's field (`output.dir`) with the OS reason; any
 /// other failure (a full disk) is an output failure worth retrying.
-pub fn output_dir_error(dir: &Path, from_option: bool, e: std::io::Error) -> JobError {
+pub(crate) fn output_dir_error(dir: &Path, from_option: bool, e: std::io::Error) -> JobError {
     use std::io::ErrorKind as K;
     if matches!(
         e.kind(),
@@ -145,10 +150,19 @@ pub fn report_path(job: &LoadedJob, opts: &RunOptions, frames: &FrameSet) -> Pat
     output_dir(job, opts).join(layout::report(&job.spec.name, chunk))
 }
 
-/// Runs the job on a pool of `opts.threads` threads and returns the report (also written to
-/// [`report_path`]). Failed checks are in the report, not an error; a raised cancel token
-/// gives [`JobError::Cancelled`] after the report is written.
+/// Runs the job on `opts.pool`, or on a new pool of `opts.threads` threads, and returns the
+/// report (also written to [`report_path`]). Failed checks are in the report, not an error; a
+/// raised cancel token gives [`JobError::Cancelled`] after the report is written.
 pub fn run_job(job: &LoadedJob, opts: &RunOptions, progress: &dyn Progress) -> Result<Report, JobError> {
+    if let Some(pool) = &opts.pool {
+        let threads = pool.current_num_threads();
+        if opts.threads.is_some_and(|t| t != threads) {
+            let message =
+                format!("is {}, but the pool given to run on has {threads} threads", opts.threads.unwrap_or(0));
+            return Err(JobError::field("threads", message));
+        }
+        return pool.install(|| run_in_pool(job, opts, threads, progress));
+    }
     let threads = opts.threads.unwrap_or_else(crate::threads::all_cores);
     let pool = crate::threads::worker_pool(threads)?;
     pool.install(|| run_in_pool(job, opts, threads, progress))

@@ -21,7 +21,7 @@ const PLAN_VERSION: u32 = 1;
 
 /// What a job decides once over its whole frame range (see the module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct JobPlan {
+pub(crate) struct JobPlan {
     /// Bounds of every skinned vertex over the job's frames.
     pub bounds_min: [f32; 3],
     /// Largest corner of those bounds (the smallest is `bounds_min`).
@@ -49,14 +49,18 @@ pub enum PlanSource {
 
 impl JobPlan {
     /// The bounds as a box.
-    pub fn bounds(&self) -> ClipBounds {
+    pub(crate) fn bounds(&self) -> ClipBounds {
         ClipBounds { min: Vec3::from_array(self.bounds_min), max: Vec3::from_array(self.bounds_max) }
     }
 
     /// The plan of `job`, read from `out_dir`'s cache when it is there for this job, else
     /// computed with `eval` over the job's frames and cached (a cache that cannot be written
     /// is only logged: the run does not depend on it).
-    pub fn for_job(job: &LoadedJob, eval: &mut Evaluator, out_dir: &Path) -> Result<(JobPlan, PlanSource), JobError> {
+    pub(crate) fn for_job(
+        job: &LoadedJob,
+        eval: &mut Evaluator,
+        out_dir: &Path,
+    ) -> Result<(JobPlan, PlanSource), JobError> {
         let path = out_dir.join(crate::layout::plan(&job.spec.name));
         if let Some(plan) = std::fs::read(&path)
             .ok()
@@ -79,14 +83,14 @@ impl JobPlan {
             plan: plan.clone(),
         };
         let bytes = serde_json::to_vec_pretty(&cached).expect("plans always serialise");
-        if let Err(e) = crate::report::write_atomic(&path, &bytes) {
+        if let Err(e) = crate::files::write_atomic(&path, &bytes) {
             tracing::warn!("cannot cache the job plan: {e}");
         }
         Ok((plan, PlanSource::Computed))
     }
 
     /// Poses and skins every frame of the job.
-    pub fn compute(job: &LoadedJob, eval: &mut Evaluator) -> JobPlan {
+    pub(crate) fn compute(job: &LoadedJob, eval: &mut Evaluator) -> JobPlan {
         let mut bounds: Option<ClipBounds> = None;
         let mut statics = StaticMeshes::default();
         for &f in job.frames.frames() {

@@ -12,7 +12,7 @@ use crate::error::JobError;
 /// written as `report.json`); 2: `format_version`, `job_hash`, `job_frames`, and the
 /// summary's `frames_skipped`, `frames_missing` and `interrupted`. Older reports still read
 /// (the new fields default).
-pub const REPORT_FORMAT_VERSION: u32 = 2;
+pub(crate) const REPORT_FORMAT_VERSION: u32 = 2;
 
 /// The report of one run (or of chunks merged into one), as written to
 /// [`crate::layout::report`].
@@ -283,7 +283,7 @@ impl Report {
     /// reader never sees half a report.
     pub fn write(&self, path: &Path) -> Result<(), JobError> {
         let text = serde_json::to_string_pretty(self).expect("reports always serialise");
-        write_atomic(path, text.as_bytes())
+        crate::files::write_atomic(path, text.as_bytes())
     }
 
     /// Reads a report of any format version.
@@ -294,19 +294,6 @@ impl Report {
             crate::error::Problem::new(message).kind(crate::error::ErrorKind::Shape).in_file(path).with_source(e).into()
         })
     }
-}
-
-/// Writes `bytes` to `path` crash-safely: a uniquely named temporary file in the same
-/// folder, fsync, rename, fsync of the folder (the one atomic writer of the project, shared
-/// with the EXR and PNG output; two processes writing into one folder never share a
-/// temporary name).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), JobError> {
-    raytracer::write_file_atomically(path, bytes).map_err(|e| JobError::output(path.to_path_buf(), e))
-}
-
-/// [`write_atomic`] of everything `reader` gives, streamed (a download of any size).
-pub fn copy_atomic(path: &Path, reader: &mut dyn std::io::Read) -> Result<(), JobError> {
-    raytracer::copy_file_atomically(path, reader).map_err(|e| JobError::output(path.to_path_buf(), e))
 }
 
 #[cfg(test)]

@@ -11,7 +11,7 @@ use crate::spec::{EnvironmentSpec, MaterialSpec, RenderSpec};
 
 /// The job's lights; a default sun from the upper front left when none are given, unless
 /// an environment map lights the scene (then the map is the only light).
-pub fn plan_lights(spec: &RenderSpec) -> Vec<Light> {
+pub(crate) fn plan_lights(spec: &RenderSpec) -> Vec<Light> {
     if spec.lights.is_empty() && matches!(spec.environment, EnvironmentSpec::Constant(_)) {
         return vec![Light::Sun {
             direction: Vec3::new(0.45, -1.0, -0.55).normalize(),
@@ -26,7 +26,7 @@ pub fn plan_lights(spec: &RenderSpec) -> Vec<Light> {
 /// `base`). Called once per job at load time; each frame's scene gets a cheap clone (the
 /// texels are shared). Errors name the field and the file:
 /// `render.environment.path: cannot read 'sky.exr': ...`.
-pub fn load_environment(spec: &EnvironmentSpec, base: &std::path::Path) -> Result<Environment, Problem> {
+pub(crate) fn load_environment(spec: &EnvironmentSpec, base: &std::path::Path) -> Result<Environment, Problem> {
     match spec {
         EnvironmentSpec::Constant(c) => Ok(Environment::Constant(Vec3::from(*c))),
         EnvironmentSpec::Map(m) => {
@@ -64,7 +64,7 @@ fn face_channels(masks: Option<&FaceMasks>, faces: usize) -> Vec<FaceChannel> {
 
 /// Per vertex, the skeleton joint of its heaviest skin influence (`u32::MAX` for a vertex
 /// without influences), for the film's `id.joint` AOV.
-pub fn vertex_joints(mesh: &anim::SkinnedMesh) -> Vec<u32> {
+pub(crate) fn vertex_joints(mesh: &anim::SkinnedMesh) -> Vec<u32> {
     (0..mesh.positions.len())
         .map(|v| mesh.dominant_slot(v).and_then(|s| mesh.joints.get(s)).map_or(u32::MAX, |&j| j as u32))
         .collect()
@@ -74,7 +74,7 @@ pub fn vertex_joints(mesh: &anim::SkinnedMesh) -> Vec<u32> {
 /// [`anim::material::MaterialLibrary::textures`]; the texels were decoded once when the
 /// rig was loaded and are shared (`Arc`), not copied.
 /// `None` for a texture the renderer refuses (it cannot happen for images the loader decoded).
-pub fn rig_textures(rig: &Rig) -> Vec<Option<raytracer::Texture>> {
+pub(crate) fn rig_textures(rig: &Rig) -> Vec<Option<raytracer::Texture>> {
     use anim::material::{MagFilter, WrapMode as W};
     use raytracer::{TextureFilter, WrapMode};
     let wrap = |w: W| match w {
@@ -108,7 +108,7 @@ fn black_texture() -> raytracer::Texture {
 /// A glTF material as the renderer's [`Material::Pbr`]: factors as they are (the loader
 /// checked their ranges), emission = `emissiveFactor * emissiveStrength`, texture indices
 /// as in [`rig_textures`] (a texture the renderer refused is dropped).
-pub fn rig_material(m: &anim::material::MeshMaterial, textures: &[Option<raytracer::Texture>]) -> Material {
+pub(crate) fn rig_material(m: &anim::material::MeshMaterial, textures: &[Option<raytracer::Texture>]) -> Material {
     let tex = |t: Option<anim::material::TextureRef>| {
         let t = t?;
         textures.get(t.texture)?.as_ref()?;
@@ -131,7 +131,7 @@ pub fn rig_material(m: &anim::material::MeshMaterial, textures: &[Option<raytrac
 }
 
 /// The material of mesh `name`: the last override that applies to it, else `own`.
-pub fn material_for(name: &str, own: Material, overrides: &[MaterialSpec]) -> Material {
+pub(crate) fn material_for(name: &str, own: Material, overrides: &[MaterialSpec]) -> Material {
     let applies = |o: &&MaterialSpec| o.mesh().is_none_or(|n| n == name);
     match overrides.iter().rev().find(applies) {
         None => own,
@@ -141,7 +141,7 @@ pub fn material_for(name: &str, own: Material, overrides: &[MaterialSpec]) -> Ma
 
 /// Checks that every material override naming a mesh names one of the rig's meshes; every
 /// override that does not is a problem.
-pub fn check_material_overrides(rig: &Rig, spec: &RenderSpec) -> Result<(), InputError> {
+pub(crate) fn check_material_overrides(rig: &Rig, spec: &RenderSpec) -> Result<(), InputError> {
     let mut names: Vec<&str> = rig.meshes.iter().map(|m| m.name.as_str()).collect();
     names.dedup();
     let problems = spec
@@ -162,7 +162,7 @@ pub fn check_material_overrides(rig: &Rig, spec: &RenderSpec) -> Result<(), Inpu
 /// mesh's material after the overrides, and each vertex's dominant joint (the `id.joint`
 /// AOV). Cloning a texture for a frame shares its texels and its cached mean.
 #[derive(Debug, Clone, Default)]
-pub struct SceneAssets {
+pub(crate) struct SceneAssets {
     /// The rig's textures, indexed as its materials refer to them.
     pub textures: Vec<raytracer::Texture>,
     /// Per rig mesh.
@@ -173,7 +173,7 @@ pub struct SceneAssets {
 
 impl SceneAssets {
     /// Derives the assets of `rig` under the render settings `spec` (material overrides).
-    pub fn new(rig: &Rig, spec: &RenderSpec) -> Self {
+    pub(crate) fn new(rig: &Rig, spec: &RenderSpec) -> Self {
         let textures = rig_textures(rig);
         let materials = rig
             .meshes
@@ -202,7 +202,7 @@ impl SceneAssets {
 /// material, so mesh ids in the AOVs match the rig's mesh order. `assets` must have been
 /// made from the same rig and `spec`.
 #[allow(clippy::too_many_arguments)]
-pub fn build_scene(
+pub(crate) fn build_scene(
     rig: &Rig,
     assets: &SceneAssets,
     eval: &Evaluator,

@@ -166,7 +166,7 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
     };
     if let Some(dir) = &opts.out_dir {
         let text = serde_json::to_string_pretty(&report).expect("reports always serialise");
-        crate::report::write_atomic(&dir.join(layout::validate_report(&spec.name)), text.as_bytes())?;
+        crate::files::write_atomic(&dir.join(layout::validate_report(&spec.name)), text.as_bytes())?;
     }
     Ok(report)
 }
@@ -174,7 +174,7 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
 /// Draws the skinned meshes with their masks: orthographic along -z, z-buffered,
 /// edge-function triangle fill (pixel centres), flat shading by the face normal's z.
 /// Hand-written: a few lines of rasterisation instead of tracing rays for a check view.
-pub fn rasterize_masks(
+pub(crate) fn rasterize_masks(
     eval: &Evaluator,
     masks: &[FaceMasks],
     (lo, hi): (Vec3, Vec3),
@@ -242,12 +242,7 @@ pub fn rasterize_masks(
 }
 
 /// Writes an 8-bit RGB PNG atomically.
-pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<(), JobError> {
-    let bytes = png_bytes(width, height, rgb).map_err(|e| JobError::output(path.to_path_buf(), e))?;
-    crate::report::write_atomic(path, &bytes)
-}
-
-/// An 8-bit RGB image encoded as PNG (the renderer's encoder).
-pub fn png_bytes(width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<Vec<u8>, image::ImageError> {
-    raytracer::output::png::encode_rgb8(width, height, rgb)
+pub(crate) fn write_png(path: &Path, width: u32, height: u32, rgb: &[[u8; 3]]) -> Result<(), JobError> {
+    let bytes = crate::files::png_bytes(width, height, rgb).map_err(|e| JobError::output(path.to_path_buf(), e))?;
+    crate::files::write_atomic(path, &bytes)
 }

@@ -9,9 +9,9 @@ use std::path::{Path, PathBuf};
 
 use anim::Clip;
 use anim::skinning::Skinning;
-use kinetrace_jobs::load::load_spec;
-use kinetrace_jobs::pose_query::{PoseRequest, PoseTimes, pose};
+use kinetrace_jobs::load_spec;
 use kinetrace_jobs::spec::parse_spec;
+use kinetrace_jobs::{PoseRequest, PoseTimes, pose};
 
 fn assets() -> Option<PathBuf> {
     test_support::require_asset(&["bvh/cmu_12_01_walk.bvh"])
@@ -36,17 +36,17 @@ fn a_bvh_clip_retargets_onto_a_json_rig_and_reports_unmapped_joints() {
             "joint_map": { "Hips": "pelvis", "LeftUpLeg": "hip", "LeftLeg": "knee" },
         }),
     );
-    let (spec, frames) = parse_spec(&text, "job").unwrap();
-    let loaded = load_spec(spec, frames, None, PathBuf::from(".")).unwrap_or_else(|e| panic!("{e}"));
-    let Clip::Retargeted(r) = &loaded.clip else { panic!("not a retargeted clip") };
+    let (spec, _) = parse_spec(&text, "job").unwrap();
+    let loaded = load_spec(spec, None, PathBuf::from(".")).unwrap_or_else(|e| panic!("{e}"));
+    let Clip::Retargeted(r) = &loaded.clip() else { panic!("not a retargeted clip") };
     assert_eq!(r.report().mapped.len(), 3);
     // The ankle is not in the map: it keeps its rest pose and the report says so, as it
     // lists the clip joints that drive nothing.
     assert_eq!(r.report().unmapped_rig, ["ankle"]);
-    let warnings = loaded.rig.warnings.join("\n");
+    let warnings = loaded.rig().warnings.join("\n");
     assert!(warnings.contains("ankle") && warnings.contains("RightUpLeg"), "{warnings}");
     // The clip's span is the BVH's.
-    let (_, end) = loaded.clip.time_range();
+    let (_, end) = loaded.clip().time_range();
     assert!((end - 523.0 / 120.0).abs() < 1e-3, "{end}");
 }
 
@@ -67,7 +67,7 @@ fn bad_bvh_clips_are_refused_naming_the_field() {
         let text = job(&bvh, clip.clone());
         let err = match parse_spec(&text, "job") {
             Err(e) => e.to_string(),
-            Ok((spec, frames)) => match load_spec(spec, frames, None, PathBuf::from(".")) {
+            Ok((spec, _)) => match load_spec(spec, None, PathBuf::from(".")) {
                 Err(e) => e.to_string(),
                 Ok(_) => panic!("{clip}: accepted"),
             },

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use kinetrace_jobs::load::load_spec;
+use kinetrace_jobs::load_spec;
 use kinetrace_jobs::spec::parse_spec;
 use kinetrace_jobs::{NoProgress, RunOptions, run_job};
 
@@ -22,8 +22,8 @@ fn run(dir: &Path, checks: serde_json::Value, overlay: &str) -> Vec<bool> {
     job["render"]["spp"] = 1.into();
     job["checks"] = checks;
     job["output"] = serde_json::json!({"dir": dir.to_string_lossy(), "png": true, "check_overlay": overlay});
-    let (spec, frames) = parse_spec(&job.to_string(), "job").unwrap();
-    let job = load_spec(spec, frames, None, example()).unwrap();
+    let (spec, _) = parse_spec(&job.to_string(), "job").unwrap();
+    let job = load_spec(spec, None, example()).unwrap();
     let report = run_job(&job, &RunOptions { threads: Some(2), ..Default::default() }, &NoProgress).unwrap();
     report.frames.iter().map(|f| f.checks.iter().all(|c| c.passed)).collect()
 }

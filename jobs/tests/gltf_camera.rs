@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use kinetrace_jobs::load::load_spec;
+use kinetrace_jobs::load_spec;
 use kinetrace_jobs::spec::parse_spec;
 use kinetrace_jobs::{NoProgress, Report, RunOptions, run_job};
 
@@ -124,8 +124,8 @@ fn run_subset(
         job["clip"] = serde_json::json!({"kind": "rest"});
     }
     let text = job.to_string();
-    let (spec, frames) = parse_spec(&text, "job").map_err(|e| e.to_string())?;
-    let job = load_spec(spec, frames, None, dir.to_path_buf()).map_err(|e| e.to_string())?;
+    let (spec, _) = parse_spec(&text, "job").map_err(|e| e.to_string())?;
+    let job = load_spec(spec, None, dir.to_path_buf()).map_err(|e| e.to_string())?;
     let subset = subset.map(|f| kinetrace_jobs::FrameSet::parse(f).unwrap());
     let opts = RunOptions { threads: Some(2), frames: subset, ..Default::default() };
     let report = run_job(&job, &opts, &NoProgress).map_err(|e| e.to_string())?;

@@ -5,10 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use kinetrace_jobs::load::load_spec;
-use kinetrace_jobs::report::FrameReport;
-use kinetrace_jobs::spec::parse_spec;
-use kinetrace_jobs::{Progress, RunOptions, run_job};
+use kinetrace_jobs::{FrameReport, Progress, RunOptions, load_spec, parse_spec, run_job};
 
 fn example() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/leg_walk")
@@ -47,8 +44,8 @@ fn run(out: &Path, frames: Option<&str>) -> Vec<String> {
     job["render"]["height"] = 16.into();
     job["render"]["spp"] = 1.into();
     job["output"] = serde_json::json!({"dir": out.to_string_lossy(), "png": false});
-    let (spec, all) = parse_spec(&job.to_string(), "job").unwrap();
-    let job = load_spec(spec, all, None, example()).unwrap();
+    let (spec, _) = parse_spec(&job.to_string(), "job").unwrap();
+    let job = load_spec(spec, None, example()).unwrap();
     let frames = frames.map(|f| kinetrace_jobs::FrameSet::parse(f).unwrap());
     let progress = Recorder::default();
     run_job(&job, &RunOptions { frames, threads: Some(1), ..Default::default() }, &progress).unwrap();

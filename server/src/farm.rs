@@ -117,13 +117,13 @@ pub(crate) fn run(command: FarmCommand) -> Result<ExitCode> {
             .ok_or_else(|| JobError::input("this executable's path is not UTF-8; name it with --kinetrace"))?
             .to_string(),
     };
-    let out_dir = a.output_dir.unwrap_or_else(|| jobs::pipeline::output_dir(&loaded, &RunOptions::default()));
+    let out_dir = a.output_dir.unwrap_or_else(|| jobs::output_dir(&loaded, &RunOptions::default()));
     let job = FarmJob {
-        name: loaded.spec.name.clone(),
+        name: loaded.spec().name.clone(),
         job_file: absolute(a.job_path.as_deref().unwrap_or(a.job.as_path()), "the job file")?,
         out_dir: absolute(&out_dir, "--output-dir")?,
         kinetrace,
-        frames: loaded.frames.clone(),
+        frames: loaded.frames().clone(),
         chunk_size: a.chunk,
         threads: a.threads,
         checks: a.checks.into(),
@@ -183,7 +183,7 @@ fn write_file(file: &Path, text: &str, executable: bool) -> Result<()> {
             JobError::field("out", format!("cannot write {}: {}: {e}", file.display(), folder.display())).into()
         );
     }
-    if let Err(e) = jobs::report::write_atomic(file, text.as_bytes()) {
+    if let Err(e) = jobs::write_atomic(file, text.as_bytes()) {
         let reason = match &e {
             JobError::Output { source, .. } => source.to_string(),
             other => other.to_string(),

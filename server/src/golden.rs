@@ -14,15 +14,15 @@ use golden::compare::compare_frames;
 use golden::image::FrameImage;
 use golden::report::{CaseErrorKind, CheckReport};
 use golden::{html, junit, pictures};
-use jobs::validate_job::{ValidateOptions, validate_job};
 use jobs::{FrameSet, JobError, load_job};
+use jobs::{ValidateOptions, validate_job};
 
 fn frames_arg(frames: Option<&str>) -> Result<Option<FrameSet>> {
     Ok(frames.map(|f| FrameSet::parse(f).map_err(|e| JobError::input(format!("--frames: {e}")))).transpose()?)
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<()> {
-    jobs::report::write_atomic(path, bytes)?;
+    jobs::write_atomic(path, bytes)?;
     Ok(())
 }
 
@@ -261,7 +261,7 @@ pub(crate) fn validate(
     let loaded = load_job(job)?;
     check(&loaded)?;
     let frames = frames_arg(frames)?;
-    let out_dir = out.unwrap_or_else(|| jobs::inputs::resolve(&loaded.base_dir, &loaded.spec.output.dir));
+    let out_dir = out.unwrap_or_else(|| jobs::resolve(loaded.base_dir(), &loaded.spec().output.dir));
     let opts = ValidateOptions { frames, out_dir: Some(out_dir.clone()), mask_images: masks };
     let report = validate_job(&loaded, &opts)?;
     for w in &report.warnings {

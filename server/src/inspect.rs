@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Result;
-use jobs::inspect::{Inspection, inspect};
+use jobs::{Inspection, inspect};
 
 /// Prints the inspection of `file`.
 pub(crate) fn run(file: &Path, json: bool) -> Result<ExitCode> {

@@ -14,8 +14,8 @@ use std::io::{IsTerminal, Write};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use indicatif::{ProgressBar, ProgressStyle};
+use jobs::FrameReport;
 use jobs::Progress;
-use jobs::report::FrameReport;
 
 pub(crate) fn init_logging(verbose: u8) {
     let default = match verbose {

@@ -12,7 +12,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow};
-use jobs::error::ErrorKind;
+use jobs::ErrorKind;
 use jobs::{InputError, JobError};
 
 use crate::serve::references::{escape_reason, gltf_references, job_references, normalize};
@@ -118,7 +118,7 @@ impl Client {
 
     fn download(&self, path: &str, dest: &Path) -> Result<()> {
         let resp = self.call(self.request("GET", path), None)?;
-        jobs::report::copy_atomic(dest, &mut resp.into_reader())?;
+        jobs::copy_atomic(dest, &mut resp.into_reader())?;
         Ok(())
     }
 }

@@ -5,7 +5,7 @@
 //! Flamenco's `chunk_size`): a job `1-48:2` in chunks of 4 gives `1-7:2`, `9-15:2`, ...,
 //! and only the last chunk may be shorter. Every frame is in exactly one chunk, in order.
 
-use jobs::frames::FrameSet;
+use jobs::FrameSet;
 
 /// One task's share of the frames.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -15,7 +15,7 @@
 use serde::Serialize;
 use serde_json::{Value, json};
 
-use jobs::error::JobError;
+use jobs::JobError;
 
 use super::{FarmJob, contiguous_spec};
 

@@ -13,7 +13,7 @@
 
 use serde::Serialize;
 
-use jobs::error::JobError;
+use jobs::JobError;
 
 use super::{FarmJob, sh_join, sh_quote};
 

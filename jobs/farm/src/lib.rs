@@ -30,8 +30,8 @@ use std::path::PathBuf;
 
 pub use chunks::{Chunk, compact_spec, contiguous_spec, plan_chunks};
 
-use jobs::error::JobError;
-use jobs::frames::FrameSet;
+use jobs::FrameSet;
+use jobs::JobError;
 
 /// Who turns failed checks into a failure the farm sees (`farm export --checks`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -126,7 +126,7 @@ impl FarmJob {
             return Err(JobError::field("chunk", "must be at least 1 frame"));
         }
         if let Some(t) = self.threads {
-            jobs::threads::check_threads(t)?;
+            jobs::check_threads(t)?;
         }
         if self.kinetrace.trim().is_empty() {
             return Err(JobError::field("kinetrace", "must name the kinetrace executable"));
@@ -263,7 +263,7 @@ mod tests {
             "threads: must be between 1 and 1024, got 0",
             "no CLI flag in the library"
         );
-        j.threads = Some(jobs::threads::MAX_THREADS + 1);
+        j.threads = Some(jobs::MAX_THREADS + 1);
         assert!(j.validate().unwrap_err().to_string().starts_with("threads: must be between 1 and 1024"));
         j.threads = None;
         j.job_file = "/a\nb.json".into();

@@ -22,7 +22,7 @@
 
 use serde::Serialize;
 
-use jobs::error::JobError;
+use jobs::JobError;
 
 use super::{FarmJob, compact_spec};
 

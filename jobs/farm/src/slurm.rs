@@ -9,7 +9,7 @@
 //! kinetrace (which then stops at a tile boundary and exits 143) rather than waiting on it
 //! from a shell; Slurm expands `%` in `--output`, so paths holding one are refused.
 
-use jobs::error::JobError;
+use jobs::JobError;
 
 use super::{FarmJob, sh_join, sh_quote};
 

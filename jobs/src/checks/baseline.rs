@@ -11,7 +11,7 @@ use super::{list, mesh_label};
 
 /// Rest-pose facts about one mesh.
 #[derive(Debug, Clone)]
-pub struct MeshBaseline {
+pub(crate) struct MeshBaseline {
     /// The mesh's triangles with coincident vertices welded (seams closed), so volumes and
     /// connected parts see one surface.
     pub welded: Vec<[u32; 3]>,
@@ -63,7 +63,7 @@ impl MeshBaseline {
 
 /// Rest-pose facts the checks compare against, computed once per job.
 #[derive(Debug, Clone)]
-pub struct CheckBaseline {
+pub(crate) struct CheckBaseline {
     /// Per rig mesh, indexed like `rig.meshes`.
     pub meshes: Vec<MeshBaseline>,
     /// Parts of different meshes that interpenetrate in the rest pose, as
@@ -76,14 +76,9 @@ pub struct CheckBaseline {
 }
 
 impl CheckBaseline {
-    /// The baseline with the rest pose skinned by LBS.
-    pub fn new(rig: &Rig) -> Self {
-        Self::with_skinning(rig, &[], Skinning::Lbs)
-    }
-
     /// The baseline: bind-pose volumes and regions, and the intersections of the rig's rest
     /// pose skinned with `skinning` (or the mesh's entry of `per_mesh`).
-    pub fn with_skinning(rig: &Rig, per_mesh: &[Option<Skinning>], skinning: Skinning) -> Self {
+    pub(crate) fn with_skinning(rig: &Rig, per_mesh: &[Option<Skinning>], skinning: Skinning) -> Self {
         let pose = Pose::rest(&rig.skeleton);
         let mut world = Vec::new();
         forward_kinematics(&rig.skeleton, &pose.local, DAffine3::IDENTITY, &mut world);
@@ -155,7 +150,7 @@ impl CheckBaseline {
     }
 
     /// Warnings about what the checks cannot measure and what the rest pose already has.
-    pub fn notes(&self, rig: &Rig) -> Vec<String> {
+    pub(crate) fn notes(&self, rig: &Rig) -> Vec<String> {
         let mut notes = Vec::new();
         for (b, m) in self.meshes.iter().zip(&rig.meshes) {
             let name = mesh_label(m);

@@ -5,7 +5,7 @@ use crate::evaluate::Evaluator;
 
 /// The `ik` check, when the IK clip sets `max_residual` or `max_angle_residual_deg`: fails
 /// the frame when a goal ends farther from its target (or its orientation) than that.
-pub fn ik_check(clip: &anim::Clip, eval: &Evaluator) -> Option<CheckResult> {
+pub(crate) fn ik_check(clip: &anim::Clip, eval: &Evaluator) -> Option<CheckResult> {
     let anim::Clip::Ik(ik) = clip else { return None };
     let s = ik.settings();
     if s.max_residual.is_none() && s.max_angle_residual.is_none() {

@@ -27,11 +27,11 @@ mod motion;
 mod tests;
 mod volume;
 
-pub use baseline::{CheckBaseline, MeshBaseline};
+pub(crate) use baseline::CheckBaseline;
 pub use details::CheckName;
-pub use ik::ik_check;
+pub(crate) use ik::ik_check;
 pub use local::SLAB_ALLOWANCE;
-pub use motion::{MotionChecks, any_motion_check};
+pub(crate) use motion::{MotionChecks, any_motion_check};
 
 use serde::{Deserialize, Serialize};
 
@@ -112,7 +112,7 @@ pub(crate) fn list<T: std::fmt::Display>(items: impl Iterator<Item = T>) -> Stri
 /// Per-face data for the renderer, one value per triangle of each rig mesh (empty when the
 /// check that fills it is off).
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct FaceMasks {
+pub(crate) struct FaceMasks {
     /// 1 for faces in an intersection that the rest pose does not have.
     pub intersection: Vec<f32>,
     /// Signed local volume change of the face's joint region (`ratio - 1`); where a bone's
@@ -122,12 +122,13 @@ pub struct FaceMasks {
 }
 
 /// Runs the enabled checks on the evaluator's current frame.
-pub fn run_checks(spec: &ChecksSpec, baseline: &CheckBaseline, eval: &Evaluator) -> Vec<CheckResult> {
+#[cfg(test)]
+pub(crate) fn run_checks(spec: &ChecksSpec, baseline: &CheckBaseline, eval: &Evaluator) -> Vec<CheckResult> {
     run_checks_with_masks(spec, baseline, eval).0
 }
 
 /// Runs the enabled checks and also returns the per-face masks, one per rig mesh.
-pub fn run_checks_with_masks(
+pub(crate) fn run_checks_with_masks(
     spec: &ChecksSpec,
     baseline: &CheckBaseline,
     eval: &Evaluator,

@@ -35,7 +35,7 @@ pub struct MotionChecks {
 }
 
 /// Whether any motion check is on.
-pub fn any_motion_check(spec: &ChecksSpec) -> bool {
+pub(crate) fn any_motion_check(spec: &ChecksSpec) -> bool {
     spec.foot_slide.is_some() || spec.floor.is_some() || spec.pop.is_some() || spec.jitter.is_some()
 }
 

@@ -51,10 +51,10 @@ impl ChecksExit {
     /// failed (`jobs::outcome`, the one exit-code model).
     pub(crate) fn exit_code(self, failed: &[i64]) -> ExitCode {
         let checks = match self {
-            Self::Fail => jobs::outcome::ChecksExit::Fail,
-            Self::Report => jobs::outcome::ChecksExit::Report,
+            Self::Fail => jobs::ChecksExit::Fail,
+            Self::Report => jobs::ChecksExit::Report,
         };
-        ExitCode::from(jobs::outcome::Outcome::of_checks(failed).exit_code(checks))
+        ExitCode::from(jobs::Outcome::of_checks(failed).exit_code(checks))
     }
 }
 
@@ -147,7 +147,7 @@ pub(crate) enum Command {
         no_masks: bool,
         /// Refuse the job when its memory estimate is over this (e.g. 6G, 512M; default:
         /// half the machine's memory).
-        #[arg(long, value_parser = jobs::memory::parse_size)]
+        #[arg(long, value_parser = jobs::parse_size)]
         max_job_memory: Option<u64>,
     },
     /// Run jobs on a render farm: write the job for Slurm, Open Job Description, Flamenco or Kubernetes.
@@ -291,7 +291,7 @@ pub(crate) struct RenderArgs {
     pub(crate) force: bool,
     /// Refuse the job when its memory estimate is over this (e.g. 6G, 512M; default:
     /// half the machine's memory).
-    #[arg(long, value_parser = jobs::memory::parse_size)]
+    #[arg(long, value_parser = jobs::parse_size)]
     pub(crate) max_job_memory: Option<u64>,
     /// When checks fail: `fail` exits 3, `report` exits 0 (the verdict stays in the
     /// report; farm tasks use it so that the merge step decides).
@@ -386,7 +386,7 @@ pub(crate) struct ServeArgs {
     pub(crate) max_queued: i64,
     /// Refuse a job whose memory estimate is over this (e.g. 6G; default: half the
     /// machine's memory), at submission and before it renders.
-    #[arg(long, value_parser = jobs::memory::parse_size)]
+    #[arg(long, value_parser = jobs::parse_size)]
     pub(crate) max_job_memory: Option<u64>,
     /// A read-only folder (absolute path) jobs may name files in by absolute path, read
     /// in place instead of uploaded; repeat for several.

@@ -3,12 +3,12 @@
 
 use anyhow::Result;
 use jobs::JobError;
-use jobs::error::{FieldPath, Segment};
+use jobs::{FieldPath, Segment};
 
 /// Maps an error to the documented exit code: bad input 2, any other failure 1 (a run whose
 /// checks failed is not an error; it exits 3 from [`super::run`]).
 pub(crate) fn exit_code_of(e: &anyhow::Error) -> u8 {
-    use jobs::outcome::{ChecksExit, Outcome};
+    use jobs::{ChecksExit, Outcome};
     let bad_address = e.downcast_ref::<crate::serve::BindError>().is_some();
     if input_problems(e).is_some() || bad_address { Outcome::BadInput } else { Outcome::Failed }
         .exit_code(ChecksExit::Fail)

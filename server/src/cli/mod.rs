@@ -9,6 +9,7 @@ mod bench;
 mod error_words;
 mod merge;
 mod pose;
+mod ray_bench;
 mod render;
 mod serve_command;
 

@@ -5,8 +5,8 @@ use std::io::Write;
 use std::process::ExitCode;
 
 use anyhow::Result;
-use jobs::pose_query::{PoseJobRequest, PoseRequest, PoseTimes, pose, pose_job};
 use jobs::{FrameSet, JobError};
+use jobs::{PoseJobRequest, PoseRequest, PoseTimes, pose, pose_job};
 
 use super::args::{PoseArgs, SkinningArg};
 

@@ -17,12 +17,12 @@ pub(crate) fn run(args: RenderArgs) -> Result<ExitCode> {
     let frames =
         frames.map(|f| FrameSet::parse(&f).map_err(|e| JobError::input(format!("--frames: {e}")))).transpose()?;
     if let Some(t) = threads {
-        jobs::threads::check_threads(t)?;
+        jobs::check_threads(t)?;
     }
     let signals = crate::signals::StopSignals::install()?;
-    let opts = RunOptions { frames, out_dir: out, threads, force, cancel: Some(signals.token()) };
-    let frames = jobs::pipeline::frames_to_run(&loaded, &opts)?;
-    let report_path = jobs::pipeline::report_path(&loaded, &opts, &frames);
+    let opts = RunOptions { frames, out_dir: out, threads, force, cancel: Some(signals.token()), pool: None };
+    let frames = jobs::frames_to_run(&loaded, &opts)?;
+    let report_path = jobs::report_path(&loaded, &opts, &frames);
     let progress = CliProgress::new();
     let result = run_job(&loaded, &opts, &progress);
     progress.finish();
@@ -69,8 +69,8 @@ pub(crate) fn run(args: RenderArgs) -> Result<ExitCode> {
 
 /// `--max-job-memory` (default: half the machine's memory) against the job's estimate.
 pub(crate) fn check_job_memory(loaded: &jobs::LoadedJob, limit: Option<u64>) -> Result<(), JobError> {
-    match limit.or_else(jobs::memory::default_limit) {
-        Some(limit) => jobs::memory::check_memory(loaded, limit).map(|_| ()),
+    match limit.or_else(jobs::default_limit) {
+        Some(limit) => jobs::check_memory(loaded, limit).map(|_| ()),
         None => Ok(()),
     }
 }

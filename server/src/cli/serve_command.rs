@@ -34,7 +34,7 @@ pub(crate) fn run(args: ServeArgs) -> Result<ExitCode> {
         min_free_mb,
         gc_interval,
     } = args;
-    let cores = jobs::threads::all_cores();
+    let cores = jobs::all_cores();
     let config = crate::serve::Config {
         addr,
         data,
@@ -51,7 +51,7 @@ pub(crate) fn run(args: ServeArgs) -> Result<ExitCode> {
                 max_connections,
                 header_read_timeout: seconds("--header-timeout", header_timeout)?,
             },
-            max_job_memory: max_job_memory.or_else(jobs::memory::default_limit),
+            max_job_memory: max_job_memory.or_else(jobs::default_limit),
         },
         asset_roots,
         executor: match executor {

@@ -46,13 +46,13 @@ pub(crate) struct ApiProblem {
     pub(crate) field: Option<String>,
     /// The same path as segments: object keys (strings) and array indices (integers).
     #[schema(value_type = Vec<PathSegment>)]
-    pub(crate) path: Vec<jobs::error::Segment>,
+    pub(crate) path: Vec<jobs::Segment>,
     /// What is wrong, without the file and field.
     pub(crate) message: String,
 }
 
 /// One segment of a problem's field path, as sent: an object key or an array index. (The
-/// schema of `jobs::error::Segment`'s serialisation; only the OpenAPI document uses it.)
+/// schema of `jobs::Segment`'s serialisation; only the OpenAPI document uses it.)
 #[derive(ToSchema)]
 #[allow(dead_code)]
 #[serde(untagged)]

@@ -99,7 +99,7 @@ impl Config {
                 jobs::JobError::field("workers", format!("must be between 1 and 64, got {}", self.workers)).into()
             );
         }
-        jobs::threads::check_threads(self.threads_per_job)?;
+        jobs::check_threads(self.threads_per_job)?;
         if self.http_threads == 0 || self.http_threads > 64 {
             return Err(jobs::JobError::field(
                 "http_threads",

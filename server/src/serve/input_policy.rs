@@ -9,7 +9,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use jobs::load::InputPolicy;
+use jobs::InputPolicy;
 use jobs::{JobError, LoadedJob};
 
 use super::Config;
@@ -56,9 +56,9 @@ pub(crate) fn under_asset_root(path: &str) -> bool {
 pub(crate) fn load_checked(spec_path: &Path) -> Result<LoadedJob, JobError> {
     let p = policy();
     let inputs = InputPolicy { asset_roots: p.roots.clone(), confined: true };
-    let loaded = jobs::load::load_job_with(spec_path, &inputs)?;
+    let loaded = jobs::load_job_with(spec_path, &inputs)?;
     if let Some(limit) = p.max_job_memory {
-        jobs::memory::check_memory(&loaded, limit)?;
+        jobs::check_memory(&loaded, limit)?;
     }
     Ok(loaded)
 }

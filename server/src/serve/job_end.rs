@@ -5,7 +5,7 @@
 //! line is `completed` with exit code 3 here, and a canceled one exits 143 as `render` does on
 //! SIGTERM.
 
-use jobs::outcome::{ChecksExit, Outcome};
+use jobs::{ChecksExit, Outcome};
 
 use super::store::{Result, Store};
 

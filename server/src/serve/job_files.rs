@@ -25,7 +25,7 @@ pub(crate) fn materialize(blobs: &Blobs, data: &Path, job: &JobRow) -> std::io::
     }
     let spec = input.join(JOB_FILE);
     if std::fs::read_to_string(&spec).ok().as_deref() != Some(job.spec.as_str()) {
-        jobs::report::write_atomic(&spec, job.spec.as_bytes()).map_err(std::io::Error::other)?;
+        jobs::write_atomic(&spec, job.spec.as_bytes()).map_err(std::io::Error::other)?;
     }
     Ok(spec)
 }

@@ -8,7 +8,7 @@
 //! PNG, 255 where the mask marks the pixel's face as beyond the check's limit, 0 elsewhere,
 //! made from the EXR's channel ([`mask_matte`]).
 
-use jobs::checks::CheckName;
+use jobs::CheckName;
 use jobs::layout::FrameFiles;
 
 use super::store::FrameRow;

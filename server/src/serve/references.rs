@@ -9,8 +9,8 @@
 
 use std::path::Path;
 
-use jobs::error::ErrorKind;
-pub(crate) use jobs::inputs::escape_reason;
+use jobs::ErrorKind;
+pub(crate) use jobs::escape_reason;
 use jobs::{JobSpec, Problem};
 
 /// A file named by the job: the document and field that name it and the path it gives.
@@ -34,10 +34,7 @@ impl Reference {
 
 /// Every file the job document itself names (rig, clip files, environment map).
 pub(crate) fn job_references(spec: &JobSpec) -> Vec<Reference> {
-    jobs::inputs::spec_file_fields(spec)
-        .into_iter()
-        .map(|(field, path)| Reference { file: None, field, path })
-        .collect()
+    jobs::spec_file_fields(spec).into_iter().map(|(field, path)| Reference { file: None, field, path }).collect()
 }
 
 /// `path` without `.` components and duplicate slashes (`./a//b` -> `a/b`), the key an upload
@@ -56,7 +53,7 @@ pub(crate) fn normalize(path: &str) -> String {
 pub(crate) fn gltf_references(gltf_path: &str, bytes: &[u8]) -> Result<Option<Vec<Reference>>, Vec<Problem>> {
     let file = Path::new(gltf_path);
     let named_gltf = gltf_path.to_ascii_lowercase().ends_with(".gltf");
-    let found = jobs::inputs::document_uris(bytes).map_err(|e| vec![e.in_file(file)])?;
+    let found = jobs::document_uris(bytes).map_err(|e| vec![e.in_file(file)])?;
     let (uris, problems) = match found {
         Some(found) => found,
         // A part named .gltf that is no glTF by content: say so rather than skip it.

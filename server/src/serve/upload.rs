@@ -13,8 +13,8 @@ use std::sync::Arc;
 
 use axum::extract::multipart::{Field, Multipart, MultipartError};
 use axum::http::StatusCode;
+use jobs::ErrorKind;
 use jobs::Problem;
-use jobs::error::ErrorKind;
 
 use super::App;
 use super::api_error::ApiError;
@@ -24,7 +24,7 @@ use super::references::{escape_reason, gltf_references, job_references, normaliz
 
 /// How problems name the job document (its path on the server is the service's business),
 /// as `jobs` names a job document without a file.
-const JOB: &str = jobs::load::UNNAMED_JOB;
+const JOB: &str = jobs::UNNAMED_JOB;
 
 /// Largest job document (the JSON itself; files have the body limit).
 const MAX_JOB_DOCUMENT: usize = 4 << 20;
@@ -158,7 +158,7 @@ pub(crate) fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>
         }
         let bytes = std::fs::read(&staged.path).map_err(ApiError::internal)?;
         let folder = path.rfind('/').map_or("", |i| &path[..=i]);
-        match jobs::inputs::fbx_texture_files(&bytes) {
+        match jobs::fbx_texture_files(&bytes) {
             Ok(names) => optional.extend(names.into_iter().map(|n| normalize(&format!("{folder}{n}")))),
             Err(e) => problems.push(Problem::new(e.message).kind(e.kind).in_file(Path::new(path))),
         }
@@ -217,7 +217,7 @@ fn might_be_fbx(path: &Path) -> std::io::Result<bool> {
     use std::io::Read;
     let mut head = [0u8; 256];
     let n = std::fs::File::open(path)?.read(&mut head)?;
-    Ok(jobs::inputs::is_fbx(&head[..n]))
+    Ok(jobs::is_fbx(&head[..n]))
 }
 
 /// Whether the file at `path` starts like a glTF: the GLB magic, or `{` after white space.
@@ -226,7 +226,7 @@ fn might_be_gltf(path: &Path) -> std::io::Result<bool> {
     let mut head = [0u8; 64];
     let n = std::fs::File::open(path)?.read(&mut head)?;
     let head = &head[..n];
-    Ok(jobs::inputs::is_glb(head) || head.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{'))
+    Ok(jobs::is_glb(head) || head.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{'))
 }
 
 /// The asset roots as a list for a message.
@@ -285,8 +285,8 @@ pub(crate) fn store_and_load(app: &App, id: &str, checked: Checked) -> Result<St
             return Err(ApiError::invalid(problems));
         }
     };
-    let mut warnings = loaded.rig.warnings.clone();
-    warnings.extend(jobs::job_warnings::job_warnings(&loaded));
+    let mut warnings = loaded.rig().warnings.clone();
+    warnings.extend(jobs::job_warnings(&loaded));
     let warnings = warnings.iter().map(|w| strip_dir(w, &spec_path)).collect();
     Ok((row.spec, files, checked.frames, warnings))
 }

@@ -37,7 +37,7 @@ pub(crate) async fn index() -> Response {
 /// The script, with the checks' constants it needs written in from the crate that owns them.
 pub(crate) async fn script() -> Response {
     static TEXT: std::sync::LazyLock<String> =
-        std::sync::LazyLock::new(|| SCRIPT.replace("__SLAB_ALLOWANCE__", &jobs::checks::SLAB_ALLOWANCE.to_string()));
+        std::sync::LazyLock::new(|| SCRIPT.replace("__SLAB_ALLOWANCE__", &jobs::SLAB_ALLOWANCE.to_string()));
     ([(header::CONTENT_TYPE, "text/javascript; charset=utf-8"), (header::CACHE_CONTROL, "no-cache")], TEXT.as_str())
         .into_response()
 }
@@ -50,8 +50,8 @@ pub(crate) async fn openapi() -> Response {
 mod tests {
     #[test]
     fn the_script_gets_the_slab_allowance() {
-        let text = super::SCRIPT.replace("__SLAB_ALLOWANCE__", &jobs::checks::SLAB_ALLOWANCE.to_string());
+        let text = super::SCRIPT.replace("__SLAB_ALLOWANCE__", &jobs::SLAB_ALLOWANCE.to_string());
         assert_eq!(super::SCRIPT.matches("__SLAB_ALLOWANCE__").count(), 1);
-        assert!(text.contains(&format!("Number(\"{}\")", jobs::checks::SLAB_ALLOWANCE)), "the placeholder moved");
+        assert!(text.contains(&format!("Number(\"{}\")", jobs::SLAB_ALLOWANCE)), "the placeholder moved");
     }
 }

@@ -16,8 +16,8 @@ use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
-use jobs::outcome::Outcome;
-use jobs::report::FrameReport;
+use jobs::FrameReport;
+use jobs::Outcome;
 use jobs::{CancelToken, Progress, RunOptions};
 
 use super::blobs::Blobs;

@@ -30,9 +30,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
-use jobs::frame_record::FrameRecord;
+use jobs::FrameRecord;
+use jobs::Outcome;
 use jobs::layout::FrameFiles;
-use jobs::outcome::Outcome;
 
 use super::blobs::Blobs;
 use super::job_end::JobEnd;
@@ -234,11 +234,11 @@ fn prepare_job(s: &Shared, job: &JobRow) -> Result<Tracked, JobEnd> {
         .and_then(|p| p.to_str().map(String::from))
         .ok_or_else(|| failed("cannot find the kinetrace executable for the Slurm tasks".into()))?;
     let farm_job = farm::FarmJob {
-        name: loaded.spec.name.clone(),
+        name: loaded.spec().name.clone(),
         job_file: spec_path.clone(),
         out_dir: out_dir.clone(),
         kinetrace,
-        frames: loaded.frames.clone(),
+        frames: loaded.frames().clone(),
         chunk_size: s.settings.chunk,
         threads: s.settings.threads,
         // Tasks succeed when their frames rendered; the verdict comes from the merge below.
@@ -246,15 +246,15 @@ fn prepare_job(s: &Shared, job: &JobRow) -> Result<Tracked, JobEnd> {
     };
     let target = farm::FarmTarget::Slurm(farm::slurm::SlurmOptions { partition: s.settings.partition.clone() });
     let script = farm::export(&target, &farm_job).map_err(|e| JobEnd::bad_input(e.to_string()))?;
-    jobs::report::write_atomic(&dir.join("job.sbatch"), script.as_bytes()).map_err(|e| failed(e.to_string()))?;
+    jobs::write_atomic(&dir.join("job.sbatch"), script.as_bytes()).map_err(|e| failed(e.to_string()))?;
     let chunks: Vec<Vec<i64>> = farm_job.chunks().into_iter().map(|c| c.frames).collect();
     let total = chunks.iter().map(|c| c.len() as i64).sum();
     let done: HashSet<i64> = s.store.done_frames(&job.id).map_err(|e| failed(e.to_string()))?.into_iter().collect();
     let mut t = Tracked {
         job_id: job.id.clone(),
-        name: loaded.spec.name.clone(),
+        name: loaded.spec().name.clone(),
         out_dir,
-        job_hash: loaded.content_hash.clone(),
+        job_hash: loaded.content_hash().to_string(),
         chunks,
         total,
         array: String::new(),

@@ -10,16 +10,14 @@
 
 use std::path::PathBuf;
 
-use kinetrace_jobs as jobs;
-
+use crate::camera::{ClipBounds, plan_camera};
+use crate::evaluate::Evaluator;
+use crate::scene::{SceneAssets, build_scene, plan_lights};
+use crate::spec::{MaterialSpec, RenderSpec};
 use anim::material::{MagFilter, TextureImage, WrapMode};
 use anim::skinning::Skinning;
 use anim::{Clip, Rig};
 use glam::{Vec2, Vec3};
-use jobs::camera::{ClipBounds, plan_camera};
-use jobs::evaluate::Evaluator;
-use jobs::scene::{SceneAssets, build_scene, plan_lights};
-use jobs::spec::{MaterialSpec, RenderSpec};
 use raytracer::{Camera, Environment, Film, RenderSettings, SceneAccel};
 
 fn assets() -> Option<PathBuf> {
@@ -197,11 +195,11 @@ fn cesium_man_renders_through_run_job() {
         "output": {"png": false}
     })
     .to_string();
-    let (spec, frames) = jobs::spec::parse_spec(&text, "cesium.job.json").unwrap();
-    let job = jobs::load::load_spec(spec, frames, None, dir.clone()).unwrap();
+    let (spec, _) = crate::spec::parse_spec(&text, "cesium.job.json").unwrap();
+    let job = crate::load::load_spec(spec, None, dir.clone()).unwrap();
     let out = tempfile::tempdir().unwrap();
-    let opts = jobs::RunOptions { out_dir: Some(out.path().to_path_buf()), threads: Some(2), ..Default::default() };
-    let report = jobs::run_job(&job, &opts, &jobs::NoProgress).unwrap();
+    let opts = crate::RunOptions { out_dir: Some(out.path().to_path_buf()), threads: Some(2), ..Default::default() };
+    let report = crate::run_job(&job, &opts, &crate::NoProgress).unwrap();
     assert_eq!(report.frames.len(), 1);
     let frame = &report.frames[0];
     assert_eq!(frame.nonfinite_samples, 0);

@@ -9,13 +9,13 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::checks::{CheckName, MotionChecks};
+use crate::evaluate::Evaluator;
+use crate::frames::FrameSet;
+use crate::load::{LoadedJob, load_spec};
+use crate::spec::parse_spec;
+use crate::validate_job::{ValidateOptions, validate_job};
 use anim::skinning::Skinning;
-use kinetrace_jobs::checks::{CheckName, MotionChecks};
-use kinetrace_jobs::evaluate::Evaluator;
-use kinetrace_jobs::frames::FrameSet;
-use kinetrace_jobs::load::{LoadedJob, load_spec};
-use kinetrace_jobs::spec::parse_spec;
-use kinetrace_jobs::validate_job::{ValidateOptions, validate_job};
 
 fn assets() -> Option<PathBuf> {
     test_support::require_asset(&["bvh/cmu_12_01_walk.bvh", "bvh/cmu_131_03.bvh", "gltf/Fox.glb"])
@@ -27,8 +27,8 @@ fn job(rig: &Path, clip: serde_json::Value, frames: &str, fps: f64, checks: serd
         "frames": frames, "fps": fps, "checks": checks,
     })
     .to_string();
-    let (spec, frames) = parse_spec(&text, "job").unwrap_or_else(|e| panic!("{e}"));
-    load_spec(spec, frames, None, PathBuf::from(".")).unwrap_or_else(|e| panic!("{e}"))
+    let (spec, _) = parse_spec(&text, "job").unwrap_or_else(|e| panic!("{e}"));
+    load_spec(spec, None, PathBuf::from(".")).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// The motion checks' failures as (check, frame, message).
@@ -100,13 +100,12 @@ fn a_chunk_gets_the_whole_jobs_motion_verdicts_with_and_without_the_cache() {
         120.0,
         serde_json::json!({}),
     );
-    let motion_of =
-        |r: &kinetrace_jobs::validate_job::ValidateReport| -> Vec<(i64, Vec<kinetrace_jobs::checks::CheckResult>)> {
-            r.frames
-                .iter()
-                .map(|f| (f.frame, f.checks.iter().filter(|c| CheckName::MOTION.contains(&c.check)).cloned().collect()))
-                .collect()
-        };
+    let motion_of = |r: &crate::validate_job::ValidateReport| -> Vec<(i64, Vec<crate::checks::CheckResult>)> {
+        r.frames
+            .iter()
+            .map(|f| (f.frame, f.checks.iter().filter(|c| CheckName::MOTION.contains(&c.check)).cloned().collect()))
+            .collect()
+    };
     let whole = motion_of(&validate_job(&j, &ValidateOptions::default()).unwrap());
     assert_eq!(whole[1].1.iter().filter(|c| !c.passed).map(|c| c.check).collect::<Vec<_>>(), [CheckName::Pop]);
     let out = tempfile::tempdir().unwrap();

@@ -11,12 +11,10 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anim::{Clip, skinning::Skinning};
-use raytracer::{Environment, Material, Scene, SceneAccel, TriangleMesh, glam::Vec3};
-
-use crate::JobError;
-use crate::error::{ErrorKind, Problem};
-use crate::evaluate::Evaluator;
+use jobs::anim::{self, Pose, skinning::SkinnedVertices, skinning::Skinning};
+use jobs::raytracer::glam::{DAffine3, Vec3};
+use jobs::raytracer::{Environment, Material, Scene, SceneAccel, TriangleMesh};
+use jobs::{ErrorKind, JobError, Problem};
 
 type Result<T> = std::result::Result<T, JobError>;
 
@@ -25,25 +23,25 @@ const UNIT_TOLERANCE: f32 = 1e-3;
 
 /// What `bench rays` prints, as one JSON line.
 #[derive(Debug, Clone, PartialEq)]
-pub struct RaysResult {
+pub(crate) struct RaysResult {
     /// Triangles in the BVH.
-    pub triangles: usize,
+    pub(crate) triangles: usize,
     /// Rays traced.
-    pub rays: usize,
+    pub(crate) rays: usize,
     /// Rays that hit a triangle.
-    pub hits: usize,
+    pub(crate) hits: usize,
     /// Sum of the hit distances `t` over the rays that hit: a checksum to compare with
     /// another tracer's.
-    pub sum_t: f64,
+    pub(crate) sum_t: f64,
     /// Wall-clock seconds of the tracing alone.
-    pub seconds: f64,
+    pub(crate) seconds: f64,
     /// Threads that traced.
-    pub threads: usize,
+    pub(crate) threads: usize,
 }
 
 impl RaysResult {
     /// `{"triangles": T, "rays": R, "hits": H, "sum_t": S, "seconds": s, "mrays_per_s": M, "threads": N}`
-    pub fn json_line(&self) -> String {
+    pub(crate) fn json_line(&self) -> String {
         let mrays = if self.seconds > 0.0 { self.rays as f64 / self.seconds / 1e6 } else { 0.0 };
         format!(
             "{{\"triangles\": {}, \"rays\": {}, \"hits\": {}, \"sum_t\": {}, \"seconds\": {}, \"mrays_per_s\": {}, \"threads\": {}}}",
@@ -75,7 +73,7 @@ fn cpu_seconds() -> Option<f64> {
 }
 
 /// Reads a ray file, checking its size, finiteness and unit directions.
-pub fn read_rays(path: &Path) -> Result<Vec<[f32; 6]>> {
+pub(crate) fn read_rays(path: &Path) -> Result<Vec<[f32; 6]>> {
     let bytes = std::fs::read(path).map_err(|e| JobError::unreadable(path, "the ray file", e))?;
     if bytes.len() % 24 != 0 {
         let message = format!("{} bytes is not a multiple of 24 (6 little-endian f32 per ray)", bytes.len());
@@ -98,21 +96,27 @@ pub fn read_rays(path: &Path) -> Result<Vec<[f32; 6]>> {
 }
 
 /// The triangles of a mesh file in bind pose, world space, one scene mesh per primitive.
-pub fn load_scene(path: &Path) -> Result<Scene> {
+pub(crate) fn load_scene(path: &Path) -> Result<Scene> {
     let rig = anim::load_rig(path)?;
     if rig.meshes.is_empty() {
         return Err(Problem::new("the mesh file has no meshes").in_file(path).into());
     }
-    let clip = Clip::Rest;
-    let mut eval = Evaluator::new(&rig, &clip, Skinning::Lbs);
-    eval.evaluate(0.0, true);
+    // The rest pose, posed and skinned as the pipeline's evaluator would at time 0 of
+    // `Clip::Rest` (linear blend; at rest every method gives the bind positions).
+    let pose = Pose::rest(&rig.skeleton);
+    let mut world = Vec::with_capacity(rig.skeleton.len());
+    anim::forward_kinematics(&rig.skeleton, &pose.local, DAffine3::IDENTITY, &mut world);
     let meshes = rig
         .meshes
         .iter()
-        .zip(&eval.skinned)
+        .map(|m| {
+            let mut skinned = SkinnedVertices::default();
+            anim::skinning::skin(m, &world, Skinning::Lbs, &m.default_morph_weights, &mut skinned);
+            (m, skinned)
+        })
         .map(|(m, sk)| TriangleMesh {
             name: format!("{}#{}", m.name, m.primitive),
-            positions: sk.positions.clone(),
+            positions: sk.positions,
             normals: None,
             indices: m.indices.clone(),
             material: 0,
@@ -131,8 +135,8 @@ pub fn load_scene(path: &Path) -> Result<Scene> {
 }
 
 /// Runs the benchmark on `threads` worker threads.
-pub fn bench_rays(mesh: &Path, rays: &Path, threads: usize) -> Result<RaysResult> {
-    let pool = crate::threads::worker_pool(threads)?;
+pub(crate) fn bench_rays(mesh: &Path, rays: &Path, threads: usize) -> Result<RaysResult> {
+    let pool = jobs::worker_pool(threads)?;
     let scene = load_scene(mesh)?;
     let rays = read_rays(rays)?;
     pool.install(|| {

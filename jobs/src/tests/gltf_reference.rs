@@ -1,5 +1,5 @@
 //! glTF skinning against three.js: every `reference/*.three-r187.json` is replayed through
-//! `jobs::pose_query::pose`, the code behind `kinetrace pose`, and each joint world position and
+//! `crate::pose_query::pose`, the code behind `kinetrace pose`, and each joint world position and
 //! each skinned vertex world position must lie within `1e-5 x` the model's size of the
 //! reference (issue 3; the size is the diagonal of the skinned mesh's bounding box at the
 //! first reference time).
@@ -19,12 +19,10 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-use kinetrace_jobs as jobs;
-
+use crate::evaluate::Evaluator;
+use crate::pose_query::{PoseOutput, PoseRequest, PoseTimes, pose};
 use anim::Rig;
 use anim::skinning::Skinning;
-use jobs::evaluate::Evaluator;
-use jobs::pose_query::{PoseOutput, PoseRequest, PoseTimes, pose};
 use serde_json::Value;
 
 const RELATIVE_TOLERANCE: f64 = 1e-5;
