@@ -6,6 +6,11 @@
 use std::sync::Arc;
 
 /// What a texture coordinate outside `[0, 1]` maps to (glTF `sampler.wrapS`/`wrapT`).
+///
+/// The renderer has its twin, `raytracer::WrapMode`, on purpose: `anim` and `raytracer` know
+/// nothing of each other (`tests/architecture.rs`), so the jobs core maps this one onto that
+/// one in `jobs::scene::rig_textures`, with a `match` that stops compiling when either gains
+/// a mode the other lacks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum WrapMode {
     /// Tile: the coordinate's fractional part is used (the glTF default).

@@ -56,6 +56,7 @@ pub use inputs::{
 };
 pub use load::{InputPolicy, LoadedJob, UNNAMED_JOB, load_job, load_job_with, load_spec};
 pub use memory::{MemoryEstimate, check_memory, default_limit, human_bytes, parse_size};
+pub use rayon::ThreadPool;
 pub use threads::{MAX_THREADS, all_cores, check_threads, worker_pool};
 
 // ---- running

@@ -27,6 +27,10 @@ use glam::{Vec2, Vec3, Vec4};
 use crate::RenderError;
 
 /// What a texture coordinate outside `[0, 1]` maps to (glTF `sampler.wrapS` / `wrapT`).
+///
+/// `anim::material::WrapMode` is its twin on the importer's side, kept apart because the two
+/// crates must not depend on each other; the jobs core maps one onto the other
+/// (`jobs::scene::rig_textures`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum WrapMode {
     /// Tile: the coordinate's fractional part is used (the glTF default).

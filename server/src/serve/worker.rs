@@ -124,6 +124,15 @@ fn lower_priority(nice: i32) {
 
 fn worker_loop(s: &Arc<Shared>) {
     lower_priority(s.render_nice);
+    // One render pool per worker for the service's life (its threads inherit the priority
+    // just set), not one per job.
+    let pool = match jobs::worker_pool(s.threads_per_job) {
+        Ok(p) => Arc::new(p),
+        Err(e) => {
+            tracing::error!("a render worker cannot start its thread pool: {e}");
+            return;
+        }
+    };
     loop {
         if s.stopping.load(Ordering::SeqCst) {
             return;
@@ -137,7 +146,7 @@ fn worker_loop(s: &Arc<Shared>) {
             continue;
         }
         match s.store.claim_next() {
-            Ok(Some(job)) => run_one(s, job),
+            Ok(Some(job)) => run_one(s, &pool, job),
             Ok(None) => {
                 let (m, cv) = &s.wake;
                 let guard = m.lock().unwrap_or_else(|e| e.into_inner());
@@ -235,7 +244,7 @@ impl Progress for StoreProgress<'_> {
     }
 }
 
-fn run_one(s: &Arc<Shared>, job: JobRow) {
+fn run_one(s: &Arc<Shared>, pool: &Arc<jobs::ThreadPool>, job: JobRow) {
     let token = CancelToken::new();
     s.running.lock().unwrap_or_else(|e| e.into_inner()).insert(job.id.clone(), token.clone());
     // A cancel that arrived between the claim and now.
@@ -243,7 +252,7 @@ fn run_one(s: &Arc<Shared>, job: JobRow) {
         token.cancel();
     }
     tracing::info!("job {} ({}): running", job.id, job.name);
-    let end = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_job(s, &job, &token)))
+    let end = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_job(s, pool, &job, &token)))
         .unwrap_or_else(|_| JobEnd::failed("internal error: the render panicked", None));
     s.running.lock().unwrap_or_else(|e| e.into_inner()).remove(&job.id);
     tracing::info!(
@@ -311,7 +320,7 @@ fn is_disk_full(e: &(dyn std::error::Error + 'static)) -> bool {
     false
 }
 
-fn run_job(s: &Arc<Shared>, job: &JobRow, token: &CancelToken) -> JobEnd {
+fn run_job(s: &Arc<Shared>, pool: &Arc<jobs::ThreadPool>, job: &JobRow, token: &CancelToken) -> JobEnd {
     let spec_path = match materialize(&s.blobs, &s.data, job) {
         Ok(p) => p,
         Err(e) if is_disk_full(&e) => {
@@ -335,7 +344,7 @@ fn run_job(s: &Arc<Shared>, job: &JobRow, token: &CancelToken) -> JobEnd {
     };
     let opts = RunOptions {
         out_dir: Some(out_dir),
-        threads: Some(s.threads_per_job),
+        pool: Some(Arc::clone(pool)),
         cancel: Some(token.clone()),
         ..Default::default()
     };
