@@ -39,7 +39,7 @@ pub struct Inspection {
     pub bvh: Option<BvhInfo>,
     /// A USD file's stage: encoding, axes, units, time codes and the conversion applied.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub usd: Option<UsdInfo>,
+    pub usd: Option<anim::import::usd::StageInfo>,
     /// What the importer noticed (ignored features, repaired weights).
     pub warnings: Vec<String>,
 }
@@ -187,23 +187,6 @@ pub struct BvhInfo {
     pub fps: f64,
     /// Channels per joint, in file order (`Xposition`, `Zrotation`, ...); End Sites have none.
     pub channels: Vec<BvhJointChannels>,
-}
-
-/// A USD stage's metadata, as the importer used it (see `anim::import::usd`).
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct UsdInfo {
-    /// `usda`, `usdc` or `usdz` (by content).
-    pub encoding: &'static str,
-    /// `Y` or `Z`.
-    pub up_axis: &'static str,
-    /// Metres per stage unit (UsdGeom's fallback 0.01 when the file authors none).
-    pub meters_per_unit: f64,
-    /// Time codes per second.
-    pub time_codes_per_second: f64,
-    /// The time code that is clip time 0.
-    pub start_time_code: f64,
-    /// How the stage was converted into kinetrace's space (Y up, metres), in words.
-    pub conversion: String,
 }
 
 /// One joint's BVH channels.
@@ -441,19 +424,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, JobError> {
     } else {
         None
     };
-    let usd = if rig.source == RigSource::Usd {
-        let i = anim::import::usd::stage_info(path)?;
-        Some(UsdInfo {
-            encoding: i.encoding,
-            up_axis: i.up_axis,
-            meters_per_unit: i.meters_per_unit,
-            time_codes_per_second: i.time_codes_per_second,
-            start_time_code: i.start_time_code,
-            conversion: i.conversion,
-        })
-    } else {
-        None
-    };
+    let usd = if rig.source == RigSource::Usd { Some(anim::import::usd::stage_info(path)?) } else { None };
     Ok(Inspection {
         format_version: INSPECT_FORMAT,
         file,

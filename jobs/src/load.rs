@@ -9,7 +9,7 @@ use anim::{Clip, Rig};
 use crate::error::{ErrorKind, FieldPath, JobError, Problem};
 use crate::frames::FrameSet;
 use crate::inputs::{Sandbox, resolve};
-use crate::spec::{BvhClipSpec, ClipSpec, FbxClipSpec, JobSpec, KeyframesClipSpec, parse_spec};
+use crate::spec::{BvhClipSpec, ClipSpec, JobSpec, KeyframesClipSpec, SceneClipSpec, parse_spec};
 
 /// A job ready to run: its spec, the rig, the bound clip, and where things are. Made only by
 /// [`load_job`] and [`load_spec`], which validate it; read-only afterwards (the accessors
@@ -190,9 +190,9 @@ pub(crate) fn clip_file_spec(path: &Path) -> Result<ClipSpec, Problem> {
     match ext.as_deref() {
         Some("json") => Ok(ClipSpec::Keyframes(KeyframesClipSpec { path: Some(path_text), ..Default::default() })),
         Some("bvh") => Ok(ClipSpec::Bvh(BvhClipSpec { path: path_text, ..Default::default() })),
-        Some("fbx") => Ok(ClipSpec::Fbx(FbxClipSpec { path: path_text, ..Default::default() })),
+        Some("fbx") => Ok(ClipSpec::Fbx(SceneClipSpec { path: path_text, ..Default::default() })),
         Some("usd" | "usda" | "usdc" | "usdz") => {
-            Ok(ClipSpec::Usd(crate::spec::UsdClipSpec { path: path_text, ..Default::default() }))
+            Ok(ClipSpec::Usd(SceneClipSpec { path: path_text, ..Default::default() }))
         }
         _ => Err(Problem::field(
             "clip",

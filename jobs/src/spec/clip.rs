@@ -49,44 +49,28 @@ pub enum ClipSpec {
     /// Motion capture from a BVH file, retargeted onto the rig (see `anim::retarget`).
     Bvh(BvhClipSpec),
     /// An animation stack of an FBX file, retargeted onto the rig like BVH motion.
-    Fbx(FbxClipSpec),
+    Fbx(SceneClipSpec),
     /// A SkelAnimation of a USD file (`.usd`, `.usda`, `.usdc`, `.usdz`), retargeted onto the
     /// rig like BVH motion.
-    Usd(UsdClipSpec),
+    Usd(SceneClipSpec),
 }
 
-/// An FBX animation stack retargeted onto the rig (see `anim::retarget` and
-/// [`BvhClipSpec`], whose joint matching and rest-pose alignment it shares): the FBX's node
-/// tree is the source skeleton, the stack sampled at the file's frame rate its motion.
+/// An animation of a scene file (an FBX animation stack, a USD SkelAnimation) retargeted
+/// onto the rig through the same retargeting as BVH motion (see `anim::retarget` and
+/// [`BvhClipSpec`] for how joints are matched and rest poses aligned): the file's skeleton is
+/// the source, its animation sampled at the file's rate (FBX) or 120 Hz (USD) the motion.
 /// Mixamo's `mixamorig:` joint names and the other common rig prefixes are understood.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
-pub struct FbxClipSpec {
-    /// The .fbx file, relative to the job file.
+pub struct SceneClipSpec {
+    /// The .fbx or USD file, relative to the job file.
     pub path: String,
-    /// The animation stack, by name or index (default: the first).
+    /// The animation, by name or index. Default: the first FBX stack; for USD the
+    /// SkelAnimation the file's Skeleton binds (`skel:animationSource`), else the first.
     #[serde(default)]
     pub animation: Option<AnimationRef>,
-    /// Clip (FBX node) name -> rig joint name; only these pairs are used. Default: matched by
-    /// structure.
-    #[serde(default)]
-    pub joint_map: Option<std::collections::BTreeMap<String, String>>,
-}
-
-/// A USD file's SkelAnimation retargeted onto the rig: the USD file's skeleton and the
-/// animation, sampled at 120 Hz, go through the same retargeting as BVH motion (see
-/// [`BvhClipSpec`] for how joints are matched and rest poses aligned).
-#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct UsdClipSpec {
-    /// The USD file, relative to the job file.
-    pub path: String,
-    /// The SkelAnimation, by prim name or index; default: the one the file's Skeleton binds
-    /// (`skel:animationSource`), else the first.
-    #[serde(default)]
-    pub animation: Option<AnimationRef>,
-    /// Clip (USD joint name, the last element of its path) -> rig joint name; only these
-    /// pairs are used. Default: matched by structure.
+    /// Clip joint name (the FBX node's, or the last element of the USD joint's path) -> rig
+    /// joint name; only these pairs are used. Default: matched by structure.
     #[serde(default)]
     pub joint_map: Option<std::collections::BTreeMap<String, String>>,
 }

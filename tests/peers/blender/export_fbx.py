@@ -32,6 +32,29 @@ import sys
 
 import bpy
 
+# The settings of every kinetrace FBX export (the module docs say why each); also used by
+# make_golden_bar.py.
+EXPORT_SETTINGS = dict(
+    use_selection=False,
+    add_leaf_bones=False,
+    bake_anim=True,
+    bake_anim_use_all_actions=True,
+    bake_anim_use_nla_strips=False,
+    bake_anim_use_all_bones=True,
+    bake_anim_force_startend_keying=True,
+    bake_anim_step=1.0,
+    bake_anim_simplify_factor=0.0,
+    axis_up="Y",
+    axis_forward="-Z",
+    apply_unit_scale=True,
+    apply_scale_options="FBX_SCALE_ALL",
+    global_scale=1.0,
+    embed_textures=True,
+    path_mode="COPY",
+    use_armature_deform_only=False,
+    use_mesh_modifiers=False,
+)
+
 
 def slerp_every_frame(action) -> None:
     """Inserts a slerped key at every whole frame between an action's quaternion keys."""
@@ -79,27 +102,7 @@ def main(src: str, dst: str) -> None:
     for action in bpy.data.actions:
         slerp_every_frame(action)
     # Every action's frame range, so each stack bakes its own span.
-    bpy.ops.export_scene.fbx(
-        filepath=dst,
-        use_selection=False,
-        add_leaf_bones=False,
-        bake_anim=True,
-        bake_anim_use_all_actions=True,
-        bake_anim_use_nla_strips=False,
-        bake_anim_use_all_bones=True,
-        bake_anim_force_startend_keying=True,
-        bake_anim_step=1.0,
-        bake_anim_simplify_factor=0.0,
-        axis_up="Y",
-        axis_forward="-Z",
-        apply_unit_scale=True,
-        apply_scale_options="FBX_SCALE_ALL",
-        global_scale=1.0,
-        embed_textures=True,
-        path_mode="COPY",
-        use_armature_deform_only=False,
-        use_mesh_modifiers=False,
-    )
+    bpy.ops.export_scene.fbx(filepath=dst, **EXPORT_SETTINGS)
     print(f"exported {src} -> {dst} at {scene.render.fps} fps")
 
 

@@ -15,6 +15,8 @@ import sys
 import bpy
 import bmesh  # after bpy: bpy's module sets up bmesh's
 
+from export_fbx import EXPORT_SETTINGS
+
 
 def main(dst: str) -> None:
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -82,22 +84,9 @@ def main(dst: str) -> None:
         pose_upper.keyframe_insert("rotation_euler", frame=frame)
         pose_lower.keyframe_insert("rotation_euler", frame=frame)
 
-    bpy.ops.export_scene.fbx(
-        filepath=dst,
-        add_leaf_bones=False,
-        bake_anim=True,
-        bake_anim_use_all_actions=False,
-        bake_anim_use_nla_strips=False,
-        bake_anim_force_startend_keying=True,
-        bake_anim_step=1.0,
-        bake_anim_simplify_factor=0.0,
-        axis_up="Y",
-        axis_forward="-Z",
-        apply_unit_scale=True,
-        apply_scale_options="FBX_SCALE_ALL",
-        global_scale=1.0,
-        use_armature_deform_only=False,
-    )
+    # export_fbx.py's settings; the one action only, and no textures to embed.
+    settings = dict(EXPORT_SETTINGS, bake_anim_use_all_actions=False)
+    bpy.ops.export_scene.fbx(filepath=dst, **settings)
     print(f"wrote {dst}")
 
 

@@ -140,10 +140,11 @@ fn load(path: &Path, sandbox: &Sandbox) -> Result<Rig> {
     }
 }
 
-/// What `kinetrace inspect` says about a USD stage beside its rig.
-#[derive(Debug, Clone, PartialEq)]
+/// What `kinetrace inspect` says about a USD stage beside its rig (its `usd` object, in the
+/// documented JSON form: these field names are that form's).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct StageInfo {
-    /// `usda`, `usdc` or `usdz`.
+    /// `usda`, `usdc` or `usdz` (by content).
     pub encoding: &'static str,
     /// `Y` or `Z`.
     pub up_axis: &'static str,
