@@ -6,7 +6,7 @@
 //! The modules are private; this page is the whole API, in five parts: the job file
 //! ([`spec`], [`parse_spec`], [`json_schema`]), loading ([`load_job`], [`LoadedJob`],
 //! [`InputPolicy`], the files a job reads), running ([`run_job`], [`RunOptions`],
-//! [`Progress`], [`validate_job`], [`pose`]), what a run leaves behind ([`layout`],
+//! [`Progress`], [`validate_job`], [`Posing`]), what a run leaves behind ([`layout`],
 //! [`Report`], [`FrameRecord`], [`merge_reports`], [`Outcome`]) and errors ([`JobError`]).
 //! The `anim` and `raytracer` types that appear in it are re-exported under [`anim`] and
 //! [`raytracer`].
@@ -32,7 +32,7 @@ mod motion_plot;
 mod outcome;
 mod pipeline;
 mod plan;
-mod pose_query;
+mod posing;
 mod report;
 mod scene;
 pub mod spec;
@@ -64,9 +64,7 @@ pub use cancel::CancelToken;
 pub use frames::FrameSet;
 pub use job_warnings::job_warnings;
 pub use pipeline::{NoProgress, Progress, RunOptions, frames_to_run, output_dir, report_path, run_job};
-pub use pose_query::{
-    JointOut, MeshOut, PoseJobRequest, PoseOutput, PoseRequest, PoseSample, PoseTimes, pose, pose_job,
-};
+pub use posing::{PoseAt, PoseClip, Posed, Posing};
 pub use validate_job::{ValidateOptions, ValidateReport, validate_job};
 
 // ---- what a run leaves behind

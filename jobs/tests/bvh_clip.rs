@@ -11,7 +11,7 @@ use anim::Clip;
 use anim::skinning::Skinning;
 use kinetrace_jobs::load_spec;
 use kinetrace_jobs::spec::parse_spec;
-use kinetrace_jobs::{PoseRequest, PoseTimes, pose};
+use kinetrace_jobs::{PoseAt, PoseClip, Posing};
 
 fn assets() -> Option<PathBuf> {
     test_support::require_asset(&["bvh/cmu_12_01_walk.bvh"])
@@ -82,23 +82,19 @@ fn bad_bvh_clips_are_refused_naming_the_field() {
 fn pose_with_a_bvh_clip_retargets() {
     let Some(assets) = assets() else { return };
     let bvh = assets.join("bvh/cmu_12_01_walk.bvh");
-    let frames = kinetrace_jobs::FrameSet::parse("0-20:5").unwrap();
-    let request = |clip: Option<PathBuf>| PoseRequest {
-        rig: bvh.clone(),
-        clip,
-        animation: None,
-        times: PoseTimes::Frames { frames: frames.clone(), fps: None },
-        vertices: false,
-        skinning: Skinning::Lbs,
-    };
-    let own = pose(&request(None)).unwrap();
-    let retargeted = pose(&request(Some(bvh.clone()))).unwrap();
-    assert!(retargeted.warnings.is_empty(), "{:?}", retargeted.warnings);
-    for (a, b) in own.samples.iter().zip(&retargeted.samples) {
-        assert_eq!(a.frame, b.frame);
-        for (ja, jb) in a.joints.iter().zip(&b.joints) {
-            let d: f64 = (0..3).map(|i| (ja.position[i] - jb.position[i]).powi(2)).sum::<f64>().sqrt();
-            assert!(d < 1e-9, "frame {:?} joint {}: {d}", a.frame, ja.name);
+    let own = Posing::of_rig(&bvh, &PoseClip::Own, Skinning::Lbs, 24.0).unwrap();
+    let retargeted = Posing::of_rig(&bvh, &PoseClip::File(bvh.clone()), Skinning::Lbs, 24.0).unwrap();
+    assert!(retargeted.warnings().is_empty(), "{:?}", retargeted.warnings());
+    let fps = own.motion_fps().expect("a BVH has its own rate");
+    assert_eq!(retargeted.motion_fps(), Some(fps));
+    for frame in (0..=20).step_by(5) {
+        let (a, b) = (
+            own.pose(PoseAt::MotionFrame { frame, fps }, false),
+            retargeted.pose(PoseAt::MotionFrame { frame, fps }, false),
+        );
+        for (j, (wa, wb)) in a.world.iter().zip(&b.world).enumerate() {
+            let d = (wa.translation - wb.translation).length();
+            assert!(d < 1e-9, "frame {frame} joint {}: {d}", own.rig().skeleton.joint(j).name);
         }
     }
 }

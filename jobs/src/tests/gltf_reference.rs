@@ -20,7 +20,7 @@ use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
 use crate::evaluate::Evaluator;
-use crate::pose_query::{PoseOutput, PoseRequest, PoseTimes, pose};
+use crate::posing::{PoseAt, PoseClip, Posed, Posing};
 use anim::Rig;
 use anim::skinning::Skinning;
 use serde_json::Value;
@@ -99,12 +99,12 @@ fn resolve_joint(rig: &Rig, mesh: usize, name: &str, label: &str) -> usize {
     *slots.get(k).unwrap_or_else(|| panic!("{label}: '{name}' but the skin has {} joints", slots.len()))
 }
 
-/// Diagonal of the bounding box of every skinned vertex of `output`'s first sample.
-fn model_size(output: &PoseOutput) -> f64 {
+/// Diagonal of the bounding box of every skinned vertex of the first pose.
+fn model_size(first: &Posed) -> f64 {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
-    for mesh in output.samples[0].meshes.as_ref().expect("vertices were requested") {
-        for v in &mesh.vertices {
+    for mesh in &first.vertices {
+        for v in mesh {
             for i in 0..3 {
                 lo[i] = lo[i].min(f64::from(v[i]));
                 hi[i] = hi[i].max(f64::from(v[i]));
@@ -131,28 +131,26 @@ fn check_reference(assets: &Path, ref_path: &Path) -> Outcome {
     assert!(!samples.is_empty(), "{label}: no samples");
     let times: Vec<f64> = samples.iter().map(|s| s["t"].as_f64().expect("sample t")).collect();
 
-    let request = PoseRequest {
-        rig: model.clone(),
-        clip: None,
-        animation: reference["clip"].as_str().map(str::to_string),
-        times: PoseTimes::Times(times.clone()),
-        vertices: true,
-        skinning: Skinning::Lbs,
+    let clip = match reference["clip"].as_str() {
+        Some(name) => PoseClip::Animation(name.to_string()),
+        None => PoseClip::Own,
     };
-    let output = pose(&request).unwrap_or_else(|e| panic!("{label}: kinetrace pose failed: {e}"));
+    let posing = Posing::of_rig(&model, &clip, Skinning::Lbs, 24.0)
+        .unwrap_or_else(|e| panic!("{label}: kinetrace pose failed: {e}"));
+    let posed: Vec<Posed> = times.iter().map(|&t| posing.pose(PoseAt::Time(t), true)).collect();
     let rig = anim::load_rig(&model).unwrap_or_else(|e| panic!("{label}: {e}"));
     let mesh = reference_mesh(&rig, &reference, &label);
-    let size = model_size(&output);
+    let size = model_size(&posed[0]);
     assert!(size.is_finite() && size > 0.0, "{label}: degenerate model size {size}");
     let tolerance = RELATIVE_TOLERANCE * size;
 
     let mut outcome = Outcome { joints: 0.0, vertices: 0.0, checked: 0 };
     let mut failures = Vec::new();
-    for (sample, (ref_sample, &t)) in output.samples.iter().zip(samples.iter().zip(&times)) {
+    for (sample, (ref_sample, &t)) in posed.iter().zip(samples.iter().zip(&times)) {
         let joints = ref_sample["joints"].as_object().unwrap_or_else(|| panic!("{label} t={t}: no joints"));
         for (name, want) in joints {
             let j = resolve_joint(&rig, mesh, name, &label);
-            let got = sample.joints[j].position;
+            let got = sample.world[j].translation.to_array();
             let want = vec3(want, &format!("{label} t={t} joint {name}"));
             let err = dist(got, want);
             outcome.joints = outcome.joints.max(err / size);
@@ -161,11 +159,11 @@ fn check_reference(assets: &Path, ref_path: &Path) -> Outcome {
                 failures.push(format!("t={t} joint {name}: got {got:?}, three.js {want:?} (error {err:.3e})"));
             }
         }
-        let vertices = &sample.meshes.as_ref().unwrap()[mesh].vertices;
+        let vertices = &sample.vertices[mesh];
         for v in ref_sample["vertices"].as_array().unwrap_or_else(|| panic!("{label} t={t}: no vertices")) {
             let index = v["index"].as_u64().expect("vertex index") as usize;
             let got = vertices.get(index).unwrap_or_else(|| panic!("{label}: vertex {index} out of range"));
-            let got = got.map(f64::from);
+            let got = got.to_array().map(f64::from);
             let want = vec3(&v["world"], &format!("{label} t={t} vertex {index}"));
             let err = dist(got, want);
             outcome.vertices = outcome.vertices.max(err / size);
