@@ -54,5 +54,5 @@ fn validate_checks_every_frame_without_rendering() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let o = run(&["validate", dqs.to_str().unwrap(), "--frames", "5", "--out", tmp.path().to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("frame 5 is not one of the job's frames"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("5: frame is not in the job's frame range"), "{}", stderr(&o));
 }

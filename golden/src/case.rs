@@ -255,14 +255,11 @@ impl GoldenCase {
                 load_spec(spec, None, dir.to_path_buf()).map_err(|e| e.map_problems(inline))?
             }
         };
-        let mut frames = match &file.frames {
+        let frames = match &file.frames {
             None => job.frames().clone(),
             Some(f) => FrameSet::parse(f).map_err(|e| Problem::field("frames", e.0).in_file(&path))?,
         };
-        if let Some(extra) = frames.frames().iter().find(|f| !job.frames().frames().contains(f)) {
-            let message = format!("frame {extra} is not one of the job's frames ({})", job.frames().spec());
-            return Err(Problem::field("frames", message).kind(ErrorKind::Mismatch).in_file(&path).into());
-        }
+        let mut frames = job.frames_among(Some(&frames)).map_err(|e| e.map_problems(|p| p.in_file(&path)))?;
         if let Some(only) = only {
             let picked: Vec<i64> = frames.frames().iter().copied().filter(|f| only.frames().contains(f)).collect();
             if picked.is_empty() {

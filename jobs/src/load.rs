@@ -72,6 +72,28 @@ impl LoadedJob {
     pub fn frames(&self) -> &FrameSet {
         &self.frames
     }
+    /// `asked` when every one of its frames is among the job's (an error naming the field
+    /// `frames` and the first frames outside otherwise), or the job's frames when `None`: the
+    /// one check of a frame subset, for `render --frames`, `validate --frames`, farm chunks and
+    /// golden cases.
+    pub fn frames_among(&self, asked: Option<&FrameSet>) -> Result<FrameSet, JobError> {
+        let Some(frames) = asked else { return Ok(self.frames.clone()) };
+        let outside: Vec<i64> = frames.frames().iter().copied().filter(|f| !self.frames.frames().contains(f)).collect();
+        if outside.is_empty() {
+            return Ok(frames.clone());
+        }
+        let shown: Vec<String> = outside.iter().take(8).map(i64::to_string).collect();
+        let message = format!(
+            "{}: {} not in the job's frame range {} ({}{})",
+            frames.spec(),
+            if outside.len() == 1 { "frame is" } else { "frames are" },
+            self.frames.spec(),
+            shown.join(", "),
+            if outside.len() > 8 { ", ..." } else { "" }
+        );
+        Err(Problem::field("frames", message).kind(crate::error::ErrorKind::Mismatch).into())
+    }
+
     /// sha256 of the spec and every file it reads (see [`crate::content_hash`]).
     pub fn content_hash(&self) -> &str {
         &self.content_hash

@@ -25,7 +25,7 @@ use raytracer::{ExrOptions, RenderSettings, SceneAccel, UpdateHint};
 use crate::camera::CameraPlan;
 use crate::cancel::CancelToken;
 use crate::checks::{CheckBaseline, MotionChecks, run_checks_with_masks};
-use crate::error::{ErrorKind, FieldPath, InputError, JobError, Problem};
+use crate::error::{FieldPath, InputError, JobError, Problem};
 use crate::evaluate::Evaluator;
 use crate::frame_record::{FileDigest, FrameRecord};
 use crate::frames::FrameSet;
@@ -125,21 +125,7 @@ pub(crate) fn output_dir_error(dir: &Path, from_option: bool, e: std::io::Error)
 
 /// The frames a run covers: `opts.frames`, checked against the job's range, or the job's.
 pub fn frames_to_run(job: &LoadedJob, opts: &RunOptions) -> Result<FrameSet, JobError> {
-    let Some(frames) = &opts.frames else { return Ok(job.frames.clone()) };
-    let outside: Vec<i64> = frames.frames().iter().copied().filter(|f| !job.frames.frames().contains(f)).collect();
-    if !outside.is_empty() {
-        let shown: Vec<String> = outside.iter().take(8).map(i64::to_string).collect();
-        let message = format!(
-            "{}: {} not in the job's frame range {} ({}{})",
-            frames.spec(),
-            if outside.len() == 1 { "frame is" } else { "frames are" },
-            job.frames.spec(),
-            shown.join(", "),
-            if outside.len() > 8 { ", ..." } else { "" }
-        );
-        return Err(Problem::field("frames", message).kind(ErrorKind::Mismatch).into());
-    }
-    Ok(frames.clone())
+    job.frames_among(opts.frames.as_ref())
 }
 
 /// Where a run over `frames` writes its report (see [`layout::report`]).

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::checks::ik_check;
 use crate::checks::{CheckBaseline, CheckResult, FaceMasks, MotionChecks, run_checks_with_masks};
-use crate::error::{ErrorKind, JobError, Problem};
+use crate::error::JobError;
 use crate::evaluate::Evaluator;
 use crate::frames::FrameSet;
 use crate::layout::{self, FrameFiles};
@@ -85,15 +85,7 @@ pub struct ValidateOptions {
 pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateReport, JobError> {
     let started = Instant::now();
     let spec = &job.spec;
-    let frames = opts.frames.clone().unwrap_or_else(|| job.frames.clone());
-    if let Some(f) = frames.frames().iter().find(|f| !job.frames.frames().contains(f)) {
-        return Err(Problem::field(
-            "frames",
-            format!("frame {f} is not one of the job's frames ({})", job.frames.spec()),
-        )
-        .kind(ErrorKind::Mismatch)
-        .into());
-    }
+    let frames = job.frames_among(opts.frames.as_ref())?;
     let skinning = Skinning::from(spec.skinning);
     let mut eval = Evaluator::new(&job.rig, &job.clip, skinning);
     eval.mesh_skinning = mesh_skinning(job)?;
@@ -114,18 +106,10 @@ pub fn validate_job(job: &LoadedJob, opts: &ValidateOptions) -> Result<ValidateR
         crate::motion_plot::write_motion_html(dir, &spec.name, &motion, &spec.checks)?;
     }
     // The mask images' framing: the clip's bounds over the job's frames (like the renders).
-    let view = if opts.mask_images && opts.out_dir.is_some() {
-        let mut b: Option<(Vec3, Vec3)> = None;
-        for &f in job.frames.frames() {
-            eval.evaluate(f as f64 / spec.fps, true);
-            if let Some((lo, hi)) = eval.bounds() {
-                b = Some(b.map_or((lo, hi), |(l, h)| (l.min(lo), h.max(hi))));
-            }
-        }
-        b
-    } else {
-        None
-    };
+    let view = (opts.mask_images && opts.out_dir.is_some()).then(|| {
+        let b = crate::plan::JobPlan::compute(job, &mut eval).bounds();
+        (b.min, b.max)
+    });
     let threshold = spec.checks.max_local_volume_change.unwrap_or(0.1) as f32;
     let mut out = Vec::with_capacity(frames.len());
     for &frame in frames.frames() {
