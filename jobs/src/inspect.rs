@@ -395,7 +395,7 @@ fn is_keyframe_clip(path: &Path) -> Result<bool, JobError> {
 /// Inspects `path`: a `.gltf`/`.glb`, `.fbx`, `.bvh`, JSON rig, JSON keyframe clip or USD file.
 pub fn inspect(path: &Path) -> Result<Inspection, JobError> {
     let file = path.display().to_string();
-    let source = if anim::import::usd_content(path).is_some() { RigSource::Usd } else { RigSource::from_path(path)? };
+    let source = anim::import::rig_format(path)?;
     if source == RigSource::Json && is_keyframe_clip(path)? {
         let desc = crate::load::read_keyframe_file(path)?;
         let name = path.file_stem().map_or("clip".into(), |s| s.to_string_lossy().into_owned());
