@@ -95,6 +95,11 @@ pub struct SkinnedMesh {
     /// Texture coordinates per set (`TEXCOORD_0`, `TEXCOORD_1`), one per vertex, `(0, 0)` at
     /// the top-left of an image. Set 1 is read only when the material uses it.
     pub texcoords: [Option<Vec<glam::Vec2>>; 2],
+    /// The skinning method the file asks for (an FBX skin deformer's dual-quaternion
+    /// method, USD's `primvars:skel:skinningMethod = "dualQuaternion"`); `None` when it asks
+    /// for none beyond the default linear blend. A job's `skinning_by_mesh` overrides it, and
+    /// it overrides the job's `skinning`.
+    pub skinning: Option<crate::skinning::Skinning>,
 }
 
 impl SkinnedMesh {

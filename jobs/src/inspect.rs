@@ -112,6 +112,10 @@ pub struct MeshInfo {
     pub morph_targets: usize,
     /// Its material's index into `materials`.
     pub material: Option<usize>,
+    /// The skinning method the file asks for (`"dqs"`: an FBX or USD mesh's dual
+    /// quaternions); absent when it asks for none (the job's `skinning` then applies).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub skinning: Option<&'static str>,
 }
 
 /// One material.
@@ -287,6 +291,7 @@ fn rig_info(rig: &Rig) -> RigInfo {
             triangles: m.indices.len(),
             morph_targets: m.morph_targets.len(),
             material: m.material,
+            skinning: m.skinning.map(|s| s.name()),
         })
         .collect();
     let materials = rig

@@ -76,8 +76,9 @@ pub trait Progress: Sync {
 pub struct NoProgress;
 impl Progress for NoProgress {}
 
-/// Each rig mesh's skinning method from the job's `skinning_by_mesh` (`None`: the job's
-/// `skinning`), the one reading of it that `render`, `validate` and `pose --job` share. Every
+/// Each rig mesh's skinning method: the job's `skinning_by_mesh`, else the method the rig
+/// file asks for (an FBX or USD mesh's dual quaternions), else `None` (the job's
+/// `skinning`); the one reading of it that `render`, `validate` and `pose --job` share. Every
 /// name that is not one of the rig's meshes is a problem.
 pub(crate) fn mesh_skinning(job: &LoadedJob) -> Result<Vec<Option<Skinning>>, InputError> {
     let by_mesh = &job.spec.skinning_by_mesh;
@@ -98,7 +99,9 @@ pub(crate) fn mesh_skinning(job: &LoadedJob) -> Result<Vec<Option<Skinning>>, In
         .collect();
     match InputError::new(problems) {
         Some(e) => Err(e),
-        None => Ok(job.rig.meshes.iter().map(|m| by_mesh.get(&m.name).map(|s| Skinning::from(*s))).collect()),
+        None => {
+            Ok(job.rig.meshes.iter().map(|m| by_mesh.get(&m.name).map(|s| Skinning::from(*s)).or(m.skinning)).collect())
+        }
     }
 }
 

@@ -40,10 +40,12 @@ pub struct JobSpec {
     /// Frames per second: frame `f` samples the clip at time `f / fps` seconds.
     #[serde(default = "default_fps")]
     pub fps: f64,
-    /// Skinning method for every mesh.
+    /// Skinning method for every mesh whose rig file asks for none (an FBX or USD mesh that
+    /// asks for dual quaternions gets them).
     #[serde(default)]
     pub skinning: SkinningSpec,
-    /// Skinning method per mesh (glTF node or JSON body name), overriding `skinning`.
+    /// Skinning method per mesh (glTF node or JSON body name), overriding `skinning` and the
+    /// rig file's own method.
     #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub skinning_by_mesh: std::collections::BTreeMap<String, SkinningSpec>,
     /// Image size, sampling, camera, lights and materials. Default: every render field's

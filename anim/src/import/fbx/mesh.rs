@@ -92,6 +92,7 @@ pub(crate) fn read_meshes(
                 base_color: [1.0; 3],
                 material,
                 texcoords: [part.uvs, None],
+                skinning: skin.method,
             };
             m.validate().map_err(|e| e.context(format!("{what} part {slot}")))?;
             out.push(ReadMesh { mesh: m, channels: shapes.iter().map(|s| s.channel).collect(), node: node_id });

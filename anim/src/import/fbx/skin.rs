@@ -17,6 +17,8 @@
 
 use glam::DAffine3;
 
+use crate::skinning::Skinning;
+
 use super::skeleton::{NodeTree, affine};
 use crate::error::{Error, Result};
 
@@ -31,6 +33,8 @@ pub(crate) struct Skin {
     pub(crate) inverse_bind: Vec<DAffine3>,
     /// `(slot, weight)` per control point, weights summing to 1.
     pub(crate) weights: Vec<Vec<(u16, f32)>>,
+    /// Dual quaternions when the deformer asks for them (`None`: linear blend).
+    pub(crate) method: Option<Skinning>,
 }
 
 /// The skinning of `mesh`, instanced by the node of joint `node_joint`: its first skin
@@ -49,13 +53,17 @@ pub(crate) fn read_skin(
             mesh.skin_deformers.len()
         ));
     }
-    if matches!(deformer.skinning_method, ufbx::SkinningMethod::DualQuaternion | ufbx::SkinningMethod::BlendedDqLinear)
-    {
-        warnings.push(format!(
-            "mesh '{}' asks for dual quaternion skinning ({:?}); the job's `skinning` (\"dqs\") selects it",
-            mesh.element.name, deformer.skinning_method
-        ));
-    }
+    let method = match deformer.skinning_method {
+        ufbx::SkinningMethod::DualQuaternion => Some(Skinning::Dqs),
+        ufbx::SkinningMethod::BlendedDqLinear => {
+            warnings.push(format!(
+                "mesh '{}' blends dual quaternion and linear skinning per vertex; it is skinned with dual quaternions throughout",
+                mesh.element.name
+            ));
+            Some(Skinning::Dqs)
+        }
+        _ => None,
+    };
     if deformer.clusters.len() >= u16::MAX as usize {
         return Err(Error::new(format!(
             "skin '{}' has {} clusters; at most {} are supported",
@@ -143,11 +151,16 @@ pub(crate) fn read_skin(
             mesh.element.name, mesh.num_vertices
         ));
     }
-    Ok(Skin { joints, inverse_bind, weights })
+    Ok(Skin { joints, inverse_bind, weights, method })
 }
 
 /// The skinning of an unskinned mesh: every control point follows its node rigidly (its
 /// geometry is in the node's space once ufbx has baked geometric transforms).
 pub(crate) fn rigid(joint: usize, vertices: usize) -> Skin {
-    Skin { joints: vec![joint], inverse_bind: vec![DAffine3::IDENTITY], weights: vec![vec![(0, 1.0)]; vertices] }
+    Skin {
+        joints: vec![joint],
+        inverse_bind: vec![DAffine3::IDENTITY],
+        weights: vec![vec![(0, 1.0)]; vertices],
+        method: None,
+    }
 }

@@ -314,3 +314,21 @@ fn blend_shapes_become_morph_targets_and_cameras_keep_their_view() {
     let (yfov_deg, _) = cam.perspective().unwrap();
     assert!((yfov_deg - 40.0).abs() < 1e-6, "{yfov_deg}");
 }
+
+#[test]
+fn a_skin_deformer_asking_for_dual_quaternions_gets_them() {
+    let dir = folder("dqs");
+    let linear = load_text(&dir, &ascii_fbx(1, 1.0, 1.0, "tex.png", "9")).unwrap();
+    assert_eq!(linear.meshes[0].skinning, None, "the default linear blend asks for nothing");
+    for (kind, warned) in [("DualQuaternion", false), ("Blend", true)] {
+        let text = ascii_fbx(1, 1.0, 1.0, "tex.png", "9").replacen(
+            "\"Deformer::Skin\", \"Skin\" {\n\t\tVersion: 101",
+            &format!("\"Deformer::Skin\", \"Skin\" {{\n\t\tVersion: 101\n\t\tSkinningType: \"{kind}\""),
+            1,
+        );
+        assert!(text.contains("SkinningType"), "the skin deformer was not found in the test file");
+        let rig = load_text(&dir, &text).unwrap();
+        assert_eq!(rig.meshes[0].skinning, Some(Skinning::Dqs), "{kind}");
+        assert_eq!(rig.warnings.iter().any(|w| w.contains("blends dual quaternion and linear")), warned, "{kind}");
+    }
+}

@@ -690,6 +690,8 @@ fn read_primitive(
         // Set by `gltf_material::attach_material`.
         material: None,
         texcoords: [None, None],
+        // glTF has no skinning method: the job's.
+        skinning: None,
     };
     mesh.validate()?;
     Ok(mesh)

@@ -29,6 +29,7 @@ use super::skeleton::{UsdSkeleton, affine};
 use super::values::{attr_metadata, floats, ints, matrix, number, token, tokens, usd_err, vec2s, vec3s};
 use crate::error::{Error, Result};
 use crate::mesh::{Influences, MorphTarget, SkinnedMesh};
+use crate::skinning::Skinning;
 
 /// The most points, face-vertex indices or influences per point one mesh may have.
 const MAX_ELEMENTS: usize = 1 << 26;
@@ -427,6 +428,17 @@ pub(crate) fn read_mesh(stage: &Stage, path: &str, ctx: &MeshContext, warnings: 
             blend_names.push(name.clone());
         }
     }
+    // UsdSkel's skinning method (`classicLinear`, the fallback, or `dualQuaternion`).
+    let skinning = match token(&attr("primvars:skel:skinningMethod"))?.as_deref() {
+        Some("dualQuaternion") => Some(Skinning::Dqs),
+        Some("classicLinear") | None => None,
+        Some(other) => {
+            warnings.push(format!(
+                "Mesh {path}: primvars:skel:skinningMethod '{other}' is not a UsdSkel method; skinned as the job says"
+            ));
+            None
+        }
+    };
     let name = path.rsplit('/').next().unwrap_or(path).to_string();
     let mesh = SkinnedMesh {
         name,
@@ -445,6 +457,7 @@ pub(crate) fn read_mesh(stage: &Stage, path: &str, ctx: &MeshContext, warnings: 
             (!vertex_st.is_empty()).then(|| vertex_st.iter().map(|t| Vec2::new(t.x, 1.0 - t.y)).collect()),
             None,
         ],
+        skinning,
     };
     mesh.validate().map_err(|e| at(e.message))?;
     Ok(UsdMesh { mesh, blend_shapes: blend_names })

@@ -161,3 +161,30 @@ fn content_decides_the_encoding() {
     let e = crate::load_rig(&write("not_usd.usdc", "plain text")).unwrap_err().to_string();
     assert!(e.contains("is not a USD file"), "{e}");
 }
+
+#[test]
+fn usd_skinning_method_dual_quaternion_is_the_meshs_method() {
+    let plain = super::load_usd_rig(&write("linear.usda", STAGE)).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(plain.meshes[0].skinning, None);
+    let anchor = "uniform token[] skel:joints = [\"a/b\"]";
+    assert!(STAGE.contains(anchor));
+    for (method, want, warned) in [
+        ("dualQuaternion", Some(crate::skinning::Skinning::Dqs), false),
+        ("classicLinear", None, false),
+        ("spline", None, true),
+    ] {
+        let text = STAGE.replacen(
+            anchor,
+            &format!("uniform token primvars:skel:skinningMethod = \"{method}\"\n        {anchor}"),
+            1,
+        );
+        let rig = super::load_usd_rig(&write(&format!("{method}.usda"), &text)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(rig.meshes[0].skinning, want, "{method}");
+        assert_eq!(
+            rig.warnings.iter().any(|w| w.contains("is not a UsdSkel method")),
+            warned,
+            "{method}: {:?}",
+            rig.warnings
+        );
+    }
+}
