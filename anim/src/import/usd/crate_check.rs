@@ -15,22 +15,12 @@
 //! what the section's bytes could hold after decompression, that is `MAX_EXPANSION` elements
 //! per byte (LZ4 expands at most 255 times, and the integer
 //! coding packs up to four small integers per byte), nor `MAX_ELEMENTS`. That bounds memory
-//! by a constant times the file's size. The element counts of the array values the FIELDS
-//! section names (attribute defaults: points, indices, weights) are checked the same way.
-//! Not checked: arrays inside time samples and dictionaries, which are reached through
-//! nested value representations; decoding those is the reader's whole job.
+//! by a constant times the file's size. Then every value the FIELDS section names is walked
+//! the way openusd reads it, arrays, time samples, dictionaries and list ops included, with
+//! every count against the file's bytes and nesting bounded ([`super::crate_values`]).
 
+use super::crate_values::{MAX_ELEMENTS, MAX_EXPANSION, Walker, u64_at};
 use crate::error::{Error, Result};
-
-/// Elements one byte of a section may decode to, at most (see the module docs).
-const MAX_EXPANSION: u64 = 1024;
-/// The most elements any table may have.
-const MAX_ELEMENTS: u64 = 1 << 27;
-
-fn u64_at(b: &[u8], at: u64) -> Option<u64> {
-    let at = usize::try_from(at).ok()?;
-    Some(u64::from_le_bytes(b.get(at..at.checked_add(8)?)?.try_into().ok()?))
-}
 
 /// Walks the leading counts and compressed blocks of a section, in openusd's reading order
 /// (`usdc/reader.rs`: `read_tokens`, `read_strings`, `read_fields`, `read_fieldsets`,
@@ -81,13 +71,11 @@ fn check_section(bytes: &[u8], name: &str, start: u64, end: u64) -> Result<()> {
     Ok(())
 }
 
-/// The array values the FIELDS section's value representations point to: each array's
-/// element count (read by openusd's `unpack_array_len` into `vec![T; count]`) must fit in the
-/// bytes after it. The representations are one LZ4 block (openusd's `read_compressed`: a
-/// chunk-count byte, 0, then the block), 8 bytes each: bit 63 array, bit 62 inlined, the low
-/// 48 bits the payload offset.
-fn check_field_arrays(bytes: &[u8], version: (u8, u8), start: u64, end: u64) -> Result<()> {
-    let bad = |what: String| Error::new(format!("is a malformed usdc file: {what}"));
+/// The values the FIELDS section's value representations name, walked as openusd reads them
+/// ([`Walker`]). The representations are one LZ4 block (openusd's `read_compressed`: a
+/// chunk-count byte, 0, then the block), 8 bytes each, after the field count and the block of
+/// token indices.
+fn check_field_values(bytes: &[u8], version: (u8, u8), start: u64, end: u64) -> Result<()> {
     let count = u64_at(bytes, start).unwrap_or(0);
     let indices = u64_at(bytes, start + 8).unwrap_or(0);
     let reps_at = start + 16 + indices;
@@ -100,33 +88,16 @@ fn check_field_arrays(bytes: &[u8], version: (u8, u8), start: u64, end: u64) -> 
     };
     // Chunked blocks (a non-zero first byte) are openusd's todo!() (caught); nothing to check.
     let Some((&0, lz4)) = block.split_first() else { return Ok(()) };
-    let mut reps = vec![0u8; (count as usize).saturating_mul(8)];
+    // LZ4 expands at most 255 times: the buffer is bounded by the block, not by the count.
+    let mut reps = vec![0u8; (count as usize).saturating_mul(8).min(lz4.len().saturating_mul(256) + 64)];
     let Ok(n) = lz4_flex::decompress_into(lz4, &mut reps) else {
-        return Err(bad("the FIELDS section's value representations do not decompress".into()));
+        return Err(Error::new(
+            "is a malformed usdc file: the FIELDS section's value representations do not decompress",
+        ));
     };
-    let len = bytes.len() as u64;
+    let mut walker = Walker::new(bytes, version);
     for rep in reps[..n - n % 8].chunks_exact(8) {
-        let rep = u64::from_le_bytes(rep.try_into().unwrap_or([0; 8]));
-        let (array, inlined, payload) = (rep >> 63 == 1, (rep >> 62) & 1 == 1, rep & ((1 << 48) - 1));
-        if !array || inlined || payload == 0 {
-            continue;
-        }
-        let at = if version < (0, 5) { payload + 4 } else { payload };
-        let declared = if version < (0, 7) {
-            usize::try_from(at)
-                .ok()
-                .and_then(|a| bytes.get(a..a + 4))
-                .map(|b| u64::from(u32::from_le_bytes(b.try_into().unwrap_or([0; 4]))))
-        } else {
-            u64_at(bytes, at)
-        };
-        let Some(declared) = declared else {
-            return Err(bad(format!("an array value at byte {payload} is past the end ({len} bytes)")));
-        };
-        let most = (len - at.min(len)).saturating_mul(MAX_EXPANSION).min(MAX_ELEMENTS);
-        if declared > most {
-            return Err(bad(format!("an array value at byte {payload} declares {declared} elements (at most {most})")));
-        }
+        walker.check_field(u64::from_le_bytes(rep.try_into().unwrap_or([0; 8])))?;
     }
     Ok(())
 }
@@ -166,7 +137,7 @@ pub(crate) fn check_crate(bytes: &[u8]) -> Result<()> {
         }
         check_section(bytes, &name, start, start + size)?;
         if name == "FIELDS" {
-            check_field_arrays(bytes, (major, minor), start, start + size)?;
+            check_field_values(bytes, (major, minor), start, start + size)?;
         }
     }
     Ok(())
@@ -174,6 +145,7 @@ pub(crate) fn check_crate(bytes: &[u8]) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::crate_values::MAX_DEPTH;
     use super::*;
 
     /// A header and a one-section table of contents (at 200): PATHS at 96, `size` bytes,
@@ -210,5 +182,212 @@ mod tests {
         let mut old = crate_file(10, 64);
         old[9] = 3;
         assert!(check_crate(&old).unwrap_err().message.contains("crate version 0.3.0"));
+    }
+
+    // Value representation flags and openusd's `usdc::layout::Type` numbers.
+    const ARRAY: u64 = 1 << 63;
+    const INLINED: u64 = 1 << 62;
+    const DOUBLE: u8 = 9;
+    const VEC3F: u8 = 24;
+    const DICTIONARY: u8 = 31;
+    const TOKEN_LIST_OP: u8 = 32;
+    const REFERENCE_LIST_OP: u8 = 35;
+    const TIME_SAMPLES: u8 = 46;
+
+    fn rep(ty: u8, payload: u64, flags: u64) -> u64 {
+        flags | (u64::from(ty) << 48) | payload
+    }
+
+    /// Values laid out from byte 88 of a crate file on (right after its header).
+    #[derive(Default)]
+    struct Values(Vec<u8>);
+
+    impl Values {
+        /// The file offset the next bytes go to.
+        fn at(&self) -> u64 {
+            88 + self.0.len() as u64
+        }
+        fn put(&mut self, bytes: &[u8]) -> u64 {
+            let at = self.at();
+            self.0.extend_from_slice(bytes);
+            at
+        }
+        fn u64s(&mut self, words: &[u64]) -> u64 {
+            let at = self.at();
+            for w in words {
+                self.put(&w.to_le_bytes());
+            }
+            at
+        }
+        /// An array of `count` elements of `size` bytes (zeros), at most `have` of them written.
+        fn array(&mut self, count: u64, size: usize, have: usize) -> u64 {
+            let at = self.u64s(&[count]);
+            self.put(&vec![0; size * have]);
+            at
+        }
+        /// Time samples: the times (a double array of `times` entries), then `samples`
+        /// declared, `reps` written.
+        fn time_samples(&mut self, times: u64, samples: u64, reps: &[u64]) -> u64 {
+            let times_array = self.array(times, 8, times as usize);
+            let at = self.u64s(&[8, rep(DOUBLE, times_array, ARRAY), 8, samples]);
+            self.u64s(reps);
+            at
+        }
+        /// A dictionary of one entry per rep (string index 0, the rep right after its jump).
+        fn dictionary(&mut self, count: u64, reps: &[u64]) -> u64 {
+            let at = self.u64s(&[count]);
+            for r in reps {
+                self.put(&0u32.to_le_bytes());
+                self.u64s(&[8, *r]);
+            }
+            at
+        }
+    }
+
+    /// A crate file (version 0.8.0) of `values`, then a FIELDS section naming `reps`, then
+    /// its table of contents.
+    fn fields_file(values: &Values, reps: &[u64]) -> Vec<u8> {
+        let mut b = vec![0u8; 88];
+        b[..8].copy_from_slice(b"PXR-USDC");
+        b[8..11].copy_from_slice(&[0, 8, 0]);
+        b.extend_from_slice(&values.0);
+        let start = b.len() as u64;
+        let raw: Vec<u8> = reps.iter().flat_map(|r| r.to_le_bytes()).collect();
+        let lz4 = lz4_flex::compress(&raw);
+        for w in [reps.len() as u64, 0, lz4.len() as u64 + 1] {
+            b.extend_from_slice(&w.to_le_bytes());
+        }
+        b.push(0);
+        b.extend_from_slice(&lz4);
+        let (size, toc) = (b.len() as u64 - start, b.len() as u64);
+        b[16..24].copy_from_slice(&toc.to_le_bytes());
+        b.extend_from_slice(&1u64.to_le_bytes());
+        b.extend_from_slice(b"FIELDS\0\0\0\0\0\0\0\0\0\0");
+        b.extend_from_slice(&start.to_le_bytes());
+        b.extend_from_slice(&size.to_le_bytes());
+        b
+    }
+
+    fn refusal(values: &Values, reps: &[u64]) -> String {
+        check_crate(&fields_file(values, reps)).unwrap_err().message
+    }
+
+    #[test]
+    fn well_formed_values_pass() {
+        let mut v = Values::default();
+        let points = v.array(3, 12, 3);
+        let samples = v.time_samples(2, 2, &[rep(VEC3F, points, ARRAY), rep(VEC3F, points, ARRAY)]);
+        let inner = v.dictionary(1, &[rep(1, 1, INLINED)]);
+        let outer = v.dictionary(2, &[rep(DICTIONARY, inner, 0), rep(TIME_SAMPLES, samples, 0)]);
+        // A token list op: explicit items (3 tokens) and deleted items (none).
+        let list = v.put(&[0b1011]);
+        v.u64s(&[3]);
+        v.put(&[0; 12]);
+        v.u64s(&[0]);
+        let fields = [
+            rep(VEC3F, points, ARRAY),
+            rep(VEC3F, 0, ARRAY),
+            // An empty string array, as usd-core writes one: payload 0.
+            rep(10, 0, ARRAY),
+            rep(TIME_SAMPLES, samples, 0),
+            rep(DICTIONARY, outer, 0),
+            rep(TOKEN_LIST_OP, list, 0),
+        ];
+        assert!(check_crate(&fields_file(&v, &fields)).is_ok());
+        // The same file with a field past the end: openusd's own (clean) error there.
+        let past = rep(TIME_SAMPLES, 1 << 40, 0);
+        assert!(check_crate(&fields_file(&v, &[fields[3], past])).is_ok());
+    }
+
+    #[test]
+    fn a_huge_time_sample_count_is_refused() {
+        let mut v = Values::default();
+        let samples = v.time_samples(2, 1 << 40, &[rep(1, 1, INLINED), rep(1, 0, INLINED)]);
+        let e = refusal(&v, &[rep(TIME_SAMPLES, samples, 0)]);
+        assert!(
+            e.contains(&format!("a time-samples value at byte {samples} declares 1099511627776 samples (at most")),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_huge_array_inside_time_samples_is_refused() {
+        let mut v = Values::default();
+        let good = v.array(2, 12, 2);
+        let huge = v.array(1 << 40, 12, 1);
+        let samples = v.time_samples(2, 2, &[rep(VEC3F, good, ARRAY), rep(VEC3F, huge, ARRAY)]);
+        let e = refusal(&v, &[rep(TIME_SAMPLES, samples, 0)]);
+        assert!(e.contains(&format!("an array value at byte {huge} declares 1099511627776 elements")), "{e}");
+    }
+
+    #[test]
+    fn a_huge_dictionary_is_refused() {
+        let mut v = Values::default();
+        let dict = v.dictionary(1 << 40, &[rep(1, 1, INLINED)]);
+        let e = refusal(&v, &[rep(DICTIONARY, dict, 0)]);
+        assert!(e.contains(&format!("a dictionary at byte {dict} declares 1099511627776 entries (at most")), "{e}");
+    }
+
+    /// A chain of `n` dictionaries, each the one entry of the one before.
+    fn nested(n: u32) -> (Values, u64) {
+        let mut v = Values::default();
+        let mut inner = rep(1, 1, INLINED);
+        for _ in 0..n {
+            inner = rep(DICTIONARY, v.dictionary(1, &[inner]), 0);
+        }
+        (v, inner)
+    }
+
+    #[test]
+    fn dictionaries_nested_deeper_than_the_limit_are_refused() {
+        // The innermost value (a bool) is inside `n` dictionaries.
+        let (v, top) = nested(MAX_DEPTH);
+        assert!(check_crate(&fields_file(&v, &[top])).is_ok());
+        let (v, top) = nested(MAX_DEPTH + 1);
+        let e = refusal(&v, &[top]);
+        assert!(e.contains("is nested more than 32 deep"), "{e}");
+    }
+
+    #[test]
+    fn time_samples_that_hold_themselves_are_refused() {
+        let mut v = Values::default();
+        let times = v.array(1, 8, 1);
+        // Jump 8 to the times, jump 8 to the count, one sample: this very value.
+        let at = v.at();
+        v.u64s(&[8, rep(DOUBLE, times, ARRAY), 8, 1, rep(TIME_SAMPLES, at, 0)]);
+        let e = refusal(&v, &[rep(TIME_SAMPLES, at, 0)]);
+        // The 33rd time-samples value reads its times 33 deep: those are refused.
+        assert!(e.contains(&format!("a value at byte {times} is nested more than 32 deep")), "{e}");
+    }
+
+    #[test]
+    fn a_huge_list_op_is_refused() {
+        let mut v = Values::default();
+        // Added items (bit 2): 2^40 tokens.
+        let list = v.put(&[0b100]);
+        v.u64s(&[1 << 40, 0]);
+        let e = refusal(&v, &[rep(TOKEN_LIST_OP, list, 0)]);
+        assert!(e.contains(&format!("a list op at byte {list} declares 1099511627776 items (at most")), "{e}");
+        let mut v = Values::default();
+        let list = v.put(&[0b10]);
+        v.u64s(&[1 << 40]);
+        let e = refusal(&v, &[rep(REFERENCE_LIST_OP, list, 0)]);
+        assert!(e.contains(&format!("a list op at byte {list} declares 1099511627776 references (at most")), "{e}");
+    }
+
+    #[test]
+    fn values_that_share_data_are_bounded() {
+        // 2000 samples, each the same dictionary of 2000 entries: 4 million visits.
+        let mut v = Values::default();
+        let dict = v.dictionary(2000, &vec![rep(1, 1, INLINED); 2000]);
+        let samples = v.time_samples(2000, 2000, &vec![rep(DICTIONARY, dict, 0); 2000]);
+        let e = refusal(&v, &[rep(TIME_SAMPLES, samples, 0)]);
+        assert!(e.contains("visits more than"), "{e}");
+        // 20000 samples of one 100 KB array: 2 GB decoded.
+        let mut v = Values::default();
+        let big = v.array(100_000 / 12, 12, 100_000 / 12);
+        let samples = v.time_samples(20_000, 20_000, &vec![rep(VEC3F, big, ARRAY); 20_000]);
+        let e = refusal(&v, &[rep(TIME_SAMPLES, samples, 0)]);
+        assert!(e.contains("decode to more than 1073741824 bytes"), "{e}");
     }
 }

@@ -21,12 +21,13 @@
 //! panics on some malformed crate files (`todo!()` for crate versions before 0.4.0, slicing
 //! on bad offsets), so reading runs under `catch_unwind` and a panic becomes an error naming
 //! the file. It also allocates the element counts a crate file declares before checking them
-//! against the file's size; [`crate_check`] checks a crate file's table of contents and
-//! section sizes before openusd reads it.
+//! against the file's size; [`crate_check`] checks a crate file's table of contents, section
+//! sizes and every value's counts and nesting ([`crate_values`]) before openusd reads it.
 
 mod animation;
 mod camera;
 mod crate_check;
+mod crate_values;
 mod material;
 mod mesh;
 pub mod motion;
