@@ -17,8 +17,10 @@
 //! coding packs up to four small integers per byte), nor `MAX_ELEMENTS`. That bounds memory
 //! by a constant times the file's size. Then every value the FIELDS section names is walked
 //! the way openusd reads it, arrays, time samples, dictionaries and list ops included, with
-//! every count against the file's bytes and nesting bounded ([`super::crate_values`]).
+//! every count against the file's bytes and nesting bounded ([`super::crate_values`]), and
+//! the path tree is walked the way openusd builds it ([`super::crate_paths`]).
 
+use super::crate_paths::check_paths;
 use super::crate_values::{MAX_ELEMENTS, MAX_EXPANSION, Walker, u64_at};
 use crate::error::{Error, Result};
 
@@ -123,6 +125,8 @@ pub(crate) fn check_crate(bytes: &[u8]) -> Result<()> {
     if !(1..64).contains(&count) {
         return Err(Error::new(format!("is a malformed usdc file: its table of contents lists {count} sections")));
     }
+    // The first of each name is the one openusd reads (`find_section`).
+    let (mut tokens_at, mut paths_at) = (None, None);
     for s in 0..count {
         let at = toc + 8 + s * 32;
         let name_bytes = usize::try_from(at).ok().and_then(|a| bytes.get(a..a + 16)).ok_or_else(|| {
@@ -136,9 +140,17 @@ pub(crate) fn check_crate(bytes: &[u8]) -> Result<()> {
             )));
         }
         check_section(bytes, &name, start, start + size)?;
+        match name.as_str() {
+            "TOKENS" => tokens_at = tokens_at.or(Some(start)),
+            "PATHS" => paths_at = paths_at.or(Some(start)),
+            _ => {}
+        }
         if name == "FIELDS" {
             check_field_values(bytes, (major, minor), start, start + size)?;
         }
+    }
+    if let (Some(tokens_at), Some(paths_at)) = (tokens_at, paths_at) {
+        check_paths(bytes, tokens_at, paths_at)?;
     }
     Ok(())
 }

@@ -22,11 +22,13 @@
 //! on bad offsets), so reading runs under `catch_unwind` and a panic becomes an error naming
 //! the file. It also allocates the element counts a crate file declares before checking them
 //! against the file's size; [`crate_check`] checks a crate file's table of contents, section
-//! sizes and every value's counts and nesting ([`crate_values`]) before openusd reads it.
+//! sizes, every value's counts and nesting ([`crate_values`]) and its path tree
+//! ([`crate_paths`]) before openusd reads it.
 
 mod animation;
 mod camera;
 mod crate_check;
+mod crate_paths;
 mod crate_values;
 mod material;
 mod mesh;
