@@ -209,14 +209,19 @@ fn usd_skinning_equals_usd_cores() {
     }
 }
 
-/// Truncations of real usda, usdc and usdz files and byte corruptions of usda files: every
-/// one loads or fails with an error naming the file, and none panics through, aborts or
-/// hangs (a cheap stand-in for `fuzz/fuzz_targets/usd.rs` that runs in `cargo test`).
+/// Truncations and byte corruptions of real usda, usdc and usdz files: every one loads or
+/// fails with an error naming the file, and none panics through, aborts or hangs (a cheap
+/// stand-in for `fuzz/fuzz_targets/usd.rs` that runs in `cargo test`).
 ///
-/// Byte corruptions of crate files (usdc, and the usdc inside the usdz) are not here: one in
-/// a few hundred makes openusd 0.6.0 allocate an element count read from the file (an array
-/// inside time samples, which `crate_check` does not reach) and the process aborts. That is
-/// a known gap (see `anim::import::usd::crate_check`), not something this test may hide.
+/// Crate files get most of the cases: 1000 corruptions of `RiggedSimple.usdc` and 400 of
+/// the usdc inside `RiggedSimple.usdz` (repackaged, so the zip's checksums hold and the
+/// corrupt layer reaches openusd), 1 to 8 random bytes each. openusd 0.6.0 allocates the
+/// counts a crate file declares before it reads what they count, and trusts its path names:
+/// before `crate_values` and `crate_paths` (see `anim::import::usd::crate_check`), 77 of these
+/// cases aborted the process (the first, usdc case 55: an int array's compressed block
+/// declaring 1970324836975018 bytes), and the same loop run to usdc case 17607 made a token
+/// `RiggedSi}ple`, a prim that is its own parent to openusd, a stack overflow in composition.
+/// Now every case loads, is refused by those checks, or fails in openusd with an error.
 #[test]
 fn mutated_usd_files_load_or_fail_cleanly() {
     let Some((_, usd, _)) = usd_assets() else { return };
@@ -224,18 +229,24 @@ fn mutated_usd_files_load_or_fail_cleanly() {
     std::fs::create_dir_all(&dir).unwrap();
     let mut rng = test_support::Rng(0x5eed);
     let (mut ok, mut failed) = (0, 0);
-    for ext in ["usda", "usdc", "usdz"] {
+    for (ext, cases) in [("usda", 120), ("usdc", 1040), ("usdz", 440)] {
         let original = std::fs::read(usd.join(format!("RiggedSimple.{ext}"))).unwrap();
-        for case in 0..120 {
-            let mut bytes = original.clone();
-            if case < 40 || ext != "usda" {
-                bytes.truncate((original.len() as f64 * rng.uniform()) as usize);
+        // A usdz's layer (its first entry) is corrupted, then packaged again.
+        let entries = (ext == "usdz").then(|| usdz_entries(&original));
+        for case in 0..cases {
+            let bytes = if case < 40 {
+                original[..(original.len() as f64 * rng.uniform()) as usize].to_vec()
             } else {
+                let mut bytes = entries.as_ref().map_or(&original, |e| &e[0].1).clone();
                 for _ in 0..1 + case % 8 {
                     let i = (bytes.len() as f64 * rng.uniform()) as usize;
                     bytes[i] = (256.0 * rng.uniform()) as u8;
                 }
-            }
+                match &entries {
+                    Some(e) => usdz_of(&e[0].0, &bytes, &e[1..]),
+                    None => bytes,
+                }
+            };
             let path = dir.join(format!("m{case}.{ext}"));
             std::fs::write(&path, &bytes).unwrap();
             match anim::load_rig(&path) {
@@ -249,4 +260,28 @@ fn mutated_usd_files_load_or_fail_cleanly() {
     }
     eprintln!("mutated USD files: {ok} loaded, {failed} failed with an error");
     assert!(failed > 0);
+}
+
+/// The entries of a usdz package, in order: name and bytes.
+fn usdz_entries(package: &[u8]) -> Vec<(String, Vec<u8>)> {
+    let mut archive = zip::ZipArchive::new(std::io::Cursor::new(package)).unwrap();
+    (0..archive.len())
+        .map(|i| {
+            let mut entry = archive.by_index(i).unwrap();
+            let mut data = Vec::new();
+            std::io::Read::read_to_end(&mut entry, &mut data).unwrap();
+            (entry.name().to_string(), data)
+        })
+        .collect()
+}
+
+/// A usdz package (stored entries) of `layer` named `name`, then `rest`.
+fn usdz_of(name: &str, layer: &[u8], rest: &[(String, Vec<u8>)]) -> Vec<u8> {
+    let mut w = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
+    let stored = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    for (n, data) in std::iter::once((name, layer)).chain(rest.iter().map(|(n, d)| (n.as_str(), d.as_slice()))) {
+        w.start_file(n, stored).unwrap();
+        std::io::Write::write_all(&mut w, data).unwrap();
+    }
+    w.finish().unwrap().into_inner()
 }
