@@ -127,6 +127,7 @@ pub(crate) fn check_crate(bytes: &[u8]) -> Result<()> {
     }
     // The first of each name is the one openusd reads (`find_section`).
     let (mut tokens_at, mut paths_at) = (None, None);
+    let (mut paths, mut specs) = (None, None);
     for s in 0..count {
         let at = toc + 8 + s * 32;
         let name_bytes = usize::try_from(at).ok().and_then(|a| bytes.get(a..a + 16)).ok_or_else(|| {
@@ -142,12 +143,26 @@ pub(crate) fn check_crate(bytes: &[u8]) -> Result<()> {
         check_section(bytes, &name, start, start + size)?;
         match name.as_str() {
             "TOKENS" => tokens_at = tokens_at.or(Some(start)),
-            "PATHS" => paths_at = paths_at.or(Some(start)),
+            "PATHS" => {
+                paths_at = paths_at.or(Some(start));
+                paths = paths.or(u64_at(bytes, start));
+            }
+            "SPECS" => specs = specs.or(u64_at(bytes, start)),
             _ => {}
         }
         if name == "FIELDS" {
             check_field_values(bytes, (major, minor), start, start + size)?;
         }
+    }
+    // A layer holds one spec per path (SdfLayer's data is a map from path to spec), so a crate
+    // file declaring more specs than paths lies, and openusd would allocate for every one
+    // (its spec list and a map of that capacity) before finding out.
+    if let (Some(paths), Some(specs)) = (paths, specs)
+        && specs > paths
+    {
+        return Err(Error::new(format!(
+            "is a malformed usdc file: its SPECS section declares {specs} specs for {paths} paths (one spec per path at most)"
+        )));
     }
     if let (Some(tokens_at), Some(paths_at)) = (tokens_at, paths_at) {
         check_paths(bytes, tokens_at, paths_at)?;
@@ -174,6 +189,33 @@ mod tests {
         b[224..232].copy_from_slice(&96u64.to_le_bytes());
         b[232..240].copy_from_slice(&size.to_le_bytes());
         b
+    }
+
+    /// PATHS (10 paths) at 96 and SPECS (`specs` specs) at 160, each 64 bytes with empty
+    /// blocks, listed in a table of contents at 240.
+    fn paths_and_specs(specs: u64) -> Vec<u8> {
+        let mut b = vec![0u8; 320];
+        b[..8].copy_from_slice(b"PXR-USDC");
+        b[8..11].copy_from_slice(&[0, 8, 0]);
+        b[16..24].copy_from_slice(&240u64.to_le_bytes());
+        b[96..104].copy_from_slice(&10u64.to_le_bytes());
+        b[104..112].copy_from_slice(&10u64.to_le_bytes());
+        b[160..168].copy_from_slice(&specs.to_le_bytes());
+        b[240..248].copy_from_slice(&2u64.to_le_bytes());
+        for (i, (name, start)) in [(&b"PATHS"[..], 96u64), (&b"SPECS"[..], 160)].into_iter().enumerate() {
+            let at = 248 + 32 * i;
+            b[at..at + name.len()].copy_from_slice(name);
+            b[at + 16..at + 24].copy_from_slice(&start.to_le_bytes());
+            b[at + 24..at + 32].copy_from_slice(&64u64.to_le_bytes());
+        }
+        b
+    }
+
+    #[test]
+    fn more_specs_than_paths_are_refused() {
+        assert!(check_crate(&paths_and_specs(10)).is_ok());
+        let e = check_crate(&paths_and_specs(11)).unwrap_err();
+        assert!(e.message.contains("declares 11 specs for 10 paths"), "{e}");
     }
 
     #[test]

@@ -36,6 +36,7 @@ pub mod motion;
 mod package;
 mod resolver;
 mod skeleton;
+mod text_check;
 mod units;
 mod values;
 mod xform;

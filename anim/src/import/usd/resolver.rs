@@ -190,11 +190,17 @@ impl SandboxResolver {
         Ok(bytes[..bytes.len().min(512)].to_vec())
     }
 
-    /// A crate layer is checked before openusd parses it (see `crate_check`).
+    /// A layer is checked before openusd parses it: a crate layer's structure (see
+    /// `crate_check`), a text layer's prim names (see `text_check`).
     fn check_layer(&self, bytes: &[u8], name: &str) -> io::Result<()> {
-        if bytes.starts_with(b"PXR-USDC")
-            && let Err(e) = super::crate_check::check_crate(bytes)
-        {
+        let checked = if bytes.starts_with(b"PXR-USDC") {
+            super::crate_check::check_crate(bytes)
+        } else if bytes.starts_with(b"#usda") {
+            super::text_check::check_text_layer(bytes)
+        } else {
+            Ok(())
+        };
+        if let Err(e) = checked {
             let why = format!("{name} {}", e.message);
             self.refuse(why.clone());
             return Err(io::Error::new(io::ErrorKind::InvalidData, why));

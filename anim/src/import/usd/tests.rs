@@ -188,3 +188,13 @@ fn usd_skinning_method_dual_quaternion_is_the_meshs_method() {
         );
     }
 }
+
+/// A prim name holding a path delimiter made openusd take the prim for its own parent and
+/// overflow the stack (an abort); the text layer is refused first, naming the line.
+#[test]
+fn a_text_layer_with_a_prim_name_that_is_not_an_identifier_is_refused() {
+    let text = STAGE.replace("\"Root\"", "\"Ro}ot\"").replace("</Root/", "</Ro}ot/");
+    assert_ne!(text, STAGE);
+    let e = crate::load_rig(&write("bad_name.usda", &text)).unwrap_err().to_string();
+    assert!(e.contains("bad_name.usda") && e.contains("prim name 'Ro}ot' (line 10)"), "{e}");
+}
