@@ -53,12 +53,65 @@ impl Influences {
 }
 
 /// A morph target: per-vertex displacements added, weighted, before skinning.
+///
+/// Without in-betweens (glTF's only kind) the displacement at weight `w` is `w * positions`.
+/// With them (USD `inbetweens:*`, an FBX blend channel's keyframes below full weight) the
+/// target is a list of sub-shapes at weights, the implicit null shape at 0 and `positions`
+/// at 1 among them: at `w` the displacement interpolates linearly between the two sub-shapes
+/// whose weights bracket `w`, and beyond the outermost it extrapolates from the nearest two
+/// (UsdSkel's `UsdSkelBlendShapeQuery::ComputeSubShapeWeights`; FBX's `FullWeights`). See
+/// [`MorphTarget::terms`].
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct MorphTarget {
-    /// Displacement of each vertex's position, bind space, one per mesh vertex.
+    /// Displacement of each vertex's position at full weight (1), bind space, one per mesh
+    /// vertex.
     pub positions: Vec<Vec3>,
     /// Displacement of each vertex's normal; None: the target leaves normals alone.
     pub normals: Option<Vec<Vec3>>,
+    /// In-between shapes, sorted by weight, their weights finite, distinct and neither 0 nor 1.
+    pub inbetweens: Vec<Inbetween>,
+}
+
+/// An in-between shape of a [`MorphTarget`]: the displacement the target has at `weight`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Inbetween {
+    /// The channel weight at which this shape is reached exactly.
+    pub weight: f32,
+    /// Displacement of each vertex's position, one per mesh vertex.
+    pub positions: Vec<Vec3>,
+    /// Displacement of each vertex's normal; None: none (zero).
+    pub normals: Option<Vec<Vec3>>,
+}
+
+/// One weighted sub-shape of a morph target at some weight: its position displacements,
+/// its normal displacements and the factor they are added with.
+pub type MorphTerm<'a> = (&'a [Vec3], Option<&'a [Vec3]>, f32);
+
+impl MorphTarget {
+    /// The sub-shapes that make the displacement at channel weight `weight`, with their
+    /// factors (at most two; the null shape, which adds nothing, is left out). Without
+    /// in-betweens: `positions` with factor `weight`, exactly.
+    pub fn terms(&self, weight: f32) -> Vec<MorphTerm<'_>> {
+        if self.inbetweens.is_empty() {
+            return vec![(&self.positions, self.normals.as_deref(), weight)];
+        }
+        // Sub-shapes by weight: null (None) at 0, the in-betweens, the full shape at 1.
+        let mut shapes: Vec<(f32, Option<MorphTerm<'_>>)> = Vec::with_capacity(self.inbetweens.len() + 2);
+        shapes.push((0.0, None));
+        shapes.push((1.0, Some((&self.positions, self.normals.as_deref(), 0.0))));
+        for ib in &self.inbetweens {
+            shapes.push((ib.weight, Some((&ib.positions, ib.normals.as_deref(), 0.0))));
+        }
+        shapes.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // The bracketing pair: the first whose upper weight exceeds `weight`, else the last.
+        let upper = shapes.iter().position(|s| s.0 > weight).unwrap_or(shapes.len() - 1).max(1);
+        let (lo, hi) = (&shapes[upper - 1], &shapes[upper]);
+        let t = (weight - lo.0) / (hi.0 - lo.0);
+        [(lo.1, 1.0 - t), (hi.1, t)]
+            .into_iter()
+            .filter_map(|(shape, factor)| shape.map(|(p, n, _)| (p, n, factor)))
+            .collect()
+    }
 }
 
 /// One skinned primitive instance: the geometry in bind space, the skeleton joints it is
@@ -133,6 +186,24 @@ impl SkinnedMesh {
                 self.influences.vertex_count()
             )));
         }
+        for (k, target) in self.morph_targets.iter().enumerate() {
+            let lens = std::iter::once((target.positions.len(), target.normals.as_ref().map(Vec::len)))
+                .chain(target.inbetweens.iter().map(|ib| (ib.positions.len(), ib.normals.as_ref().map(Vec::len))));
+            if let Some((p, nn)) = lens.into_iter().find(|&(p, nn)| p != n || nn.is_some_and(|nn| nn != n)) {
+                return Err(crate::Error::new(format!(
+                    "morph target {k} has {p} position and {} normal offsets for {n} vertices",
+                    nn.unwrap_or(0)
+                )));
+            }
+            let weights: Vec<f32> = target.inbetweens.iter().map(|ib| ib.weight).collect();
+            if weights.iter().any(|w| !w.is_finite() || *w == 0.0 || *w == 1.0)
+                || weights.windows(2).any(|w| w[0] >= w[1])
+            {
+                return Err(crate::Error::new(format!(
+                    "morph target {k} has in-between weights {weights:?}; they must be finite, sorted, distinct and neither 0 nor 1"
+                )));
+            }
+        }
         if self.joints.len() != self.inverse_bind.len() {
             return Err(crate::Error::new(format!(
                 "has {} joints but {} inverse bind matrices",
@@ -161,5 +232,70 @@ impl SkinnedMesh {
                 _ => Some((j, w)),
             })
             .map(|(j, _)| j)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn target(inbetweens: &[(f32, f32)]) -> MorphTarget {
+        MorphTarget {
+            positions: vec![Vec3::X],
+            normals: None,
+            inbetweens: inbetweens
+                .iter()
+                .map(|&(weight, x)| Inbetween { weight, positions: vec![Vec3::new(x, 0.0, 0.0)], normals: None })
+                .collect(),
+        }
+    }
+
+    /// The displacement of the one vertex at `w`.
+    fn at(t: &MorphTarget, w: f32) -> f32 {
+        t.terms(w).iter().map(|(p, _, f)| p[0].x * f).sum()
+    }
+
+    #[test]
+    fn without_inbetweens_the_target_scales_exactly() {
+        let t = target(&[]);
+        for w in [0.0, 0.3, 1.0, 1.7, -0.5] {
+            assert_eq!(t.terms(w).len(), 1);
+            assert_eq!(t.terms(w)[0].2, w);
+        }
+    }
+
+    #[test]
+    fn inbetweens_interpolate_between_and_extrapolate_beyond_their_neighbours() {
+        // The shape reaches 4 at weight 0.5 (a bulge), then comes back to 1 at full weight.
+        let t = target(&[(0.5, 4.0)]);
+        let close = |a: f32, b: f32| (a - b).abs() < 1e-6;
+        assert!(close(at(&t, 0.0), 0.0) && close(at(&t, 0.25), 2.0) && close(at(&t, 0.5), 4.0));
+        assert!(close(at(&t, 0.75), 2.5) && close(at(&t, 1.0), 1.0));
+        // Beyond: the nearest two extrapolated (1 + (1.5 - 1) / 0.5 * (1 - 4)), and below 0.
+        assert!(close(at(&t, 1.5), -2.0) && close(at(&t, -0.25), -2.0));
+        // A negative in-between and one past full weight sort among the implicit shapes.
+        let t = target(&[(1.5, 3.0), (-1.0, -2.0)]);
+        assert!(close(at(&t, -0.5), -1.0) && close(at(&t, 1.25), 2.0) && close(at(&t, 0.5), 0.5));
+    }
+
+    #[test]
+    fn bad_inbetweens_are_refused_by_validate() {
+        let mesh = |t: MorphTarget| SkinnedMesh {
+            positions: vec![Vec3::ZERO],
+            influences: Influences::from_lists(&[vec![(0, 1.0)]], 1e-4).0,
+            joints: vec![0],
+            inverse_bind: vec![glam::DAffine3::IDENTITY],
+            morph_targets: vec![t],
+            default_morph_weights: vec![0.0],
+            ..Default::default()
+        };
+        assert!(mesh(target(&[(0.5, 1.0)])).validate().is_ok());
+        for bad in [&[(0.5, 1.0), (0.5, 2.0)][..], &[(1.0, 1.0)], &[(f32::NAN, 1.0)], &[(0.7, 1.0), (0.2, 1.0)]] {
+            let e = mesh(target(bad)).validate().unwrap_err().to_string();
+            assert!(e.contains("in-between weights"), "{bad:?}: {e}");
+        }
+        let mut t = target(&[(0.5, 1.0)]);
+        t.inbetweens[0].positions.push(Vec3::ZERO);
+        assert!(mesh(t).validate().unwrap_err().to_string().contains("2 position"));
     }
 }

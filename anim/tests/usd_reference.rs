@@ -159,7 +159,6 @@ fn composition_arcs_give_the_same_fox_with_the_variants_animation_first() {
 #[test]
 fn usd_skinning_equals_usd_cores() {
     let Some((gltf, usd, python)) = usd_assets() else { return };
-    let script = test_support::repo_root().join("tests/peers/usd/skin.py");
     let mut files: Vec<(String, &str)> = Vec::new();
     for (model, file) in MODELS {
         for ext in ["usda", "usdc", "usdz"] {
@@ -172,40 +171,53 @@ fn usd_skinning_equals_usd_cores() {
         let scale = size(&load(&gltf.join(gltf_file)));
         let clip = rig.animations[0].name.clone();
         let ts = times(&rig, &clip);
-        let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("usd-core-{name}.json"));
-        let o = Command::new(&python)
-            .arg(&script)
-            .arg(usd.join(&name))
-            .arg(&out)
-            .args(ts.iter().map(|t| t.to_string()))
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "skin.py {name}: {}", String::from_utf8_lossy(&o.stderr));
-        let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+        let frames = usd_core_skinned(&python, &usd.join(&name), &ts);
         let mut worst = 0.0f32;
-        for (k, t) in ts.iter().enumerate() {
-            let frame: Vec<Vec<Vec3>> = json["frames"][k]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|m| {
-                    m.as_array()
-                        .unwrap()
-                        .iter()
-                        .map(|p| {
-                            Vec3::new(
-                                p[0].as_f64().unwrap() as f32,
-                                p[1].as_f64().unwrap() as f32,
-                                p[2].as_f64().unwrap() as f32,
-                            )
-                        })
-                        .collect()
-                })
-                .collect();
-            worst = worst.max(max_error(&skinned(&rig, Some(&clip), *t), &frame, &format!("{name} t={t}")));
+        for (t, frame) in ts.iter().zip(&frames) {
+            worst = worst.max(max_error(&skinned(&rig, Some(&clip), *t), frame, &format!("{name} t={t}")));
         }
         eprintln!("{name}: max vertex error vs usd-core {worst:.3e} (model size {scale:.3})");
         assert!(worst <= 1e-4 * scale, "{name}: {worst} vs usd-core");
+    }
+}
+
+/// usd-core's blend-shaped and skinned points of every skinned mesh of `file` at each time
+/// (`tests/peers/usd/skin.py`), frame by frame.
+fn usd_core_skinned(python: &Path, file: &Path, ts: &[f64]) -> Vec<Vec<Vec<Vec3>>> {
+    let script = test_support::repo_root().join("tests/peers/usd/skin.py");
+    let name = file.file_name().unwrap().to_string_lossy();
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("usd-core-{name}.json"));
+    let o =
+        Command::new(python).arg(&script).arg(file).arg(&out).args(ts.iter().map(|t| t.to_string())).output().unwrap();
+    assert!(o.status.success(), "skin.py {name}: {}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let point = |p: &serde_json::Value| {
+        Vec3::new(p[0].as_f64().unwrap() as f32, p[1].as_f64().unwrap() as f32, p[2].as_f64().unwrap() as f32)
+    };
+    json["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f.as_array().unwrap().iter().map(|m| m.as_array().unwrap().iter().map(point).collect()).collect())
+        .collect()
+}
+
+/// Blend shapes with in-between shapes (one below and one past full weight), driven below 0,
+/// between every pair and past the last, with a second shape listed in another order by the
+/// mesh than by the animation: every point where usd-core's UsdSkel puts it.
+#[test]
+fn blend_shape_inbetweens_equal_usd_cores() {
+    let Some(python) = test_support::peer_python("pxr") else { return };
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/inbetweens.usda");
+    let rig = load(&file);
+    assert!(rig.warnings.iter().all(|w| !w.contains("inbetween")), "{:?}", rig.warnings);
+    assert_eq!(rig.meshes[0].morph_targets[1].inbetweens.len(), 2);
+    let ts: Vec<f64> = (0..=20).map(|k| f64::from(k) * 0.05).collect();
+    let frames = usd_core_skinned(&python, &file, &ts);
+    let clip = rig.animations[0].name.clone();
+    for (t, frame) in ts.iter().zip(&frames) {
+        let worst = max_error(&skinned(&rig, Some(&clip), *t), frame, &format!("t={t}"));
+        assert!(worst < 1e-5, "t={t}: {worst} from usd-core");
     }
 }
 

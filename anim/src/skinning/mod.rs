@@ -22,7 +22,7 @@ pub mod dqs;
 use glam::{Affine3A, DAffine3, Mat3A, Vec3, Vec3A};
 use rayon::prelude::*;
 
-use crate::mesh::SkinnedMesh;
+use crate::mesh::{MorphTerm, SkinnedMesh};
 use dqs::{Antipodes, JointDq};
 
 /// Vertices per parallel work item.
@@ -125,15 +125,20 @@ pub fn skin(
         out.normals.resize(n, Vec3::ZERO);
     }
     let morphing = morph_weights.iter().any(|w| *w != 0.0) && !mesh.morph_targets.is_empty();
+    // Each target's sub-shapes at its weight (the target itself times the weight, unless it
+    // has in-between shapes), worked out once for all vertices.
+    let terms: Vec<MorphTerm<'_>> = if morphing {
+        mesh.morph_targets.iter().zip(morph_weights).flat_map(|(target, &w)| target.terms(w)).collect()
+    } else {
+        Vec::new()
+    };
     let vertex = |v: usize| -> (Vec3, Vec3) {
         let (mut p, mut nrm) =
             (Vec3A::from(mesh.positions[v]), mesh.normals.as_ref().map_or(Vec3A::ZERO, |ns| Vec3A::from(ns[v])));
-        if morphing {
-            for (target, &w) in mesh.morph_targets.iter().zip(morph_weights) {
-                p += Vec3A::from(target.positions[v]) * w;
-                if let Some(tn) = &target.normals {
-                    nrm += Vec3A::from(tn[v]) * w;
-                }
+        for &(positions, normals, w) in &terms {
+            p += Vec3A::from(positions[v]) * w;
+            if let Some(tn) = normals {
+                nrm += Vec3A::from(tn[v]) * w;
             }
         }
         let inf = &mesh.influences;

@@ -4,9 +4,11 @@
 
 For each time (seconds from the stage's startTimeCode, timeCode = start + seconds *
 timeCodesPerSecond) it writes the skinned points of every skinned Mesh, in stage traversal
-order, by UsdSkel itself: UsdSkel.Cache -> SkelQuery.ComputeSkinningTransforms ->
-SkinningQuery.ComputeSkinnedPoints (linear blend skinning, in skeleton space), then the
-Skeleton's local-to-world transform. The points are converted into kinetrace's space (Y up,
+order, by UsdSkel itself: the blend shapes first (the animation's weights remapped to the
+mesh's skel:blendShapes, UsdSkel.BlendShapeQuery.ComputeSubShapeWeights, which picks and
+weighs the in-between shapes, then ComputeDeformedPoints), then UsdSkel.Cache ->
+SkelQuery.ComputeSkinningTransforms -> SkinningQuery.ComputeSkinnedPoints (the mesh's
+skinningMethod, in skeleton space), then the Skeleton's local-to-world transform. The points are converted into kinetrace's space (Y up,
 metres) the way kinetrace documents it (anim/src/import/usd/units.rs): a Z-up stage is turned
 by -90 degrees about X, then everything is scaled by metersPerUnit.
 """
@@ -14,7 +16,32 @@ by -90 degrees about X, then everything is scaled by metersPerUnit.
 import json
 import sys
 
-from pxr import Gf, Usd, UsdGeom, UsdSkel
+from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
+
+
+def blend_shaped(skel_query, target, points, code):
+    """`points` deformed by the mesh's blend shapes at `code` (unchanged when it has none)."""
+    binding = UsdSkel.BindingAPI(target.GetPrim())
+    anim = skel_query.GetAnimQuery()
+    if not binding.GetBlendShapeTargetsRel().GetTargets() or not anim:
+        return points
+    weights = anim.ComputeBlendShapeWeights(code)
+    mapper = target.GetBlendShapeMapper()
+    if mapper and not mapper.IsNull():
+        weights = mapper.Remap(weights)
+    query = UsdSkel.BlendShapeQuery(binding)
+    sub_weights, shape_indices, sub_indices = query.ComputeSubShapeWeights(weights)
+    points = Vt.Vec3fArray(points)
+    ok = query.ComputeDeformedPoints(
+        sub_weights,
+        shape_indices,
+        sub_indices,
+        query.ComputeBlendShapePointIndices(),
+        query.ComputeSubShapePointOffsets(),
+        points,
+    )
+    assert ok, f"{target.GetPrim().GetPath()}: blend shapes failed"
+    return points
 
 
 def main():
@@ -47,6 +74,7 @@ def main():
         for path, skel_query, target in meshes:
             xforms = skel_query.ComputeSkinningTransforms(code)
             points = UsdGeom.Mesh(stage.GetPrimAtPath(path)).GetPointsAttr().Get(code)
+            points = blend_shaped(skel_query, target, points, code)
             assert target.ComputeSkinnedPoints(xforms, points, code), f"{path}: skinning failed"
             to_world = UsdGeom.Xformable(skel_query.GetSkeleton().GetPrim()).ComputeLocalToWorldTransform(code)
             m = to_world * convert

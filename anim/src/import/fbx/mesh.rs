@@ -52,7 +52,7 @@ pub(crate) fn read_meshes(
         let node_name = tree.skeleton.joint(joint).name.clone();
         let what = format!("mesh '{}' (node '{node_name}')", mesh.element.name);
         let skin = skin::read_skin(mesh, joint, tree, warnings).map_err(|e| e.context(&what))?;
-        let shapes = blend::read_channels(mesh).map_err(|e| e.context(&what))?;
+        let shapes = blend::read_channels(mesh, warnings).map_err(|e| e.context(&what))?;
         // ufbx lists the parts by material slot; a mesh without materials has one part.
         let whole: Vec<u32>;
         let parts: Vec<(usize, &[u32])> = if mesh.material_parts.is_empty() {

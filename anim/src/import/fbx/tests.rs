@@ -332,3 +332,33 @@ fn a_skin_deformer_asking_for_dual_quaternions_gets_them() {
         assert_eq!(rig.warnings.iter().any(|w| w.contains("blends dual quaternion and linear")), warned, "{kind}");
     }
 }
+
+/// A channel with an in-between keyframe (`FullWeights: 50, 100`): vertex 2 reaches the
+/// half shape (80 cm) at weight 0.5 and the full one (50 cm) at 1, linearly in between (the
+/// FBX SDK's progressive morph).
+#[test]
+fn a_blend_channel_with_an_inbetween_keyframe_passes_through_it() {
+    let dir = folder("inbetween");
+    let text = ascii_fbx(1, 1.0, 1.0, "tex.png", "9")
+        .replacen(
+            "\tDeformer: 7100, \"Deformer::Blend\"",
+            "\tGeometry: 7001, \"Geometry::LiftHalf\", \"Shape\" {\n\t\tVersion: 100\n\t\tIndexes: *1 {\n\t\t\ta: 2\n\t\t}\n\t\tVertices: *3 {\n\t\t\ta: 0,0,80\n\t\t}\n\t}\n\tDeformer: 7100, \"Deformer::Blend\"",
+            1,
+        )
+        .replacen("FullWeights: *1 {\n\t\t\ta: 100\n\t\t}", "FullWeights: *2 {\n\t\t\ta: 50,100\n\t\t}", 1)
+        .replacen("\tC: \"OO\",7000,7200\n", "\tC: \"OO\",7001,7200\n\tC: \"OO\",7000,7200\n", 1);
+    assert_eq!(text.matches("7001").count(), 2, "the test file was not changed as meant");
+    let rig = load_text(&dir, &text).unwrap();
+    let target = &rig.meshes[0].morph_targets[0];
+    assert_eq!(target.inbetweens.len(), 1, "{:?}", rig.warnings);
+    assert!((target.inbetweens[0].weight - 0.5).abs() < 1e-6);
+    let z = |w: f32| target.terms(w).iter().map(|(p, _, f)| p[2].z * f).sum::<f32>();
+    for (w, want) in [(0.25, 0.4), (0.5, 0.8), (0.75, 0.65), (1.0, 0.5)] {
+        assert!((z(w) - want).abs() < 1e-6, "weight {w}: {} (want {want})", z(w));
+    }
+    // ufbx reads the channel as two keyframes at 0.5 and 1.
+    let scene = super::scene::load_scene(text.as_bytes(), 1 << 26).unwrap();
+    let ch = &scene.blend_channels[0];
+    assert_eq!(ch.keyframes.len(), 2);
+    assert!((ch.keyframes[0].target_weight - 0.5).abs() < 1e-9 && (ch.keyframes[1].target_weight - 1.0).abs() < 1e-9);
+}

@@ -535,7 +535,7 @@ fn read_primitive(
         if positions.len() != n || normals.as_ref().is_some_and(|v| v.len() != n) {
             return Err(Error::new(format!("morph target {ti} has a different vertex count than POSITION ({n})")));
         }
-        targets_out.push(MorphTarget { positions, normals });
+        targets_out.push(MorphTarget { positions, normals, inbetweens: Vec::new() });
     }
     let default_morph_weights: Vec<f32> = node
         .weights()

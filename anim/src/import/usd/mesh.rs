@@ -25,10 +25,11 @@ use openusd::schemas::skel;
 use openusd::sdf::Value;
 use openusd::usd::{Attribute, Stage};
 
+use super::blend_shape::BindSpace;
 use super::skeleton::{UsdSkeleton, affine};
 use super::values::{attr_metadata, floats, ints, matrix, number, token, tokens, usd_err, vec2s, vec3s};
 use crate::error::{Error, Result};
-use crate::mesh::{Influences, MorphTarget, SkinnedMesh};
+use crate::mesh::{Influences, SkinnedMesh};
 use crate::skinning::Skinning;
 
 /// The most points, face-vertex indices or influences per point one mesh may have.
@@ -377,54 +378,11 @@ pub(crate) fn read_mesh(stage: &Stage, path: &str, ctx: &MeshContext, warnings: 
         let linear = glam::DMat3::from_mat4(to_bind);
         for (name, target) in names.iter().zip(&targets) {
             let shape = stage.prim(target.clone());
-            let what = format!("BlendShape {}", target.as_str());
-            let offsets =
-                vec3s(&shape.attribute("offsets"), None)?.ok_or_else(|| at(format!("{what} has no offsets")))?;
-            let normal_offsets = vec3s(&shape.attribute("normalOffsets"), None)?;
-            let point_indices = ints(&shape.attribute("pointIndices"))?;
-            let mut dense = vec![Vec3::ZERO; points.len()];
-            let mut dense_n = normal_offsets.as_ref().map(|_| vec![Vec3::ZERO; points.len()]);
-            match &point_indices {
-                Some(pi) => {
-                    if pi.len() != offsets.len() {
-                        return Err(at(format!("{what} has {} offsets for {} pointIndices", offsets.len(), pi.len())));
-                    }
-                    for (k, &i) in pi.iter().enumerate() {
-                        let slot = dense.get_mut(i as usize).filter(|_| i >= 0).ok_or_else(|| {
-                            at(format!("{what}: pointIndices[{k}] is {i}, but the mesh has {} points", points.len()))
-                        })?;
-                        *slot = offsets[k];
-                        if let (Some(d), Some(n)) = (&mut dense_n, &normal_offsets) {
-                            d[i as usize] = n.get(k).copied().unwrap_or(Vec3::ZERO);
-                        }
-                    }
-                }
-                None => {
-                    if offsets.len() != points.len() {
-                        return Err(at(format!("{what} has {} offsets for {} points", offsets.len(), points.len())));
-                    }
-                    dense.copy_from_slice(&offsets);
-                    if let (Some(d), Some(n)) = (&mut dense_n, &normal_offsets) {
-                        for (i, v) in n.iter().enumerate().take(points.len()) {
-                            d[i] = *v;
-                        }
-                    }
-                }
-            }
-            let has_inbetweens = shape
-                .property_names()
-                .map(|p| p.iter().any(|n| n.as_str().starts_with("inbetweens:")))
-                .unwrap_or(false);
-            if has_inbetweens {
-                warnings.push(format!(
-                    "{what}: inbetween shapes are not supported; the shape is applied linearly by its weight"
-                ));
-            }
-            morph_targets.push(MorphTarget {
-                positions: vertex_point.iter().map(|&p| (linear * dense[p].as_dvec3()).as_vec3()).collect(),
-                normals: dense_n
-                    .map(|d| vertex_point.iter().map(|&p| (normal_m * d[p].as_dvec3()).as_vec3()).collect()),
-            });
+            let space = BindSpace { points: points.len(), vertex_point: &vertex_point, linear, normal_m };
+            morph_targets.push(
+                super::blend_shape::read_blend_shape(&shape, target.as_str(), &space, warnings)
+                    .map_err(|e| at(e.message))?,
+            );
             blend_names.push(name.clone());
         }
     }

@@ -26,6 +26,7 @@
 //! ([`crate_paths`]) before openusd reads it.
 
 mod animation;
+mod blend_shape;
 mod camera;
 mod crate_check;
 mod crate_paths;
