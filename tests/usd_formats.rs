@@ -188,3 +188,69 @@ fn bad_usd_files_fail_with_the_file_and_the_reason() {
         assert!(!err.contains("panicked"), "{}: {err}", path.display());
     }
 }
+
+/// The service takes a composed USD rig in its several files (the root layer, its sublayer
+/// and payload, the crate file the payload references, its texture: each allowed because a
+/// layer uploaded with it names it) and renders it; a part no layer names is still refused,
+/// and a submission without the payload's layer is refused naming the layer.
+#[test]
+fn the_service_renders_a_composed_usd_rig_uploaded_in_its_files() {
+    let Some((_, usd)) = usd_assets() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let server = crate::server_harness::Server::start(&tmp.path().join("data"), &[], None);
+    let job = serde_json::json!({
+        "version": 1, "name": "fox_usd_upload", "rig": {"path": "Fox_composed.usda"},
+        "clip": {"kind": "embedded", "animation": "Walk"}, "frames": "8",
+        "render": {"width": 32, "height": 24, "spp": 1},
+    });
+    let mut parts = vec![("job", serde_json::to_vec(&job).unwrap())];
+    for file in ["Fox_composed.usda", "Fox_units.usda", "Fox_asset.usda", "Fox.usdc", "Fox_texture0.png"] {
+        parts.push((file, std::fs::read(usd.join(file)).unwrap()));
+    }
+    let (s, v) = server.submit(&parts, &[]);
+    assert_eq!(s, 201, "{v}");
+    let id = v["id"].as_str().unwrap().to_string();
+    let done = server.wait_state(&id, "completed", std::time::Duration::from_secs(120));
+    assert_eq!(done["frames"]["done"], 1, "{done}");
+
+    let mut junk = parts.clone();
+    junk.push(("notes.usda", b"#usda 1.0\n".to_vec()));
+    let (s, v) = server.submit(&junk, &[]);
+    assert_eq!(s, 422, "{v}");
+    assert!(v["error"].to_string().contains("form part 'notes.usda' is not a file the job uses"), "{v}");
+
+    let without: Vec<(&str, Vec<u8>)> = parts.iter().filter(|(n, _)| *n != "Fox_asset.usda").cloned().collect();
+    let (s, v) = server.submit(&without, &[]);
+    assert_eq!(s, 422, "{v}");
+    let e = v["errors"].to_string();
+    assert!(e.contains("Fox_composed.usda: asset path: 'Fox_asset.usda' was not uploaded"), "{v}");
+}
+
+/// `kinetrace submit` of a job whose rig is a composed USD stage uploads the layers the stage
+/// names (sublayer, payload, the crate file the payload references) and its texture, and the
+/// job renders on the server.
+#[test]
+fn submit_uploads_the_layers_a_usd_rig_names() {
+    let Some((_, usd)) = usd_assets() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let folder = tmp.path().join("job");
+    std::fs::create_dir_all(&folder).unwrap();
+    for file in ["Fox_composed.usda", "Fox_units.usda", "Fox_asset.usda", "Fox.usdc", "Fox_texture0.png"] {
+        std::fs::copy(usd.join(file), folder.join(file)).unwrap();
+    }
+    let job = serde_json::json!({
+        "version": 1, "name": "fox_usd_submit", "rig": {"path": "Fox_composed.usda"},
+        "clip": {"kind": "embedded", "animation": "Walk"}, "frames": "8",
+        "render": {"width": 32, "height": 24, "spp": 1},
+    });
+    let job_file = folder.join("fox.job.json");
+    std::fs::write(&job_file, serde_json::to_vec(&job).unwrap()).unwrap();
+    let server = crate::server_harness::Server::start(&tmp.path().join("data"), &[], None);
+    let o = run(&["submit", job_file.to_str().unwrap(), "--server", &server.url, "--wait"]);
+    assert!(o.status.success(), "submit: {}", stderr(&o));
+    // Without the payload's layer on disk, submit names the layer that names it.
+    std::fs::remove_file(folder.join("Fox_asset.usda")).unwrap();
+    let o = run(&["submit", job_file.to_str().unwrap(), "--server", &server.url]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("Fox_composed.usda") && stderr(&o).contains("Fox_asset.usda"), "{}", stderr(&o));
+}

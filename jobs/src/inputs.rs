@@ -15,6 +15,7 @@ pub use anim::import::fbx::{external_texture_files as fbx_texture_files, is_fbx}
 #[cfg(test)]
 use anim::import::uri::gltf_uri_list;
 pub use anim::import::uri::{document_uris, escape_reason, is_glb};
+pub use anim::import::usd::layer_dependencies as usd_layer_files;
 use sha2::{Digest, Sha256};
 
 use crate::error::{ErrorKind, JobError, Problem};

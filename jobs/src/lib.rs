@@ -52,7 +52,7 @@ pub use spec::{JobSpec, json_schema, parse_spec};
 // ---- loading: a validated job with its rig and clip
 pub use inputs::{
     ReferencedFile, Sandbox, content_hash, document_uris, escape_reason, fbx_texture_files, is_fbx, is_glb,
-    referenced_files, resolve, sha256_hex, spec_file_fields,
+    referenced_files, resolve, sha256_hex, spec_file_fields, usd_layer_files,
 };
 pub use load::{InputPolicy, LoadedJob, UNNAMED_JOB, load_job, load_job_with, load_spec};
 pub use memory::{MemoryEstimate, check_memory, default_limit, human_bytes, parse_size};

@@ -15,7 +15,7 @@ use anyhow::{Context, Result, anyhow};
 use jobs::ErrorKind;
 use jobs::{InputError, JobError};
 
-use crate::serve::references::{escape_reason, gltf_references, job_references, normalize};
+use crate::serve::references::{Reference, escape_reason, gltf_references, job_references, normalize};
 
 pub(crate) struct SubmitArgs {
     pub(crate) job: PathBuf,
@@ -159,17 +159,46 @@ fn collect_files(job: &Path, spec: &jobs::JobSpec, roots: &[PathBuf]) -> Result<
             let message = format!("no such file: {}", file.display());
             return Err(JobError::from(reference.problem(job, ErrorKind::NotFound, message)).into());
         }
+        let bytes = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
         // A glTF by content (a GLB, glTF text under any name) brings the files it names.
         if reference.file.is_none() || name.to_ascii_lowercase().ends_with(".gltf") {
-            let bytes = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
             let refs = gltf_references(&name, &bytes)
                 .map_err(|problems| JobError::from(InputError::new(problems).expect("an Err lists a problem")))?;
             queue.extend(refs.unwrap_or_default());
         }
+        queue.extend(scene_file_references(&name, &bytes, base)?);
         files.push((name, file));
     }
     files.reverse();
     Ok(files)
+}
+
+/// What an FBX or USD file (by content) brings: a USD layer's layers (sublayers, references,
+/// payloads; required, as the service requires them) and the textures either names that
+/// exist beside it in the job's folder (optional to the loader, so a missing one is left for
+/// its warning). Paths are relative to the naming file's folder.
+fn scene_file_references(name: &str, bytes: &[u8], base: &Path) -> Result<Vec<Reference>> {
+    let folder = name.rfind('/').map_or("", |i| &name[..=i]);
+    let (names, layers_required) = if bytes.starts_with(b"#usda") || bytes.starts_with(b"PXR-USDC") {
+        (jobs::usd_layer_files(bytes).map_err(|e| JobError::input(format!("{name}: {}", e.message)))?, true)
+    } else if jobs::is_fbx(bytes) {
+        (jobs::fbx_texture_files(bytes).map_err(|e| JobError::input(format!("{name}: {}", e.message)))?, false)
+    } else {
+        return Ok(Vec::new());
+    };
+    let mut out = Vec::new();
+    for n in names {
+        let is_layer = n
+            .rsplit_once('.')
+            .is_some_and(|(_, e)| matches!(e.to_ascii_lowercase().as_str(), "usd" | "usda" | "usdc" | "usdz"));
+        let path = if escape_reason(&n).is_none() { normalize(&format!("{folder}{n}")) } else { n };
+        let reference = Reference { file: Some(name.to_string()), field: "asset path".into(), path };
+        let present = escape_reason(&reference.path).is_none() && base.join(&reference.path).is_file();
+        if (layers_required && is_layer) || present {
+            out.push(reference);
+        }
+    }
+    Ok(out)
 }
 
 /// One multipart/form-data body (RFC 7578). Hand-written: ureq has no multipart support and

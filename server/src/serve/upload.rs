@@ -20,7 +20,7 @@ use super::App;
 use super::api_error::ApiError;
 use super::blobs::Staged;
 use super::job_files::{JOB_FILE, job_dir, materialize, strip_dir};
-use super::references::{escape_reason, gltf_references, job_references, normalize};
+use super::references::{Reference, escape_reason, gltf_references, job_references, normalize};
 
 /// How problems name the job document (its path on the server is the service's business),
 /// as `jobs` names a job document without a file.
@@ -163,6 +163,34 @@ pub(crate) fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>
             Err(e) => problems.push(Problem::new(e.message).kind(e.kind).in_file(Path::new(path))),
         }
     }
+    // A USD part (by content) brings the layers it names (sublayers, references, payloads:
+    // composition fails without them, so they are required like a glTF's buffers) and may
+    // bring the textures it names (optional, like an FBX's: a missing one is a warning).
+    for (path, staged) in &files {
+        if !might_be_usd(&staged.path).map_err(ApiError::internal)? {
+            continue;
+        }
+        let bytes = std::fs::read(&staged.path).map_err(ApiError::internal)?;
+        let folder = path.rfind('/').map_or("", |i| &path[..=i]);
+        match jobs::usd_layer_files(&bytes) {
+            Ok(names) => {
+                for name in names {
+                    let ext = name.rsplit_once('.').map(|(_, e)| e.to_ascii_lowercase()).unwrap_or_default();
+                    let joined = if escape_reason(&name).is_none() {
+                        normalize(&format!("{folder}{name}"))
+                    } else {
+                        name.clone()
+                    };
+                    if matches!(ext.as_str(), "usd" | "usda" | "usdc" | "usdz") {
+                        wanted.push(Reference { file: Some(path.clone()), field: "asset path".into(), path: joined });
+                    } else if escape_reason(&joined).is_none() {
+                        optional.push(joined);
+                    }
+                }
+            }
+            Err(e) => problems.push(Problem::new(e.message).kind(e.kind).in_file(Path::new(path))),
+        }
+    }
     let roots = super::input_policy::asset_roots();
     for r in &wanted {
         let path = &r.path;
@@ -196,7 +224,7 @@ pub(crate) fn check(app: &App, job: Option<String>, files: Vec<(String, Staged)>
             if !used.contains(path) {
                 problems.push(
                     Problem::new(format!(
-                        "form part '{path}' is not a file the job uses (not named by the job document, its glTF or its FBX); \
+                        "form part '{path}' is not a file the job uses (not named by the job document, its glTF, its FBX or its USD layers); \
                          send only the job's files"
                     ))
                     .kind(ErrorKind::InvalidValue),
@@ -218,6 +246,14 @@ fn might_be_fbx(path: &Path) -> std::io::Result<bool> {
     let mut head = [0u8; 256];
     let n = std::fs::File::open(path)?.read(&mut head)?;
     Ok(jobs::is_fbx(&head[..n]))
+}
+
+/// Whether the file at `path` is a USD text or crate layer by its first bytes.
+fn might_be_usd(path: &Path) -> std::io::Result<bool> {
+    use std::io::Read;
+    let mut head = [0u8; 64];
+    let n = std::fs::File::open(path)?.read(&mut head)?;
+    Ok(head[..n].starts_with(b"#usda") || head[..n].starts_with(b"PXR-USDC"))
 }
 
 /// Whether the file at `path` starts like a glTF: the GLB magic, or `{` after white space.

@@ -68,7 +68,7 @@ fn decode_ints(data: &[u8], count: usize) -> Option<Vec<i32>> {
 
 /// The TOKENS section at `at` (a count, the text's size, the text's block: tokens each
 /// ending in a NUL), as openusd splits it; `None` where openusd refuses it itself.
-fn tokens(bytes: &[u8], at: u64) -> Option<Vec<Vec<u8>>> {
+pub(super) fn tokens(bytes: &[u8], at: u64) -> Option<Vec<Vec<u8>>> {
     let size = u64_at(bytes, at + 8)?;
     let (text, _) = block(bytes, at + 16, size)?;
     if text.len() as u64 != size {

@@ -31,6 +31,8 @@ mod camera;
 mod crate_check;
 mod crate_paths;
 mod crate_values;
+mod dependencies;
+pub use dependencies::layer_dependencies;
 mod material;
 mod mesh;
 pub mod motion;
