@@ -52,6 +52,29 @@ impl Influences {
     }
 }
 
+/// How vertices follow their joints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Skinning {
+    /// Each vertex follows its heaviest influence only: no blending, creases at joints.
+    Rigid,
+    /// Linear blend skinning: weighted sum of the skinning matrices (the default).
+    #[default]
+    Lbs,
+    /// Dual quaternion skinning (Kavan et al. 2008): no candy-wrapper collapse under twist.
+    Dqs,
+}
+
+impl Skinning {
+    /// The method's name in job files and reports (`rigid`, `lbs`, `dqs`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Skinning::Rigid => "rigid",
+            Skinning::Lbs => "lbs",
+            Skinning::Dqs => "dqs",
+        }
+    }
+}
+
 /// A morph target: per-vertex displacements added, weighted, before skinning.
 ///
 /// Without in-betweens (glTF's only kind) the displacement at weight `w` is `w * positions`.
@@ -152,7 +175,7 @@ pub struct SkinnedMesh {
     /// method, USD's `primvars:skel:skinningMethod = "dualQuaternion"`); `None` when it asks
     /// for none beyond the default linear blend. A job's `skinning_by_mesh` overrides it, and
     /// it overrides the job's `skinning`.
-    pub skinning: Option<crate::skinning::Skinning>,
+    pub skinning: Option<Skinning>,
 }
 
 impl SkinnedMesh {

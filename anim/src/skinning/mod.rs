@@ -28,28 +28,9 @@ use dqs::{Antipodes, JointDq};
 /// Vertices per parallel work item.
 pub const CHUNK: usize = 2048;
 
-/// How vertices follow their joints.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Skinning {
-    /// Each vertex follows its heaviest influence only: no blending, creases at joints.
-    Rigid,
-    /// Linear blend skinning: weighted sum of the skinning matrices (the default).
-    #[default]
-    Lbs,
-    /// Dual quaternion skinning (Kavan et al. 2008): no candy-wrapper collapse under twist.
-    Dqs,
-}
-
-impl Skinning {
-    /// The method's name in job files and reports (`rigid`, `lbs`, `dqs`).
-    pub fn name(&self) -> &'static str {
-        match self {
-            Skinning::Rigid => "rigid",
-            Skinning::Lbs => "lbs",
-            Skinning::Dqs => "dqs",
-        }
-    }
-}
+/// How vertices follow their joints (defined beside the meshes, which may name the method
+/// their file asks for).
+pub use crate::mesh::Skinning;
 
 /// World-space output of skinning one mesh.
 #[derive(Debug, Clone, PartialEq, Default)]
