@@ -334,8 +334,11 @@ fn the_web_page_logs_in_follows_a_job_charts_its_checks_and_views_its_frames() {
     let running = "const r = document.querySelector('#detail .run-progress');
                    const e = r && r.querySelector('[data-eta]');
                    return r ? { frames: r.dataset.running, eta: e.dataset.eta, text: r.textContent } : null;";
+    // A snapshot with a frame running and an ETA (between one frame's end and the next one's
+    // start, a refresh can show none running: short frames make that moment common).
     let r = s.wait(running, Duration::from_secs(120), "no running frame with an ETA", |v| {
         v["eta"].as_str().is_some_and(|e| e.parse::<f64>().is_ok_and(|e| e > 0.0))
+            && v["frames"].as_str().is_some_and(|f| !f.is_empty())
     });
     let text = r["text"].as_str().unwrap();
     assert!(text.contains("rendering") && text.contains("ETA") && text.contains("frame(s) to go"), "{text}");
