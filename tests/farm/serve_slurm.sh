@@ -95,7 +95,8 @@ say "OK 1: 10 frames from 4 Slurm array tasks, downloaded with submit --wait --d
 
 # ---- 2. cancel a job while Slurm renders it
 B=$DIR/cancel
-job_folder "$B" cancel_walk 1-9 96 72 48
+# 480 spp: about a second a frame on a fast core, so the cancel lands while tasks render.
+job_folder "$B" cancel_walk 1-9 96 72 480
 ID_B=$("$KINETRACE" submit "$B/cancel_walk.job.json" --server "$URL")
 ARRAY_B=
 on_slurm() { ARRAY_B=$(job_field "$ID_B" '.farm.farm_id // empty'); [ -n "$ARRAY_B" ]; }

@@ -75,7 +75,8 @@ say "OK 1: 10 frames from 4 Slurm array tasks equal a local render bit for bit; 
 
 # ---- 2. scancel one array task in the middle of a frame, then resubmit
 B_DIR=$DIR/cancel; mkdir -p "$B_DIR"
-write_job "$B_DIR/cancel.job.json" cancel_walk 1-8 96 72 48
+# 480 spp: about a second a frame on a fast core, so the cancel lands mid-chunk.
+write_job "$B_DIR/cancel.job.json" cancel_walk 1-8 96 72 480
 "$KINETRACE" farm export --engine slurm "$B_DIR/cancel.job.json" --chunk 4 --threads 1 --out "$B_DIR/cancel.sbatch"
 submit "$B_DIR/cancel.sbatch"
 LOG1=$B_DIR/out/logs/cancel_walk.render.${ARRAY}_1.log
