@@ -54,7 +54,7 @@ impl BlessedJob {
     /// (`skinning: lbs -> dqs`), then files (`rig Fox.glb changed`); empty when nothing does.
     pub fn differences(&self, now: &BlessedJob) -> Vec<String> {
         let mut out = Vec::new();
-        diff_values("", &self.spec, &now.spec, &mut out);
+        diff_values("", &today(&self.spec), &now.spec, &mut out);
         for old in &self.inputs {
             match now.inputs.iter().find(|n| n.field == old.field) {
                 Some(n) if n.name == old.name && n.sha256 != old.sha256 => {
@@ -73,6 +73,17 @@ impl BlessedJob {
             out.push(format!("... and {more} more difference(s) from the blessed job"));
         }
         out
+    }
+}
+
+/// The blessed spec as today's kinetrace reads it: parsed and written back, so fields added
+/// since it was blessed (a check that did not exist then) stand at their defaults, as they do
+/// in the job now, and are not reported as changes the user made. A spec today's parser
+/// refuses is compared as it was recorded.
+fn today(blessed: &Value) -> Value {
+    match jobs::parse_spec(&blessed.to_string(), "metrics.json") {
+        Ok((spec, _)) => serde_json::to_value(spec).expect("job specs always serialise"),
+        Err(_) => blessed.clone(),
     }
 }
 
@@ -156,5 +167,22 @@ mod tests {
             ]
         );
         assert!(old.differences(&old).is_empty());
+    }
+
+    /// A spec blessed before a field existed (here: every motion check and `fps`) differs from
+    /// the same job today only where the user changed it.
+    #[test]
+    fn fields_added_since_the_blessing_are_not_changes() {
+        let text = r#"{"version": 1, "name": "arm", "rig": {"path": "arm.rig.json"}, "clip": {"kind": "rest"}, "frames": "0", "skinning": "lbs"}"#;
+        let (spec, _) = jobs::parse_spec(text, "job.json").unwrap();
+        let mut blessed = serde_json::to_value(&spec).unwrap();
+        assert!(blessed.as_object_mut().unwrap().remove("fps").is_some());
+        for key in ["foot_slide", "floor", "pop", "jitter", "floor_height", "hover_seconds"] {
+            assert!(blessed["checks"].as_object_mut().unwrap().remove(key).is_some(), "{key}");
+        }
+        let old = BlessedJob { spec: blessed, inputs: Vec::new() };
+        let mut changed = serde_json::to_value(&spec).unwrap();
+        changed["skinning"] = json!("dqs");
+        assert_eq!(old.differences(&BlessedJob { spec: changed, inputs: Vec::new() }), ["skinning: lbs -> dqs"]);
     }
 }
