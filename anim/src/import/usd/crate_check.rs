@@ -73,6 +73,36 @@ fn check_section(bytes: &[u8], name: &str, start: u64, end: u64) -> Result<()> {
     Ok(())
 }
 
+/// Bytes openusd holds per element of a section once decoded (its `Vec` of tokens, fields,
+/// field-set indices, and specs with the map it builds over them), a little over what the
+/// types take, so the bound below errs on the side of refusing nothing real.
+fn decoded_bytes_per_element(name: &str) -> Option<u64> {
+    Some(match name {
+        "TOKENS" => 32,
+        "FIELDS" => 16,
+        "FIELDSETS" => 4,
+        "SPECS" => 64,
+        _ => return None,
+    })
+}
+
+/// A section's leading element count, decoded, fits in `max(64 MiB, 64 x the file's size)`:
+/// the bound that `crate_paths` puts on the path tree, so that what openusd allocates when it
+/// opens the file is a constant times the file's size, never gigabytes from a small section
+/// whose compressed blocks may legally decode to a thousand elements per byte.
+fn check_decoded_size(bytes: &[u8], name: &str, start: u64) -> Result<()> {
+    let (Some(per), Some(count)) = (decoded_bytes_per_element(name), u64_at(bytes, start)) else { return Ok(()) };
+    let budget = (bytes.len() as u64).saturating_mul(64).max(64 << 20);
+    if count.saturating_mul(per) > budget {
+        return Err(Error::new(format!(
+            "is a malformed usdc file: section {name} declares {count} elements, more than a file of {} bytes may (at most {})",
+            bytes.len(),
+            budget / per
+        )));
+    }
+    Ok(())
+}
+
 /// The values the FIELDS section's value representations name, walked as openusd reads them
 /// ([`Walker`]). The representations are one LZ4 block (openusd's `read_compressed`: a
 /// chunk-count byte, 0, then the block), 8 bytes each, after the field count and the block of
@@ -141,6 +171,7 @@ pub(crate) fn check_crate(bytes: &[u8]) -> Result<()> {
             )));
         }
         check_section(bytes, &name, start, start + size)?;
+        check_decoded_size(bytes, &name, start)?;
         match name.as_str() {
             "TOKENS" => tokens_at = tokens_at.or(Some(start)),
             "PATHS" => {
@@ -209,6 +240,34 @@ mod tests {
             b[at + 24..at + 32].copy_from_slice(&64u64.to_le_bytes());
         }
         b
+    }
+
+    /// A SPECS section of `size` bytes at 96 declaring `specs` specs (empty blocks), alone
+    /// in the table of contents after it.
+    fn big_specs(specs: u64, size: usize) -> Vec<u8> {
+        let toc = 96 + size;
+        let mut b = vec![0u8; toc + 8 + 32];
+        b[..8].copy_from_slice(b"PXR-USDC");
+        b[8..11].copy_from_slice(&[0, 8, 0]);
+        b[16..24].copy_from_slice(&(toc as u64).to_le_bytes());
+        b[96..104].copy_from_slice(&specs.to_le_bytes());
+        b[toc..toc + 8].copy_from_slice(&1u64.to_le_bytes());
+        b[toc + 8..toc + 13].copy_from_slice(b"SPECS");
+        b[toc + 24..toc + 32].copy_from_slice(&96u64.to_le_bytes());
+        b[toc + 32..toc + 40].copy_from_slice(&(size as u64).to_le_bytes());
+        b
+    }
+
+    #[test]
+    fn sections_that_would_decode_past_the_budget_are_refused() {
+        // A 2 MiB file may decode to 128 MiB: 2M specs of 64 bytes. Its 2 MiB SPECS section
+        // would hold 2^27 elements by the per-byte bound alone.
+        let size = 2 << 20;
+        if let Err(e) = check_crate(&big_specs(2 << 20, size)) {
+            panic!("{e}");
+        }
+        let e = check_crate(&big_specs(3 << 20, size)).unwrap_err();
+        assert!(e.message.contains("section SPECS declares 3145728 elements, more than a file of"), "{e}");
     }
 
     #[test]
