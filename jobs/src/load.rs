@@ -233,6 +233,20 @@ pub(crate) fn own_clip_spec(rig: &Rig) -> ClipSpec {
     if rig.animations.is_empty() { ClipSpec::Rest(Default::default()) } else { ClipSpec::Embedded(Default::default()) }
 }
 
+/// Motion on `source` (BVH, FBX or USD) retargeted onto the rig, the one path of every mocap
+/// clip kind: joints mapped by `joint_map` or by structure, the rig's skin joints preferred.
+fn retargeted(
+    rig: &Rig,
+    source: &anim::Skeleton,
+    motion: &anim::mocap::MocapClip,
+    joint_map: &Option<std::collections::BTreeMap<String, String>>,
+) -> Result<Clip, Problem> {
+    let options = anim::retarget::RetargetOptions { joint_map: joint_map.clone(), rig_joints: skin_joints(rig) };
+    anim::retarget::RetargetedClip::new(source, motion, &rig.skeleton, &options)
+        .map(|(c, _)| Clip::Retargeted(Box::new(c)))
+        .map_err(|e| e.under("clip"))
+}
+
 /// The rig nodes that are joints of a skin (glTF and FBX rigs; `None` for the others, whose every
 /// node is a joint), for retargeting.
 pub(crate) fn skin_joints(rig: &Rig) -> Option<Vec<bool>> {
@@ -283,11 +297,7 @@ pub(crate) fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip,
         ClipSpec::Bvh(b) => {
             let file = resolve(base, &b.path);
             let bvh = anim::mocap::load_bvh(&file, &b.options())?;
-            let options =
-                anim::retarget::RetargetOptions { joint_map: b.joint_map.clone(), rig_joints: skin_joints(rig) };
-            anim::retarget::RetargetedClip::new(&bvh.skeleton, &bvh.clip, &rig.skeleton, &options)
-                .map(|(c, _)| Clip::Retargeted(Box::new(c)))
-                .map_err(|e| e.under("clip"))
+            retargeted(rig, &bvh.skeleton, &bvh.clip, &b.joint_map)
         }
         ClipSpec::Fbx(f) => {
             let file = resolve(base, &f.path);
@@ -295,11 +305,7 @@ pub(crate) fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip,
             let selector = f.animation.as_ref().map(|a| a.selector());
             let motion = anim::import::fbx::load_fbx_motion(&file, &sandbox, selector.as_deref())
                 .map_err(|e| e.under("clip.animation"))?;
-            let options =
-                anim::retarget::RetargetOptions { joint_map: f.joint_map.clone(), rig_joints: skin_joints(rig) };
-            anim::retarget::RetargetedClip::new(&motion.skeleton, &motion.clip, &rig.skeleton, &options)
-                .map(|(c, _)| Clip::Retargeted(Box::new(c)))
-                .map_err(|e| e.under("clip"))
+            retargeted(rig, &motion.skeleton, &motion.clip, &f.joint_map)
         }
         ClipSpec::Usd(u) => {
             let file = resolve(base, &u.path);
@@ -307,11 +313,7 @@ pub(crate) fn bind_clip(spec: &ClipSpec, rig: &Rig, base: &Path) -> Result<Clip,
             let selector = u.animation.as_ref().map(|a| a.selector());
             let motion = anim::import::usd::motion::load_usd_motion(&file, &sandbox, selector.as_deref())
                 .map_err(|e| e.under("clip"))?;
-            let options =
-                anim::retarget::RetargetOptions { joint_map: u.joint_map.clone(), rig_joints: skin_joints(rig) };
-            anim::retarget::RetargetedClip::new(&motion.skeleton, &motion.clip, &rig.skeleton, &options)
-                .map(|(c, _)| Clip::Retargeted(Box::new(c)))
-                .map_err(|e| e.under("clip"))
+            retargeted(rig, &motion.skeleton, &motion.clip, &u.joint_map)
         }
         ClipSpec::Ik(ik) => {
             let base_clip = match ik.base.as_deref() {

@@ -67,14 +67,10 @@ pub struct Posing {
 }
 
 impl Posing {
-    /// The job's rig and clip, skinned as the job says.
-    pub fn of_job(job: &LoadedJob) -> Result<Posing, JobError> {
-        Ok(Posing {
-            rig: job.rig.clone(),
-            clip: job.clip.clone(),
-            skinning: Skinning::from(job.spec.skinning),
-            mesh_skinning: crate::pipeline::mesh_skinning(job)?,
-        })
+    /// The job's rig and clip, skinned as the job says (the job is taken apart, not copied).
+    pub fn of_job(job: LoadedJob) -> Result<Posing, JobError> {
+        let mesh_skinning = crate::pipeline::mesh_skinning(&job)?;
+        Ok(Posing { skinning: Skinning::from(job.spec.skinning), mesh_skinning, rig: job.rig, clip: job.clip })
     }
 
     /// A rig file driven by `clip`, skinned with `skinning`; `ik_rate` is the rate an IK

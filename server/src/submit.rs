@@ -159,18 +159,33 @@ fn collect_files(job: &Path, spec: &jobs::JobSpec, roots: &[PathBuf]) -> Result<
             let message = format!("no such file: {}", file.display());
             return Err(JobError::from(reference.problem(job, ErrorKind::NotFound, message)).into());
         }
-        let bytes = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
-        // A glTF by content (a GLB, glTF text under any name) brings the files it names.
-        if reference.file.is_none() || name.to_ascii_lowercase().ends_with(".gltf") {
-            let refs = gltf_references(&name, &bytes)
-                .map_err(|problems| JobError::from(InputError::new(problems).expect("an Err lists a problem")))?;
-            queue.extend(refs.unwrap_or_default());
+        // A glTF by content (a GLB, glTF text under any name) brings the files it names; so
+        // does a USD layer or an FBX. Other files (a glTF's buffers and images, textures) are
+        // sent as they are, not read here.
+        let gltf_candidate = reference.file.is_none() || name.to_ascii_lowercase().ends_with(".gltf");
+        if gltf_candidate || is_scene_file(&file)? {
+            let bytes = std::fs::read(&file).with_context(|| format!("cannot read {}", file.display()))?;
+            if gltf_candidate {
+                let refs = gltf_references(&name, &bytes)
+                    .map_err(|problems| JobError::from(InputError::new(problems).expect("an Err lists a problem")))?;
+                queue.extend(refs.unwrap_or_default());
+            }
+            queue.extend(scene_file_references(&name, &bytes, base)?);
         }
-        queue.extend(scene_file_references(&name, &bytes, base)?);
         files.push((name, file));
     }
     files.reverse();
     Ok(files)
+}
+
+/// Whether the file starts like a USD layer or an FBX (what [`scene_file_references`] reads).
+fn is_scene_file(file: &Path) -> Result<bool> {
+    use std::io::Read;
+    let mut head = Vec::with_capacity(256);
+    std::fs::File::open(file)
+        .and_then(|f| f.take(256).read_to_end(&mut head))
+        .with_context(|| format!("cannot read {}", file.display()))?;
+    Ok(head.starts_with(b"#usda") || head.starts_with(b"PXR-USDC") || jobs::is_fbx(&head))
 }
 
 /// What an FBX or USD file (by content) brings: a USD layer's layers (sublayers, references,

@@ -175,7 +175,7 @@ fn pose_job(job: &std::path::Path, times: Option<PoseTimes>, vertices: bool) -> 
         }
         Some(PoseTimes::Frames { frames, fps: None }) => at_frames(frames),
     };
-    Ok(evaluate(&Posing::of_job(&job)?, &samples, vertices))
+    Ok(evaluate(&Posing::of_job(job)?, &samples, vertices))
 }
 
 fn times_of(ts: &[f64]) -> Result<Vec<(PoseAt, Option<i64>)>, JobError> {
