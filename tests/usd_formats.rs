@@ -219,6 +219,21 @@ fn the_service_renders_a_composed_usd_rig_uploaded_in_its_files() {
     assert_eq!(s, 422, "{v}");
     assert!(v["error"].to_string().contains("form part 'notes.usda' is not a file the job uses"), "{v}");
 
+    // A layer that reaches out of the upload (a sublayer by absolute path, a payload that
+    // climbs out of the folder) is refused at submission, naming the layer and the path.
+    let mut escaping = parts.clone();
+    let root = escaping.iter_mut().find(|(n, _)| *n == "Fox_composed.usda").unwrap();
+    let text = String::from_utf8(root.1.clone()).unwrap();
+    let text = text
+        .replace("@./Fox_units.usda@", "@/etc/passwd.usda@")
+        .replace("@./Fox_asset.usda@", "@../../Fox_asset.usda@");
+    root.1 = text.into_bytes();
+    let (s, v) = server.submit(&escaping, &[]);
+    assert_eq!(s, 422, "{v}");
+    let e = v["errors"].to_string();
+    assert!(e.contains("Fox_composed.usda: asset path: '/etc/passwd.usda' is an absolute path"), "{v}");
+    assert!(e.contains("'../../Fox_asset.usda'"), "{v}");
+
     let without: Vec<(&str, Vec<u8>)> = parts.iter().filter(|(n, _)| *n != "Fox_asset.usda").cloned().collect();
     let (s, v) = server.submit(&without, &[]);
     assert_eq!(s, 422, "{v}");
