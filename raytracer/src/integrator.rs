@@ -34,15 +34,31 @@
 //!   `q = min(1, max_channel(beta))` and divide `beta` by `q` (pbrt-v4 §14.5.4 uses
 //!   `1 - q` as termination probability). While `beta >= 1` in some channel nothing is
 //!   terminated, so the white furnace (albedo 1, `beta` exactly 1) has zero variance.
+//!
+//! The estimator is written here once, as the maths of one path vertex: what a segment adds
+//! where it arrives ([`arrive`]), the next-event samples ([`light_sample`],
+//! [`emitter_sample`], [`environment_sample`]) and the continuation ([`continue_path`]).
+//! `wavefront` runs them over batches of paths bounce by bounce, which is how frames are
+//! rendered; [`trace_path`] runs them for one path start to finish, the reference the
+//! wavefront is tested against bit for bit.
+//!
+//! # Sample layout
+//!
+//! Each path vertex draws its dimensions in one fixed order whatever it hit
+//! ([`VertexDimensions`]): two per light, two for the emissive triangles (when the scene has
+//! any), two for an environment map (when it has one), two for the BSDF sample and one for
+//! the roulette (reserved at every vertex, read from [`RR_START_DEPTH`] on). So the
+//! dimension a vertex reads depends on its depth and the scene only, and all paths of a
+//! batch read the same dimension at the same bounce.
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
+use obvhs::ray::Ray;
 
 use crate::{
     camera::CameraRays,
     geometry::make_ray,
     material::{Bsdf, albedo},
-    sampler::PixelSampler,
-    tracer::{Hit, SceneTracer, spawn_origin},
+    tracer::{Hit, SceneTracer, Surface, spawn_origin},
     warp::power_heuristic,
 };
 
@@ -61,10 +77,10 @@ pub(crate) enum RectStrategy {
 }
 
 /// Segment depth from which Russian roulette may end paths.
-const RR_START_DEPTH: u32 = 3;
+pub(crate) const RR_START_DEPTH: u32 = 3;
 
 /// The result of one camera sample.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct PathSample {
     pub(crate) radiance: Vec3,
     /// The camera ray hit geometry (a mesh, the ground or a rect light).
@@ -73,9 +89,243 @@ pub(crate) struct PathSample {
     pub(crate) rays: u64,
 }
 
-/// Traces one path from the camera ray from `origin` along `dir`, whose
-/// closest hit the caller has found already (`first_hit`, the intersect stage: see
-/// `render`); `sampler` stands at this sample's first integrator dimension.
+/// The sampler dimensions one path vertex draws (see the module documentation): the same
+/// for every vertex of every path through one scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct VertexDimensions {
+    /// Lights, two dimensions each.
+    pub(crate) lights: usize,
+    /// The scene has emissive triangles: two dimensions.
+    pub(crate) emitters: bool,
+    /// The scene has an environment map: two dimensions.
+    pub(crate) environment: bool,
+}
+
+impl VertexDimensions {
+    pub(crate) fn of(tracer: &SceneTracer<'_>) -> Self {
+        Self {
+            lights: tracer.lights.len(),
+            emitters: !tracer.emitters.is_empty(),
+            environment: tracer.environment.sampled().is_some(),
+        }
+    }
+}
+
+/// A path's state between two segments.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PathState {
+    /// The next segment's ray.
+    pub(crate) ray: Ray,
+    /// Throughput: the product of the BSDF weights so far (and roulette divisions).
+    pub(crate) beta: Vec3,
+    /// Radiance gathered so far.
+    pub(crate) l: Vec3,
+    /// Solid-angle density of the BSDF sample that produced `ray`; `None` for the camera ray.
+    pub(crate) prev_bsdf_pdf: Option<f32>,
+    /// Segments traced so far.
+    pub(crate) depth: u32,
+    /// Rays traced so far.
+    pub(crate) rays: u64,
+}
+
+impl PathState {
+    /// A path about to trace its camera ray from `origin` along `dir`.
+    pub(crate) fn camera(origin: Vec3, dir: Vec3) -> Self {
+        Self {
+            ray: make_ray(origin, dir, f32::INFINITY),
+            beta: Vec3::ONE,
+            l: Vec3::ZERO,
+            prev_bsdf_pdf: None,
+            depth: 0,
+            rays: 0,
+        }
+    }
+}
+
+/// A next-event sample waiting for its shadow ray: the contribution it adds when nothing
+/// blocks the segment from `origin` along `dir` up to `dist` (the light `skip` aside).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ShadowRay {
+    pub(crate) origin: Vec3,
+    pub(crate) dir: Vec3,
+    pub(crate) dist: f32,
+    pub(crate) skip: Option<usize>,
+    pub(crate) contribution: Vec3,
+}
+
+/// The segment `path.ray` arrived at `hit`: adds what it sees (environment, a light's
+/// front, an emissive triangle, each MIS-weighted against the strategy that also samples it)
+/// and returns the surface the path goes on from, with its BSDF; `None` when the path ends
+/// here (it escaped, hit a light, or reached `max_depth`). Counts the segment.
+pub(crate) fn arrive(
+    tracer: &SceneTracer<'_>,
+    path: &mut PathState,
+    hit: Option<Hit>,
+    max_depth: u32,
+    strategy: RectStrategy,
+) -> Option<(Surface, Bsdf)> {
+    path.rays += 1;
+    path.depth += 1;
+    let emission_counts = path.depth <= max_depth;
+    let (beta, prev_bsdf_pdf) = (path.beta, path.prev_bsdf_pdf);
+    let wo_dir = Vec3::from(path.ray.direction);
+    let surface = match hit {
+        None => {
+            // Escaped: a constant environment is reached by BSDF sampling only (weight 1); a
+            // map is NEE-sampled too, so weigh against its density in this direction.
+            if emission_counts {
+                let w = match (tracer.environment.sampled(), prev_bsdf_pdf, strategy) {
+                    (None, ..) | (_, None, _) | (_, Some(_), RectStrategy::BsdfOnly) => 1.0,
+                    (Some(_), Some(_), RectStrategy::NeeOnly) => 0.0,
+                    (Some(map), Some(pb), RectStrategy::Mis) => power_heuristic(pb, map.pdf(wo_dir)),
+                };
+                path.l += beta * w * tracer.environment.radiance(wo_dir);
+            }
+            return None;
+        }
+        Some(Hit::Light { t, index, front }) => {
+            if front && emission_counts {
+                let light = &tracer.lights[index];
+                let w = match (prev_bsdf_pdf, strategy) {
+                    (None, _) => 1.0,
+                    (Some(_), RectStrategy::BsdfOnly) => 1.0,
+                    (Some(_), RectStrategy::NeeOnly) => 0.0,
+                    (Some(pb), RectStrategy::Mis) => {
+                        power_heuristic(pb, light.pdf(Vec3::from(path.ray.origin), wo_dir, t))
+                    }
+                };
+                path.l += beta * w * light.radiance();
+            }
+            return None; // Lights do not reflect.
+        }
+        Some(Hit::Surface(s)) => s,
+    };
+    // An emissive mesh triangle: NEE samples it too (see `emitters`), so a BSDF-sampled
+    // ray's emission is MIS-weighted against the exact density NEE would have used.
+    if surface.emission != Vec3::ZERO && emission_counts {
+        let w = match (prev_bsdf_pdf, strategy, surface.slot) {
+            (None, ..) | (Some(_), RectStrategy::BsdfOnly, _) => 1.0,
+            (Some(_), RectStrategy::NeeOnly, _) => 0.0,
+            (Some(pb), RectStrategy::Mis, Some(slot)) => {
+                power_heuristic(pb, tracer.emitters.pdf(slot, wo_dir, surface.t, surface.ng))
+            }
+            (Some(_), RectStrategy::Mis, None) => 1.0,
+        };
+        path.l += beta * w * surface.emission;
+    }
+    if path.depth >= max_depth {
+        return None; // Any further segment would exceed max_depth.
+    }
+    let bsdf = Bsdf::new(&surface.material, -wo_dir, surface.ns, surface.ng);
+    Some((surface, bsdf))
+}
+
+/// The next-event sample of light `index` at `surface` with sample `u`, for a path of
+/// throughput `beta`.
+pub(crate) fn light_sample(
+    tracer: &SceneTracer<'_>,
+    index: usize,
+    surface: &Surface,
+    bsdf: &Bsdf,
+    beta: Vec3,
+    u: Vec2,
+    strategy: RectStrategy,
+) -> Option<ShadowRay> {
+    let light = &tracer.lights[index];
+    let has_surface = light.has_surface();
+    if has_surface && strategy == RectStrategy::BsdfOnly {
+        return None;
+    }
+    let ls = light.sample(surface.p, u)?;
+    let (f_cos, pb) = bsdf.eval(ls.wi)?;
+    let contrib = beta * f_cos * ls.li_over_pdf;
+    if contrib == Vec3::ZERO {
+        return None;
+    }
+    let w = match (ls.mis_pdf, strategy) {
+        (Some(pl), RectStrategy::Mis) => power_heuristic(pl, pb),
+        _ => 1.0,
+    };
+    let origin = spawn_origin(surface, ls.wi);
+    let skip = has_surface.then_some(index);
+    Some(ShadowRay { origin, dir: ls.wi, dist: ls.dist, skip, contribution: w * contrib })
+}
+
+/// The next-event sample of the emissive triangles (one, picked by power, see `emitters`).
+pub(crate) fn emitter_sample(
+    tracer: &SceneTracer<'_>,
+    surface: &Surface,
+    bsdf: &Bsdf,
+    beta: Vec3,
+    u: Vec2,
+    strategy: RectStrategy,
+) -> Option<ShadowRay> {
+    if strategy == RectStrategy::BsdfOnly {
+        return None;
+    }
+    let es = tracer.emitters.sample(surface.p, u)?;
+    let (f_cos, pb) = bsdf.eval(es.wi)?;
+    let contrib = beta * f_cos * es.li_over_pdf;
+    if contrib == Vec3::ZERO {
+        return None;
+    }
+    let w = if strategy == RectStrategy::Mis { power_heuristic(es.pdf, pb) } else { 1.0 };
+    let origin = spawn_origin(surface, es.wi);
+    Some(ShadowRay { origin, dir: es.wi, dist: es.dist, skip: None, contribution: w * contrib })
+}
+
+/// The next-event sample of the environment map (importance-sampled by luminance).
+pub(crate) fn environment_sample(
+    tracer: &SceneTracer<'_>,
+    surface: &Surface,
+    bsdf: &Bsdf,
+    beta: Vec3,
+    u: Vec2,
+    strategy: RectStrategy,
+) -> Option<ShadowRay> {
+    let map = tracer.environment.sampled()?;
+    if strategy == RectStrategy::BsdfOnly {
+        return None;
+    }
+    let ls = map.sample(u)?;
+    let (f_cos, pb) = bsdf.eval(ls.wi)?;
+    let contrib = beta * f_cos * ls.li_over_pdf;
+    if contrib == Vec3::ZERO {
+        return None;
+    }
+    let w = match (ls.mis_pdf, strategy) {
+        (Some(pl), RectStrategy::Mis) => power_heuristic(pl, pb),
+        _ => 1.0,
+    };
+    let origin = spawn_origin(surface, ls.wi);
+    Some(ShadowRay { origin, dir: ls.wi, dist: ls.dist, skip: None, contribution: w * contrib })
+}
+
+/// Continues the path along a BSDF sample drawn with `u_bsdf`, with Russian roulette from
+/// [`RR_START_DEPTH`] on (`u_rr` is read only there); false when the path ends.
+pub(crate) fn continue_path(path: &mut PathState, surface: &Surface, bsdf: &Bsdf, u_bsdf: Vec2, u_rr: f32) -> bool {
+    let Some(bs) = bsdf.sample(u_bsdf) else { return false };
+    path.beta *= bs.weight;
+    if path.depth >= RR_START_DEPTH {
+        let q = path.beta.max_element().min(1.0);
+        if u_rr >= q || q.is_nan() {
+            return false;
+        }
+        path.beta /= q;
+    }
+    if path.beta == Vec3::ZERO {
+        return false;
+    }
+    path.prev_bsdf_pdf = Some(bs.pdf);
+    path.ray = make_ray(spawn_origin(surface, bs.wi), bs.wi, f32::INFINITY);
+    true
+}
+
+/// Traces one path from the camera ray from `origin` along `dir`, whose closest hit the
+/// caller has found already (`first_hit`), start to finish, reading the sampler one
+/// dimension after the other (`sampler` stands at this sample's first integrator
+/// dimension): the reference the wavefront is compared with.
+#[cfg(test)]
 pub(crate) fn trace_path(
     tracer: &SceneTracer<'_>,
     origin: Vec3,
@@ -83,173 +333,38 @@ pub(crate) fn trace_path(
     first_hit: Option<Hit>,
     max_depth: u32,
     strategy: RectStrategy,
-    sampler: &mut PixelSampler<'_>,
+    sampler: &mut crate::sampler::PixelSampler<'_>,
 ) -> PathSample {
-    let mut l = Vec3::ZERO;
-    let mut beta = Vec3::ONE;
-    let mut rays = 0u64;
-    let mut camera_hit = false;
-    let mut ray = make_ray(origin, dir, f32::INFINITY);
-    // Solid-angle density of the BSDF sample that produced `ray`; `None` for the camera ray.
-    let mut prev_bsdf_pdf: Option<f32> = None;
-    let mut depth = 0u32; // Segments traced so far.
-
+    let mut path = PathState::camera(origin, dir);
+    let mut hit = first_hit;
+    let mut camera_hit = None;
     loop {
-        let hit = if depth == 0 { first_hit } else { tracer.closest(ray) };
-        rays += 1;
-        depth += 1;
-        if depth == 1 {
-            camera_hit = hit.is_some();
+        camera_hit.get_or_insert(hit.is_some());
+        let Some((surface, bsdf)) = arrive(tracer, &mut path, hit, max_depth, strategy) else { break };
+        let mut nee = Vec::new();
+        for index in 0..tracer.lights.len() {
+            nee.push(light_sample(tracer, index, &surface, &bsdf, path.beta, sampler.next_2d(), strategy));
         }
-        let emission_counts = depth <= max_depth;
-        let wo_dir = Vec3::from(ray.direction);
-
-        let surface = match hit {
-            None => {
-                // Escaped: a constant environment is reached by BSDF sampling only (weight 1); a
-                // map is NEE-sampled too, so weigh against its density in this direction.
-                if emission_counts {
-                    let w = match (tracer.environment.sampled(), prev_bsdf_pdf, strategy) {
-                        (None, ..) | (_, None, _) | (_, Some(_), RectStrategy::BsdfOnly) => 1.0,
-                        (Some(_), Some(_), RectStrategy::NeeOnly) => 0.0,
-                        (Some(map), Some(pb), RectStrategy::Mis) => power_heuristic(pb, map.pdf(wo_dir)),
-                    };
-                    l += beta * w * tracer.environment.radiance(wo_dir);
-                }
-                break;
-            }
-            Some(Hit::Light { t, index, front }) => {
-                if front && emission_counts {
-                    let light = &tracer.lights[index];
-                    let w = match (prev_bsdf_pdf, strategy) {
-                        (None, _) => 1.0,
-                        (Some(_), RectStrategy::BsdfOnly) => 1.0,
-                        (Some(_), RectStrategy::NeeOnly) => 0.0,
-                        (Some(pb), RectStrategy::Mis) => {
-                            power_heuristic(pb, light.pdf(Vec3::from(ray.origin), wo_dir, t))
-                        }
-                    };
-                    l += beta * w * light.radiance();
-                }
-                break; // Lights do not reflect.
-            }
-            Some(Hit::Surface(s)) => s,
-        };
-        // An emissive mesh triangle: NEE samples it too (see `emitters`), so a BSDF-sampled
-        // ray's emission is MIS-weighted against the exact density NEE would have used.
-        if surface.emission != Vec3::ZERO && emission_counts {
-            let w = match (prev_bsdf_pdf, strategy, surface.slot) {
-                (None, ..) | (Some(_), RectStrategy::BsdfOnly, _) => 1.0,
-                (Some(_), RectStrategy::NeeOnly, _) => 0.0,
-                (Some(pb), RectStrategy::Mis, Some(slot)) => {
-                    power_heuristic(pb, tracer.emitters.pdf(slot, wo_dir, surface.t, surface.ng))
-                }
-                (Some(_), RectStrategy::Mis, None) => 1.0,
-            };
-            l += beta * w * surface.emission;
-        }
-        if depth >= max_depth {
-            break; // Any further segment would exceed max_depth.
-        }
-
-        let bsdf = Bsdf::new(&surface.material, -wo_dir, surface.ns, surface.ng);
-
-        // Next-event estimation: one sample per light, dimensions consumed unconditionally
-        // so the sample layout does not depend on what was hit.
-        for (index, light) in tracer.lights.iter().enumerate() {
-            let u = sampler.next_2d();
-            let has_surface = light.has_surface();
-            if has_surface && strategy == RectStrategy::BsdfOnly {
-                continue;
-            }
-            let Some(ls) = light.sample(surface.p, u) else {
-                continue;
-            };
-            let Some((f_cos, pb)) = bsdf.eval(ls.wi) else {
-                continue;
-            };
-            let contrib = beta * f_cos * ls.li_over_pdf;
-            if contrib == Vec3::ZERO {
-                continue;
-            }
-            let w = match (ls.mis_pdf, strategy) {
-                (Some(pl), RectStrategy::Mis) => power_heuristic(pl, pb),
-                _ => 1.0,
-            };
-            let origin = spawn_origin(&surface, ls.wi);
-            let skip = has_surface.then_some(index);
-            rays += 1;
-            if tracer.unoccluded(origin, ls.wi, ls.dist, skip) {
-                l += w * contrib;
-            }
-        }
-
-        // One NEE sample for the emissive triangles; its two dimensions are drawn whenever the
-        // scene has any, so the layout depends on the scene only, not on the path.
         if !tracer.emitters.is_empty() {
-            let u = sampler.next_2d();
-            if strategy != RectStrategy::BsdfOnly
-                && let Some(es) = tracer.emitters.sample(surface.p, u)
-                && let Some((f_cos, pb)) = bsdf.eval(es.wi)
-            {
-                let contrib = beta * f_cos * es.li_over_pdf;
-                if contrib != Vec3::ZERO {
-                    let w = if strategy == RectStrategy::Mis { power_heuristic(es.pdf, pb) } else { 1.0 };
-                    rays += 1;
-                    if tracer.unoccluded(spawn_origin(&surface, es.wi), es.wi, es.dist, None) {
-                        l += w * contrib;
-                    }
-                }
+            nee.push(emitter_sample(tracer, &surface, &bsdf, path.beta, sampler.next_2d(), strategy));
+        }
+        if tracer.environment.sampled().is_some() {
+            nee.push(environment_sample(tracer, &surface, &bsdf, path.beta, sampler.next_2d(), strategy));
+        }
+        for s in nee.into_iter().flatten() {
+            path.rays += 1;
+            if tracer.unoccluded(s.origin, s.dir, s.dist, s.skip) {
+                path.l += s.contribution;
             }
         }
-
-        // One NEE sample toward an environment map; its two dimensions are drawn whenever the
-        // scene has a map, so the layout depends on the scene only.
-        if let Some(map) = tracer.environment.sampled() {
-            let u = sampler.next_2d();
-            if strategy != RectStrategy::BsdfOnly
-                && let Some(ls) = map.sample(u)
-                && let Some((f_cos, pb)) = bsdf.eval(ls.wi)
-            {
-                let contrib = beta * f_cos * ls.li_over_pdf;
-                if contrib != Vec3::ZERO {
-                    let w = match (ls.mis_pdf, strategy) {
-                        (Some(pl), RectStrategy::Mis) => power_heuristic(pl, pb),
-                        _ => 1.0,
-                    };
-                    rays += 1;
-                    if tracer.unoccluded(spawn_origin(&surface, ls.wi), ls.wi, ls.dist, None) {
-                        l += w * contrib;
-                    }
-                }
-            }
-        }
-
-        // Continue the path along a BSDF sample.
         let u_bsdf = sampler.next_2d();
-        // The roulette's dimension is always reserved, and drawn only where it is read.
-        let u_rr = if depth >= RR_START_DEPTH {
-            sampler.next_1d()
-        } else {
-            sampler.skip(1);
-            0.0
-        };
-        let Some(bs) = bsdf.sample(u_bsdf) else { break };
-        beta *= bs.weight;
-        if depth >= RR_START_DEPTH {
-            let q = beta.max_element().min(1.0);
-            if u_rr >= q || q.is_nan() {
-                break;
-            }
-            beta /= q;
-        }
-        if beta == Vec3::ZERO {
+        let u_rr = sampler.next_1d();
+        if !continue_path(&mut path, &surface, &bsdf, u_bsdf, u_rr) {
             break;
         }
-        prev_bsdf_pdf = Some(bs.pdf);
-        ray = make_ray(spawn_origin(&surface, bs.wi), bs.wi, f32::INFINITY);
+        hit = tracer.closest(path.ray);
     }
-    PathSample { radiance: l, hit: camera_hit, rays }
+    PathSample { radiance: path.l, hit: camera_hit.unwrap_or(false), rays: path.rays }
 }
 
 /// Surface information at the first hit of a camera ray (the AOVs).

@@ -52,6 +52,7 @@ pub mod srgb;
 pub mod texture;
 mod tracer;
 mod warp;
+mod wavefront;
 
 /// Test and benchmark fixtures: simple meshes and scenes (icosphere, floor quad) for tests,
 /// benchmarks and examples.

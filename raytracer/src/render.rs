@@ -49,10 +49,11 @@ use crate::{
     },
     camera::CameraRays,
     geometry::make_ray,
-    integrator::{PrimaryHit, RectStrategy, primary_hit, trace_path},
+    integrator::{PathSample, PathState, PrimaryHit, RectStrategy, VertexDimensions, primary_hit},
     sampler::{FrameSampler, PixelSampler},
     simd::Simd,
     tracer::{FirstHit, SceneTracer},
+    wavefront::{PathBatch, Queues, Tracing},
 };
 
 /// Tile edge length in pixels.
@@ -128,6 +129,10 @@ struct Views<'a> {
     frustum: bool,
     /// Which 8-lane kernels the stages run (`simd`).
     kernel: Simd,
+    /// The sample layout of each beauty slice's path vertices.
+    dims: Vec<VertexDimensions>,
+    /// What the wavefront's paths share.
+    how: Tracing,
 }
 
 /// One pixel's results.
@@ -195,7 +200,9 @@ fn render_slices(
     let sampler = FrameSampler::new(settings.seed, settings.frame, settings.width, settings.height, settings.spp);
     let lens = beauty.iter().any(|(_, c)| c.has_lens());
     let frustum = !lens && beauty.len() == 1 && settings.spp >= 4;
-    let views = Views { tracer, cam, beauty, sampler, lens, frustum, kernel };
+    let dims = beauty.iter().map(|(t, _)| VertexDimensions::of(t)).collect();
+    let how = Tracing { max_depth: settings.max_depth, strategy, kernel };
+    let views = Views { tracer, cam, beauty, sampler, lens, frustum, kernel, dims, how };
 
     let tiles_x = settings.width.div_ceil(TILE);
     let tiles_y = settings.height.div_ceil(TILE);
@@ -207,7 +214,7 @@ fn render_slices(
     // `None` from a tile short-circuits the collect: the remaining tiles never start.
     let outs: Option<Vec<TileOut>> = tiles
         .par_iter()
-        .map(|&(x0, y0)| (!stopped()).then(|| render_tile(&views, settings, strategy, x0, y0)))
+        .map(|&(x0, y0)| (!stopped()).then(|| render_tile(&views, settings, x0, y0)))
         .collect();
     let Some(outs) = outs.filter(|_| !stopped()) else { return Err(RenderError::Stopped) };
 
@@ -254,15 +261,16 @@ fn render_slices(
     Ok(film)
 }
 
-fn render_tile(views: &Views<'_>, settings: &RenderSettings, strategy: RectStrategy, x0: u32, y0: u32) -> TileOut {
+fn render_tile(views: &Views<'_>, settings: &RenderSettings, x0: u32, y0: u32) -> TileOut {
     let x1 = (x0 + TILE).min(settings.width);
     let y1 = (y0 + TILE).min(settings.height);
     let mut stats = RenderStats::default();
     let mut pixels = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
     let mut leaves = PixelLeaves::default();
+    let mut queues = Queues::default();
     for y in y0..y1 {
         for x in x0..x1 {
-            pixels.push(render_pixel(views, settings, strategy, x, y, &mut leaves, &mut stats));
+            pixels.push(render_pixel(views, settings, x, y, &mut leaves, &mut queues, &mut stats));
         }
     }
     TileOut { x0, y0, w: x1 - x0, pixels, stats }
@@ -310,10 +318,10 @@ fn camera_sample(views: &Views<'_>, sampler: &mut PixelSampler<'_>, x: u32, y: u
 fn render_pixel(
     views: &Views<'_>,
     settings: &RenderSettings,
-    strategy: RectStrategy,
     x: u32,
     y: u32,
     leaves: &mut PixelLeaves,
+    queues: &mut Queues,
     stats: &mut RenderStats,
 ) -> PixelOut {
     let mut sampler = views.sampler.pixel(x, y);
@@ -351,13 +359,26 @@ fn render_pixel(
                 *hit = views.beauty[r.slice].0.first_hit(&r.ray());
             }
         }
-        // Shade: each path from its camera hit on, in sample order.
-        for (k, (r, &first)) in rays[..n].iter().zip(&first_hits).enumerate() {
-            sampler.start_sample(start + k as u32);
-            sampler.skip(CAMERA_DIMENSIONS);
-            let tracer = &views.beauty[r.slice].0;
-            let hit = tracer.resolve(&r.ray(), first);
-            let s = trace_path(tracer, r.origin, r.dir, hit, settings.max_depth, strategy, &mut sampler);
+        // The rest of every path, bounce by bounce (`wavefront`), the paths of one sample
+        // layout together; then summed in sample order.
+        let mut batch = PathBatch {
+            tracers: std::array::from_fn(|k| &views.beauty[rays[k].slice].0),
+            paths: std::array::from_fn(|k| PathState::camera(rays[k].origin, rays[k].dir)),
+            hits: std::array::from_fn(|k| {
+                if k < n { views.beauty[rays[k].slice].0.resolve(&rays[k].ray(), first_hits[k]) } else { None }
+            }),
+            start,
+            samples: n,
+        };
+        let mut results = [PathSample::default(); LANES];
+        let mut todo: [bool; LANES] = std::array::from_fn(|k| k < n);
+        while let Some(lead) = todo.iter().position(|&t| t) {
+            let dims = views.dims[rays[lead].slice];
+            let members: [bool; LANES] = std::array::from_fn(|k| todo[k] && views.dims[rays[k].slice] == dims);
+            batch.trace(members, dims, views.how, &mut sampler, queues, &mut results);
+            todo = std::array::from_fn(|k| todo[k] && !members[k]);
+        }
+        for s in &results[..n] {
             stats.total_rays += s.rays;
             hits += u32::from(s.hit);
             if s.radiance.is_finite() {
