@@ -155,15 +155,17 @@ pub(crate) struct ShadowRay {
 
 /// The segment `path.ray` arrived at `hit`: adds what it sees (environment, a light's
 /// front, an emissive triangle, each MIS-weighted against the strategy that also samples it)
-/// and returns the surface the path goes on from, with its BSDF; `None` when the path ends
-/// here (it escaped, hit a light, or reached `max_depth`). Counts the segment.
+/// and returns the BSDF of the surface hit, from which the path goes on; `None` when the
+/// path ends here (it escaped, hit a light, or reached `max_depth`). Counts the segment.
+/// (The surface stays in `hit`, not copied: a hit is 160 bytes, and moving hits and
+/// surfaces between the stages cost 6 % of a frame in `memmove`.)
 pub(crate) fn arrive(
     tracer: &SceneTracer<'_>,
     path: &mut PathState,
-    hit: Option<Hit>,
+    hit: &Option<Hit>,
     max_depth: u32,
     strategy: RectStrategy,
-) -> Option<(Surface, Bsdf)> {
+) -> Option<Bsdf> {
     path.rays += 1;
     path.depth += 1;
     let emission_counts = path.depth <= max_depth;
@@ -183,7 +185,7 @@ pub(crate) fn arrive(
             }
             return None;
         }
-        Some(Hit::Light { t, index, front }) => {
+        &Some(Hit::Light { t, index, front }) => {
             if front && emission_counts {
                 let light = &tracer.lights[index];
                 let w = match (prev_bsdf_pdf, strategy) {
@@ -216,8 +218,7 @@ pub(crate) fn arrive(
     if path.depth >= max_depth {
         return None; // Any further segment would exceed max_depth.
     }
-    let bsdf = Bsdf::new(&surface.material, -wo_dir, surface.ns, surface.ng);
-    Some((surface, bsdf))
+    Some(Bsdf::new(&surface.material, -wo_dir, surface.ns, surface.ng))
 }
 
 /// The next-event sample of light `index` at `surface` with sample `u`, for a path of
@@ -340,7 +341,8 @@ pub(crate) fn trace_path(
     let mut camera_hit = None;
     loop {
         camera_hit.get_or_insert(hit.is_some());
-        let Some((surface, bsdf)) = arrive(tracer, &mut path, hit, max_depth, strategy) else { break };
+        let Some(bsdf) = arrive(tracer, &mut path, &hit, max_depth, strategy) else { break };
+        let Some(Hit::Surface(surface)) = hit else { unreachable!("a path goes on from a surface") };
         let mut nee = Vec::new();
         for index in 0..tracer.lights.len() {
             nee.push(light_sample(tracer, index, &surface, &bsdf, path.beta, sampler.next_2d(), strategy));

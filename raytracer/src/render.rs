@@ -49,11 +49,11 @@ use crate::{
     },
     camera::CameraRays,
     geometry::make_ray,
-    integrator::{PathSample, PathState, PrimaryHit, RectStrategy, VertexDimensions, primary_hit},
+    integrator::{PathSample, PrimaryHit, RectStrategy, VertexDimensions, primary_hit},
     sampler::{FrameSampler, PixelSampler},
     simd::Simd,
     tracer::{FirstHit, SceneTracer},
-    wavefront::{PathBatch, Queues, Tracing},
+    wavefront::{PathBatch, Tracing},
 };
 
 /// Tile edge length in pixels.
@@ -212,10 +212,8 @@ fn render_slices(
     let start = std::time::Instant::now();
     let stopped = || stop.is_some_and(|s| s.load(Ordering::Relaxed));
     // `None` from a tile short-circuits the collect: the remaining tiles never start.
-    let outs: Option<Vec<TileOut>> = tiles
-        .par_iter()
-        .map(|&(x0, y0)| (!stopped()).then(|| render_tile(&views, settings, x0, y0)))
-        .collect();
+    let outs: Option<Vec<TileOut>> =
+        tiles.par_iter().map(|&(x0, y0)| (!stopped()).then(|| render_tile(&views, settings, x0, y0))).collect();
     let Some(outs) = outs.filter(|_| !stopped()) else { return Err(RenderError::Stopped) };
 
     let mut film = Film::new(settings.width, settings.height);
@@ -267,10 +265,10 @@ fn render_tile(views: &Views<'_>, settings: &RenderSettings, x0: u32, y0: u32) -
     let mut stats = RenderStats::default();
     let mut pixels = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
     let mut leaves = PixelLeaves::default();
-    let mut queues = Queues::default();
+    let mut batch = PathBatch::new(&views.beauty[0].0);
     for y in y0..y1 {
         for x in x0..x1 {
-            pixels.push(render_pixel(views, settings, x, y, &mut leaves, &mut queues, &mut stats));
+            pixels.push(render_pixel(views, settings, x, y, &mut leaves, &mut batch, &mut stats));
         }
     }
     TileOut { x0, y0, w: x1 - x0, pixels, stats }
@@ -315,13 +313,13 @@ fn camera_sample(views: &Views<'_>, sampler: &mut PixelSampler<'_>, x: u32, y: u
     CameraSample { origin, dir, slice }
 }
 
-fn render_pixel(
-    views: &Views<'_>,
+fn render_pixel<'v, 'a>(
+    views: &'v Views<'a>,
     settings: &RenderSettings,
     x: u32,
     y: u32,
     leaves: &mut PixelLeaves,
-    queues: &mut Queues,
+    batch: &mut PathBatch<'v, 'a>,
     stats: &mut RenderStats,
 ) -> PixelOut {
     let mut sampler = views.sampler.pixel(x, y);
@@ -361,21 +359,17 @@ fn render_pixel(
         }
         // The rest of every path, bounce by bounce (`wavefront`), the paths of one sample
         // layout together; then summed in sample order.
-        let mut batch = PathBatch {
-            tracers: std::array::from_fn(|k| &views.beauty[rays[k].slice].0),
-            paths: std::array::from_fn(|k| PathState::camera(rays[k].origin, rays[k].dir)),
-            hits: std::array::from_fn(|k| {
-                if k < n { views.beauty[rays[k].slice].0.resolve(&rays[k].ray(), first_hits[k]) } else { None }
-            }),
-            start,
-            samples: n,
-        };
+        (batch.start, batch.samples) = (start, n);
+        for (k, (r, &first)) in rays[..n].iter().zip(&first_hits).enumerate() {
+            let tracer = &views.beauty[r.slice].0;
+            batch.set_lane(k, tracer, r.origin, r.dir, tracer.resolve(&r.ray(), first));
+        }
         let mut results = [PathSample::default(); LANES];
         let mut todo: [bool; LANES] = std::array::from_fn(|k| k < n);
         while let Some(lead) = todo.iter().position(|&t| t) {
             let dims = views.dims[rays[lead].slice];
             let members: [bool; LANES] = std::array::from_fn(|k| todo[k] && views.dims[rays[k].slice] == dims);
-            batch.trace(members, dims, views.how, &mut sampler, queues, &mut results);
+            batch.trace(members, dims, views.how, &mut sampler, &mut results);
             todo = std::array::from_fn(|k| todo[k] && !members[k]);
         }
         for s in &results[..n] {

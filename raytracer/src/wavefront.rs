@@ -40,7 +40,9 @@ use crate::{
     tracer::{Hit, SceneTracer, Surface},
 };
 
-/// Up to [`LANES`] paths of one pixel, lane `k` holding sample `start + k`.
+/// Up to [`LANES`] paths of one pixel, lane `k` holding sample `start + k`. One batch
+/// serves a whole tile, refilled for each pixel's next samples ([`PathBatch::set_lane`]), so
+/// that nothing is allocated or moved in bulk per pixel.
 pub(crate) struct PathBatch<'t, 'a> {
     /// The scene each lane's path sees (its motion slice).
     pub(crate) tracers: [&'t SceneTracer<'a>; LANES],
@@ -52,11 +54,6 @@ pub(crate) struct PathBatch<'t, 'a> {
     pub(crate) start: u32,
     /// Lanes that hold samples (`start .. start + samples`).
     pub(crate) samples: usize,
-}
-
-/// What the stages keep between calls (so a pixel's batches allocate nothing).
-#[derive(Default)]
-pub(crate) struct Queues {
     /// The shadow stage's queue: (lane, shadow ray), in the order they were sampled.
     shadow: Vec<(usize, ShadowRay)>,
 }
@@ -70,7 +67,35 @@ pub(crate) struct Tracing {
     pub(crate) kernel: Simd,
 }
 
-impl PathBatch<'_, '_> {
+impl<'t, 'a> PathBatch<'t, 'a> {
+    /// An empty batch whose lanes all see `tracer` until they are set.
+    pub(crate) fn new(tracer: &'t SceneTracer<'a>) -> Self {
+        let path = PathState::camera(glam::Vec3::ZERO, glam::Vec3::Z);
+        Self {
+            tracers: [tracer; LANES],
+            paths: [path; LANES],
+            hits: [None; LANES],
+            start: 0,
+            samples: 0,
+            shadow: Vec::new(),
+        }
+    }
+
+    /// Puts the path of a camera ray from `origin` along `dir` into lane `k`: it sees
+    /// `tracer`, and its ray's closest hit is `hit`.
+    pub(crate) fn set_lane(
+        &mut self,
+        k: usize,
+        tracer: &'t SceneTracer<'a>,
+        origin: glam::Vec3,
+        dir: glam::Vec3,
+        hit: Option<Hit>,
+    ) {
+        self.tracers[k] = tracer;
+        self.paths[k] = PathState::camera(origin, dir);
+        self.hits[k] = hit;
+    }
+
     /// Traces the paths of the lanes in `members` (all of sample layout `dims`) to their
     /// ends and stores each one's result in `out`; other lanes are left alone.
     pub(crate) fn trace(
@@ -79,7 +104,6 @@ impl PathBatch<'_, '_> {
         dims: VertexDimensions,
         how: Tracing,
         sampler: &mut PixelSampler<'_>,
-        queues: &mut Queues,
         out: &mut [PathSample; LANES],
     ) {
         let (start, samples) = (self.start, self.samples);
@@ -90,7 +114,8 @@ impl PathBatch<'_, '_> {
             n_live += 1;
             out[k].hit = self.hits[k].is_some();
         }
-        let mut vertices: [Option<(Surface, Bsdf)>; LANES] = [None; LANES];
+        // The BSDF at each live path's vertex, whose surface is its hit.
+        let mut bsdfs: [Option<Bsdf>; LANES] = [None; LANES];
         // Dimension `dim` (and `dim + 1`) of every lane's sample.
         let mut draw = |dim: u32, u: &mut [Vec2; LANES]| {
             sampler.next_2d_of_samples(dim, start, &mut u[..samples], how.kernel);
@@ -108,22 +133,22 @@ impl PathBatch<'_, '_> {
             first = false;
             // Arrive, keeping the paths that go on.
             n_live = compact(&mut live, n_live, |k| {
-                vertices[k] = arrive(self.tracers[k], &mut self.paths[k], self.hits[k], how.max_depth, how.strategy);
-                vertices[k].is_some()
+                bsdfs[k] = arrive(self.tracers[k], &mut self.paths[k], &self.hits[k], how.max_depth, how.strategy);
+                bsdfs[k].is_some()
             });
             if n_live == 0 {
                 break;
             }
             // Sample lights, queueing the shadow rays.
-            queues.shadow.clear();
+            self.shadow.clear();
             for index in 0..dims.lights {
                 draw(dim, &mut u);
                 dim += 2;
                 for &k in &live[..n_live] {
-                    let (s, bsdf) = vertices[k].as_ref().expect("live paths have a vertex");
+                    let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
                     let beta = self.paths[k].beta;
                     if let Some(ray) = light_sample(self.tracers[k], index, s, bsdf, beta, u[k], how.strategy) {
-                        queues.shadow.push((k, ray));
+                        self.shadow.push((k, ray));
                     }
                 }
             }
@@ -136,14 +161,14 @@ impl PathBatch<'_, '_> {
                 draw(dim, &mut u);
                 dim += 2;
                 for &k in &live[..n_live] {
-                    let (s, bsdf) = vertices[k].as_ref().expect("live paths have a vertex");
+                    let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
                     if let Some(ray) = sample(self.tracers[k], s, bsdf, self.paths[k].beta, u[k], how.strategy) {
-                        queues.shadow.push((k, ray));
+                        self.shadow.push((k, ray));
                     }
                 }
             }
             // Shadow.
-            for &(k, ref s) in &queues.shadow {
+            for &(k, ref s) in &self.shadow {
                 self.paths[k].rays += 1;
                 if self.tracers[k].unoccluded(s.origin, s.dir, s.dist, s.skip) {
                     self.paths[k].l += s.contribution;
@@ -159,7 +184,7 @@ impl PathBatch<'_, '_> {
             }
             dim += 3;
             n_live = compact(&mut live, n_live, |k| {
-                let (s, bsdf) = vertices[k].as_ref().expect("live paths have a vertex");
+                let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
                 continue_path(&mut self.paths[k], s, bsdf, u_bsdf[k], u_rr[k].x)
             });
         }
@@ -167,6 +192,15 @@ impl PathBatch<'_, '_> {
             out[k].radiance = self.paths[k].l;
             out[k].rays = self.paths[k].rays;
         }
+    }
+}
+
+/// The surface and BSDF of a live path's vertex, from its hit and the BSDF `arrive` made.
+#[inline]
+fn vertex<'b>(hit: &'b Option<Hit>, bsdf: &'b Option<Bsdf>) -> (&'b Surface, &'b Bsdf) {
+    match (hit, bsdf) {
+        (Some(Hit::Surface(s)), Some(b)) => (s, b),
+        _ => unreachable!("a live path stands on a surface"),
     }
 }
 
