@@ -13,17 +13,32 @@
 //! radius 0.9, per CPU second on a loaded 2-core VM): 2.0 Mrays/s in file order, 3.4 sorted;
 //! 2 bits per coordinate gave 3.2, 8 bits (a full sort) 3.55.
 //!
+//! Camera rays (rays that share an origin) are then traced the way the renderer traces a
+//! pixel's camera rays: 32 consecutive sorted rays (mostly a run of one scanline) get one
+//! frustum around their directions, its leaves are gathered once, and the rays test only
+//! those, eight at a time as a packet (`frustum`, `packet`; the same hits bit for bit).
+//! Measured on the Embree script's 2^20 camera rays, one thread: 7.3 Mrays/s one by one,
+//! 5.7 with a frustum per 8 rays (the gather cost more than it saved), 8.5 per 32 rays,
+//! 9.5 with the gather's box tests eight boxes at a time, 10.4 with 128 packs per frustum
+//! allowed and each packet's own frustum tried where the group's holds too many.
+//!
 //! Sorted chunks are traced in parallel with rayon on the current pool and results are put
 //! back in the rays' own order, so the output does not depend on the thread count.
 
-use glam::Vec3A;
+use glam::{Vec3, Vec3A};
 use obvhs::ray::Ray;
 use rayon::prelude::*;
 
-use crate::SceneAccel;
+use super::{
+    frustum::{Frustum, PixelLeaves},
+    packet::{LANES, RayPacket},
+};
+use crate::{SceneAccel, simd::Simd};
 
 /// Rays per parallel task.
 const CHUNK: usize = 4096;
+/// Rays per frustum (`closest_of`).
+const GROUP: usize = 64;
 /// Bits per coordinate of the sort key.
 const KEY_BITS: u32 = 3;
 
@@ -50,22 +65,72 @@ impl SceneAccel {
         // Gather the rays in sorted order first: reading them by index inside the traversal
         // loop would add a dependent cache miss per ray (measured: it ate the whole gain).
         let sorted_rays: Vec<[f32; 6]> = order.par_iter().map(|&i| rays[i as usize]).collect();
-        // An indexed parallel iterator collects straight into the output vector (a
-        // `flat_map_iter` over chunks collects into per-task vectors and concatenates them).
-        let sorted: Vec<f32> = sorted_rays
-            .par_iter()
-            .with_min_len(CHUNK)
-            .map(|r| {
-                let o = Vec3A::new(r[0], r[1], r[2]);
-                let ray = Ray::new(o, Vec3A::new(r[3], r[4], r[5]), 0.0, f32::INFINITY);
-                self.intersect(ray).map_or(f32::INFINITY, |h| h.t)
-            })
-            .collect();
+        // Rays are traced eight at a time, in sorted order: eight that share an origin (camera
+        // rays) are traced as the renderer traces a pixel's camera rays, against the leaves
+        // of a frustum around them, as one packet (`frustum`, `packet`); others one by one.
+        let kernel = Simd::detect();
+        let mut sorted = vec![f32::INFINITY; rays.len()];
+        sorted
+            .par_chunks_mut(GROUP)
+            .zip(sorted_rays.par_chunks(GROUP))
+            .with_min_len(CHUNK / GROUP)
+            .for_each_init(PixelLeaves::default, |leaves, (out, rays)| self.closest_of(rays, leaves, kernel, out));
         for (&i, t) in order.iter().zip(sorted) {
             out[i as usize] = t;
         }
         out
     }
+}
+
+impl SceneAccel {
+    /// The closest hit distances of up to [`GROUP`] rays into `out`. Rays that share an
+    /// origin (camera rays) are traced as the renderer traces a pixel's camera rays: as
+    /// packets of [`LANES`] against the leaves of a frustum around them (`frustum`,
+    /// `packet`), the same hits bit for bit. Where the frustum of the whole group holds too
+    /// many leaves (it spans a row's end and the next row's start, or a grazing view), each
+    /// packet's own frustum is tried, and where that too fails, its rays are traced one by
+    /// one.
+    fn closest_of(&self, rays: &[[f32; 6]], leaves: &mut PixelLeaves, kernel: Simd, out: &mut [f32]) {
+        let shared = rays.len() > 1 && rays.iter().all(|r| r[..3] == rays[0][..3]);
+        if shared && self.closest_in_frustum(rays, leaves, kernel, out) {
+            return;
+        }
+        for (rays, out) in rays.chunks(LANES).zip(out.chunks_mut(LANES)) {
+            if !(shared && self.closest_in_frustum(rays, leaves, kernel, out)) {
+                for (t, r) in out.iter_mut().zip(rays) {
+                    *t = self.intersect(bench_ray(r)).map_or(f32::INFINITY, |h| h.t);
+                }
+            }
+        }
+    }
+
+    /// The closest hit distances of `rays` (at most [`GROUP`], all from one origin) as
+    /// packets against the leaves of a frustum around them; false, with `out` untouched,
+    /// when the frustum would hold too many leaves.
+    fn closest_in_frustum(&self, rays: &[[f32; 6]], leaves: &mut PixelLeaves, kernel: Simd, out: &mut [f32]) -> bool {
+        let origin = Vec3::new(rays[0][0], rays[0][1], rays[0][2]);
+        let mut dirs = [Vec3::ZERO; GROUP];
+        for (d, r) in dirs.iter_mut().zip(rays) {
+            *d = Vec3::new(r[3], r[4], r[5]);
+        }
+        let Some(frustum) = Frustum::around(origin, &dirs[..rays.len()]) else { return false };
+        if !leaves.gather(self, &frustum) {
+            return false;
+        }
+        for (rays, out) in rays.chunks(LANES).zip(out.chunks_mut(LANES)) {
+            let batch: [Ray; LANES] = std::array::from_fn(|k| bench_ray(&rays[k.min(rays.len() - 1)]));
+            let hits = leaves.intersect_packet(self, &RayPacket::new(&batch[..rays.len()]), kernel);
+            for (t, h) in out.iter_mut().zip(hits) {
+                *t = h.map_or(f32::INFINITY, |h| h.t);
+            }
+        }
+        true
+    }
+}
+
+/// The ray `[ox, oy, oz, dx, dy, dz]` over `t` in `[0, inf)`.
+fn bench_ray(r: &[f32; 6]) -> Ray {
+    Ray::new(Vec3A::new(r[0], r[1], r[2]), Vec3A::new(r[3], r[4], r[5]), 0.0, f32::INFINITY)
 }
 
 /// Ray indices ordered by the 6-D Morton code of (origin, direction).

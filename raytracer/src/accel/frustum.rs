@@ -24,9 +24,15 @@
 //! grazing part of a mesh) is not worth it: the pixel's rays are traced one by one as usual.
 //! The limit was 24 packs while each camera ray tested the leaves alone; since they are
 //! tested eight rays at a time (`packet`), a pack costs an eighth as much per ray, and 64
-//! measured best (callgrind, `examples/reference_scene`, one thread, `render_tile`: 64 spp at
-//! 64x64 1038.7 M -> 1022.4 M instructions, 16 spp at 128x128 1116.5 M -> 1111.0 M; 128 gave
-//! the same counts, as no frustum of that scene holds more than 64 packs).
+//! measured best for the renderer (callgrind, `examples/reference_scene`, one thread,
+//! `render_tile`: 64 spp at 64x64 1038.7 M -> 1022.4 M instructions, 16 spp at 128x128
+//! 1116.5 M -> 1111.0 M; 128 gave the same counts, as no frustum of that scene holds more
+//! than 64 packs). `bench rays` gathers one frustum per 32 camera rays of a scanline
+//! (`batch`), whose strips cross more leaves: there 128 packs traced the Embree script's
+//! camera rays at 10.4-10.5 Mrays/s against 9.8-9.9 with 64 (one thread, two runs each).
+//!
+//! [`Frustum::around`] makes a frustum for rays that share an origin but no pixel (the
+//! camera rays of a ray file, `batch`).
 
 use glam::{Vec2, Vec3, Vec3A};
 use obvhs::ray::Ray;
@@ -42,7 +48,7 @@ use crate::simd::Simd;
 /// Pixels by which the frustum's square is grown on each side.
 const MARGIN: f32 = 1.0 / 64.0;
 /// Most packs a frustum may collect before the pixel falls back to single-ray traversal.
-pub(crate) const MAX_PACKS: usize = 64;
+pub(crate) const MAX_PACKS: usize = 128;
 
 /// A pyramid from `origin` bounded by four planes through it.
 #[derive(Debug, Clone, Copy)]
@@ -79,16 +85,75 @@ impl Frustum {
         )
     }
 
+    /// A frustum from `origin` holding every direction of `dirs` (unit vectors), for rays
+    /// that share an origin but not a pixel (`SceneAccel::closest_hits`): the directions are
+    /// projected onto the plane at distance 1 along their mean `m`, to `m + u t + v b` in a
+    /// frame `(t, b, m)`, and the frustum is the pyramid over their bounding rectangle, grown
+    /// by a thousandth of its size and a millionth of the projections for rounding. Its
+    /// planes are written in that frame (the plane `u = u0` has the normal `t - u0 m`, so a
+    /// direction's distance to it is `u - u0`), not as cross products of corner directions,
+    /// which for a narrow frustum cancel to a few bits. `None` when the directions are
+    /// spread too wide (any more than 60 degrees from their mean) or when one fails the
+    /// frustum's own plane test, so callers can rely on every ray lying inside.
+    pub(crate) fn around(origin: Vec3, dirs: &[Vec3]) -> Option<Frustum> {
+        let m = dirs.iter().copied().sum::<Vec3>().try_normalize()?;
+        let frame = crate::geometry::Frame::from_normal(m);
+        let (mut lo, mut hi) = (Vec2::INFINITY, Vec2::NEG_INFINITY);
+        for d in dirs {
+            let z = d.dot(m);
+            if z < 0.5 {
+                return None;
+            }
+            let q = Vec2::new(d.dot(frame.t), d.dot(frame.b)) / z;
+            (lo, hi) = (lo.min(q), hi.max(q));
+        }
+        let margin = 1e-3 * (hi - lo).max_element() + 1e-6 * (1.0 + lo.abs().max(hi.abs()).max_element());
+        let (lo, hi) = (lo - margin, hi + margin);
+        let (t, b) = (frame.t, frame.b);
+        let normals = [t - lo.x * m, hi.x * m - t, b - lo.y * m, hi.y * m - b];
+        let f = Frustum { origin, normals };
+        dirs.iter().all(|&d| f.normals.iter().all(|n| n.dot(d) > 0.0)).then_some(f)
+    }
+
     /// False only when the box `[lo, hi]` lies wholly outside one of the planes (its corner
     /// farthest along the plane's normal is behind it, by more than rounding could explain).
-    #[inline]
+    #[cfg(test)]
     fn may_touch(&self, lo: Vec3, hi: Vec3) -> bool {
-        self.normals.iter().all(|n| {
-            let far = Vec3::select(n.cmpge(Vec3::ZERO), hi, lo) - self.origin;
-            let d = n.dot(far);
-            // Relative slack for the rounding of `far` and the dot product.
-            d >= -1e-5 * n.abs().dot(far.abs())
-        })
+        let mut bounds = [[0.0; WIDTH]; 6];
+        for axis in 0..3 {
+            bounds[2 * axis][0] = lo[axis];
+            bounds[2 * axis + 1][0] = hi[axis];
+        }
+        self.touched_children(&bounds) & 1 != 0
+    }
+
+    /// Which of a node's eight child boxes (rows `lo x, hi x, lo y, ...` of `bounds`) the
+    /// frustum may touch, as a lane mask: a box is out only when it lies wholly outside one
+    /// of the planes (its corner farthest along the plane's normal is behind it, by more than
+    /// rounding could explain). Eight boxes per plane in plain loops over the rows, which the
+    /// compiler turns into vector instructions: box by box this was a third of the time of
+    /// `bench rays` on camera rays.
+    #[inline]
+    fn touched_children(&self, bounds: &[[f32; WIDTH]; 6]) -> u32 {
+        let mut inside = [true; WIDTH];
+        for n in &self.normals {
+            let (mut d, mut scale) = ([0.0f32; WIDTH], [0.0f32; WIDTH]);
+            for axis in 0..3 {
+                // The far corner's coordinate: the upper bound where the normal points up.
+                let row = &bounds[2 * axis + usize::from(n[axis] >= 0.0)];
+                let (na, o) = (n[axis], self.origin[axis]);
+                for lane in 0..WIDTH {
+                    let far = row[lane] - o;
+                    d[lane] += na * far;
+                    scale[lane] += na.abs() * far.abs();
+                }
+            }
+            for lane in 0..WIDTH {
+                // Relative slack for the rounding of `far` and the dot product.
+                inside[lane] &= d[lane] >= -1e-5 * scale[lane];
+            }
+        }
+        inside.iter().enumerate().fold(0, |mask, (lane, &i)| mask | (u32::from(i) << lane))
     }
 }
 
@@ -141,17 +206,15 @@ impl PixelLeaves {
         stack.push(0u32);
         while let Some(n) = stack.pop() {
             let node = &bvh.nodes[n as usize];
+            let touched = frustum.touched_children(&node.bounds);
             for lane in 0..WIDTH {
                 let child = node.children[lane];
-                if child == EMPTY_CHILD {
+                if child == EMPTY_CHILD || touched & (1 << lane) == 0 {
                     continue;
                 }
                 let b = &node.bounds;
                 let lo = Vec3::new(b[0][lane], b[2][lane], b[4][lane]);
                 let hi = Vec3::new(b[1][lane], b[3][lane], b[5][lane]);
-                if !frustum.may_touch(lo, hi) {
-                    continue;
-                }
                 if child & LEAF_BIT == 0 {
                     stack.push(child);
                     continue;

@@ -85,3 +85,38 @@ fn frusta_reject_boxes_outside_and_keep_boxes_inside() {
     // A degenerate square has no frustum.
     assert!(Frustum::new(Vec3::ZERO, [Vec3::NEG_Z; 4]).is_none());
 }
+
+#[test]
+fn a_frustum_around_directions_holds_them_and_gives_their_hits() {
+    let accel = accel();
+    let origin = Vec3::new(0.2, 0.5, 2.5);
+    let mut leaves = PixelLeaves::default();
+    let (mut state, mut gathered) = (11u32, 0);
+    for _ in 0..300 {
+        // Eight directions within a small cone around a random aim at the scene.
+        let aim = (Vec3::new(xorshift(&mut state) - 0.5, xorshift(&mut state) - 0.7, -1.0)).normalize();
+        let spread = 0.02 * xorshift(&mut state);
+        let dirs: [Vec3; 8] = std::array::from_fn(|_| {
+            let j = Vec3::new(xorshift(&mut state), xorshift(&mut state), xorshift(&mut state)) - 0.5;
+            (aim + spread * j).normalize()
+        });
+        let f = Frustum::around(origin, &dirs).expect("a narrow cone has a frustum");
+        for d in dirs {
+            assert!(f.normals.iter().all(|n| n.dot(d) > 0.0));
+        }
+        if !leaves.gather(&accel, &f) {
+            continue;
+        }
+        gathered += 1;
+        for d in dirs {
+            let ray = Ray::new(origin.into(), d.into(), 0.0, f32::INFINITY);
+            let (a, b) = (leaves.intersect(&accel, ray), accel.intersect(ray));
+            assert_eq!(a.map(|h| (h.t.to_bits(), h.slot)), b.map(|h| (h.t.to_bits(), h.slot)), "{d}");
+        }
+    }
+    assert!(gathered > 200, "{gathered}");
+    // Identical directions have one, directions too far apart none.
+    assert!(Frustum::around(origin, &[Vec3::Z; 8]).is_some());
+    assert!(Frustum::around(origin, &[Vec3::Z, Vec3::X, Vec3::NEG_X]).is_none());
+    assert!(Frustum::around(origin, &[Vec3::Z, -Vec3::Z]).is_none());
+}
