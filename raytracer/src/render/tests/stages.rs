@@ -93,3 +93,65 @@ fn the_avx2_and_the_baseline_kernels_render_the_same_bits() {
     assert_eq!(avx2, baseline); // AOVs and stats too.
     assert_eq!(avx2, render(&scene, &accel, &camera, &s).unwrap());
 }
+
+/// [`sample_by_sample`] of a motion-blurred frame: each sample's slice from its time
+/// dimension, as `render::camera_sample` draws it.
+fn slices_sample_by_sample(slices: &[crate::SceneSlice<'_>], s: &RenderSettings) -> Vec<[f32; 4]> {
+    let views: Vec<_> = slices
+        .iter()
+        .map(|v| {
+            let tracer = SceneTracer::new(v.scene, v.accel).unwrap();
+            (tracer, CameraRays::new(v.camera, s.width, s.height).unwrap())
+        })
+        .collect();
+    let frame = FrameSampler::new(s.seed, s.frame, s.width, s.height, s.spp);
+    let mut out = Vec::new();
+    for y in 0..s.height {
+        for x in 0..s.width {
+            let mut sampler = frame.pixel(x, y);
+            let (mut sum, mut finite, mut hits) = (DVec3::ZERO, 0u32, 0u32);
+            for i in 0..s.spp {
+                sampler.start_sample(i);
+                let jitter = sampler.next_2d();
+                sampler.skip(2); // Pinhole: the lens sample is unread.
+                let n = views.len();
+                let slice = ((sampler.next_1d() * n as f32) as usize).min(n - 1);
+                let (tracer, cam) = &views[slice];
+                let (origin, dir) = cam.ray(Vec2::new(x as f32 + jitter.x, y as f32 + jitter.y), Vec2::ZERO);
+                let hit = tracer.closest(make_ray(origin, dir, f32::INFINITY));
+                let p = trace_path(tracer, origin, dir, hit, s.max_depth, RectStrategy::Mis, &mut sampler);
+                hits += u32::from(p.hit);
+                if p.radiance.is_finite() {
+                    sum += p.radiance.as_dvec3();
+                    finite += 1;
+                }
+            }
+            let mean = if finite > 0 { sum / f64::from(finite) } else { DVec3::ZERO };
+            out.push([mean.x as f32, mean.y as f32, mean.z as f32, (f64::from(hits) / f64::from(s.spp)) as f32]);
+        }
+    }
+    out
+}
+
+#[test]
+fn motion_slices_with_different_sample_layouts_share_no_batch() {
+    // Three slices whose path vertices draw different dimensions: the busy scene's lights,
+    // one light fewer, and an environment map (two more dimensions per vertex). A batch of
+    // eight samples then holds paths of several layouts, which the wavefront traces apart.
+    let (scene, camera) = scene();
+    let mut fewer = scene.clone();
+    fewer.lights.pop();
+    let mut mapped = scene.clone();
+    let texels = vec![[0.2, 0.3, 0.4], [1.5, 1.2, 0.9], [0.1, 0.1, 0.1], [0.6, 0.5, 0.4]];
+    mapped.environment = Environment::Map(crate::EnvironmentMap::from_texels(2, 2, texels).unwrap());
+    let scenes = [scene, fewer, mapped];
+    let accels: Vec<SceneAccel> = scenes.iter().map(|s| SceneAccel::build(s).unwrap()).collect();
+    let slices: Vec<crate::SceneSlice<'_>> = scenes
+        .iter()
+        .zip(&accels)
+        .map(|(scene, accel)| crate::SceneSlice { scene, accel, camera: &camera })
+        .collect();
+    let s = RenderSettings { width: 19, height: 13, spp: 12, max_depth: 5, seed: 3, frame: 1 };
+    let film = crate::render_motion(slices[0], &slices, &s).unwrap();
+    assert_eq!(bits(&film.beauty), bits(&slices_sample_by_sample(&slices, &s)));
+}
