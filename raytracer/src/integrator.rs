@@ -57,7 +57,7 @@ use obvhs::ray::Ray;
 use crate::{
     camera::CameraRays,
     geometry::make_ray,
-    material::{Bsdf, albedo},
+    material::{Bsdf, BsdfSample, albedo},
     tracer::{Hit, SceneTracer, Surface, spawn_origin},
     warp::power_heuristic,
 };
@@ -302,10 +302,11 @@ pub(crate) fn environment_sample(
     Some(ShadowRay { origin, dir: ls.wi, dist: ls.dist, skip: None, contribution: w * contrib })
 }
 
-/// Continues the path along a BSDF sample drawn with `u_bsdf`, with Russian roulette from
-/// [`RR_START_DEPTH`] on (`u_rr` is read only there); false when the path ends.
-pub(crate) fn continue_path(path: &mut PathState, surface: &Surface, bsdf: &Bsdf, u_bsdf: Vec2, u_rr: f32) -> bool {
-    let Some(bs) = bsdf.sample(u_bsdf) else { return false };
+/// Continues the path along the BSDF sample `sample` (`Bsdf::sample` at its vertex), with
+/// Russian roulette from [`RR_START_DEPTH`] on (`u_rr` is read only there); false when the
+/// path ends.
+pub(crate) fn continue_path(path: &mut PathState, surface: &Surface, sample: Option<BsdfSample>, u_rr: f32) -> bool {
+    let Some(bs) = sample else { return false };
     path.beta *= bs.weight;
     if path.depth >= RR_START_DEPTH {
         let q = path.beta.max_element().min(1.0);
@@ -361,7 +362,7 @@ pub(crate) fn trace_path(
         }
         let u_bsdf = sampler.next_2d();
         let u_rr = sampler.next_1d();
-        if !continue_path(&mut path, &surface, &bsdf, u_bsdf, u_rr) {
+        if !continue_path(&mut path, &surface, bsdf.sample(u_bsdf), u_rr) {
             break;
         }
         hit = tracer.closest(path.ray);

@@ -46,6 +46,7 @@ pub mod render;
 mod sampler;
 pub mod scene;
 pub mod settings;
+mod shade_lanes;
 mod simd;
 mod sphere;
 pub mod srgb;

@@ -298,6 +298,16 @@ impl DiffuseBsdf {
         Self { albedo, frame: Frame::from_normal(ns), ng }
     }
 
+    /// The reflectance.
+    pub(crate) fn albedo(&self) -> Vec3 {
+        self.albedo
+    }
+
+    /// The shading frame (`n` the shading normal).
+    pub(crate) fn frame(&self) -> Frame {
+        self.frame
+    }
+
     /// `f(wi) |cos theta_i|` and the sampling density of `wi`; `None` when `wi` is below the
     /// shading or geometric hemisphere.
     pub(crate) fn eval(&self, wi: Vec3) -> Option<(Vec3, f32)> {

@@ -33,9 +33,11 @@ use crate::{
         PathSample, PathState, RR_START_DEPTH, RectStrategy, ShadowRay, VertexDimensions, arrive, continue_path,
         emitter_sample, environment_sample, light_sample,
     },
+    light::PreparedLight,
     material::Bsdf,
     render::CAMERA_DIMENSIONS,
     sampler::{PixelSampler, lanes::LANES},
+    shade_lanes::{DiffuseLanes, RectLight, diffuse_samples, rect_light_samples},
     simd::Simd,
     tracer::{Hit, SceneTracer, Surface},
 };
@@ -116,6 +118,8 @@ impl<'t, 'a> PathBatch<'t, 'a> {
         }
         // The BSDF at each live path's vertex, whose surface is its hit.
         let mut bsdfs: [Option<Bsdf>; LANES] = [None; LANES];
+        // Every path sees the same scene (no motion slices apart).
+        let one_scene = live[..n_live].iter().all(|&k| std::ptr::eq(self.tracers[k], self.tracers[live[0]]));
         // Dimension `dim` (and `dim + 1`) of every lane's sample.
         let mut draw = |dim: u32, u: &mut [Vec2; LANES]| {
             sampler.next_2d_of_samples(dim, start, &mut u[..samples], how.kernel);
@@ -139,15 +143,48 @@ impl<'t, 'a> PathBatch<'t, 'a> {
             if n_live == 0 {
                 break;
             }
-            // Sample lights, queueing the shadow rays.
+            // The Lambertian vertices, for the kernels in lanes (`shade_lanes`).
+            let mut diffuse = DiffuseLanes::default();
+            for &k in &live[..n_live] {
+                if let (s, Bsdf::Diffuse(d)) = vertex(&self.hits[k], &bsdfs[k]) {
+                    diffuse.set(k, s, d, self.paths[k].beta);
+                }
+            }
+            // Sample lights, queueing the shadow rays: a rect light in lanes for the
+            // Lambertian vertices when all paths see one scene (one light), else path by path.
             self.shadow.clear();
             for index in 0..dims.lights {
                 draw(dim, &mut u);
                 dim += 2;
+                let mut in_lanes = [None; LANES];
+                let rect = match self.tracers[live[0]].lights[index] {
+                    PreparedLight::Rect { corner, u, v, n, area, radiance, .. } => {
+                        Some(RectLight { corner, u, v, n, area, radiance })
+                    }
+                    _ => None,
+                };
+                let lanes = match rect {
+                    Some(light) if one_scene && how.strategy != RectStrategy::BsdfOnly => {
+                        in_lanes = rect_light_samples(
+                            how.kernel,
+                            &diffuse,
+                            &light,
+                            index,
+                            &u,
+                            how.strategy == RectStrategy::Mis,
+                        );
+                        diffuse.active
+                    }
+                    _ => [false; LANES],
+                };
                 for &k in &live[..n_live] {
-                    let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
-                    let beta = self.paths[k].beta;
-                    if let Some(ray) = light_sample(self.tracers[k], index, s, bsdf, beta, u[k], how.strategy) {
+                    let ray = if lanes[k] {
+                        in_lanes[k]
+                    } else {
+                        let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
+                        light_sample(self.tracers[k], index, s, bsdf, self.paths[k].beta, u[k], how.strategy)
+                    };
+                    if let Some(ray) = ray {
                         self.shadow.push((k, ray));
                     }
                 }
@@ -183,9 +220,11 @@ impl<'t, 'a> PathBatch<'t, 'a> {
                 draw(dim + 2, &mut u_rr);
             }
             dim += 3;
+            let in_lanes = diffuse_samples(how.kernel, &diffuse, &u_bsdf);
             n_live = compact(&mut live, n_live, |k| {
                 let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
-                continue_path(&mut self.paths[k], s, bsdf, u_bsdf[k], u_rr[k].x)
+                let sample = if diffuse.active[k] { in_lanes[k] } else { bsdf.sample(u_bsdf[k]) };
+                continue_path(&mut self.paths[k], s, sample, u_rr[k].x)
             });
         }
         for k in (0..samples).filter(|&k| members[k]) {

@@ -146,11 +146,8 @@ fn motion_slices_with_different_sample_layouts_share_no_batch() {
     mapped.environment = Environment::Map(crate::EnvironmentMap::from_texels(2, 2, texels).unwrap());
     let scenes = [scene, fewer, mapped];
     let accels: Vec<SceneAccel> = scenes.iter().map(|s| SceneAccel::build(s).unwrap()).collect();
-    let slices: Vec<crate::SceneSlice<'_>> = scenes
-        .iter()
-        .zip(&accels)
-        .map(|(scene, accel)| crate::SceneSlice { scene, accel, camera: &camera })
-        .collect();
+    let slices: Vec<crate::SceneSlice<'_>> =
+        scenes.iter().zip(&accels).map(|(scene, accel)| crate::SceneSlice { scene, accel, camera: &camera }).collect();
     let s = RenderSettings { width: 19, height: 13, spp: 12, max_depth: 5, seed: 3, frame: 1 };
     let film = crate::render_motion(slices[0], &slices, &s).unwrap();
     assert_eq!(bits(&film.beauty), bits(&slices_sample_by_sample(&slices, &s)));

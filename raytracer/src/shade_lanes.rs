@@ -1,0 +1,275 @@
+//! The wavefront's shading in lanes: the light and continue stages of the commonest vertex,
+//! a Lambertian surface lit by rect lights, for eight paths at once.
+//!
+//! Each kernel is the scalar code it replaces (`light::PreparedLight::sample` of a rect
+//! light, `material::DiffuseBsdf::eval` and `sample`, `warp`, `integrator::light_sample`,
+//! `tracer::spawn_origin`) rewritten over structure-of-arrays lanes, operation for
+//! operation and in the same order, without branches: where the scalar code returns early a
+//! lane computes on and is masked out at the end (its values, inf or NaN included, are
+//! thrown away). IEEE addition, multiplication, division and square root round the same in
+//! a vector register as in a scalar one and Rust never contracts them into FMAs, so every
+//! kept lane has the scalar code's bits; `shade_lanes::tests` checks it lane by lane, and
+//! the render tests check whole frames against the start-to-finish path tracer.
+//!
+//! Two forms of each kernel: AVX2 intrinsics (`shade_lanes::avx2`, eight lanes per
+//! instruction), which [`Simd::Avx2`] selects, and plain loops over the `[f32; LANES]` rows
+//! (the baseline). The compiler does not vectorise the loops (the selects and the array of
+//! results defeat it; `perf annotate` showed scalar `mulss` only), so the baseline is the
+//! scalar code in lane order.
+
+// The workspace denies unsafe code; this module is an exception like `sampler::lanes`: the
+// AVX2 copies are `#[target_feature]` functions called only after the CPU was checked.
+#![allow(unsafe_code)]
+
+use std::f32::consts::{FRAC_1_PI, FRAC_PI_4};
+
+use glam::{Vec2, Vec3};
+
+use crate::{
+    integrator::ShadowRay,
+    material::{BsdfSample, DiffuseBsdf},
+    sampler::lanes::LANES,
+    simd::Simd,
+    tracer::Surface,
+    warp::sin_cos_quarter,
+};
+
+/// Three rows: x, y, z of eight lanes.
+type Rows = [[f32; LANES]; 3];
+
+/// The Lambertian vertices of up to eight paths, lane by lane (inactive lanes hold zeros).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct DiffuseLanes {
+    /// Lanes that hold a vertex.
+    pub(crate) active: [bool; LANES],
+    p: Rows,
+    /// Geometric normal, on the incoming side.
+    ng: Rows,
+    /// Shading frame.
+    t: Rows,
+    b: Rows,
+    n: Rows,
+    albedo: Rows,
+    /// Path throughput.
+    beta: Rows,
+}
+
+impl DiffuseLanes {
+    /// Puts the vertex `surface` with BSDF `bsdf` of a path of throughput `beta` into lane `k`.
+    pub(crate) fn set(&mut self, k: usize, surface: &Surface, bsdf: &DiffuseBsdf, beta: Vec3) {
+        self.active[k] = true;
+        let frame = bsdf.frame();
+        let rows = [
+            (&mut self.p, surface.p),
+            (&mut self.ng, surface.ng),
+            (&mut self.t, frame.t),
+            (&mut self.b, frame.b),
+            (&mut self.n, frame.n),
+            (&mut self.albedo, bsdf.albedo()),
+            (&mut self.beta, beta),
+        ];
+        for (rows, v) in rows {
+            for (axis, row) in rows.iter_mut().enumerate() {
+                row[k] = v[axis];
+            }
+        }
+    }
+}
+
+/// A rect light's sampling data (`light::PreparedLight::Rect`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RectLight {
+    pub(crate) corner: Vec3,
+    pub(crate) u: Vec3,
+    pub(crate) v: Vec3,
+    pub(crate) n: Vec3,
+    pub(crate) area: f32,
+    pub(crate) radiance: Vec3,
+}
+
+/// Next-event samples of rect light `light` (index `index`) at every active lane, with
+/// samples `u`, MIS-weighted with the power heuristic when `mis`: lane by lane what
+/// `integrator::light_sample` returns for that vertex.
+pub(crate) fn rect_light_samples(
+    simd: Simd,
+    lanes: &DiffuseLanes,
+    light: &RectLight,
+    index: usize,
+    u: &[Vec2; LANES],
+    mis: bool,
+) -> [Option<ShadowRay>; LANES] {
+    #[cfg(target_arch = "x86_64")]
+    if simd == Simd::Avx2 && simd.available() {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { avx2::rect_light_samples(lanes, light, index, u, mis) };
+    }
+    let _ = simd;
+    rect_light_samples_body(lanes, light, index, u, mis)
+}
+
+#[inline(always)]
+fn rect_light_samples_body(
+    lanes: &DiffuseLanes,
+    light: &RectLight,
+    index: usize,
+    u: &[Vec2; LANES],
+    mis: bool,
+) -> [Option<ShadowRay>; LANES] {
+    let (ux, uy): ([f32; LANES], [f32; LANES]) = (u.map(|v| v.x), u.map(|v| v.y));
+    let mut d: Rows = [[0.0; LANES]; 3];
+    for (axis, row) in d.iter_mut().enumerate() {
+        let (c, eu, ev) = (light.corner[axis], light.u[axis], light.v[axis]);
+        for k in 0..LANES {
+            // `y = corner + u.x eu + u.y ev`, then `d = y - p`.
+            row[k] = (c + ux[k] * eu + uy[k] * ev) - lanes.p[axis][k];
+        }
+    }
+    let dist2 = dot(&d, &d);
+    let mut dist = [0.0; LANES];
+    let mut wi: Rows = [[0.0; LANES]; 3];
+    for k in 0..LANES {
+        dist[k] = dist2[k].sqrt();
+        for axis in 0..3 {
+            wi[axis][k] = d[axis][k] / dist[k];
+        }
+    }
+    let mut ok = [true; LANES];
+    let (mut f_cos, mut contribution): (Rows, Rows) = ([[0.0; LANES]; 3], [[0.0; LANES]; 3]);
+    let cos_s = dot(&wi, &lanes.n);
+    let cos_g = dot(&wi, &lanes.ng);
+    let mut w = [0.0; LANES];
+    for k in 0..LANES {
+        let cos_l = -(wi[0][k] * light.n.x + wi[1][k] * light.n.y + wi[2][k] * light.n.z);
+        let pdf = dist2[k] / (cos_l * light.area);
+        // `DiffuseBsdf::eval`: `f cos` and the BSDF's density.
+        let k_cos = FRAC_1_PI * cos_s[k];
+        let pb = cos_s[k].max(0.0) * FRAC_1_PI;
+        let mut zero = true;
+        for axis in 0..3 {
+            f_cos[axis][k] = lanes.albedo[axis][k] * k_cos;
+            let li_over_pdf = light.radiance[axis] / pdf;
+            contribution[axis][k] = lanes.beta[axis][k] * f_cos[axis][k] * li_over_pdf;
+            zero &= contribution[axis][k] == 0.0;
+        }
+        w[k] = if mis { power_heuristic(pdf, pb) } else { 1.0 };
+        ok[k] = lanes.active[k]
+            && dist2[k] != 0.0
+            && dist2[k].is_finite()
+            && cos_l > 0.0
+            && cos_s[k] > 0.0
+            && cos_g[k] > 0.0
+            && !zero;
+    }
+    std::array::from_fn(|k| {
+        ok[k].then(|| {
+            let dir = Vec3::new(wi[0][k], wi[1][k], wi[2][k]);
+            let c = Vec3::new(contribution[0][k], contribution[1][k], contribution[2][k]);
+            ShadowRay {
+                origin: spawn(lanes, k, cos_g[k]),
+                dir,
+                dist: dist[k],
+                skip: Some(index),
+                contribution: w[k] * c,
+            }
+        })
+    })
+}
+
+/// Cosine-weighted BSDF samples of every active lane with samples `u`: lane by lane what
+/// `DiffuseBsdf::sample` returns.
+pub(crate) fn diffuse_samples(simd: Simd, lanes: &DiffuseLanes, u: &[Vec2; LANES]) -> [Option<BsdfSample>; LANES] {
+    #[cfg(target_arch = "x86_64")]
+    if simd == Simd::Avx2 && simd.available() {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { avx2::diffuse_samples(lanes, u) };
+    }
+    let _ = simd;
+    diffuse_samples_body(lanes, u)
+}
+
+#[inline(always)]
+fn diffuse_samples_body(lanes: &DiffuseLanes, u: &[Vec2; LANES]) -> [Option<BsdfSample>; LANES] {
+    // `warp::cosine_hemisphere`: the concentric disk, both wedges computed, one kept.
+    let mut local: Rows = [[0.0; LANES]; 3];
+    for k in 0..LANES {
+        let (ox, oy) = (2.0 * u[k].x - 1.0, 2.0 * u[k].y - 1.0);
+        let wide = ox.abs() > oy.abs();
+        let (s1, c1) = sin_cos_quarter(FRAC_PI_4 * (oy / ox));
+        let (s2, c2) = sin_cos_quarter(FRAC_PI_4 * (ox / oy));
+        let centre = ox == 0.0 && oy == 0.0;
+        let dx = if centre {
+            0.0
+        } else if wide {
+            ox * c1
+        } else {
+            oy * s2
+        };
+        let dy = if centre {
+            0.0
+        } else if wide {
+            ox * s1
+        } else {
+            oy * c2
+        };
+        local[0][k] = dx;
+        local[1][k] = dy;
+        local[2][k] = (1.0 - (dx * dx + dy * dy)).max(0.0).sqrt();
+    }
+    // `Frame::to_world`, then `normalize` (times the reciprocal length).
+    let w: Rows = std::array::from_fn(|axis| {
+        std::array::from_fn(|k| {
+            local[0][k] * lanes.t[axis][k] + local[1][k] * lanes.b[axis][k] + local[2][k] * lanes.n[axis][k]
+        })
+    });
+    let len2 = dot(&w, &w);
+    let mut wi: Rows = [[0.0; LANES]; 3];
+    for k in 0..LANES {
+        let rcp = 1.0 / len2[k].sqrt();
+        for axis in 0..3 {
+            wi[axis][k] = w[axis][k] * rcp;
+        }
+    }
+    let cos_g = dot(&wi, &lanes.ng);
+    std::array::from_fn(|k| {
+        (lanes.active[k] && local[2][k] > 0.0 && cos_g[k] > 0.0).then(|| BsdfSample {
+            wi: Vec3::new(wi[0][k], wi[1][k], wi[2][k]),
+            weight: Vec3::new(lanes.albedo[0][k], lanes.albedo[1][k], lanes.albedo[2][k]),
+            pdf: local[2][k].max(0.0) * FRAC_1_PI,
+        })
+    })
+}
+
+/// `x . y` lane by lane, `(x0 y0 + x1 y1) + x2 y2` as `Vec3::dot`.
+#[inline(always)]
+fn dot(x: &Rows, y: &Rows) -> [f32; LANES] {
+    std::array::from_fn(|k| x[0][k] * y[0][k] + x[1][k] * y[1][k] + x[2][k] * y[2][k])
+}
+
+/// `warp::power_heuristic`, branch-free.
+#[inline(always)]
+fn power_heuristic(f: f32, g: f32) -> f32 {
+    let (f2, g2) = (f * f, g * g);
+    let sum = f2 + g2;
+    let w = f2 / sum;
+    if f2.is_infinite() {
+        1.0
+    } else if sum == 0.0 {
+        0.0
+    } else {
+        w
+    }
+}
+
+/// `tracer::spawn_origin` of lane `k`'s vertex for a direction whose cosine with the
+/// geometric normal is `cos_g`.
+#[inline(always)]
+fn spawn(lanes: &DiffuseLanes, k: usize, cos_g: f32) -> Vec3 {
+    let ng = Vec3::new(lanes.ng[0][k], lanes.ng[1][k], lanes.ng[2][k]);
+    let p = Vec3::new(lanes.p[0][k], lanes.p[1][k], lanes.p[2][k]);
+    crate::geometry::offset_ray_origin(p, if cos_g >= 0.0 { ng } else { -ng })
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+#[cfg(test)]
+mod tests;

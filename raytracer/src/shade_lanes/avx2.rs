@@ -1,0 +1,231 @@
+//! The AVX2 forms of the `shade_lanes` kernels: the scalar arithmetic of each lane, eight
+//! lanes per instruction (see the parent module for why the bits are the same).
+//!
+//! Callers check the CPU first. Macros, not closures, wrap the intrinsics: a closure would
+//! not inherit the functions' target features.
+
+use std::arch::x86_64::*;
+use std::f32::consts::{FRAC_1_PI, FRAC_PI_4};
+
+use glam::{Vec2, Vec3};
+
+use super::{DiffuseLanes, LANES, RectLight, Rows, spawn};
+use crate::{integrator::ShadowRay, material::BsdfSample};
+
+macro_rules! ld {
+    ($row:expr) => {
+        _mm256_loadu_ps($row.as_ptr())
+    };
+}
+macro_rules! splat {
+    ($v:expr) => {
+        _mm256_set1_ps($v)
+    };
+}
+macro_rules! add {
+    ($a:expr, $b:expr) => {
+        _mm256_add_ps($a, $b)
+    };
+}
+macro_rules! sub {
+    ($a:expr, $b:expr) => {
+        _mm256_sub_ps($a, $b)
+    };
+}
+macro_rules! mul {
+    ($a:expr, $b:expr) => {
+        _mm256_mul_ps($a, $b)
+    };
+}
+macro_rules! div {
+    ($a:expr, $b:expr) => {
+        _mm256_div_ps($a, $b)
+    };
+}
+/// `(x0 y0 + x1 y1) + x2 y2`, as `Vec3::dot`.
+macro_rules! dot {
+    ($x:expr, $y:expr) => {
+        add!(add!(mul!($x[0], $y[0]), mul!($x[1], $y[1])), mul!($x[2], $y[2]))
+    };
+}
+macro_rules! rows {
+    ($r:expr) => {
+        [ld!($r[0]), ld!($r[1]), ld!($r[2])]
+    };
+}
+/// Lane mask of `active`.
+macro_rules! active {
+    ($a:expr) => {
+        $a.iter().enumerate().fold(0u32, |m, (k, &on)| m | (u32::from(on) << k))
+    };
+}
+macro_rules! store {
+    ($v:expr) => {{
+        let mut out = [0f32; LANES];
+        _mm256_storeu_ps(out.as_mut_ptr(), $v);
+        out
+    }};
+}
+
+/// `super::rect_light_samples` with AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn rect_light_samples(
+    lanes: &DiffuseLanes,
+    light: &RectLight,
+    index: usize,
+    u: &[Vec2; LANES],
+    mis: bool,
+) -> [Option<ShadowRay>; LANES] {
+    let (ux, uy) = (u.map(|v| v.x), u.map(|v| v.y));
+    // SAFETY (whole body): AVX2 is enabled; every load and store is of an 8-lane row.
+    let (ok, dist, wi, contribution, cos_g) = unsafe {
+        let (ux, uy) = (ld!(ux), ld!(uy));
+        let p = rows!(lanes.p);
+        let d: [__m256; 3] = std::array::from_fn(|a| {
+            let y = add!(add!(splat!(light.corner[a]), mul!(ux, splat!(light.u[a]))), mul!(uy, splat!(light.v[a])));
+            sub!(y, p[a])
+        });
+        let dist2 = dot!(d, d);
+        let dist = _mm256_sqrt_ps(dist2);
+        let wi = [div!(d[0], dist), div!(d[1], dist), div!(d[2], dist)];
+        let ln = [splat!(light.n.x), splat!(light.n.y), splat!(light.n.z)];
+        let cos_l = _mm256_xor_ps(dot!(wi, ln), splat!(-0.0));
+        let pdf = div!(dist2, mul!(cos_l, splat!(light.area)));
+        let (n, ng) = (rows!(lanes.n), rows!(lanes.ng));
+        let (cos_s, cos_g) = (dot!(wi, n), dot!(wi, ng));
+        let zero = _mm256_setzero_ps();
+        // `DiffuseBsdf::eval`: `f cos` and the density.
+        let k_cos = mul!(splat!(FRAC_1_PI), cos_s);
+        let pb = mul!(_mm256_max_ps(cos_s, zero), splat!(FRAC_1_PI));
+        let (albedo, beta) = (rows!(lanes.albedo), rows!(lanes.beta));
+        let contrib: [__m256; 3] = std::array::from_fn(|a| {
+            let f_cos = mul!(albedo[a], k_cos);
+            let li_over_pdf = div!(splat!(light.radiance[a]), pdf);
+            mul!(mul!(beta[a], f_cos), li_over_pdf)
+        });
+        let all_zero = _mm256_and_ps(
+            _mm256_and_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(contrib[0], zero), _mm256_cmp_ps::<_CMP_EQ_OQ>(contrib[1], zero)),
+            _mm256_cmp_ps::<_CMP_EQ_OQ>(contrib[2], zero),
+        );
+        // `warp::power_heuristic`: 1 where `f^2` is infinite, 0 where `f^2 + g^2` is 0.
+        let w = if mis {
+            let (f2, g2) = (mul!(pdf, pdf), mul!(pb, pb));
+            let sum = add!(f2, g2);
+            let w = _mm256_blendv_ps(div!(f2, sum), zero, _mm256_cmp_ps::<_CMP_EQ_OQ>(sum, zero));
+            _mm256_blendv_ps(w, splat!(1.0), _mm256_cmp_ps::<_CMP_EQ_OQ>(f2, splat!(f32::INFINITY)))
+        } else {
+            splat!(1.0)
+        };
+        let finite = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_andnot_ps(splat!(-0.0), dist2), splat!(f32::INFINITY));
+        let keep = [
+            _mm256_cmp_ps::<_CMP_NEQ_UQ>(dist2, zero),
+            finite,
+            _mm256_cmp_ps::<_CMP_GT_OQ>(cos_l, zero),
+            _mm256_cmp_ps::<_CMP_GT_OQ>(cos_s, zero),
+            _mm256_cmp_ps::<_CMP_GT_OQ>(cos_g, zero),
+        ]
+        .into_iter()
+        .fold(_mm256_xor_ps(all_zero, _mm256_castsi256_ps(_mm256_set1_epi32(-1))), |m, c| _mm256_and_ps(m, c));
+        let ok = _mm256_movemask_ps(keep) as u32 & active!(lanes.active);
+        let wi: Rows = [store!(wi[0]), store!(wi[1]), store!(wi[2])];
+        let contribution: Rows = std::array::from_fn(|a| store!(mul!(w, contrib[a])));
+        (ok, store!(dist), wi, contribution, store!(cos_g))
+    };
+    std::array::from_fn(|k| {
+        (ok & (1 << k) != 0).then(|| ShadowRay {
+            origin: spawn(lanes, k, cos_g[k]),
+            dir: Vec3::new(wi[0][k], wi[1][k], wi[2][k]),
+            dist: dist[k],
+            skip: Some(index),
+            contribution: Vec3::new(contribution[0][k], contribution[1][k], contribution[2][k]),
+        })
+    })
+}
+
+/// `super::diffuse_samples` with AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn diffuse_samples(lanes: &DiffuseLanes, u: &[Vec2; LANES]) -> [Option<BsdfSample>; LANES] {
+    let (ux, uy) = (u.map(|v| v.x), u.map(|v| v.y));
+    // `warp::sin_cos_quarter`, Horner form, the scalar constants.
+    macro_rules! sin_cos_quarter {
+        ($a:expr) => {{
+            let a = $a;
+            let a2 = mul!(a, a);
+            let s = mul!(
+                a,
+                add!(
+                    splat!(1.0),
+                    mul!(
+                        a2,
+                        add!(
+                            splat!(-1.0 / 6.0),
+                            mul!(
+                                a2,
+                                add!(
+                                    splat!(1.0 / 120.0),
+                                    mul!(a2, add!(splat!(-1.0 / 5040.0), mul!(a2, splat!(1.0 / 362_880.0))))
+                                )
+                            )
+                        )
+                    )
+                )
+            );
+            let c = add!(
+                splat!(1.0),
+                mul!(
+                    a2,
+                    add!(
+                        splat!(-0.5),
+                        mul!(
+                            a2,
+                            add!(
+                                splat!(1.0 / 24.0),
+                                mul!(
+                                    a2,
+                                    add!(
+                                        splat!(-1.0 / 720.0),
+                                        mul!(a2, add!(splat!(1.0 / 40_320.0), mul!(a2, splat!(-1.0 / 3_628_800.0))))
+                                    )
+                                )
+                            )
+                        )
+                    )
+                )
+            );
+            (s, c)
+        }};
+    }
+    // SAFETY (whole body): AVX2 is enabled; every load and store is of an 8-lane row.
+    let (ok, wi, pdf) = unsafe {
+        let zero = _mm256_setzero_ps();
+        let one = splat!(1.0);
+        // `warp::concentric_disk`: both wedges, one kept per lane; the centre maps to 0.
+        let ox = sub!(mul!(splat!(2.0), ld!(ux)), one);
+        let oy = sub!(mul!(splat!(2.0), ld!(uy)), one);
+        let abs = |v| _mm256_andnot_ps(splat!(-0.0), v);
+        let wide = _mm256_cmp_ps::<_CMP_GT_OQ>(abs(ox), abs(oy));
+        let (s1, c1) = sin_cos_quarter!(mul!(splat!(FRAC_PI_4), div!(oy, ox)));
+        let (s2, c2) = sin_cos_quarter!(mul!(splat!(FRAC_PI_4), div!(ox, oy)));
+        let centre = _mm256_and_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(ox, zero), _mm256_cmp_ps::<_CMP_EQ_OQ>(oy, zero));
+        let dx = _mm256_blendv_ps(_mm256_blendv_ps(mul!(oy, s2), mul!(ox, c1), wide), zero, centre);
+        let dy = _mm256_blendv_ps(_mm256_blendv_ps(mul!(oy, c2), mul!(ox, s1), wide), zero, centre);
+        let z = _mm256_sqrt_ps(_mm256_max_ps(sub!(one, add!(mul!(dx, dx), mul!(dy, dy))), zero));
+        // `Frame::to_world`, then `normalize` (times the reciprocal length).
+        let (t, b, n) = (rows!(lanes.t), rows!(lanes.b), rows!(lanes.n));
+        let w: [__m256; 3] = std::array::from_fn(|a| add!(add!(mul!(dx, t[a]), mul!(dy, b[a])), mul!(z, n[a])));
+        let rcp = div!(one, _mm256_sqrt_ps(dot!(w, w)));
+        let wi = [mul!(w[0], rcp), mul!(w[1], rcp), mul!(w[2], rcp)];
+        let ng = rows!(lanes.ng);
+        let keep = _mm256_and_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(z, zero), _mm256_cmp_ps::<_CMP_GT_OQ>(dot!(wi, ng), zero));
+        let ok = _mm256_movemask_ps(keep) as u32 & active!(lanes.active);
+        let pdf = mul!(_mm256_max_ps(z, zero), splat!(FRAC_1_PI));
+        (ok, [store!(wi[0]), store!(wi[1]), store!(wi[2])], store!(pdf))
+    };
+    std::array::from_fn(|k| {
+        (ok & (1 << k) != 0).then(|| BsdfSample {
+            wi: Vec3::new(wi[0][k], wi[1][k], wi[2][k]),
+            weight: Vec3::new(lanes.albedo[0][k], lanes.albedo[1][k], lanes.albedo[2][k]),
+            pdf: pdf[k],
+        })
+    })
+}
