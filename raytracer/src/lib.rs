@@ -21,7 +21,8 @@
 //! `envmap` (equirectangular environment maps), `distribution` (piecewise-constant sampling),
 //! `emitters` (emissive triangles as lights),
 //! `tracer` (scene ray queries),
-//! `integrator` (path tracing), `render` (tiles, film assembly), `film`, `output` (EXR, PNG),
+//! `integrator` (the estimator, per path vertex), `wavefront` (paths traced bounce by bounce
+//! in batches), `shade_lanes` (the commonest vertex in 8 lanes), `render` (tiles, film assembly), `film`, `output` (EXR, PNG),
 //! `fixtures` (meshes and scenes for tests, benchmarks and examples).
 //!
 //! Unit tests: the tests of module `foo` are its child module `foo::tests`, in `foo/tests.rs`

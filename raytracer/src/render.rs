@@ -10,19 +10,25 @@
 //! the camera and whether or not motion blur is on (so turning a feature off, or giving it a
 //! degenerate value, leaves every other dimension where it was): 0-1 the position inside
 //! the pixel, 2-3 the lens sample (depth of field, see `camera`), 4 the time slice (motion
-//! blur). The integrator's dimensions start at 5 ([`CAMERA_DIMENSIONS`]).
+//! blur). The integrator's dimensions start at 5 (`CAMERA_DIMENSIONS`).
 //!
 //! # Stages
 //!
-//! A pixel's samples go through the first stages of a wavefront path tracer (pbrt-v4's
+//! A pixel's samples go through the stages of a wavefront path tracer (pbrt-v4's
 //! `WavefrontPathIntegrator`; Laine, Karras & Aila 2013, "Megakernels Considered Harmful")
 //! `LANES` (8) samples at a time: *generate* draws their camera dimensions and rays,
 //! *intersect* finds their first hits together (one 8-lane packet against the pixel's
 //! frustum leaves, `accel::packet`, where the frustum applies; one by one otherwise), and
-//! *shade* runs each path on from its camera hit in sample order, the rest of the path
-//! traced ray by ray (`integrator`). Every sample reads the same dimensions and every ray
-//! gets the same hit as when each sample was traced start to finish, and the pixel sums its
-//! samples in the same order, so the images are bit-identical to that scalar loop.
+//! the batch is then traced bounce by bounce (`wavefront`: arrive, sample lights, shadow,
+//! continue, intersect). Every sample reads the same dimensions and every ray gets the same
+//! hit as when each sample was traced start to finish (`integrator::trace_path`), and the
+//! pixel sums its samples in the same order, so the images are bit-identical to that loop.
+//!
+//! Measured on the Mitsuba reference scene (`tests/peers/mitsuba`, 256x256, 64 spp, one
+//! thread, three runs each, byte-identical EXRs): the start-to-finish loop 1465-1540 ms;
+//! bounce by bounce 1350-1385 ms once the 160-byte hits stayed in place (moving them cost
+//! 6.5 % of a frame in `memmove`); 1314-1325 with the frustum gather's box tests in lanes;
+//! 1288-1291 with the lane kernels of `shade_lanes`.
 //!
 //! # Motion blur
 //!
