@@ -108,129 +108,199 @@ impl<'t, 'a> PathBatch<'t, 'a> {
         sampler: &mut PixelSampler<'_>,
         out: &mut [PathSample; LANES],
     ) {
-        let (start, samples) = (self.start, self.samples);
-        let mut live = [0usize; LANES];
-        let mut n_live = 0;
-        for k in (0..samples).filter(|&k| members[k]) {
-            live[n_live] = k;
-            n_live += 1;
+        let mut live = Live::default();
+        for k in (0..self.samples).filter(|&k| members[k]) {
+            live.lanes[live.n] = k;
+            live.n += 1;
             out[k].hit = self.hits[k].is_some();
         }
-        // The BSDF at each live path's vertex, whose surface is its hit.
+        // Every path sees the same scene (no motion slices apart): the lane kernels apply.
+        let one_scene = live.iter().all(|k| std::ptr::eq(self.tracers[k], self.tracers[live.lanes[0]]));
+        let mut draws = Draws { sampler, start: self.start, samples: self.samples, kernel: how.kernel };
         let mut bsdfs: [Option<Bsdf>; LANES] = [None; LANES];
-        // Every path sees the same scene (no motion slices apart).
-        let one_scene = live[..n_live].iter().all(|&k| std::ptr::eq(self.tracers[k], self.tracers[live[0]]));
-        // Dimension `dim` (and `dim + 1`) of every lane's sample.
-        let mut draw = |dim: u32, u: &mut [Vec2; LANES]| {
-            sampler.next_2d_of_samples(dim, start, &mut u[..samples], how.kernel);
-        };
-        let mut u = [Vec2::ZERO; LANES];
         let mut dim = CAMERA_DIMENSIONS;
         let mut first = true;
-        while n_live > 0 {
-            // Intersect.
+        loop {
             if !first {
-                for &k in &live[..n_live] {
-                    self.hits[k] = self.tracers[k].closest(self.paths[k].ray);
-                }
+                self.intersect(&live);
             }
             first = false;
-            // Arrive, keeping the paths that go on.
-            n_live = compact(&mut live, n_live, |k| {
-                bsdfs[k] = arrive(self.tracers[k], &mut self.paths[k], &self.hits[k], how.max_depth, how.strategy);
-                bsdfs[k].is_some()
-            });
-            if n_live == 0 {
+            self.arrive(&mut live, &mut bsdfs, how);
+            if live.n == 0 {
                 break;
             }
-            // The Lambertian vertices, for the kernels in lanes (`shade_lanes`).
-            let mut diffuse = DiffuseLanes::default();
-            for &k in &live[..n_live] {
-                if let (s, Bsdf::Diffuse(d)) = vertex(&self.hits[k], &bsdfs[k]) {
-                    diffuse.set(k, s, d, self.paths[k].beta);
-                }
-            }
-            // Sample lights, queueing the shadow rays: a rect light in lanes for the
-            // Lambertian vertices when all paths see one scene (one light), else path by path.
-            self.shadow.clear();
-            for index in 0..dims.lights {
-                draw(dim, &mut u);
-                dim += 2;
-                let mut in_lanes = [None; LANES];
-                let rect = match self.tracers[live[0]].lights[index] {
-                    PreparedLight::Rect { corner, u, v, n, area, radiance, .. } => {
-                        Some(RectLight { corner, u, v, n, area, radiance })
-                    }
-                    _ => None,
-                };
-                let lanes = match rect {
-                    Some(light) if one_scene && how.strategy != RectStrategy::BsdfOnly => {
-                        in_lanes = rect_light_samples(
-                            how.kernel,
-                            &diffuse,
-                            &light,
-                            index,
-                            &u,
-                            how.strategy == RectStrategy::Mis,
-                        );
-                        diffuse.active
-                    }
-                    _ => [false; LANES],
-                };
-                for &k in &live[..n_live] {
-                    let ray = if lanes[k] {
-                        in_lanes[k]
-                    } else {
-                        let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
-                        light_sample(self.tracers[k], index, s, bsdf, self.paths[k].beta, u[k], how.strategy)
-                    };
-                    if let Some(ray) = ray {
-                        self.shadow.push((k, ray));
-                    }
-                }
-            }
-            let others: [(bool, OtherLight); 2] =
-                [(dims.emitters, emitter_sample), (dims.environment, environment_sample)];
-            for (present, sample) in others {
-                if !present {
-                    continue;
-                }
-                draw(dim, &mut u);
-                dim += 2;
-                for &k in &live[..n_live] {
-                    let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
-                    if let Some(ray) = sample(self.tracers[k], s, bsdf, self.paths[k].beta, u[k], how.strategy) {
-                        self.shadow.push((k, ray));
-                    }
-                }
-            }
-            // Shadow.
-            for &(k, ref s) in &self.shadow {
-                self.paths[k].rays += 1;
-                if self.tracers[k].unoccluded(s.origin, s.dir, s.dist, s.skip) {
-                    self.paths[k].l += s.contribution;
-                }
-            }
-            // Continue: the BSDF sample's two dimensions, then the roulette's one (reserved at
-            // every vertex, drawn only where it is read; all live paths share one depth). A
-            // 1-D dimension is the first coordinate of the 2-D draw at it.
-            let (mut u_bsdf, mut u_rr) = ([Vec2::ZERO; LANES], [Vec2::ZERO; LANES]);
-            draw(dim, &mut u_bsdf);
-            if self.paths[live[0]].depth >= RR_START_DEPTH {
-                draw(dim + 2, &mut u_rr);
-            }
-            dim += 3;
-            let in_lanes = diffuse_samples(how.kernel, &diffuse, &u_bsdf);
-            n_live = compact(&mut live, n_live, |k| {
-                let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
-                let sample = if diffuse.active[k] { in_lanes[k] } else { bsdf.sample(u_bsdf[k]) };
-                continue_path(&mut self.paths[k], s, sample, u_rr[k].x)
-            });
+            let diffuse = self.diffuse_lanes(&live, &bsdfs);
+            self.sample_lights(&live, &bsdfs, &diffuse, dims, how, one_scene, &mut draws, &mut dim);
+            self.shadow();
+            self.continue_paths(&mut live, &bsdfs, &diffuse, &mut draws, &mut dim);
         }
-        for k in (0..samples).filter(|&k| members[k]) {
+        for k in (0..self.samples).filter(|&k| members[k]) {
             out[k].radiance = self.paths[k].l;
             out[k].rays = self.paths[k].rays;
         }
+    }
+
+    /// Intersect: the closest hit of every live path's ray.
+    fn intersect(&mut self, live: &Live) {
+        for k in live.iter() {
+            self.hits[k] = self.tracers[k].closest(self.paths[k].ray);
+        }
+    }
+
+    /// Arrive: what each segment adds where it ends; the paths that end there leave `live`.
+    fn arrive(&mut self, live: &mut Live, bsdfs: &mut [Option<Bsdf>; LANES], how: Tracing) {
+        live.retain(|k| {
+            bsdfs[k] = arrive(self.tracers[k], &mut self.paths[k], &self.hits[k], how.max_depth, how.strategy);
+            bsdfs[k].is_some()
+        });
+    }
+
+    /// The live paths' Lambertian vertices, for the kernels in lanes (`shade_lanes`).
+    fn diffuse_lanes(&self, live: &Live, bsdfs: &[Option<Bsdf>; LANES]) -> DiffuseLanes {
+        let mut diffuse = DiffuseLanes::default();
+        for k in live.iter() {
+            if let (s, Bsdf::Diffuse(d)) = vertex(&self.hits[k], &bsdfs[k]) {
+                diffuse.set(k, s, d, self.paths[k].beta);
+            }
+        }
+        diffuse
+    }
+
+    /// Sample lights: one next-event sample per light, then the emissive triangles and the
+    /// environment map, for every live path, each one that can contribute queued with its
+    /// shadow ray (in that order, per path the order of `integrator::trace_path`). A rect
+    /// light is sampled in lanes for the Lambertian vertices when all paths see one scene.
+    #[allow(clippy::too_many_arguments)] // The stage's inputs, each named.
+    fn sample_lights(
+        &mut self,
+        live: &Live,
+        bsdfs: &[Option<Bsdf>; LANES],
+        diffuse: &DiffuseLanes,
+        dims: VertexDimensions,
+        how: Tracing,
+        one_scene: bool,
+        draws: &mut Draws<'_, '_>,
+        dim: &mut u32,
+    ) {
+        self.shadow.clear();
+        for index in 0..dims.lights {
+            let u = draws.draw(*dim);
+            *dim += 2;
+            let rect = match self.tracers[live.lanes[0]].lights[index] {
+                PreparedLight::Rect { corner, u, v, n, area, radiance, .. } => {
+                    Some(RectLight { corner, u, v, n, area, radiance })
+                }
+                _ => None,
+            };
+            let (in_lanes, lanes) = match rect {
+                Some(light) if one_scene && how.strategy != RectStrategy::BsdfOnly => {
+                    let mis = how.strategy == RectStrategy::Mis;
+                    (rect_light_samples(how.kernel, diffuse, &light, index, &u, mis), diffuse.active)
+                }
+                _ => ([None; LANES], [false; LANES]),
+            };
+            for k in live.iter() {
+                let ray = if lanes[k] {
+                    in_lanes[k]
+                } else {
+                    let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
+                    light_sample(self.tracers[k], index, s, bsdf, self.paths[k].beta, u[k], how.strategy)
+                };
+                self.shadow.extend(ray.map(|r| (k, r)));
+            }
+        }
+        let others: [(bool, OtherLight); 2] = [(dims.emitters, emitter_sample), (dims.environment, environment_sample)];
+        for (present, sample) in others {
+            if !present {
+                continue;
+            }
+            let u = draws.draw(*dim);
+            *dim += 2;
+            for k in live.iter() {
+                let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
+                let ray = sample(self.tracers[k], s, bsdf, self.paths[k].beta, u[k], how.strategy);
+                self.shadow.extend(ray.map(|r| (k, r)));
+            }
+        }
+    }
+
+    /// Shadow: the queued shadow rays, each unblocked one adding its contribution.
+    fn shadow(&mut self) {
+        for &(k, ref s) in &self.shadow {
+            self.paths[k].rays += 1;
+            if self.tracers[k].unoccluded(s.origin, s.dir, s.dist, s.skip) {
+                self.paths[k].l += s.contribution;
+            }
+        }
+    }
+
+    /// Continue: a BSDF sample (in lanes for the Lambertian vertices) and the roulette for
+    /// every live path; the paths that end leave `live`. The BSDF sample's two dimensions,
+    /// then the roulette's one (reserved at every vertex, drawn only where it is read; all
+    /// live paths share one depth). A 1-D dimension is the first coordinate of the 2-D draw
+    /// at it.
+    fn continue_paths(
+        &mut self,
+        live: &mut Live,
+        bsdfs: &[Option<Bsdf>; LANES],
+        diffuse: &DiffuseLanes,
+        draws: &mut Draws<'_, '_>,
+        dim: &mut u32,
+    ) {
+        let u_bsdf = draws.draw(*dim);
+        let u_rr =
+            if self.paths[live.lanes[0]].depth >= RR_START_DEPTH { draws.draw(*dim + 2) } else { [Vec2::ZERO; LANES] };
+        *dim += 3;
+        let in_lanes = diffuse_samples(draws.kernel, diffuse, &u_bsdf);
+        live.retain(|k| {
+            let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
+            let sample = if diffuse.active[k] { in_lanes[k] } else { bsdf.sample(u_bsdf[k]) };
+            continue_path(&mut self.paths[k], s, sample, u_rr[k].x)
+        });
+    }
+}
+
+/// The lanes of a batch whose paths are still going, in lane order.
+#[derive(Debug, Default)]
+struct Live {
+    lanes: [usize; LANES],
+    n: usize,
+}
+
+impl Live {
+    fn iter(&self) -> impl Iterator<Item = usize> + '_ {
+        self.lanes[..self.n].iter().copied()
+    }
+
+    /// Keeps, in order, the lanes for which `keep` is true (called once for each, in order):
+    /// the compaction between stages.
+    fn retain(&mut self, mut keep: impl FnMut(usize) -> bool) {
+        let mut kept = 0;
+        for i in 0..self.n {
+            let k = self.lanes[i];
+            if keep(k) {
+                self.lanes[kept] = k;
+                kept += 1;
+            }
+        }
+        self.n = kept;
+    }
+}
+
+/// The sampler's values for a batch: one dimension (pair) of all its samples at a time.
+struct Draws<'s, 'f> {
+    sampler: &'s mut PixelSampler<'f>,
+    start: u32,
+    samples: usize,
+    kernel: Simd,
+}
+
+impl Draws<'_, '_> {
+    /// Dimensions `dim` and `dim + 1` of every lane's sample.
+    fn draw(&mut self, dim: u32) -> [Vec2; LANES] {
+        let mut u = [Vec2::ZERO; LANES];
+        self.sampler.next_2d_of_samples(dim, self.start, &mut u[..self.samples], self.kernel);
+        u
     }
 }
 
@@ -245,17 +315,3 @@ fn vertex<'b>(hit: &'b Option<Hit>, bsdf: &'b Option<Bsdf>) -> (&'b Surface, &'b
 
 /// A next-event sampler of the emissive triangles or the environment map.
 type OtherLight = fn(&SceneTracer<'_>, &Surface, &Bsdf, glam::Vec3, Vec2, RectStrategy) -> Option<ShadowRay>;
-
-/// Keeps, in order, the first `n` lanes of `lanes` for which `keep` is true (it is called
-/// once for each, in order) and returns how many they are.
-fn compact(lanes: &mut [usize; LANES], n: usize, mut keep: impl FnMut(usize) -> bool) -> usize {
-    let mut kept = 0;
-    for i in 0..n {
-        let k = lanes[i];
-        if keep(k) {
-            lanes[kept] = k;
-            kept += 1;
-        }
-    }
-    kept
-}
