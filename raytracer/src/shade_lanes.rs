@@ -55,6 +55,11 @@ pub(crate) struct DiffuseLanes {
 }
 
 impl DiffuseLanes {
+    /// Marks every lane inactive (the rows keep their old values: finite, and masked out).
+    pub(crate) fn clear(&mut self) {
+        self.active = [false; LANES];
+    }
+
     /// Puts the vertex `surface` with BSDF `bsdf` of a path of throughput `beta` into lane `k`.
     pub(crate) fn set(&mut self, k: usize, surface: &Surface, bsdf: &DiffuseBsdf, beta: Vec3) {
         self.active[k] = true;
@@ -97,14 +102,15 @@ pub(crate) fn rect_light_samples(
     index: usize,
     u: &[Vec2; LANES],
     mis: bool,
-) -> [Option<ShadowRay>; LANES] {
+    out: &mut [Option<ShadowRay>; LANES],
+) {
     #[cfg(target_arch = "x86_64")]
     if simd == Simd::Avx2 && simd.available() {
         // SAFETY: the CPU supports AVX2 (checked just above).
-        return unsafe { avx2::rect_light_samples(lanes, light, index, u, mis) };
+        return unsafe { avx2::rect_light_samples(lanes, light, index, u, mis, out) };
     }
     let _ = simd;
-    rect_light_samples_body(lanes, light, index, u, mis)
+    rect_light_samples_body(lanes, light, index, u, mis, out)
 }
 
 #[inline(always)]
@@ -114,7 +120,8 @@ fn rect_light_samples_body(
     index: usize,
     u: &[Vec2; LANES],
     mis: bool,
-) -> [Option<ShadowRay>; LANES] {
+    out: &mut [Option<ShadowRay>; LANES],
+) {
     let (ux, uy): ([f32; LANES], [f32; LANES]) = (u.map(|v| v.x), u.map(|v| v.y));
     let mut d: Rows = [[0.0; LANES]; 3];
     for (axis, row) in d.iter_mut().enumerate() {
@@ -160,8 +167,8 @@ fn rect_light_samples_body(
             && cos_g[k] > 0.0
             && !zero;
     }
-    std::array::from_fn(|k| {
-        ok[k].then(|| {
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = ok[k].then(|| {
             let dir = Vec3::new(wi[0][k], wi[1][k], wi[2][k]);
             let c = Vec3::new(contribution[0][k], contribution[1][k], contribution[2][k]);
             ShadowRay {
@@ -171,24 +178,29 @@ fn rect_light_samples_body(
                 skip: Some(index),
                 contribution: w[k] * c,
             }
-        })
-    })
+        });
+    }
 }
 
 /// Cosine-weighted BSDF samples of every active lane with samples `u`: lane by lane what
 /// `DiffuseBsdf::sample` returns.
-pub(crate) fn diffuse_samples(simd: Simd, lanes: &DiffuseLanes, u: &[Vec2; LANES]) -> [Option<BsdfSample>; LANES] {
+pub(crate) fn diffuse_samples(
+    simd: Simd,
+    lanes: &DiffuseLanes,
+    u: &[Vec2; LANES],
+    out: &mut [Option<BsdfSample>; LANES],
+) {
     #[cfg(target_arch = "x86_64")]
     if simd == Simd::Avx2 && simd.available() {
         // SAFETY: the CPU supports AVX2 (checked just above).
-        return unsafe { avx2::diffuse_samples(lanes, u) };
+        return unsafe { avx2::diffuse_samples(lanes, u, out) };
     }
     let _ = simd;
-    diffuse_samples_body(lanes, u)
+    diffuse_samples_body(lanes, u, out)
 }
 
 #[inline(always)]
-fn diffuse_samples_body(lanes: &DiffuseLanes, u: &[Vec2; LANES]) -> [Option<BsdfSample>; LANES] {
+fn diffuse_samples_body(lanes: &DiffuseLanes, u: &[Vec2; LANES], out: &mut [Option<BsdfSample>; LANES]) {
     // `warp::cosine_hemisphere`: the concentric disk, both wedges computed, one kept.
     let mut local: Rows = [[0.0; LANES]; 3];
     for k in 0..LANES {
@@ -230,13 +242,13 @@ fn diffuse_samples_body(lanes: &DiffuseLanes, u: &[Vec2; LANES]) -> [Option<Bsdf
         }
     }
     let cos_g = dot(&wi, &lanes.ng);
-    std::array::from_fn(|k| {
-        (lanes.active[k] && local[2][k] > 0.0 && cos_g[k] > 0.0).then(|| BsdfSample {
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = (lanes.active[k] && local[2][k] > 0.0 && cos_g[k] > 0.0).then(|| BsdfSample {
             wi: Vec3::new(wi[0][k], wi[1][k], wi[2][k]),
             weight: Vec3::new(lanes.albedo[0][k], lanes.albedo[1][k], lanes.albedo[2][k]),
             pdf: local[2][k].max(0.0) * FRAC_1_PI,
-        })
-    })
+        });
+    }
 }
 
 /// `x . y` lane by lane, `(x0 y0 + x1 y1) + x2 y2` as `Vec3::dot`.

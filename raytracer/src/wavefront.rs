@@ -34,7 +34,7 @@ use crate::{
         emitter_sample, environment_sample, light_sample,
     },
     light::PreparedLight,
-    material::Bsdf,
+    material::{Bsdf, BsdfSample},
     render::CAMERA_DIMENSIONS,
     sampler::{PixelSampler, lanes::LANES},
     shade_lanes::{DiffuseLanes, RectLight, diffuse_samples, rect_light_samples},
@@ -58,6 +58,11 @@ pub(crate) struct PathBatch<'t, 'a> {
     pub(crate) samples: usize,
     /// The shadow stage's queue: (lane, shadow ray), in the order they were sampled.
     shadow: Vec<(usize, ShadowRay)>,
+    /// The lane kernels' inputs and outputs (`shade_lanes`), kept here so that no stage
+    /// fills or moves them in bulk.
+    diffuse: DiffuseLanes,
+    lane_rays: [Option<ShadowRay>; LANES],
+    lane_bsdfs: [Option<BsdfSample>; LANES],
 }
 
 /// How a batch is traced: the settings every path shares.
@@ -80,6 +85,9 @@ impl<'t, 'a> PathBatch<'t, 'a> {
             start: 0,
             samples: 0,
             shadow: Vec::new(),
+            diffuse: DiffuseLanes::default(),
+            lane_rays: [None; LANES],
+            lane_bsdfs: [None; LANES],
         }
     }
 
@@ -129,10 +137,10 @@ impl<'t, 'a> PathBatch<'t, 'a> {
             if live.n == 0 {
                 break;
             }
-            let diffuse = self.diffuse_lanes(&live, &bsdfs);
-            self.sample_lights(&live, &bsdfs, &diffuse, dims, how, one_scene, &mut draws, &mut dim);
+            self.diffuse_lanes(&live, &bsdfs);
+            self.sample_lights(&live, &bsdfs, dims, how, one_scene, &mut draws, &mut dim);
             self.shadow();
-            self.continue_paths(&mut live, &bsdfs, &diffuse, &mut draws, &mut dim);
+            self.continue_paths(&mut live, &bsdfs, &mut draws, &mut dim);
         }
         for k in (0..self.samples).filter(|&k| members[k]) {
             out[k].radiance = self.paths[k].l;
@@ -156,14 +164,13 @@ impl<'t, 'a> PathBatch<'t, 'a> {
     }
 
     /// The live paths' Lambertian vertices, for the kernels in lanes (`shade_lanes`).
-    fn diffuse_lanes(&self, live: &Live, bsdfs: &[Option<Bsdf>; LANES]) -> DiffuseLanes {
-        let mut diffuse = DiffuseLanes::default();
+    fn diffuse_lanes(&mut self, live: &Live, bsdfs: &[Option<Bsdf>; LANES]) {
+        self.diffuse.clear();
         for k in live.iter() {
             if let (s, Bsdf::Diffuse(d)) = vertex(&self.hits[k], &bsdfs[k]) {
-                diffuse.set(k, s, d, self.paths[k].beta);
+                self.diffuse.set(k, s, d, self.paths[k].beta);
             }
         }
-        diffuse
     }
 
     /// Sample lights: one next-event sample per light, then the emissive triangles and the
@@ -175,7 +182,6 @@ impl<'t, 'a> PathBatch<'t, 'a> {
         &mut self,
         live: &Live,
         bsdfs: &[Option<Bsdf>; LANES],
-        diffuse: &DiffuseLanes,
         dims: VertexDimensions,
         how: Tracing,
         one_scene: bool,
@@ -192,16 +198,17 @@ impl<'t, 'a> PathBatch<'t, 'a> {
                 }
                 _ => None,
             };
-            let (in_lanes, lanes) = match rect {
+            let lanes = match rect {
                 Some(light) if one_scene && how.strategy != RectStrategy::BsdfOnly => {
                     let mis = how.strategy == RectStrategy::Mis;
-                    (rect_light_samples(how.kernel, diffuse, &light, index, &u, mis), diffuse.active)
+                    rect_light_samples(how.kernel, &self.diffuse, &light, index, &u, mis, &mut self.lane_rays);
+                    self.diffuse.active
                 }
-                _ => ([None; LANES], [false; LANES]),
+                _ => [false; LANES],
             };
             for k in live.iter() {
                 let ray = if lanes[k] {
-                    in_lanes[k]
+                    self.lane_rays[k]
                 } else {
                     let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
                     light_sample(self.tracers[k], index, s, bsdf, self.paths[k].beta, u[k], how.strategy)
@@ -243,7 +250,6 @@ impl<'t, 'a> PathBatch<'t, 'a> {
         &mut self,
         live: &mut Live,
         bsdfs: &[Option<Bsdf>; LANES],
-        diffuse: &DiffuseLanes,
         draws: &mut Draws<'_, '_>,
         dim: &mut u32,
     ) {
@@ -251,10 +257,10 @@ impl<'t, 'a> PathBatch<'t, 'a> {
         let u_rr =
             if self.paths[live.lanes[0]].depth >= RR_START_DEPTH { draws.draw(*dim + 2) } else { [Vec2::ZERO; LANES] };
         *dim += 3;
-        let in_lanes = diffuse_samples(draws.kernel, diffuse, &u_bsdf);
+        diffuse_samples(draws.kernel, &self.diffuse, &u_bsdf, &mut self.lane_bsdfs);
         live.retain(|k| {
             let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
-            let sample = if diffuse.active[k] { in_lanes[k] } else { bsdf.sample(u_bsdf[k]) };
+            let sample = if self.diffuse.active[k] { self.lane_bsdfs[k] } else { bsdf.sample(u_bsdf[k]) };
             continue_path(&mut self.paths[k], s, sample, u_rr[k].x)
         });
     }

@@ -75,7 +75,8 @@ pub(super) unsafe fn rect_light_samples(
     index: usize,
     u: &[Vec2; LANES],
     mis: bool,
-) -> [Option<ShadowRay>; LANES] {
+    out: &mut [Option<ShadowRay>; LANES],
+) {
     let (ux, uy) = (u.map(|v| v.x), u.map(|v| v.y));
     // SAFETY (whole body): AVX2 is enabled; every load and store is of an 8-lane row.
     let (ok, dist, wi, contribution, cos_g) = unsafe {
@@ -131,20 +132,20 @@ pub(super) unsafe fn rect_light_samples(
         let contribution: Rows = std::array::from_fn(|a| store!(mul!(w, contrib[a])));
         (ok, store!(dist), wi, contribution, store!(cos_g))
     };
-    std::array::from_fn(|k| {
-        (ok & (1 << k) != 0).then(|| ShadowRay {
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = (ok & (1 << k) != 0).then(|| ShadowRay {
             origin: spawn(lanes, k, cos_g[k]),
             dir: Vec3::new(wi[0][k], wi[1][k], wi[2][k]),
             dist: dist[k],
             skip: Some(index),
             contribution: Vec3::new(contribution[0][k], contribution[1][k], contribution[2][k]),
-        })
-    })
+        });
+    }
 }
 
 /// `super::diffuse_samples` with AVX2.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn diffuse_samples(lanes: &DiffuseLanes, u: &[Vec2; LANES]) -> [Option<BsdfSample>; LANES] {
+pub(super) unsafe fn diffuse_samples(lanes: &DiffuseLanes, u: &[Vec2; LANES], out: &mut [Option<BsdfSample>; LANES]) {
     let (ux, uy) = (u.map(|v| v.x), u.map(|v| v.y));
     // `warp::sin_cos_quarter`, Horner form, the scalar constants.
     macro_rules! sin_cos_quarter {
@@ -221,11 +222,11 @@ pub(super) unsafe fn diffuse_samples(lanes: &DiffuseLanes, u: &[Vec2; LANES]) ->
         let pdf = mul!(_mm256_max_ps(z, zero), splat!(FRAC_1_PI));
         (ok, [store!(wi[0]), store!(wi[1]), store!(wi[2])], store!(pdf))
     };
-    std::array::from_fn(|k| {
-        (ok & (1 << k) != 0).then(|| BsdfSample {
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = (ok & (1 << k) != 0).then(|| BsdfSample {
             wi: Vec3::new(wi[0][k], wi[1][k], wi[2][k]),
             weight: Vec3::new(lanes.albedo[0][k], lanes.albedo[1][k], lanes.albedo[2][k]),
             pdf: pdf[k],
-        })
-    })
+        });
+    }
 }

@@ -99,8 +99,9 @@ fn lanes_give_the_scalar_bits() {
         for simd in [Simd::Baseline, Simd::detect()] {
             for mis in [true, false] {
                 let strategy = if mis { RectStrategy::Mis } else { RectStrategy::NeeOnly };
-                let lights = rect_light_samples(simd, &lanes, &light, 0, &u, mis);
-                let bsdfs = diffuse_samples(simd, &lanes, &u);
+                let (mut lights, mut bsdfs) = ([None; LANES], [None; LANES]);
+                rect_light_samples(simd, &lanes, &light, 0, &u, mis, &mut lights);
+                diffuse_samples(simd, &lanes, &u, &mut bsdfs);
                 for (k, v) in vertices.iter().enumerate() {
                     let Some((s, bsdf, beta)) = v else {
                         assert!(lights[k].is_none() && bsdfs[k].is_none());
