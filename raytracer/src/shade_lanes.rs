@@ -1,5 +1,5 @@
 //! The wavefront's shading in lanes: the light and continue stages of the commonest vertex,
-//! a Lambertian surface lit by rect lights, for eight paths at once.
+//! a Lambertian surface lit by rect, point and sun lights, for eight paths at once.
 //!
 //! Each kernel is the scalar code it replaces (`light::PreparedLight::sample` of a rect
 //! light, `material::DiffuseBsdf::eval` and `sample`, `warp`, `integrator::light_sample`,
@@ -26,7 +26,9 @@ use std::f32::consts::{FRAC_1_PI, FRAC_PI_4};
 use glam::{Vec2, Vec3};
 
 use crate::{
+    geometry::Frame,
     integrator::ShadowRay,
+    light::PreparedLight,
     material::{BsdfSample, DiffuseBsdf},
     sampler::lanes::LANES,
     simd::Simd,
@@ -81,103 +83,184 @@ impl DiffuseLanes {
     }
 }
 
-/// A rect light's sampling data (`light::PreparedLight::Rect`).
+/// A light the lane kernels sample: the lights without a surface, and rect lights (sphere
+/// lights are sampled path by path).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct RectLight {
-    pub(crate) corner: Vec3,
-    pub(crate) u: Vec3,
-    pub(crate) v: Vec3,
-    pub(crate) n: Vec3,
-    pub(crate) area: f32,
-    pub(crate) radiance: Vec3,
+pub(crate) enum LaneLight {
+    /// `light::PreparedLight::Rect`'s sampling data.
+    Rect {
+        corner: Vec3,
+        u: Vec3,
+        v: Vec3,
+        n: Vec3,
+        area: f32,
+        radiance: Vec3,
+    },
+    Point {
+        position: Vec3,
+        intensity: Vec3,
+    },
+    Sun {
+        frame: Frame,
+        one_minus_cos_max: f32,
+        emission: Vec3,
+    },
 }
 
-/// Next-event samples of rect light `light` (index `index`) at every active lane, with
-/// samples `u`, MIS-weighted with the power heuristic when `mis`: lane by lane what
+impl LaneLight {
+    /// The lane form of `light`, if it has one.
+    pub(crate) fn of(light: &PreparedLight) -> Option<Self> {
+        match *light {
+            PreparedLight::Rect { corner, u, v, n, area, radiance, .. } => {
+                Some(LaneLight::Rect { corner, u, v, n, area, radiance })
+            }
+            PreparedLight::Point { position, intensity } => Some(LaneLight::Point { position, intensity }),
+            PreparedLight::Sun { frame, one_minus_cos_max, emission } => {
+                Some(LaneLight::Sun { frame, one_minus_cos_max, emission })
+            }
+            PreparedLight::Sphere { .. } => None,
+        }
+    }
+}
+
+/// A light sample at every lane (`light::LightSample`): direction, distance, `L / pdf`, the
+/// light's density for MIS (rect lights only) and the lanes that have one.
+struct Incoming {
+    wi: Rows,
+    dist: [f32; LANES],
+    li_over_pdf: Rows,
+    pdf: Option<[f32; LANES]>,
+    ok: [bool; LANES],
+}
+
+/// Next-event samples of light `light` (index `index`) at every active lane, with samples
+/// `u`, MIS-weighted with the power heuristic when `mis`: lane by lane what
 /// `integrator::light_sample` returns for that vertex.
-pub(crate) fn rect_light_samples(
+pub(crate) fn light_samples(
     simd: Simd,
     lanes: &DiffuseLanes,
-    light: &RectLight,
+    light: &LaneLight,
     index: usize,
     u: &[Vec2; LANES],
     mis: bool,
     out: &mut [Option<ShadowRay>; LANES],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if simd == Simd::Avx2 && simd.available() {
-        // SAFETY: the CPU supports AVX2 (checked just above).
-        return unsafe { avx2::rect_light_samples(lanes, light, index, u, mis, out) };
-    }
+    let avx2 = simd == Simd::Avx2 && simd.available();
+    #[cfg(not(target_arch = "x86_64"))]
+    let avx2 = false;
     let _ = simd;
-    rect_light_samples_body(lanes, light, index, u, mis, out)
+    let incoming = match *light {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the CPU supports AVX2 (checked above).
+        LaneLight::Rect { corner, u: eu, v: ev, n, area, radiance } if avx2 => unsafe {
+            avx2::rect_incoming(lanes, [corner, eu, ev, n, radiance], area, u)
+        },
+        LaneLight::Rect { corner, u: eu, v: ev, n, area, radiance } => {
+            rect_incoming(lanes, [corner, eu, ev, n, radiance], area, u)
+        }
+        LaneLight::Point { position, intensity } => point_incoming(lanes, position, intensity),
+        LaneLight::Sun { frame, one_minus_cos_max, emission } => sun_incoming(frame, one_minus_cos_max, emission, u),
+    };
+    // A rect light is skipped by its own shadow ray (it has a surface).
+    let skip = matches!(light, LaneLight::Rect { .. }).then_some(index);
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        // SAFETY: the CPU supports AVX2 (checked above).
+        return unsafe { avx2::diffuse_nee(lanes, &incoming, skip, mis, out) };
+    }
+    diffuse_nee(lanes, &incoming, skip, mis, out)
 }
 
-#[inline(always)]
-fn rect_light_samples_body(
-    lanes: &DiffuseLanes,
-    light: &RectLight,
-    index: usize,
-    u: &[Vec2; LANES],
-    mis: bool,
-    out: &mut [Option<ShadowRay>; LANES],
-) {
-    let (ux, uy): ([f32; LANES], [f32; LANES]) = (u.map(|v| v.x), u.map(|v| v.y));
+/// `PreparedLight::sample` of a rect light (`[corner, u, v, n, radiance]`, `area`): a
+/// uniform point on it, its density converted to solid angle.
+fn rect_incoming(lanes: &DiffuseLanes, light: [Vec3; 5], area: f32, u: &[Vec2; LANES]) -> Incoming {
+    let [corner, eu, ev, n, radiance] = light;
     let mut d: Rows = [[0.0; LANES]; 3];
     for (axis, row) in d.iter_mut().enumerate() {
-        let (c, eu, ev) = (light.corner[axis], light.u[axis], light.v[axis]);
         for k in 0..LANES {
             // `y = corner + u.x eu + u.y ev`, then `d = y - p`.
-            row[k] = (c + ux[k] * eu + uy[k] * ev) - lanes.p[axis][k];
+            row[k] = (corner[axis] + u[k].x * eu[axis] + u[k].y * ev[axis]) - lanes.p[axis][k];
         }
     }
     let dist2 = dot(&d, &d);
-    let mut dist = [0.0; LANES];
-    let mut wi: Rows = [[0.0; LANES]; 3];
-    for k in 0..LANES {
-        dist[k] = dist2[k].sqrt();
-        for axis in 0..3 {
-            wi[axis][k] = d[axis][k] / dist[k];
-        }
+    let dist = dist2.map(f32::sqrt);
+    let wi: Rows = std::array::from_fn(|axis| std::array::from_fn(|k| d[axis][k] / dist[k]));
+    let cos_l: [f32; LANES] = std::array::from_fn(|k| -(wi[0][k] * n.x + wi[1][k] * n.y + wi[2][k] * n.z));
+    let pdf: [f32; LANES] = std::array::from_fn(|k| dist2[k] / (cos_l[k] * area));
+    Incoming {
+        wi,
+        dist,
+        li_over_pdf: std::array::from_fn(|axis| std::array::from_fn(|k| radiance[axis] / pdf[k])),
+        pdf: Some(pdf),
+        ok: std::array::from_fn(|k| dist2[k] != 0.0 && dist2[k].is_finite() && cos_l[k] > 0.0),
     }
-    let mut ok = [true; LANES];
-    let (mut f_cos, mut contribution): (Rows, Rows) = ([[0.0; LANES]; 3], [[0.0; LANES]; 3]);
-    let cos_s = dot(&wi, &lanes.n);
-    let cos_g = dot(&wi, &lanes.ng);
-    let mut w = [0.0; LANES];
-    for k in 0..LANES {
-        let cos_l = -(wi[0][k] * light.n.x + wi[1][k] * light.n.y + wi[2][k] * light.n.z);
-        let pdf = dist2[k] / (cos_l * light.area);
-        // `DiffuseBsdf::eval`: `f cos` and the BSDF's density.
+}
+
+/// `PreparedLight::sample` of a point light: its one direction, `L_i = I / r^2`.
+fn point_incoming(lanes: &DiffuseLanes, position: Vec3, intensity: Vec3) -> Incoming {
+    let d: Rows = std::array::from_fn(|axis| std::array::from_fn(|k| position[axis] - lanes.p[axis][k]));
+    let dist2 = dot(&d, &d);
+    let dist = dist2.map(f32::sqrt);
+    Incoming {
+        wi: std::array::from_fn(|axis| std::array::from_fn(|k| d[axis][k] / dist[k])),
+        dist,
+        li_over_pdf: std::array::from_fn(|axis| std::array::from_fn(|k| intensity[axis] / dist2[k])),
+        pdf: None,
+        ok: std::array::from_fn(|k| dist2[k] != 0.0 && dist2[k].is_finite()),
+    }
+}
+
+/// `PreparedLight::sample` of the sun: its direction for a delta sun, else a uniform
+/// direction in its cone (`warp::uniform_cone`, whose `cos` and `sin` of `phi` are libm's,
+/// lane by lane).
+fn sun_incoming(frame: Frame, one_minus_cos_max: f32, emission: Vec3, u: &[Vec2; LANES]) -> Incoming {
+    let rows = |v: [Vec3; LANES]| -> Rows { std::array::from_fn(|axis| std::array::from_fn(|k| v[k][axis])) };
+    let (wi, li) = if one_minus_cos_max == 0.0 {
+        ([frame.n; LANES], emission)
+    } else {
+        let wi = u.map(|u| frame.to_world(crate::warp::uniform_cone(u, one_minus_cos_max)).normalize());
+        (wi, emission * (2.0 * std::f32::consts::PI * one_minus_cos_max))
+    };
+    Incoming {
+        wi: rows(wi),
+        dist: [f32::INFINITY; LANES],
+        li_over_pdf: rows([li; LANES]),
+        pdf: None,
+        ok: [true; LANES],
+    }
+}
+
+/// The Lambertian end of a next-event sample at every lane: `DiffuseBsdf::eval` (`f cos`
+/// and the BSDF's density), the contribution `beta f cos L / pdf`, the power heuristic
+/// against the light's density (when it has one and `mis`), the shadow ray's origin.
+fn diffuse_nee(
+    lanes: &DiffuseLanes,
+    inc: &Incoming,
+    skip: Option<usize>,
+    mis: bool,
+    out: &mut [Option<ShadowRay>; LANES],
+) {
+    let wi = &inc.wi;
+    let cos_s = dot(wi, &lanes.n);
+    let cos_g = dot(wi, &lanes.ng);
+    for (k, o) in out.iter_mut().enumerate() {
         let k_cos = FRAC_1_PI * cos_s[k];
         let pb = cos_s[k].max(0.0) * FRAC_1_PI;
-        let mut zero = true;
-        for axis in 0..3 {
-            f_cos[axis][k] = lanes.albedo[axis][k] * k_cos;
-            let li_over_pdf = light.radiance[axis] / pdf;
-            contribution[axis][k] = lanes.beta[axis][k] * f_cos[axis][k] * li_over_pdf;
-            zero &= contribution[axis][k] == 0.0;
-        }
-        w[k] = if mis { power_heuristic(pdf, pb) } else { 1.0 };
-        ok[k] = lanes.active[k]
-            && dist2[k] != 0.0
-            && dist2[k].is_finite()
-            && cos_l > 0.0
-            && cos_s[k] > 0.0
-            && cos_g[k] > 0.0
-            && !zero;
-    }
-    for (k, o) in out.iter_mut().enumerate() {
-        *o = ok[k].then(|| {
-            let dir = Vec3::new(wi[0][k], wi[1][k], wi[2][k]);
-            let c = Vec3::new(contribution[0][k], contribution[1][k], contribution[2][k]);
-            ShadowRay {
-                origin: spawn(lanes, k, cos_g[k]),
-                dir,
-                dist: dist[k],
-                skip: Some(index),
-                contribution: w[k] * c,
-            }
+        let c: [f32; 3] = std::array::from_fn(|axis| {
+            lanes.beta[axis][k] * (lanes.albedo[axis][k] * k_cos) * inc.li_over_pdf[axis][k]
+        });
+        let w = match inc.pdf {
+            Some(pdf) if mis => power_heuristic(pdf[k], pb),
+            _ => 1.0,
+        };
+        let ok = lanes.active[k] && inc.ok[k] && cos_s[k] > 0.0 && cos_g[k] > 0.0 && c != [0.0; 3];
+        *o = ok.then(|| ShadowRay {
+            origin: spawn(lanes, k, cos_g[k]),
+            dir: Vec3::new(wi[0][k], wi[1][k], wi[2][k]),
+            dist: inc.dist[k],
+            skip,
+            contribution: w * Vec3::from(c),
         });
     }
 }

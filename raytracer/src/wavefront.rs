@@ -33,11 +33,10 @@ use crate::{
         PathSample, PathState, RR_START_DEPTH, RectStrategy, ShadowRay, VertexDimensions, arrive, continue_path,
         emitter_sample, environment_sample, light_sample,
     },
-    light::PreparedLight,
     material::{Bsdf, BsdfSample},
     render::CAMERA_DIMENSIONS,
     sampler::{PixelSampler, lanes::LANES},
-    shade_lanes::{DiffuseLanes, RectLight, diffuse_samples, rect_light_samples},
+    shade_lanes::{DiffuseLanes, LaneLight, diffuse_samples, light_samples},
     simd::Simd,
     tracer::{Hit, SceneTracer, Surface},
 };
@@ -175,8 +174,9 @@ impl<'t, 'a> PathBatch<'t, 'a> {
 
     /// Sample lights: one next-event sample per light, then the emissive triangles and the
     /// environment map, for every live path, each one that can contribute queued with its
-    /// shadow ray (in that order, per path the order of `integrator::trace_path`). A rect
-    /// light is sampled in lanes for the Lambertian vertices when all paths see one scene.
+    /// shadow ray (in that order, per path the order of `integrator::trace_path`). Rect,
+    /// point and sun lights are sampled in lanes for the Lambertian vertices when all paths
+    /// see one scene.
     #[allow(clippy::too_many_arguments)] // The stage's inputs, each named.
     fn sample_lights(
         &mut self,
@@ -192,16 +192,13 @@ impl<'t, 'a> PathBatch<'t, 'a> {
         for index in 0..dims.lights {
             let u = draws.draw(*dim);
             *dim += 2;
-            let rect = match self.tracers[live.lanes[0]].lights[index] {
-                PreparedLight::Rect { corner, u, v, n, area, radiance, .. } => {
-                    Some(RectLight { corner, u, v, n, area, radiance })
-                }
-                _ => None,
-            };
-            let lanes = match rect {
-                Some(light) if one_scene && how.strategy != RectStrategy::BsdfOnly => {
+            // Rect lights have a surface, and BSDF-only estimation leaves them to BSDF rays.
+            let lane_light = LaneLight::of(&self.tracers[live.lanes[0]].lights[index])
+                .filter(|l| !(matches!(l, LaneLight::Rect { .. }) && how.strategy == RectStrategy::BsdfOnly));
+            let lanes = match lane_light {
+                Some(light) if one_scene => {
                     let mis = how.strategy == RectStrategy::Mis;
-                    rect_light_samples(how.kernel, &self.diffuse, &light, index, &u, mis, &mut self.lane_rays);
+                    light_samples(how.kernel, &self.diffuse, &light, index, &u, mis, &mut self.lane_rays);
                     self.diffuse.active
                 }
                 _ => [false; LANES],

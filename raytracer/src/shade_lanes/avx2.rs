@@ -9,7 +9,7 @@ use std::f32::consts::{FRAC_1_PI, FRAC_PI_4};
 
 use glam::{Vec2, Vec3};
 
-use super::{DiffuseLanes, LANES, RectLight, Rows, spawn};
+use super::{DiffuseLanes, Incoming, LANES, Rows, spawn};
 use crate::{integrator::ShadowRay, material::BsdfSample};
 
 macro_rules! ld {
@@ -67,77 +67,91 @@ macro_rules! store {
     }};
 }
 
-/// `super::rect_light_samples` with AVX2.
+/// `super::rect_incoming` with AVX2.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn rect_light_samples(
-    lanes: &DiffuseLanes,
-    light: &RectLight,
-    index: usize,
-    u: &[Vec2; LANES],
-    mis: bool,
-    out: &mut [Option<ShadowRay>; LANES],
-) {
+pub(super) unsafe fn rect_incoming(lanes: &DiffuseLanes, light: [Vec3; 5], area: f32, u: &[Vec2; LANES]) -> Incoming {
+    let [corner, eu, ev, n, radiance] = light;
     let (ux, uy) = (u.map(|v| v.x), u.map(|v| v.y));
     // SAFETY (whole body): AVX2 is enabled; every load and store is of an 8-lane row.
-    let (ok, dist, wi, contribution, cos_g) = unsafe {
+    unsafe {
         let (ux, uy) = (ld!(ux), ld!(uy));
         let p = rows!(lanes.p);
         let d: [__m256; 3] = std::array::from_fn(|a| {
-            let y = add!(add!(splat!(light.corner[a]), mul!(ux, splat!(light.u[a]))), mul!(uy, splat!(light.v[a])));
+            let y = add!(add!(splat!(corner[a]), mul!(ux, splat!(eu[a]))), mul!(uy, splat!(ev[a])));
             sub!(y, p[a])
         });
         let dist2 = dot!(d, d);
         let dist = _mm256_sqrt_ps(dist2);
         let wi = [div!(d[0], dist), div!(d[1], dist), div!(d[2], dist)];
-        let ln = [splat!(light.n.x), splat!(light.n.y), splat!(light.n.z)];
+        let ln = [splat!(n.x), splat!(n.y), splat!(n.z)];
         let cos_l = _mm256_xor_ps(dot!(wi, ln), splat!(-0.0));
-        let pdf = div!(dist2, mul!(cos_l, splat!(light.area)));
+        let pdf = div!(dist2, mul!(cos_l, splat!(area)));
+        let zero = _mm256_setzero_ps();
+        let finite = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_andnot_ps(splat!(-0.0), dist2), splat!(f32::INFINITY));
+        let keep = _mm256_and_ps(
+            _mm256_and_ps(_mm256_cmp_ps::<_CMP_NEQ_UQ>(dist2, zero), finite),
+            _mm256_cmp_ps::<_CMP_GT_OQ>(cos_l, zero),
+        );
+        let mask = _mm256_movemask_ps(keep) as u32;
+        Incoming {
+            wi: [store!(wi[0]), store!(wi[1]), store!(wi[2])],
+            dist: store!(dist),
+            li_over_pdf: std::array::from_fn(|a| store!(div!(splat!(radiance[a]), pdf))),
+            pdf: Some(store!(pdf)),
+            ok: std::array::from_fn(|k| mask & (1 << k) != 0),
+        }
+    }
+}
+
+/// `super::diffuse_nee` with AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn diffuse_nee(
+    lanes: &DiffuseLanes,
+    inc: &Incoming,
+    skip: Option<usize>,
+    mis: bool,
+    out: &mut [Option<ShadowRay>; LANES],
+) {
+    // SAFETY (whole body): AVX2 is enabled; every load and store is of an 8-lane row.
+    let (ok, contribution, cos_g) = unsafe {
+        let zero = _mm256_setzero_ps();
+        let wi = rows!(inc.wi);
         let (n, ng) = (rows!(lanes.n), rows!(lanes.ng));
         let (cos_s, cos_g) = (dot!(wi, n), dot!(wi, ng));
-        let zero = _mm256_setzero_ps();
         // `DiffuseBsdf::eval`: `f cos` and the density.
         let k_cos = mul!(splat!(FRAC_1_PI), cos_s);
         let pb = mul!(_mm256_max_ps(cos_s, zero), splat!(FRAC_1_PI));
-        let (albedo, beta) = (rows!(lanes.albedo), rows!(lanes.beta));
-        let contrib: [__m256; 3] = std::array::from_fn(|a| {
-            let f_cos = mul!(albedo[a], k_cos);
-            let li_over_pdf = div!(splat!(light.radiance[a]), pdf);
-            mul!(mul!(beta[a], f_cos), li_over_pdf)
-        });
+        let (albedo, beta, li) = (rows!(lanes.albedo), rows!(lanes.beta), rows!(inc.li_over_pdf));
+        let contrib: [__m256; 3] = std::array::from_fn(|a| mul!(mul!(beta[a], mul!(albedo[a], k_cos)), li[a]));
         let all_zero = _mm256_and_ps(
             _mm256_and_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(contrib[0], zero), _mm256_cmp_ps::<_CMP_EQ_OQ>(contrib[1], zero)),
             _mm256_cmp_ps::<_CMP_EQ_OQ>(contrib[2], zero),
         );
         // `warp::power_heuristic`: 1 where `f^2` is infinite, 0 where `f^2 + g^2` is 0.
-        let w = if mis {
-            let (f2, g2) = (mul!(pdf, pdf), mul!(pb, pb));
-            let sum = add!(f2, g2);
-            let w = _mm256_blendv_ps(div!(f2, sum), zero, _mm256_cmp_ps::<_CMP_EQ_OQ>(sum, zero));
-            _mm256_blendv_ps(w, splat!(1.0), _mm256_cmp_ps::<_CMP_EQ_OQ>(f2, splat!(f32::INFINITY)))
-        } else {
-            splat!(1.0)
+        let w = match inc.pdf {
+            Some(pdf) if mis => {
+                let pdf = ld!(pdf);
+                let (f2, g2) = (mul!(pdf, pdf), mul!(pb, pb));
+                let sum = add!(f2, g2);
+                let w = _mm256_blendv_ps(div!(f2, sum), zero, _mm256_cmp_ps::<_CMP_EQ_OQ>(sum, zero));
+                _mm256_blendv_ps(w, splat!(1.0), _mm256_cmp_ps::<_CMP_EQ_OQ>(f2, splat!(f32::INFINITY)))
+            }
+            _ => splat!(1.0),
         };
-        let finite = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_andnot_ps(splat!(-0.0), dist2), splat!(f32::INFINITY));
-        let keep = [
-            _mm256_cmp_ps::<_CMP_NEQ_UQ>(dist2, zero),
-            finite,
-            _mm256_cmp_ps::<_CMP_GT_OQ>(cos_l, zero),
-            _mm256_cmp_ps::<_CMP_GT_OQ>(cos_s, zero),
+        let keep = _mm256_and_ps(
+            _mm256_andnot_ps(all_zero, _mm256_cmp_ps::<_CMP_GT_OQ>(cos_s, zero)),
             _mm256_cmp_ps::<_CMP_GT_OQ>(cos_g, zero),
-        ]
-        .into_iter()
-        .fold(_mm256_xor_ps(all_zero, _mm256_castsi256_ps(_mm256_set1_epi32(-1))), |m, c| _mm256_and_ps(m, c));
-        let ok = _mm256_movemask_ps(keep) as u32 & active!(lanes.active);
-        let wi: Rows = [store!(wi[0]), store!(wi[1]), store!(wi[2])];
+        );
+        let ok = _mm256_movemask_ps(keep) as u32 & active!(lanes.active) & active!(inc.ok);
         let contribution: Rows = std::array::from_fn(|a| store!(mul!(w, contrib[a])));
-        (ok, store!(dist), wi, contribution, store!(cos_g))
+        (ok, contribution, store!(cos_g))
     };
     for (k, o) in out.iter_mut().enumerate() {
         *o = (ok & (1 << k) != 0).then(|| ShadowRay {
             origin: spawn(lanes, k, cos_g[k]),
-            dir: Vec3::new(wi[0][k], wi[1][k], wi[2][k]),
-            dist: dist[k],
-            skip: Some(index),
+            dir: Vec3::new(inc.wi[0][k], inc.wi[1][k], inc.wi[2][k]),
+            dist: inc.dist[k],
+            skip,
             contribution: Vec3::new(contribution[0][k], contribution[1][k], contribution[2][k]),
         });
     }

@@ -62,15 +62,18 @@ fn lanes_give_the_scalar_bits() {
         v: Vec3::new(0.0, 0.1, 0.6),
         radiance: Vec3::new(9.0, 7.0, 5.0),
     });
+    scene.lights.push(Light::Point { position: Vec3::new(-0.5, 1.5, 0.7), intensity: Vec3::new(3.0, 2.0, 1.0) });
+    let sun = |deg| Light::Sun {
+        direction: Vec3::new(-0.3, -1.0, 0.2),
+        irradiance: Vec3::new(2.0, 1.5, 1.0),
+        angular_diameter_deg: deg,
+    };
+    scene.lights.push(sun(2.0));
+    scene.lights.push(sun(0.0)); // A delta sun.
     scene.meshes.push(crate::fixtures::floor_quad("floor", 0.0, 1.0));
     let accel = crate::SceneAccel::build(&scene).unwrap();
     let tracer = SceneTracer::new(&scene, &accel).unwrap();
-    let light = match tracer.lights[0] {
-        crate::light::PreparedLight::Rect { corner, u, v, n, area, radiance, .. } => {
-            RectLight { corner, u, v, n, area, radiance }
-        }
-        _ => unreachable!(),
-    };
+    let lights: Vec<LaneLight> = tracer.lights.iter().map(|l| LaneLight::of(l).unwrap()).collect();
     let mut state = 3u32;
     let (mut kept, mut sampled) = (0, 0);
     for round in 0..400 {
@@ -99,17 +102,27 @@ fn lanes_give_the_scalar_bits() {
         for simd in [Simd::Baseline, Simd::detect()] {
             for mis in [true, false] {
                 let strategy = if mis { RectStrategy::Mis } else { RectStrategy::NeeOnly };
-                let (mut lights, mut bsdfs) = ([None; LANES], [None; LANES]);
-                rect_light_samples(simd, &lanes, &light, 0, &u, mis, &mut lights);
+                let mut bsdfs = [None; LANES];
                 diffuse_samples(simd, &lanes, &u, &mut bsdfs);
+                for (index, light) in lights.iter().enumerate() {
+                    let mut rays = [None; LANES];
+                    light_samples(simd, &lanes, light, index, &u, mis, &mut rays);
+                    for (k, v) in vertices.iter().enumerate() {
+                        let want =
+                            v.map(|(s, bsdf, beta)| light_sample(&tracer, index, &s, &bsdf, beta, u[k], strategy));
+                        assert_eq!(
+                            bits(rays[k]),
+                            bits(want.flatten()),
+                            "round {round} light {index} lane {k} {simd:?}"
+                        );
+                        kept += usize::from(want.flatten().is_some());
+                    }
+                }
                 for (k, v) in vertices.iter().enumerate() {
-                    let Some((s, bsdf, beta)) = v else {
-                        assert!(lights[k].is_none() && bsdfs[k].is_none());
+                    let Some((_, bsdf, _)) = v else {
+                        assert!(bsdfs[k].is_none());
                         continue;
                     };
-                    let want = light_sample(&tracer, 0, s, bsdf, *beta, u[k], strategy);
-                    assert_eq!(bits(lights[k]), bits(want), "round {round} lane {k} {simd:?}");
-                    kept += usize::from(want.is_some());
                     let want = bsdf.sample(u[k]);
                     let b = |x: Option<BsdfSample>| {
                         x.map(|x| (x.wi.to_array().map(f32::to_bits), x.weight, x.pdf.to_bits()))
@@ -122,5 +135,5 @@ fn lanes_give_the_scalar_bits() {
         let _ = Hit::Light { t: 0.0, index: 0, front: true };
     }
     // Both outcomes occur often: the tests compare kept samples, not only misses.
-    assert!(kept > 2000 && sampled > 4000, "{kept} {sampled}");
+    assert!(kept > 8000 && sampled > 4000, "{kept} {sampled}");
 }
