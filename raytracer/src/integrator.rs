@@ -57,6 +57,7 @@ use obvhs::ray::Ray;
 use crate::{
     camera::CameraRays,
     geometry::make_ray,
+    light::LightSample,
     material::{Bsdf, BsdfSample, albedo},
     tracer::{Hit, SceneTracer, Surface, spawn_origin},
     warp::power_heuristic,
@@ -238,18 +239,8 @@ pub(crate) fn light_sample(
         return None;
     }
     let ls = light.sample(surface.p, u)?;
-    let (f_cos, pb) = bsdf.eval(ls.wi)?;
-    let contrib = beta * f_cos * ls.li_over_pdf;
-    if contrib == Vec3::ZERO {
-        return None;
-    }
-    let w = match (ls.mis_pdf, strategy) {
-        (Some(pl), RectStrategy::Mis) => power_heuristic(pl, pb),
-        _ => 1.0,
-    };
-    let origin = spawn_origin(surface, ls.wi);
     let skip = has_surface.then_some(index);
-    Some(ShadowRay { origin, dir: ls.wi, dist: ls.dist, skip, contribution: w * contrib })
+    shadow_ray(surface, bsdf, beta, &ls, skip, strategy)
 }
 
 /// The next-event sample of the emissive triangles (one, picked by power, see `emitters`).
@@ -265,14 +256,8 @@ pub(crate) fn emitter_sample(
         return None;
     }
     let es = tracer.emitters.sample(surface.p, u)?;
-    let (f_cos, pb) = bsdf.eval(es.wi)?;
-    let contrib = beta * f_cos * es.li_over_pdf;
-    if contrib == Vec3::ZERO {
-        return None;
-    }
-    let w = if strategy == RectStrategy::Mis { power_heuristic(es.pdf, pb) } else { 1.0 };
-    let origin = spawn_origin(surface, es.wi);
-    Some(ShadowRay { origin, dir: es.wi, dist: es.dist, skip: None, contribution: w * contrib })
+    let ls = LightSample { wi: es.wi, dist: es.dist, li_over_pdf: es.li_over_pdf, mis_pdf: Some(es.pdf) };
+    shadow_ray(surface, bsdf, beta, &ls, None, strategy)
 }
 
 /// The next-event sample of the environment map (importance-sampled by luminance).
@@ -289,6 +274,20 @@ pub(crate) fn environment_sample(
         return None;
     }
     let ls = map.sample(u)?;
+    shadow_ray(surface, bsdf, beta, &ls, None, strategy)
+}
+
+/// The shadow ray of light sample `ls` at `surface`, for a path of throughput `beta`: the
+/// contribution `beta f cos L / pdf`, weighted by the power heuristic against the BSDF's
+/// density where the light has a density of its own; `None` where it adds nothing.
+fn shadow_ray(
+    surface: &Surface,
+    bsdf: &Bsdf,
+    beta: Vec3,
+    ls: &LightSample,
+    skip: Option<usize>,
+    strategy: RectStrategy,
+) -> Option<ShadowRay> {
     let (f_cos, pb) = bsdf.eval(ls.wi)?;
     let contrib = beta * f_cos * ls.li_over_pdf;
     if contrib == Vec3::ZERO {
@@ -299,7 +298,7 @@ pub(crate) fn environment_sample(
         _ => 1.0,
     };
     let origin = spawn_origin(surface, ls.wi);
-    Some(ShadowRay { origin, dir: ls.wi, dist: ls.dist, skip: None, contribution: w * contrib })
+    Some(ShadowRay { origin, dir: ls.wi, dist: ls.dist, skip, contribution: w * contrib })
 }
 
 /// Continues the path along the BSDF sample `sample` (`Bsdf::sample` at its vertex), with

@@ -83,46 +83,6 @@ impl DiffuseLanes {
     }
 }
 
-/// A light the lane kernels sample: the lights without a surface, and rect lights (sphere
-/// lights are sampled path by path).
-#[derive(Debug, Clone, Copy)]
-pub(crate) enum LaneLight {
-    /// `light::PreparedLight::Rect`'s sampling data.
-    Rect {
-        corner: Vec3,
-        u: Vec3,
-        v: Vec3,
-        n: Vec3,
-        area: f32,
-        radiance: Vec3,
-    },
-    Point {
-        position: Vec3,
-        intensity: Vec3,
-    },
-    Sun {
-        frame: Frame,
-        one_minus_cos_max: f32,
-        emission: Vec3,
-    },
-}
-
-impl LaneLight {
-    /// The lane form of `light`, if it has one.
-    pub(crate) fn of(light: &PreparedLight) -> Option<Self> {
-        match *light {
-            PreparedLight::Rect { corner, u, v, n, area, radiance, .. } => {
-                Some(LaneLight::Rect { corner, u, v, n, area, radiance })
-            }
-            PreparedLight::Point { position, intensity } => Some(LaneLight::Point { position, intensity }),
-            PreparedLight::Sun { frame, one_minus_cos_max, emission } => {
-                Some(LaneLight::Sun { frame, one_minus_cos_max, emission })
-            }
-            PreparedLight::Sphere { .. } => None,
-        }
-    }
-}
-
 /// A light sample at every lane (`light::LightSample`): direction, distance, `L / pdf`, the
 /// light's density for MIS (rect lights only) and the lanes that have one.
 struct Incoming {
@@ -135,16 +95,17 @@ struct Incoming {
 
 /// Next-event samples of light `light` (index `index`) at every active lane, with samples
 /// `u`, MIS-weighted with the power heuristic when `mis`: lane by lane what
-/// `integrator::light_sample` returns for that vertex.
+/// `integrator::light_sample` returns for that vertex. False, with `out` untouched, for a
+/// sphere light, which has no lane form (its samples are taken path by path).
 pub(crate) fn light_samples(
     simd: Simd,
     lanes: &DiffuseLanes,
-    light: &LaneLight,
+    light: &PreparedLight,
     index: usize,
     u: &[Vec2; LANES],
     mis: bool,
     out: &mut [Option<ShadowRay>; LANES],
-) {
+) -> bool {
     #[cfg(target_arch = "x86_64")]
     let avx2 = simd == Simd::Avx2 && simd.available();
     #[cfg(not(target_arch = "x86_64"))]
@@ -153,23 +114,28 @@ pub(crate) fn light_samples(
     let incoming = match *light {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the CPU supports AVX2 (checked above).
-        LaneLight::Rect { corner, u: eu, v: ev, n, area, radiance } if avx2 => unsafe {
+        PreparedLight::Rect { corner, u: eu, v: ev, n, area, radiance, .. } if avx2 => unsafe {
             avx2::rect_incoming(lanes, [corner, eu, ev, n, radiance], area, u)
         },
-        LaneLight::Rect { corner, u: eu, v: ev, n, area, radiance } => {
+        PreparedLight::Rect { corner, u: eu, v: ev, n, area, radiance, .. } => {
             rect_incoming(lanes, [corner, eu, ev, n, radiance], area, u)
         }
-        LaneLight::Point { position, intensity } => point_incoming(lanes, position, intensity),
-        LaneLight::Sun { frame, one_minus_cos_max, emission } => sun_incoming(frame, one_minus_cos_max, emission, u),
+        PreparedLight::Point { position, intensity } => point_incoming(lanes, position, intensity),
+        PreparedLight::Sun { frame, one_minus_cos_max, emission } => {
+            sun_incoming(frame, one_minus_cos_max, emission, u)
+        }
+        PreparedLight::Sphere { .. } => return false,
     };
     // A rect light is skipped by its own shadow ray (it has a surface).
-    let skip = matches!(light, LaneLight::Rect { .. }).then_some(index);
+    let skip = light.has_surface().then_some(index);
     #[cfg(target_arch = "x86_64")]
     if avx2 {
         // SAFETY: the CPU supports AVX2 (checked above).
-        return unsafe { avx2::diffuse_nee(lanes, &incoming, skip, mis, out) };
+        unsafe { avx2::diffuse_nee(lanes, &incoming, skip, mis, out) };
+        return true;
     }
-    diffuse_nee(lanes, &incoming, skip, mis, out)
+    diffuse_nee(lanes, &incoming, skip, mis, out);
+    true
 }
 
 /// `PreparedLight::sample` of a rect light (`[corner, u, v, n, radiance]`, `area`): a

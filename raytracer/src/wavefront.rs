@@ -36,7 +36,7 @@ use crate::{
     material::{Bsdf, BsdfSample},
     render::CAMERA_DIMENSIONS,
     sampler::{PixelSampler, lanes::LANES},
-    shade_lanes::{DiffuseLanes, LaneLight, diffuse_samples, light_samples},
+    shade_lanes::{DiffuseLanes, diffuse_samples, light_samples},
     simd::Simd,
     tracer::{Hit, SceneTracer, Surface},
 };
@@ -192,17 +192,13 @@ impl<'t, 'a> PathBatch<'t, 'a> {
         for index in 0..dims.lights {
             let u = draws.draw(*dim);
             *dim += 2;
-            // Rect lights have a surface, and BSDF-only estimation leaves them to BSDF rays.
-            let lane_light = LaneLight::of(&self.tracers[live.lanes[0]].lights[index])
-                .filter(|l| !(matches!(l, LaneLight::Rect { .. }) && how.strategy == RectStrategy::BsdfOnly));
-            let lanes = match lane_light {
-                Some(light) if one_scene => {
-                    let mis = how.strategy == RectStrategy::Mis;
-                    light_samples(how.kernel, &self.diffuse, &light, index, &u, mis, &mut self.lane_rays);
-                    self.diffuse.active
-                }
-                _ => [false; LANES],
-            };
+            // A light with a surface is left to BSDF rays by BSDF-only estimation.
+            let light = &self.tracers[live.lanes[0]].lights[index];
+            let mis = how.strategy == RectStrategy::Mis;
+            let in_lanes = one_scene
+                && !(light.has_surface() && how.strategy == RectStrategy::BsdfOnly)
+                && light_samples(how.kernel, &self.diffuse, light, index, &u, mis, &mut self.lane_rays);
+            let lanes = if in_lanes { self.diffuse.active } else { [false; LANES] };
             for k in live.iter() {
                 let ray = if lanes[k] {
                     self.lane_rays[k]

@@ -73,7 +73,6 @@ fn lanes_give_the_scalar_bits() {
     scene.meshes.push(crate::fixtures::floor_quad("floor", 0.0, 1.0));
     let accel = crate::SceneAccel::build(&scene).unwrap();
     let tracer = SceneTracer::new(&scene, &accel).unwrap();
-    let lights: Vec<LaneLight> = tracer.lights.iter().map(|l| LaneLight::of(l).unwrap()).collect();
     let mut state = 3u32;
     let (mut kept, mut sampled) = (0, 0);
     for round in 0..400 {
@@ -104,9 +103,9 @@ fn lanes_give_the_scalar_bits() {
                 let strategy = if mis { RectStrategy::Mis } else { RectStrategy::NeeOnly };
                 let mut bsdfs = [None; LANES];
                 diffuse_samples(simd, &lanes, &u, &mut bsdfs);
-                for (index, light) in lights.iter().enumerate() {
+                for (index, light) in tracer.lights.iter().enumerate() {
                     let mut rays = [None; LANES];
-                    light_samples(simd, &lanes, light, index, &u, mis, &mut rays);
+                    assert!(light_samples(simd, &lanes, light, index, &u, mis, &mut rays));
                     for (k, v) in vertices.iter().enumerate() {
                         let want =
                             v.map(|(s, bsdf, beta)| light_sample(&tracer, index, &s, &bsdf, beta, u[k], strategy));

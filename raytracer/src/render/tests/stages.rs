@@ -11,7 +11,7 @@ use crate::{
     fixtures::icosphere,
     geometry::make_ray,
     integrator::{RectStrategy, trace_path},
-    render::{CAMERA_DIMENSIONS, render, render_with_kernel},
+    render::{render, render_with_kernel},
     sampler::FrameSampler,
     simd::Simd,
     tracer::SceneTracer,
@@ -20,33 +20,7 @@ use crate::{
 /// The beauty of `scene`, every sample traced on its own through the whole BVH (no frustum,
 /// no packet): the per-sample loop the stages replaced, kept here as the reference.
 fn sample_by_sample(scene: &Scene, accel: &SceneAccel, camera: &Camera, s: &RenderSettings) -> Vec<[f32; 4]> {
-    let tracer = SceneTracer::new(scene, accel).unwrap();
-    let cam = CameraRays::new(camera, s.width, s.height).unwrap();
-    let frame = FrameSampler::new(s.seed, s.frame, s.width, s.height, s.spp);
-    let mut out = Vec::new();
-    for y in 0..s.height {
-        for x in 0..s.width {
-            let mut sampler = frame.pixel(x, y);
-            let (mut sum, mut finite, mut hits) = (DVec3::ZERO, 0u32, 0u32);
-            for i in 0..s.spp {
-                sampler.start_sample(i);
-                let jitter = sampler.next_2d();
-                sampler.skip(CAMERA_DIMENSIONS - 2); // Pinhole, one slice: lens and time unread.
-                let (origin, dir) = cam.ray(Vec2::new(x as f32 + jitter.x, y as f32 + jitter.y), Vec2::ZERO);
-                let hit = tracer.closest(make_ray(origin, dir, f32::INFINITY));
-                let p = trace_path(&tracer, origin, dir, hit, s.max_depth, RectStrategy::Mis, &mut sampler);
-                hits += u32::from(p.hit);
-                if p.radiance.is_finite() {
-                    sum += p.radiance.as_dvec3();
-                    finite += 1;
-                }
-            }
-            let mean = if finite > 0 { sum / f64::from(finite) } else { DVec3::ZERO };
-            let alpha = f64::from(hits) / f64::from(s.spp);
-            out.push([mean.x as f32, mean.y as f32, mean.z as f32, alpha as f32]);
-        }
-    }
-    out
+    slices_sample_by_sample(&[crate::SceneSlice { scene, accel, camera }], s)
 }
 
 fn bits(beauty: &[[f32; 4]]) -> Vec<[u32; 4]> {
@@ -95,7 +69,8 @@ fn the_avx2_and_the_baseline_kernels_render_the_same_bits() {
 }
 
 /// [`sample_by_sample`] of a motion-blurred frame: each sample's slice from its time
-/// dimension, as `render::camera_sample` draws it.
+/// dimension, as `render::camera_sample` draws it (with one slice the time dimension's
+/// value goes unused, as `render` passes it over).
 fn slices_sample_by_sample(slices: &[crate::SceneSlice<'_>], s: &RenderSettings) -> Vec<[f32; 4]> {
     let views: Vec<_> = slices
         .iter()
