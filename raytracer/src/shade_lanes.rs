@@ -1,9 +1,10 @@
 //! The wavefront's shading in lanes: the light and continue stages of the commonest vertex,
 //! a Lambertian surface lit by rect, point and sun lights, for eight paths at once.
 //!
-//! Each kernel is the scalar code it replaces (`light::PreparedLight::sample` of a rect
-//! light, `material::DiffuseBsdf::eval` and `sample`, `warp`, `integrator::light_sample`,
-//! `tracer::spawn_origin`) rewritten over structure-of-arrays lanes, operation for
+//! Each kernel is the scalar code it replaces (`light::PreparedLight::sample` of a rect,
+//! point or sun light, `material::DiffuseBsdf::eval` and `sample`, `warp`,
+//! `integrator::light_sample`, `tracer::spawn_origin`) rewritten over structure-of-arrays
+//! lanes, operation for
 //! operation and in the same order, without branches: where the scalar code returns early a
 //! lane computes on and is masked out at the end (its values, inf or NaN included, are
 //! thrown away). IEEE addition, multiplication, division and square root round the same in

@@ -23,8 +23,8 @@
 //! those of the start-to-finish loop; `render::tests::stages` checks it.
 //!
 //! Motion slices may differ in their lights, emitters or environment map, and so in their
-//! sample layout: the caller gives each batch only paths of one layout
-//! ([`VertexDimensions`]).
+//! sample layout ([`VertexDimensions`]): the caller traces a batch once for each layout its
+//! paths have, each time with the paths of that layout alone.
 
 use glam::Vec2;
 
