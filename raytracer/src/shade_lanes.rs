@@ -63,6 +63,12 @@ impl DiffuseLanes {
         self.active = [false; LANES];
     }
 
+    /// Whether some lane holds a vertex (else the kernels have nothing to do: a batch of
+    /// GGX or textured surfaces only).
+    pub(crate) fn any(&self) -> bool {
+        self.active.contains(&true)
+    }
+
     /// Puts the vertex `surface` with BSDF `bsdf` of a path of throughput `beta` into lane `k`.
     pub(crate) fn set(&mut self, k: usize, surface: &Surface, bsdf: &DiffuseBsdf, beta: Vec3) {
         self.active[k] = true;

@@ -196,6 +196,7 @@ impl<'t, 'a> PathBatch<'t, 'a> {
             let light = &self.tracers[live.lanes[0]].lights[index];
             let mis = how.strategy == RectStrategy::Mis;
             let in_lanes = one_scene
+                && self.diffuse.any()
                 && !(light.has_surface() && how.strategy == RectStrategy::BsdfOnly)
                 && light_samples(how.kernel, &self.diffuse, light, index, &u, mis, &mut self.lane_rays);
             let lanes = if in_lanes { self.diffuse.active } else { [false; LANES] };
@@ -250,7 +251,9 @@ impl<'t, 'a> PathBatch<'t, 'a> {
         let u_rr =
             if self.paths[live.lanes[0]].depth >= RR_START_DEPTH { draws.draw(*dim + 2) } else { [Vec2::ZERO; LANES] };
         *dim += 3;
-        diffuse_samples(draws.kernel, &self.diffuse, &u_bsdf, &mut self.lane_bsdfs);
+        if self.diffuse.any() {
+            diffuse_samples(draws.kernel, &self.diffuse, &u_bsdf, &mut self.lane_bsdfs);
+        }
         live.retain(|k| {
             let (s, bsdf) = vertex(&self.hits[k], &bsdfs[k]);
             let sample = if self.diffuse.active[k] { self.lane_bsdfs[k] } else { bsdf.sample(u_bsdf[k]) };
