@@ -226,6 +226,16 @@ impl<'t, 'a> PathBatch<'t, 'a> {
     }
 
     /// Shadow: the queued shadow rays, each unblocked one adding its contribution.
+    ///
+    /// One by one, not as packets: a shaft around each light's run of up to eight queued
+    /// rays (four side planes from the rays' slopes around their mean direction, two caps),
+    /// its leaves gathered as for a camera frustum and tested eight rays at a time with an
+    /// any-hit form of the packet kernel, gave the same images but cost more than it saved.
+    /// The gather is paid per eight rays, where a camera frustum's is paid per pixel (16-1024
+    /// rays), and a shadow shaft is long: callgrind, the whole `kinetrace render` of the
+    /// Mitsuba reference scene at 96x96 and 16 spp, one thread: 1107 M instructions one by
+    /// one, 1313 M with shafts at the first vertex only (the gathers 149 M more, the
+    /// occlusion tests 12 M fewer), 1532 M at every vertex.
     fn shadow(&mut self) {
         for &(k, ref s) in &self.shadow {
             self.paths[k].rays += 1;

@@ -56,6 +56,14 @@ pub(crate) const EMPTY_CHILD: u32 = u32::MAX;
 /// One node: the boxes of up to 8 children, SoA. `bounds[2 * axis]` holds the lower and
 /// `bounds[2 * axis + 1]` the upper bound of every child along `axis`. Empty lanes have the
 /// box `[+inf, -inf]`, which no ray enters.
+///
+/// Full `f32` bounds (224 bytes a node, 256 with its alignment), not quantised ones
+/// (Ylitie, Karras & Laine 2017, "Efficient Incoherent Ray Traversal on GPUs"; Embree's
+/// compressed BVH8: about half the bytes, a dequantising multiply-add more per box side):
+/// the traversal is not bound by memory. On `tests/peers/embree`'s incoherent rays, one
+/// thread, kinetrace traced 0.74 of Embree's rate on the 81,920-triangle icosphere (6 MB of
+/// nodes and packs) and 0.72 on a 5,120-triangle one whose tree fits in L2: the gap is
+/// instructions, which quantising adds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C, align(64))]
 pub(crate) struct Node8 {
