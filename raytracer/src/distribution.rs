@@ -23,6 +23,9 @@ pub(crate) struct Distribution1D {
     cdf: Vec<f32>,
     /// Integral of `func` over `[0, 1)`: the mean bin value.
     integral: f64,
+    /// The guide table of [`Distribution1D::sample`]: `guide[k]` is the search's answer
+    /// for `u = k / n` (`n + 1` entries).
+    guide: Vec<u32>,
 }
 
 impl Distribution1D {
@@ -40,7 +43,27 @@ impl Distribution1D {
         } else {
             (0..=n).map(|i| i as f32 / n as f32).collect()
         };
-        Self { func, cdf, integral: total / n as f64 }
+        let guide = (0..=n).map(|k| cdf.partition_point(|&c| c <= k as f32 / n as f32) as u32).collect();
+        Self { func, cdf, integral: total / n as f64, guide }
+    }
+
+    /// The first index of `cdf` whose value exceeds `u` (`cdf.len()` when none does).
+    ///
+    /// A guide table (Chen & Asau 1974, "On Generating Random Variates from an Empirical
+    /// Distribution"; the "cutpoint method" of Devroye 1986, §III.2.4) narrows the binary
+    /// search to the indices between its entries around `u`, usually one or two, instead of
+    /// `log2 n` dependent loads over the whole table: on the environment map of
+    /// `tests/peers/mitsuba_envmap` the search was 7 % of a frame. The answer is the same
+    /// index: the one whose neighbours are on either side of `u`, checked below, with the
+    /// full search when rounding put `u` in the wrong guide interval.
+    fn first_above(&self, u: f32) -> usize {
+        let n = self.func.len();
+        let k = ((u * n as f32) as usize).min(n - 1);
+        let (a, b) = (self.guide[k] as usize, self.guide[k + 1] as usize);
+        let p = a + self.cdf[a..b].partition_point(|&c| c <= u);
+        let below = p == 0 || self.cdf[p - 1] <= u;
+        let above = self.cdf.get(p).is_none_or(|&c| c > u);
+        if below && above { p } else { self.cdf.partition_point(|&c| c <= u) }
     }
 
     /// Integral over `[0, 1)` (mean bin value); 0 for an all-zero function.
@@ -62,7 +85,7 @@ impl Distribution1D {
         let n = self.func.len();
         // First index with cdf > u, minus one; bins of zero width are never selected
         // because their cdf equals the next one's.
-        let i = self.cdf.partition_point(|&c| c <= u).saturating_sub(1).min(n - 1);
+        let i = self.first_above(u).saturating_sub(1).min(n - 1);
         let (c0, c1) = (self.cdf[i], self.cdf[i + 1]);
         let du = if c1 > c0 { ((u - c0) / (c1 - c0)).clamp(0.0, 1.0) } else { 0.0 };
         // Stay inside [0, 1): the bin's end would belong to the next bin.

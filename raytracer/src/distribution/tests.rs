@@ -52,3 +52,38 @@ fn two_d_pdf_integrates_to_one_and_matches_sampling() {
         assert!((count as f32 - want).abs() <= n as f32 + 1.0, "cell {k}: {count} vs {want}");
     }
 }
+
+#[test]
+fn the_guide_table_finds_what_the_full_search_finds() {
+    // Zero bins, a spike, runs of equal values, and an all-zero (uniform) function.
+    let mut state = 9u32;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 17;
+        state ^= state << 5;
+        state
+    };
+    let funcs: Vec<Vec<f32>> = vec![
+        vec![1.0, 0.0, 3.0, 4.0],
+        vec![0.0; 7],
+        vec![0.0, 0.0, 1e6, 0.0, 1e-6, 0.0],
+        (0..256).map(|i| if i % 5 == 0 { 0.0 } else { (next() % 1000) as f32 }).collect(),
+        (0..97).map(|i| (i as f32 * 0.3).sin().abs() * 100.0).collect(),
+    ];
+    for func in funcs {
+        let d = Distribution1D::new(func);
+        let n = d.func.len();
+        let full = |u: f32| d.cdf.partition_point(|&c| c <= u);
+        // Every CDF value and its neighbours, the guide's own cut points, and random u.
+        let mut us: Vec<f32> = d.cdf.iter().flat_map(|&c| [c, c.next_down(), c.next_up()]).collect();
+        us.extend((0..=n).flat_map(|k| {
+            let c = k as f32 / n as f32;
+            [c, c.next_down(), c.next_up()]
+        }));
+        us.extend((0..2000).map(|_| (next() >> 8) as f32 / (1u32 << 24) as f32));
+        us.extend([0.0, -0.0, 1.0 - f32::EPSILON / 2.0, 1.0, -1.0, 2.0, f32::NAN]);
+        for u in us {
+            assert_eq!(d.first_above(u), full(u), "n = {n}, u = {u:e}");
+        }
+    }
+}
