@@ -52,10 +52,12 @@ impl Distribution1D {
     /// A guide table (Chen & Asau 1974, "On Generating Random Variates from an Empirical
     /// Distribution"; the "cutpoint method" of Devroye 1986, §III.2.4) narrows the binary
     /// search to the indices between its entries around `u`, usually one or two, instead of
-    /// `log2 n` dependent loads over the whole table: on the environment map of
-    /// `tests/peers/mitsuba_envmap` the search was 7 % of a frame. The answer is the same
-    /// index: the one whose neighbours are on either side of `u`, checked below, with the
-    /// full search when rounding put `u` in the wrong guide interval.
+    /// `log2 n` dependent loads over the whole table. On the scene of
+    /// `tests/peers/mitsuba_envmap` (160x120, 256 spp, one thread) `sample` went from 7.2 %
+    /// to 5.0 % of the frame (its two divisions are most of what is left), the whole render
+    /// 646-663 -> 616-620 ms. The answer is the same index: the one whose neighbours are on
+    /// either side of `u`, checked below, with the full search when rounding put `u` in the
+    /// wrong guide interval.
     fn first_above(&self, u: f32) -> usize {
         let n = self.func.len();
         let k = ((u * n as f32) as usize).min(n - 1);
