@@ -56,8 +56,8 @@ pub(crate) const VERTEX_BYTES: u64 = 48;
 pub(crate) const CHECK_TRIANGLE_BYTES: u64 = 96;
 
 /// Bytes per environment-map texel: RGB `f32`, its sampling weight, and the 2-D
-/// distribution's function and CDF.
-pub(crate) const ENVIRONMENT_TEXEL_BYTES: u64 = 12 + 4 + 8;
+/// distribution's function, CDF and guide table (`raytracer::distribution`).
+pub(crate) const ENVIRONMENT_TEXEL_BYTES: u64 = 12 + 4 + 12;
 
 /// The program, its thread stacks and the allocator's slack, whatever the job.
 pub(crate) const BASE_BYTES: u64 = 64 << 20;
