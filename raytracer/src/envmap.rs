@@ -312,12 +312,21 @@ impl<'a> EnvironmentLight<'a> {
 
 impl MapLight<'_> {
     /// Solid-angle density with which [`MapLight::sample`] picks unit world direction `dir`.
+    #[cfg(test)]
     pub(crate) fn pdf(&self, dir: Vec3) -> f32 {
+        self.radiance_and_pdf(dir).1
+    }
+
+    /// The radiance arriving along unit world direction `dir` ([`EnvironmentLight::radiance`])
+    /// and the solid-angle density with which [`MapLight::sample`] picks it, from one texel
+    /// lookup.
+    pub(crate) fn radiance_and_pdf(&self, dir: Vec3) -> (Vec3, f32) {
         let (col, row, sin_theta) = self.map.texel_of(self.to_local * dir);
+        let radiance = self.map.intensity * self.map.data.texels[row * self.map.data.width + col];
         if sin_theta <= 0.0 {
-            return 0.0;
+            return (radiance, 0.0);
         }
-        self.map.data.distribution.pdf_cell(col, row) / (2.0 * PI * PI * sin_theta)
+        (radiance, self.map.data.distribution.pdf_cell(col, row) / (2.0 * PI * PI * sin_theta))
     }
 
     /// A direction toward the environment, distributed by the map's luminance (`dist` is

@@ -177,12 +177,19 @@ pub(crate) fn arrive(
             // Escaped: a constant environment is reached by BSDF sampling only (weight 1); a
             // map is NEE-sampled too, so weigh against its density in this direction.
             if emission_counts {
-                let w = match (tracer.environment.sampled(), prev_bsdf_pdf, strategy) {
-                    (None, ..) | (_, None, _) | (_, Some(_), RectStrategy::BsdfOnly) => 1.0,
-                    (Some(_), Some(_), RectStrategy::NeeOnly) => 0.0,
-                    (Some(map), Some(pb), RectStrategy::Mis) => power_heuristic(pb, map.pdf(wo_dir)),
+                // The map's radiance and density come from one texel lookup (the direction's
+                // `atan2` and `acos` were a tenth of an environment-map frame, computed twice).
+                let (w, radiance) = match (tracer.environment.sampled(), prev_bsdf_pdf, strategy) {
+                    (Some(map), Some(pb), RectStrategy::Mis) => {
+                        let (radiance, pdf) = map.radiance_and_pdf(wo_dir);
+                        (power_heuristic(pb, pdf), radiance)
+                    }
+                    (None, ..) | (_, None, _) | (_, Some(_), RectStrategy::BsdfOnly) => {
+                        (1.0, tracer.environment.radiance(wo_dir))
+                    }
+                    (Some(_), Some(_), RectStrategy::NeeOnly) => (0.0, tracer.environment.radiance(wo_dir)),
                 };
-                path.l += beta * w * tracer.environment.radiance(wo_dir);
+                path.l += beta * w * radiance;
             }
             return None;
         }

@@ -140,6 +140,25 @@ fn a_constant_map_is_sampled_almost_uniformly() {
 }
 
 #[test]
+fn one_lookup_gives_the_radiance_an_escaped_ray_sees() {
+    // A rotated map of distinct texels: `radiance_and_pdf` must read the texel `radiance`
+    // reads, in every direction, the poles and the seam included.
+    let (w, h) = (16, 8);
+    let texels: Vec<[f32; 3]> = (0..w * h).map(|i| [i as f32, 1.0, 0.5]).collect();
+    let mut map = EnvironmentMap::from_texels(w, h, texels).unwrap();
+    map.rotation_deg = 37.0;
+    let env = Environment::Map(map);
+    let light = EnvironmentLight::new(&env).unwrap();
+    let mut dirs: Vec<Vec3> = grid(24).into_iter().map(|uv| uv_to_dir(uv).0).collect();
+    dirs.extend([Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z, Vec3::new(1e-7, 0.0, -1.0).normalize()]);
+    for d in dirs {
+        let (radiance, pdf) = light.sampled().unwrap().radiance_and_pdf(d);
+        assert_eq!(radiance.to_array().map(f32::to_bits), light.radiance(d).to_array().map(f32::to_bits), "{d}");
+        assert!(pdf >= 0.0 && pdf.is_finite(), "{d}: {pdf}");
+    }
+}
+
+#[test]
 fn bad_texels_are_named() {
     let err = EnvironmentMap::from_texels(2, 2, vec![[0.0; 3], [0.0; 3], [0.0, f32::NAN, 0.0], [0.0; 3]]).unwrap_err();
     assert!(err.to_string().contains("pixel (0, 1)") && err.to_string().contains("G = NaN"), "{err}");
