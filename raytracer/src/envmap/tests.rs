@@ -149,7 +149,7 @@ fn one_lookup_gives_the_radiance_an_escaped_ray_sees() {
     map.rotation_deg = 37.0;
     let env = Environment::Map(map);
     let light = EnvironmentLight::new(&env).unwrap();
-    let mut dirs: Vec<Vec3> = grid(24).into_iter().map(|uv| uv_to_dir(uv).0).collect();
+    let mut dirs: Vec<Vec3> = grid(24).map(|uv| uv_to_dir(uv).0).collect();
     dirs.extend([Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z, Vec3::new(1e-7, 0.0, -1.0).normalize()]);
     for d in dirs {
         let (radiance, pdf) = light.sampled().unwrap().radiance_and_pdf(d);
