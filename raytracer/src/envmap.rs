@@ -168,6 +168,11 @@ impl EnvironmentMap {
     pub fn radiance(&self, dir: Vec3) -> Vec3 {
         let local = Mat3::from_rotation_y(-self.rotation_deg.to_radians()) * dir;
         let (col, row, _) = self.texel_of(local.normalize_or(Vec3::Y));
+        self.radiance_of_texel(col, row)
+    }
+
+    /// Radiance of texel `(column, row)`, intensity applied.
+    fn radiance_of_texel(&self, col: usize, row: usize) -> Vec3 {
         self.intensity * self.data.texels[row * self.data.width + col]
     }
 
@@ -296,7 +301,7 @@ impl<'a> EnvironmentLight<'a> {
             Self::Constant(c) => *c,
             Self::Map(m) => {
                 let (col, row, _) = m.map.texel_of(m.to_local * dir);
-                m.map.intensity * m.map.data.texels[row * m.map.data.width + col]
+                m.map.radiance_of_texel(col, row)
             }
         }
     }
@@ -322,7 +327,7 @@ impl MapLight<'_> {
     /// lookup.
     pub(crate) fn radiance_and_pdf(&self, dir: Vec3) -> (Vec3, f32) {
         let (col, row, sin_theta) = self.map.texel_of(self.to_local * dir);
-        let radiance = self.map.intensity * self.map.data.texels[row * self.map.data.width + col];
+        let radiance = self.map.radiance_of_texel(col, row);
         if sin_theta <= 0.0 {
             return (radiance, 0.0);
         }
@@ -338,7 +343,7 @@ impl MapLight<'_> {
         if !(pdf_uv > 0.0 && sin_theta > 0.0 && pdf.is_finite()) {
             return None;
         }
-        let radiance = self.map.intensity * self.map.data.texels[row * self.map.data.width + col];
+        let radiance = self.map.radiance_of_texel(col, row);
         Some(LightSample {
             wi: (self.to_world * local).normalize(),
             dist: f32::INFINITY,

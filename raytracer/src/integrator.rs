@@ -177,8 +177,8 @@ pub(crate) fn arrive(
             // Escaped: a constant environment is reached by BSDF sampling only (weight 1); a
             // map is NEE-sampled too, so weigh against its density in this direction.
             if emission_counts {
-                // The map's radiance and density come from one texel lookup (the direction's
-                // `atan2` and `acos` were a tenth of an environment-map frame, computed twice).
+                // The map's radiance and density come from one texel lookup: computing the
+                // direction's `atan2` and `acos` twice cost 3.5 % of an environment-map frame.
                 let (w, radiance) = match (tracer.environment.sampled(), prev_bsdf_pdf, strategy) {
                     (Some(map), Some(pb), RectStrategy::Mis) => {
                         let (radiance, pdf) = map.radiance_and_pdf(wo_dir);
